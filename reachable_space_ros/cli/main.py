@@ -1,0 +1,69 @@
+"""`reachable-space`: one command, one module per subcommand.
+
+Each subcommand module in this package defines `HELP` (one line), `add_arguments(parser)` and
+`run(args) -> int`. Modules are imported only when their subcommand runs, so `reachable-space
+polytope` never pays for rclpy and a broken optional piece cannot take the others down.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+# subcommand -> module in reachable_space_ros.cli
+SUBCOMMANDS: dict[str, str] = {
+    "polytope": "polytope",
+    "evaluate": "evaluate",
+    "record": "record",
+    "play": "play",
+    "replay": "replay",
+    "render": "render",
+    "simulate": "simulate",
+    "demo": "demo",
+}
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def _load(name: str):
+    return importlib.import_module(f"reachable_space_ros.cli.{SUBCOMMANDS[name]}")
+
+
+def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="reachable-space",
+        description="Reachable-space polytopes of robot arms (Skuric, Padois, Daney 2022).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    # Only the chosen subcommand's module is imported; the others are listed by name.
+    chosen = next((a for a in argv if a in SUBCOMMANDS), None)
+    for name in SUBCOMMANDS:
+        if name == chosen:
+            module = _load(name)
+            p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
+        else:
+            sub.add_parser(name, help=f"see `reachable-space {name} --help`")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except CliError as exc:
+        print(f"reachable-space {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""ament_python package reachable_space_ros (see package.xml for the ROS dependencies)."""
+from glob import glob
+
+from setuptools import Extension, find_packages, setup
+
+PACKAGE = "reachable_space_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    # The dense bounded simplex behind the ICHM support queries (core/lp_backends.py "native").
+    ext_modules=[
+        Extension(
+            f"{PACKAGE}.core._simplex",
+            sources=[f"{PACKAGE}/core/_simplex.c"],
+            extra_compile_args=["-O2", "-std=c99"],
+        )
+    ],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="reachable_space_ros maintainers",
+    maintainer_email="maintainers@reachable-space-ros.dev",
+    description="Live reachable-space polytopes of robot arms (Skuric et al. 2022) for ROS 2 Jazzy.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "reachable_space_node = reachable_space_ros.ros.node:main",
+            "reachable-space = reachable_space_ros.cli.main:main",
+        ],
+    },
+)
