@@ -1,0 +1,208 @@
+"""rosbag2 reading/writing shared by the recorder, player, replay and render.
+
+- `BagWriter`: rosbags' rosbag2 writer (metadata version 9, MCAP storage, zstd chunks) that
+  stamps `ros_distro: jazzy` (rosbags writes "rosbags") in metadata.yaml *and* in the MCAP's
+  `rosbag2` metadata record, the two places `ros2 bag info` and Foxglove read it from.
+- QoS conversions rclpy <-> rosbags (the enum values are rmw's in both), and the playback QoS
+  chosen from a topic's offered profiles the way rosbag2's player adapts them.
+- `message_class(type_name)`: the rosidl Python class of a type name, e.g. for raw pub/sub.
+- `read_bag(path)`: every message of a rosbag2 bag (MCAP or sqlite3) in log-time order.
+"""
+from __future__ import annotations
+
+import importlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Sequence
+
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
+from ruamel.yaml import YAML
+
+from .typestore import type_info
+
+ROS_DISTRO = "jazzy"
+BAG_VERSION = 9
+DEFAULT_PLAYBACK_DEPTH = 10
+INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE as rclpy reports it
+
+
+class BagError(RuntimeError):
+    """A bag cannot be opened, read or written (path, format, unknown type)."""
+
+
+# ----------------------------------------------------------------------------- writing
+def _with_distro(yaml_text: str) -> str:
+    """`yaml_text` (a rosbag2_bagfile_information mapping) with ros_distro set to jazzy."""
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    data = yaml.load(yaml_text)
+    target = data.get("rosbag2_bagfile_information", data)
+    target["ros_distro"] = ROS_DISTRO
+    out = io.StringIO()
+    yaml.dump(data, out)
+    return out.getvalue() if yaml_text.endswith("\n") else out.getvalue().strip()
+
+
+class _JazzyMcapWriter(McapWriter):
+    """rosbags' MCAP storage whose embedded rosbag2 metadata says ros_distro: jazzy."""
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, _with_distro(metadata))
+
+
+class BagWriter(Writer):
+    """rosbag2 v9 MCAP writer (zstd-compressed chunks by default) with ros_distro jazzy."""
+
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _JazzyMcapWriter}
+
+    def __init__(self, path: Path | str, *, compress: bool = True) -> None:
+        super().__init__(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        if compress:
+            # STORAGE mode = compressed MCAP chunks: readable by mcap, rosbags and rosbag2.
+            self.compression_mode = CompressionMode.STORAGE
+            self.compression_format = "zstd"
+
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = (),
+                  rihs01: str | None = None) -> Connection:
+        """Add a topic with its ros2msg schema (for Foxglove) and RIHS01 hash."""
+        info = type_info(msgtype)
+        return self.add_connection(topic, msgtype, msgdef=info.msgdef,
+                                   rihs01=rihs01 or info.rihs01, offered_qos_profiles=list(qos))
+
+    def close(self) -> None:
+        super().close()
+        self.metapath.write_text(_with_distro(self.metapath.read_text()), "utf8")
+
+
+# ----------------------------------------------------------------------------- QoS
+def _ns_to_time(ns: int) -> QosTime:
+    return QosTime(*divmod(int(ns), 1_000_000_000))
+
+
+def qos_from_rclpy(profile) -> Qos:
+    """A rosbags Qos from an rclpy QoSProfile (e.g. one `get_publishers_info_by_topic` reports)."""
+    return Qos(
+        history=QosHistory(int(profile.history)),
+        depth=int(profile.depth),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline=_ns_to_time(profile.deadline.nanoseconds),
+        lifespan=_ns_to_time(profile.lifespan.nanoseconds),
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_duration=_ns_to_time(profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def _uniform(values: list, wanted, otherwise):
+    """`wanted` when every offered profile has it, else `otherwise` (rosbag2's adaptation)."""
+    return wanted if values and all(v == wanted for v in values) else otherwise
+
+
+def playback_qos(offered: Sequence[Qos]):
+    """rclpy QoSProfile to republish a topic recorded with these offered profiles.
+
+    Reliability and durability are kept when every recorded publisher agreed (else best effort /
+    volatile, which any subscriber can match). History is keep-last with the recorded depth, or
+    10 when the graph reported none (remote endpoints report depth 0 and history unknown).
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    depth = max((q.depth for q in offered), default=0) or DEFAULT_PLAYBACK_DEPTH
+    reliable = _uniform([q.reliability for q in offered], QosReliability.RELIABLE, None)
+    latched = _uniform([q.durability for q in offered], QosDurability.TRANSIENT_LOCAL, None)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+# ----------------------------------------------------------------------------- types
+def message_class(type_name: str):
+    """The rosidl Python class of `pkg/msg/Name`; BagError when it is not installed."""
+    try:
+        pkg, kind, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError) as exc:
+        raise BagError(f"message type {type_name!r} is not available in this environment") from exc
+
+
+# ----------------------------------------------------------------------------- reading
+@dataclass(frozen=True)
+class BagMessage:
+    """One recorded message: topic, type, log time [ns] and the raw CDR bytes."""
+
+    topic: str
+    msgtype: str
+    timestamp: int
+    data: bytes
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    """A topic of a bag with its type, hash, offered QoS and message count."""
+
+    topic: str
+    msgtype: str
+    rihs01: str
+    qos: tuple[Qos, ...]
+    count: int
+
+
+def open_reader(path: Path | str) -> Reader:
+    """An opened rosbags rosbag2 Reader; BagError with the reason when it cannot be."""
+    try:
+        reader = Reader(Path(path))
+        reader.open()
+    except Exception as exc:  # rosbags raises several types (ReaderError, FileNotFoundError...)
+        raise BagError(f"cannot open bag {path}: {exc}") from exc
+    return reader
+
+
+def topics(path: Path | str) -> list[TopicSummary]:
+    """The topics of a bag (one entry per topic, QoS profiles of all its connections)."""
+    reader = open_reader(path)
+    try:
+        out: dict[str, TopicSummary] = {}
+        for conn in reader.connections:
+            prev = out.get(conn.topic)
+            qos = tuple(getattr(conn.ext, "offered_qos_profiles", ()))
+            out[conn.topic] = TopicSummary(
+                conn.topic, conn.msgtype, conn.digest,
+                (prev.qos if prev else ()) + qos, (prev.count if prev else 0) + conn.msgcount)
+        return list(out.values())
+    finally:
+        reader.close()
+
+
+def read_bag(path: Path | str, topic_names: Sequence[str] | None = None) -> Iterator[BagMessage]:
+    """Every message (of `topic_names`, default all) in log-time order, as raw bytes."""
+    reader = open_reader(path)
+    try:
+        conns = [c for c in reader.connections if topic_names is None or c.topic in topic_names]
+        for conn, timestamp, data in reader.messages(connections=conns):
+            yield BagMessage(conn.topic, conn.msgtype, int(timestamp), bytes(data))
+    finally:
+        reader.close()
+
+
+def metadata(path: Path | str) -> dict:
+    """The parsed metadata.yaml mapping `rosbag2_bagfile_information`."""
+    meta = Path(path) / "metadata.yaml"
+    if not meta.is_file():
+        raise BagError(f"{path} is not a rosbag2 directory (no metadata.yaml)")
+    return YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]

@@ -1,0 +1,177 @@
+"""Record topics of a live ROS 2 graph into a rosbag2 MCAP directory (like `ros2 bag record`).
+
+Each requested topic is subscribed as soon as a publisher for it shows up in the graph: its type
+and RIHS01 type hash are the ones the graph reports (`get_publishers_info_by_topic`), and so are
+the offered QoS profiles stored in metadata.yaml. Subscriptions are raw (serialized), so the
+bytes in the bag are exactly the bytes on the wire; the log time is the receive time, as rosbag2
+does. Stops cleanly on SIGINT/SIGTERM or after `duration` seconds and reports counts.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence, TextIO
+
+from .bagio import BagError, BagWriter, message_class, qos_from_rclpy
+from .typestore import TypestoreError
+
+RECORD_DEPTH = 1000  # keep-last depth of the recording subscriptions: a 10 s burst at 100 Hz
+GRAPH_POLL_S = 0.1
+
+
+@dataclass
+class RecordedTopic:
+    """A topic being recorded: its bag connection, type and message count."""
+
+    topic: str
+    msgtype: str
+    rihs01: str
+    count: int = 0
+
+
+@dataclass
+class RecordResult:
+    """What a recording wrote: per-topic counts and the topics that never appeared."""
+
+    path: Path
+    topics: dict[str, RecordedTopic] = field(default_factory=dict)
+    missing: list[str] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+    @property
+    def total(self) -> int:
+        return sum(t.count for t in self.topics.values())
+
+
+def _subscription_qos(offered):
+    """Recording QoS: reliable / transient-local only when every publisher offers it."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder:
+    """Subscribes (raw) to `topics` on `node` as they appear and writes them to `writer`."""
+
+    def __init__(self, node, writer: BagWriter, topics: Sequence[str],
+                 log: Callable[[str], None] = lambda s: None) -> None:
+        self.node = node
+        self.writer = writer
+        self.wanted = [node.resolve_topic_name(t) for t in topics]
+        self.log = log
+        self.recorded: dict[str, RecordedTopic] = {}
+        self.errors: list[str] = []
+        self._failed: set[str] = set()
+        self._subs = []
+        self._timer = node.create_timer(GRAPH_POLL_S, self.poll_graph)
+
+    def poll_graph(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher."""
+        for topic in self.wanted:
+            if topic in self.recorded or topic in self._failed:
+                continue
+            infos = self.node.get_publishers_info_by_topic(topic)
+            if infos:
+                self._subscribe(topic, infos)
+
+    def _subscribe(self, topic: str, infos) -> None:
+        msgtype = infos[0].topic_type
+        rihs01 = str(infos[0].topic_type_hash)
+        try:
+            if any(i.topic_type != msgtype for i in infos):
+                raise BagError(f"publishers of {topic} disagree on its type")
+            cls = message_class(msgtype)
+            conn = self.writer.add_topic(topic, msgtype, [qos_from_rclpy(i.qos_profile) for i in infos],
+                                         rihs01=rihs01 if rihs01.startswith("RIHS01_") else None)
+        except (BagError, TypestoreError) as exc:
+            self._failed.add(topic)
+            self.errors.append(f"{topic}: {exc}")
+            self.log(f"not recording {topic}: {exc}")
+            return
+        entry = RecordedTopic(topic, msgtype, conn.digest)
+        self.recorded[topic] = entry
+
+        def on_message(data: bytes, info) -> None:
+            self.writer.write(conn, int(info["received_timestamp"]), data)
+            entry.count += 1
+
+        qos = _subscription_qos([i.qos_profile for i in infos])
+        self._subs.append(self.node.create_subscription(cls, topic, on_message, qos, raw=True))
+        self.log(f"recording {topic} [{msgtype}]")
+
+    def close(self) -> None:
+        """Stop subscribing (the writer is closed by the caller)."""
+        self.node.destroy_timer(self._timer)
+        for sub in self._subs:
+            self.node.destroy_subscription(sub)
+        self._subs.clear()
+
+
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the spin loop checks it."""
+
+    def __init__(self) -> None:
+        self.stop = False
+        self._old = {}
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handler)
+
+    def restore(self) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+
+    def _handler(self, signum, frame) -> None:
+        self.stop = True
+
+
+def record(output: Path | str, topics: Sequence[str], duration: float | None = None,
+           compress: bool = True, drain_s: float = 0.3, out: TextIO = sys.stderr) -> RecordResult:
+    """Record `topics` into a new bag directory `output` until a signal or `duration` [s].
+
+    On stop, messages already delivered to the process are taken for `drain_s` seconds more so
+    nothing that arrived before the signal is lost.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    output = Path(output)
+    if output.exists():
+        raise BagError(f"{output} exists already; choose a new output directory")
+    flag = _StopFlag()
+    flag.install()
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    result = RecordResult(output)
+    try:
+        node = rclpy.create_node("reachable_space_recorder", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        with BagWriter(output, compress=compress) as writer:
+            recorder = Recorder(node, writer, topics, log=lambda s: print(s, file=out, flush=True))
+            start = time.monotonic()
+            while not flag.stop and (duration is None or time.monotonic() - start < duration):
+                executor.spin_once(timeout_sec=0.05)
+            end = time.monotonic() + drain_s
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.02)
+            recorder.close()
+            result.topics = recorder.recorded
+            result.errors = recorder.errors
+            result.missing = [t for t in recorder.wanted if t not in recorder.recorded]
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        flag.restore()
+    return result

@@ -1,0 +1,37 @@
+"""`reachable-space record`: record live topics into a rosbag2 MCAP directory."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from reachable_space_ros.cli.main import CliError
+
+HELP = "Record topics of the live ROS 2 graph into a rosbag2 MCAP bag (metadata v9, jazzy)."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("-o", "--output", required=True, help="new bag directory to create")
+    parser.add_argument("--topics", nargs="+", required=True, metavar="TOPIC",
+                        help="topics to record (subscribed as soon as a publisher appears)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="stop after this many seconds (default: until SIGINT/SIGTERM)")
+    parser.add_argument("--no-compression", action="store_true",
+                        help="write uncompressed MCAP chunks (default: zstd chunks)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from reachable_space_ros.bag.bagio import BagError
+    from reachable_space_ros.bag.recorder import record
+
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration must be > 0, got {args.duration}")
+    try:
+        result = record(args.output, args.topics, args.duration, compress=not args.no_compression)
+    except BagError as exc:
+        raise CliError(str(exc)) from exc
+    for t in result.topics.values():
+        print(f"{t.topic}: {t.count} messages [{t.msgtype}]")
+    for topic in result.missing:
+        print(f"{topic}: no publisher appeared, not recorded", file=sys.stderr)
+    print(f"recorded {result.total} messages on {len(result.topics)} topics into {result.path}")
+    return 0 if result.topics else 1

@@ -1,0 +1,202 @@
+"""The state-dependent terms of §2 at one robot state (q, dq).
+
+One set of Pinocchio passes per state (CRBA, RNEA with ddq = 0, forward kinematics with
+ddq = 0, joint Jacobians) serves every frame and every point asked for afterwards:
+
+- M(q) (eq. 1), symmetrised from CRBA's upper triangle;
+- tau_d = C(q, dq) dq + tau_g(q) (eq. 1) = RNEA(q, dq, 0);
+- for a point p attached to a frame: x, J (3 x n, LOCAL_WORLD_ALIGNED, i.e. base axes, velocity
+  of p itself) and the drift J̇ q̇ (eq. 5: the classical acceleration of p when ddq = 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .robot_model import ModelError, RobotModel
+
+__all__ = ["DynamicsTerms", "PointTerms", "PointSet", "StateEvaluator", "StateError", "x_star"]
+
+
+class StateError(ValueError):
+    """q or dq have the wrong size or are not finite."""
+
+
+@dataclass(frozen=True)
+class DynamicsTerms:
+    """Joint-space terms of eq. 1 at (q, dq)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    M: np.ndarray       # (n, n) symmetric positive definite mass matrix
+    tau_d: np.ndarray   # (n,) C(q, dq) dq + tau_g(q)
+
+
+@dataclass(frozen=True)
+class PointTerms:
+    """Cartesian terms of one point: position x, Jacobian J (3, n) and drift J̇q̇ (3,)."""
+
+    x: np.ndarray
+    J: np.ndarray
+    dJdq: np.ndarray
+    dq: np.ndarray
+
+    def free_position(self, horizon: float) -> np.ndarray:
+        """x_free = x + J dq t_h + J̇q̇ t_h²/2: the position reached with tau = tau_d (eq. 6
+        without the torque term; x_free = x* + J M^-1 t_h²/2 tau_d)."""
+        return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
+
+
+@dataclass(frozen=True)
+class PointSet:
+    """Several points at once: x (P, 3), J (P, 3, n), dJdq (P, 3)."""
+
+    x: np.ndarray
+    J: np.ndarray
+    dJdq: np.ndarray
+    dq: np.ndarray
+
+    def free_positions(self, horizon: float) -> np.ndarray:
+        """x_free of every point (P, 3), see PointTerms.free_position."""
+        return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def __getitem__(self, i: int) -> PointTerms:
+        return PointTerms(self.x[i], self.J[i], self.dJdq[i], self.dq)
+
+
+def x_star(point: PointTerms, horizon: float, dyn: DynamicsTerms) -> np.ndarray:
+    """The paper's x*_{k+1} of eq. 6: x_free - J M^-1 (t_h²/2) tau_d."""
+    return point.free_position(horizon) - point.J @ np.linalg.solve(dyn.M, dyn.tau_d) * (
+        0.5 * horizon * horizon)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for (3,) or (P, 3) arrays (np.cross costs ~15 us per call on small inputs)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def _skew_batch(r: np.ndarray) -> np.ndarray:
+    """[r]_x for each row of r (P, 3) -> (P, 3, 3)."""
+    s = np.zeros((r.shape[0], 3, 3))
+    s[:, 0, 1], s[:, 0, 2] = -r[:, 2], r[:, 1]
+    s[:, 1, 0], s[:, 1, 2] = r[:, 2], -r[:, 0]
+    s[:, 2, 0], s[:, 2, 1] = -r[:, 1], r[:, 0]
+    return s
+
+
+class StateEvaluator:
+    """Evaluates the terms of one state; `point`/`points` reuse the passes of `evaluate`."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self._zero = np.zeros(robot.n)
+        self._dyn: DynamicsTerms | None = None
+        self._joint_cache: dict[int, tuple] = {}
+        self._lower = np.tril_indices(robot.n, -1)
+        self._frames: dict[str, tuple[int, pin.SE3]] = {}
+
+    def evaluate(self, q, dq) -> DynamicsTerms:
+        """Run the Pinocchio passes for (q, dq); later `point` calls refer to this state."""
+        n = self.robot.n
+        q = np.array(q, dtype=float).reshape(-1)
+        dq = np.array(dq, dtype=float).reshape(-1)
+        if q.shape != (n,) or dq.shape != (n,):
+            raise StateError(f"q and dq must have {n} entries, got {q.size} and {dq.size}")
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            raise StateError("q or dq contains NaN or inf")
+        model, data = self.model, self.data
+        M = pin.crba(model, data, q).copy()
+        M[self._lower] = M.T[self._lower]  # CRBA fills the upper triangle only
+        tau_d = pin.rnea(model, data, q, dq, self._zero).copy()
+        # rnea leaves gravity in the accelerations; recompute them gravity-free with ddq = 0
+        pin.forwardKinematics(model, data, q, dq, self._zero)
+        pin.computeJointJacobians(model, data, q)
+        self._joint_cache.clear()
+        self._dyn = DynamicsTerms(q=q, dq=dq, M=M, tau_d=tau_d)
+        return self._dyn
+
+    @property
+    def dynamics(self) -> DynamicsTerms:
+        if self._dyn is None:
+            raise StateError("evaluate(q, dq) first")
+        return self._dyn
+
+    def _joint(self, jid: int) -> tuple:
+        """Per-joint world quantities: R, t, Jv, Jw, omega, v, alpha, a_classical_origin."""
+        cached = self._joint_cache.get(jid)
+        if cached is not None:
+            return cached
+        data = self.data
+        if jid == 0:
+            z3, zj = np.zeros(3), np.zeros((3, self.robot.n))
+            out = (np.eye(3), np.zeros(3), zj, zj, z3, z3, z3, z3)
+        else:
+            oMi = data.oMi[jid]
+            R, t = oMi.rotation.copy(), oMi.translation.copy()
+            Jl = pin.getJointJacobian(self.model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+            v, a = data.v[jid], data.a[jid]
+            w_loc, v_loc = v.angular, v.linear
+            a_origin = R @ (a.linear + _cross(w_loc, v_loc))  # classical acceleration
+            out = (R, t, Jl[:3].copy(), Jl[3:].copy(), R @ w_loc, R @ v_loc, R @ a.angular,
+                   a_origin)
+        self._joint_cache[jid] = out
+        return out
+
+    def _frame(self, name: str) -> tuple[int, pin.SE3]:
+        cached = self._frames.get(name)
+        if cached is None:
+            if not self.model.existFrame(name):
+                raise ModelError(f"frame {name!r} not in the model")
+            frame = self.model.frames[self.model.getFrameId(name)]
+            cached = self._frames[name] = (int(frame.parentJoint), pin.SE3(frame.placement))
+        return cached
+
+    def points(self, frames, offsets=None) -> PointSet:
+        """Terms of P points: point i is at `offsets[i]` (frame coordinates) in `frames[i]`.
+
+        For a point at r (base axes) from its joint's origin: x = t + r,
+        J = Jv - [r]x Jw, J̇q̇ = a_o + alpha x r + omega x (omega x r).
+        """
+        self.dynamics  # noqa: B018  (raises if no state)
+        frames = [frames] if isinstance(frames, str) else list(frames)
+        P = len(frames)
+        offs = np.zeros((P, 3)) if offsets is None else np.asarray(offsets, float).reshape(P, 3)
+        n = self.robot.n
+        x = np.empty((P, 3))
+        J = np.empty((P, 3, n))
+        dJdq = np.empty((P, 3))
+        # group points by parent joint so the vector algebra runs once per joint
+        jids = np.empty(P, dtype=int)
+        local = np.empty((P, 3))
+        for i, name in enumerate(frames):
+            jid, placement = self._frame(name)
+            jids[i] = jid
+            local[i] = placement.act(offs[i])
+        groups = [(jids[0], slice(None))] if P == 1 or (jids == jids[0]).all() else [
+            (jid, np.flatnonzero(jids == jid)) for jid in np.unique(jids)]
+        for jid, idx in groups:
+            R, t, Jv, Jw, w, v, alpha, a0 = self._joint(int(jid))
+            r = local[idx] @ R.T
+            x[idx] = t + r
+            J[idx] = Jv[None] - _skew_batch(r) @ Jw
+            wxr = _cross(w, r)
+            dJdq[idx] = a0 + _cross(alpha, r) + _cross(w, wxr)
+        return PointSet(x=x, J=J, dJdq=dJdq, dq=self.dynamics.dq)
+
+    def point(self, frame: str, offset=None) -> PointTerms:
+        """Terms of one frame origin, or of a point at `offset` in that frame."""
+        ps = self.points([frame], None if offset is None else [offset])
+        return ps[0]
