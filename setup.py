@@ -1,5 +1,6 @@
 """ament_python package reachable_space_ros (see package.xml for the ROS dependencies)."""
 from glob import glob
+from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
 
@@ -22,6 +23,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        # The bundled recorded bags (the demo's input, test fixtures).
+        *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("bags/*")) if Path(d).is_dir()],
     ],
     install_requires=["setuptools"],
     zip_safe=False,

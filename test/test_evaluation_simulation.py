@@ -96,13 +96,14 @@ def test_clamp_mode_enforces_hardware_limits(planar):
     assert q1[1] == lim.q_max[1] and dq1[1] == 0.0
     q2, _ = free.step(q, dq, np.array([0.0, 20.0]))
     assert q2[1] > lim.q_max[1]
-    # Far beyond the torque limits: torque saturated, velocities never beyond the limits.
+    # Far beyond the torque limits: torque saturated, velocities never beyond the limits
+    # (while the unclamped simulation at the torque limits exceeds them).
     q, dq = np.array([0.0, 0.0]), np.zeros(2)
     peak_clamped, peak_free = 0.0, 0.0
     qf, dqf = q.copy(), dq.copy()
-    for _ in range(200):
+    for _ in range(100):
         q, dq = sim.step(q, dq, np.array([1e4, -1e4]))
-        qf, dqf = free.step(qf, dqf, np.array([1e4, -1e4]))
+        qf, dqf = free.step(qf, dqf, np.array([lim.tau_max[0], lim.tau_min[1]]))
         peak_clamped = max(peak_clamped, np.max(np.abs(dq) / lim.dq_max))
         peak_free = max(peak_free, np.max(np.abs(dqf) / lim.dq_max))
         assert np.all(q >= lim.q_min) and np.all(q <= lim.q_max)

@@ -23,7 +23,9 @@ MODULE_KEYS = {
     "numpy": "python3-numpy",
     "scipy": "python3-scipy",
     "yaml": "python3-yaml",
+    "ruamel": "python3-ruamel.yaml",
     "matplotlib": "python3-matplotlib",
+    "mpl_toolkits": "python3-matplotlib",
     "pinocchio": "pinocchio",
     "osqp": "python3-osqp-pip",
     "highspy": "python3-highspy-pip",
@@ -32,6 +34,7 @@ MODULE_KEYS = {
     "rosbags": "python3-rosbags-pip",
     "pytest": "python3-pytest",
     "pycapacity": "python3-pycapacity-pip",
+    "example_robot_data": "example-robot-data",
 }
 # ROS packages imported under their own name.
 ROS_PACKAGES = {
@@ -42,7 +45,7 @@ ROS_PACKAGES = {
 DATA_ONLY_KEYS = {"example-robot-data"}
 # Keys the public rosdistro defines; the -pip ones are defined by rosdep/reachable_space.yaml.
 ROSDISTRO_KEYS = {
-    "python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib", "python3-cvxopt",
+    "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib", "python3-cvxopt",
     "python3-pytest", "pinocchio", "example-robot-data",
 }
 ROSDEP_BLOCKS = ("rosidl_", "ament_", "rpyutils", "rcutils")  # runtime pieces of the ROS wheels
@@ -171,7 +174,8 @@ def test_colcon_built_messages_import_and_round_trip(colcon_install: Path) -> No
         "assert deserialize_message(serialize_message(m), ReachablePolytope) == m\n"
         "print(reachable_space_msgs.__file__); print(reachable_space_ros.__file__)\n"
     )
-    proc = subprocess.run([str(PREFIX / "bin" / "python"), "-c", code], env=env,
+    # cwd outside the source tree: `python -c` puts the cwd first on sys.path.
+    proc = subprocess.run([str(PREFIX / "bin" / "python"), "-c", code], env=env, cwd=colcon_install,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     msgs_file, pkg_file = proc.stdout.split()

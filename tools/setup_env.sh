@@ -98,7 +98,7 @@ step_pkg() {
   if ! stamp_ok pkg "$h" || [ ! -d "$VENV/lib/reachable_space_ros" ]; then
     log "installing reachable_space_ros (editable) and its ROS prefix files"
     (cd "$ROOT" && "$VENV/bin/python" -m pip install -q --disable-pip-version-check \
-      --no-deps --no-build-isolation -e .)
+      --no-deps --no-build-isolation --config-settings editable_mode=compat -e .)
     # `ros2 run reachable_space_ros <exe>` runs <prefix>/lib/reachable_space_ros/<exe>.
     mkdir -p "$VENV/lib/reachable_space_ros"
     for exe in reachable_space_node reachable-space; do

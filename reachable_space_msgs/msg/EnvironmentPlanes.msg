@@ -4,7 +4,10 @@
 # The normal need not be unit length; a zero or non-finite normal rejects that plane.
 # Example: "stay above the table z >= 0.5"  ->  coef = [0, 0, -1, 0.5].
 #
-# header.frame_id: the frame the planes are expressed in; must be the base frame (empty = base frame).
+# header.frame_id: the frame the planes are expressed in; must be the node's base frame, with or
+# without its frame_prefix (empty = base frame); planes in any other frame are ignored (warning).
+# Note: the node's static `planes` parameter uses 4 numbers a, b, c, d meaning a x + b y + c z <= d,
+# i.e. coef = [a, b, c, -d] here.
 # A new message replaces the previous set of dynamic planes; an empty list clears them.
 std_msgs/Header header
 shape_msgs/Plane[] planes

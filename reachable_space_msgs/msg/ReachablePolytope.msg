@@ -43,4 +43,7 @@ uint32 lp_count                         # linear programs solved
 float64 compute_time                    # wall time of the computation [s]
 
 uint8 status                            # one of STATUS_*
-string status_message                   # human-readable reason, empty when OK
+string status_message                   # human-readable reason for a non-OK status; on OK/DEGENERATE
+                                        # also notes: "not certified (...)" when ICHM ran out of budget,
+                                        # input corrections ("no velocities ...: dq = 0", "clamped ...");
+                                        # empty when OK with nothing to note

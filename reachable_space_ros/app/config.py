@@ -9,7 +9,7 @@ API (pure Python, no rclpy; used by the node and by the offline replay tool):
   ``NodeConfig.from_params({"horizon": 0.1, ...})`` (ROS names), ``NodeConfig.from_yaml(path)``
   (a ROS 2 params file such as ``config/panda.yaml``), or ``config.with_params({...})`` for a
   run-time change. All of them validate and raise ``ConfigError`` with the reason.
-- ``config.payload() -> Payload | None``, ``config.static_planes() -> (A (k,3), b (k,))``,
+- ``config.payload() -> Payload | None``, ``config.static_planes() -> Planes | None``,
   ``config.to_params() -> dict`` (ROS name -> value).
 
 Plane convention of the ``planes`` parameter: 4 numbers per plane ``a, b, c, d`` meaning
@@ -18,6 +18,7 @@ not be unit length (it is normalised); a zero or non-finite normal is rejected.
 """
 from __future__ import annotations
 
+import array
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -25,6 +26,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.robot_model import Payload
 
 
@@ -77,7 +79,13 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "Links whose reachable-space envelope (their bounding box, eq. 13) is computed too "
               "and published on reachable_space/polytopes. Empty: none."),
     ParamSpec("arm_envelope", False, BOOL,
-              "Also publish the hull of all link envelopes (kind ARM) on reachable_space/polytopes."),
+              "Also publish the whole-arm envelope (kind ARM, frame 'arm') on "
+              "reachable_space/polytopes: the hull of the envelope_links envelopes, or of every "
+              "moving link's collision boxes when envelope_links is empty."),
+    ParamSpec("arm_geometry", "boxes", STRING,
+              "Link geometry of the default whole-arm envelope: 'boxes' (every moving link's "
+              "collision boxes, eq. 12-13; accurate, slower) or 'segments' (the chain of joint "
+              "origins to the end effector, eq. 11; fast)."),
     # --- computation (run-time) ---
     ParamSpec("horizon", 0.15, DOUBLE,
               "Horizon t_h [s] over which a constant torque is held (eq. 4-7). The linear model is "
@@ -87,9 +95,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               range=(1e-6, 0.1), runtime=True),
     ParamSpec("backend", "native", STRING,
               "LP backend of the ICHM support queries: native, highs, glpk, osqp or scipy."),
-    ParamSpec("time_limit", 0.0, DOUBLE,
-              "Wall-time budget of one polytope [s]; ICHM stops early (gap reported in max_gap). "
-              "0: no limit.", range=(0.0, 10.0), runtime=True),
+    ParamSpec("time_limit", 0.25, DOUBLE,
+              "Wall-time budget of one polytope [s]; ICHM then stops early and reports the "
+              "uncertified gap in max_gap and status_message. 0: no limit.", range=(0.0, 10.0),
+              runtime=True),
     ParamSpec("rate", 0.0, DOUBLE,
               "Compute rate [Hz] on the newest joint state; 0: on every new joint state (states "
               "arriving while computing are dropped and counted).", range=(0.0, 1000.0),
@@ -208,7 +217,7 @@ def _coerce(spec: ParamSpec, value: Any) -> Any:
 
 
 def _as_list(name: str, value: Any) -> list:
-    if isinstance(value, (list, tuple, np.ndarray)):
+    if isinstance(value, (list, tuple, np.ndarray, array.array)):
         return list(value)
     raise ConfigError(f"{name}: expected a list, got {value!r}")
 
@@ -219,20 +228,17 @@ def inertia_matrix(six: tuple[float, ...]) -> np.ndarray:
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
 
 
-def normalise_planes(flat: tuple[float, ...] | np.ndarray, what: str = "planes"
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Flat ``[a, b, c, d, ...]`` (``a x + b y + c z <= d``) -> unit-normal ``(A (k,3), b (k,))``.
+def planes_from_flat(flat: tuple[float, ...], what: str = "planes") -> Planes | None:
+    """Flat ``[a, b, c, d, ...]`` (``a x + b y + c z <= d``) -> unit-normal Planes (None if empty).
 
-    Raises ConfigError naming the first plane with a zero or non-finite normal.
+    Raises ConfigError naming the plane with a zero or non-finite normal.
     """
-    arr = np.asarray(flat, dtype=float).reshape(-1, 4)
-    norms = np.linalg.norm(arr[:, :3], axis=1)
-    for i, (row, nrm) in enumerate(zip(arr, norms)):
-        if not np.all(np.isfinite(row)):
-            raise ConfigError(f"{what}: plane {i} {row.tolist()} is not finite")
-        if nrm < 1e-9:
-            raise ConfigError(f"{what}: plane {i} {row.tolist()} has a zero normal")
-    return arr[:, :3] / norms[:, None], arr[:, 3] / norms
+    if len(flat) % 4:
+        raise ConfigError(f"{what}: length {len(flat)} is not a multiple of 4")
+    try:
+        return Planes.coerce(np.asarray(flat, dtype=float).reshape(-1, 4))
+    except PlaneError as exc:
+        raise ConfigError(f"{what}: {exc}") from exc
 
 
 def _defaults() -> dict[str, Any]:
@@ -250,10 +256,11 @@ class NodeConfig:
     end_effector_frame: str = "panda_hand_tcp"
     envelope_links: tuple[str, ...] = ()
     arm_envelope: bool = False
+    arm_geometry: str = "boxes"
     horizon: float = 0.15
     tolerance: float = 1e-3
     backend: str = "native"
-    time_limit: float = 0.0
+    time_limit: float = 0.25
     rate: float = 0.0
     joint_limit_margin: float = 0.02
     payload_mass: float = 0.0
@@ -306,7 +313,7 @@ class NodeConfig:
         return cls(**values)
 
     @classmethod
-    def from_yaml(cls, path: str | Path, node_name: str = "reachable_space") -> "NodeConfig":
+    def from_yaml(cls, path: str | Path, node_name: str = "reachable_space_node") -> "NodeConfig":
         """Config from a ROS 2 params file (``/**`` and ``node_name`` sections are merged)."""
         import yaml  # local: only the offline tools need it
 
@@ -353,9 +360,9 @@ class NodeConfig:
         return Payload(mass=self.payload_mass, com=np.array(self.payload_com),
                        inertia=inertia_matrix(self.payload_inertia))
 
-    def static_planes(self) -> tuple[np.ndarray, np.ndarray]:
-        """The ``planes`` parameter as unit-normal ``A_e x <= b_e`` (eq. 8)."""
-        return normalise_planes(self.planes, "planes")
+    def static_planes(self) -> Planes | None:
+        """The ``planes`` parameter as unit-normal ``A_e x <= b_e`` (eq. 8); None when empty."""
+        return planes_from_flat(self.planes, "planes")
 
     def frame_id(self, frame: str) -> str:
         """``frame`` with ``frame_prefix`` applied (as robot_state_publisher does)."""
@@ -377,7 +384,7 @@ class NodeConfig:
         if eig.min() < -1e-12:
             raise ConfigError(f"payload.inertia: not positive semi-definite "
                               f"(eigenvalues {np.round(eig, 9).tolist()})")
-        normalise_planes(self.planes, "planes")
+        planes_from_flat(self.planes, "planes")
         if self.robot_urdf_path and self.robot_use_robot_description:
             raise ConfigError("robot.urdf_path and robot.use_robot_description are exclusive")
         if not self.end_effector_frame:
@@ -385,10 +392,10 @@ class NodeConfig:
         if self.backend not in ("native", "highs", "glpk", "osqp", "scipy"):
             raise ConfigError(f"backend: {self.backend!r} is not one of native, highs, glpk, "
                               "osqp, scipy")
+        if self.arm_geometry not in ("boxes", "segments"):
+            raise ConfigError(f"arm_geometry: {self.arm_geometry!r} is not 'boxes' or 'segments'")
         if len(set(self.envelope_links)) != len(self.envelope_links):
             raise ConfigError(f"envelope_links: duplicate names in {list(self.envelope_links)}")
-        if self.arm_envelope and not self.envelope_links:
-            raise ConfigError("arm_envelope: needs envelope_links")
 
 
 def _check_fields_match_specs() -> None:
@@ -437,4 +444,4 @@ def parameter_table_markdown() -> str:
 
 __all__ = ["BOOL", "ConfigError", "DOUBLE", "DOUBLE_ARRAY", "NodeConfig", "PARAMETERS",
            "ParamSpec", "RUNTIME_PARAMETERS", "SPECS", "STRING", "STRING_ARRAY", "inertia_matrix",
-           "normalise_planes", "parameter_table_markdown"]
+           "planes_from_flat", "parameter_table_markdown"]

@@ -34,7 +34,8 @@ from .typestore import type_info
 
 ROS_DISTRO = "jazzy"
 BAG_VERSION = 9
-DEFAULT_PLAYBACK_DEPTH = 10
+DEFAULT_PLAYBACK_DEPTH = 100  # volatile topics: room for reliable retransmits at 100 Hz
+LATCHED_PLAYBACK_DEPTH = 10  # transient local: a late joiner gets the last few (newest wins)
 INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE as rclpy reports it
 
 
@@ -47,6 +48,7 @@ def _with_distro(yaml_text: str) -> str:
     """`yaml_text` (a rosbag2_bagfile_information mapping) with ros_distro set to jazzy."""
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False
+    yaml.width = 4096  # keep a type hash on its line
     data = yaml.load(yaml_text)
     target = data.get("rosbag2_bagfile_information", data)
     target["ros_distro"] = ROS_DISTRO
@@ -116,13 +118,15 @@ def playback_qos(offered: Sequence[Qos]):
 
     Reliability and durability are kept when every recorded publisher agreed (else best effort /
     volatile, which any subscriber can match). History is keep-last with the recorded depth, or
-    10 when the graph reported none (remote endpoints report depth 0 and history unknown).
+    (when the graph reported none: remote endpoints report depth 0, history unknown) 100 for
+    volatile topics and 10 for latched ones.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    depth = max((q.depth for q in offered), default=0) or DEFAULT_PLAYBACK_DEPTH
     reliable = _uniform([q.reliability for q in offered], QosReliability.RELIABLE, None)
     latched = _uniform([q.durability for q in offered], QosDurability.TRANSIENT_LOCAL, None)
+    depth = max((q.depth for q in offered), default=0) or (
+        LATCHED_PLAYBACK_DEPTH if latched else DEFAULT_PLAYBACK_DEPTH)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=depth,

@@ -267,6 +267,8 @@ class RobotModel:
             controlled = []
             for name in joint_names:
                 if not full.existJointName(name):
+                    if full.existFrame(name):  # pinocchio keeps fixed joints as frames only
+                        raise ModelError(f"joint {name!r} is fixed, not movable")
                     raise ModelError(f"joint {name!r} not in the URDF")
                 jid = full.getJointId(name)
                 if full.joints[jid].nv == 0:

@@ -75,15 +75,10 @@ def x_star(point: PointTerms, horizon: float, dyn: DynamicsTerms) -> np.ndarray:
         0.5 * horizon * horizon)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for (3,) or (P, 3) arrays (np.cross costs ~15 us per call on small inputs)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]_x, so that [v]_x r = v x r (built from floats: np.cross is slow on tiny arrays)."""
+    x, y, z = float(v[0]), float(v[1]), float(v[2])
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def _skew_batch(r: np.ndarray) -> np.ndarray:
@@ -135,22 +130,23 @@ class StateEvaluator:
         return self._dyn
 
     def _joint(self, jid: int) -> tuple:
-        """Per-joint world quantities: R, t, Jv, Jw, omega, v, alpha, a_classical_origin."""
+        """Per-joint quantities in base axes: R, t, Jv, Jw, [omega]x, [alpha]x, classical
+        acceleration of the joint origin."""
         cached = self._joint_cache.get(jid)
         if cached is not None:
             return cached
         data = self.data
         if jid == 0:
             z3, zj = np.zeros(3), np.zeros((3, self.robot.n))
-            out = (np.eye(3), np.zeros(3), zj, zj, z3, z3, z3, z3)
+            out = (np.eye(3), z3, zj, zj, np.zeros((3, 3)), np.zeros((3, 3)), z3)
         else:
             oMi = data.oMi[jid]
             R, t = oMi.rotation.copy(), oMi.translation.copy()
             Jl = pin.getJointJacobian(self.model, data, jid, pin.LOCAL_WORLD_ALIGNED)
             v, a = data.v[jid], data.a[jid]
             w_loc, v_loc = v.angular, v.linear
-            a_origin = R @ (a.linear + _cross(w_loc, v_loc))  # classical acceleration
-            out = (R, t, Jl[:3].copy(), Jl[3:].copy(), R @ w_loc, R @ v_loc, R @ a.angular,
+            a_origin = R @ (a.linear + _skew(w_loc) @ v_loc)  # classical acceleration
+            out = (R, t, Jl[:3].copy(), Jl[3:].copy(), _skew(R @ w_loc), _skew(R @ a.angular),
                    a_origin)
         self._joint_cache[jid] = out
         return out
@@ -188,12 +184,12 @@ class StateEvaluator:
         groups = [(jids[0], slice(None))] if P == 1 or (jids == jids[0]).all() else [
             (jid, np.flatnonzero(jids == jid)) for jid in np.unique(jids)]
         for jid, idx in groups:
-            R, t, Jv, Jw, w, v, alpha, a0 = self._joint(int(jid))
+            R, t, Jv, Jw, Sw, Sa, a0 = self._joint(int(jid))
             r = local[idx] @ R.T
             x[idx] = t + r
             J[idx] = Jv[None] - _skew_batch(r) @ Jw
-            wxr = _cross(w, r)
-            dJdq[idx] = a0 + _cross(alpha, r) + _cross(w, wxr)
+            wxr = r @ Sw.T
+            dJdq[idx] = a0 + r @ Sa.T + wxr @ Sw.T
         return PointSet(x=x, J=J, dJdq=dJdq, dq=self.dynamics.dq)
 
     def point(self, frame: str, offset=None) -> PointTerms:

@@ -21,14 +21,6 @@ METRICS = ("m1", "m2", "m3")
 SET_LABELS = {"polytope": "P_x (polytope)", "cube": "C_x (cube)"}
 TIMINGS = ("polytope_ms", "cube_ms", "simulation_s")
 
-# The paper's statements about Fig. 10 (section 4.2), per metric, for the docs table.
-PAPER_CLAIMS = {
-    "m1": "P_x >= 60% at every t_h, falling with t_h; C_x rises with t_h, below P_x",
-    "m2": "P_x >= 50% for t_h <= 0.25 s, < 20% for t_h >= 0.5 s, < 10% at 2 s; C_x < 50% always",
-    "m3": "P_x ~ 1 for t_h <= 0.25 s, ~ 12 at 2 s; C_x > 50 at 2 s",
-}
-
-
 def _stats(values: Iterable[Optional[float]]) -> tuple[Optional[float], Optional[float], int]:
     """(mean, std, count) of the defined values; (None, None, 0) when none is defined."""
     arr = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=float)
@@ -50,6 +42,8 @@ def summarize(result: dict) -> list[dict]:
                 mean, std, count = _stats(s[name][metric] for s in ok if s.get(name))
                 row[f"{name}_{metric}_mean"], row[f"{name}_{metric}_std"] = mean, std
                 row[f"{name}_{metric}_n"] = count
+            mean, std, _ = _stats(s[name]["volume"] for s in ok if s.get(name))
+            row[f"{name}_volume_mean"], row[f"{name}_volume_std"] = mean, std
         for key in TIMINGS + ("n_vertices",):
             mean, std, _ = _stats(s[key] for s in ok)
             row[f"{key}_mean"], row[f"{key}_std"] = mean, std
@@ -110,7 +104,8 @@ def sample_rows(result: dict) -> list[dict]:
 
 
 def write_outputs(result: dict, out_dir: Path, plots: bool = True) -> dict[str, Path]:
-    """results.json, samples.csv, summary.csv, planes.csv and (optionally) the PNG plots."""
+    """results.json, samples.csv, summary.csv, planes.csv, comparison.md (our table and the
+    paper's claims checked) and, optionally, the PNG plots."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary, planes = summarize(result), summarize_planes(result)
@@ -121,6 +116,9 @@ def write_outputs(result: dict, out_dir: Path, plots: bool = True) -> dict[str, 
     write_csv(sample_rows(result), files["samples"])
     write_csv(summary, files["summary"])
     write_csv(planes, files["planes"])
+    files["comparison"] = out / "comparison.md"
+    files["comparison"].write_text(
+        markdown_table(summary) + "\n\n" + claims_markdown(paper_claims(summary, planes)) + "\n")
     if plots:
         files.update(write_plots(summary, planes, out))
     return files
@@ -150,14 +148,16 @@ def plot_metrics(summary: Sequence[dict], path: Path) -> Path:
     """m1, m2, m3 against t_h for P_x and C_x, mean +- std (Fig. 10)."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
-    titles = {"m1": "m1 = |X ∩ S| / |X|", "m2": "m2 = Vol(R1) / Vol(S)", "m3": "m3 = Vol(S) / Vol(R2)"}
+    titles = {"m1": "m1 = |X ∩ S| / |X|", "m2": "m2 = Vol(R1) / Vol(S)",
+              "m3": "m3 = Vol(S) / Vol(R2)  (log axis)"}
     for ax, metric in zip(axes, METRICS):
         for name, color in zip(SETS, ("tab:blue", "tab:orange")):
             h, m, s = _series(summary, f"{name}_{metric}")
             if h.size == 0:
                 continue
             ax.plot(h, m, "o-", color=color, label=SET_LABELS[name], ms=4)
-            lo = np.maximum(m - s, 1e-3) if metric == "m3" else m - s
+            # on the log axis a band below zero cannot be drawn: clip it at a tenth of the mean
+            lo = np.maximum(m - s, 0.1 * m) if metric == "m3" else m - s
             ax.fill_between(h, lo, m + s, color=color, alpha=0.2)
         ax.set_title(titles[metric], fontsize=10)
         ax.set_xlabel("horizon t_h [s]")
@@ -259,4 +259,97 @@ def markdown_table(summary: Sequence[dict]) -> str:
         cells.append(_fmt(r["polytope_ms_mean"], r["polytope_ms_std"], False))
         cells.append(f"{r['n_vertices_mean']:.0f}" if r["n_vertices_mean"] is not None else "n/a")
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------- the paper's claims
+def _mean(summary: Sequence[dict], horizon: float, key: str) -> Optional[float]:
+    for r in summary:
+        if math.isclose(r["horizon"], horizon):
+            return r.get(f"{key}_mean")
+    return None
+
+
+def _claim(text: str, values: dict, test) -> Optional[dict]:
+    """A checked claim, or None when the run lacks a value it needs."""
+    if not values or any(v is None for v in values.values()):
+        return None
+    ours = ", ".join(f"{k}: {v:.3g}" for k, v in values.items())
+    return {"claim": text, "ours": ours, "holds": bool(test(values))}
+
+
+def paper_claims(summary: Sequence[dict], plane_rows: Sequence[dict] = ()) -> list[dict]:
+    """The paper's statements about Fig. 8-10 (section 4), each checked against this run.
+
+    Only the horizons present in the run are used. "≈ 1" is read as within [0.8, 1.25],
+    "≈ 12" as within a factor 1.5 (8..18), "about constant" as max/min of the means < 1.5.
+    """
+    hs = sorted(r["horizon"] for r in summary)
+    short = [h for h in hs if h <= 0.25 + 1e-9]
+    long_ = [h for h in hs if h >= 0.5 - 1e-9]
+    t2 = [h for h in hs if math.isclose(h, 2.0)]
+    m = lambda h, k: _mean(summary, h, k)  # noqa: E731
+    fmt = lambda h: f"{h:g}s"  # noqa: E731
+    out = [
+        _claim("P_x m1 >= 60% at every t_h", {fmt(h): m(h, "polytope_m1") for h in hs},
+               lambda v: all(x >= 0.6 for x in v.values())),
+        _claim("P_x m1 falls with t_h (last < first)" if len(hs) > 1 else "",
+               {fmt(hs[0]): m(hs[0], "polytope_m1"), fmt(hs[-1]): m(hs[-1], "polytope_m1")}
+               if len(hs) > 1 else {}, lambda v: list(v.values())[1] < list(v.values())[0]),
+        _claim("C_x m1 rises with t_h (last > first)",
+               {fmt(hs[0]): m(hs[0], "cube_m1"), fmt(hs[-1]): m(hs[-1], "cube_m1")}
+               if len(hs) > 1 else {}, lambda v: list(v.values())[1] > list(v.values())[0]),
+        _claim("P_x m2 >= 50% for t_h <= 0.25 s", {fmt(h): m(h, "polytope_m2") for h in short},
+               lambda v: all(x >= 0.5 for x in v.values())),
+        _claim("P_x m2 < 20% for t_h >= 0.5 s", {fmt(h): m(h, "polytope_m2") for h in long_},
+               lambda v: all(x < 0.2 for x in v.values())),
+        _claim("m2 < 10% at t_h = 2 s for P_x and C_x",
+               {"P_x": m(2.0, "polytope_m2"), "C_x": m(2.0, "cube_m2")} if t2 else {},
+               lambda v: all(x < 0.1 for x in v.values())),
+        _claim("C_x m2 < 50% at every t_h", {fmt(h): m(h, "cube_m2") for h in hs},
+               lambda v: all(x < 0.5 for x in v.values())),
+        _claim("P_x m3 ≈ 1 (0.8..1.25) for t_h <= 0.25 s", {fmt(h): m(h, "polytope_m3") for h in short},
+               lambda v: all(0.8 <= x <= 1.25 for x in v.values())),
+        _claim("P_x m3 ≈ 12 (8..18) at t_h = 2 s", {"2s": m(2.0, "polytope_m3")} if t2 else {},
+               lambda v: 8.0 <= v["2s"] <= 18.0),
+        _claim("C_x m3 > 50 at t_h = 2 s", {"2s": m(2.0, "cube_m3")} if t2 else {},
+               lambda v: v["2s"] > 50.0),
+    ]
+    for metric, better in (("m1", "higher"), ("m2", "higher"), ("m3", "closer to 1")):
+        values = {}
+        for h in hs:
+            p, c = m(h, f"polytope_{metric}"), m(h, f"cube_{metric}")
+            if p is None or c is None:
+                values[fmt(h)] = None
+            elif metric == "m3":
+                values[fmt(h)] = abs(math.log(c)) - abs(math.log(p))
+            else:
+                values[fmt(h)] = p - c
+        label = "P_x - C_x" if metric != "m3" else "abs(ln m3 C_x) - abs(ln m3 P_x)"
+        out.append(_claim(f"P_x better than C_x on {metric} ({better}) at every t_h; "
+                          f"value: {label}", values, lambda v: all(x > 0 for x in v.values())))
+    out.append(_claim("mean Vol(P_x) < mean Vol(C_x) at every t_h; value: their ratio",
+                      {fmt(r["horizon"]): (r["polytope_volume_mean"] / r["cube_volume_mean"]
+                                           if r["polytope_volume_mean"] and r["cube_volume_mean"]
+                                           else None) for r in summary},
+                      lambda v: all(x < 1 for x in v.values())))
+    times = [r["polytope_ms_mean"] for r in summary]
+    out.append(_claim("P_x execution time about constant in t_h (max/min < 1.5)",
+                      {"max/min": max(times) / min(times)} if times and None not in times else {},
+                      lambda v: v["max/min"] < 1.5))
+    by_planes = {r["planes"]: r["compute_ms_mean"] for r in plane_rows if r["horizon"] == "all"}
+    if 0 in by_planes and 10 in by_planes:
+        out.append(_claim("10 planes cost about the same as none (ratio < 1.2)",
+                          {"10/0": (by_planes[10] or 0) / by_planes[0] if by_planes[0] else None},
+                          lambda v: v["10/0"] < 1.2))
+    if 0 in by_planes and 1000 in by_planes:
+        out.append(_claim("1000 planes more than double the time",
+                          {"1000/0": (by_planes[1000] or 0) / by_planes[0] if by_planes[0] else None},
+                          lambda v: v["1000/0"] > 2.0))
+    return [c for c in out if c is not None and c["claim"]]
+
+
+def claims_markdown(claims: Sequence[dict]) -> str:
+    lines = ["| paper (section 4) | this run | holds |", "|---|---|---|"]
+    lines += [f"| {c['claim']} | {c['ours']} | {'yes' if c['holds'] else '**no**'} |" for c in claims]
     return "\n".join(lines)

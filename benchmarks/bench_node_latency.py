@@ -1,0 +1,236 @@
+#!/usr/bin/env python3
+"""End-to-end latency and throughput of reachable_space_node over real DDS.
+
+    PYTHONPATH=. python benchmarks/bench_node_latency.py [--duration 5] [--only ee100,ee1k,arm]
+
+For each scenario the node runs as its own process (isolated ROS_DOMAIN_ID, localhost only);
+this process publishes sensor_msgs/JointState along a smooth trajectory at the input rate and
+measures, per computed state, the time from `publish()` to the receipt of its polytope (matched
+by stamp). CPU use of the node process comes from /proc/<pid>/stat (utime + stime). The
+reference measured in the same run is the offline engine (app.engine, same parameters, same
+states, in this process): "ROS overhead" = node latency / offline compute time.
+
+Scenarios and targets (issue 4):
+  ee100   end-effector polytope, 100 Hz input, rate 0 (every state)   p99 latency <= 5 ms
+  ee1k    end-effector polytope, 1 kHz input, rate 100                steady 100 Hz output
+  arm     whole-arm envelope (arm_geometry segments), 100 Hz, rate 0  output >= 30 Hz
+  armbox  whole-arm envelope of the collision boxes, 100 Hz, rate 0   (reported, no target)
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(110, 200)))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from reachable_space_ros.app.config import NodeConfig  # noqa: E402
+from reachable_space_ros.app.engine import ReachableSpaceEngine  # noqa: E402
+from reachable_space_ros.ros.messages import joint_state_msg, stamp_to_ns  # noqa: E402
+
+JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+Q_HOME = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+@dataclass
+class Scenario:
+    name: str
+    input_hz: float
+    params: dict
+    topic: str = "reachable_space/polytope"
+    msg_type: type = ReachablePolytope
+    target: str = ""
+
+
+SCENARIOS = {
+    "ee100": Scenario("ee100", 100.0, {"rate": 0.0}, target="p99 latency <= 5 ms"),
+    "ee1k": Scenario("ee1k", 1000.0, {"rate": 100.0}, target="output steady 100 Hz"),
+    "arm": Scenario("arm", 100.0, {"rate": 0.0, "arm_envelope": True,
+                                   "arm_geometry": "segments", "publish.polytope": False},
+                    "reachable_space/polytopes", ReachablePolytopeArray, "output >= 30 Hz"),
+    "armbox": Scenario("armbox", 100.0, {"rate": 0.0, "arm_envelope": True,
+                                         "arm_geometry": "boxes", "publish.polytope": False},
+                       "reachable_space/polytopes", ReachablePolytopeArray, "(reported)"),
+}
+
+
+def state_at(t: float) -> tuple[list[float], list[float]]:
+    """A smooth motion around Q_HOME: q = q0 + 0.3 sin(w t + phi_i)."""
+    w = 2 * math.pi * 0.2
+    phase = np.arange(7) * 0.7
+    q = Q_HOME + 0.3 * np.sin(w * t + phase)
+    dq = 0.3 * w * np.cos(w * t + phase)
+    return q.tolist(), dq.tolist()
+
+
+def _param_text(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process [s] from /proc/<pid>/stat (fields 14 and 15)."""
+    text = Path(f"/proc/{pid}/stat").read_text()
+    fields = text[text.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+@dataclass
+class Measurement:
+    published: int = 0
+    latencies_ms: list[float] = field(default_factory=list)
+    arrivals: list[float] = field(default_factory=list)
+    cpu_percent: float = 0.0
+    duration: float = 0.0
+    offline_ms: list[float] = field(default_factory=list)
+
+
+def run_scenario(sc: Scenario, duration: float) -> Measurement:
+    args = [sys.executable, "-m", "reachable_space_ros.ros.node", "--ros-args"]
+    for k, v in sc.params.items():
+        args += ["-p", f"{k}:={_param_text(v)}"]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = rclpy.create_node("bench_node_latency", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    sent: dict[int, int] = {}   # stamp -> publish time (monotonic ns)
+    m = Measurement()
+    measuring = threading.Event()
+    lock = threading.Lock()
+
+    def on_result(msg) -> None:
+        now = time.monotonic_ns()
+        stamp = stamp_to_ns(msg.header.stamp)
+        with lock:
+            t_pub = sent.get(stamp)
+        if t_pub is not None and measuring.is_set():
+            m.latencies_ms.append((now - t_pub) * 1e-6)
+            m.arrivals.append(now * 1e-9)
+
+    node.create_subscription(sc.msg_type, sc.topic, on_result,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(JointState, "joint_states",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        deadline = time.monotonic() + 60
+        while pub.get_subscription_count() == 0 or node.count_publishers(sc.topic) == 0:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"node did not start: {proc.stderr.read().decode()[-2000:]}")
+            time.sleep(0.05)
+        period = 1.0 / sc.input_hz
+        t0 = time.monotonic()
+        warmup = 1.0
+        cpu0 = wall0 = None
+        k = 0
+        while True:
+            t_next = t0 + k * period
+            now = time.monotonic()
+            if t_next > now:
+                time.sleep(t_next - now)
+            elapsed = time.monotonic() - t0
+            if cpu0 is None and elapsed >= warmup:
+                measuring.set()
+                cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+            if elapsed >= warmup + duration:
+                break
+            q, dq = state_at(elapsed)
+            stamp = time.time_ns()
+            msg = joint_state_msg(JOINTS, q, dq, stamp)
+            with lock:
+                sent[stamp] = time.monotonic_ns()
+            pub.publish(msg)
+            if measuring.is_set():
+                m.published += 1
+            k += 1
+        time.sleep(0.3)  # results in flight
+        measuring.clear()
+        m.duration = time.monotonic() - wall0
+        m.cpu_percent = 100.0 * (cpu_seconds(proc.pid) - cpu0) / m.duration
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=5)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    # reference in the same run: the offline engine on the same kind of states
+    engine = ReachableSpaceEngine(NodeConfig.from_params(sc.params))
+    for i in range(60):
+        q, dq = state_at(i * 0.01)
+        t = time.perf_counter()
+        engine.process(JOINTS, q, dq, i + 1)
+        m.offline_ms.append((time.perf_counter() - t) * 1e3)
+    return m
+
+
+def pct(values, p) -> float:
+    return float(np.percentile(values, p)) if len(values) else float("nan")
+
+
+def report(sc: Scenario, m: Measurement) -> str:
+    n_out = len(m.latencies_ms)
+    out_hz = n_out / m.duration if m.duration else 0.0
+    gaps = np.diff(m.arrivals) * 1e3 if n_out > 1 else np.array([])
+    off50, off99 = pct(m.offline_ms, 50), pct(m.offline_ms, 99)
+    lat50, lat99 = pct(m.latencies_ms, 50), pct(m.latencies_ms, 99)
+    return (f"| {sc.name} | {sc.input_hz:g} | {sc.params.get('rate', 0.0):g} | "
+            f"{m.published / m.duration:.0f} | {out_hz:.1f} | {lat50:.2f} | {lat99:.2f} | "
+            f"{pct(gaps, 50):.1f} / {pct(gaps, 99):.1f} | {m.cpu_percent:.0f} | "
+            f"{off50:.2f} / {off99:.2f} | {lat99 / off99:.2f} | {sc.target} |")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per "
+                        "scenario (after 1 s warm-up)")
+    parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
+    args = parser.parse_args()
+    sys.setswitchinterval(0.0005)  # the receiving thread must not wait for the GIL
+    names = [n.strip() for n in args.only.split(",") if n.strip()]
+    rows = []
+    for name in names:
+        sc = SCENARIOS[name]
+        print(f"running {name} ({args.duration:g} s) ...", file=sys.stderr, flush=True)
+        rows.append(report(sc, run_scenario(sc, args.duration)))
+    print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
+          f"{args.duration:g} --only {','.join(names)}")
+    print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
+    print("| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
+          "| gap p50 / p99 ms | node CPU % | offline compute p50 / p99 ms | p99 ratio node/offline "
+          "| target |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for row in rows:
+        print(row)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

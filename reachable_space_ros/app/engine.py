@@ -1,0 +1,298 @@
+"""ReachableSpaceEngine: the node's computation without ROS, shared with the offline replay.
+
+API (pure Python, no rclpy; one engine per robot, not thread-safe: callers serialise ``compute``
+and ``update``):
+
+- ``ReachableSpaceEngine(config, robot=None, *, urdf_xml=None)``: the robot comes from ``robot``,
+  else ``urdf_xml`` (robot_description), else ``config.robot_urdf_path``, else the Panda.
+  Raises ``EngineError`` (or core ``ModelError``) when the model or the frames are unusable.
+- ``engine.read(names, position, velocity, stamp_ns) -> JointReading``: validates one joint state
+  (app.joint_input) and rejects stamps going backwards; counts problems in ``engine.counters``.
+- ``engine.compute(q, dq, stamp_ns, notes="") -> TickResult``: every polytope of one state:
+  the end effector first, then one envelope per ``envelope_links`` entry, then the arm envelope;
+  ``cube`` holds the cube baseline when ``cube.publish``. Never raises on numeric trouble.
+- ``engine.process(names, position, velocity, stamp_ns) -> TickResult | None``: read + compute.
+- ``engine.set_environment_planes(planes | None)``: the latest EnvironmentPlanes (replaces the
+  previous set); combined with the static ``planes`` parameter (eq. 8-10).
+- ``engine.update(new_config)``: applies the run-time parameters (horizon, tolerance, time limit,
+  payload, planes, limit margin, cube limits); raises ``EngineError`` if a read-only one changed.
+
+``envelope_links`` entries: ``"link"`` is the envelope of that link's collision boxes (eq. 12-13;
+one box: kind "box", several: their hull, kind "arm" named after the link), ``"frame_a:frame_b"``
+is the segment between two frame origins (eq. 11, kind "segment").
+
+``arm_envelope`` adds the whole-arm envelope (kind "arm", frame "arm"): the hull of the
+``envelope_links`` geometry, else of ``arm_geometry``: "boxes" (every moving link's collision
+boxes) or "segments" (the chain of joint origins to the end effector).
+
+``base_frame`` other than the URDF root must be rigidly fixed to it; polytopes are then expressed
+in it (x' = R^T (x - p), normals n' = R^T n, offsets d' = d - n.p) and planes given in it are
+moved to the root frame before the computation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from reachable_space_ros.core.cube import CartesianLimits
+from reachable_space_ros.core.link_envelope import LinkSpec, Segment
+from reachable_space_ros.core.planes import Planes
+from reachable_space_ros.core.polytope import Polytope, Status
+from reachable_space_ros.core.reachable_space import (OptionsError, ReachableSpaceComputer,
+                                                      ReachableSpaceOptions)
+from reachable_space_ros.core.robot_model import ModelError, RobotModel
+
+from .config import RUNTIME_PARAMETERS, ConfigError, NodeConfig
+from .joint_input import STAMP_BACKWARDS, JointReading, StampMonitor, read_joint_state
+
+
+class EngineError(ValueError):
+    """The configuration does not fit the robot model (unknown frame, read-only change, ...)."""
+
+
+@dataclass
+class TickResult:
+    """Every polytope computed from one joint state."""
+
+    stamp_ns: int
+    polytopes: list[Polytope]      # [end effector, envelopes..., arm]
+    cube: Polytope | None = None   # cube baseline C_x of the end effector (cube.publish)
+    compute_ms: float = 0.0
+
+    @property
+    def ee(self) -> Polytope:
+        return self.polytopes[0]
+
+
+@dataclass(frozen=True)
+class _Envelope:
+    name: str
+    links: tuple[LinkSpec, ...]
+
+
+@dataclass(frozen=True)
+class _RigidTransform:
+    """Pose (R, p) of the output base frame in the model root frame."""
+
+    R: np.ndarray
+    p: np.ndarray
+
+    def polytope(self, poly: Polytope, base_frame: str) -> Polytope:
+        """``poly`` expressed in the output base frame (see module docstring)."""
+        R, p = self.R, self.p
+
+        def pts(a):
+            a = np.asarray(a, float)
+            return (a.reshape(-1, 3) - p) @ R if a.size else a.reshape(-1, 3)
+
+        normals = np.asarray(poly.normals, float).reshape(-1, 3)
+        return dataclasses.replace(
+            poly, vertices=pts(poly.vertices), normals=normals @ R,
+            offsets=np.asarray(poly.offsets, float) - normals @ p,
+            current_position=pts(poly.current_position)[0],
+            free_position=pts(poly.free_position)[0], base_frame=base_frame)
+
+    def planes_to_root(self, planes: Planes) -> Planes:
+        """a'.x' <= b' with x' = R^T (x - p)  ->  (R a').x <= b' + (R a').p."""
+        A = planes.A @ self.R.T
+        return Planes(A, planes.b + A @ self.p)
+
+
+def build_robot(config: NodeConfig, urdf_xml: str | None = None) -> RobotModel:
+    """The robot model the configuration asks for (ModelError when unusable)."""
+    kw = dict(tip_frame=config.end_effector_frame,
+              locked_joints=list(config.robot_locked_joints) or None,
+              payload=config.payload())
+    if urdf_xml is not None:
+        return RobotModel.from_urdf(urdf_xml=urdf_xml, **kw)
+    if config.robot_urdf_path:
+        return RobotModel.from_urdf(config.robot_urdf_path, **kw)
+    return RobotModel.panda(**kw)
+
+
+class ReachableSpaceEngine:
+    """Planes state + one tick -> polytopes (see the module docstring)."""
+
+    def __init__(self, config: NodeConfig, robot: RobotModel | None = None, *,
+                 urdf_xml: str | None = None, warm_up: bool = True) -> None:
+        self.config = config
+        self.robot = robot if robot is not None else build_robot(config, urdf_xml)
+        self.base_frame, self._transform = self._resolve_base_frame(config.base_frame)
+        self._envelopes = self._resolve_envelopes(config.envelope_links)
+        self._arm_links = self._resolve_arm(config)
+        self.dynamic_planes: Planes | None = None
+        self.stamps = StampMonitor()
+        self.counters: Counter[str] = Counter()
+        self._apply(config)
+        if warm_up:  # the first computation pays one-off costs (imports, allocations)
+            q0 = self.robot.neutral()
+            self.compute(q0, np.zeros(self.robot.n), 0)
+            self.counters.clear()
+
+    # ------------------------------------------------------------------ setup
+    def _resolve_base_frame(self, name: str) -> tuple[str, _RigidTransform | None]:
+        root = self.robot.base_frame
+        if not name or name == root:
+            return root, None
+        model = self.robot.model
+        if not model.existFrame(name):
+            raise EngineError(f"base_frame {name!r} is not a frame of the robot model")
+        frame = model.frames[model.getFrameId(name)]
+        if frame.parentJoint != 0:
+            raise EngineError(f"base_frame {name!r} moves with joint "
+                              f"{model.names[frame.parentJoint]!r}: it must be fixed to {root!r}")
+        root_pose = model.frames[model.getFrameId(root)].placement
+        pose = root_pose.inverse() * frame.placement
+        return name, _RigidTransform(np.array(pose.rotation), np.array(pose.translation))
+
+    def _resolve_envelopes(self, entries: Sequence[str]) -> tuple[_Envelope, ...]:
+        frames = set(self.robot.frame_names())
+        boxes = self.robot.link_boxes() if any(":" not in e for e in entries) else ()
+        out = []
+        for entry in entries:
+            if ":" in entry:
+                a, b = entry.split(":", 1)
+                for f in (a, b):
+                    if f not in frames:
+                        raise EngineError(f"envelope_links {entry!r}: no frame {f!r}")
+                out.append(_Envelope(entry, (Segment(entry, a, b),)))
+                continue
+            if entry not in frames:
+                raise EngineError(f"envelope_links: {entry!r} is not a link of the robot model")
+            mine = tuple(b for b in boxes if b.frame == entry)
+            if not mine:
+                raise EngineError(f"envelope_links: link {entry!r} has no collision geometry; "
+                                  "use 'frame_a:frame_b' for a segment envelope")
+            out.append(_Envelope(entry, mine))
+        return tuple(out)
+
+    def _resolve_arm(self, config: NodeConfig) -> list[LinkSpec] | None:
+        """Links of the whole-arm envelope: envelope_links', else by arm_geometry (None: the
+        core's default, every moving link's collision boxes)."""
+        if config.envelope_links:
+            return [link for env in self._envelopes for link in env.links]
+        if config.arm_geometry == "boxes":
+            return None
+        model = self.robot.model
+        chain = [name for name in self.robot.joint_names if model.existFrame(name)]
+        chain.append(self.robot.tip_frame)
+        return [Segment(f"{a}:{b}", a, b) for a, b in zip(chain, chain[1:])]
+
+    def _apply(self, config: NodeConfig) -> None:
+        """Build the computer and options of the run-time parameters of ``config``."""
+        try:
+            self._options = ReachableSpaceOptions(
+                horizon=config.horizon, tolerance=config.tolerance, backend=config.backend,
+                planes=None, time_limit=config.time_limit or None)
+            self._cube_limits = CartesianLimits(v_max=config.cube_max_velocity,
+                                                a_max=config.cube_max_acceleration)
+        except (OptionsError, ValueError) as exc:
+            raise ConfigError(str(exc)) from exc
+        payload_key = (config.payload_mass, config.payload_com, config.payload_inertia)
+        if payload_key != getattr(self, "_payload_key", None):
+            if hasattr(self, "_payload_key"):  # at construction build_robot set it already
+                self.robot = self.robot.with_payload(config.payload())
+            self._computer = ReachableSpaceComputer(self.robot, self._options)
+            self._payload_key = payload_key
+        self._static_planes = config.static_planes()
+        self.config = config
+
+    def update(self, config: NodeConfig) -> None:
+        """Apply a run-time parameter change (validated NodeConfig)."""
+        changed = self.config.changed(config)
+        fixed = sorted(changed - RUNTIME_PARAMETERS)
+        if fixed:
+            raise EngineError(f"read-only parameters cannot change at run time: {fixed}")
+        self._apply(config)
+
+    # ------------------------------------------------------------------ planes
+    def set_environment_planes(self, planes: Planes | None) -> None:
+        """The latest environment_planes set, in the output base frame (None clears it)."""
+        self.dynamic_planes = planes if planes is not None and len(planes) else None
+
+    def planes(self) -> Planes | None:
+        """Static + dynamic planes in the model root frame (what the computation uses)."""
+        sets = [p for p in (self._static_planes, self.dynamic_planes) if p is not None]
+        if not sets:
+            return None
+        if self._transform is not None:
+            sets = [self._transform.planes_to_root(p) for p in sets]
+        return Planes(np.vstack([p.A for p in sets]), np.concatenate([p.b for p in sets]))
+
+    @property
+    def active_plane_count(self) -> int:
+        p = self.planes()
+        return 0 if p is None else len(p)
+
+    # ------------------------------------------------------------------ ticks
+    def read(self, names: Sequence[str], position: Sequence[float],
+             velocity: Sequence[float], stamp_ns: int) -> JointReading:
+        """Validate one joint state (module docstring of app.joint_input); counts the outcome."""
+        reading = read_joint_state(names, position, velocity, self.robot.joint_names,
+                                   self.robot.limits, self.config.joint_limit_margin)
+        if reading.ok:
+            why = self.stamps.check(stamp_ns)
+            if why is not None:
+                reading = JointReading(problem=STAMP_BACKWARDS, reason=why)
+        self.counters["received"] += 1
+        if not reading.ok:
+            self.counters[f"rejected {reading.problem}"] += 1
+        for note in reading.notes:
+            self.counters[f"corrected {note}"] += 1
+        return reading
+
+    def compute(self, q: np.ndarray, dq: np.ndarray, stamp_ns: int, notes: str = ""
+                ) -> TickResult:
+        """Every polytope at (q, dq); ``notes`` (input corrections) are added to status messages."""
+        t0 = time.perf_counter()
+        opts = self._options.replace(planes=self.planes())
+        comp = self._computer
+        polys = [comp.compute(q, dq, options=opts)]
+        for env in self._envelopes:
+            if len(env.links) == 1:
+                polys.append(comp.compute_link(q, dq, env.links[0], options=opts))
+                polys[-1].frame = env.name
+            else:
+                polys.append(comp.compute_arm(q, dq, links=env.links, options=opts,
+                                              name=env.name))
+        if self.config.arm_envelope:
+            polys.append(comp.compute_arm(q, dq, links=self._arm_links, options=opts,
+                                          name="arm"))
+        cube = (comp.compute_cube(q, dq, limits=self._cube_limits, options=opts)
+                if self.config.cube_publish else None)
+        polys = [self._finish(p, notes) for p in polys]
+        cube = self._finish(cube, "") if cube is not None else None
+        self.counters["computed"] += 1
+        self.counters[f"status {polys[0].status.name}"] += 1
+        return TickResult(stamp_ns, polys, cube, (time.perf_counter() - t0) * 1e3)
+
+    def process(self, names: Sequence[str], position: Sequence[float],
+                velocity: Sequence[float], stamp_ns: int) -> TickResult | None:
+        """read + compute; None when the state is rejected (see ``counters``)."""
+        reading = self.read(names, position, velocity, stamp_ns)
+        if not reading.ok:
+            return None
+        return self.compute(reading.q, reading.dq, stamp_ns, reading.note_text)
+
+    def _finish(self, p: Polytope, notes: str) -> Polytope:
+        """Express in the output base frame, add input notes, and never let a NaN through."""
+        if self._transform is not None:
+            p = self._transform.polytope(p, self.base_frame)
+        if p.status in (Status.OK, Status.DEGENERATE) and not _all_finite(p):
+            p = Polytope(status=Status.FAILED, status_message="non-finite numbers in the result",
+                         frame=p.frame, base_frame=p.base_frame, kind=p.kind, horizon=p.horizon,
+                         tolerance=p.tolerance, compute_ms=p.compute_ms)
+        if notes:
+            p.status_message = f"{p.status_message}; {notes}" if p.status_message else notes
+        return p
+
+
+def _all_finite(p: Polytope) -> bool:
+    arrays = (p.vertices, p.normals, p.offsets, p.current_position, p.free_position)
+    return (all(np.isfinite(np.asarray(a, float)).all() for a in arrays)
+            and bool(np.isfinite(p.volume)) and bool(np.isfinite(p.max_gap)))

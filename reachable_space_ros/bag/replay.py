@@ -1,0 +1,369 @@
+"""Offline replay: a recorded bag in, the node's outputs (+ TF for Foxglove) out, as MCAP.
+
+The computation is the node's own, not a copy of it: `app.config.NodeConfig` from the params
+files, `app.engine.ReachableSpaceEngine.read/compute` for every joint state, `app.tick_policy`
+deciding which states are computed, `ros.messages` / `ros.markers` building the messages. Time
+is the bag's log time; the replay consumer is never busy, so
+
+- `rate == 0` (the default): every valid joint state is computed (the live node drops states
+  only while it is still computing the previous one);
+- `rate > 0`: the policy's tick grid runs on the bag clock; a tick takes the newest valid state
+  (offer + take at each state's log time, so a tick fires at the first state at/after its time).
+
+Planes messages are applied in log-time order exactly as the node applies them (planes with a
+zero or non-finite normal rejected, sets in another frame than the base frame ignored).
+
+The output bag holds the input topics byte for byte (same QoS and type hashes), then
+`/reachable_space/polytope`, `/reachable_space/polytopes`, `/reachable_space/markers`, and `/tf`
+(every movable link, at every valid joint state) + `/tf_static` (fixed links) from Pinocchio
+forward kinematics, rooted at the URDF root link, with the node's frame_prefix, so Foxglove
+draws the markers on the robot. Malformed input is reported and skipped, never fatal; counts are
+verified by reading the output back with both rosbags and mcap.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence, TextIO
+
+import numpy as np
+import pinocchio as pin
+
+from reachable_space_ros.app.config import NodeConfig
+from reachable_space_ros.app.engine import ReachableSpaceEngine, TickResult
+from reachable_space_ros.app.tick_policy import TickPolicy
+from reachable_space_ros.core.planes import Planes
+from reachable_space_ros.core.robot_model import RobotModel
+
+from .bagio import BagError, BagWriter, metadata, qos_from_rclpy, read_bag, topics
+from .typestore import (MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE, POLYTOPE_TYPE, TF_TYPE,
+                        typestore)
+from .verify import cross_read
+
+POLYTOPE_TOPIC = "/reachable_space/polytope"
+POLYTOPES_TOPIC = "/reachable_space/polytopes"
+MARKERS_TOPIC = "/reachable_space/markers"
+TF_TOPIC = "/tf"
+TF_STATIC_TOPIC = "/tf_static"
+
+
+def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
+    """NodeConfig from ROS params files, later files overriding earlier ones (like several
+    `--params-file`): a parameter a later file sets to a non-default value wins."""
+    config = NodeConfig()
+    default = NodeConfig()
+    for path in params:
+        layer = NodeConfig.from_yaml(path)
+        changes = {name: layer.to_params()[name] for name in default.changed(layer)}
+        config = config.with_params(changes)
+    return config
+
+
+# ----------------------------------------------------------------------------- TF
+@dataclass(frozen=True)
+class _Link:
+    name: str
+    parent: str
+    frame_id: int
+    parent_id: int
+    static: bool
+
+
+def _parent_body(model: pin.Model, fid: int) -> int:
+    """Index of the nearest BODY frame above frame `fid` (the root link at worst).
+
+    Follows `parentFrame`; a reduced model can leave a frame whose parentFrame is itself (locked
+    joints), then the nearest earlier BODY frame on the same joint is its parent.
+    """
+    seen, current = {fid}, model.frames[fid].parentFrame
+    while True:
+        frame = model.frames[current]
+        if frame.type == pin.FrameType.BODY or current == 0:
+            return current
+        if current in seen or frame.parentFrame == current:
+            joint = frame.parentJoint
+            earlier = [i for i in range(current - 1, 0, -1)
+                       if model.frames[i].type == pin.FrameType.BODY
+                       and model.frames[i].parentJoint == joint]
+            return earlier[0] if earlier else 1
+        seen.add(current)
+        current = frame.parentFrame
+
+
+class LinkTree:
+    """The robot's links (URDF BODY frames) as a TF tree from Pinocchio forward kinematics.
+
+    Each link's transform is relative to its parent link; a link whose transform involves no
+    controlled joint is static (/tf_static). The root is the URDF root link (the base frame).
+    """
+
+    def __init__(self, robot: RobotModel, prefix: str = "") -> None:
+        self.robot, self.prefix = robot, prefix
+        model = robot.model
+        self._data = model.createData()
+        links = []
+        for fid, frame in enumerate(model.frames):
+            if frame.type != pin.FrameType.BODY or frame.name == robot.base_frame:
+                continue
+            parent = _parent_body(model, fid)
+            pframe = model.frames[parent]
+            links.append(_Link(frame.name, pframe.name, fid, parent,
+                               static=frame.parentJoint == pframe.parentJoint))
+        self.links = links
+        self._tip = model.getFrameId(robot.tip_frame)
+
+    def transforms(self, q: np.ndarray, static: bool) -> list[tuple[str, str, pin.SE3]]:
+        """(parent, child, parent_T_child) of the static or the moving links at q."""
+        model, data = self.robot.model, self._data
+        pin.framesForwardKinematics(model, data, np.asarray(q, float))
+        out = []
+        for link in self.links:
+            if link.static == static:
+                rel = data.oMf[link.parent_id].actInv(data.oMf[link.frame_id])
+                out.append((self.prefix + link.parent, self.prefix + link.name, rel))
+        if static and self.robot.tip_frame not in {l.name for l in self.links}:
+            # The tool frame (a fixed frame, not a link) so Foxglove can show it too.
+            tip = model.frames[self._tip]
+            parent = _parent_body(model, self._tip)
+            rel = data.oMf[parent].actInv(data.oMf[self._tip])
+            out.append((self.prefix + model.frames[parent].name, self.prefix + tip.name, rel))
+        return out
+
+    def message(self, q: np.ndarray, stamp_ns: int, static: bool):
+        """A rosbags tf2_msgs/TFMessage (tf2_msgs has no Python package in this environment)."""
+        store = typestore()
+        T = store.types
+        sec, nsec = divmod(int(max(stamp_ns, 0)), 1_000_000_000)
+        items = []
+        for parent, child, rel in self.transforms(q, static):
+            x, y, z, w = pin.Quaternion(rel.rotation).coeffs()
+            tx, ty, tz = rel.translation
+            items.append(T["geometry_msgs/msg/TransformStamped"](
+                header=T["std_msgs/msg/Header"](
+                    stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+                    frame_id=parent),
+                child_frame_id=child,
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=float(tx), y=float(ty), z=float(tz)),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=float(x), y=float(y), z=float(z),
+                                                               w=float(w)))))
+        return store.serialize_cdr(T[TF_TYPE](transforms=items), TF_TYPE)
+
+
+# ----------------------------------------------------------------------------- summary
+@dataclass
+class ReplaySummary:
+    """What a replay read, computed and wrote."""
+
+    input_counts: Counter = field(default_factory=Counter)
+    output_counts: Counter = field(default_factory=Counter)
+    statuses: Counter = field(default_factory=Counter)
+    rejected: Counter = field(default_factory=Counter)   # reason key -> count
+    reports: list[str] = field(default_factory=list)      # first reports, human readable
+    polytopes: int = 0
+    dropped: int = 0
+    volumes: list[float] = field(default_factory=list)   # end-effector volume per computed tick
+    seconds: float = 0.0
+    max_reports: int = 50
+
+    def report(self, key: str, text: str) -> None:
+        self.rejected[key] += 1
+        if len(self.reports) < self.max_reports:
+            self.reports.append(text)
+
+    def lines(self) -> list[str]:
+        out = ["messages in: " + ", ".join(f"{t} {n}" for t, n in sorted(self.input_counts.items())),
+               f"polytopes out: {self.polytopes} (ticks dropped by the tick policy: {self.dropped})",
+               "statuses: " + (", ".join(f"{k} {v}" for k, v in sorted(self.statuses.items()))
+                               or "none"),
+               "rejected: " + (", ".join(f"{k} {v}" for k, v in sorted(self.rejected.items()))
+                               or "none"),
+               "messages out: " + ", ".join(f"{t} {n}" for t, n in sorted(self.output_counts.items())),
+               f"time: {self.seconds:.2f} s"]
+        return out
+
+
+class _Progress:
+    """A throttled progress bar on a text stream (stderr)."""
+
+    def __init__(self, total: int, out: TextIO | None, width: int = 30) -> None:
+        self.total, self.out, self.width = max(total, 1), out, width
+        self._last = 0.0
+
+    def update(self, done: int, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.out is None or (not force and now - self._last < 0.2):
+            return
+        self._last = now
+        frac = min(done / self.total, 1.0)
+        bar = "#" * int(frac * self.width)
+        self.out.write(f"\rreplay [{bar:<{self.width}}] {frac * 100:5.1f}% {done}/{self.total}")
+        self.out.flush()
+
+    def close(self, done: int) -> None:
+        self.update(done, force=True)
+        if self.out is not None:
+            self.out.write("\n")
+            self.out.flush()
+
+
+# ----------------------------------------------------------------------------- replay
+class _Replayer:
+    """Feeds one bag's messages to the engine the way the node does and writes the outputs."""
+
+    def __init__(self, config: NodeConfig, writer: BagWriter, joint_topic: str, planes_topic: str,
+                 summary: ReplaySummary) -> None:
+        from reachable_space_ros.ros import messages, qos
+
+        self.messages = messages
+        self.config = config
+        self.engine = ReachableSpaceEngine(config)
+        self.policy: TickPolicy = TickPolicy(config.rate)
+        self.writer, self.summary = writer, summary
+        self.joint_topic, self.planes_topic = joint_topic, planes_topic
+        self.frame_id = config.frame_id(self.engine.base_frame)
+        self.tree = LinkTree(self.engine.robot, config.frame_prefix)
+        out_qos = [qos_from_rclpy(qos.OUTPUT)]
+        self.conns = {
+            POLYTOPE_TOPIC: writer.add_topic(POLYTOPE_TOPIC, POLYTOPE_TYPE, out_qos),
+            POLYTOPES_TOPIC: writer.add_topic(POLYTOPES_TOPIC, POLYTOPE_ARRAY_TYPE, out_qos),
+            MARKERS_TOPIC: writer.add_topic(MARKERS_TOPIC, MARKER_ARRAY_TYPE,
+                                            [qos_from_rclpy(qos.MARKERS)]),
+            TF_TOPIC: writer.add_topic(TF_TOPIC, TF_TYPE, [qos_from_rclpy(qos.OUTPUT)]),
+            TF_STATIC_TOPIC: writer.add_topic(TF_STATIC_TOPIC, TF_TYPE,
+                                              [qos_from_rclpy(qos.LATCHED)]),
+        }
+        self._namespaces: set[str] = set()
+        self._static_written = False
+
+    def _write(self, topic: str, timestamp: int, data: bytes) -> None:
+        self.writer.write(self.conns[topic], timestamp, data)
+        self.summary.output_counts[topic] += 1
+
+    def joint_state(self, timestamp: int, data: bytes) -> None:
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception as exc:  # corrupt bytes: report, never fatal
+            self.summary.report("undecodable", f"t={timestamp}: joint state not decodable: {exc}")
+            return
+        names, position, velocity, stamp_ns = self.messages.joint_state_fields(msg)
+        reading = self.engine.read(names, position, velocity, stamp_ns)
+        if not reading.ok:
+            self.summary.report(reading.problem, f"t={timestamp}: joint state ignored: "
+                                                 f"{reading.reason}")
+            return
+        if not self._static_written:
+            self._write(TF_STATIC_TOPIC, timestamp, self.tree.message(reading.q, stamp_ns, True))
+            self._static_written = True
+        self._write(TF_TOPIC, timestamp, self.tree.message(reading.q, stamp_ns, False))
+        self.policy.offer((reading, stamp_ns))
+        due = self.policy.take(timestamp * 1e-9)
+        if due is not None:
+            self._compute(timestamp, *due)
+
+    def _compute(self, timestamp: int, reading, stamp_ns: int) -> None:
+        from rclpy.serialization import serialize_message
+
+        from reachable_space_ros.ros.markers import (MarkerStyle, build_marker_array,
+                                                     marker_namespace)
+
+        result: TickResult = self.engine.compute(reading.q, reading.dq, stamp_ns,
+                                                 notes=reading.note_text)
+        cfg, fid = self.config, self.frame_id
+        self.summary.polytopes += 1
+        self.summary.statuses[result.ee.status.name] += 1
+        self.summary.volumes.append(float(result.ee.volume))
+        if cfg.publish_polytope:
+            self._write(POLYTOPE_TOPIC, timestamp,
+                        serialize_message(self.messages.polytope_to_msg(result.ee, stamp_ns, fid)))
+        if cfg.publish_polytopes:
+            self._write(POLYTOPES_TOPIC, timestamp, serialize_message(
+                self.messages.polytopes_to_array_msg(result.polytopes, stamp_ns, fid)))
+        if cfg.publish_markers:
+            items = [(p, MarkerStyle.from_config(cfg, "ee" if i == 0 else "envelope"))
+                     for i, p in enumerate(result.polytopes)]
+            if result.cube is not None:
+                items.append((result.cube, MarkerStyle.from_config(cfg, "cube")))
+            namespaces = {marker_namespace(p) for p, _ in items}
+            stale, self._namespaces = self._namespaces - namespaces, namespaces
+            self._write(MARKERS_TOPIC, timestamp, serialize_message(
+                build_marker_array(items, stamp_ns, fid, clear=stale)))
+
+    def planes(self, timestamp: int, data: bytes) -> None:
+        from rclpy.serialization import deserialize_message
+        from reachable_space_msgs.msg import EnvironmentPlanes
+
+        try:
+            msg = deserialize_message(data, EnvironmentPlanes)
+        except Exception as exc:
+            self.summary.report("undecodable", f"t={timestamp}: planes not decodable: {exc}")
+            return
+        reading = self.messages.planes_from_msg(msg)
+        for reason in reading.rejected:
+            self.summary.report("plane_rejected", f"t={timestamp}: environment plane rejected: "
+                                                  f"{reason}")
+        base = self.engine.base_frame
+        allowed = ("", base, self.config.frame_id(base))  # the node's rule (ros/node.py)
+        if reading.frame_id not in allowed:
+            self.summary.report("planes_frame", f"t={timestamp}: environment_planes in frame "
+                                                f"{reading.frame_id!r} ignored (base frame "
+                                                f"{allowed[2]!r})")
+            return
+        self.engine.set_environment_planes(Planes(reading.A, reading.b) if len(reading.b) else None)
+
+
+def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path | str] = (),
+           joint_topic: str = "/joint_states", planes_topic: str = "/environment_planes",
+           progress: TextIO | None = sys.stderr) -> ReplaySummary:
+    """Replay `input_bag` through the node's computation into the new MCAP bag `output_bag`."""
+    t0 = time.perf_counter()
+    config = load_config(params)
+    in_topics = topics(input_bag)
+    if not any(t.topic == joint_topic for t in in_topics):
+        raise BagError(f"{input_bag} has no {joint_topic} topic "
+                       f"(it has {', '.join(t.topic for t in in_topics)})")
+    reserved = {POLYTOPE_TOPIC, POLYTOPES_TOPIC, MARKERS_TOPIC, TF_TOPIC, TF_STATIC_TOPIC}
+    copied = [t for t in in_topics if t.topic not in reserved]
+    total = sum(t.count for t in copied)
+    summary = ReplaySummary()
+    bar = _Progress(total, progress)
+    with BagWriter(output_bag) as writer:
+        in_conns = {t.topic: writer.add_topic(t.topic, t.msgtype, t.qos, rihs01=t.rihs01)
+                    for t in copied}
+        replayer = _Replayer(config, writer, joint_topic, planes_topic, summary)
+        done = 0
+        for msg in read_bag(input_bag, [t.topic for t in copied]):
+            writer.write(in_conns[msg.topic], msg.timestamp, msg.data)
+            summary.input_counts[msg.topic] += 1
+            summary.output_counts[msg.topic] += 1
+            if msg.topic == joint_topic:
+                replayer.joint_state(msg.timestamp, msg.data)
+            elif msg.topic == planes_topic:
+                replayer.planes(msg.timestamp, msg.data)
+            done += 1
+            bar.update(done)
+        summary.dropped = replayer.policy.dropped
+        bar.close(done)
+    _check_counts(output_bag, summary, {t.topic: t.count for t in copied})
+    summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def _check_counts(output_bag: Path | str, summary: ReplaySummary, expected: dict[str, int]) -> None:
+    """No message lost: input counts = the bag's metadata, output = what was written (2 readers)."""
+    for topic, count in expected.items():
+        if summary.input_counts[topic] != count:
+            raise BagError(f"read {summary.input_counts[topic]} messages on {topic}, "
+                           f"the input bag's metadata says {count}")
+    read = cross_read(output_bag)
+    for topic, count in summary.output_counts.items():
+        if read.count(topic) != count:
+            raise BagError(f"wrote {count} messages on {topic}, read back {read.count(topic)}")
+    if metadata(output_bag)["message_count"] != sum(summary.output_counts.values()):
+        raise BagError("output metadata.yaml message_count differs from the messages written")

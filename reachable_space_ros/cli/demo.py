@@ -1,0 +1,215 @@
+"""`reachable-space demo`: the main job on the embedded default, end to end over real DDS.
+
+Starts `reachable_space_node` (the executable `ros2 run` would start) on the Panda, records every
+topic it publishes with `reachable-space record`, feeds it a bundled bag with `reachable-space
+play`, prints a live line once a second and, when the bag ends, stops everything and names the
+MCAP bag it wrote. All three are separate processes on a private DDS domain (localhost only).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live line, "
+        "record everything it publishes to MCAP")
+
+NODE_NAME = "reachable_space_node"
+POLYTOPE_TOPIC = "reachable_space/polytope"
+IGNORED_TOPICS = {"/rosout", "/parameter_events"}
+STARTUP_TIMEOUT_S = 60.0
+
+
+def _share_dir() -> Path:
+    """Installed share dir of the package, or the source tree for an editable install."""
+    source = Path(__file__).resolve().parents[2]
+    if (source / "package.xml").is_file():
+        return source
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("reachable_space_ros"))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    share = _share_dir()
+    parser.add_argument("--bag", type=Path, default=share / "bags" / "panda_free",
+                        help="bag to feed the node (default: the bundled free-motion bag)")
+    parser.add_argument("--params", type=Path, default=share / "config" / "panda.yaml",
+                        help="node parameters file (default: config/panda.yaml)")
+    parser.add_argument("-o", "--output", type=Path, default=None,
+                        help="bag directory to write (default: out/demo-<time>)")
+    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="stop after this many seconds even if the bag goes on")
+
+
+@dataclass
+class LiveStats:
+    """What the live line shows, from messages seen by the demo's own subscriber."""
+
+    started: float = field(default_factory=time.monotonic)
+    arrivals: deque = field(default_factory=lambda: deque(maxlen=200))   # receipt times
+    latencies: deque = field(default_factory=lambda: deque(maxlen=500))  # joint state -> polytope
+    sent: dict = field(default_factory=dict)                             # stamp -> receipt time
+    count: int = 0
+    volume: float = float("nan")
+    status: str = "-"
+
+    def line(self) -> str:
+        now = time.monotonic()
+        recent = [t for t in self.arrivals if now - t <= 1.0]
+        lat = sorted(self.latencies)
+        p50 = lat[len(lat) // 2] * 1e3 if lat else float("nan")
+        p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else float("nan")
+        return (f"[demo] {now - self.started:6.1f} s | {len(recent):5.1f} ticks/s | "
+                f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms | volume {self.volume * 1e6:9.1f} cm^3 | "
+                f"status {self.status} | polytopes {self.count}")
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "reachable_space_ros.cli.main", *args]
+
+
+def _node_command(params: Path) -> list[str]:
+    exe = Path(sys.prefix) / "lib" / "reachable_space_ros" / NODE_NAME
+    base = [str(exe)] if exe.is_file() else [sys.executable, "-m", "reachable_space_ros.ros.node"]
+    return [*base, "--ros-args", "--params-file", str(params)]
+
+
+def _stop(proc: subprocess.Popen | None, timeout: float = 15.0) -> int | None:
+    if proc is None or proc.poll() is not None:
+        return None if proc is None else proc.returncode
+    proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.wait()
+
+
+def run(args: argparse.Namespace) -> int:
+    from .main import CliError
+
+    if not (args.bag / "metadata.yaml").is_file():
+        raise CliError(f"no rosbag2 bag at {args.bag}")
+    if not args.params.is_file():
+        raise CliError(f"no parameters file at {args.params}")
+    output = args.output or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
+    if output.exists():
+        raise CliError(f"{output} exists; choose another --output")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(102, 215)))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.signals import SignalHandlerOptions
+    from reachable_space_msgs.msg import ReachablePolytope
+    from sensor_msgs.msg import JointState
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("reachable_space_demo", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stats = LiveStats()
+
+    def stamp_key(header) -> tuple[int, int]:
+        return (header.stamp.sec, header.stamp.nanosec)
+
+    def on_joint_state(msg: JointState) -> None:
+        stats.sent[stamp_key(msg.header)] = time.monotonic()
+        if len(stats.sent) > 5000:
+            stats.sent.pop(next(iter(stats.sent)))
+
+    def on_polytope(msg: ReachablePolytope) -> None:
+        now = time.monotonic()
+        stats.count += 1
+        stats.arrivals.append(now)
+        sent = stats.sent.get(stamp_key(msg.header))
+        if sent is not None:
+            stats.latencies.append(now - sent)
+        stats.volume = msg.volume
+        stats.status = {0: "OK", 1: "DEGENERATE", 2: "EMPTY", 3: "FAILED"}.get(msg.status, "?")
+
+    node.create_subscription(JointState, "joint_states", on_joint_state, qos_profile_sensor_data)
+    node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, on_polytope, 10)
+
+    procs: dict[str, subprocess.Popen] = {}
+    interrupted = False
+    try:
+        print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)
+        procs["node"] = subprocess.Popen(_node_command(args.params))
+        topics = _wait_for_publishers(node, executor, procs["node"])
+        print(f"[demo] recording {len(topics)} topics to {output}", flush=True)
+        procs["record"] = subprocess.Popen(_cli("record", "-o", str(output), "--topics", *topics),
+                                           stdout=subprocess.DEVNULL)
+        _spin_for(executor, 2.0)  # let the recorder discover and subscribe before data flows
+        print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
+        procs["play"] = subprocess.Popen(_cli("play", str(args.bag), "--rate", str(args.rate),
+                                              "--wait-for-subscribers", "10"),
+                                         stdout=subprocess.DEVNULL)
+        stats.started = time.monotonic()
+        next_line = stats.started + 1.0
+        while procs["play"].poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() >= next_line:
+                print(stats.line(), flush=True)
+                next_line += 1.0
+            if args.duration is not None and time.monotonic() - stats.started > args.duration:
+                _stop(procs["play"])
+            if procs["node"].poll() is not None:
+                raise RuntimeError(f"{NODE_NAME} exited with {procs['node'].returncode}")
+        _spin_for(executor, 1.0)  # the last ticks
+        print(stats.line(), flush=True)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        for name in ("play", "node", "record"):  # stop the recorder last: it keeps the node's final messages
+            _stop(procs.get(name))
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+    from ..bag.bagio import topics as bag_topics
+
+    if not (output / "metadata.yaml").is_file():
+        print(f"[demo] error: the recorder wrote no bag at {output}", file=sys.stderr)
+        return 1
+    summary = ", ".join(f"{t.name}: {t.count}" for t in bag_topics(output))
+    print(f"[demo] wrote {output.resolve()} ({summary})", flush=True)
+    if interrupted:
+        return 130
+    return 0 if stats.count > 0 else 1
+
+
+def _spin_for(executor, seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _wait_for_publishers(node, executor, proc: subprocess.Popen) -> list[str]:
+    """The node's own output topics, once it has advertised its polytope topic."""
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"{NODE_NAME} exited with {proc.returncode} during start-up")
+        executor.spin_once(timeout_sec=0.1)
+        names = {(n, ns) for n, ns in node.get_node_names_and_namespaces()}
+        for name, ns in names:
+            if name != NODE_NAME:
+                continue
+            pubs = [t for t, _ in node.get_publisher_names_and_types_by_node(name, ns)
+                    if t not in IGNORED_TOPICS]
+            if any(t.endswith(POLYTOPE_TOPIC) for t in pubs):
+                return sorted(pubs)
+    raise RuntimeError(f"{NODE_NAME} did not advertise {POLYTOPE_TOPIC} within {STARTUP_TIMEOUT_S} s")

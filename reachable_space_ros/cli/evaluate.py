@@ -1,0 +1,88 @@
+"""`reachable-space evaluate`: how far the polytope can be trusted (paper §3-4, Fig. 8-10).
+
+Random Panda configurations; for each horizon the polytope P_x and the datasheet cube C_x are
+compared with the nonlinear simulation of the vertex torques (metrics m1-m3), and the
+computation times are measured, also with 10..1000 random environment planes. Writes
+results.json, samples.csv, summary.csv, planes.csv and metrics.png, time_horizon.png,
+time_planes.png into --out, and prints the summary table.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from reachable_space_ros.cli.main import CliError
+
+HELP = "accuracy evaluation of the polytope against the nonlinear simulation (m1-m3, timings)"
+
+_DEFAULT_HORIZONS = "0.05,0.15,0.25,0.5,0.75,1.0,1.5,2.0"
+_DEFAULT_PLANES = "0,10,100,500,1000"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--configs", type=int, default=100, help="random configurations (100)")
+    parser.add_argument("--horizons", default=_DEFAULT_HORIZONS,
+                        help=f"comma-separated horizons t_h in s ({_DEFAULT_HORIZONS})")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    parser.add_argument("--out", default="evaluation", help="output directory (./evaluation)")
+    parser.add_argument("--workers", type=int, default=0, help="worker processes (0: one per CPU)")
+    parser.add_argument("--dt", type=float, default=0.005, help="simulation step in s (0.005)")
+    parser.add_argument("--tolerance", type=float, default=1e-3, help="ICHM tolerance in m (0.001)")
+    parser.add_argument("--limits", choices=("clamp", "none"), default="clamp",
+                        help="simulation joint limits: clamp = hardware limits (default), none")
+    parser.add_argument("--velocity-scale", type=float, default=0.0,
+                        help="initial dq uniform in scale*[dq_min, dq_max] (0: at rest)")
+    parser.add_argument("--inside-tol", type=float, default=1e-6,
+                        help="point-in-set tolerance in m (1e-6)")
+    parser.add_argument("--planes", default=_DEFAULT_PLANES,
+                        help=f"plane counts of the timing sweep ({_DEFAULT_PLANES}; 'none': skip)")
+    parser.add_argument("--timing-configs", type=int, default=None,
+                        help="configurations that get the plane sweep (default: all)")
+    parser.add_argument("--backend", default="native", help="LP backend (native)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _settings(args: argparse.Namespace):
+    from reachable_space_ros.evaluation.evaluate import (
+        EvaluationError, EvaluationSettings, counts_from_text, horizons_from_text)
+
+    try:
+        return EvaluationSettings(
+            configs=args.configs, horizons=horizons_from_text(args.horizons), seed=args.seed,
+            dt=args.dt, tolerance=args.tolerance, limits=args.limits,
+            velocity_scale=args.velocity_scale, inside_tolerance=args.inside_tol,
+            plane_counts=counts_from_text(args.planes), timing_configs=args.timing_configs,
+            backend=args.backend, workers=args.workers)
+    except EvaluationError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = _settings(args)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out} exists and is not a directory")
+    from reachable_space_ros.core.reachable_space import KNOWN_BACKENDS
+    if settings.backend not in KNOWN_BACKENDS:
+        raise CliError(f"unknown backend {settings.backend!r}; known: {', '.join(KNOWN_BACKENDS)}")
+    from reachable_space_ros.evaluation import report
+    from reachable_space_ros.evaluation.evaluate import run_evaluation, settings_summary
+    from reachable_space_ros.evaluation.progress import ProgressBar
+
+    for line in settings_summary(settings):
+        print(line, file=sys.stderr)
+    bar = None if args.quiet else ProgressBar(settings.configs, "configurations")
+    result = run_evaluation(settings, progress=(lambda done, total: bar.update()) if bar else None)
+    if bar:
+        bar.close()
+    data = result.to_dict()
+    files = report.write_outputs(data, out, plots=not args.no_plots)
+    print(report.markdown_table(report.summarize(data)))
+    excluded = sum(1 for s in result.samples if s.status != "OK")
+    print(f"\n{len(result.samples)} samples ({excluded} without metrics), wall time "
+          f"{result.wall_time_s:.1f} s with {result.workers} worker(s)")
+    for kind, path in files.items():
+        print(f"{kind}: {path}")
+    return 0

@@ -1,0 +1,170 @@
+"""`reachable-space polytope`: compute reachable-space polytopes offline and print them.
+
+Examples::
+
+    reachable-space polytope --q 0,0,0,-1.57,0,1.88,0 --horizon 0.15
+    reachable-space polytope --plane 0,0,-1,-0.5 --json
+    reachable-space polytope --configs states.json --json     # [{"q": [...], "dq": [...]}, ...]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from reachable_space_ros.cli.main import CliError
+
+HELP = "compute the reachable-space polytope of a robot state and print it"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--q", help="joint positions, comma separated (default: mid-range)")
+    parser.add_argument("--dq", help="joint velocities, comma separated (default: zeros)")
+    parser.add_argument("--horizon", type=float, default=0.15, help="horizon t_h in s (0.15)")
+    parser.add_argument("--tolerance", type=float, default=1e-3,
+                        help="ICHM tolerance delta in m (0.001)")
+    parser.add_argument("--frame", help="frame whose reachable space is computed (default: tip)")
+    parser.add_argument("--urdf", help="URDF file (default: the example-robot-data Panda)")
+    parser.add_argument("--tip-frame", default="panda_hand_tcp",
+                        help="tip of the controlled chain (panda_hand_tcp)")
+    parser.add_argument("--payload-mass", type=float, default=0.0, help="payload mass in kg")
+    parser.add_argument("--payload-com", help="payload centre of mass x,y,z in the tip frame (m)")
+    parser.add_argument("--plane", action="append", default=[], metavar="A,B,C,D",
+                        help="environment half-space a x + b y + c z <= d (repeatable)")
+    parser.add_argument("--configs", metavar="FILE",
+                        help='JSON list of {"q": [...], "dq": [...]} states, computed in one run')
+    parser.add_argument("--backend", default="native", help="LP backend (native, highs, ...)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def _floats(text: str, what: str, size: int | None = None) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")], dtype=float)
+    except ValueError:
+        raise CliError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if size is not None and values.size != size:
+        raise CliError(f"{what} needs {size} values, got {values.size}")
+    if not np.isfinite(values).all():
+        raise CliError(f"{what} must be finite, got {text!r}")
+    return values
+
+
+def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    if args.configs:
+        if args.q or args.dq:
+            raise CliError("give either --configs or --q/--dq, not both")
+        try:
+            with open(args.configs, encoding="utf-8") as fh:
+                items = json.load(fh)
+        except OSError as exc:
+            raise CliError(f"cannot read {args.configs}: {exc.strerror}") from None
+        except json.JSONDecodeError as exc:
+            raise CliError(f"{args.configs} is not valid JSON: {exc.msg} (line {exc.lineno})") from None
+        if not isinstance(items, list) or not items:
+            raise CliError(f"{args.configs} must hold a non-empty JSON list of states")
+        states = []
+        for i, item in enumerate(items):
+            if not isinstance(item, dict) or "q" not in item:
+                raise CliError(f"state {i} in {args.configs} needs a \"q\" list")
+            try:
+                q = np.asarray(item["q"], dtype=float).reshape(-1)
+                dq = np.asarray(item.get("dq", np.zeros(n)), dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise CliError(f"state {i} in {args.configs}: q/dq must be lists of numbers") from None
+            if q.size != n or dq.size != n:
+                raise CliError(f"state {i} in {args.configs}: q and dq need {n} values")
+            states.append((q, dq))
+        return states
+    q = _floats(args.q, "--q", n) if args.q else default_q
+    dq = _floats(args.dq, "--dq", n) if args.dq else np.zeros(n)
+    return [(q, dq)]
+
+
+def _build(args):
+    from reachable_space_ros.core import (ModelError, OptionsError, Payload, Planes, PlaneError,
+                                          ReachableSpaceComputer, ReachableSpaceOptions,
+                                          RobotModel)
+    try:
+        payload = None
+        if args.payload_mass or args.payload_com:
+            com = _floats(args.payload_com, "--payload-com", 3) if args.payload_com else (0, 0, 0)
+            payload = Payload(mass=args.payload_mass, com=com)
+        if args.urdf:
+            robot = RobotModel.from_urdf(args.urdf, tip_frame=args.tip_frame, payload=payload)
+        else:
+            robot = RobotModel.panda(tip_frame=args.tip_frame, payload=payload)
+        planes = None
+        if args.plane:
+            planes = Planes.from_rows([_floats(p, "--plane", 4) for p in args.plane])
+        options = ReachableSpaceOptions(horizon=args.horizon, tolerance=args.tolerance,
+                                        backend=args.backend, planes=planes, warm_start=False)
+    except (ModelError, OptionsError, PlaneError) as exc:
+        raise CliError(str(exc)) from None
+    frame = args.frame or robot.tip_frame
+    if frame not in robot.frame_names():
+        raise CliError(f"frame {frame!r} not in the model")
+    return robot, ReachableSpaceComputer(robot, options), frame
+
+
+def _fmt_rows(rows, fmt: str = "{:.6f}") -> list[str]:
+    return ["  " + " ".join(fmt.format(v) if isinstance(v, float) else str(v) for v in row)
+            for row in np.asarray(rows).tolist()]
+
+
+def _text(poly) -> str:
+    lines = [
+        f"frame: {poly.frame}",
+        f"base_frame: {poly.base_frame}",
+        f"horizon: {poly.horizon:g} s",
+        f"status: {poly.status.name}" + (f" ({poly.status_message})" if poly.status_message else ""),
+        f"volume: {poly.volume:.6g} m^3",
+        f"lp_count: {poly.lp_count}",
+        f"compute_ms: {poly.compute_ms:.3f}",
+        f"vertices ({len(poly.vertices)}): x y z [m]",
+        *_fmt_rows(poly.vertices),
+        f"triangles ({len(poly.triangles)}): vertex indices, counter-clockwise from outside",
+        *_fmt_rows(poly.triangles),
+        f"normals / offsets ({len(poly.normals)}): nx ny nz offset, meaning n.x <= offset",
+        *_fmt_rows(np.hstack([poly.normals, poly.offsets[:, None]]) if len(poly.normals)
+                   else np.zeros((0, 4))),
+    ]
+    return "\n".join(lines)
+
+
+def _json_ready(poly) -> dict:
+    d = poly.to_dict()
+    keep = ("frame", "base_frame", "horizon", "vertices", "triangles", "normals", "offsets",
+            "volume", "status", "status_code", "status_message", "lp_count", "compute_ms",
+            "max_gap", "iterations", "converged", "tolerance", "backend")
+    return {k: d[k] for k in keep}
+
+
+def run(args) -> int:
+    # CliError is handled here too: under `python -m reachable_space_ros.cli.main` the
+    # dispatcher's module is __main__, whose CliError is a different class from ours
+    try:
+        return _run(args)
+    except CliError as exc:
+        print(f"reachable-space polytope: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args) -> int:
+    for name in ("horizon", "tolerance"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            raise CliError(f"--{name} must be a finite number > 0, got {value}")
+    robot, computer, frame = _build(args)
+    states = _states(args, robot.n, robot.neutral())
+    computer.warmup()  # compute_ms then measures the computation, not lazy start-up work
+    results = [computer.compute(q, dq, frame=frame) for q, dq in states]
+    if args.json:
+        payload = [_json_ready(p) for p in results]
+        json.dump(payload if args.configs else payload[0], sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        print("\n\n".join(_text(p) for p in results))
+    return 0

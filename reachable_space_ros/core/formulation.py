@@ -1,0 +1,122 @@
+"""The reachable-space polytope of eq. 7 / eq. 10, written in the displacement variable y.
+
+Variable (docs/DESIGN.md): the joint displacement the torque adds over the horizon t_h,
+
+    y = (t_h^2 / 2) M^-1 (tau - tau_d)        <=>     tau = tau_d + (2 / t_h^2) M y.
+
+With it eq. 4 reads q_{k+1} = q + dq t_h + y and dq_{k+1} = dq + (2 / t_h) y, and eq. 6 reads
+x_{k+1} = x_free + J y with x_free = x + J dq t_h + J̇q̇ t_h^2/2 (= x* + J M^-1 t_h^2/2 tau_d).
+Because M is symmetric positive definite, tau <-> y is an affine bijection, so the set of
+x_{k+1} over the feasible y below is exactly P_x of eq. 7 (and of eq. 10 with planes).
+
+Constraints of eq. 7 in y:
+- position (line 3): q_min - q - dq t_h <= y <= q_max - q - dq t_h;
+- velocity (line 2): (t_h/2)(dq_min - dq) <= y <= (t_h/2)(dq_max - dq);
+  both are boxes, intersected into one box [lower, upper];
+- torque (line 1): s (tau_min - tau_d) <= M y <= s (tau_max - tau_d), s = t_h^2/2: 2n dense rows;
+- planes (eq. 9/10): A_e J y <= b_e - A_e x_free, built per point by `plane_rows`.
+Dense rows are scaled to unit norm (the LP backends see well-scaled data whatever t_h).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robot_model import JointLimits
+from .state_terms import DynamicsTerms
+
+__all__ = ["YConstraints", "build_constraints", "plane_rows"]
+
+
+@dataclass(frozen=True)
+class YConstraints:
+    """{y | lower <= y <= upper, G y <= h}: eq. 7 in y (torque rows only; planes are per point)."""
+
+    lower: np.ndarray      # (n,)
+    upper: np.ndarray      # (n,)
+    G: np.ndarray          # (2n, n) unit-norm torque rows
+    h: np.ndarray          # (2n,)
+    horizon: float
+    M: np.ndarray
+    tau_d: np.ndarray
+    y_torque_center: np.ndarray   # centre of the torque-box image in y
+    y_torque_gens: np.ndarray     # (n, n) generators (columns) of the torque-box image in y
+    box_conflict: str | None      # why lower > upper somewhere (None: the box is non-empty)
+
+    @property
+    def n(self) -> int:
+        return int(self.lower.size)
+
+    def torques(self, Y: np.ndarray) -> np.ndarray:
+        """tau = tau_d + (2 / t_h^2) M y for each row of Y (K, n)."""
+        return self.tau_d + (2.0 / (self.horizon * self.horizon)) * (Y @ self.M)
+
+    def support_bound(self, C: np.ndarray) -> np.ndarray:
+        """Upper bound of max c . y over the feasible set, for each row c of C (K, n).
+
+        The feasible set lies in the y-box and in the torque-box image (a zonotope), so
+        min(support of the box, support of the zonotope) bounds its support. Exact when only
+        one of the two constraint families is active.
+        """
+        mid = 0.5 * (self.lower + self.upper)
+        rad = 0.5 * (self.upper - self.lower)
+        absC = np.abs(C)
+        finite = np.isfinite(rad)
+        box = C @ np.where(np.isfinite(mid), mid, 0.0) + absC @ np.where(finite, rad, 0.0)
+        if not finite.all():
+            box = np.where((absC[:, ~finite] > 0).any(axis=1), np.inf, box)
+        zono = C @ self.y_torque_center + np.abs(C @ self.y_torque_gens).sum(axis=1)
+        return np.minimum(box, zono)
+
+
+def _box_conflict(lo_p, hi_p, lo_v, hi_v, names) -> str | None:
+    bad = np.flatnonzero(np.maximum(lo_p, lo_v) > np.minimum(hi_p, hi_v))
+    if not bad.size:
+        return None
+    i = int(bad[0])
+    name = names[i] if names is not None else f"#{i}"
+    return (f"joint {name} must move by [{lo_p[i]:.4g}, {hi_p[i]:.4g}] rad to respect its position "
+            f"limits but its velocity limits allow only [{lo_v[i]:.4g}, {hi_v[i]:.4g}] rad")
+
+
+def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
+                      joint_names=None) -> YConstraints:
+    """The y-constraints of eq. 7 at the state `dyn` for horizon t_h (module docstring)."""
+    t = float(horizon)
+    s = 0.5 * t * t
+    q, dq, M = dyn.q, dyn.dq, dyn.M
+    lo_p = limits.q_min - q - dq * t
+    hi_p = limits.q_max - q - dq * t
+    lo_v = 0.5 * t * (limits.dq_min - dq)
+    hi_v = 0.5 * t * (limits.dq_max - dq)
+    lower = np.maximum(lo_p, lo_v)
+    upper = np.minimum(hi_p, hi_v)
+    conflict = _box_conflict(lo_p, hi_p, lo_v, hi_v, joint_names)
+    norms = np.linalg.norm(M, axis=1)
+    Mn = M / norms[:, None]
+    G = np.vstack([Mn, -Mn])
+    h = np.concatenate([s * (limits.tau_max - dyn.tau_d) / norms,
+                        -s * (limits.tau_min - dyn.tau_d) / norms])
+    Minv = np.linalg.inv(M)
+    tau_mid = 0.5 * (limits.tau_max + limits.tau_min)
+    tau_rad = 0.5 * (limits.tau_max - limits.tau_min)
+    return YConstraints(
+        lower=lower, upper=upper, G=G, h=h, horizon=t, M=M, tau_d=dyn.tau_d,
+        y_torque_center=s * Minv @ (tau_mid - dyn.tau_d),
+        y_torque_gens=s * Minv * tau_rad[None, :],
+        box_conflict=conflict)
+
+
+def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 9 in y: A J y <= b - A x_free, rows scaled to unit norm.
+
+    Rows whose A J vanishes (the point cannot move along the plane normal) are dropped; the
+    caller decides beforehand whether such a plane excludes x_free (see planes.prune_planes).
+    """
+    G = A @ J
+    h = b - A @ x_free
+    norms = np.linalg.norm(G, axis=1)
+    keep = norms > 1e-12
+    return G[keep] / norms[keep, None], h[keep] / norms[keep]

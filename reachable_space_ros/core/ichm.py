@@ -1,0 +1,299 @@
+"""Iterative convex hull method (ICHM, Skuric et al. 2022 [10], §2.4) on a support oracle.
+
+For a convex body P ⊂ R^3 known only through its support oracle
+
+    support(D) -> (points, values, witnesses):  points[i] ∈ argmax_{x∈P} D[i].x,
+                                                 values[i] = D[i].points[i],
+
+ICHM grows an inner hull H = CH(found points) ⊆ P until every facet (n, d) of H is certified:
+h_P(n) - d <= δ, so H ⊆ P ⊆ {x | n.x <= d + δ for every facet}. Each iteration queries the
+oracle once, in a batch, along the normals of the facets not yet certified, adds the support
+points that lie more than δ beyond their facet, and re-hulls. A facet is certified without a new
+query when its normal was queried before (exactly, or nearly: see `_certify_known`).
+
+The oracle is generic: one point's polytope (eq. 10 as an LP in y) or the convex hull of a union
+of polytopes (eq. 11/13: the union's support is the max of the supports).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from scipy.spatial import ConvexHull, QhullError
+
+from .hull import HullGeometry, hull_facets
+
+__all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "vertex_directions",
+           "SupportOracle"]
+
+SupportOracle = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class IchmResult:
+    """The certified inner hull and the bookkeeping of the run."""
+
+    hull: HullGeometry
+    witnesses: np.ndarray   # (N, w) oracle witness (e.g. the LP's y) of each hull vertex
+    lp_count: int           # support directions queried
+    iterations: int         # hull/query rounds
+    max_gap: float          # max over facets of h_P(n) - d (an upper bound when not exact)
+    converged: bool         # max_gap <= tolerance
+    stop_reason: str        # "converged" or which budget ran out
+    directions: np.ndarray  # (Q, 3) every queried direction (for warm starts / diagnostics)
+    values: np.ndarray      # (Q,) support values along them
+    hausdorff_bound: float = float("nan")  # d_H(hull, P) <= this (nan: not computed)
+
+
+def default_directions() -> np.ndarray:
+    """The 6 ± axes and the 8 cube diagonals (unit vectors), the classic ICHM start."""
+    axes = np.vstack([np.eye(3), -np.eye(3)])
+    diag = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return np.vstack([axes, diag / np.sqrt(3.0)])
+
+
+def vertex_directions(hull: HullGeometry) -> np.ndarray:
+    """One direction per vertex strictly inside its normal cone (sum of the unit normals of
+    the facets around it): the support along it is that vertex alone. With the facet normals,
+    these make a warm start whose first hull already has the previous polytope's shape."""
+    if hull.dimension < 3 or hull.triangles.shape[0] == 0:
+        return np.zeros((0, 3))
+    tri_normals = hull.normals[hull.triangle_facets]
+    acc = np.zeros_like(hull.vertices)
+    for k in range(3):
+        np.add.at(acc, hull.triangles[:, k], tri_normals)
+    return _unit_rows(acc)
+
+
+def _with_vertex_directions(V: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                            tol: float = 1e-8) -> tuple[np.ndarray, np.ndarray]:
+    """Facets plus one direction per vertex (sum of the normals of the facets through it, so
+    strictly inside its normal cone) with the hull's support value along it."""
+    incident = np.abs(V @ normals.T - offsets) <= tol
+    Dv = incident.astype(float) @ normals
+    norms = np.linalg.norm(Dv, axis=1)
+    ok = norms > 1e-9
+    Dv = Dv[ok] / norms[ok, None]
+    Ov = (Dv @ V.T).max(axis=1)
+    return np.vstack([normals, Dv]), np.concatenate([offsets, Ov])
+
+
+def outer_vertices(dirs: np.ndarray, vals: np.ndarray, center: np.ndarray) -> np.ndarray | None:
+    """Vertices of the outer approximation O = ∩_j {x | d_j . x <= h_P(d_j)} ⊇ P.
+
+    Polar duality around an interior point c: the facets of CH(d_j / (h_j - d_j . c)) are the
+    vertices of O - c. None when c is not strictly inside or O is unbounded.
+    """
+    slack = vals - dirs @ center
+    if slack.min() <= 1e-12:
+        return None
+    try:
+        dual = ConvexHull(dirs / slack[:, None], qhull_options="QJ")
+    except QhullError:
+        return None
+    eq = dual.equations
+    if (eq[:, 3] >= -1e-15).any():  # the origin on the dual hull: O unbounded
+        return None
+    return center - eq[:, :3] / eq[:, 3:]
+
+
+def _unit_rows(D: np.ndarray) -> np.ndarray:
+    D = np.asarray(D, dtype=float).reshape(-1, 3)
+    norms = np.linalg.norm(D, axis=1)
+    ok = np.isfinite(norms) & (norms > 1e-12)
+    return D[ok] / norms[ok, None]
+
+
+def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False) -> np.ndarray:
+    """Drop repeated directions and (unless keep_axes) the ± axes (always queried first)."""
+    if not keep_axes:
+        D = D[np.abs(D).max(axis=1) < 1.0 - tol]
+    keys = np.round(D / tol) + 0.0
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    return D[np.sort(idx)]
+
+
+def _certify_known(normals: np.ndarray, offsets: np.ndarray, dirs: np.ndarray,
+                   vals: np.ndarray, ball: tuple[np.ndarray, float] | None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Upper bounds on h_P(n) - d from directions already queried, and which are exact.
+
+    For a queried d with value h_P(d) and a ball B(c, R) ⊇ P:
+        h_P(n) <= h_P(d) + (n - d).c + |n - d| R
+    (h_P(n) = h_P(d) + h_{P-c}(n) - h_{P-c}(d) and h_{P-c}(n) - h_{P-c}(d) <= h_{P-c}(n - d)).
+    Without a ball only (numerically) identical directions count.
+    """
+    S = normals @ dirs.T                       # (F, Q) cosines
+    j = np.argmax(S, axis=1)
+    best = S[np.arange(S.shape[0]), j]
+    exact = best > 1.0 - 1e-14
+    gap = vals[j] - offsets
+    if ball is not None:
+        c, R = ball
+        diff = normals - dirs[j]
+        bound = gap + diff @ c + np.linalg.norm(diff, axis=1) * R
+        gap = np.where(exact, gap, bound)
+        known = np.ones(normals.shape[0], dtype=bool)
+    else:
+        known = exact
+    return np.where(known, gap, np.inf), known
+
+
+def iterative_convex_hull(
+    support: SupportOracle,
+    tolerance: float,
+    initial_directions: np.ndarray | None = None,
+    max_iterations: int = 100,
+    max_lps: int = 20000,
+    time_limit: float | None = None,
+    *,
+    bounding_ball: tuple[np.ndarray, float] | None = None,
+    flat_tolerance: float | None = None,
+    certify_vertices: bool = True,
+    certify_hausdorff: bool = False,
+) -> IchmResult:
+    """Run ICHM (module docstring) until every facet gap is <= `tolerance` or a budget runs out.
+
+    `initial_directions`: the first batch of queries (default ± axes and diagonals; a previous
+    polytope's facet normals give a temporal warm start; the ± axes are always added so the
+    first hull spans every direction P extends in and bound it exactly). A ball ⊇ P (the
+    bounding box's, or `bounding_ball` (centre, radius) when smaller) lets nearly-repeated
+    normals be certified without a query. `flat_tolerance` (default tolerance·1e-3): thinner
+    hulls are treated as lower-dimensional.
+
+    Facet gaps alone do not bound the Hausdorff distance: pushing three orthogonal faces out by
+    δ moves their corner by √3 δ, and a sharp spike of P between facets can stick out much
+    further. `certify_vertices` also queries one direction inside each vertex's normal cone;
+    `certify_hausdorff` then bounds the Hausdorff distance rigorously: every queried direction
+    d_j gives P ⊆ {d_j . x <= h_P(d_j)}, so P lies in their intersection O, and
+    d_H(H, P) <= d_H(H, O) = max over vertices w of O of dist(w, H) (exact point-to-mesh
+    distances). Vertices of O farther than δ are queried (direction: from their closest hull
+    point to w) until none is left; the bound is returned as `hausdorff_bound`.
+    Raises whatever the oracle raises (the caller maps it to a status).
+    """
+    if not (tolerance > 0 and np.isfinite(tolerance)):
+        raise ValueError(f"tolerance must be > 0, got {tolerance}")
+    flat_tol = tolerance * 1e-3 if flat_tolerance is None else flat_tolerance
+    start = time.perf_counter()
+    extra = default_directions()[6:] if initial_directions is None else _unit_rows(
+        initial_directions)
+    D = np.vstack([np.eye(3), -np.eye(3), _dedupe_directions(extra)])
+
+    pts, vals, wit = support(D)
+    if not (np.isfinite(pts).all() and np.isfinite(vals).all()):
+        raise FloatingPointError("the support oracle returned NaN or inf")
+    # D starts with the ± axes, so their support values give P's exact bounding box: the
+    # smallest ball around it certifies nearly-repeated directions (see _certify_known)
+    hi, lo = vals[:3], -vals[3:6]
+    ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
+    if bounding_ball is not None and bounding_ball[1] < ball[1]:
+        ball = bounding_ball
+    cloud, cloud_w = pts, wit
+    dirs, dvals = D, vals
+    lp_count = int(D.shape[0])
+    rounds = 0
+    stop = "converged"
+    hausdorff = float("nan")
+    rehull = True
+    while True:
+        if rehull:
+            hull = hull_facets(cloud, flat_tolerance=flat_tol, joggle=True)
+            normals, offsets = hull.normals, hull.offsets
+            if certify_vertices:
+                normals, offsets = _with_vertex_directions(cloud[hull.vertex_indices], normals,
+                                                           offsets)
+        gaps, known = _certify_known(normals, offsets, dirs, dvals, ball)
+        todo = ~known | (gaps > tolerance)
+        Q, O = normals[todo], offsets[todo]
+        if Q.shape[0] == 0:
+            if not (certify_hausdorff and hull.dimension == 3):
+                break
+            Q, O, hausdorff = _outer_queries(hull, dirs, dvals, tolerance)
+            if Q.shape[0] == 0:
+                break
+        rounds += 1
+        if rounds > max_iterations:
+            stop = "iteration limit"
+            break
+        if lp_count + Q.shape[0] > max_lps:
+            stop = "LP limit"
+            break
+        if time_limit is not None and time.perf_counter() - start > time_limit:
+            stop = "time limit"
+            break
+        pts, vals, wit = support(Q)
+        lp_count += int(Q.shape[0])
+        dirs = np.vstack([dirs, Q])
+        dvals = np.concatenate([dvals, vals])
+        grow = vals - O > tolerance
+        rehull = bool(grow.any())
+        if rehull:
+            cloud = np.vstack([cloud, pts[grow]])
+            cloud_w = np.vstack([cloud_w, wit[grow]])
+    finite = gaps[np.isfinite(gaps)]
+    max_gap = float(finite.max()) if finite.size == gaps.size and gaps.size else (
+        float("inf") if gaps.size else 0.0)
+    converged = stop == "converged" and max_gap <= tolerance
+    geometry = hull.geometry()
+    return IchmResult(
+        hull=geometry, witnesses=cloud_w[geometry.source_indices], lp_count=lp_count,
+        iterations=rounds, max_gap=max_gap, converged=converged, stop_reason=stop,
+        directions=dirs, values=dvals, hausdorff_bound=hausdorff)
+
+
+def _closest_points_on_mesh(W: np.ndarray, V: np.ndarray, T: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Exact Euclidean distance from each point of W (K, 3) to the triangle mesh (V, T), and the
+    closest mesh points: the minimum over triangle interiors and edges (which include the
+    vertices)."""
+    A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+    e0, e1 = B - A, C - A
+    n = np.cross(e0, e1)
+    nn = np.einsum("ij,ij->i", n, n)
+    ok = nn > 1e-30
+    A, e0, e1, n, nn = A[ok], e0[ok], e1[ok], n[ok], nn[ok]
+    rel = W[:, None, :] - A[None]                              # (K, T, 3)
+    s = np.einsum("ktd,td->kt", rel, n) / nn                  # signed offset along n / |n|^2
+    p = rel - s[..., None] * n[None]                           # projection, relative to A
+    d00 = np.einsum("ij,ij->i", e0, e0)
+    d01 = np.einsum("ij,ij->i", e0, e1)
+    d11 = np.einsum("ij,ij->i", e1, e1)
+    d20 = np.einsum("ktd,td->kt", p, e0)
+    d21 = np.einsum("ktd,td->kt", p, e1)
+    den = d00 * d11 - d01 * d01
+    bv = (d11 * d20 - d01 * d21) / den
+    bw = (d00 * d21 - d01 * d20) / den
+    inside = (bv >= 0) & (bw >= 0) & (bv + bw <= 1)
+    face_d = np.where(inside, np.abs(s) * np.sqrt(nn), np.inf)
+    edges = np.unique(np.sort(np.vstack([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1),
+                      axis=0)
+    P0 = V[edges[:, 0]]
+    seg = V[edges[:, 1]] - P0
+    ss = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-300)
+    t = np.clip(np.einsum("ked,ed->ke", W[:, None, :] - P0[None], seg) / ss, 0.0, 1.0)
+    closest_e = P0[None] + t[..., None] * seg[None]           # (K, E, 3)
+    edge_d = np.linalg.norm(W[:, None, :] - closest_e, axis=2)
+    kf, ke = np.argmin(face_d, axis=1), np.argmin(edge_d, axis=1)
+    rows = np.arange(W.shape[0])
+    use_face = face_d[rows, kf] < edge_d[rows, ke]
+    closest = np.where(use_face[:, None], (A[kf] + p[rows, kf]), closest_e[rows, ke])
+    return np.minimum(face_d[rows, kf], edge_d[rows, ke]), closest
+
+
+def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Directions towards the outer polytope's vertices farther than `tolerance` from the hull
+    (with the hull's support along them), and the Hausdorff bound (inf if unknown)."""
+    g = hull.geometry()
+    W = outer_vertices(dirs, vals, g.vertices.mean(axis=0))
+    if W is None:
+        return np.zeros((0, 3)), np.zeros(0), float("inf")
+    dist, closest = _closest_points_on_mesh(W, g.vertices, g.triangles)
+    far = dist > tolerance
+    U = _unit_rows(W[far] - closest[far])
+    if U.shape[0]:
+        U = _dedupe_directions(U, keep_axes=True)
+    return U, (U @ g.vertices.T).max(axis=1), float(dist.max())

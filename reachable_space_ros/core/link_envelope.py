@@ -1,0 +1,143 @@
+"""Reachable space of link geometry (§2.3, eq. 11-13) as one ICHM on a union support oracle.
+
+A link is a set of points rigidly attached to frames: a segment (the origins of two frames,
+eq. 11) or a box (its 8 vertices, eq. 12-13); the whole arm is the union of its links. The
+envelope is CH(P_1 ∪ ... ∪ P_k), with P_i the polytope of point i (eq. 10). Its support function is
+
+    h(d) = max_i h_{P_i}(d) = max_i [ d.x_free_i + max_{y ∈ Y_i} (J_i^T d).y ],
+
+and all points share the joint-space set Y of eq. 7 (only J_i and x_free_i differ; planes add
+rows per point), so one ICHM on this oracle replaces one ICHM per point plus a final hull.
+
+Per direction the oracle skips points that cannot win: the zonotope bound ub_i(d) of planes.py
+bounds h_{P_i}(d) from above, and any y already known to be feasible bounds it from below, so
+points with ub_i(d) <= max_j lb_j(d) need no LP. The answer is exact either way.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .robot_model import LinkBox, ModelError, RobotModel
+
+__all__ = ["Segment", "LinkSpec", "PointSpec", "envelope_points", "UnionSupport", "arm_links"]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight link between the origins of two frames (eq. 11)."""
+
+    name: str
+    frame_a: str
+    frame_b: str
+
+
+LinkSpec = Segment | LinkBox
+
+
+@dataclass(frozen=True)
+class PointSpec:
+    """The points of some links: point i is at offsets[i] in frames[i], part of links[labels[i]]."""
+
+    frames: tuple[str, ...]
+    offsets: np.ndarray
+    labels: np.ndarray
+    link_names: tuple[str, ...]
+
+
+def envelope_points(links: Sequence[LinkSpec]) -> PointSpec:
+    """The points whose polytopes make up the envelope of `links` (2 per segment, 8 per box)."""
+    frames: list[str] = []
+    offsets: list[np.ndarray] = []
+    labels: list[int] = []
+    for k, link in enumerate(links):
+        if isinstance(link, Segment):
+            frames += [link.frame_a, link.frame_b]
+            offsets += [np.zeros(3), np.zeros(3)]
+            labels += [k, k]
+        elif isinstance(link, LinkBox):
+            corners = link.corners()
+            frames += [link.frame] * 8
+            offsets += list(corners)
+            labels += [k] * 8
+        else:
+            raise ModelError(f"unknown link geometry {link!r}")
+    if not frames:
+        raise ModelError("no link geometry given")
+    return PointSpec(tuple(frames), np.asarray(offsets, float).reshape(-1, 3),
+                     np.asarray(labels, dtype=int), tuple(getattr(l, "name", "") for l in links))
+
+
+def arm_links(robot: RobotModel, moving_only: bool = True) -> tuple[LinkBox, ...]:
+    """The robot's collision boxes (robot.link_boxes()); `moving_only` drops base-fixed ones
+    (their polytope is the box itself and they move nothing)."""
+    boxes = robot.link_boxes()
+    if not moving_only:
+        return boxes
+    out = []
+    for box in boxes:
+        fid = robot.model.getFrameId(box.frame)
+        if robot.model.frames[fid].parentJoint > 0:
+            out.append(box)
+    return tuple(out)
+
+
+class UnionSupport:
+    """Support oracle of CH(∪_i P_i) (module docstring).
+
+    `solvers[i]`: the LP support solver of point i's set (points without planes share one
+    object, so their LPs are stacked into one `maximize` call); `bound(C)`: upper bound of
+    max c.y over the shared set Y (YConstraints.support_bound; valid for every point since the
+    plane rows only shrink Y). Witnesses are rows [y, point index].
+    """
+
+    def __init__(self, solvers: Sequence, J: np.ndarray, x_free: np.ndarray, bound) -> None:
+        self.solvers = list(solvers)
+        self.J = J              # (P, 3, n)
+        self.x_free = x_free    # (P, 3)
+        self.bound = bound
+        self.n = J.shape[2]
+        self.lp_solves = 0      # LPs actually solved (after skipping)
+        groups: dict[int, list[int]] = {}
+        for i, s in enumerate(self.solvers):
+            groups.setdefault(id(s), []).append(i)
+        self._groups = [(self.solvers[idx[0]], np.asarray(idx)) for idx in groups.values()]
+        # feasible points known per solver group (lower bounds)
+        self._pool: dict[int, np.ndarray] = {id(s): np.zeros((0, self.n)) for s, _ in self._groups}
+
+    def __call__(self, D: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        K, P, n = D.shape[0], self.J.shape[0], self.n
+        C = np.einsum("kd,pdn->kpn", D, self.J)          # (K, P, n) objectives in y
+        base = D @ self.x_free.T                           # (K, P) d.x_free_i
+        ub = base + self.bound(C.reshape(K * P, n)).reshape(K, P)
+        lb = np.full((K, P), -np.inf)
+        for solver, idx in self._groups:
+            pool = self._pool[id(solver)]
+            if pool.shape[0]:
+                lb[:, idx] = base[:, idx] + (C[:, idx] @ pool.T).max(axis=2)
+        best_lb = lb.max(axis=1, keepdims=True)
+        need = ub > best_lb                                 # points that may still win
+        need[np.arange(K), np.argmax(lb, axis=1)] = True    # and the current best (ub may tie)
+        values = np.full((K, P), -np.inf)
+        Yall = np.zeros((K, P, n))
+        for solver, idx in self._groups:
+            sub = need[:, idx]
+            kk, pp = np.nonzero(sub)
+            if kk.size == 0:
+                continue
+            cols = idx[pp]
+            Y, v = solver.maximize(C[kk, cols])
+            self.lp_solves += int(kk.size)
+            values[kk, cols] = base[kk, cols] + v
+            Yall[kk, cols] = Y
+            self._pool[id(solver)] = np.vstack([self._pool[id(solver)], Y])[-256:]
+        # a skipped point never beats the best solved one (ub <= best lb <= best value)
+        win = np.argmax(values, axis=1)
+        rows = np.arange(K)
+        Y = Yall[rows, win]
+        pts = self.x_free[win] + np.einsum("kdn,kn->kd", self.J[win], Y)
+        vals = np.einsum("kd,kd->k", D, pts)
+        wit = np.hstack([Y, win[:, None].astype(float)])
+        return pts, vals, wit

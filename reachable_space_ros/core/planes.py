@@ -1,0 +1,118 @@
+"""Environment half-spaces A_e x <= b_e (eq. 8): validation, normalisation and pruning.
+
+Planes act on x only, so P_x(planes) = P_x ∩ {A_e x <= b_e} (eq. 10). A plane matters only if it
+cuts P_x. Every feasible y lies in the box [lower, upper] and in the torque-box image, so P_x lies
+in both zonotopes x_free + J(box) and x_free + J(torque image); their supports bound P_x's:
+
+    max_{x in P_x} a.x  <=  a.x_free + min(h_box(J^T a), h_torque(J^T a)) =: ub(a)
+    min_{x in P_x} a.x  >=  a.x_free - min(h_box(-J^T a), h_torque(-J^T a)) =: lb(a)
+
+A plane with ub <= b cannot cut P_x and is dropped (exact: it removes nothing); a plane with
+lb > b excludes all of P_x (the polytope is empty). Both tests are one matrix product for any
+number of planes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["PlaneError", "Planes", "PrunedPlanes", "prune_planes"]
+
+_MIN_NORMAL = 1e-12
+
+
+class PlaneError(ValueError):
+    """A plane is malformed (wrong shape, NaN/inf, zero normal)."""
+
+
+@dataclass(frozen=True)
+class Planes:
+    """k half-spaces a_i . x <= b_i in the base frame, with unit normals (k may be 0)."""
+
+    A: np.ndarray  # (k, 3)
+    b: np.ndarray  # (k,)
+
+    def __post_init__(self) -> None:
+        A = np.asarray(self.A, dtype=float)
+        b = np.asarray(self.b, dtype=float).reshape(-1)
+        if A.size == 0 and b.size == 0:
+            A = A.reshape(0, 3)
+        if A.ndim != 2 or A.shape[1] != 3 or A.shape[0] != b.size:
+            raise PlaneError(f"planes need A (k, 3) and b (k,), got {A.shape} and {b.shape}")
+        bad = np.flatnonzero(~(np.isfinite(A).all(axis=1) & np.isfinite(b)))
+        if bad.size:
+            raise PlaneError(f"plane {int(bad[0])} has a NaN or infinite coefficient")
+        norms = np.linalg.norm(A, axis=1)
+        bad = np.flatnonzero(norms < _MIN_NORMAL)
+        if bad.size:
+            raise PlaneError(f"plane {int(bad[0])} has a zero normal")
+        A = A / norms[:, None]
+        b = b / norms
+        A.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", b)
+
+    def __len__(self) -> int:
+        return int(self.b.size)
+
+    @classmethod
+    def from_rows(cls, rows) -> "Planes":
+        """From (k, 4) rows [a, b, c, d] meaning a x + b y + c z <= d."""
+        arr = np.asarray(rows, dtype=float)
+        if arr.size == 0:
+            return cls(np.zeros((0, 3)), np.zeros(0))
+        arr = arr.reshape(-1, 4) if arr.ndim == 1 and arr.size == 4 else arr
+        if arr.ndim != 2 or arr.shape[1] != 4:
+            raise PlaneError(f"plane rows must be (k, 4), got shape {arr.shape}")
+        return cls(arr[:, :3], arr[:, 3])
+
+    @classmethod
+    def coerce(cls, value) -> "Planes | None":
+        """None, a Planes, an (A, b) pair or (k, 4) rows -> Planes (None/empty -> None)."""
+        if value is None:
+            return None
+        if isinstance(value, Planes):
+            planes = value
+        elif isinstance(value, tuple) and len(value) == 2:
+            planes = cls(value[0], value[1])
+        else:
+            planes = cls.from_rows(value)
+        return planes if len(planes) else None
+
+    def as_rows(self) -> np.ndarray:
+        return np.hstack([self.A, self.b[:, None]])
+
+
+@dataclass(frozen=True)
+class PrunedPlanes:
+    """The planes that can cut one point's polytope, and whether some plane excludes all of it."""
+
+    A: np.ndarray
+    b: np.ndarray
+    excluded_by: int | None   # index (in the input) of a plane that excludes every point
+    dropped: int              # planes that cannot cut P_x
+
+
+def prune_planes(planes: Planes | None, J: np.ndarray, x_free: np.ndarray,
+                 support_bound) -> PrunedPlanes:
+    """Keep the planes that can cut x_free + J(Y); `support_bound(C)` bounds max c.y over Y.
+
+    See the module docstring; J is (3, n), x_free (3,).
+    """
+    if planes is None or len(planes) == 0:
+        return PrunedPlanes(np.zeros((0, 3)), np.zeros(0), None, 0)
+    A, b = planes.A, planes.b
+    C = A @ J
+    centre = A @ x_free
+    bounds = support_bound(np.vstack([C, -C]))
+    k = b.size
+    ub = centre + bounds[:k]
+    lb = centre - bounds[k:]
+    # a tiny margin so a plane through a vertex of the bounding zonotope is not kept for noise
+    margin = 1e-12 * (1.0 + np.abs(b))
+    excluded = np.flatnonzero(lb > b + margin)
+    keep = ub > b + margin
+    return PrunedPlanes(A[keep], b[keep], int(excluded[0]) if excluded.size else None,
+                        int(k - np.count_nonzero(keep)))

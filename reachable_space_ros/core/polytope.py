@@ -1,0 +1,113 @@
+"""The result type: one reachable-space polytope with both representations and its provenance."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+__all__ = ["Status", "Polytope", "KINDS"]
+
+KINDS = ("frame", "segment", "box", "arm", "cube")
+
+
+class Status(IntEnum):
+    """Same codes as reachable_space_msgs/ReachablePolytope."""
+
+    OK = 0          # a full-dimensional polytope, certified within the tolerance
+    DEGENERATE = 1  # valid but lower-dimensional (flat, a segment or a point): volume 0
+    EMPTY = 2       # no feasible torque: status_message says which constraints conflict
+    FAILED = 3      # bad input or solver failure: status_message says why
+
+
+def _empty3() -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+@dataclass
+class Polytope:
+    """A reachable-space polytope in `base_frame` coordinates.
+
+    V-rep: `vertices` (N, 3) and `triangles` (F, 3), wound counter-clockwise seen from outside.
+    H-rep: {x | normals @ x <= offsets}, unit normals, one row per facet (coplanar triangles
+    merged). `torques[i]` is the joint torque that reaches `vertices[i]` under the linear model
+    (tau = tau_d + (2/t_h^2) M y). `max_gap` certifies the approximation: the true polytope lies
+    in {normals @ x <= offsets + max_gap}; max_gap <= tolerance when `converged`.
+    """
+
+    vertices: np.ndarray = field(default_factory=_empty3)
+    triangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    normals: np.ndarray = field(default_factory=_empty3)
+    offsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    volume: float = 0.0
+    status: Status = Status.FAILED
+    status_message: str = ""
+    frame: str = ""
+    base_frame: str = ""
+    kind: str = "frame"
+    horizon: float = 0.0
+    tolerance: float = 0.0
+    lp_count: int = 0
+    max_gap: float = 0.0
+    iterations: int = 0
+    compute_ms: float = 0.0
+    torques: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    current_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    free_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    converged: bool = False
+    backend: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True when there is geometry to use (OK or DEGENERATE)."""
+        return self.status in (Status.OK, Status.DEGENERATE)
+
+    def contains(self, points, tol: float = 1e-9) -> np.ndarray | bool:
+        """Whether each point satisfies the H-rep within `tol` (an array for (K, 3) input)."""
+        p = np.asarray(points, dtype=float)
+        single = p.ndim == 1
+        p = p.reshape(-1, 3)
+        if not self.ok or self.normals.shape[0] == 0:
+            inside = np.zeros(p.shape[0], dtype=bool)
+        else:
+            inside = (p @ self.normals.T <= self.offsets + tol).all(axis=1)
+        return bool(inside[0]) if single else inside
+
+    def distance_outside(self, points) -> np.ndarray:
+        """max_k (n_k . x - d_k), clipped at 0: how far each point violates the H-rep."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        if self.normals.shape[0] == 0:
+            return np.full(p.shape[0], np.inf)
+        return np.maximum((p @ self.normals.T - self.offsets).max(axis=1), 0.0)
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dict (lists, ints, floats; non-finite floats become None)."""
+        def num(v: float):
+            v = float(v)
+            return v if math.isfinite(v) else None
+
+        return {
+            "frame": self.frame,
+            "base_frame": self.base_frame,
+            "kind": self.kind,
+            "horizon": num(self.horizon),
+            "tolerance": num(self.tolerance),
+            "status": self.status.name,
+            "status_code": int(self.status),
+            "status_message": self.status_message,
+            "vertices": np.asarray(self.vertices, float).tolist(),
+            "triangles": np.asarray(self.triangles, int).tolist(),
+            "normals": np.asarray(self.normals, float).tolist(),
+            "offsets": np.asarray(self.offsets, float).tolist(),
+            "volume": num(self.volume),
+            "lp_count": int(self.lp_count),
+            "iterations": int(self.iterations),
+            "max_gap": num(self.max_gap),
+            "converged": bool(self.converged),
+            "compute_ms": num(self.compute_ms),
+            "torques": np.asarray(self.torques, float).tolist(),
+            "current_position": np.asarray(self.current_position, float).tolist(),
+            "free_position": np.asarray(self.free_position, float).tolist(),
+            "backend": self.backend,
+        }

@@ -1,0 +1,352 @@
+"""ReachableSpaceComputer: robot state -> reachable-space polytope P_x (eq. 7/10), link envelopes
+(eq. 11-13) and whole-arm envelopes, with a status instead of an exception on numeric trouble.
+
+Pipeline of one call: Pinocchio terms (state_terms) -> y-constraints (formulation) -> plane
+pruning (planes) -> LP support solver (lp_backends) -> ICHM (ichm) -> Polytope.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import lp_backends
+from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
+from .formulation import YConstraints, build_constraints, plane_rows
+from .ichm import IchmResult, iterative_convex_hull
+from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
+from .planes import PlaneError, Planes, prune_planes
+from .polytope import Polytope, Status
+from .robot_model import LinkBox, ModelError, RobotModel
+from .state_terms import DynamicsTerms, PointSet, StateError, StateEvaluator
+
+__all__ = [
+    "OptionsError",
+    "ReachableSpaceOptions",
+    "ReachableSpaceComputer",
+    "EMPTY_PLANES",
+    "EMPTY_LIMITS",
+    "KNOWN_BACKENDS",
+]
+
+_LOG = logging.getLogger(__name__)
+
+KNOWN_BACKENDS = ("native", "highs", "glpk", "osqp", "scipy")
+#: The two reasons an EMPTY polytope can have (the start of status_message).
+EMPTY_PLANES = "environment planes exclude every reachable point"
+EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
+
+
+class OptionsError(ValueError):
+    """ReachableSpaceOptions has an invalid value."""
+
+
+@dataclass(frozen=True)
+class ReachableSpaceOptions:
+    """How a polytope is computed.
+
+    horizon t_h (s); tolerance δ of ICHM (m); backend: LP support solver ("native" falls back to
+    "highs" when the C extension is not built); planes: environment half-spaces A_e x <= b_e in
+    the base frame (Planes, (A, b) or (k, 4) rows); max_iterations / max_lps / time_limit (s):
+    ICHM budgets (a polytope that runs out is returned uncertified: converged False);
+    warm_start: start ICHM from the previous polytope's facet normals (same frame/link).
+    """
+
+    horizon: float = 0.15
+    tolerance: float = 1e-3
+    backend: str = "native"
+    planes: Planes | None = None
+    max_iterations: int = 100
+    max_lps: int = 20000
+    time_limit: float | None = 1.0
+    warm_start: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
+                    and value > 0):
+                raise OptionsError(f"{name} must be a finite number > 0, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.backend not in KNOWN_BACKENDS:
+            raise OptionsError(f"unknown backend {self.backend!r}; known: {KNOWN_BACKENDS}")
+        if int(self.max_iterations) < 1 or int(self.max_lps) < 1:
+            raise OptionsError("max_iterations and max_lps must be >= 1")
+        if self.time_limit is not None and not (self.time_limit > 0):
+            raise OptionsError(f"time_limit must be > 0 or None, got {self.time_limit!r}")
+        try:
+            object.__setattr__(self, "planes", Planes.coerce(self.planes))
+        except PlaneError as exc:
+            raise OptionsError(f"bad planes: {exc}") from exc
+
+    def replace(self, **changes) -> "ReachableSpaceOptions":
+        return dataclasses.replace(self, **changes)
+
+
+class _Failure(Exception):
+    """Internal: stop the pipeline with a status and a reason."""
+
+    def __init__(self, status: Status, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+class ReachableSpaceComputer:
+    """Computes reachable-space polytopes of one robot (see the module docstring).
+
+    One instance keeps the Pinocchio data and, per frame/link, the previous facet normals used
+    as the next warm start. Not thread-safe: use one instance per thread.
+    """
+
+    def __init__(self, robot: RobotModel, options: ReachableSpaceOptions | None = None) -> None:
+        self.robot = robot
+        self.options = options or ReachableSpaceOptions()
+        self.evaluator = StateEvaluator(robot)
+        self._warm: dict[tuple, np.ndarray] = {}
+        self._native_missing = False
+
+    # -- public entry points ----------------------------------------------------------------
+    def compute(self, q, dq, frame: str | None = None,
+                options: ReachableSpaceOptions | None = None, *, offset=None) -> Polytope:
+        """P_x of `frame` (default: the robot's tip frame) at (q, dq), or of the point at
+        `offset` (frame coordinates, m) in that frame."""
+        frame = frame or self.robot.tip_frame
+        off = None if offset is None else np.asarray(offset, dtype=float).reshape(-1)
+        label = frame if off is None else f"{frame}+{np.round(off, 6).tolist()}"
+
+        def spec() -> PointSpec:
+            if off is not None and (off.shape != (3,) or not np.isfinite(off).all()):
+                raise ModelError(f"offset must be 3 finite numbers, got {offset!r}")
+            offsets = np.zeros((1, 3)) if off is None else off.reshape(1, 3)
+            return PointSpec((frame,), offsets, np.zeros(1, dtype=int), (frame,))
+        return self._run("frame", label, q, dq, options, spec)
+
+    def compute_frames(self, q, dq, frames: Sequence[str],
+                       options: ReachableSpaceOptions | None = None) -> list[Polytope]:
+        """P_x of several frames at one state (one set of Pinocchio passes)."""
+        opts = options or self.options
+        t0 = time.perf_counter()
+        try:
+            dyn = self._evaluate(q, dq)
+        except _Failure as f:
+            return [self._failed("frame", fr, opts, f, t0) for fr in frames]
+        out = []
+        for fr in frames:
+            spec = PointSpec((fr,), np.zeros((1, 3)), np.zeros(1, dtype=int), (fr,))
+            out.append(self._solve("frame", fr, dyn, spec, opts, time.perf_counter()))
+        return out
+
+    def compute_link(self, q, dq, link: LinkSpec,
+                     options: ReachableSpaceOptions | None = None) -> Polytope:
+        """Envelope of one link: a Segment (eq. 11) or a LinkBox (eq. 13)."""
+        kind = "segment" if isinstance(link, Segment) else "box"
+        return self._run(kind, link.name, q, dq, options, lambda: envelope_points([link]))
+
+    def compute_arm(self, q, dq, links: Sequence[LinkSpec] | None = None,
+                    options: ReachableSpaceOptions | None = None, name: str = "arm") -> Polytope:
+        """Envelope of the whole arm: CH of every link's points' polytopes, one ICHM.
+        Default links: the robot's collision boxes on moving links."""
+        return self._run("arm", name, q, dq, options,
+                         lambda: envelope_points(list(links) if links else arm_links(self.robot)))
+
+    def compute_cube(self, q, dq, frame: str | None = None,
+                     limits: CartesianLimits = FRANKA_PANDA_CARTESIAN,
+                     options: ReachableSpaceOptions | None = None) -> Polytope:
+        """The Cartesian-limits baseline C_x of eq. 24 for `frame` (see core/cube.py)."""
+        opts = options or self.options
+        frame = frame or self.robot.tip_frame
+        t0 = time.perf_counter()
+        try:
+            self._evaluate(q, dq)
+            pt = self.evaluator.point(frame)
+        except _Failure as f:
+            return self._failed("cube", frame, opts, f, t0)
+        except ModelError as exc:
+            return self._failed("cube", frame, opts, _Failure(Status.FAILED, str(exc)), t0)
+        poly = cube_polytope(pt.x, pt.J @ pt.dq, opts.horizon, limits, frame=frame,
+                             base_frame=self.robot.base_frame)
+        poly.compute_ms = (time.perf_counter() - t0) * 1e3
+        return poly
+
+    def reset_warm_start(self) -> None:
+        """Forget the previous polytopes (next computations start cold)."""
+        self._warm.clear()
+
+    # -- pipeline ------------------------------------------------------------------------------
+    def _run(self, kind, label, q, dq, options, make_spec) -> Polytope:
+        opts = options or self.options
+        t0 = time.perf_counter()
+        try:
+            spec = make_spec()
+            dyn = self._evaluate(q, dq)
+        except _Failure as f:
+            return self._failed(kind, label, opts, f, t0)
+        except ModelError as exc:
+            return self._failed(kind, label, opts, _Failure(Status.FAILED, str(exc)), t0)
+        return self._solve(kind, label, dyn, spec, opts, t0)
+
+    def _evaluate(self, q, dq) -> DynamicsTerms:
+        try:
+            return self.evaluator.evaluate(q, dq)
+        except StateError as exc:
+            raise _Failure(Status.FAILED, f"bad state: {exc}") from exc
+        except Exception as exc:  # pinocchio failure on odd input
+            raise _Failure(Status.FAILED, f"dynamics evaluation failed: {exc}") from exc
+
+    def _failed(self, kind, label, opts, failure: _Failure, t0: float,
+                x=None, x_free=None) -> Polytope:
+        n = self.robot.n
+        return Polytope(
+            status=failure.status, status_message=failure.message, frame=label,
+            base_frame=self.robot.base_frame, kind=kind, horizon=opts.horizon,
+            tolerance=opts.tolerance, torques=np.zeros((0, n)),
+            current_position=np.zeros(3) if x is None else x,
+            free_position=np.zeros(3) if x_free is None else x_free,
+            compute_ms=(time.perf_counter() - t0) * 1e3, backend="")
+
+    def _make_solver(self, name: str, lower, upper, G, h):
+        """(solver, backend used): "native" falls back to "highs" when it is not built."""
+        if name == "native" and self._native_missing:
+            name = "highs"
+        try:
+            return lp_backends.make_solver(name, lower, upper, G, h), name
+        except ImportError as exc:
+            if name != "native":
+                raise _Failure(Status.FAILED, f"LP backend {name!r} is not available: {exc}")
+            self._native_missing = True
+            _LOG.warning("LP backend 'native' is not built (%s); using 'highs' "
+                         "(build it: python setup.py build_ext --inplace)", exc)
+            return lp_backends.make_solver("highs", lower, upper, G, h), "highs"
+
+    def warmup(self) -> None:
+        """One computation at the mid-range state, so the first real call does not pay for
+        lazy imports and first-use initialisation (call it at start-up)."""
+        self.compute(self.robot.neutral(), np.zeros(self.robot.n),
+                     options=self.options.replace(warm_start=False))
+
+    def _solve(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
+               opts: ReachableSpaceOptions, t0: float) -> Polytope:
+        x = x_free = None
+        try:
+            ps = self.evaluator.points(spec.frames, spec.offsets)
+            x_free_all = ps.free_positions(opts.horizon)
+            x, x_free = ps.x.mean(axis=0), x_free_all.mean(axis=0)
+            if kind == "frame":
+                x, x_free = ps.x[0], x_free_all[0]
+            cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names)
+            support, ball, backend = self._support(ps, x_free_all, cons, opts)
+            key = (kind, label)
+            warm = self._warm.get(key) if opts.warm_start else None
+            result = iterative_convex_hull(
+                support, opts.tolerance, initial_directions=warm,
+                max_iterations=opts.max_iterations, max_lps=opts.max_lps,
+                time_limit=opts.time_limit, bounding_ball=ball)
+            poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0)
+            if poly.status == Status.OK:
+                # facet normals only: adding vertex_directions halves the iterations but
+                # doubles the LPs (measured: benchmarks/bench_reachable_space.py)
+                self._warm[key] = result.hull.normals
+            return poly
+        except _Failure as f:
+            return self._failed(kind, label, opts, f, t0, x, x_free)
+        except ModelError as exc:
+            return self._failed(kind, label, opts, _Failure(Status.FAILED, str(exc)), t0, x, x_free)
+        except lp_backends.LpError as exc:
+            return self._failed(kind, label, opts, _Failure(
+                Status.FAILED, f"LP solver failed: {exc}"), t0, x, x_free)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            return self._failed(kind, label, opts, _Failure(
+                Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
+
+    def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
+                 opts: ReachableSpaceOptions):
+        """The support oracle of CH(∪ P_i) with planes, a ball containing it, the backend.
+
+        Raises _Failure(EMPTY, reason) when no point can be reached.
+        """
+        if cons.box_conflict is not None:
+            raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
+        base, backend = self._make_solver(opts.backend, cons.lower, cons.upper, cons.G, cons.h)
+        if not base.feasible:
+            raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: the torque limits cannot produce a "
+                                         "displacement within the joint position/velocity limits")
+        solvers: list = []
+        keep: list[int] = []
+        for i in range(len(ps)):
+            pruned = prune_planes(opts.planes, ps.J[i], x_free[i], cons.support_bound)
+            if pruned.excluded_by is not None:
+                continue
+            if pruned.b.size == 0:
+                solvers.append(base)
+            else:
+                Gp, hp = plane_rows(pruned.A, pruned.b, ps.J[i], x_free[i])
+                solver, _ = self._make_solver(
+                    backend, cons.lower, cons.upper, np.vstack([cons.G, Gp]),
+                    np.concatenate([cons.h, hp]))
+                if not solver.feasible:
+                    continue
+                solvers.append(solver)
+            keep.append(i)
+        if not keep:
+            raise _Failure(Status.EMPTY, EMPTY_PLANES)
+        idx = np.asarray(keep)
+        J, xf = ps.J[idx], x_free[idx]
+        # bounding box of every kept point's zonotope bound -> ball for ICHM certification
+        axes = np.vstack([np.eye(3), -np.eye(3)])
+        C = np.einsum("kd,pdn->kpn", axes, J).reshape(-1, cons.n)
+        bnd = (xf @ axes.T).T.reshape(-1) + cons.support_bound(C)  # (6*P,) ordered k-major
+        bnd = bnd.reshape(6, -1).max(axis=1)
+        hi, lo = bnd[:3], -bnd[3:]
+        ball = None
+        if np.isfinite(bnd).all():
+            ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
+        if idx.size == 1:
+            return _PointSupport(solvers[0], J[0], xf[0]), ball, backend
+        return UnionSupport(solvers, J, xf, cons.support_bound), ball, backend
+
+    def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
+                  ps: PointSet, x, x_free, t0) -> Polytope:
+        hull = result.hull
+        Y = result.witnesses[:, :cons.n]
+        torques = cons.torques(Y)
+        arrays = (hull.vertices, hull.normals, hull.offsets, torques)
+        if not all(np.isfinite(a).all() for a in arrays):
+            raise _Failure(Status.FAILED, "the LP solutions contain NaN or inf")
+        if hull.dimension == 3:
+            status, msg = Status.OK, ""
+        else:
+            status = Status.DEGENERATE
+            msg = {2: "flat polytope (dimension 2): the point can only move in a plane "
+                      "(kinematic singularity or planes squeezing it)",
+                   1: "segment polytope (dimension 1)",
+                   0: "single point: the point cannot move within the horizon"}[hull.dimension]
+        if not result.converged:
+            note = (f"not certified ({result.stop_reason}): max_gap {result.max_gap:.3g} m > "
+                    f"tolerance {opts.tolerance:.3g} m")
+            msg = f"{msg}; {note}" if msg else note
+        return Polytope(
+            vertices=hull.vertices, triangles=hull.triangles, normals=hull.normals,
+            offsets=hull.offsets, volume=float(hull.volume), status=status, status_message=msg,
+            frame=label, base_frame=self.robot.base_frame, kind=kind, horizon=opts.horizon,
+            tolerance=opts.tolerance, lp_count=result.lp_count, max_gap=result.max_gap,
+            iterations=result.iterations, compute_ms=(time.perf_counter() - t0) * 1e3,
+            torques=torques, current_position=np.asarray(x, float),
+            free_position=np.asarray(x_free, float), converged=result.converged,
+            backend=backend)
+
+
+class _PointSupport:
+    """Support oracle of one point's polytope: d -> x_free + J argmax_{y ∈ Y} (J^T d).y."""
+
+    def __init__(self, solver, J: np.ndarray, x_free: np.ndarray) -> None:
+        self.solver, self.J, self.x_free = solver, J, x_free
+
+    def __call__(self, D: np.ndarray):
+        Y, _ = self.solver.maximize(D @ self.J)
+        pts = self.x_free + Y @ self.J.T
+        return pts, np.einsum("kd,kd->k", D, pts), Y

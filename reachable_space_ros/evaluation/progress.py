@@ -1,0 +1,64 @@
+"""A plain-text progress bar on a stream (stderr by default), no dependency.
+
+On a terminal it redraws one line with carriage returns; on a pipe or a file it prints a new line
+only every 10% so logs stay short.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import Optional, TextIO
+
+
+def _clock(seconds: float) -> str:
+    seconds = max(0, int(round(seconds)))
+    hours, rest = divmod(seconds, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{hours}h{minutes:02d}m{secs:02d}s" if hours else f"{minutes}m{secs:02d}s"
+
+
+class ProgressBar:
+    """``bar = ProgressBar(total, "configurations"); bar.update(); ...; bar.close()``."""
+
+    def __init__(self, total: int, unit: str = "items", stream: Optional[TextIO] = None,
+                 width: int = 30, label: str = "evaluate") -> None:
+        self.total = max(0, int(total))
+        self.unit = unit
+        self.stream = stream if stream is not None else sys.stderr
+        self.width = width
+        self.label = label
+        self.done = 0
+        self._start = time.monotonic()
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_decile = -1
+        self._render()
+
+    def line(self) -> str:
+        """The current bar as text, e.g. ``evaluate [#####-----] 5/10 configurations ...``."""
+        frac = self.done / self.total if self.total else 1.0
+        filled = int(round(frac * self.width))
+        elapsed = time.monotonic() - self._start
+        eta = elapsed * (self.total - self.done) / self.done if self.done else None
+        tail = f", ~{_clock(eta)} left" if eta is not None and self.done < self.total else ""
+        return (f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] "
+                f"{self.done}/{self.total} {self.unit}, {_clock(elapsed)} elapsed{tail}")
+
+    def _render(self) -> None:
+        if self._tty:
+            self.stream.write("\r" + self.line())
+            self.stream.flush()
+            return
+        decile = int(10 * self.done / self.total) if self.total else 10
+        if decile != self._last_decile:
+            self._last_decile = decile
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+
+    def update(self, count: int = 1) -> None:
+        self.done = min(self.total, self.done + count)
+        self._render()
+
+    def close(self) -> None:
+        if self._tty:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -1,0 +1,214 @@
+"""visualization_msgs/MarkerArray of reachable-space polytopes, valid for rviz2 and Foxglove.
+
+API (stateless; the node and bag/render/replay call it):
+
+- ``MarkerStyle.from_config(config, role)``: colours and sizes of one role ("ee", "envelope",
+  "cube") from the ``markers.*`` parameters.
+- ``marker_namespace(p) -> str``: ``"<kind>/<frame>"``, e.g. ``"frame/panda_hand_tcp"``.
+- ``polytope_markers(p, stamp_ns, frame_id, style, ns=None) -> list[Marker]``: the 4 markers of
+  one polytope with fixed ids in its namespace: 0 mesh (TRIANGLE_LIST), 1 edges (LINE_LIST of the
+  facet boundaries), 2 vertices (SPHERE_LIST), 3 volume text (TEXT_VIEW_FACING). Markers that do
+  not apply (EMPTY/FAILED polytope, vertices or text switched off) are DELETE actions with the
+  same ns/id, so rviz2 updates in place without flicker and never shows a stale polytope.
+- ``delete_namespace(ns, stamp_ns, frame_id) -> list[Marker]``: DELETE for the 4 ids of ``ns``.
+- ``build_marker_array(items, stamp_ns, frame_id, clear=()) -> MarkerArray``: ``items`` are
+  ``(polytope, style)`` pairs; namespaces in ``clear`` are deleted.
+
+Every marker: stamped like its polytope, identity pose (unit quaternion), lifetime 0, frame_locked
+false, colour alpha > 0, finite points, per-type non-zero scale (TRIANGLE_LIST scale 1 since rviz
+scales the points by it; LINE_LIST scale.x = width; SPHERE_LIST x=y=z = diameter; TEXT scale.z
+= height).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from reachable_space_ros.core.polytope import Polytope, Status
+
+from .messages import ns_to_stamp
+
+MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID = 0, 1, 2, 3
+MARKER_IDS = (MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID)
+
+
+@dataclass(frozen=True)
+class MarkerStyle:
+    """Colours (RGBA) and sizes [m] of one polytope's markers."""
+
+    mesh_color: tuple[float, float, float, float] = (0.1, 0.5, 1.0, 0.35)
+    edge_color: tuple[float, float, float, float] = (0.05, 0.15, 0.45, 0.9)
+    text_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    edge_width: float = 0.002
+    show_vertices: bool = False
+    vertex_size: float = 0.006
+    show_volume: bool = True
+    text_size: float = 0.025
+
+    @classmethod
+    def from_config(cls, config, role: str = "ee") -> "MarkerStyle":
+        """Style of ``role`` ("ee", "envelope" or "cube") from an app.config.NodeConfig."""
+        mesh = {"ee": config.markers_mesh_color, "envelope": config.markers_envelope_color,
+                "cube": config.markers_cube_color}[role]
+        return cls(mesh_color=tuple(mesh), edge_color=tuple(config.markers_edge_color),
+                   text_color=tuple(config.markers_text_color),
+                   edge_width=config.markers_edge_width,
+                   show_vertices=config.markers_show_vertices,
+                   vertex_size=config.markers_vertex_size,
+                   show_volume=config.markers_show_volume and role != "cube",
+                   text_size=config.markers_text_size)
+
+
+def marker_namespace(p: Polytope) -> str:
+    return f"{p.kind}/{p.frame}"
+
+
+def _colour(rgba: Sequence[float]) -> ColorRGBA:
+    r, g, b, a = (float(c) for c in rgba)
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def _base(ns: str, marker_id: int, marker_type: int, stamp_ns: int, frame_id: str) -> Marker:
+    m = Marker()
+    m.header.stamp = ns_to_stamp(stamp_ns)
+    m.header.frame_id = frame_id
+    m.ns = ns
+    m.id = marker_id
+    m.type = marker_type
+    m.action = Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.frame_locked = False  # lifetime stays 0 (forever): the next result replaces it in place
+    return m
+
+
+def _delete(ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> Marker:
+    m = _base(ns, marker_id, Marker.TRIANGLE_LIST, stamp_ns, frame_id)
+    m.action = Marker.DELETE
+    m.scale.x = m.scale.y = m.scale.z = 1.0
+    m.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
+    return m
+
+
+def delete_namespace(ns: str, stamp_ns: int, frame_id: str) -> list[Marker]:
+    return [_delete(ns, i, stamp_ns, frame_id) for i in MARKER_IDS]
+
+
+def _pts(arr: np.ndarray) -> list[Point]:
+    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(arr, float).tolist()]
+
+
+def _flat_polygon(vertices: np.ndarray) -> np.ndarray:
+    """Indices of a flat convex point set ordered around its centroid (in its best-fit plane)."""
+    centred = vertices - vertices.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    uv = centred @ vt[:2].T
+    return np.argsort(np.arctan2(uv[:, 1], uv[:, 0]))
+
+
+def mesh_triangles(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(F, 3) triangles to draw: the hull's, or a two-sided fan for a flat polygon."""
+    if len(triangles):
+        return triangles
+    if len(vertices) < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    order = _flat_polygon(vertices)
+    fan = np.array([[order[0], order[i], order[i + 1]] for i in range(1, len(order) - 1)])
+    return np.vstack([fan, fan[:, ::-1]])  # both windings: visible from either side
+
+
+def facet_edges(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(E, 2) edges bounding the facets: triangle edges minus those inside a coplanar facet
+    (an edge shared by two triangles with the same normal)."""
+    if not len(triangles):
+        if len(vertices) == 2:
+            return np.array([[0, 1]])
+        if len(vertices) < 2:
+            return np.zeros((0, 2), dtype=np.int64)
+        order = _flat_polygon(vertices)
+        return np.stack([order, np.roll(order, -1)], axis=1)
+    t = np.asarray(triangles, dtype=np.int64)
+    v = vertices[t]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    e = np.sort(t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)   # (3F, 2), undirected
+    owner = np.repeat(np.arange(len(t)), 3)
+    order = np.lexsort((e[:, 1], e[:, 0]))
+    e, owner = e[order], owner[order]
+    first = np.flatnonzero(np.all(e[1:] == e[:-1], axis=1))        # e[i] == e[i + 1]
+    paired = np.zeros(len(e), dtype=bool)
+    paired[first] = paired[first + 1] = True
+    crease = np.einsum("ij,ij->i", n[owner[first]], n[owner[first + 1]]) < 1.0 - 1e-6
+    return np.vstack([e[first[crease]], e[~paired]])
+
+
+def _drawable(p: Polytope) -> bool:
+    return (p.status in (Status.OK, Status.DEGENERATE) and len(p.vertices) > 0
+            and bool(np.all(np.isfinite(p.vertices))) and np.isfinite(p.volume))
+
+
+def polytope_markers(p: Polytope, stamp_ns: int, frame_id: str, style: MarkerStyle,
+                     ns: str | None = None) -> list[Marker]:
+    """The 4 markers (ids 0-3) of ``p`` in namespace ``ns`` (default ``marker_namespace(p)``)."""
+    ns = ns or marker_namespace(p)
+    if not _drawable(p):
+        return delete_namespace(ns, stamp_ns, frame_id)
+    verts = np.asarray(p.vertices, float).reshape(-1, 3)
+    tris = mesh_triangles(verts, np.asarray(p.triangles, np.int64).reshape(-1, 3))
+    out: list[Marker] = []
+
+    if len(tris):
+        mesh = _base(ns, MESH_ID, Marker.TRIANGLE_LIST, stamp_ns, frame_id)
+        mesh.scale.x = mesh.scale.y = mesh.scale.z = 1.0
+        mesh.color = _colour(style.mesh_color)
+        mesh.points = _pts(verts[tris].reshape(-1, 3))
+        out.append(mesh)
+    else:
+        out.append(_delete(ns, MESH_ID, stamp_ns, frame_id))
+
+    edges = facet_edges(verts, np.asarray(p.triangles, np.int64).reshape(-1, 3))
+    if len(edges):
+        lines = _base(ns, EDGES_ID, Marker.LINE_LIST, stamp_ns, frame_id)
+        lines.scale.x = lines.scale.y = lines.scale.z = float(style.edge_width)
+        lines.color = _colour(style.edge_color)
+        lines.points = _pts(verts[edges].reshape(-1, 3))
+        out.append(lines)
+    else:
+        out.append(_delete(ns, EDGES_ID, stamp_ns, frame_id))
+
+    if style.show_vertices:
+        dots = _base(ns, VERTICES_ID, Marker.SPHERE_LIST, stamp_ns, frame_id)
+        dots.scale.x = dots.scale.y = dots.scale.z = float(style.vertex_size)
+        dots.color = _colour(style.edge_color)
+        dots.points = _pts(verts)
+        out.append(dots)
+    else:
+        out.append(_delete(ns, VERTICES_ID, stamp_ns, frame_id))
+
+    if style.show_volume:
+        text = _base(ns, TEXT_ID, Marker.TEXT_VIEW_FACING, stamp_ns, frame_id)
+        top = verts.mean(axis=0)
+        top[2] = verts[:, 2].max() + 1.5 * style.text_size
+        text.pose.position = Point(x=float(top[0]), y=float(top[1]), z=float(top[2]))
+        text.scale.x = text.scale.y = text.scale.z = float(style.text_size)
+        text.color = _colour(style.text_color)
+        text.text = f"{p.frame}: {float(p.volume) * 1e3:.3g} L"
+        out.append(text)
+    else:
+        out.append(_delete(ns, TEXT_ID, stamp_ns, frame_id))
+    return out
+
+
+def build_marker_array(items: Iterable[tuple[Polytope, MarkerStyle]], stamp_ns: int,
+                       frame_id: str, clear: Iterable[str] = ()) -> MarkerArray:
+    """One MarkerArray for several polytopes; namespaces in ``clear`` are deleted."""
+    arr = MarkerArray()
+    for p, style in items:
+        arr.markers.extend(polytope_markers(p, stamp_ns, frame_id, style))
+    for ns in clear:
+        arr.markers.extend(delete_namespace(ns, stamp_ns, frame_id))
+    return arr

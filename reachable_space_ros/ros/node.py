@@ -1,0 +1,382 @@
+"""reachable_space_node: the live reachable-space polytope of a robot arm (docs/NODE.md).
+
+Subscribes (relative names, so a namespace puts several robots side by side):
+  joint_states        sensor_msgs/JointState                 sensor-data QoS
+  environment_planes  reachable_space_msgs/EnvironmentPlanes reliable, transient local
+  robot_description   std_msgs/String                        reliable, transient local (only with
+                                                             robot.use_robot_description)
+Publishes:
+  reachable_space/polytope   reachable_space_msgs/ReachablePolytope       end effector
+  reachable_space/polytopes  reachable_space_msgs/ReachablePolytopeArray  end effector + envelopes
+  reachable_space/markers    visualization_msgs/MarkerArray
+  /diagnostics               diagnostic_msgs/DiagnosticArray
+
+Threads: the executor (main thread) runs subscriptions, parameter services and the diagnostics
+timer; one worker thread computes. A joint-state callback only validates and hands the state to
+the TickPolicy (newest only), so subscriptions keep draining while a polytope is computed, and
+the worker always computes on the newest state. The engine is guarded by a lock shared with the
+parameter callback.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
+                                      ReachablePolytopeArray)
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
+
+from reachable_space_ros.app.config import PARAMETERS, SPECS, ConfigError, NodeConfig
+from reachable_space_ros.app.engine import EngineError, ReachableSpaceEngine, TickResult
+from reachable_space_ros.app.joint_input import JointReading
+from reachable_space_ros.app.stats import EventWindow
+from reachable_space_ros.app.tick_policy import TickPolicy
+from reachable_space_ros.core.planes import Planes
+from reachable_space_ros.core.robot_model import ModelError
+
+from . import qos
+from .diagnostics import DiagnosticsSnapshot, diagnostic_array
+from .markers import MarkerStyle, build_marker_array, marker_namespace
+from .messages import (PlanesReading, joint_state_fields, planes_from_msg, polytope_to_msg,
+                       polytopes_to_array_msg)
+
+NODE_NAME = "reachable_space_node"
+
+
+class NodeSetupError(RuntimeError):
+    """The node cannot start (bad parameters, unusable robot model): one line for the log."""
+
+
+@dataclass
+class _Sample:
+    """A validated joint state waiting to be computed."""
+
+    reading: JointReading
+    stamp_ns: int
+    received: float  # monotonic time of receipt [s]
+
+
+def _descriptor(spec) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=spec.name, description=spec.description,
+                            read_only=not spec.runtime, dynamic_typing=True)
+    if spec.range is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
+                                                     to_value=float(spec.range[1]), step=0.0)]
+    if spec.length is not None:
+        d.additional_constraints = f"exactly {spec.length} numbers"
+    elif spec.multiple_of is not None:
+        d.additional_constraints = f"{spec.multiple_of} numbers per item"
+    return d
+
+
+class _Throttle:
+    """Per-cause warning throttle: one log line per cause and period, with the count suppressed."""
+
+    def __init__(self, logger, period: float) -> None:
+        self._logger, self.period = logger, period
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    def warn(self, cause: str, text: str) -> None:
+        now = time.monotonic()
+        with self._lock:
+            last = self._last.get(cause)
+            if last is not None and now - last < self.period:
+                self._suppressed[cause] = self._suppressed.get(cause, 0) + 1
+                return
+            extra = self._suppressed.pop(cause, 0)
+            self._last[cause] = now
+        suffix = f" ({extra} more since the last report)" if extra else ""
+        self._logger.warning(f"{text}{suffix}")
+
+
+class ReachableSpaceNode(Node):
+    """The live node; see the module docstring and docs/NODE.md."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.config = self._declare_and_read_parameters()
+        self._lock = threading.Lock()          # engine and config
+        self._engine: ReachableSpaceEngine | None = None
+        self._model_state = "waiting"
+        self._throttle = _Throttle(self.get_logger(), self.config.warning_throttle)
+        self._policy: TickPolicy[_Sample] = TickPolicy(self.config.rate)
+        window = self.config.diagnostics_period
+        self._inputs, self._outputs = EventWindow(window), EventWindow(window)
+        self._latency, self._compute = EventWindow(window), EventWindow(window)
+        self._totals: dict[str, int] = {}
+        self._previous_totals: dict[str, int] = {}
+        self._last_status: tuple[int, str] | None = None
+        self._marker_namespaces: set[str] = set()
+        self._env_planes: PlanesReading | None = None
+
+        self._pub_polytope = self.create_publisher(ReachablePolytope, "reachable_space/polytope",
+                                                   qos.OUTPUT)
+        self._pub_polytopes = self.create_publisher(ReachablePolytopeArray,
+                                                    "reachable_space/polytopes", qos.OUTPUT)
+        self._pub_markers = self.create_publisher(MarkerArray, "reachable_space/markers",
+                                                  qos.MARKERS)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics",
+                                                      qos.DIAGNOSTICS)
+
+        if self.config.robot_use_robot_description:
+            self.create_subscription(String, "robot_description", self._on_robot_description,
+                                     qos.ROBOT_DESCRIPTION)
+            self.get_logger().info("waiting for robot_description")
+        else:
+            try:
+                self._set_engine(ReachableSpaceEngine(self.config))
+            except (EngineError, ModelError, ConfigError) as exc:
+                raise NodeSetupError(str(exc)) from exc
+        self.create_subscription(JointState, "joint_states", self._on_joint_state,
+                                 qos.JOINT_STATES)
+        self.create_subscription(EnvironmentPlanes, "environment_planes", self._on_planes,
+                                 qos.ENVIRONMENT_PLANES)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
+
+        self._worker = threading.Thread(target=self._work, name="reachable_space_worker",
+                                        daemon=True)
+        self._worker.start()
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_and_read_parameters(self) -> NodeConfig:
+        values = {}
+        for spec in PARAMETERS:
+            empty_list = isinstance(spec.default, list) and not spec.default
+            # dynamic typing: `-p rate:=100` (an integer) or `[0, 0, 1, 0]` are accepted and
+            # validated by NodeConfig; an empty-list default is declared unset (ROS cannot type []).
+            param = self.declare_parameter(spec.name, None if empty_list else spec.default,
+                                           _descriptor(spec))
+            values[spec.name] = param.value
+        try:
+            return NodeConfig.from_params(values)
+        except ConfigError as exc:
+            raise NodeSetupError(f"invalid parameter: {exc}") from exc
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        ours = {p.name: p.value for p in params if p.name in SPECS}
+        if not ours:
+            return SetParametersResult(successful=True)
+        try:
+            new = self.config.with_params(ours)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        with self._lock:
+            if self._engine is not None:
+                try:
+                    self._engine.update(new)
+                except (EngineError, ModelError, ConfigError) as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+            old, self.config = self.config, new
+        if new.rate != old.rate:
+            self._policy.set_rate(new.rate)
+        self.get_logger().info(
+            "parameters changed: " + ", ".join(f"{k}={v}" for k, v in sorted(ours.items())))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ model
+    def _set_engine(self, engine: ReachableSpaceEngine) -> None:
+        with self._lock:
+            if self._env_planes is not None:
+                self._apply_planes(engine, self._env_planes)
+            self._engine = engine
+            self._model_state = "ready"
+        r = engine.robot
+        self.get_logger().info(
+            f"model {r.name!r}: {r.n} joints, base {engine.base_frame!r}, end effector "
+            f"{r.tip_frame!r}, publishing in frame {self.config.frame_id(engine.base_frame)!r}")
+
+    def _on_robot_description(self, msg: String) -> None:
+        try:
+            engine = ReachableSpaceEngine(self.config, urdf_xml=msg.data)
+        except (EngineError, ModelError, ConfigError) as exc:
+            self._model_state = f"error: {exc}"
+            self.get_logger().error(f"cannot use robot_description: {exc}")
+            return
+        self._set_engine(engine)
+
+    # ------------------------------------------------------------------ inputs
+    def _count(self, key: str, n: int = 1) -> None:
+        self._totals[key] = self._totals.get(key, 0) + n
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        received = time.monotonic()
+        self._inputs.add(received)
+        engine = self._engine
+        if engine is None:
+            self._count("no_model")
+            return
+        names, position, velocity, stamp_ns = joint_state_fields(msg)
+        reading = engine.read(names, position, velocity, stamp_ns)
+        if not reading.ok:  # counted by the engine
+            self._throttle.warn(reading.problem, f"joint state ignored: {reading.reason}")
+            return
+        for note, text in reading.notes.items():
+            self._throttle.warn(note, f"joint state used with a correction: {text}")
+        self._policy.offer(_Sample(reading, stamp_ns, received))
+
+    def _on_planes(self, msg: EnvironmentPlanes) -> None:
+        reading = planes_from_msg(msg)
+        for reason in reading.rejected:
+            self._count("planes rejected")
+            self._throttle.warn("planes", f"environment plane rejected: {reason}")
+        with self._lock:
+            self._env_planes = reading  # applied again if the model is (re)built later
+            if self._engine is None:
+                self.get_logger().info("environment_planes received before the robot model: "
+                                       "they apply once it is loaded")
+                return
+            self._apply_planes(self._engine, reading)
+
+    def _apply_planes(self, engine: ReachableSpaceEngine, reading: PlanesReading) -> None:
+        """Hand the planes of one message to the engine (caller holds the lock)."""
+        allowed = ("", engine.base_frame, self.config.frame_id(engine.base_frame))
+        if reading.frame_id not in allowed:
+            self._count("planes rejected", len(reading.b))
+            self._throttle.warn("planes_frame", f"environment_planes in frame "
+                                f"{reading.frame_id!r} ignored: they must be in the base frame "
+                                f"{allowed[2]!r}")
+            return
+        engine.set_environment_planes(Planes(reading.A, reading.b) if len(reading.b) else None)
+        self.get_logger().info(f"environment planes: {len(reading.b)} active")
+
+    # ------------------------------------------------------------------ worker
+    def _work(self) -> None:
+        while not self._policy.closed:
+            sample = self._policy.wait(timeout=0.1)
+            if sample is None:
+                continue
+            try:
+                self._process(sample)
+            except Exception as exc:  # never let the worker die: report and go on
+                self._count("worker errors")
+                self._throttle.warn("worker", f"computation failed: {exc!r}")
+
+    def _process(self, sample: _Sample) -> None:
+        with self._lock:
+            engine, config = self._engine, self.config
+            if engine is None:
+                return
+            t0 = time.monotonic()
+            result = engine.compute(sample.reading.q, sample.reading.dq, sample.stamp_ns,
+                                    notes=sample.reading.note_text)
+            self._compute.add(t0, (time.monotonic() - t0) * 1e3)
+        self._publish(result, engine, config)
+        done = time.monotonic()
+        self._outputs.add(done)
+        self._latency.add(done, (done - sample.received) * 1e3)
+        ee = result.ee
+        self._last_status = (int(ee.status), ee.status_message)
+        self._count("published")
+
+    def _publish(self, result: TickResult, engine: ReachableSpaceEngine, config: NodeConfig
+                 ) -> None:
+        frame_id = config.frame_id(engine.base_frame)
+        stamp = result.stamp_ns
+        ee = polytope_to_msg(result.ee, stamp, frame_id)  # first: the latency-critical output
+        if config.publish_polytope:
+            self._pub_polytope.publish(ee)
+        if config.publish_polytopes:
+            self._pub_polytopes.publish(
+                polytopes_to_array_msg([ee, *result.polytopes[1:]], stamp, frame_id))
+        if config.publish_markers:
+            items = [(p, MarkerStyle.from_config(config, "ee" if i == 0 else "envelope"))
+                     for i, p in enumerate(result.polytopes)]
+            if result.cube is not None:
+                items.append((result.cube, MarkerStyle.from_config(config, "cube")))
+            namespaces = {marker_namespace(p) for p, _ in items}
+            stale = self._marker_namespaces - namespaces
+            self._marker_namespaces = namespaces
+            self._pub_markers.publish(build_marker_array(items, stamp, frame_id, clear=stale))
+        elif self._marker_namespaces:  # switched off: remove what rviz still shows
+            self._pub_markers.publish(build_marker_array([], stamp, frame_id,
+                                                         clear=sorted(self._marker_namespaces)))
+            self._marker_namespaces = set()
+
+    # ------------------------------------------------------------------ diagnostics
+    def _publish_diagnostics(self) -> None:
+        config, engine = self.config, self._engine
+        if not config.publish_diagnostics:
+            return
+        now = time.monotonic()
+        totals = dict(self._totals)
+        if engine is not None:
+            totals.update(engine.counters)
+        totals["received"] = self._inputs.total
+        totals["dropped"] = self._policy.dropped
+        window = {k: v - self._previous_totals.get(k, 0) for k, v in totals.items()}
+        self._previous_totals = totals
+        status, message = self._last_status if self._last_status else (None, "")
+        snap = DiagnosticsSnapshot(
+            window=config.diagnostics_period, model_state=self._model_state,
+            input_rate=self._inputs.rate(now), output_rate=self._outputs.rate(now),
+            latency_p50_ms=self._latency.percentile(50, now),
+            latency_p99_ms=self._latency.percentile(99, now),
+            compute_p50_ms=self._compute.percentile(50, now),
+            compute_p99_ms=self._compute.percentile(99, now),
+            received=window.get("received", 0), dropped=window.get("dropped", 0),
+            rejected={k.split(" ", 1)[1]: v for k, v in window.items()
+                      if k.startswith("rejected ") and v},
+            corrected={k.split(" ", 1)[1]: v for k, v in window.items()
+                       if k.startswith("corrected ") and v},
+            planes_rejected=window.get("planes rejected", 0), totals=totals,
+            active_planes=engine.active_plane_count if engine else 0,
+            last_status=status, last_status_message=message,
+            horizon=config.horizon, rate=config.rate)
+        name = f"{self.get_fully_qualified_name().lstrip('/')}: reachable space"
+        hardware = engine.robot.name if engine else "unknown"
+        self._pub_diagnostics.publish(
+            diagnostic_array(snap, name, hardware, self.get_clock().now().nanoseconds))
+
+    # ------------------------------------------------------------------ shutdown
+    def close(self) -> None:
+        """Stop the worker (idempotent); call before destroy_node."""
+        self._policy.close()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout=5.0)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point `reachable_space_node`: spin until SIGINT/SIGTERM, exit 0 (2 on bad setup)."""
+    node: ReachableSpaceNode | None = None
+    code = 0
+    try:
+        rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers that shut the context down
+        node = ReachableSpaceNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except NodeSetupError as exc:
+        print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    except Exception as exc:  # rclpy's parameter exceptions (e.g. a value outside its range)
+        if type(exc).__module__.startswith("rclpy"):
+            print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr, flush=True)
+            code = 2
+        else:
+            raise
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""QoS profiles of every topic of the node (one place, so node, tests and tools agree).
+
+| topic                          | reliability | durability      | depth | why                          |
+| ------------------------------ | ----------- | --------------- | ----- | ---------------------------- |
+| joint_states (sub)             | best effort | volatile        | 5     | sensor data: newest matters; matches reliable and best-effort publishers |
+| environment_planes (sub)       | reliable    | transient local | 1     | planes published before the node started still apply |
+| robot_description (sub)        | reliable    | transient local | 1     | as robot_state_publisher publishes it |
+| reachable_space/polytope(s)    | reliable    | volatile        | 5     | every consumer gets every result; no stale replay on join |
+| reachable_space/markers        | reliable    | volatile        | 5     | rviz2's default marker subscription QoS |
+| /diagnostics                   | reliable    | volatile        | 10    | as diagnostic_updater         |
+"""
+from __future__ import annotations
+
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+
+JOINT_STATES = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=qos_profile_sensor_data.depth,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+ENVIRONMENT_PLANES = LATCHED
+ROBOT_DESCRIPTION = LATCHED
+
+OUTPUT = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=5,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+MARKERS = OUTPUT
+
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
