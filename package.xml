@@ -20,7 +20,6 @@
   <depend>shape_msgs</depend>
   <depend>visualization_msgs</depend>
   <depend>diagnostic_msgs</depend>
-  <depend>tf2_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>rcl_interfaces</depend>
   <depend>reachable_space_msgs</depend>

@@ -15,7 +15,7 @@ setup(
         Extension(
             f"{PACKAGE}.core._simplex",
             sources=[f"{PACKAGE}/core/_simplex.c"],
-            extra_compile_args=["-O2", "-std=c99"],
+            extra_compile_args=["-std=c99"],
         )
     ],
     data_files=[

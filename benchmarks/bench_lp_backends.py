@@ -10,10 +10,12 @@ c = J^T d for every backend, so every backend solves the same LP sequence.
 
 Columns: microseconds per LP, median and p99 over LPs, for one `maximize(c)` call per LP
 ("single", Python call overhead included) and one `maximize(C)` call per ICHM batch ("batched",
-time / batch size); max relative error of the optimal value vs highs (|v - v_highs| divided by
+time / batch size), each the min over --repeats passes with a fresh solver (1 pass for the slow
+backends); max relative error of the optimal value vs highs (|v - v_highs| divided by
 the largest |v_highs| of that set, i.e. relative to the polytope size); the LP speed ratio
 glpk / backend (glpk = the reference implementation's LP, pycapacity/cvxopt); and the time to
-build one solver (phase 1 included).  Slow backends replay only the first --slow-lps LPs of each set.
+build one solver (phase 1 included).  Slow backends replay only the first --slow-lps LPs of
+each set.
 
     PYTHONPATH=. python benchmarks/bench_lp_backends.py            # full table (~1-2 min)
     PYTHONPATH=. python benchmarks/bench_lp_backends.py --quick    # smoke run
@@ -131,34 +133,64 @@ def truncate(batches: list[np.ndarray], limit: int | None) -> list[np.ndarray]:
     return out
 
 
-def run_backend(name: str, s: LpSet, ref: list[np.ndarray] | None, limit: int | None,
-                stats: Stats) -> list[np.ndarray]:
-    batches = truncate(s.batches, limit)
-    t0 = time.perf_counter()
+def timed_pass(name: str, s: LpSet, batches: list[np.ndarray], single: bool
+               ) -> tuple[list[float], list[np.ndarray]]:
+    """One pass over the LP sequence with a fresh solver: µs per LP (per batch when batched)."""
     solver = make_solver(name, s.lower, s.upper, s.G, s.h)
-    stats.build.append((time.perf_counter() - t0) * 1e6)
+    times: list[float] = []
     values: list[np.ndarray] = []
-    try:
-        for C in batches:                       # batched: one call per ICHM batch
-            t0 = time.perf_counter()
-            _, v = solver.maximize(C)
-            stats.batched.append((time.perf_counter() - t0) * 1e6 / C.shape[0])
-            values.append(v)
-        solver = make_solver(name, s.lower, s.upper, s.G, s.h)
-        for C in batches:                       # single: one call per LP
+    for C in batches:
+        if single:                              # one maximize(c) call per LP
             for c in C:
                 t0 = time.perf_counter()
                 solver.maximize(c)
-                stats.single.append((time.perf_counter() - t0) * 1e6)
+                times.append((time.perf_counter() - t0) * 1e6)
+        else:                                   # one maximize(C) call per ICHM batch
+            t0 = time.perf_counter()
+            _, v = solver.maximize(C)
+            times.append((time.perf_counter() - t0) * 1e6 / C.shape[0])
+            values.append(v)
+    return times, values
+
+
+def run_backend(name: str, s: LpSet, ref: list[np.ndarray] | None, limit: int | None,
+                stats: Stats, repeats: int) -> list[np.ndarray]:
+    """Times `name` on the set; each timing is the min over `repeats` passes (shared machine:
+    the min filters preemptions out)."""
+    batches = truncate(s.batches, limit)
+    build = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        make_solver(name, s.lower, s.upper, s.G, s.h)
+        build = min(build, time.perf_counter() - t0)
+    stats.build.append(build * 1e6)
+    try:
+        runs = [timed_pass(name, s, batches, False) for _ in range(repeats)]
+        stats.batched += list(np.min([r[0] for r in runs], axis=0))
+        stats.single += list(np.min([timed_pass(name, s, batches, True)[0]
+                                     for _ in range(repeats)], axis=0))
     except LpError:
         stats.failures += 1
-        return values
+        return []
+    values = runs[0][1]
     stats.solved += sum(b.shape[0] for b in batches)
     if ref is not None:
         v, r = np.concatenate(values), np.concatenate(ref)[: sum(len(x) for x in values)]
         scale = max(np.abs(np.concatenate(ref)).max(), 1e-12)
         stats.err = max(stats.err, float(np.abs(v - r).max() / scale))
     return values
+
+
+def polytope_ms(s: LpSet, repeats: int) -> float:
+    """Native time for all the LPs of one polytope (fresh solver, build included), min of runs."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        solver = make_solver("native", s.lower, s.upper, s.G, s.h)
+        for C in s.batches:
+            solver.maximize(C)
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
 
 
 def fmt(x: list[float]) -> str:
@@ -173,6 +205,7 @@ def main() -> None:
     ap.add_argument("--slow-lps", type=int, default=30, help="LPs per set for glpk/osqp/scipy")
     ap.add_argument("--backends", default=",".join(available_backends()))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=3, help="timing passes (min) for fast backends")
     ap.add_argument("--quick", action="store_true", help="1 state, t_h 0.15, k in {0, 100}")
     args = ap.parse_args()
     horizons, planes = (HORIZONS, PLANES) if not args.quick else ((0.15,), (0, 100))
@@ -188,14 +221,17 @@ def main() -> None:
 
     stats = {b: Stats() for b in names}
     for s in sets:
-        ref = run_backend("highs", s, None, None, stats["highs"])
+        ref = run_backend("highs", s, None, None, stats["highs"], args.repeats)
         for b in names:
             if b != "highs":
-                run_backend(b, s, ref, args.slow_lps if b in SLOW else None, stats[b])
+                slow = b in SLOW
+                run_backend(b, s, ref, args.slow_lps if slow else None, stats[b],
+                            1 if slow else args.repeats)
 
     glpk = np.median(stats["glpk"].batched) if stats.get("glpk") and stats["glpk"].batched else None
     print("| backend | µs/LP single (median / p99) | µs/LP batched (median / p99) "
-          "| max rel. error vs highs | speed vs glpk (batched) | build µs (median) | failed sets |")
+          "| max rel. error vs highs | speed vs glpk (batched) | build µs (median) "
+          "| sets failed |")
     print("|---|---|---|---|---|---|---|")
     for b in names:
         st = stats[b]
@@ -205,27 +241,23 @@ def main() -> None:
               f"| {np.median(st.build):.0f} | {st.failures}/{len(sets)} |")
 
     if "native" in names:
-        print("\nnative per case (batched µs/LP median, whole polytope ms = sum over its LPs):")
+        print("\nnative per case: batched µs/LP (median) | all LPs of one polytope incl. "
+              "building the solver, ms (median over states)")
         print("| t_h \\ planes | " + " | ".join(str(k) for k in planes) + " |")
         print("|---|" + "---|" * len(planes))
         for th in horizons:
             cells = []
             for k in planes:
                 sel = [s for s in sets if s.horizon == th and s.planes == k]
-                per, poly = [], []
+                if not sel:
+                    cells.append("-")
+                    continue
+                per = Stats()
                 for s in sel:
-                    solver = make_solver("native", s.lower, s.upper, s.G, s.h)
-                    t = 0.0
-                    for C in s.batches:
-                        t0 = time.perf_counter()
-                        solver.maximize(C)
-                        dt = time.perf_counter() - t0
-                        t += dt
-                        per.append(dt * 1e6 / C.shape[0])
-                    poly.append(t * 1e3)
-                cells.append(f"{np.median(per):.2f} µs, {np.median(poly):.3f} ms" if sel else "-")
+                    run_backend("native", s, None, None, per, args.repeats)
+                poly = [polytope_ms(s, args.repeats) for s in sel]
+                cells.append(f"{np.median(per.batched):.2f} µs, {np.median(poly):.3f} ms")
             print(f"| {th} | " + " | ".join(cells) + " |")
-
 
 if __name__ == "__main__":
     main()

@@ -11,6 +11,7 @@ reference measured in the same run is the offline engine (app.engine, same param
 states, in this process): "ROS overhead" = node latency / offline compute time.
 
 Scenarios and targets (issue 4):
+  relay   reference: a bare rclpy relay (no computation), 100 Hz     ROS path latency
   ee100   end-effector polytope, 100 Hz input, rate 0 (every state)   p99 latency <= 5 ms
   ee1k    end-effector polytope, 1 kHz input, rate 100                steady 100 Hz output
   arm     whole-arm envelope (arm_geometry segments), 100 Hz, rate 0  output >= 30 Hz
@@ -61,7 +62,30 @@ class Scenario:
     target: str = ""
 
 
+# The reference of the ROS path: a minimal rclpy relay (joint state in -> empty polytope with the
+# same stamp out, same QoS and executor as the node), so "node - relay" is what the node adds.
+RELAY = """
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from reachable_space_msgs.msg import ReachablePolytope
+from sensor_msgs.msg import JointState
+from reachable_space_ros.ros import qos
+rclpy.init()
+node = rclpy.create_node("relay")
+pub = node.create_publisher(ReachablePolytope, "reachable_space/polytope", qos.OUTPUT)
+def relay(msg):
+    out = ReachablePolytope()
+    out.header = msg.header
+    pub.publish(out)
+node.create_subscription(JointState, "joint_states", relay, qos.JOINT_STATES)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
 SCENARIOS = {
+    "relay": Scenario("relay", 100.0, {}, target="(reference: ROS path only)"),
     "ee100": Scenario("ee100", 100.0, {"rate": 0.0}, target="p99 latency <= 5 ms"),
     "ee1k": Scenario("ee1k", 1000.0, {"rate": 100.0}, target="output steady 100 Hz"),
     "arm": Scenario("arm", 100.0, {"rate": 0.0, "arm_envelope": True,
@@ -106,7 +130,10 @@ class Measurement:
 
 
 def run_scenario(sc: Scenario, duration: float) -> Measurement:
-    args = [sys.executable, "-m", "reachable_space_ros.ros.node", "--ros-args"]
+    if sc.name == "relay":
+        args = [sys.executable, "-c", RELAY]
+    else:
+        args = [sys.executable, "-m", "reachable_space_ros.ros.node", "--ros-args"]
     for k, v in sc.params.items():
         args += ["-p", f"{k}:={_param_text(v)}"]
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -183,7 +210,7 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
         rclpy.try_shutdown(context=context)
     # reference in the same run: the offline engine on the same kind of states
     engine = ReachableSpaceEngine(NodeConfig.from_params(sc.params))
-    for i in range(60):
+    for i in range(60 if sc.name != "relay" else 0):
         q, dq = state_at(i * 0.01)
         t = time.perf_counter()
         engine.process(JOINTS, q, dq, i + 1)
@@ -201,10 +228,11 @@ def report(sc: Scenario, m: Measurement) -> str:
     gaps = np.diff(m.arrivals) * 1e3 if n_out > 1 else np.array([])
     off50, off99 = pct(m.offline_ms, 50), pct(m.offline_ms, 99)
     lat50, lat99 = pct(m.latencies_ms, 50), pct(m.latencies_ms, 99)
+    ratio = lat99 / off99 if m.offline_ms else float("nan")
     return (f"| {sc.name} | {sc.input_hz:g} | {sc.params.get('rate', 0.0):g} | "
             f"{m.published / m.duration:.0f} | {out_hz:.1f} | {lat50:.2f} | {lat99:.2f} | "
             f"{pct(gaps, 50):.1f} / {pct(gaps, 99):.1f} | {m.cpu_percent:.0f} | "
-            f"{off50:.2f} / {off99:.2f} | {lat99 / off99:.2f} | {sc.target} |")
+            f"{off50:.2f} / {off99:.2f} | {ratio:.2f} | {sc.target} |")
 
 
 def main() -> int:

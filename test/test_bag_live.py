@@ -23,6 +23,9 @@ from reachable_space_ros.bag.typestore import rosidl_type_hashes
 from reachable_space_ros.bag.verify import cross_read
 
 REPO = Path(__file__).resolve().parents[1]
+# The console entry point (python -m ...cli.main would run main.py as __main__, a second copy
+# of the module whose CliError the subcommands do not raise).
+CLI = [sys.executable, "-c", "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())"]
 BAGS = REPO / "bags"
 TOPICS = ["/joint_states", "/environment_planes", "/simulation/info"]
 
@@ -35,7 +38,7 @@ class Processes:
 
     def start(self, *args: str) -> subprocess.Popen:
         env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        proc = subprocess.Popen([sys.executable, "-m", "reachable_space_ros.cli.main", *args],
+        proc = subprocess.Popen([*CLI, *args],
                                 cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
         self.procs.append(proc)

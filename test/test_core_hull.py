@@ -166,3 +166,37 @@ def test_vertex_directions_select_each_vertex():
     idx = np.argmax(D @ g.vertices.T, axis=1)
     assert sorted(idx) == list(range(8))
     assert default_directions().shape == (14, 3)
+
+
+def test_ichm_hausdorff_certificate_on_a_spiky_body():
+    # a flat wide slab plus a thin needle: facet gaps alone can miss most of the needle
+    rng = np.random.default_rng(7)
+    slab = rng.uniform(-1, 1, size=(300, 3)) * [0.2, 0.2, 0.01]
+    needle = np.array([[0.05, 0.05, 0.25], [0.051, 0.05, 0.25]])
+    pts = np.vstack([slab, needle])
+    U = rng.normal(size=(4000, 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    for tol in (1e-2, 1e-3):
+        res = iterative_convex_hull(_cloud_oracle(pts), tolerance=tol, certify_hausdorff=True)
+        assert res.converged and res.hausdorff_bound <= tol
+        true = (U @ pts.T).max(1) - (U @ res.hull.vertices.T).max(1)
+        assert true.min() >= -1e-12 and true.max() <= res.hausdorff_bound + 1e-12
+
+
+def test_closest_points_on_mesh_match_brute_force():
+    from reachable_space_ros.core.ichm import _closest_points_on_mesh
+    rng = np.random.default_rng(8)
+    g = convex_hull(rng.normal(size=(40, 3)))
+    W = rng.normal(size=(50, 3)) * 3
+    dist, closest = _closest_points_on_mesh(W, g.vertices, g.triangles)
+    # brute force: dense barycentric samples of every triangle
+    a = np.linspace(0, 1, 61)
+    bu, bv = np.meshgrid(a, a)
+    keep = bu + bv <= 1
+    bu, bv = bu[keep], bv[keep]
+    tri = g.vertices[g.triangles]
+    S = (tri[:, None, 0] * (1 - bu - bv)[None, :, None] + tri[:, None, 1] * bu[None, :, None]
+         + tri[:, None, 2] * bv[None, :, None]).reshape(-1, 3)
+    brute = np.sqrt(((W[:, None] - S[None]) ** 2).sum(2)).min(1)
+    assert (dist <= brute + 1e-12).all() and (brute - dist).max() < 0.05
+    np.testing.assert_allclose(np.linalg.norm(W - closest, axis=1), dist, atol=1e-12)

@@ -57,6 +57,14 @@ def test_brute_force_samples_inside_and_vertices_reachable(panda, computer, h):
         opts = computer.options.replace(horizon=h)
         poly = computer.compute(q, dq, options=opts)
         assert poly.status == Status.OK and poly.converged and poly.max_gap <= 1e-3
+        # Hausdorff distance to a reference from another LP backend at delta = 1e-6: <= delta
+        # with the Hausdorff certificate, <= sqrt(3) delta with the facet certificate alone
+        ref = computer.compute(q, dq, options=opts.replace(tolerance=1e-6, backend="highs",
+                                                           certify_hausdorff=True))
+        certified = computer.compute(q, dq, options=opts.replace(certify_hausdorff=True))
+        assert certified.hausdorff_bound <= 1e-3
+        assert hausdorff(certified.vertices, ref.vertices) <= 1e-3
+        assert hausdorff(poly.vertices, ref.vertices) <= np.sqrt(3) * 1e-3
         dyn, pt, cons, xf = _terms(panda, q, dq, h)
         X = _samples(cons, pt.J, xf, rng)
         assert len(X) > 50
@@ -227,8 +235,12 @@ def test_warm_start_same_polytope_within_tolerance(panda):
     t = np.arange(30) * 0.01
     qs = STATES[1][0] + 0.3 * np.sin(2 * np.pi * 0.5 * t[:, None] + np.arange(7))
     dqs = 0.3 * np.pi * np.cos(2 * np.pi * 0.5 * t[:, None] + np.arange(7))
-    warm = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=True))
-    cold = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False))
+    # both are inner approximations within delta of P (Hausdorff-certified), so their support
+    # functions differ by at most delta
+    warm = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=True,
+                                                               certify_hausdorff=True))
+    cold = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False,
+                                                               certify_hausdorff=True))
     iters_w = iters_c = 0
     for q, dq in zip(qs, dqs):
         pw, pc = warm.compute(q, dq), cold.compute(q, dq)

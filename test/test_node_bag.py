@@ -36,9 +36,9 @@ def graph():
         ros.close()
 
 
-def play_for(bag: str, seconds: float, ros: RosSide, node: NodeProcess,
+def play_for(bag: str, seconds: float, ros: RosSide, node: NodeProcess, results,
              topics: tuple[str, ...] = ("/joint_states",)) -> str:
-    """Play `bag` at recorded timing for `seconds` after it starts publishing, then SIGINT it."""
+    """Play `bag` at recorded timing until `seconds` after the first result, then SIGINT it."""
     # the node must be up (its joint_states subscription discovered) before the bag starts
     deadline = time.monotonic() + WAIT
     while not ros.node.get_subscriptions_info_by_topic("/joint_states") or \
@@ -52,7 +52,8 @@ def play_for(bag: str, seconds: float, ros: RosSide, node: NodeProcess,
          "--wait-for-subscribers", "10", "--topics", *topics],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     try:
-        time.sleep(seconds + 1.5)  # start-up (imports, discovery) + the playing time
+        assert results.wait_count(1, WAIT), "no result while playing"
+        time.sleep(seconds)
         player.send_signal(signal.SIGINT)
         out, _ = player.communicate(timeout=15)
     finally:
@@ -68,7 +69,7 @@ def test_free_motion_bag_results_equal_offline_engine(graph) -> None:
     ros, node = graph
     polys = ros.collector(ReachablePolytope, "/reachable_space/polytope")
     markers = ros.collector(MarkerArray, "/reachable_space/markers")
-    play_for("panda_free", 2.5, ros, node)
+    play_for("panda_free", 2.5, ros, node, polys)
 
     # the recorded states, by stamp, read from the bag itself
     by_stamp = {}
@@ -104,7 +105,7 @@ def test_malformed_bag_never_breaks_the_node(graph) -> None:
     polys = ros.collector(ReachablePolytope, "/reachable_space/polytope")
     markers = ros.collector(MarkerArray, "/reachable_space/markers")
     diag = ros.collector(DiagnosticArray, "/diagnostics")
-    play_for("panda_malformed", 1.5, ros, node, ("/joint_states", "/environment_planes"))
+    play_for("panda_malformed", 1.5, ros, node, polys, ("/joint_states", "/environment_planes"))
     assert node.proc.poll() is None, node.output()
     assert len(polys.messages) > 20
     for m in polys.messages:

@@ -39,7 +39,7 @@ MODULE_KEYS = {
 # ROS packages imported under their own name.
 ROS_PACKAGES = {
     "rclpy", "std_msgs", "sensor_msgs", "geometry_msgs", "shape_msgs", "visualization_msgs",
-    "diagnostic_msgs", "tf2_msgs", "builtin_interfaces", "rcl_interfaces", "reachable_space_msgs",
+    "diagnostic_msgs", "builtin_interfaces", "rcl_interfaces", "reachable_space_msgs",
 }
 # Run dependencies used without an import: the Panda URDF is located on disk.
 DATA_ONLY_KEYS = {"example-robot-data"}

@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 29990603414
+    nanoseconds: 29990814482
   files:
   - duration:
-      nanoseconds: 29990603414
+      nanoseconds: 29990814482
     message_count: 3001
     path: panda_free.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797164845342298582
+      nanoseconds_since_epoch: 1797166753487798143
   message_count: 3001
   relative_file_paths:
   - panda_free.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797164845342298582
+    nanoseconds_since_epoch: 1797166753487798143
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 3000

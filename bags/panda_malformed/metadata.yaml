@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 5990195923
+    nanoseconds: 5988687601
   files:
   - duration:
-      nanoseconds: 5990195923
+      nanoseconds: 5988687601
     message_count: 625
     path: panda_malformed.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797164942905426914
+      nanoseconds_since_epoch: 1797166859672747647
   message_count: 625
   relative_file_paths:
   - panda_malformed.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797164942905426914
+    nanoseconds_since_epoch: 1797166859672747647
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 600

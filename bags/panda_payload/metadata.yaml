@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 29990389988
+    nanoseconds: 29990012258
   files:
   - duration:
-      nanoseconds: 29990389988
+      nanoseconds: 29990012258
     message_count: 3001
     path: panda_payload.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797164910463386847
+      nanoseconds_since_epoch: 1797166823272693587
   message_count: 3001
   relative_file_paths:
   - panda_payload.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797164910463386847
+    nanoseconds_since_epoch: 1797166823272693587
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 3000

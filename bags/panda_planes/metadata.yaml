@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 29990256443
+    nanoseconds: 29989601016
   files:
   - duration:
-      nanoseconds: 29990256443
+      nanoseconds: 29989601016
     message_count: 3007
     path: panda_planes.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797164878019454800
+      nanoseconds_since_epoch: 1797166786600285346
   message_count: 3007
   relative_file_paths:
   - panda_planes.mcap
   ros_distro: jazzy
   starting_time:
-    nanoseconds_since_epoch: 1797164878019454800
+    nanoseconds_since_epoch: 1797166786600285346
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 3000

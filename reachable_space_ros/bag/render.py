@@ -155,7 +155,7 @@ def draw_scene(ax, scene: Scene, box: tuple[np.ndarray, float] | None = None,
         axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
     if scene.title:
         ax.set_title(scene.title, fontsize=9, pad=2)
-    if legend and any(layer.label for layer in scene.layers):
+    if legend and any(layer.label and layer.polytope.ok for layer in scene.layers):
         ax.legend(loc="upper left", fontsize=7, frameon=False, borderaxespad=0.0)
 
 
@@ -182,10 +182,96 @@ def render(scenes: Sequence[Scene], path: Path | str, *, ncols: int | None = Non
         draw_scene(ax, scene, box)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
-    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=1.0 - head / height,
+    fig.subplots_adjust(left=0.0, right=0.965, bottom=0.02, top=1.0 - head / height,
                         wspace=0.02, hspace=0.05)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, metadata={"Software": None})
     plt.close(fig)
     return path
+
+
+# ----------------------------------------------------------------------------- CLI helpers
+@dataclass
+class BagState:
+    """The robot state of a bag at a time: the last valid joint state and the planes then."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    stamp_ns: int
+    planes: Planes | None
+
+
+def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
+                   joint_topic: str = "/joint_states",
+                   planes_topic: str = "/environment_planes") -> BagState:
+    """The last joint state valid for the node (app.joint_input) at `t` s after the bag's start."""
+    from rclpy.serialization import deserialize_message
+    from reachable_space_msgs.msg import EnvironmentPlanes
+    from sensor_msgs.msg import JointState
+
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.app.joint_input import read_joint_state
+    from reachable_space_ros.ros.messages import joint_state_fields, planes_from_msg
+
+    from .bagio import read_bag
+
+    margin = NodeConfig().joint_limit_margin
+    start = None
+    found: BagState | None = None
+    planes: Planes | None = None
+    for msg in read_bag(bag, [joint_topic, planes_topic]):
+        start = msg.timestamp if start is None else start
+        if msg.timestamp - start > t * 1e9:
+            break
+        if msg.topic == planes_topic:
+            reading = planes_from_msg(deserialize_message(msg.data, EnvironmentPlanes))
+            planes = Planes(reading.A, reading.b) if len(reading.b) else None
+            continue
+        names, pos, vel, stamp = joint_state_fields(deserialize_message(msg.data, JointState))
+        r = read_joint_state(names, pos, vel, robot.joint_names, robot.limits, margin)
+        if r.ok:
+            found = BagState(r.q, r.dq, stamp, planes)
+    if found is None:
+        raise RenderError(f"no valid {joint_topic} message in {bag} up to t = {t} s")
+    found.planes = planes
+    return found
+
+
+def render_state(robot: RobotModel, q, dq, path: Path | str, *, horizons: Sequence[float] = (0.15,),
+                 masses: Sequence[float] = (0.0,), planes: Planes | None = None,
+                 links: bool = False, whole_robot: bool = False, title: str = ""
+                 ) -> tuple[Path, list[tuple[str, Polytope]]]:
+    """One panel: a polytope per (horizon, payload mass), optionally the link envelopes."""
+    from reachable_space_ros.core.link_envelope import arm_links
+    from reachable_space_ros.core.reachable_space import (ReachableSpaceComputer,
+                                                          ReachableSpaceOptions)
+    from reachable_space_ros.core.robot_model import Payload
+
+    q, dq = np.asarray(q, float), np.asarray(dq, float)
+    layers, out = [], []
+    combos = [(h, m) for h in sorted(horizons, reverse=True) for m in sorted(masses)]
+    for i, (h, m) in enumerate(combos):
+        loaded = robot.with_payload(Payload(m) if m > 0 else None)
+        comp = ReachableSpaceComputer(loaded, ReachableSpaceOptions(horizon=h, planes=planes))
+        p = comp.compute(q, dq)
+        label = f"$t_h$={h:g} s" + (f", {m:g} kg" if len(masses) > 1 or m > 0 else "")
+        layers.append(Layer(p, COLORS[i % len(COLORS)], label if len(combos) > 1 else ""))
+        out.append((label.replace("$", ""), p))
+    if links:
+        comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(horizon=max(horizons),
+                                                                   planes=planes))
+        largest: dict[str, object] = {}  # one box per link frame: its largest
+        for box in arm_links(robot):
+            best = largest.get(box.frame)
+            if best is None or np.prod(box.half_extents) > np.prod(best.half_extents):
+                largest[box.frame] = box
+        for box in largest.values():
+            p = comp.compute_link(q, dq, box)
+            layers.append(Layer(p, "0.55", alpha=0.12, edges=False))
+            out.append((f"envelope {box.name}", p))
+    if not any(layer.polytope.ok for layer in layers):
+        whole_robot = True  # nothing to zoom on (e.g. EMPTY): show the arm
+    scene = Scene(robot, q, layers, title=title, planes=planes,
+                  focus="robot" if whole_robot or links else "polytopes")
+    return render([scene], path, panel_size=4.5), out

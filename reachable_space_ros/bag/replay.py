@@ -72,6 +72,12 @@ class _Link:
     static: bool
 
 
+def _self_parented(model: pin.Model, fid: int) -> bool:
+    """Whether the frame above `fid` is its own parent (a broken link of a reduced model)."""
+    above = model.frames[fid].parentFrame
+    return model.frames[above].parentFrame == above and above != 0
+
+
 def _parent_body(model: pin.Model, fid: int) -> int:
     """Index of the nearest BODY frame above frame `fid` (the root link at worst).
 
@@ -87,7 +93,7 @@ def _parent_body(model: pin.Model, fid: int) -> int:
             joint = frame.parentJoint
             earlier = [i for i in range(current - 1, 0, -1)
                        if model.frames[i].type == pin.FrameType.BODY
-                       and model.frames[i].parentJoint == joint]
+                       and model.frames[i].parentJoint == joint and not _self_parented(model, i)]
             return earlier[0] if earlier else 1
         seen.add(current)
         current = frame.parentFrame

@@ -95,7 +95,7 @@ def _stop(proc: subprocess.Popen | None, timeout: float = 15.0) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .main import CliError
+    from .errors import CliError
 
     if not (args.bag / "metadata.yaml").is_file():
         raise CliError(f"no rosbag2 bag at {args.bag}")
@@ -184,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     if not (output / "metadata.yaml").is_file():
         print(f"[demo] error: the recorder wrote no bag at {output}", file=sys.stderr)
         return 1
-    summary = ", ".join(f"{t.name}: {t.count}" for t in bag_topics(output))
+    summary = ", ".join(f"{t.topic}: {t.count}" for t in bag_topics(output))
     print(f"[demo] wrote {output.resolve()} ({summary})", flush=True)
     if interrupted:
         return 130

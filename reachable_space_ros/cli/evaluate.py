@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from reachable_space_ros.cli.main import CliError
+from reachable_space_ros.cli.errors import CliError
 
 HELP = "accuracy evaluation of the polytope against the nonlinear simulation (m1-m3, timings)"
 

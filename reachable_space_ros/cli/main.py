@@ -11,6 +11,8 @@ import importlib
 import sys
 from typing import Sequence
 
+from .errors import CliError  # noqa: F401  (re-exported for the subcommands)
+
 # subcommand -> module in reachable_space_ros.cli
 SUBCOMMANDS: dict[str, str] = {
     "polytope": "polytope",
@@ -22,10 +24,6 @@ SUBCOMMANDS: dict[str, str] = {
     "simulate": "simulate",
     "demo": "demo",
 }
-
-
-class CliError(Exception):
-    """A user error: printed as one line, exit code 2."""
 
 
 def _load(name: str):

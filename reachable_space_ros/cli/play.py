@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from reachable_space_ros.cli.main import CliError
+from reachable_space_ros.cli.errors import CliError
 
 HELP = "Play a rosbag2 bag (MCAP or sqlite3) over DDS at the recorded timing, QoS from the bag."
 

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from reachable_space_ros.cli.main import CliError
+from reachable_space_ros.cli.errors import CliError
 
 HELP = "compute the reachable-space polytope of a robot state and print it"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from reachable_space_ros.cli.main import CliError
+from reachable_space_ros.cli.errors import CliError
 
 HELP = "Record topics of the live ROS 2 graph into a rosbag2 MCAP bag (metadata v9, jazzy)."
 

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from reachable_space_ros.cli.main import CliError
+from reachable_space_ros.cli.errors import CliError
 
 HELP = ("Replay a rosbag2 bag (MCAP or sqlite3) through the node's computation offline and write "
         "an MCAP bag with the inputs, reachable_space/{polytope,polytopes,markers}, /tf and /tf_static.")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from reachable_space_ros.cli.main import CliError
+from reachable_space_ros.cli.errors import CliError
 
 HELP = ("Simulate a torque-driven Panda (Pinocchio) and publish /joint_states at 100 Hz, plus "
         "/environment_planes following a scenario script.")

@@ -176,7 +176,7 @@ static void row_fill(const Problem *P, int i, double *out)
 static int state_alloc(State *S, int dim, int nrows, int md)
 {
     const size_t mdp = PAD4((size_t)md);
-    size_t nd = 3 * (size_t)dim * dim + 6 * (size_t)dim + 2 * mdp;
+    size_t nd = 3 * (size_t)dim * dim + 5 * (size_t)dim + 2 * mdp;
     size_t ni = 2 * (size_t)dim + (size_t)nrows + mdp;
     memset(S, 0, sizeof(*S));
     S->mem_d = PyMem_RawCalloc(nd + 1, sizeof(double));
@@ -194,7 +194,6 @@ static int state_alloc(State *S, int dim, int nrows, int md)
     S->d = p; p += dim;
     S->w = p; p += dim;
     S->row = p; p += dim;
-    p += dim; /* spare */
     S->res = p; p += mdp;
     S->alpha = p; p += mdp;
     S->B = p; p += (size_t)dim * dim;
@@ -587,9 +586,9 @@ static int inverse_drifted(const Problem *P, State *S)
 /* Walk modes: Bland's rule from the start; "careful" = rebuild and verify after every pivot. */
 enum { MODE_FAST = 0, MODE_BLAND = 1, MODE_CAREFUL = 2 };
 
-/* Maximises c.z from the current vertex.  On ST_OPTIMAL the vertex has been verified (fresh
- * factorisation, every row satisfied, lambda >= -tol).  On ST_UNBOUNDED the state is still the
- * last (valid) vertex.  On ST_ITERLIMIT / ST_NUMERICAL the caller must restart cold. */
+/* Maximises c.z from the current vertex.  On ST_OPTIMAL the vertex has been verified (vertex
+ * recomputed from its active set, every row satisfied, lambda >= -tol).  On ST_UNBOUNDED the
+ * state is still the last (valid) vertex.  On ST_ITERLIMIT / ST_NUMERICAL the caller must restart cold. */
 static int solve_lp(const Problem *P, State *S, const double *c, int mode, long max_iter,
                     long long *pivots)
 {
@@ -754,7 +753,7 @@ static int phase_one(const Problem *P, int *act_out, double *s_out, long long *p
     P1.lo = lo1; P1.up = up1; P1.D = D1; P1.DT = DT1; P1.rhs = P->rhs; P1.vval = vv;
     P1.bscale = P->bscale;
 
-    /* Start: the corner's box rows plus the most violated row (which fixes s = s0). */
+    /* Start: the pins of y0 plus the most violated row (which fixes s = s0). */
     for (int j = 0; j < n; ++j) act1[j] = p1_row(P, act_out[j]);
     act1[n] = 2 * n1 + worst;
     state_set_active(&P1, &S1, act1);

@@ -42,24 +42,41 @@ class HullGeometry:
     triangle_facets: np.ndarray  # (F,) the H-rep facet each triangle lies in
 
 
-@dataclass(frozen=True)
 class FacetSet:
-    """H-rep of CH(points) plus what is needed to build the mesh later (`geometry()`)."""
+    """H-rep of CH(points) plus what is needed to build the mesh later (`geometry()`).
 
-    normals: np.ndarray         # (K, 3) unit, one per merged facet
-    offsets: np.ndarray         # (K,)
-    vertex_indices: np.ndarray  # (N,) hull vertices, as indices into the points
-    dimension: int
-    points: np.ndarray
-    _qhull: ConvexHull | None = None
-    _rep: np.ndarray | None = None       # representative triangle of each qhull triangle
-    _geometry: HullGeometry | None = None
+    A plain slotted class (built once per ICHM round: a frozen dataclass costs ~7 us here).
+    """
+
+    __slots__ = ("normals", "offsets", "dimension", "points", "_qhull", "_rep", "_geometry",
+                 "_merge_tolerance", "_vertex_indices")
+
+    def __init__(self, normals: np.ndarray, offsets: np.ndarray, dimension: int,
+                 points: np.ndarray, *, vertex_indices: np.ndarray | None = None,
+                 qhull: ConvexHull | None = None, rep: np.ndarray | None = None,
+                 geometry: HullGeometry | None = None, merge_tolerance: float = 1e-9) -> None:
+        self.normals = normals          # (K, 3) unit, one per merged facet
+        self.offsets = offsets          # (K,)
+        self.dimension = dimension
+        self.points = points
+        self._qhull = qhull
+        self._rep = rep                 # representative triangle of each qhull triangle
+        self._geometry = geometry
+        self._merge_tolerance = merge_tolerance
+        self._vertex_indices = vertex_indices
+
+    @property
+    def vertex_indices(self) -> np.ndarray:
+        """(N,) hull vertices, as indices into the points."""
+        if self._vertex_indices is None:
+            self._vertex_indices = self._qhull.vertices
+        return self._vertex_indices
 
     def geometry(self) -> HullGeometry:
         """The full HullGeometry (outward triangles, facet of each triangle)."""
-        if self._geometry is not None:
-            return self._geometry
-        return _mesh3(self)
+        if self._geometry is None:
+            self._geometry = _mesh3(self)
+        return self._geometry
 
 
 def _triangle_normals(p: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -73,23 +90,37 @@ def _triangle_normals(p: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
-def _coplanar_representatives(points: np.ndarray, simplices: np.ndarray, eq: np.ndarray,
-                              tol: float) -> np.ndarray:
-    """For each triangle, the first triangle lying in the same plane (within `tol` metres).
+def _coplanar_representatives(points: np.ndarray, simplices: np.ndarray, neighbors: np.ndarray,
+                              eq: np.ndarray, tol: float) -> np.ndarray:
+    """For each triangle, the smallest index of the triangles forming one planar facet with it.
 
-    Triangles i and j are coplanar when j's three vertices are within `tol` of i's plane and
-    the normals agree in sign. A distance test, not a normal test: with joggled input tiny
-    triangles have noisy normals but their vertices are exact.
+    Adjacent triangles i, j are coplanar when each one's vertices are within `tol` metres of the
+    other's plane (a distance test: with joggled input tiny triangles have noisy normals but
+    exact vertices; symmetric, so a sliver's ill-defined plane never stands for its
+    neighbours'). Facets are the connected components of that relation over the adjacency
+    (qhull's `neighbors`), found by propagating the smallest index.
     """
-    n = eq[:, :3]
-    dist = np.einsum("id,jkd->ijk", n, points[simplices]) + eq[:, 3, None, None]
-    same = (np.abs(dist).max(axis=2) <= tol) & (n @ n.T > 0.0)
-    rep = np.argmax(same, axis=1)  # same[i, i] holds, so a representative always exists
-    while True:  # a chain i ~ j ~ k (rep[i] = j, rep[j] = k): point everything at the root
-        root = rep[rep]
-        if (root == rep).all():
-            return rep
-        rep = root
+    F = simplices.shape[0]
+    n, e = eq[:, :3], eq[:, 3]
+    J = neighbors                                                     # (F, 3)
+    idx = np.arange(F)
+    plane_dist = np.abs(points @ n.T + e)                             # (N points, F planes)
+    dist = plane_dist[simplices[J], idx[:, None, None]].max(axis=2)   # (F, 3 neighbours)
+    near = (dist <= tol) & (np.einsum("id,ind->in", n, n[J]) > 0.0)
+    back = np.argmax(J[J] == idx[:, None, None], axis=2)             # slot of i in j's list
+    near &= near[J, back]
+    lab = idx
+    while True:
+        new = np.minimum(lab, np.where(near, lab[J], F).min(axis=1))
+        if (new == lab).all():
+            return lab
+        lab = new
+
+
+# random weights that turn a rounded plane equation into one scalar key (collisions between
+# different planes have probability ~0; np.unique on rows costs ~10x more)
+_KEY_WEIGHTS = np.array([0.7548776662466927, 0.5698402909980532, 0.4301597090019468,
+                         0.3247179572447460])
 
 
 def _facets3(points: np.ndarray, merge_tolerance: float, flat_tolerance: float,
@@ -105,10 +136,18 @@ def _facets3(points: np.ndarray, merge_tolerance: float, flat_tolerance: float,
     if not force and 2.0 * hull.volume <= flat_tolerance * hull.area:
         return None
     eq = hull.equations  # unit outward normals: n.x + eq[:, 3] <= 0
-    rep = _coplanar_representatives(points, hull.simplices, eq, merge_tolerance)
-    first = np.flatnonzero(rep == np.arange(rep.size))
-    return FacetSet(normals=eq[first, :3], offsets=-eq[first, 3], vertex_indices=hull.vertices,
-                    dimension=3, points=points, _qhull=hull, _rep=rep)
+    if joggle:
+        # quick merge for ICHM rounds: planes equal to ~1e-7 (joggled coplanar triangles agree
+        # to ~1e-11 m); the exact distance-based merge runs once, for the final mesh
+        keys = np.round(eq * 1e7) @ _KEY_WEIGHTS
+        _, first = np.unique(keys, return_index=True)
+        rep = None
+    else:
+        rep = _coplanar_representatives(points, hull.simplices, hull.neighbors, eq,
+                                        merge_tolerance)
+        first = np.flatnonzero(rep == np.arange(rep.size))
+    return FacetSet(eq[first, :3], -eq[first, 3], 3, points, qhull=hull, rep=rep,
+                    merge_tolerance=merge_tolerance)
 
 
 def _mesh3(fs: FacetSet) -> HullGeometry:
@@ -119,8 +158,12 @@ def _mesh3(fs: FacetSet) -> HullGeometry:
     if flip.any():
         simplices = simplices.copy()
         simplices[flip, 1], simplices[flip, 2] = simplices[flip, 2], simplices[flip, 1].copy()
-    first = np.flatnonzero(fs._rep == np.arange(fs._rep.size))
-    inverse = np.searchsorted(first, fs._rep)
+    rep = fs._rep
+    if rep is None:
+        rep = _coplanar_representatives(points, hull.simplices, hull.neighbors, eq,
+                                        fs._merge_tolerance)
+    first = np.flatnonzero(rep == np.arange(rep.size))
+    inverse = np.searchsorted(first, rep)
     verts = fs.vertex_indices
     unit = eq[first, :3]
     offsets = (points[verts] @ unit.T).max(axis=0)  # every vertex satisfies the H-rep exactly
@@ -186,8 +229,8 @@ def _hull_low(points: np.ndarray, center: np.ndarray, axes: np.ndarray, dim: int
 
 
 def _as_facets(g: HullGeometry, points: np.ndarray) -> FacetSet:
-    return FacetSet(normals=g.normals, offsets=g.offsets, vertex_indices=g.source_indices,
-                    dimension=g.dimension, points=points, _geometry=g)
+    return FacetSet(g.normals, g.offsets, g.dimension, points, vertex_indices=g.source_indices,
+                    geometry=g)
 
 
 def hull_facets(points, *, flat_tolerance: float = 1e-9, merge_tolerance: float = 1e-9,

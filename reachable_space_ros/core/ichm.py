@@ -100,6 +100,10 @@ def outer_vertices(dirs: np.ndarray, vals: np.ndarray, center: np.ndarray) -> np
     return center - eq[:, :3] / eq[:, 3:]
 
 
+_AXES = np.vstack([np.eye(3), -np.eye(3)])
+_DEFAULT_DIRECTIONS = default_directions()
+
+
 def _unit_rows(D: np.ndarray) -> np.ndarray:
     D = np.asarray(D, dtype=float).reshape(-1, 3)
     norms = np.linalg.norm(D, axis=1)
@@ -117,29 +121,22 @@ def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False
 
 
 def _certify_known(normals: np.ndarray, offsets: np.ndarray, dirs: np.ndarray,
-                   vals: np.ndarray, ball: tuple[np.ndarray, float] | None
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Upper bounds on h_P(n) - d from directions already queried, and which are exact.
+                   vals: np.ndarray, ball: tuple[np.ndarray, float]) -> np.ndarray:
+    """Upper bounds on h_P(n) - d for each facet (n, d) from the directions already queried.
 
     For a queried d with value h_P(d) and a ball B(c, R) ⊇ P:
         h_P(n) <= h_P(d) + (n - d).c + |n - d| R
-    (h_P(n) = h_P(d) + h_{P-c}(n) - h_{P-c}(d) and h_{P-c}(n) - h_{P-c}(d) <= h_{P-c}(n - d)).
-    Without a ball only (numerically) identical directions count.
+    (h_P(n) = h_P(d) + h_{P-c}(n) - h_{P-c}(d) and h_{P-c}(n) - h_{P-c}(d) <= h_{P-c}(n - d)),
+    using the nearest queried direction; |n - d| = sqrt(2 - 2 n.d) for unit vectors. A
+    (numerically) identical direction gives the exact gap h_P(d) - d_facet.
     """
+    c, R = ball
     S = normals @ dirs.T                       # (F, Q) cosines
     j = np.argmax(S, axis=1)
     best = S[np.arange(S.shape[0]), j]
-    exact = best > 1.0 - 1e-14
     gap = vals[j] - offsets
-    if ball is not None:
-        c, R = ball
-        diff = normals - dirs[j]
-        bound = gap + diff @ c + np.linalg.norm(diff, axis=1) * R
-        gap = np.where(exact, gap, bound)
-        known = np.ones(normals.shape[0], dtype=bool)
-    else:
-        known = exact
-    return np.where(known, gap, np.inf), known
+    slack = (normals @ c - dirs[j] @ c) + np.sqrt(np.maximum(2.0 - 2.0 * best, 0.0)) * R
+    return np.where(best > 1.0 - 1e-14, gap, gap + slack)
 
 
 def iterative_convex_hull(
@@ -152,7 +149,7 @@ def iterative_convex_hull(
     *,
     bounding_ball: tuple[np.ndarray, float] | None = None,
     flat_tolerance: float | None = None,
-    certify_vertices: bool = True,
+    certify_vertices: bool = False,
     certify_hausdorff: bool = False,
 ) -> IchmResult:
     """Run ICHM (module docstring) until every facet gap is <= `tolerance` or a budget runs out.
@@ -178,9 +175,10 @@ def iterative_convex_hull(
         raise ValueError(f"tolerance must be > 0, got {tolerance}")
     flat_tol = tolerance * 1e-3 if flat_tolerance is None else flat_tolerance
     start = time.perf_counter()
-    extra = default_directions()[6:] if initial_directions is None else _unit_rows(
-        initial_directions)
-    D = np.vstack([np.eye(3), -np.eye(3), _dedupe_directions(extra)])
+    if initial_directions is None:
+        D = _DEFAULT_DIRECTIONS
+    else:
+        D = np.vstack([_AXES, _dedupe_directions(_unit_rows(initial_directions))])
 
     pts, vals, wit = support(D)
     if not (np.isfinite(pts).all() and np.isfinite(vals).all()):
@@ -205,8 +203,8 @@ def iterative_convex_hull(
             if certify_vertices:
                 normals, offsets = _with_vertex_directions(cloud[hull.vertex_indices], normals,
                                                            offsets)
-        gaps, known = _certify_known(normals, offsets, dirs, dvals, ball)
-        todo = ~known | (gaps > tolerance)
+        gaps = _certify_known(normals, offsets, dirs, dvals, ball)
+        todo = gaps > tolerance
         Q, O = normals[todo], offsets[todo]
         if Q.shape[0] == 0:
             if not (certify_hausdorff and hull.dimension == 3):

@@ -90,10 +90,16 @@ class UnionSupport:
     `solvers[i]`: the LP support solver of point i's set (points without planes share one
     object, so their LPs are stacked into one `maximize` call); `bound(C)`: upper bound of
     max c.y over the shared set Y (YConstraints.support_bound; valid for every point since the
-    plane rows only shrink Y). Witnesses are rows [y, point index].
+    plane rows only shrink Y); `zero_feasible[i]`: y = 0 (tau = tau_d) is in point i's set, so
+    x_free_i is in the union. Witnesses are rows [y, point index].
+
+    Exactness: for direction d let lb(d) = max d.x over every point returned so far (all lie in
+    the union). A point whose bound ub_i(d) <= lb(d) cannot beat it, so only the others are
+    solved; the answer is the best of the solved LPs and the best known point.
     """
 
-    def __init__(self, solvers: Sequence, J: np.ndarray, x_free: np.ndarray, bound) -> None:
+    def __init__(self, solvers: Sequence, J: np.ndarray, x_free: np.ndarray, bound,
+                 zero_feasible: np.ndarray | None = None) -> None:
         self.solvers = list(solvers)
         self.J = J              # (P, 3, n)
         self.x_free = x_free    # (P, 3)
@@ -104,27 +110,29 @@ class UnionSupport:
         for i, s in enumerate(self.solvers):
             groups.setdefault(id(s), []).append(i)
         self._groups = [(self.solvers[idx[0]], np.asarray(idx)) for idx in groups.values()]
-        # feasible points known per solver group (lower bounds)
-        self._pool: dict[int, np.ndarray] = {id(s): np.zeros((0, self.n)) for s, _ in self._groups}
+        zf = np.zeros(len(self.solvers), bool) if zero_feasible is None else zero_feasible
+        idx = np.flatnonzero(zf)
+        self._known = x_free[idx]                                   # (H, 3) points in the union
+        self._known_w = np.hstack([np.zeros((idx.size, self.n)), idx[:, None].astype(float)])
 
     def __call__(self, D: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K, P, n = D.shape[0], self.J.shape[0], self.n
+        rows = np.arange(K)
+        if self._known.shape[0]:
+            kv = D @ self._known.T
+            kbest = np.argmax(kv, axis=1)
+            lb = kv[rows, kbest]
+        else:
+            kbest = np.zeros(K, dtype=int)
+            lb = np.full(K, -np.inf)
         C = np.einsum("kd,pdn->kpn", D, self.J)          # (K, P, n) objectives in y
         base = D @ self.x_free.T                           # (K, P) d.x_free_i
         ub = base + self.bound(C.reshape(K * P, n)).reshape(K, P)
-        lb = np.full((K, P), -np.inf)
-        for solver, idx in self._groups:
-            pool = self._pool[id(solver)]
-            if pool.shape[0]:
-                lb[:, idx] = base[:, idx] + (C[:, idx] @ pool.T).max(axis=2)
-        best_lb = lb.max(axis=1, keepdims=True)
-        need = ub > best_lb                                 # points that may still win
-        need[np.arange(K), np.argmax(lb, axis=1)] = True    # and the current best (ub may tie)
+        need = ub > lb[:, None]                            # points that may beat lb
         values = np.full((K, P), -np.inf)
         Yall = np.zeros((K, P, n))
         for solver, idx in self._groups:
-            sub = need[:, idx]
-            kk, pp = np.nonzero(sub)
+            kk, pp = np.nonzero(need[:, idx])
             if kk.size == 0:
                 continue
             cols = idx[pp]
@@ -132,12 +140,14 @@ class UnionSupport:
             self.lp_solves += int(kk.size)
             values[kk, cols] = base[kk, cols] + v
             Yall[kk, cols] = Y
-            self._pool[id(solver)] = np.vstack([self._pool[id(solver)], Y])[-256:]
-        # a skipped point never beats the best solved one (ub <= best lb <= best value)
         win = np.argmax(values, axis=1)
-        rows = np.arange(K)
+        solved = values[rows, win] > lb                    # else the best known point stands
         Y = Yall[rows, win]
-        pts = self.x_free[win] + np.einsum("kdn,kn->kd", self.J[win], Y)
-        vals = np.einsum("kd,kd->k", D, pts)
-        wit = np.hstack([Y, win[:, None].astype(float)])
-        return pts, vals, wit
+        pts = np.where(solved[:, None],
+                       self.x_free[win] + np.einsum("kdn,kn->kd", self.J[win], Y),
+                       self._known[kbest] if self._known.shape[0] else 0.0)
+        wit = np.where(solved[:, None], np.hstack([Y, win[:, None].astype(float)]),
+                       self._known_w[kbest] if self._known.shape[0] else 0.0)
+        self._known = np.vstack([self._known, pts[solved]])
+        self._known_w = np.vstack([self._known_w, wit[solved]])
+        return pts, np.einsum("kd,kd->k", D, pts), wit

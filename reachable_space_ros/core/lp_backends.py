@@ -23,9 +23,13 @@ Conventions shared by all backends (applied once by :func:`prepare_lp`):
 
 Accuracy: ``native``, ``highs``, ``glpk`` and ``scipy`` are simplex methods that return a vertex;
 their optimal values agree to ~1e-9 relative and the argmax satisfies every row to
-``FEASIBILITY_TOLERANCE * max(1, |b|)``.  ``osqp`` is a first-order (ADMM) method run on the LP
-(``P = 0``); even with solution polishing its answers are only ~1e-6..1e-4 accurate and its
-argmax may violate rows by ~1e-6.  It is here for comparison, not for production.
+``FEASIBILITY_TOLERANCE * max(1, |b|)``.  The optimal value is unique, the argmax is not when
+the objective is normal to a face: which optimal point comes back may depend on the backend and
+on the warm-start history (and ``native`` visits a batch in nearest-neighbour order).  A set is
+declared empty when no point violates the rows by less than ``FEASIBILITY_TOLERANCE``.
+``osqp`` is a first-order (ADMM) method run on the LP (``P = 0``): its answers are only ~1e-3
+accurate, it may hit its iteration limit (``LpError``), and it can call a set that is empty by
+less than ~1e-3 feasible.  It is here for comparison, not for production.
 """
 from __future__ import annotations
 
@@ -119,7 +123,8 @@ def prepare_lp(lower: object, upper: object, G: object, h: object) -> LpData:
     up = _as_vector("upper", upper)
     n = lo.shape[0]
     if n < 1 or up.shape != lo.shape:
-        raise ValueError(f"lower and upper must have the same length n >= 1, got {lo.shape}, {up.shape}")
+        raise ValueError("lower and upper must have the same length n >= 1, "
+                         f"got {lo.shape}, {up.shape}")
     if (lo == np.inf).any() or (up == -np.inf).any():
         raise ValueError("lower must be < +inf and upper > -inf")
     Gm = np.array(G, dtype=float)
@@ -174,6 +179,8 @@ class SupportSolver(ABC):
 
     ``maximize(C)`` returns ``(Y, values)`` with ``Y[i] = argmax C[i].y`` over the set and
     ``values[i] = C[i].Y[i]``.  ``C`` is (K, n); a single (n,) objective gives ((n,), float).
+    Attributes: ``feasible`` (phase 1 found a point), ``reason`` (why not, when empty), ``n``,
+    ``m`` (rows of G after :func:`prepare_lp`), ``data`` (the :class:`LpData`).
     """
 
     name: ClassVar[str] = ""
@@ -202,6 +209,12 @@ class SupportSolver(ABC):
         """Solve the K LPs of C (K, n) (already validated, set known non-empty)."""
 
     def maximize(self, C: object) -> tuple[np.ndarray, np.ndarray]:
+        """``(Y, values)``: ``Y[i] = argmax_y C[i].y`` over the set, ``values[i] = C[i].Y[i]``.
+
+        Raises ``ValueError`` for a wrong shape or a non-finite objective and :class:`LpError`
+        when the set is empty (``INFEASIBLE``), an objective is unbounded on it (``UNBOUNDED``)
+        or the backend fails (``ITERATION_LIMIT``, ``NUMERICAL``, ``ERROR``).
+        """
         Cm = np.asarray(C, dtype=float)
         single = Cm.ndim == 1
         if single:
@@ -444,7 +457,8 @@ class GlpkSolver(SupportSolver):
         if status == "primal infeasible":
             return False
         if status != "optimal":
-            raise LpError(f"glpk: feasibility test ended with {status!r}", LpStatus.ERROR, self.name)
+            raise LpError(f"glpk: feasibility test ended with {status!r}", LpStatus.ERROR,
+                          self.name)
         return True
 
     def _solve(self, c: np.ndarray) -> tuple[str, np.ndarray | None]:
@@ -477,8 +491,8 @@ class OsqpSolver(SupportSolver):
     value is only ~1e-3 accurate and rows may be violated by ~1e-4.  "solved inaccurate" answers
     are accepted (this backend is documented inexact, ``exact = False``); an LP still at the
     iteration limit after one cold retry (a few % of LPs on our sets) raises
-    ``LpError(ITERATION_LIMIT)``.  Feasibility: OSQP's infeasibility certificate, or a zero-objective
-    answer violating a row by more than ``FEAS_TOL``.
+    ``LpError(ITERATION_LIMIT)``.  Feasibility: OSQP's infeasibility certificate, or a
+    zero-objective answer violating a row by more than ``FEAS_TOL``.
     """
 
     name = "osqp"

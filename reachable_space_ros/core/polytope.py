@@ -33,7 +33,9 @@ class Polytope:
     H-rep: {x | normals @ x <= offsets}, unit normals, one row per facet (coplanar triangles
     merged). `torques[i]` is the joint torque that reaches `vertices[i]` under the linear model
     (tau = tau_d + (2/t_h^2) M y). `max_gap` certifies the approximation: the true polytope lies
-    in {normals @ x <= offsets + max_gap}; max_gap <= tolerance when `converged`.
+    in {normals @ x <= offsets + max_gap}; max_gap <= tolerance when `converged`. The polytope
+    is an inner approximation (its vertices are reachable); `hausdorff_bound`, when computed
+    (ReachableSpaceOptions.certify_hausdorff), bounds its Hausdorff distance to the exact one.
     """
 
     vertices: np.ndarray = field(default_factory=_empty3)
@@ -57,6 +59,7 @@ class Polytope:
     free_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     converged: bool = False
     backend: str = ""
+    hausdorff_bound: float = float("nan")  # certified d_H to the exact polytope (nan: not asked)
 
     @property
     def ok(self) -> bool:
@@ -110,4 +113,5 @@ class Polytope:
             "current_position": np.asarray(self.current_position, float).tolist(),
             "free_position": np.asarray(self.free_position, float).tolist(),
             "backend": self.backend,
+            "hausdorff_bound": num(self.hausdorff_bound),
         }

@@ -53,7 +53,12 @@ class ReachableSpaceOptions:
     "highs" when the C extension is not built); planes: environment half-spaces A_e x <= b_e in
     the base frame (Planes, (A, b) or (k, 4) rows); max_iterations / max_lps / time_limit (s):
     ICHM budgets (a polytope that runs out is returned uncertified: converged False);
-    warm_start: start ICHM from the previous polytope's facet normals (same frame/link).
+    warm_start: start ICHM from the previous polytope's facet normals (same frame; single
+    frames only);
+    certify_hausdorff: also certify the Hausdorff distance to the exact polytope (<= tolerance,
+    reported as hausdorff_bound; see ichm.iterative_convex_hull). Off by default: the facet
+    certificate (max_gap) costs less, and its Hausdorff error stays below sqrt(3)·tolerance at
+    sharp corners.
     """
 
     horizon: float = 0.15
@@ -64,6 +69,7 @@ class ReachableSpaceOptions:
     max_lps: int = 20000
     time_limit: float | None = 1.0
     warm_start: bool = True
+    certify_hausdorff: bool = False
 
     def __post_init__(self) -> None:
         for name in ("horizon", "tolerance"):
@@ -241,13 +247,17 @@ class ReachableSpaceComputer:
             cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names)
             support, ball, backend = self._support(ps, x_free_all, cons, opts)
             key = (kind, label)
-            warm = self._warm.get(key) if opts.warm_start else None
+            # warm start for single-frame polytopes only: for envelopes the previous normals
+            # cost more support evaluations than they save (benchmarks/bench_reachable_space.py)
+            use_warm = opts.warm_start and kind == "frame"
+            warm = self._warm.get(key) if use_warm else None
             result = iterative_convex_hull(
                 support, opts.tolerance, initial_directions=warm,
                 max_iterations=opts.max_iterations, max_lps=opts.max_lps,
-                time_limit=opts.time_limit, bounding_ball=ball)
+                time_limit=opts.time_limit, bounding_ball=ball,
+                certify_hausdorff=opts.certify_hausdorff)
             poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0)
-            if poly.status == Status.OK:
+            if poly.status == Status.OK and use_warm:
                 # facet normals only: adding vertex_directions halves the iterations but
                 # doubles the LPs (measured: benchmarks/bench_reachable_space.py)
                 self._warm[key] = result.hull.normals
@@ -271,32 +281,47 @@ class ReachableSpaceComputer:
         """
         if cons.box_conflict is not None:
             raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
-        base, backend = self._make_solver(opts.backend, cons.lower, cons.upper, cons.G, cons.h)
-        if not base.feasible:
-            raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: the torque limits cannot produce a "
-                                         "displacement within the joint position/velocity limits")
+        backend = opts.backend
+        base = None  # the set without planes: built only when some point needs it
+
+        def base_solver():
+            nonlocal base, backend
+            if base is None:
+                base, backend = self._make_solver(backend, cons.lower, cons.upper, cons.G, cons.h)
+            return base
+
         solvers: list = []
         keep: list[int] = []
+        zero_ok: list[bool] = []  # tau = tau_d (y = 0) feasible: x_free is reachable
+        zero_box = bool((cons.lower <= 0).all() and (cons.upper >= 0).all() and (cons.h >= 0).all())
         for i in range(len(ps)):
             pruned = prune_planes(opts.planes, ps.J[i], x_free[i], cons.support_bound)
             if pruned.excluded_by is not None:
                 continue
             if pruned.b.size == 0:
-                solvers.append(base)
+                solver, zero = base_solver(), zero_box
             else:
                 Gp, hp = plane_rows(pruned.A, pruned.b, ps.J[i], x_free[i])
-                solver, _ = self._make_solver(
+                solver, backend = self._make_solver(
                     backend, cons.lower, cons.upper, np.vstack([cons.G, Gp]),
                     np.concatenate([cons.h, hp]))
-                if not solver.feasible:
-                    continue
+                zero = zero_box and bool((hp >= 0).all())
+            if solver.feasible:
                 solvers.append(solver)
-            keep.append(i)
+                zero_ok.append(zero)
+                keep.append(i)
         if not keep:
+            # which family is to blame: re-solve feasibility without the planes
+            if not base_solver().feasible:
+                raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: the torque limits cannot produce "
+                                             "a displacement within the joint position/velocity "
+                                             "limits")
             raise _Failure(Status.EMPTY, EMPTY_PLANES)
         idx = np.asarray(keep)
         J, xf = ps.J[idx], x_free[idx]
-        # bounding box of every kept point's zonotope bound -> ball for ICHM certification
+        if idx.size == 1:  # ICHM bounds a single polytope exactly from its ± axis queries
+            return _PointSupport(solvers[0], J[0], xf[0]), None, backend
+        # the union's bounding box from every point's zonotope bound -> a ball for ICHM
         axes = np.vstack([np.eye(3), -np.eye(3)])
         C = np.einsum("kd,pdn->kpn", axes, J).reshape(-1, cons.n)
         bnd = (xf @ axes.T).T.reshape(-1) + cons.support_bound(C)  # (6*P,) ordered k-major
@@ -305,9 +330,8 @@ class ReachableSpaceComputer:
         ball = None
         if np.isfinite(bnd).all():
             ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
-        if idx.size == 1:
-            return _PointSupport(solvers[0], J[0], xf[0]), ball, backend
-        return UnionSupport(solvers, J, xf, cons.support_bound), ball, backend
+        return UnionSupport(solvers, J, xf, cons.support_bound,
+                            np.asarray(zero_ok, dtype=bool)), ball, backend
 
     def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
                   ps: PointSet, x, x_free, t0) -> Polytope:
@@ -337,7 +361,7 @@ class ReachableSpaceComputer:
             iterations=result.iterations, compute_ms=(time.perf_counter() - t0) * 1e3,
             torques=torques, current_position=np.asarray(x, float),
             free_position=np.asarray(x_free, float), converged=result.converged,
-            backend=backend)
+            backend=backend, hausdorff_bound=result.hausdorff_bound)
 
 
 class _PointSupport:

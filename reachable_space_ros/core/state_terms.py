@@ -48,6 +48,10 @@ class PointTerms:
         without the torque term; x_free = x* + J M^-1 t_h²/2 tau_d)."""
         return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
 
+    def x_star(self, horizon: float, dyn: DynamicsTerms) -> np.ndarray:
+        """The paper's x*_{k+1} (eq. 6); see the module function `x_star`."""
+        return x_star(self, horizon, dyn)
+
 
 @dataclass(frozen=True)
 class PointSet:
@@ -166,9 +170,17 @@ class StateEvaluator:
         For a point at r (base axes) from its joint's origin: x = t + r,
         J = Jv - [r]x Jw, J̇q̇ = a_o + alpha x r + omega x (omega x r).
         """
-        self.dynamics  # noqa: B018  (raises if no state)
+        dyn = self.dynamics  # raises if no state
         frames = [frames] if isinstance(frames, str) else list(frames)
         P = len(frames)
+        if P == 1:  # the common case, without the grouping machinery
+            jid, placement = self._frame(frames[0])
+            R, t, Jv, Jw, Sw, Sa, a0 = self._joint(jid)
+            r = R @ (placement.translation if offsets is None else
+                     placement.act(np.asarray(offsets, float).reshape(3)))
+            wxr = Sw @ r
+            return PointSet(x=(t + r)[None], J=(Jv - _skew(r) @ Jw)[None],
+                            dJdq=(a0 + Sa @ r + Sw @ wxr)[None], dq=dyn.dq)
         offs = np.zeros((P, 3)) if offsets is None else np.asarray(offsets, float).reshape(P, 3)
         n = self.robot.n
         x = np.empty((P, 3))

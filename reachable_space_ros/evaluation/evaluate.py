@@ -263,8 +263,9 @@ class ConfigurationEvaluator:
             return sample, poly
         X = simulated_points(positions)
         sample.polytope = set_metrics(X, poly.contains(X, s.inside_tolerance), poly.volume)
-        if cube.ok:
-            sample.cube = set_metrics(X, cube.contains(X, s.inside_tolerance), cube.volume)
+        if cube.ok:  # same X, so the same R2 = CH(X)
+            sample.cube = set_metrics(X, cube.contains(X, s.inside_tolerance), cube.volume,
+                                      volume_r2=sample.polytope.volume_r2)
         sample.simulation_s = time.perf_counter() - t0
         return sample, poly
 

@@ -81,10 +81,12 @@ def inside_halfspaces(points, normals, offsets, tolerance: float = 1e-6) -> np.n
     return np.all(arr @ a.T <= b + tolerance, axis=1)
 
 
-def set_metrics(points, inside, volume: float) -> SetMetrics:
+def set_metrics(points, inside, volume: float, volume_r2: Optional[float] = None) -> SetMetrics:
     """m1 (eq. 20), m2 (eq. 21), m3 (eq. 22) of a set S of volume ``volume``.
 
-    ``points`` is X (K, 3); ``inside`` is the (K,) mask of X ∩ S (from the set's H-representation).
+    ``points`` is X (K, 3); ``inside`` is the (K,) mask of X ∩ S (from the set's H-representation);
+    ``volume_r2``: Vol(CH(X)) when already known (it is the same for every set S compared
+    against one X), computed here otherwise.
     """
     arr = _points(points)
     mask = np.asarray(inside, dtype=bool).reshape(-1)
@@ -94,8 +96,11 @@ def set_metrics(points, inside, volume: float) -> SetMetrics:
     if not (np.isfinite(vol) and vol >= 0.0):
         raise MetricsError(f"set volume must be finite and >= 0, got {volume!r}")
     n_points, n_inside = int(arr.shape[0]), int(mask.sum())
-    vol_r1 = hull_volume(arr[mask]) if n_inside else 0.0
-    vol_r2 = hull_volume(arr)
+    vol_r2 = hull_volume(arr) if volume_r2 is None else float(volume_r2)
+    if n_inside == n_points:
+        vol_r1 = vol_r2  # X ∩ S = X: R1 = R2
+    else:
+        vol_r1 = hull_volume(arr[mask]) if n_inside else 0.0
     reasons = []
     m1 = n_inside / n_points if n_points else None
     if m1 is None:
