@@ -20,7 +20,7 @@ therefore intersects the polytope's support range.
 
 Warm start: 100 consecutive states of a smooth trajectory at 100 Hz (sinusoids), warm vs cold.
 Whole-arm envelope: compute_arm() (all moving collision boxes, 8 points each) on random
-states (cold) and along the 100 Hz trajectory (warm start).
+states and along the 100 Hz trajectory.
 """
 from __future__ import annotations
 
@@ -156,10 +156,10 @@ def bench_warm(robot, tol, table, h=0.15):
 
 
 def bench_arm(robot, configs, tol, table, h=0.15):
-    """Whole-arm envelope: random states (cold) and the 100 Hz trajectory (warm start)."""
-    for kind, states_, warm in (("arm", configs, False), ("arm-warm", trajectory(robot), True)):
-        comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(tolerance=tol, horizon=h,
-                                                                   warm_start=warm))
+    """Whole-arm envelope on the random states and along the 100 Hz trajectory (envelopes never
+    warm-start: see ReachableSpaceComputer._solve)."""
+    for kind, states_ in (("arm", configs), ("arm-traj", trajectory(robot))):
+        comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(tolerance=tol, horizon=h))
         comp.warmup()
         ms, lps = [], []
         for q, dq in states_:
@@ -190,8 +190,8 @@ def report(table, args) -> str:
             t, ratio = "-", "-"
         label = {"horizon": "end effector", "planes": "end effector + planes",
                  "cold": "100 Hz trajectory, cold", "warm": "100 Hz trajectory, warm start",
-                 "arm": "whole-arm envelope (16 boxes, 128 points), cold",
-                 "arm-warm": "whole-arm envelope, 100 Hz trajectory, warm start"}[kind]
+                 "arm": "whole-arm envelope (16 boxes, 128 points), random states",
+                 "arm-traj": "whole-arm envelope, 100 Hz trajectory"}[kind]
         extra = f" ({row[6]:.2f} rounds)" if len(row) > 6 else ""
         out.append(f"| {label} | {h:g} | {k} | {m} | {t} | {ratio} | {lps:.0f}{extra} |")
     return "\n".join(out)

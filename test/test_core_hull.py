@@ -4,7 +4,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from reachable_space_ros.core import HullError, convex_hull, iterative_convex_hull
-from reachable_space_ros.core.ichm import default_directions, vertex_directions
+from reachable_space_ros.core.ichm import default_directions, outer_vertices
 
 CUBE = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
 
@@ -160,11 +160,13 @@ def test_ichm_budgets_stop_uncertified():
     assert not res.converged and res.stop_reason == "iteration limit"
 
 
-def test_vertex_directions_select_each_vertex():
-    g = convex_hull(CUBE * [1, 2, 3])
-    D = vertex_directions(g)
-    idx = np.argmax(D @ g.vertices.T, axis=1)
-    assert sorted(idx) == list(range(8))
+def test_outer_vertices_of_a_cube():
+    # the 6 axis half-spaces |x_i| <= 1 intersect in the 8 corners of the cube
+    dirs = np.vstack([np.eye(3), -np.eye(3)])
+    W = outer_vertices(dirs, np.ones(6), np.array([0.1, -0.2, 0.3]))
+    assert sorted(map(tuple, np.round(W, 9))) == sorted(map(tuple, (CUBE * 2 - 1).astype(float)))
+    assert outer_vertices(dirs[:5], np.ones(5), np.zeros(3)) is None  # unbounded
+    assert outer_vertices(dirs, np.ones(6), np.array([2.0, 0, 0])) is None  # centre outside
     assert default_directions().shape == (14, 3)
 
 

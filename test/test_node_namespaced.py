@@ -17,7 +17,7 @@ from visualization_msgs.msg import MarkerArray
 
 from reachable_space_ros.core.robot_model import panda_urdf_path
 from reachable_space_ros.ros import qos
-from reachable_space_ros.ros.messages import joint_state_msg, stamp_to_ns
+from reachable_space_ros.ros.messages import joint_state_msg
 from test_node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
                                polytope_arrays, polytope_problems)
 
@@ -96,8 +96,11 @@ def test_two_namespaced_instances_with_prefix_description_and_latched_planes(gra
     np.testing.assert_allclose([p3.current_position.x, p3.current_position.z],
                                [p2.current_position.x, p2.current_position.z], atol=1e-12)
 
-    names = set(ros.node.get_node_names_and_namespaces())
-    assert ("reachable_space_node", "/r2") in names and ("reachable_space_node", "/r3") in names
+    wanted = {("reachable_space_node", "/r2"), ("reachable_space_node", "/r3")}
+    deadline = time.monotonic() + 10.0  # the graph cache fills in asynchronously
+    while not wanted <= set(ros.node.get_node_names_and_namespaces()):
+        assert time.monotonic() < deadline, ros.node.get_node_names_and_namespaces()
+        time.sleep(0.1)
     assert diag.wait_for(lambda ms: {m.status[0].name for m in ms} >= {
         "r2/reachable_space_node: reachable space", "r3/reachable_space_node: reachable space"},
         5.0)

@@ -73,7 +73,8 @@ def test_package_xml_matches_imports() -> None:
     run_keys = _package_deps(("depend", "exec_depend"))
     test_keys = _package_deps(("test_depend",))
     code = _imports(sorted((REPO / "reachable_space_ros").rglob("*.py")))
-    tests = _imports(sorted((REPO / "test").rglob("*.py"))) - code
+    local = {p.stem for p in (REPO / "test").rglob("*.py")}  # test helper modules
+    tests = _imports(sorted((REPO / "test").rglob("*.py"))) - code - local
 
     def key(module: str) -> str:
         if module in ROS_PACKAGES:

@@ -62,8 +62,8 @@ _COLOUR = "RGBA in [0, 1], alpha > 0"
 PARAMETERS: tuple[ParamSpec, ...] = (
     # --- robot model (read-only: the model is built once) ---
     ParamSpec("robot.urdf_path", "", STRING,
-              "URDF file of the robot. Empty: use robot_description if robot.use_robot_description, "
-              "else the built-in Franka Panda model."),
+              "URDF file of the robot. Empty: use robot_description if "
+              "robot.use_robot_description, else the built-in Franka Panda model."),
     ParamSpec("robot.use_robot_description", False, BOOL,
               "Build the model from the robot_description topic (std_msgs/String, transient local, "
               "as robot_state_publisher publishes it); no output until it arrives."),
@@ -154,8 +154,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               range=(1e-4, 1.0), runtime=True),
     # --- output ---
     ParamSpec("frame_prefix", "", STRING,
-              "Prepended to every frame_id the node writes, as robot_state_publisher's frame_prefix "
-              "(e.g. 'robot1/')."),
+              "Prepended to every frame_id the node writes, as robot_state_publisher's "
+              "frame_prefix (e.g. 'robot1/')."),
     ParamSpec("publish.polytope", True, BOOL,
               "Publish reachable_space/polytope (end effector, ReachablePolytope).", runtime=True),
     ParamSpec("publish.polytopes", True, BOOL,

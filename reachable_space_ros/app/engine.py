@@ -8,7 +8,8 @@ and ``update``):
   Raises ``EngineError`` (or core ``ModelError``) when the model or the frames are unusable.
 - ``engine.read(names, position, velocity, stamp_ns) -> JointReading``: validates one joint state
   (app.joint_input) and rejects stamps going backwards; counts problems in ``engine.counters``.
-- ``engine.compute(q, dq, stamp_ns, notes="") -> TickResult``: every polytope of one state:
+- ``engine.compute(q, dq, stamp_ns, notes="", on_end_effector=None) -> TickResult``: every
+  polytope of one state (``on_end_effector(p)`` is called as soon as the first one is ready):
   the end effector first, then one envelope per ``envelope_links`` entry, then the arm envelope;
   ``cube`` holds the cube baseline when ``cube.publish``. Never raises on numeric trouble.
 - ``engine.process(names, position, velocity, stamp_ns) -> TickResult | None``: read + compute.
@@ -35,7 +36,7 @@ import dataclasses
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -45,7 +46,7 @@ from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import (OptionsError, ReachableSpaceComputer,
                                                       ReachableSpaceOptions)
-from reachable_space_ros.core.robot_model import ModelError, RobotModel
+from reachable_space_ros.core.robot_model import RobotModel
 
 from .config import RUNTIME_PARAMETERS, ConfigError, NodeConfig
 from .joint_input import STAMP_BACKWARDS, JointReading, StampMonitor, read_joint_state
@@ -246,13 +247,20 @@ class ReachableSpaceEngine:
             self.counters[f"corrected {note}"] += 1
         return reading
 
-    def compute(self, q: np.ndarray, dq: np.ndarray, stamp_ns: int, notes: str = ""
-                ) -> TickResult:
-        """Every polytope at (q, dq); ``notes`` (input corrections) are added to status messages."""
+    def compute(self, q: np.ndarray, dq: np.ndarray, stamp_ns: int, notes: str = "",
+                on_end_effector: Callable[[Polytope], None] | None = None) -> TickResult:
+        """Every polytope at (q, dq); ``notes`` (input corrections) are added to status messages.
+
+        ``on_end_effector(p)`` is called as soon as the end-effector polytope is ready, before
+        the envelopes are computed (the node publishes it right away: lower latency).
+        """
         t0 = time.perf_counter()
         opts = self._options.replace(planes=self.planes())
         comp = self._computer
-        polys = [comp.compute(q, dq, options=opts)]
+        ee = self._finish(comp.compute(q, dq, options=opts), notes)
+        if on_end_effector is not None:
+            on_end_effector(ee)
+        polys = [ee]
         for env in self._envelopes:
             if len(env.links) == 1:
                 polys.append(comp.compute_link(q, dq, env.links[0], options=opts))
@@ -265,7 +273,7 @@ class ReachableSpaceEngine:
                                           name="arm"))
         cube = (comp.compute_cube(q, dq, limits=self._cube_limits, options=opts)
                 if self.config.cube_publish else None)
-        polys = [self._finish(p, notes) for p in polys]
+        polys = [ee] + [self._finish(p, notes) for p in polys[1:]]
         cube = self._finish(cube, "") if cube is not None else None
         self.counters["computed"] += 1
         self.counters[f"status {polys[0].status.name}"] += 1

@@ -61,7 +61,8 @@ class TickPolicy(Generic[T]):
                 self.dropped += 1
             self._pending, self._has_pending = item, True
             self.offered += 1
-            self._cond.notify_all()
+            if self.rate <= 0:  # at a fixed rate the waiter sleeps until the tick: no wake-ups
+                self._cond.notify_all()
 
     def close(self) -> None:
         """Wake every waiter for good (shutdown)."""

@@ -24,6 +24,7 @@ HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live l
 NODE_NAME = "reachable_space_node"
 POLYTOPE_TOPIC = "reachable_space/polytope"
 IGNORED_TOPICS = {"/rosout", "/parameter_events"}
+INPUT_TOPICS = ("/joint_states", "/environment_planes")  # what the node subscribes to
 STARTUP_TIMEOUT_S = 60.0
 
 
@@ -69,7 +70,7 @@ class LiveStats:
         p50 = lat[len(lat) // 2] * 1e3 if lat else float("nan")
         p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else float("nan")
         return (f"[demo] {now - self.started:6.1f} s | {len(recent):5.1f} ticks/s | "
-                f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms | volume {self.volume * 1e6:9.1f} cm^3 | "
+                f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms | volume {self.volume * 1e3:7.3f} L | "
                 f"status {self.status} | polytopes {self.count}")
 
 
@@ -105,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     if output.exists():
         raise CliError(f"{output} exists; choose another --output")
     output.parent.mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(102, 215)))
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
     import rclpy
@@ -155,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
         _spin_for(executor, 2.0)  # let the recorder discover and subscribe before data flows
         print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
         procs["play"] = subprocess.Popen(_cli("play", str(args.bag), "--rate", str(args.rate),
+                                              "--topics", *INPUT_TOPICS,
                                               "--wait-for-subscribers", "10"),
                                          stdout=subprocess.DEVNULL)
         stats.started = time.monotonic()

@@ -5,7 +5,7 @@ Pure numpy/scipy/pinocchio (never rclpy). Typical use::
     from reachable_space_ros.core import RobotModel, ReachableSpaceComputer
     poly = ReachableSpaceComputer(RobotModel.panda()).compute(q, dq)
 """
-from .cube import CartesianLimits, cube_polytope
+from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .hull import HullError, HullGeometry, convex_hull
 from .ichm import IchmResult, iterative_convex_hull
 from .link_envelope import LinkSpec, Segment, arm_links
@@ -22,7 +22,7 @@ from .robot_model import JointLimits, LinkBox, ModelError, Payload, RobotModel
 from .state_terms import DynamicsTerms, PointTerms, StateError, StateEvaluator, x_star
 
 __all__ = [
-    "CartesianLimits", "cube_polytope",
+    "CartesianLimits", "FRANKA_PANDA_CARTESIAN", "cube_polytope",
     "HullError", "HullGeometry", "convex_hull",
     "IchmResult", "iterative_convex_hull",
     "LinkSpec", "Segment", "arm_links",

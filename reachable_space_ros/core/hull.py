@@ -21,6 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+try:  # scipy's qhull binding without the ConvexHull wrapper (~45 % cheaper per call)
+    from scipy.spatial._qhull import _Qhull
+except ImportError:  # pragma: no cover - other scipy layouts: the public class is used
+    _Qhull = None
+
 __all__ = ["HullError", "HullGeometry", "FacetSet", "convex_hull", "hull_facets"]
 
 
@@ -42,6 +47,43 @@ class HullGeometry:
     triangle_facets: np.ndarray  # (F,) the H-rep facet each triangle lies in
 
 
+class _Triangulation:
+    """What the hull code needs from qhull: triangles, their neighbours and planes."""
+
+    __slots__ = ("simplices", "neighbors", "equations", "_vertices")
+
+    def __init__(self, simplices, neighbors, equations) -> None:
+        self.simplices = simplices      # (F, 3) point indices
+        self.neighbors = neighbors      # (F, 3) triangle opposite each vertex
+        self.equations = equations      # (F, 4) unit outward normal, offset: n.x + e <= 0
+        self._vertices = None
+
+    @property
+    def vertices(self) -> np.ndarray:
+        if self._vertices is None:
+            self._vertices = np.unique(self.simplices)
+        return self._vertices
+
+
+def _qhull(points: np.ndarray, joggle: bool) -> _Triangulation:
+    """Triangulated 3-D hull by qhull (option QJ when `joggle`); raises QhullError."""
+    if _Qhull is not None:
+        try:
+            q = _Qhull(b"i", np.ascontiguousarray(points), b"QJ" if joggle else b"",
+                       required_options=b"Qt")
+        except (TypeError, AttributeError):  # private API changed: use the public one
+            pass
+        else:
+            try:
+                q.triangulate()
+                simplices, neighbors, equations, _, _ = q.get_simplex_facet_array()
+            finally:
+                q.close()
+            return _Triangulation(simplices, neighbors, equations)
+    hull = ConvexHull(points, qhull_options="QJ" if joggle else None)
+    return _Triangulation(hull.simplices, hull.neighbors, hull.equations)
+
+
 class FacetSet:
     """H-rep of CH(points) plus what is needed to build the mesh later (`geometry()`).
 
@@ -53,7 +95,7 @@ class FacetSet:
 
     def __init__(self, normals: np.ndarray, offsets: np.ndarray, dimension: int,
                  points: np.ndarray, *, vertex_indices: np.ndarray | None = None,
-                 qhull: ConvexHull | None = None, rep: np.ndarray | None = None,
+                 qhull: _Triangulation | None = None, rep: np.ndarray | None = None,
                  geometry: HullGeometry | None = None, merge_tolerance: float = 1e-9) -> None:
         self.normals = normals          # (K, 3) unit, one per merged facet
         self.offsets = offsets          # (K,)
@@ -127,15 +169,16 @@ def _facets3(points: np.ndarray, merge_tolerance: float, flat_tolerance: float,
              joggle: bool, force: bool = False) -> FacetSet | None:
     """Full-dimensional H-rep with qhull; None when the cloud may be flat (unless `force`).
 
-    Flatness test: a body of minimal width w satisfies V <= w A / 2 (A: surface area), so
-    2V/A > flat_tolerance proves it is thicker than flat_tolerance; otherwise the caller decides
-    from the principal extents. `joggle` runs qhull with QJ: ~2x faster on the coplanar-rich
-    clouds of ICHM (no facet merging inside qhull); planes move by ~1e-11 m.
+    Flatness test: if the cloud's width along some facet normal is <= flat_tolerance it may be
+    flat, and the caller decides from the principal extents. `joggle` runs qhull with QJ: ~2x
+    faster on the coplanar-rich clouds of ICHM (no facet merging inside qhull); planes move by
+    ~1e-11 m.
     """
-    hull = ConvexHull(points, qhull_options="QJ" if joggle else None)
-    if not force and 2.0 * hull.volume <= flat_tolerance * hull.area:
-        return None
+    hull = _qhull(points, joggle)
     eq = hull.equations  # unit outward normals: n.x + eq[:, 3] <= 0
+    # width of the cloud along each facet normal (>= its minimal width): thin -> maybe flat
+    if not force and (-(points @ eq[:, :3].T + eq[:, 3]).min(axis=0)).min() <= flat_tolerance:
+        return None
     if joggle:
         # quick merge for ICHM rounds: planes equal to ~1e-7 (joggled coplanar triangles agree
         # to ~1e-11 m); the exact distance-based merge runs once, for the final mesh
@@ -169,10 +212,13 @@ def _mesh3(fs: FacetSet) -> HullGeometry:
     offsets = (points[verts] @ unit.T).max(axis=0)  # every vertex satisfies the H-rep exactly
     remap = np.empty(points.shape[0], dtype=np.intp)
     remap[verts] = np.arange(verts.size)
+    tri = remap[simplices]
+    V = points[verts]
+    cross = _triangle_normals(V, tri)  # outward, |cross| = 2 area
+    volume = float(np.einsum("ij,ij->i", V[tri[:, 0]], cross).sum() / 6.0)  # divergence theorem
     return HullGeometry(
-        vertices=points[verts], triangles=remap[simplices], normals=unit, offsets=offsets,
-        volume=float(hull.volume), dimension=3, source_indices=verts,
-        triangle_facets=inverse)
+        vertices=V, triangles=tri, normals=unit, offsets=offsets, volume=volume, dimension=3,
+        source_indices=verts, triangle_facets=inverse)
 
 
 def _principal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -9,7 +9,9 @@ ICHM grows an inner hull H = CH(found points) ⊆ P until every facet (n, d) of 
 h_P(n) - d <= δ, so H ⊆ P ⊆ {x | n.x <= d + δ for every facet}. Each iteration queries the
 oracle once, in a batch, along the normals of the facets not yet certified, adds the support
 points that lie more than δ beyond their facet, and re-hulls. A facet is certified without a new
-query when its normal was queried before (exactly, or nearly: see `_certify_known`).
+query when its normal was queried before (exactly, or nearly: see `_certify_known`). Optionally
+the Hausdorff distance is certified too, from the outer polytope of all queries (see
+`iterative_convex_hull`).
 
 The oracle is generic: one point's polytope (eq. 10 as an LP in y) or the convex hull of a union
 of polytopes (eq. 11/13: the union's support is the max of the supports).
@@ -21,12 +23,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-
 from scipy.spatial import ConvexHull, QhullError
 
 from .hull import HullGeometry, hull_facets
 
-__all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "vertex_directions",
+__all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "outer_vertices",
            "SupportOracle"]
 
 SupportOracle = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -55,32 +56,6 @@ def default_directions() -> np.ndarray:
     return np.vstack([axes, diag / np.sqrt(3.0)])
 
 
-def vertex_directions(hull: HullGeometry) -> np.ndarray:
-    """One direction per vertex strictly inside its normal cone (sum of the unit normals of
-    the facets around it): the support along it is that vertex alone. With the facet normals,
-    these make a warm start whose first hull already has the previous polytope's shape."""
-    if hull.dimension < 3 or hull.triangles.shape[0] == 0:
-        return np.zeros((0, 3))
-    tri_normals = hull.normals[hull.triangle_facets]
-    acc = np.zeros_like(hull.vertices)
-    for k in range(3):
-        np.add.at(acc, hull.triangles[:, k], tri_normals)
-    return _unit_rows(acc)
-
-
-def _with_vertex_directions(V: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
-                            tol: float = 1e-8) -> tuple[np.ndarray, np.ndarray]:
-    """Facets plus one direction per vertex (sum of the normals of the facets through it, so
-    strictly inside its normal cone) with the hull's support value along it."""
-    incident = np.abs(V @ normals.T - offsets) <= tol
-    Dv = incident.astype(float) @ normals
-    norms = np.linalg.norm(Dv, axis=1)
-    ok = norms > 1e-9
-    Dv = Dv[ok] / norms[ok, None]
-    Ov = (Dv @ V.T).max(axis=1)
-    return np.vstack([normals, Dv]), np.concatenate([offsets, Ov])
-
-
 def outer_vertices(dirs: np.ndarray, vals: np.ndarray, center: np.ndarray) -> np.ndarray | None:
     """Vertices of the outer approximation O = ∩_j {x | d_j . x <= h_P(d_j)} ⊇ P.
 
@@ -90,12 +65,14 @@ def outer_vertices(dirs: np.ndarray, vals: np.ndarray, center: np.ndarray) -> np
     slack = vals - dirs @ center
     if slack.min() <= 1e-12:
         return None
+    pts = dirs / slack[:, None]
     try:
-        dual = ConvexHull(dirs / slack[:, None], qhull_options="QJ")
+        dual = ConvexHull(pts, qhull_options="QJ")
     except QhullError:
         return None
     eq = dual.equations
-    if (eq[:, 3] >= -1e-15).any():  # the origin on the dual hull: O unbounded
+    # the origin on (or outside) the dual hull: O is unbounded (joggle moves planes ~1e-11)
+    if (eq[:, 3] >= -1e-9 * np.abs(pts).max()).any():
         return None
     return center - eq[:, :3] / eq[:, 3:]
 
@@ -149,7 +126,6 @@ def iterative_convex_hull(
     *,
     bounding_ball: tuple[np.ndarray, float] | None = None,
     flat_tolerance: float | None = None,
-    certify_vertices: bool = False,
     certify_hausdorff: bool = False,
 ) -> IchmResult:
     """Run ICHM (module docstring) until every facet gap is <= `tolerance` or a budget runs out.
@@ -162,9 +138,8 @@ def iterative_convex_hull(
     hulls are treated as lower-dimensional.
 
     Facet gaps alone do not bound the Hausdorff distance: pushing three orthogonal faces out by
-    δ moves their corner by √3 δ, and a sharp spike of P between facets can stick out much
-    further. `certify_vertices` also queries one direction inside each vertex's normal cone;
-    `certify_hausdorff` then bounds the Hausdorff distance rigorously: every queried direction
+    δ moves their corner by √3 δ (one query inside each vertex's normal cone does not fix it
+    either: measured, no gain). `certify_hausdorff` bounds it rigorously: every queried direction
     d_j gives P ⊆ {d_j . x <= h_P(d_j)}, so P lies in their intersection O, and
     d_H(H, P) <= d_H(H, O) = max over vertices w of O of dist(w, H) (exact point-to-mesh
     distances). Vertices of O farther than δ are queried (direction: from their closest hull
@@ -200,9 +175,6 @@ def iterative_convex_hull(
         if rehull:
             hull = hull_facets(cloud, flat_tolerance=flat_tol, joggle=True)
             normals, offsets = hull.normals, hull.offsets
-            if certify_vertices:
-                normals, offsets = _with_vertex_directions(cloud[hull.vertex_indices], normals,
-                                                           offsets)
         gaps = _certify_known(normals, offsets, dirs, dvals, ball)
         todo = gaps > tolerance
         Q, O = normals[todo], offsets[todo]

@@ -258,8 +258,8 @@ class ReachableSpaceComputer:
                 certify_hausdorff=opts.certify_hausdorff)
             poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0)
             if poly.status == Status.OK and use_warm:
-                # facet normals only: adding vertex_directions halves the iterations but
-                # doubles the LPs (measured: benchmarks/bench_reachable_space.py)
+                # facet normals only: adding one direction per vertex cone halves the rounds
+                # but doubles the LPs (measured)
                 self._warm[key] = result.hull.normals
             return poly
         except _Failure as f:

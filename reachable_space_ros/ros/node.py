@@ -19,13 +19,20 @@ parameter callback.
 """
 from __future__ import annotations
 
+import os
+import signal
 import sys
+
+# SIGTERM while the heavy imports below run (about a second) must still stop with exit code 0;
+# rclpy.init() installs its own SIGINT/SIGTERM handlers afterwards (main()).
+if __name__ == "__main__" and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+
 import threading
 import time
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -270,11 +277,19 @@ class ReachableSpaceNode(Node):
             engine, config = self._engine, self.config
             if engine is None:
                 return
+            frame_id = config.frame_id(engine.base_frame)
+            ee_msg: list[ReachablePolytope] = []
+
+            def publish_ee(p) -> None:  # the latency-critical output goes out first
+                ee_msg.append(polytope_to_msg(p, sample.stamp_ns, frame_id))
+                if config.publish_polytope:
+                    self._pub_polytope.publish(ee_msg[0])
+
             t0 = time.monotonic()
             result = engine.compute(sample.reading.q, sample.reading.dq, sample.stamp_ns,
-                                    notes=sample.reading.note_text)
+                                    notes=sample.reading.note_text, on_end_effector=publish_ee)
             self._compute.add(t0, (time.monotonic() - t0) * 1e3)
-        self._publish(result, engine, config)
+        self._publish(result, ee_msg[0], frame_id, config)
         done = time.monotonic()
         self._outputs.add(done)
         self._latency.add(done, (done - sample.received) * 1e3)
@@ -282,13 +297,10 @@ class ReachableSpaceNode(Node):
         self._last_status = (int(ee.status), ee.status_message)
         self._count("published")
 
-    def _publish(self, result: TickResult, engine: ReachableSpaceEngine, config: NodeConfig
-                 ) -> None:
-        frame_id = config.frame_id(engine.base_frame)
+    def _publish(self, result: TickResult, ee: ReachablePolytope, frame_id: str,
+                 config: NodeConfig) -> None:
+        """The outputs after the end-effector polytope: the array (reusing ``ee``), markers."""
         stamp = result.stamp_ns
-        ee = polytope_to_msg(result.ee, stamp, frame_id)  # first: the latency-critical output
-        if config.publish_polytope:
-            self._pub_polytope.publish(ee)
         if config.publish_polytopes:
             self._pub_polytopes.publish(
                 polytopes_to_array_msg([ee, *result.polytopes[1:]], stamp, frame_id))
@@ -348,12 +360,17 @@ class ReachableSpaceNode(Node):
         if self._worker.is_alive() and threading.current_thread() is not self._worker:
             self._worker.join(timeout=5.0)
 
+    @property
+    def worker_alive(self) -> bool:
+        return self._worker.is_alive()
+
 
 def main(args: list[str] | None = None) -> int:
     """Entry point `reachable_space_node`: spin until SIGINT/SIGTERM, exit 0 (2 on bad setup)."""
     node: ReachableSpaceNode | None = None
     code = 0
     try:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # rclpy.init installs the real handler
         rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers that shut the context down
         node = ReachableSpaceNode()
         executor = SingleThreadedExecutor()
@@ -364,8 +381,10 @@ def main(args: list[str] | None = None) -> int:
     except NodeSetupError as exc:
         print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr, flush=True)
         code = 2
-    except Exception as exc:  # rclpy's parameter exceptions (e.g. a value outside its range)
-        if type(exc).__module__.startswith("rclpy"):
+    except Exception as exc:
+        if not rclpy.ok():
+            pass  # SIGINT/SIGTERM during start-up shut the context down: a clean stop
+        elif type(exc).__module__.startswith("rclpy"):  # e.g. a parameter outside its range
             print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr, flush=True)
             code = 2
         else:
@@ -375,6 +394,12 @@ def main(args: list[str] | None = None) -> int:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+    if node is not None and node.worker_alive:
+        # A computation that does not return (it would hold up interpreter shutdown): leave now,
+        # everything ROS-side is already closed.
+        print(f"[{NODE_NAME}] worker still busy at shutdown; exiting", file=sys.stderr,
+              flush=True)
+        os._exit(code)
     return code
 
 
