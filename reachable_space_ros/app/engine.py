@@ -216,6 +216,19 @@ class ReachableSpaceEngine:
         """The latest environment_planes set, in the output base frame (None clears it)."""
         self.dynamic_planes = planes if planes is not None and len(planes) else None
 
+    def apply_environment_planes(self, frame_id: str, planes: Planes | None) -> str | None:
+        """Take the planes of one environment_planes message expressed in ``frame_id``.
+
+        They must be in the base frame (its name with or without ``frame_prefix``, or empty);
+        otherwise they are ignored and the reason is returned (the previous set stays).
+        """
+        allowed = ("", self.base_frame, self.config.frame_id(self.base_frame))
+        if frame_id not in allowed:
+            return (f"environment_planes in frame {frame_id!r} ignored: they must be in the base "
+                    f"frame {allowed[2]!r}")
+        self.set_environment_planes(planes)
+        return None
+
     def planes(self) -> Planes | None:
         """Static + dynamic planes in the model root frame (what the computation uses)."""
         sets = [p for p in (self._static_planes, self.dynamic_planes) if p is not None]

@@ -314,14 +314,10 @@ class _Replayer:
         for reason in reading.rejected:
             self.summary.report("plane_rejected", f"t={timestamp}: environment plane rejected: "
                                                   f"{reason}")
-        base = self.engine.base_frame
-        allowed = ("", base, self.config.frame_id(base))  # the node's rule (ros/node.py)
-        if reading.frame_id not in allowed:
-            self.summary.report("planes_frame", f"t={timestamp}: environment_planes in frame "
-                                                f"{reading.frame_id!r} ignored (base frame "
-                                                f"{allowed[2]!r})")
-            return
-        self.engine.set_environment_planes(Planes(reading.A, reading.b) if len(reading.b) else None)
+        reason = self.engine.apply_environment_planes(
+            reading.frame_id, Planes(reading.A, reading.b) if len(reading.b) else None)
+        if reason is not None:
+            self.summary.report("planes_frame", f"t={timestamp}: {reason}")
 
 
 def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path | str] = (),

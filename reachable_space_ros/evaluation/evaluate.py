@@ -141,7 +141,8 @@ class Sample:
     cube: Optional[SetMetrics]
     polytope_ms: float                  # P_x computation (ICHM), from Polytope.compute_ms
     cube_ms: float                      # C_x computation
-    simulation_s: float                 # rollouts of all vertex torques + metrics
+    simulation_s: float                 # rollouts of all vertex torques (eq. 18-19)
+    metrics_s: float = 0.0              # m1-m3 of both sets (point tests, hull volumes)
     q: list = field(default_factory=list)
     dq: list = field(default_factory=list)
 
@@ -261,12 +262,14 @@ class ConfigurationEvaluator:
         except SimulationError as exc:
             sample.status, sample.reason = "SIMULATION_FAILED", str(exc)
             return sample, poly
+        t1 = time.perf_counter()
+        sample.simulation_s = t1 - t0
         X = simulated_points(positions)
         sample.polytope = set_metrics(X, poly.contains(X, s.inside_tolerance), poly.volume)
         if cube.ok:  # same X, so the same R2 = CH(X)
             sample.cube = set_metrics(X, cube.contains(X, s.inside_tolerance), cube.volume,
                                       volume_r2=sample.polytope.volume_r2)
-        sample.simulation_s = time.perf_counter() - t0
+        sample.metrics_s = time.perf_counter() - t1
         return sample, poly
 
     def plane_timings(self, index: int, q, dq, h_index: int, horizon: float,
@@ -341,7 +344,7 @@ def run_evaluation(settings: EvaluationSettings,
 
 def accuracy_records(result: EvaluationResult) -> list[dict]:
     """The samples without their timings: identical for a seed whatever the worker count."""
-    drop = {"polytope_ms", "cube_ms", "simulation_s"}
+    drop = {"polytope_ms", "cube_ms", "simulation_s", "metrics_s"}
     return [{k: v for k, v in s.to_dict().items() if k not in drop} for s in result.samples]
 
 

@@ -19,7 +19,7 @@ import numpy as np
 SETS = ("polytope", "cube")          # P_x and C_x
 METRICS = ("m1", "m2", "m3")
 SET_LABELS = {"polytope": "P_x (polytope)", "cube": "C_x (cube)"}
-TIMINGS = ("polytope_ms", "cube_ms", "simulation_s")
+TIMINGS = ("polytope_ms", "cube_ms", "simulation_s", "metrics_s")
 
 def _stats(values: Iterable[Optional[float]]) -> tuple[Optional[float], Optional[float], int]:
     """(mean, std, count) of the defined values; (None, None, 0) when none is defined."""
@@ -27,6 +27,11 @@ def _stats(values: Iterable[Optional[float]]) -> tuple[Optional[float], Optional
     if arr.size == 0:
         return None, None, 0
     return float(arr.mean()), float(arr.std()), int(arr.size)
+
+
+def _median(values: Iterable[Optional[float]]) -> Optional[float]:
+    arr = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.median(arr)) if arr else None
 
 
 def summarize(result: dict) -> list[dict]:
@@ -47,6 +52,8 @@ def summarize(result: dict) -> list[dict]:
         for key in TIMINGS + ("n_vertices",):
             mean, std, _ = _stats(s[key] for s in ok)
             row[f"{key}_mean"], row[f"{key}_std"] = mean, std
+        for key in TIMINGS:  # robust to the odd pre-empted run on a shared machine
+            row[f"{key}_median"] = _median(s[key] for s in ok)
         rows.append(row)
     return rows
 
@@ -66,6 +73,7 @@ def summarize_planes(result: dict) -> list[dict]:
             vmean, _, _ = _stats(t["n_vertices"] for t in sel)
             rows.append({"planes": count, "horizon": "all" if horizon is None else horizon,
                          "samples": n, "compute_ms_mean": mean, "compute_ms_std": std,
+                         "compute_ms_median": _median(t["compute_ms"] for t in sel),
                          "n_vertices_mean": vmean})
     return rows
 
@@ -94,7 +102,7 @@ def sample_rows(result: dict) -> list[dict]:
     rows = []
     for s in result["samples"]:
         row = {k: s[k] for k in ("config", "horizon", "status", "reason", "n_vertices",
-                                 "polytope_ms", "cube_ms", "simulation_s")}
+                                 "polytope_ms", "cube_ms", "simulation_s", "metrics_s")}
         for name in SETS:
             metrics = s.get(name) or {}
             for key in METRICS + ("n_points", "n_inside", "volume", "volume_r1", "volume_r2"):
@@ -175,25 +183,30 @@ def plot_metrics(summary: Sequence[dict], path: Path) -> Path:
 
 
 def plot_time_horizon(summary: Sequence[dict], path: Path) -> Path:
-    """Execution time of P_x (ICHM) and C_x against t_h, mean +- std (Fig. 8), and the simulation."""
+    """Execution times against t_h, mean +- std (dots) and median (crosses): P_x (ICHM) and C_x
+    (Fig. 8), and the evaluation's own simulation and metrics."""
     plt = _pyplot()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 3.2))
-    for key, label, color in (("polytope_ms", "P_x (ICHM)", "tab:blue"), ("cube_ms", "C_x", "tab:orange")):
-        h, m, s = _series(summary, key)
-        if h.size:
-            ax.errorbar(h, m, yerr=s, fmt="o-", color=color, label=label, ms=4, capsize=3)
-    ax.set_xlabel("horizon t_h [s]")
-    ax.set_ylabel("execution time [ms]")
-    ax.set_title("set computation", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    h, m, s = _series(summary, "simulation_s")
-    if h.size:
-        ax2.errorbar(h, m, yerr=s, fmt="o-", color="tab:green", ms=4, capsize=3)
-    ax2.set_xlabel("horizon t_h [s]")
-    ax2.set_ylabel("simulation time [s]")
-    ax2.set_title("nonlinear simulation of all vertex torques", fontsize=10)
-    ax2.grid(alpha=0.3)
+    panels = ((ax, (("polytope_ms", "P_x (ICHM)", "tab:blue"), ("cube_ms", "C_x", "tab:orange")),
+               "execution time [ms]", "set computation"),
+              (ax2, (("simulation_s", "simulation (eq. 18-19)", "tab:green"),
+                     ("metrics_s", "metrics m1-m3", "tab:red")),
+               "time [s]", "evaluation, all vertex torques"))
+    for axis, series, ylabel, title in panels:
+        for key, label, color in series:
+            h, m, s = _series(summary, key)
+            if h.size:
+                axis.errorbar(h, m, yerr=s, fmt="o-", color=color, label=label, ms=4, capsize=3)
+            med = [(r["horizon"], r[f"{key}_median"]) for r in summary
+                   if r.get(f"{key}_median") is not None]
+            if med:
+                axis.plot(*zip(*med), "x--", color=color, lw=0.8, label=f"{label}, median")
+        axis.set_xlabel("horizon t_h [s]")
+        axis.set_ylabel(ylabel)
+        axis.set_title(title, fontsize=10)
+        axis.set_ylim(bottom=0.0)
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -333,17 +346,18 @@ def paper_claims(summary: Sequence[dict], plane_rows: Sequence[dict] = ()) -> li
                                            if r["polytope_volume_mean"] and r["cube_volume_mean"]
                                            else None) for r in summary},
                       lambda v: all(x < 1 for x in v.values())))
-    times = [r["polytope_ms_mean"] for r in summary]
-    out.append(_claim("P_x execution time about constant in t_h (max/min < 1.5)",
+    times = [r.get("polytope_ms_median") for r in summary]
+    out.append(_claim("P_x execution time about constant in t_h (medians, max/min < 1.5)",
                       {"max/min": max(times) / min(times)} if times and None not in times else {},
                       lambda v: v["max/min"] < 1.5))
-    by_planes = {r["planes"]: r["compute_ms_mean"] for r in plane_rows if r["horizon"] == "all"}
+    by_planes = {r["planes"]: r.get("compute_ms_median") for r in plane_rows
+                 if r["horizon"] == "all"}
     if 0 in by_planes and 10 in by_planes:
-        out.append(_claim("10 planes cost about the same as none (ratio < 1.2)",
+        out.append(_claim("10 planes cost about the same as none (medians, ratio < 1.2)",
                           {"10/0": (by_planes[10] or 0) / by_planes[0] if by_planes[0] else None},
                           lambda v: v["10/0"] < 1.2))
     if 0 in by_planes and 1000 in by_planes:
-        out.append(_claim("1000 planes more than double the time",
+        out.append(_claim("1000 planes more than double the time (medians)",
                           {"1000/0": (by_planes[1000] or 0) / by_planes[0] if by_planes[0] else None},
                           lambda v: v["1000/0"] > 2.0))
     return [c for c in out if c is not None and c["claim"]]

@@ -250,14 +250,12 @@ class ReachableSpaceNode(Node):
 
     def _apply_planes(self, engine: ReachableSpaceEngine, reading: PlanesReading) -> None:
         """Hand the planes of one message to the engine (caller holds the lock)."""
-        allowed = ("", engine.base_frame, self.config.frame_id(engine.base_frame))
-        if reading.frame_id not in allowed:
+        reason = engine.apply_environment_planes(
+            reading.frame_id, Planes(reading.A, reading.b) if len(reading.b) else None)
+        if reason is not None:
             self._count("planes rejected", len(reading.b))
-            self._throttle.warn("planes_frame", f"environment_planes in frame "
-                                f"{reading.frame_id!r} ignored: they must be in the base frame "
-                                f"{allowed[2]!r}")
+            self._throttle.warn("planes_frame", reason)
             return
-        engine.set_environment_planes(Planes(reading.A, reading.b) if len(reading.b) else None)
         self.get_logger().info(f"environment planes: {len(reading.b)} active")
 
     # ------------------------------------------------------------------ worker
