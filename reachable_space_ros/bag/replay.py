@@ -223,6 +223,7 @@ class _Replayer:
     def __init__(self, config: NodeConfig, writer: BagWriter, joint_topic: str, planes_topic: str,
                  summary: ReplaySummary) -> None:
         from reachable_space_ros.ros import messages, qos
+        from reachable_space_ros.ros.markers import TickMarkers
 
         self.messages = messages
         self.config = config
@@ -242,7 +243,7 @@ class _Replayer:
             TF_STATIC_TOPIC: writer.add_topic(TF_STATIC_TOPIC, TF_TYPE,
                                               [qos_from_rclpy(qos.LATCHED)]),
         }
-        self._namespaces: set[str] = set()
+        self._markers = TickMarkers()
         self._static_written = False
 
     def _write(self, topic: str, timestamp: int, data: bytes) -> None:
@@ -276,9 +277,6 @@ class _Replayer:
     def _compute(self, timestamp: int, reading, stamp_ns: int) -> None:
         from rclpy.serialization import serialize_message
 
-        from reachable_space_ros.ros.markers import (MarkerStyle, build_marker_array,
-                                                     marker_namespace)
-
         result: TickResult = self.engine.compute(reading.q, reading.dq, stamp_ns,
                                                  notes=reading.note_text)
         cfg, fid = self.config, self.frame_id
@@ -292,14 +290,8 @@ class _Replayer:
             self._write(POLYTOPES_TOPIC, timestamp, serialize_message(
                 self.messages.polytopes_to_array_msg(result.polytopes, stamp_ns, fid)))
         if cfg.publish_markers:
-            items = [(p, MarkerStyle.from_config(cfg, "ee" if i == 0 else "envelope"))
-                     for i, p in enumerate(result.polytopes)]
-            if result.cube is not None:
-                items.append((result.cube, MarkerStyle.from_config(cfg, "cube")))
-            namespaces = {marker_namespace(p) for p, _ in items}
-            stale, self._namespaces = self._namespaces - namespaces, namespaces
-            self._write(MARKERS_TOPIC, timestamp, serialize_message(
-                build_marker_array(items, stamp_ns, fid, clear=stale)))
+            self._write(MARKERS_TOPIC, timestamp,
+                        serialize_message(self._markers.tick(result, stamp_ns, fid, cfg)))
 
     def planes(self, timestamp: int, data: bytes) -> None:
         from rclpy.serialization import deserialize_message

@@ -13,6 +13,9 @@ API (stateless; the node and bag/render/replay call it):
 - ``delete_namespace(ns, stamp_ns, frame_id) -> list[Marker]``: DELETE for the 4 ids of ``ns``.
 - ``build_marker_array(items, stamp_ns, frame_id, clear=()) -> MarkerArray``: ``items`` are
   ``(polytope, style)`` pairs; namespaces in ``clear`` are deleted.
+- ``TickMarkers``: the one stateful piece, shared by the node and the offline replay: the
+  MarkerArray of one engine tick (end effector, envelopes, cube) that also deletes the namespaces
+  of polytopes no longer published (rviz2 keeps showing a marker until it is deleted).
 
 Every marker: stamped like its polytope, identity pose (unit quaternion), lifetime 0, frame_locked
 false, colour alpha > 0, finite points, per-type non-zero scale (TRIANGLE_LIST scale 1 since rviz
@@ -212,3 +215,27 @@ def build_marker_array(items: Iterable[tuple[Polytope, MarkerStyle]], stamp_ns: 
     for ns in clear:
         arr.markers.extend(delete_namespace(ns, stamp_ns, frame_id))
     return arr
+
+
+class TickMarkers:
+    """MarkerArrays of successive ticks, deleting namespaces that stopped being published."""
+
+    def __init__(self) -> None:
+        self._shown: set[str] = set()
+
+    def tick(self, result, stamp_ns: int, frame_id: str, config) -> MarkerArray:
+        """Markers of an engine ``TickResult`` (polytopes in order, first = end effector)."""
+        items = [(p, MarkerStyle.from_config(config, "ee" if i == 0 else "envelope"))
+                 for i, p in enumerate(result.polytopes)]
+        if result.cube is not None:
+            items.append((result.cube, MarkerStyle.from_config(config, "cube")))
+        shown = {marker_namespace(p) for p, _ in items}
+        stale, self._shown = sorted(self._shown - shown), shown
+        return build_marker_array(items, stamp_ns, frame_id, clear=stale)
+
+    def clear(self, stamp_ns: int, frame_id: str) -> MarkerArray | None:
+        """DELETE everything still shown (markers switched off); None when nothing is shown."""
+        if not self._shown:
+            return None
+        stale, self._shown = sorted(self._shown), set()
+        return build_marker_array([], stamp_ns, frame_id, clear=stale)

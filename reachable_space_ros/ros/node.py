@@ -54,7 +54,7 @@ from reachable_space_ros.core.robot_model import ModelError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
-from .markers import MarkerStyle, build_marker_array, marker_namespace
+from .markers import TickMarkers
 from .messages import (PlanesReading, joint_state_fields, planes_from_msg, polytope_to_msg,
                        polytopes_to_array_msg)
 
@@ -126,7 +126,7 @@ class ReachableSpaceNode(Node):
         self._totals: dict[str, int] = {}
         self._previous_totals: dict[str, int] = {}
         self._last_status: tuple[int, str] | None = None
-        self._marker_namespaces: set[str] = set()
+        self._markers = TickMarkers()
         self._env_planes: PlanesReading | None = None
 
         self._pub_polytope = self.create_publisher(ReachablePolytope, "reachable_space/polytope",
@@ -303,18 +303,9 @@ class ReachableSpaceNode(Node):
             self._pub_polytopes.publish(
                 polytopes_to_array_msg([ee, *result.polytopes[1:]], stamp, frame_id))
         if config.publish_markers:
-            items = [(p, MarkerStyle.from_config(config, "ee" if i == 0 else "envelope"))
-                     for i, p in enumerate(result.polytopes)]
-            if result.cube is not None:
-                items.append((result.cube, MarkerStyle.from_config(config, "cube")))
-            namespaces = {marker_namespace(p) for p, _ in items}
-            stale = self._marker_namespaces - namespaces
-            self._marker_namespaces = namespaces
-            self._pub_markers.publish(build_marker_array(items, stamp, frame_id, clear=stale))
-        elif self._marker_namespaces:  # switched off: remove what rviz still shows
-            self._pub_markers.publish(build_marker_array([], stamp, frame_id,
-                                                         clear=sorted(self._marker_namespaces)))
-            self._marker_namespaces = set()
+            self._pub_markers.publish(self._markers.tick(result, stamp, frame_id, config))
+        elif (cleared := self._markers.clear(stamp, frame_id)) is not None:
+            self._pub_markers.publish(cleared)  # switched off: remove what rviz still shows
 
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:

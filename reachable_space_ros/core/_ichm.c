@@ -1,0 +1,487 @@
+/*
+ * _ichm.c -- ICHM (Skuric et al. 2022 §2.4) end to end on an incremental 3-D convex hull.
+ *
+ * Inner hull H = CH(support points found so far), kept as a closed triangle mesh with
+ * neighbour links (nb[i] = triangle across edge v[i] -> v[i+1]).  Points are added by the
+ * classic beneath-beyond step: the triangles visible from p (p beyond their plane by > eps) are
+ * found by a BFS from a visible start triangle, their boundary (the horizon) must be one simple
+ * cycle, and a fan of new triangles (a, b, p) replaces them.  The ICHM point added for a facet
+ * lies >= delta beyond it by construction, so eps only decides near-coplanar neighbours: those
+ * are kept (slight, <= eps, non-convexity is harmless: the Python layer merges coplanar
+ * triangles of the final mesh).
+ *
+ * Loop: one round queries the oracle along the outward normal n of every live, uncertified
+ * triangle; a support value h(n) <= offset + delta certifies it (gap = h(n) - offset), a larger
+ * one adds its support point (>= delta beyond the triangle).  Certified triangles stay certified
+ * until a point sees them.  Dropping a point (inside H within eps) is always safe: certificates
+ * are measured against the actual hull.  Converged when every live triangle is certified:
+ * H ⊆ P ⊆ {x | n.x <= offset + gap for every triangle}.
+ */
+#include "_ichm.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+typedef struct {
+    int v[3];
+    int nb[3];
+    double n[3];
+    double off;
+    double gap;
+    int alive, cert;
+    unsigned mark; /* 2 s: visible from the point being added at stamp s, 2 s + 1: not */
+} Face;
+
+typedef struct {
+    int nv, cap_v, wdim;
+    double *V, *W;
+    int nf, cap_f;
+    Face *F;
+    unsigned stamp;
+    unsigned *vstamp; /* per vertex: horizon stamp */
+    int *vstart;      /* per vertex: new face whose horizon edge starts here */
+    int *stack, cap_s;
+    int *newf, cap_n;
+    double eps;
+} Hull;
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Amortised growth of an array of `size`-byte items to hold at least `need`. */
+static int grow(void **p, int *cap, int need, size_t size)
+{
+    if (need <= *cap) return 0;
+    int c = *cap ? *cap : 64;
+    while (c < need) c *= 2;
+    void *q = realloc(*p, (size_t)c * size);
+    if (!q) return -1;
+    *p = q;
+    *cap = c;
+    return 0;
+}
+
+static int hull_add_vertex(Hull *H, const double x[3], const double *w)
+{
+    if (grow((void **)&H->V, &H->cap_v, H->nv + 1, 3 * sizeof(double))) return -1;
+    /* W, vstamp and vstart follow V's capacity */
+    double *W = realloc(H->W, (size_t)H->cap_v * (H->wdim ? H->wdim : 1) * sizeof(double));
+    unsigned *vs = realloc(H->vstamp, (size_t)H->cap_v * sizeof(unsigned));
+    int *vst = vs ? realloc(H->vstart, (size_t)H->cap_v * sizeof(int)) : NULL;
+    if (W) H->W = W;
+    if (vs) H->vstamp = vs;
+    if (vst) H->vstart = vst;
+    if (!W || !vs || !vst) return -1;
+    memcpy(H->V + 3 * (size_t)H->nv, x, 3 * sizeof(double));
+    if (H->wdim) memcpy(H->W + (size_t)H->wdim * H->nv, w, (size_t)H->wdim * sizeof(double));
+    H->vstamp[H->nv] = 0;
+    return H->nv++;
+}
+
+static inline double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* Plane of face f from its vertices; -1 when the triangle has no area. */
+static int face_plane(Hull *H, Face *f)
+{
+    const double *a = H->V + 3 * f->v[0], *b = H->V + 3 * f->v[1], *c = H->V + 3 * f->v[2];
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    double len = sqrt(dot3(n, n));
+    if (!(len > 1e-300) || !isfinite(len)) return -1;
+    for (int k = 0; k < 3; ++k) f->n[k] = n[k] / len;
+    /* offset from the three vertices (the max: every vertex satisfies n.x <= off) */
+    double o0 = dot3(f->n, a), o1 = dot3(f->n, b), o2 = dot3(f->n, c);
+    f->off = o0 > o1 ? (o0 > o2 ? o0 : o2) : (o1 > o2 ? o1 : o2);
+    return 0;
+}
+
+static int hull_new_face(Hull *H, int a, int b, int c)
+{
+    if (grow((void **)&H->F, &H->cap_f, H->nf + 1, sizeof(Face))) return -1;
+    Face *f = H->F + H->nf;
+    f->v[0] = a; f->v[1] = b; f->v[2] = c;
+    f->nb[0] = f->nb[1] = f->nb[2] = -1;
+    f->alive = 1;
+    f->cert = 0;
+    f->gap = INFINITY;
+    f->mark = 0;
+    if (face_plane(H, f)) return -2;
+    return H->nf++;
+}
+
+static inline double face_dist(const Hull *H, const Face *f, const double *p)
+{
+    (void)H;
+    return dot3(f->n, p) - f->off;
+}
+
+/* Adds vertex p (index pi) seen from the live face f0.  0 ok, -1 memory, -2 numerical trouble
+ * (the visible region is not a disc or a new face is degenerate). */
+static int hull_add_point(Hull *H, int f0, int pi)
+{
+    const double *p = H->V + 3 * (size_t)pi;
+    unsigned s = ++H->stamp;
+    const unsigned VIS = 2 * s, NOT = 2 * s + 1;
+    if (grow((void **)&H->stack, &H->cap_s, H->nf + 1, sizeof(int))) return -1;
+    int top = 0, nvis = 0;
+    H->F[f0].mark = VIS;
+    H->stack[top++] = f0;
+    /* BFS (as DFS) over visible faces; stack also keeps the list of visible faces */
+    for (int r = 0; r < top; ++r) {
+        Face *f = H->F + H->stack[r];
+        ++nvis;
+        for (int k = 0; k < 3; ++k) {
+            int g = f->nb[k];
+            Face *G = H->F + g;
+            if (G->mark == VIS || G->mark == NOT) continue;
+            if (face_dist(H, G, p) > H->eps) {
+                G->mark = VIS;
+                H->stack[top++] = g;
+            } else {
+                G->mark = NOT;
+            }
+        }
+    }
+    /* horizon edges -> new faces (a, b, p), same orientation as the visible face */
+    int first_new = H->nf, nnew = 0;
+    for (int r = 0; r < top; ++r) {
+        int fi = H->stack[r];
+        for (int k = 0; k < 3; ++k) {
+            int g = H->F[fi].nb[k];
+            if (H->F[g].mark == VIS) continue;
+            int a = H->F[fi].v[k], b = H->F[fi].v[(k + 1) % 3];
+            if (H->vstamp[a] == s) return -2; /* a starts two horizon edges: not a simple cycle */
+            int nf = hull_new_face(H, a, b, pi);
+            if (nf < 0) return nf;
+            Face *F = H->F + nf; /* (H->F may have moved: re-read through indices only) */
+            F->nb[0] = g;
+            Face *G = H->F + g;
+            for (int j = 0; j < 3; ++j)
+                if (G->nb[j] == fi) G->nb[j] = nf;
+            H->vstamp[a] = s;
+            H->vstart[a] = nf;
+            ++nnew;
+        }
+    }
+    if (nnew < 3) return -2;
+    /* link the fan: face (a, b, p) meets the face starting at b across edge (b, p) */
+    for (int i = first_new; i < first_new + nnew; ++i) {
+        Face *F = H->F + i;
+        int b = F->v[1];
+        if (H->vstamp[b] != s) return -2;
+        int j = H->vstart[b];
+        F->nb[1] = j;
+        H->F[j].nb[2] = i;
+    }
+    /* one cycle: walking nb[1] from the first new face visits every new face */
+    int cur = first_new, len = 0;
+    do {
+        cur = H->F[cur].nb[1];
+        ++len;
+    } while (cur != first_new && len <= nnew);
+    if (len != nnew) return -2;
+    for (int r = 0; r < top; ++r) H->F[H->stack[r]].alive = 0;
+    return 0;
+}
+
+/* The live face p is farthest beyond (distance in *d), -1 if none is alive. */
+static int hull_farthest_face(const Hull *H, const double *p, double *d)
+{
+    int best = -1;
+    double bd = -INFINITY;
+    for (int i = 0; i < H->nf; ++i) {
+        if (!H->F[i].alive) continue;
+        double t = face_dist(H, H->F + i, p);
+        if (t > bd) { bd = t; best = i; }
+    }
+    *d = bd;
+    return best;
+}
+
+/* Adds p (with witness w) when it lies > eps beyond the hull, starting from face f (-1: the
+ * farthest face).  1 added, 0 dropped (inside within eps), < 0 error. */
+static int hull_insert(Hull *H, const double *p, const double *w, int f)
+{
+    double d;
+    if (f < 0 || !H->F[f].alive || face_dist(H, H->F + f, p) <= H->eps) {
+        f = hull_farthest_face(H, p, &d);
+        if (f < 0 || !(d > H->eps)) return 0;
+    }
+    int pi = hull_add_vertex(H, p, w);
+    if (pi < 0) return -1;
+    int st = hull_add_point(H, f, pi);
+    if (st < 0) return st;
+    return 1;
+}
+
+/* Initial tetrahedron from the points X (K x 3): the two farthest apart, the farthest from
+ * their line, the farthest from their plane.  -1 memory, -2 numerical, -3 flat cloud. */
+static int hull_init(Hull *H, const double *X, const double *Wt, int K, double flat_tol)
+{
+    int i0 = 0, i1 = 0;
+    double best = -1.0;
+    for (int i = 0; i < K; ++i)
+        for (int j = i + 1; j < K; ++j) {
+            const double *a = X + 3 * i, *b = X + 3 * j;
+            double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+            double t = dot3(u, u);
+            if (t > best) { best = t; i0 = i; i1 = j; }
+        }
+    if (!(sqrt(best) > flat_tol)) return -3;
+    const double *a = X + 3 * i0, *b = X + 3 * i1;
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double lu = sqrt(dot3(u, u));
+    for (int k = 0; k < 3; ++k) u[k] /= lu;
+    int i2 = -1;
+    best = -1.0;
+    for (int i = 0; i < K; ++i) {
+        const double *c = X + 3 * i;
+        double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double t = dot3(w, u);
+        double r[3] = {w[0] - t * u[0], w[1] - t * u[1], w[2] - t * u[2]};
+        double dd = dot3(r, r);
+        if (dd > best) { best = dd; i2 = i; }
+    }
+    if (i2 < 0 || !(sqrt(best) > flat_tol)) return -3;
+    const double *c = X + 3 * i2;
+    double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    double ln = sqrt(dot3(n, n));
+    for (int k = 0; k < 3; ++k) n[k] /= ln;
+    int i3 = -1;
+    double bs = 0.0;
+    best = -1.0;
+    for (int i = 0; i < K; ++i) {
+        const double *e = X + 3 * i;
+        double t = n[0] * (e[0] - a[0]) + n[1] * (e[1] - a[1]) + n[2] * (e[2] - a[2]);
+        if (fabs(t) > best) { best = fabs(t); i3 = i; bs = t; }
+    }
+    if (i3 < 0 || !(best > flat_tol)) return -3;
+    if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0,1,2) faces away from point 3 */
+    const int ids[4] = {i0, i1, i2, i3};
+    int vid[4];
+    for (int k = 0; k < 4; ++k) {
+        vid[k] = hull_add_vertex(H, X + 3 * ids[k], Wt + (size_t)H->wdim * ids[k]);
+        if (vid[k] < 0) return -1;
+    }
+    static const int tet[4][3] = {{0, 1, 2}, {1, 0, 3}, {2, 1, 3}, {0, 2, 3}};
+    for (int f = 0; f < 4; ++f) {
+        int st = hull_new_face(H, vid[tet[f][0]], vid[tet[f][1]], vid[tet[f][2]]);
+        if (st < 0) return st;
+    }
+    /* neighbours by matching each directed edge with its reverse */
+    for (int f = 0; f < 4; ++f)
+        for (int k = 0; k < 3; ++k) {
+            int a0 = H->F[f].v[k], b0 = H->F[f].v[(k + 1) % 3];
+            for (int g = 0; g < 4; ++g)
+                for (int j = 0; j < 3; ++j)
+                    if (H->F[g].v[j] == b0 && H->F[g].v[(j + 1) % 3] == a0) H->F[f].nb[k] = g;
+        }
+    /* sanity: each face has the opposite vertex strictly below it */
+    for (int f = 0; f < 4; ++f) {
+        int opp = vid[6 - tet[f][0] - tet[f][1] - tet[f][2]];
+        if (!(face_dist(H, H->F + f, H->V + 3 * opp) < 0.0)) return -2;
+    }
+    /* the other initial points */
+    for (int i = 0; i < K; ++i) {
+        if (i == i0 || i == i1 || i == i2 || i == i3) continue;
+        int st = hull_insert(H, X + 3 * i, Wt + (size_t)H->wdim * i, -1);
+        if (st < 0) return st;
+    }
+    return 0;
+}
+
+static void hull_free(Hull *H)
+{
+    free(H->V); free(H->W); free(H->F); free(H->vstamp); free(H->vstart);
+    free(H->stack); free(H->newf);
+}
+
+void ichm_output_free(IchmOutput *out)
+{
+    free(out->V); free(out->W); free(out->T); free(out->N); free(out->E); free(out->gap);
+    free(out->Q); free(out->Qv);
+    memset(out, 0, sizeof(*out));
+}
+
+typedef struct {
+    double *Q, *Qv;
+    int nq, cap;
+} History;
+
+static int history_add(History *h, const double *d, double v)
+{
+    if (grow((void **)&h->Q, &h->cap, h->nq + 1, 3 * sizeof(double))) return -1;
+    double *qv = realloc(h->Qv, (size_t)h->cap * sizeof(double));
+    if (!qv) return -1;
+    h->Qv = qv;
+    memcpy(h->Q + 3 * (size_t)h->nq, d, 3 * sizeof(double));
+    h->Qv[h->nq++] = v;
+    return 0;
+}
+
+/* Compacts the live faces into `out`. */
+static int export_hull(Hull *H, IchmOutput *out, const double ball_c[3], double ball_r)
+{
+    int *remap = malloc(sizeof(int) * (size_t)(H->nv ? H->nv : 1));
+    int *fmap = malloc(sizeof(int) * (size_t)(H->nf ? H->nf : 1));
+    if (!remap || !fmap) { free(remap); free(fmap); return -1; }
+    for (int i = 0; i < H->nv; ++i) remap[i] = -1;
+    int nf = 0, nv = 0;
+    for (int i = 0; i < H->nf; ++i) {
+        fmap[i] = -1;
+        if (!H->F[i].alive) continue;
+        fmap[i] = nf++;
+        for (int k = 0; k < 3; ++k)
+            if (remap[H->F[i].v[k]] < 0) remap[H->F[i].v[k]] = nv++;
+    }
+    const int wd = H->wdim;
+    out->V = malloc(sizeof(double) * 3 * (size_t)(nv ? nv : 1));
+    out->W = malloc(sizeof(double) * (size_t)(wd ? wd : 1) * (nv ? nv : 1));
+    out->T = malloc(sizeof(int) * 3 * (size_t)(nf ? nf : 1));
+    out->N = malloc(sizeof(int) * 3 * (size_t)(nf ? nf : 1));
+    out->E = malloc(sizeof(double) * 4 * (size_t)(nf ? nf : 1));
+    out->gap = malloc(sizeof(double) * (size_t)(nf ? nf : 1));
+    if (!out->V || !out->W || !out->T || !out->N || !out->E || !out->gap) {
+        free(remap); free(fmap);
+        return -1;
+    }
+    for (int i = 0; i < H->nv; ++i) {
+        if (remap[i] < 0) continue;
+        memcpy(out->V + 3 * (size_t)remap[i], H->V + 3 * (size_t)i, 3 * sizeof(double));
+        if (wd) memcpy(out->W + (size_t)wd * remap[i], H->W + (size_t)wd * i, wd * sizeof(double));
+    }
+    double mg = 0.0;
+    for (int i = 0; i < H->nf; ++i) {
+        if (fmap[i] < 0) continue;
+        const Face *f = H->F + i;
+        int o = fmap[i];
+        for (int k = 0; k < 3; ++k) {
+            out->T[3 * o + k] = remap[f->v[k]];
+            out->N[3 * o + k] = fmap[f->nb[(k + 1) % 3]]; /* opposite v[k]: edge v[k+1] v[k+2] */
+            out->E[4 * o + k] = f->n[k];
+        }
+        out->E[4 * o + 3] = f->off;
+        /* uncertified: the bound from the ball B(c, R) ⊇ P, h(n) <= n.c + R */
+        double g = f->cert ? f->gap : dot3(f->n, ball_c) + ball_r - f->off;
+        out->gap[o] = g;
+        if (g > mg) mg = g;
+    }
+    out->nv = nv;
+    out->nf = nf;
+    out->max_gap = mg;
+    free(remap);
+    free(fmap);
+    return 0;
+}
+
+typedef struct {
+    int face;
+    int exact;
+    double value;
+    double x[3];
+} Query;
+
+int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
+{
+    memset(out, 0, sizeof(*out));
+    const double t0 = now_s();
+    const double tol = prm->tolerance;
+    const int wd = prm->wdim;
+    Hull H;
+    memset(&H, 0, sizeof(H));
+    H.wdim = wd;
+    History hist = {0};
+    Query *qs = NULL;
+    int cap_q = 0;
+    double *X = malloc(sizeof(double) * 3 * (size_t)K);
+    double *Wt = malloc(sizeof(double) * (size_t)(wd ? wd : 1) * K);
+    double *qw = NULL; /* witnesses of one round, cap_q x wd */
+    int status = ICHM_CONVERGED;
+    if (!X || !Wt || K < 6) { status = K < 6 ? ICHM_DEGENERATE : ICHM_NO_MEMORY; goto done; }
+    for (int i = 0; i < K; ++i) {
+        double v;
+        int ex;
+        if (prm->support(prm->ctx, D0 + 3 * i, -INFINITY, INFINITY, X + 3 * i,
+                         Wt + (size_t)wd * i, &v, &ex) != 0 || !ex || !isfinite(v)) {
+            status = ICHM_LP_FAILURE;
+            goto done;
+        }
+        if (history_add(&hist, D0 + 3 * i, v)) { status = ICHM_NO_MEMORY; goto done; }
+    }
+    out->lp_count = K;
+    /* the ± axes give P's bounding box: its ball bounds uncertified gaps */
+    double hi[3] = {hist.Qv[0], hist.Qv[1], hist.Qv[2]};
+    double lo[3] = {-hist.Qv[3], -hist.Qv[4], -hist.Qv[5]};
+    double bc[3], br = 0.0, scale = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        bc[k] = 0.5 * (hi[k] + lo[k]);
+        br += 0.25 * (hi[k] - lo[k]) * (hi[k] - lo[k]);
+        scale += bc[k] * bc[k];
+    }
+    br = sqrt(br);
+    /* visibility threshold: well above rounding of n.p - off at these coordinates */
+    H.eps = 1e-12 * (sqrt(scale) + br) + 1e-15;
+    {
+        int st = hull_init(&H, X, Wt, K, prm->flat_tolerance);
+        if (st == -3) { status = ICHM_DEGENERATE; goto done; }
+        if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
+        if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
+    }
+    for (;;) {
+        int nq = 0;
+        for (int i = 0; i < H.nf; ++i) {
+            if (!H.F[i].alive || H.F[i].cert) continue;
+            if (grow((void **)&qs, &cap_q, nq + 1, sizeof(Query))) { status = ICHM_NO_MEMORY; goto done; }
+            qs[nq++].face = i;
+        }
+        if (nq == 0) break;
+        if (out->rounds + 1 > prm->max_rounds) { status = ICHM_ROUND_CAP; break; }
+        if (out->lp_count + nq > prm->max_lps) { status = ICHM_LP_CAP; break; }
+        if (prm->time_limit > 0 && now_s() - t0 > prm->time_limit) { status = ICHM_TIME_CAP; break; }
+        out->rounds++;
+        double *nw = realloc(qw, sizeof(double) * (size_t)(wd ? wd : 1) * cap_q);
+        if (!nw) { status = ICHM_NO_MEMORY; goto done; }
+        qw = nw;
+        for (int q = 0; q < nq; ++q) {
+            const Face *f = H.F + qs[q].face;
+            if (prm->support(prm->ctx, f->n, f->off, f->off + tol, qs[q].x, qw + (size_t)wd * q,
+                             &qs[q].value, &qs[q].exact) != 0 || !isfinite(qs[q].value)) {
+                status = ICHM_LP_FAILURE;
+                goto done;
+            }
+            if (history_add(&hist, f->n, qs[q].value)) { status = ICHM_NO_MEMORY; goto done; }
+        }
+        out->lp_count += nq;
+        for (int q = 0; q < nq; ++q) {
+            Face *f = H.F + qs[q].face;
+            double g = qs[q].value - f->off;
+            if (g <= tol || !qs[q].exact) {
+                if (f->alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; }
+                continue;
+            }
+            int st = hull_insert(&H, qs[q].x, qw + (size_t)wd * q, f->alive ? qs[q].face : -1);
+            if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
+            if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
+        }
+    }
+    if (export_hull(&H, out, bc, br)) { status = ICHM_NO_MEMORY; goto done; }
+done:
+    out->status = status;
+    out->nq = hist.nq;
+    out->Q = hist.Q;
+    out->Qv = hist.Qv;
+    hull_free(&H);
+    free(X); free(Wt); free(qs); free(qw);
+    return status;
+}
