@@ -14,7 +14,7 @@ setup(
     ext_modules=[
         Extension(
             f"{PACKAGE}.core._simplex",
-            sources=[f"{PACKAGE}/core/_simplex.c"],
+            sources=[f"{PACKAGE}/core/_simplex.c", f"{PACKAGE}/core/_ichm.c"],
             extra_compile_args=["-std=c99"],
         )
     ],

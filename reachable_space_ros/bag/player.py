@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Sequence, TextIO
 
 from .bagio import BagError, message_class, playback_qos, read_bag, topics
-from .recorder import _StopFlag
+from reachable_space_ros.ros.session import StopFlag, ros_session
 
 
 @dataclass
@@ -31,7 +31,7 @@ class PlayResult:
         return sum(self.published.values())
 
 
-def _wait_matched(executor, publishers: dict, timeout: float, flag: _StopFlag) -> None:
+def _wait_matched(executor, publishers: dict, timeout: float, flag: StopFlag) -> None:
     """Wait (up to `timeout`) until every publisher has at least one matched subscription."""
     end = time.monotonic() + timeout
     while time.monotonic() < end and not flag.stop:
@@ -40,7 +40,7 @@ def _wait_matched(executor, publishers: dict, timeout: float, flag: _StopFlag) -
         executor.spin_once(timeout_sec=0.02)
 
 
-def _sleep_until(executor, deadline: float, flag: _StopFlag) -> None:
+def _sleep_until(executor, deadline: float, flag: StopFlag) -> None:
     """Sleep until the monotonic `deadline`, servicing the node (graph, acks) meanwhile."""
     while not flag.stop:
         left = deadline - time.monotonic()
@@ -57,10 +57,7 @@ def play(bag: Path | str, rate: float = 1.0, loop: bool = False,
     `delay` [s] waits after creating the publishers (discovery); `wait_for_subscribers` [s] waits
     up to that long for every topic to have a subscriber before the first message.
     """
-    import rclpy
     from rclpy.duration import Duration
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     if not (rate > 0):
         raise BagError(f"rate must be > 0, got {rate}")
@@ -70,14 +67,8 @@ def play(bag: Path | str, rate: float = 1.0, loop: bool = False,
     if unknown:
         raise BagError(f"topics not in {bag}: {', '.join(unknown)} (it has {', '.join(summaries)})")
     result = PlayResult()
-    flag = _StopFlag()
-    flag.install()
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = rclpy.create_node("reachable_space_player", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+    with ros_session("reachable_space_player") as session:
+        node, executor, flag = session.node, session.executor, session.flag
         publishers = {}
         for name in wanted:
             summary = summaries[name]
@@ -100,16 +91,11 @@ def play(bag: Path | str, rate: float = 1.0, loop: bool = False,
         for pub in publishers.values():
             pub.wait_for_all_acked(Duration(seconds=2.0))
         result.interrupted = flag.stop
-        executor.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
-        flag.restore()
     return result
 
 
 def _play_once(executor, bag, publishers: dict, rate: float, result: PlayResult,
-               flag: _StopFlag) -> None:
+               flag: StopFlag) -> None:
     """One pass over the bag at the recorded timing scaled by 1 / rate."""
     start_wall = time.monotonic()
     first: int | None = None

@@ -8,7 +8,6 @@ does. Stops cleanly on SIGINT/SIGTERM or after `duration` seconds and reports co
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -115,25 +114,6 @@ class Recorder:
         self._subs.clear()
 
 
-class _StopFlag:
-    """Set by SIGINT/SIGTERM; the spin loop checks it."""
-
-    def __init__(self) -> None:
-        self.stop = False
-        self._old = {}
-
-    def install(self) -> None:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handler)
-
-    def restore(self) -> None:
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
-
-    def _handler(self, signum, frame) -> None:
-        self.stop = True
-
-
 def record(output: Path | str, topics: Sequence[str], duration: float | None = None,
            compress: bool = True, drain_s: float = 0.3, out: TextIO = sys.stderr) -> RecordResult:
     """Record `topics` into a new bag directory `output` until a signal or `duration` [s].
@@ -141,26 +121,19 @@ def record(output: Path | str, topics: Sequence[str], duration: float | None = N
     On stop, messages already delivered to the process are taken for `drain_s` seconds more so
     nothing that arrived before the signal is lost.
     """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+    from reachable_space_ros.ros.session import ros_session
 
     output = Path(output)
     if output.exists():
         raise BagError(f"{output} exists already; choose a new output directory")
-    flag = _StopFlag()
-    flag.install()
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     result = RecordResult(output)
-    try:
-        node = rclpy.create_node("reachable_space_recorder", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+    with ros_session("reachable_space_recorder") as session:
+        executor = session.executor
         with BagWriter(output, compress=compress) as writer:
-            recorder = Recorder(node, writer, topics, log=lambda s: print(s, file=out, flush=True))
+            recorder = Recorder(session.node, writer, topics,
+                                log=lambda s: print(s, file=out, flush=True))
             start = time.monotonic()
-            while not flag.stop and (duration is None or time.monotonic() - start < duration):
+            while not session.stop and (duration is None or time.monotonic() - start < duration):
                 executor.spin_once(timeout_sec=0.05)
             end = time.monotonic() + drain_s
             while time.monotonic() < end:
@@ -169,9 +142,4 @@ def record(output: Path | str, topics: Sequence[str], duration: float | None = N
             result.topics = recorder.recorded
             result.errors = recorder.errors
             result.missing = [t for t in recorder.wanted if t not in recorder.recorded]
-        executor.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
-        flag.restore()
     return result

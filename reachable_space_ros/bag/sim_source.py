@@ -292,25 +292,19 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
     """
     import time
 
-    import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import String
     from sensor_msgs.msg import JointState
     from reachable_space_msgs.msg import EnvironmentPlanes
 
-    from .recorder import _StopFlag
+    from reachable_space_ros.ros.session import ros_session
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    flag = _StopFlag()
-    flag.install()
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     result = SimulationResult()
-    try:
-        node = rclpy.create_node("simulated_panda", context=context)
+    with ros_session("simulated_panda") as session:
+        node, flag = session.node, session.flag
         js_pub = node.create_publisher(JointState, JOINT_STATES_TOPIC, QoSProfile(
             depth=100, reliability=ReliabilityPolicy.RELIABLE))
         planes_pub = node.create_publisher(EnvironmentPlanes, PLANES_TOPIC, latched)
@@ -339,8 +333,4 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
             result.joint_states += 1
         for pub in (js_pub, planes_pub, info_pub):
             pub.wait_for_all_acked(Duration(seconds=2.0))
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
-        flag.restore()
     return result

@@ -51,6 +51,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after this many seconds even if the bag goes on")
 
 
+class DemoError(RuntimeError):
+    """A part of the demo (node, recorder, player) failed; reported as one line, exit 1."""
+
+
 @dataclass
 class LiveStats:
     """What the live line shows, from messages seen by the demo's own subscriber."""
@@ -109,18 +113,12 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
-    from rclpy.signals import SignalHandlerOptions
     from reachable_space_msgs.msg import ReachablePolytope
     from sensor_msgs.msg import JointState
 
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("reachable_space_demo", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    from ..ros.session import ros_session
+
     stats = LiveStats()
 
     def stamp_key(header) -> tuple[int, int]:
@@ -141,45 +139,42 @@ def run(args: argparse.Namespace) -> int:
         stats.volume = msg.volume
         stats.status = {0: "OK", 1: "DEGENERATE", 2: "EMPTY", 3: "FAILED"}.get(msg.status, "?")
 
-    node.create_subscription(JointState, "joint_states", on_joint_state, qos_profile_sensor_data)
-    node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, on_polytope, 10)
-
     procs: dict[str, subprocess.Popen] = {}
-    interrupted = False
-    try:
-        print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)
-        procs["node"] = subprocess.Popen(_node_command(args.params))
-        topics = _wait_for_publishers(node, executor, procs["node"])
-        print(f"[demo] recording {len(topics)} topics to {output}", flush=True)
-        procs["record"] = subprocess.Popen(_cli("record", "-o", str(output), "--topics", *topics),
-                                           stdout=subprocess.DEVNULL)
-        _spin_for(executor, 2.0)  # let the recorder discover and subscribe before data flows
-        print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
-        procs["play"] = subprocess.Popen(_cli("play", str(args.bag), "--rate", str(args.rate),
-                                              "--topics", *INPUT_TOPICS,
-                                              "--wait-for-subscribers", "10"),
-                                         stdout=subprocess.DEVNULL)
-        stats.started = time.monotonic()
-        next_line = stats.started + 1.0
-        while procs["play"].poll() is None:
-            executor.spin_once(timeout_sec=0.05)
-            if time.monotonic() >= next_line:
-                print(stats.line(), flush=True)
-                next_line += 1.0
-            if args.duration is not None and time.monotonic() - stats.started > args.duration:
-                _stop(procs["play"])
-            if procs["node"].poll() is not None:
-                raise RuntimeError(f"{NODE_NAME} exited with {procs['node'].returncode}")
-        _spin_for(executor, 1.0)  # the last ticks
-        print(stats.line(), flush=True)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        for name in ("play", "node", "record"):  # stop the recorder last: it keeps the node's final messages
-            _stop(procs.get(name))
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    failure: str | None = None
+    with ros_session("reachable_space_demo") as session:
+        node, executor = session.node, session.executor
+        node.create_subscription(JointState, "joint_states", on_joint_state, qos_profile_sensor_data)
+        node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, on_polytope, 10)
+        try:
+            print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)
+            procs["node"] = subprocess.Popen(_node_command(args.params))
+            topics = _wait_for_publishers(node, executor, procs["node"])
+            print(f"[demo] recording {len(topics)} topics to {output}", flush=True)
+            procs["record"] = subprocess.Popen(
+                _cli("record", "-o", str(output), "--topics", *topics), stdout=subprocess.DEVNULL)
+            _spin_for(executor, 2.0)  # let the recorder discover and subscribe before data flows
+            print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
+            procs["play"] = subprocess.Popen(
+                _cli("play", str(args.bag), "--rate", str(args.rate), "--topics", *INPUT_TOPICS,
+                     "--wait-for-subscribers", "10"), stdout=subprocess.DEVNULL)
+            stats.started = time.monotonic()
+            next_line = stats.started + 1.0
+            while procs["play"].poll() is None and not session.stop:
+                executor.spin_once(timeout_sec=0.05)
+                if time.monotonic() >= next_line:
+                    print(stats.line(), flush=True)
+                    next_line += 1.0
+                if args.duration is not None and time.monotonic() - stats.started > args.duration:
+                    _stop(procs["play"])
+                if procs["node"].poll() is not None:
+                    raise DemoError(f"{NODE_NAME} exited with code {procs['node'].returncode}")
+            _spin_for(executor, 1.0)  # the last ticks
+            print(stats.line(), flush=True)
+        except DemoError as exc:
+            failure = str(exc)
+        finally:
+            for name in ("play", "node", "record"):  # the recorder last: it keeps the final messages
+                _stop(procs.get(name))
 
     from ..bag.bagio import topics as bag_topics
 
@@ -188,7 +183,10 @@ def run(args: argparse.Namespace) -> int:
         return 1
     summary = ", ".join(f"{t.topic}: {t.count}" for t in bag_topics(output))
     print(f"[demo] wrote {output.resolve()} ({summary})", flush=True)
-    if interrupted:
+    if failure is not None:
+        print(f"[demo] error: {failure}", file=sys.stderr)
+        return 1
+    if session.stop:
         return 130
     return 0 if stats.count > 0 else 1
 
@@ -204,7 +202,7 @@ def _wait_for_publishers(node, executor, proc: subprocess.Popen) -> list[str]:
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(f"{NODE_NAME} exited with {proc.returncode} during start-up")
+            raise DemoError(f"{NODE_NAME} exited with code {proc.returncode} during start-up")
         executor.spin_once(timeout_sec=0.1)
         names = {(n, ns) for n, ns in node.get_node_names_and_namespaces()}
         for name, ns in names:
@@ -214,4 +212,4 @@ def _wait_for_publishers(node, executor, proc: subprocess.Popen) -> list[str]:
                     if t not in IGNORED_TOPICS]
             if any(t.endswith(POLYTOPE_TOPIC) for t in pubs):
                 return sorted(pubs)
-    raise RuntimeError(f"{NODE_NAME} did not advertise {POLYTOPE_TOPIC} within {STARTUP_TIMEOUT_S} s")
+    raise DemoError(f"{NODE_NAME} did not advertise {POLYTOPE_TOPIC} within {STARTUP_TIMEOUT_S} s")

@@ -17,6 +17,7 @@
  * are measured against the actual hull.  Converged when every live triangle is certified:
  * H ⊆ P ⊆ {x | n.x <= offset + gap for every triangle}.
  */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
 #include "_ichm.h"
 
 #include <math.h>
@@ -412,7 +413,7 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     for (int i = 0; i < K; ++i) {
         double v;
         int ex;
-        if (prm->support(prm->ctx, D0 + 3 * i, -INFINITY, INFINITY, X + 3 * i,
+        if (prm->support(prm->ctx, D0 + 3 * i, -INFINITY, -INFINITY, X + 3 * i,
                          Wt + (size_t)wd * i, &v, &ex) != 0 || !ex || !isfinite(v)) {
             status = ICHM_LP_FAILURE;
             goto done;

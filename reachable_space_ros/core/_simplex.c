@@ -46,6 +46,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "_ichm.h"
+
 /* Status codes: keep equal to reachable_space_ros.core.lp_backends.LpStatus. */
 enum {
     ST_OPTIMAL = 0, ST_INFEASIBLE = 1, ST_UNBOUNDED = 2, ST_ITERLIMIT = 3, ST_NUMERICAL = 4,
@@ -1204,10 +1206,243 @@ static PyTypeObject SolverType = {
     .tp_new = Solver_new,
 };
 
+/* ------------------------------------------------------------------------------------------ */
+/* ICHM on the union of support sources (the loop and the hull are in _ichm.c)                */
+/* ------------------------------------------------------------------------------------------ */
+/* Source i: x = P_i y + o_i over Solver i's set; h(d) = max_i max_y d.(P_i y + o_i) (eq. 11-13:
+ * the support of CH(∪ P_i)).  With a bound (the box and the torque zonotope containing every
+ * source's set: YConstraints.support_bound), sources are visited by decreasing upper bound and
+ * the walk stops as soon as no remaining source can beat the best one (exact answer) or all of
+ * them are provably <= thr (certificate without a point). */
+typedef struct {
+    int S, n;
+    SolverObject **sol;
+    const double *P;   /* S x 3 x n */
+    const double *o;   /* S x 3 */
+    int has_bound;
+    const double *mid, *rad, *zc, *zg; /* n, n, n, n x n (generators as columns) */
+    double *C;         /* S x n objectives of the current direction */
+    double *base, *ub; /* S */
+    int *ord;          /* S */
+    double *y0, *y1;   /* n */
+} SourceSet;
+
+static double source_bound(const SourceSet *U, const double *c)
+{
+    const int n = U->n;
+    double box = 0.0, zono = 0.0;
+    for (int j = 0; j < n; ++j) {
+        if (c[j] != 0.0) box += c[j] * U->mid[j] + fabs(c[j]) * U->rad[j];
+        zono += c[j] * U->zc[j];
+    }
+    for (int k = 0; k < n; ++k) {
+        double s = 0.0;
+        for (int j = 0; j < n; ++j) s += c[j] * U->zg[(size_t)j * n + k];
+        zono += fabs(s);
+    }
+    if (isnan(box)) box = INFINITY;
+    return box < zono ? box : zono;
+}
+
+static int source_support(void *ctx, const double d[3], double known, double thr, double x[3],
+                          double *wit, double *value, int *exact)
+{
+    (void)known;
+    SourceSet *U = (SourceSet *)ctx;
+    const int n = U->n, S = U->S;
+    for (int i = 0; i < S; ++i) {
+        const double *Pi = U->P + (size_t)i * 3 * n, *oi = U->o + 3 * (size_t)i;
+        double *c = U->C + (size_t)i * n;
+        for (int j = 0; j < n; ++j) c[j] = d[0] * Pi[j] + d[1] * Pi[n + j] + d[2] * Pi[2 * n + j];
+        U->base[i] = d[0] * oi[0] + d[1] * oi[1] + d[2] * oi[2];
+        U->ub[i] = (U->has_bound && S > 1) ? U->base[i] + source_bound(U, c) : INFINITY;
+        /* insertion by decreasing bound (S is at most a few hundred points) */
+        int r = i;
+        while (r > 0 && U->ub[U->ord[r - 1]] < U->ub[i]) { U->ord[r] = U->ord[r - 1]; --r; }
+        U->ord[r] = i;
+    }
+    double best = -INFINITY, *yb = U->y0, *yt = U->y1;
+    int bi = -1;
+    for (int r = 0; r < S; ++r) {
+        const int i = U->ord[r];
+        if (U->ub[i] <= best) break;
+        if (U->ub[i] <= thr && best <= thr) {
+            *exact = 0;
+            *value = best > U->ub[i] ? best : U->ub[i];
+            return 0;
+        }
+        double v;
+        int st = solve_into(U->sol[i], U->C + (size_t)i * n, yt, &v);
+        if (st != ST_OPTIMAL) return st ? st : ST_ERROR;
+        v += U->base[i];
+        if (v > best) { best = v; bi = i; double *t = yb; yb = yt; yt = t; }
+    }
+    if (bi < 0) return ST_ERROR;
+    const double *Pb = U->P + (size_t)bi * 3 * n, *ob = U->o + 3 * (size_t)bi;
+    for (int k = 0; k < 3; ++k) x[k] = ob[k] + dot(Pb + (size_t)k * n, yb, n);
+    *value = d[0] * x[0] + d[1] * x[1] + d[2] * x[2];
+    memcpy(wit, yb, sizeof(double) * n);
+    wit[n] = (double)bi;
+    *exact = 1;
+    return 0;
+}
+
+static PyObject *bytes_of(const void *p, size_t size)
+{
+    return PyByteArray_FromStringAndSize(p ? (const char *)p : "", p ? (Py_ssize_t)size : 0);
+}
+
+PyDoc_STRVAR(ichm_doc,
+"ichm(solvers, P, o, D0, tolerance, flat_tolerance, max_rounds, max_lps, time_limit,\n"
+"     bound=None) -> tuple\n\n"
+"ICHM (Skuric et al. 2022) on the support of CH(∪_i {P[i] y + o[i] | y in solvers[i]'s set}):\n"
+"P (S, 3, n), o (S, 3) float64, D0 (K, 3) unit initial directions (the first 6: +x +y +z -x\n"
+"-y -z), time_limit <= 0: none, bound: None or (mid, rad, zc, zg) with max c.y <=\n"
+"min(c.mid + |c|.rad, c.zc + |c zg|_1) over every source's set.  Returns (status, rounds,\n"
+"lp_count, max_gap, nv, nf, nq, V, W, T, N, E, gap, Q, Qv), arrays as bytearrays: V (nv,3),\n"
+"W (nv, n+1) = [y, source], T (nf,3) int32 outward, N (nf,3) int32 (triangle opposite each\n"
+"vertex), E (nf,4) [normal, offset], gap (nf,), Q (nq,3), Qv (nq,).  Releases the GIL.");
+
+static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
+{
+    (void)mod;
+    static char *kwlist[] = {"solvers", "P", "o", "D0", "tolerance", "flat_tolerance",
+                             "max_rounds", "max_lps", "time_limit", "bound", NULL};
+    PyObject *osol, *oP, *oo, *oD, *obound = Py_None;
+    double tol, flat_tol, tlim;
+    int max_rounds;
+    long max_lps;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOddild|O", kwlist, &osol, &oP, &oo, &oD,
+                                     &tol, &flat_tol, &max_rounds, &max_lps, &tlim, &obound))
+        return NULL;
+    if (!(tol > 0.0) || !isfinite(tol)) {
+        PyErr_SetString(PyExc_ValueError, "tolerance must be finite and > 0");
+        return NULL;
+    }
+    PyObject *seq = PySequence_Fast(osol, "solvers must be a sequence of Solver");
+    if (!seq) return NULL;
+    Py_buffer bP = {0}, bo = {0}, bD = {0}, bb[4] = {{0}};
+    int nbuf = 0, have_P = 0, have_o = 0, have_D = 0;
+    PyObject *result = NULL;
+    SourceSet U;
+    memset(&U, 0, sizeof(U));
+    int busy_set = 0;
+    const Py_ssize_t S = PySequence_Fast_GET_SIZE(seq);
+    if (S < 1 || S > 100000) { PyErr_SetString(PyExc_ValueError, "need 1..100000 solvers"); goto out; }
+    if (get_buffer(oP, &bP, 3, 0, 0, "P")) goto out;
+    have_P = 1;
+    if (get_buffer(oo, &bo, 2, 0, 0, "o")) goto out;
+    have_o = 1;
+    if (get_buffer(oD, &bD, 2, 0, 0, "D0")) goto out;
+    have_D = 1;
+    U.sol = (SolverObject **)PyMem_RawMalloc(sizeof(SolverObject *) * S);
+    if (!U.sol) { PyErr_NoMemory(); goto out; }
+    for (Py_ssize_t i = 0; i < S; ++i) {
+        PyObject *s = PySequence_Fast_GET_ITEM(seq, i);
+        if (!PyObject_TypeCheck(s, &SolverType)) {
+            PyErr_SetString(PyExc_TypeError, "solvers must be Solver objects");
+            goto out;
+        }
+        U.sol[i] = (SolverObject *)s;
+        if (!U.sol[i]->feasible) { PyErr_SetString(PyExc_RuntimeError, "the feasible set is empty"); goto out; }
+        if (U.sol[i]->busy) {
+            PyErr_SetString(PyExc_RuntimeError, "Solver is already in use by another thread");
+            goto out;
+        }
+    }
+    const int n = U.sol[0]->n;
+    for (Py_ssize_t i = 0; i < S; ++i)
+        if (U.sol[i]->n != n) { PyErr_SetString(PyExc_ValueError, "solvers differ in n"); goto out; }
+    if (bP.shape[0] != S || bP.shape[1] != 3 || bP.shape[2] != n || bo.shape[0] != S ||
+        bo.shape[1] != 3 || bD.shape[1] != 3 || bD.shape[0] < 6 || bD.shape[0] > INT_MAX / 4) {
+        PyErr_SetString(PyExc_ValueError, "shapes must be P (S, 3, n), o (S, 3), D0 (K >= 6, 3)");
+        goto out;
+    }
+    if (obound != Py_None) {
+        PyObject *bs = PySequence_Fast(obound, "bound must be (mid, rad, zc, zg)");
+        if (!bs) goto out;
+        if (PySequence_Fast_GET_SIZE(bs) != 4) {
+            Py_DECREF(bs);
+            PyErr_SetString(PyExc_ValueError, "bound must be (mid, rad, zc, zg)");
+            goto out;
+        }
+        static const char *names[4] = {"mid", "rad", "zc", "zg"};
+        for (int k = 0; k < 4; ++k) {
+            if (get_buffer(PySequence_Fast_GET_ITEM(bs, k), &bb[k], k == 3 ? 2 : 1, 0, 0, names[k])) {
+                Py_DECREF(bs);
+                goto out;
+            }
+            ++nbuf;
+            if (bb[k].shape[0] != n || (k == 3 && bb[k].shape[1] != n)) {
+                Py_DECREF(bs);
+                PyErr_SetString(PyExc_ValueError, "bound arrays must be (n,), (n,), (n,), (n, n)");
+                goto out;
+            }
+        }
+        Py_DECREF(bs);
+        U.has_bound = 1;
+        U.mid = bb[0].buf; U.rad = bb[1].buf; U.zc = bb[2].buf; U.zg = bb[3].buf;
+    }
+    U.S = (int)S;
+    U.n = n;
+    U.P = bP.buf;
+    U.o = bo.buf;
+    U.C = (double *)PyMem_RawMalloc(sizeof(double) * ((size_t)S * n + 2 * (size_t)S + 2 * (size_t)n));
+    U.ord = (int *)PyMem_RawMalloc(sizeof(int) * S);
+    if (!U.C || !U.ord) { PyErr_NoMemory(); goto out; }
+    U.base = U.C + (size_t)S * n;
+    U.ub = U.base + S;
+    U.y0 = U.ub + S;
+    U.y1 = U.y0 + n;
+    for (Py_ssize_t i = 0; i < S; ++i) U.sol[i]->busy = 1;
+    busy_set = 1;
+    IchmParams prm = {tol, flat_tol, max_rounds, max_lps, tlim, n + 1, source_support, &U};
+    IchmOutput res;
+    const double *D0 = bD.buf;
+    const int K = (int)bD.shape[0];
+    Py_BEGIN_ALLOW_THREADS
+    ichm_run(&prm, D0, K, &res);
+    Py_END_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < S; ++i) U.sol[i]->busy = 0;
+    busy_set = 0;
+    if (res.status == ICHM_NO_MEMORY) {
+        ichm_output_free(&res);
+        PyErr_NoMemory();
+        goto out;
+    }
+    const size_t wd = (size_t)n + 1;
+    result = Py_BuildValue(
+        "iildiiiNNNNNNNN", res.status, res.rounds, res.lp_count, res.max_gap, res.nv, res.nf,
+        res.nq, bytes_of(res.V, sizeof(double) * 3 * res.nv),
+        bytes_of(res.W, sizeof(double) * wd * res.nv), bytes_of(res.T, sizeof(int) * 3 * res.nf),
+        bytes_of(res.N, sizeof(int) * 3 * res.nf), bytes_of(res.E, sizeof(double) * 4 * res.nf),
+        bytes_of(res.gap, sizeof(double) * res.nf), bytes_of(res.Q, sizeof(double) * 3 * res.nq),
+        bytes_of(res.Qv, sizeof(double) * res.nq));
+    ichm_output_free(&res);
+out:
+    if (busy_set)
+        for (Py_ssize_t i = 0; i < S; ++i) U.sol[i]->busy = 0;
+    PyMem_RawFree(U.sol);
+    PyMem_RawFree(U.C);
+    PyMem_RawFree(U.ord);
+    for (int k = 0; k < nbuf; ++k) PyBuffer_Release(&bb[k]);
+    if (have_P) PyBuffer_Release(&bP);
+    if (have_o) PyBuffer_Release(&bo);
+    if (have_D) PyBuffer_Release(&bD);
+    Py_DECREF(seq);
+    return result;
+}
+
+static PyMethodDef module_methods[] = {
+    {"ichm", (PyCFunction)(void (*)(void))py_ichm, METH_VARARGS | METH_KEYWORDS, ichm_doc},
+    {NULL, NULL, 0, NULL},
+};
+
 static struct PyModuleDef simplex_module = {
     PyModuleDef_HEAD_INIT, "_simplex",
-    "Dense primal simplex (inequality form, warm-started) for the ICHM support oracle.", -1,
-    NULL, NULL, NULL, NULL, NULL,
+    "Dense primal simplex (inequality form, warm-started) for the ICHM support oracle, and ICHM\n"
+    "itself on an incremental convex hull (_ichm.c).", -1,
+    module_methods, NULL, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC PyInit__simplex(void)
@@ -1227,6 +1462,7 @@ PyMODINIT_FUNC PyInit__simplex(void)
     PyModule_AddIntConstant(m, "ITERATION_LIMIT", ST_ITERLIMIT);
     PyModule_AddIntConstant(m, "NUMERICAL", ST_NUMERICAL);
     PyModule_AddIntConstant(m, "ERROR", ST_ERROR);
+    PyModule_AddIntConstant(m, "ICHM_CONVERGED", ICHM_CONVERGED);
     PyModule_AddObject(m, "FEASIBILITY_TOLERANCE", PyFloat_FromDouble(FEAS_REL));
     return m;
 }

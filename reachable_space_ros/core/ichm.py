@@ -20,15 +20,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from enum import IntEnum
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .hull import HullGeometry, hull_facets
+from .hull import FacetSet, HullGeometry, _Triangulation, hull_facets
 
 __all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "outer_vertices",
-           "SupportOracle"]
+           "SupportOracle", "NativeStatus", "native_iterative_convex_hull", "initial_directions"]
 
 SupportOracle = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -97,6 +98,17 @@ def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False
     return D[np.sort(idx)]
 
 
+def initial_directions_for(warm: np.ndarray | None) -> np.ndarray:
+    """The first query batch: the ± axes (always first: they bound P exactly) and either the
+    8 diagonals or the deduplicated unit rows of `warm` (a previous polytope's facet normals)."""
+    if warm is None:
+        return _DEFAULT_DIRECTIONS
+    return np.vstack([_AXES, _dedupe_directions(_unit_rows(warm))])
+
+
+initial_directions = initial_directions_for
+
+
 def _certify_known(normals: np.ndarray, offsets: np.ndarray, dirs: np.ndarray,
                    vals: np.ndarray, ball: tuple[np.ndarray, float]) -> np.ndarray:
     """Upper bounds on h_P(n) - d for each facet (n, d) from the directions already queried.
@@ -150,11 +162,7 @@ def iterative_convex_hull(
         raise ValueError(f"tolerance must be > 0, got {tolerance}")
     flat_tol = tolerance * 1e-3 if flat_tolerance is None else flat_tolerance
     start = time.perf_counter()
-    if initial_directions is None:
-        D = _DEFAULT_DIRECTIONS
-    else:
-        D = np.vstack([_AXES, _dedupe_directions(_unit_rows(initial_directions))])
-
+    D = initial_directions_for(initial_directions)
     pts, vals, wit = support(D)
     if not (np.isfinite(pts).all() and np.isfinite(vals).all()):
         raise FloatingPointError("the support oracle returned NaN or inf")
@@ -267,3 +275,69 @@ def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
     if U.shape[0]:
         U = _dedupe_directions(U, keep_axes=True)
     return U, (U @ g.vertices.T).max(axis=1), float(dist.max())
+
+
+class NativeStatus(IntEnum):
+    """Outcome codes of the C ICHM (core/_ichm.h)."""
+
+    CONVERGED = 0
+    ROUND_CAP = 1
+    LP_CAP = 2
+    TIME_CAP = 3
+    DEGENERATE = 4      # fewer than 4 affinely independent support points: use the Python path
+    LP_FAILURE = 5      # an LP the C walks could not certify: use the Python path (HiGHS backup)
+    HULL_FAILURE = 6    # numerical trouble in the incremental hull: use the Python path
+
+
+_STOP_REASONS = {NativeStatus.CONVERGED: "converged", NativeStatus.ROUND_CAP: "iteration limit",
+                 NativeStatus.LP_CAP: "LP limit", NativeStatus.TIME_CAP: "time limit"}
+
+
+def native_iterative_convex_hull(
+    solvers: Sequence, P: np.ndarray, o: np.ndarray, tolerance: float,
+    initial_directions: np.ndarray | None = None, max_iterations: int = 100,
+    max_lps: int = 20000, time_limit: float | None = None, *,
+    bound: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    flat_tolerance: float | None = None,
+) -> tuple[NativeStatus, IchmResult | None]:
+    """ICHM in C (core/_ichm.c) on the support of CH(∪_i {P[i] y + o[i] | y ∈ Y_i}) (eq. 10-13).
+
+    `solvers`: the C `_simplex.Solver` of each source's set Y_i (may repeat), P (S, 3, n),
+    o (S, 3). Same loop and certificate as `iterative_convex_hull` (a facet (n, d) is certified
+    when h(n) - d <= δ, measured by an LP along n; the ball of the ± axis supports bounds the
+    others), but the hull grows incrementally (beneath-beyond) instead of being re-hulled every
+    round. `bound` = (mid, rad, zc, zg): max c.y <= min(c.mid + |c|.rad, c.zc + |c zg|_1) over
+    every Y_i (YConstraints.support_bound), which lets the union skip sources that cannot win.
+
+    Returns (status, result); result is None for DEGENERATE / LP_FAILURE / HULL_FAILURE (the
+    caller then runs the Python path, which handles those cases).
+    """
+    from . import _simplex
+
+    if not (tolerance > 0 and np.isfinite(tolerance)):
+        raise ValueError(f"tolerance must be > 0, got {tolerance}")
+    flat_tol = tolerance * 1e-3 if flat_tolerance is None else flat_tolerance
+    D = np.ascontiguousarray(initial_directions_for(initial_directions))
+    P = np.ascontiguousarray(P, dtype=float)
+    n = P.shape[2]
+    (status, rounds, lp_count, max_gap, nv, nf, nq, V, W, T, N, E, gap, Q, Qv) = _simplex.ichm(
+        list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
+        float(flat_tol), int(max_iterations), int(max_lps),
+        0.0 if time_limit is None else float(time_limit), bound)
+    status = NativeStatus(status)
+    if status not in _STOP_REASONS:
+        return status, None
+    V = np.frombuffer(V).reshape(nv, 3)
+    W = np.frombuffer(W).reshape(nv, n + 1)
+    T = np.frombuffer(T, dtype=np.int32).reshape(nf, 3).astype(np.intp)
+    N = np.frombuffer(N, dtype=np.int32).reshape(nf, 3).astype(np.intp)
+    E = np.frombuffer(E).reshape(nf, 4)
+    eq = np.hstack([E[:, :3], -E[:, 3:]])   # qhull's convention: n.x + e <= 0
+    fs = FacetSet(E[:, :3], E[:, 3], 3, V, qhull=_Triangulation(T, N, eq))
+    geometry = fs.geometry()                # coplanar merge, winding check, volume (core/hull.py)
+    converged = status == NativeStatus.CONVERGED and max_gap <= tolerance
+    return status, IchmResult(
+        hull=geometry, witnesses=W[geometry.source_indices], lp_count=int(lp_count),
+        iterations=int(rounds), max_gap=float(max_gap), converged=converged,
+        stop_reason=_STOP_REASONS[status], directions=np.frombuffer(Q).reshape(nq, 3),
+        values=np.frombuffer(Qv))

@@ -374,6 +374,13 @@ class NativeSolver(SupportSolver):
         return self._backup
 
     @property
+    def c_solver(self):
+        """The C ``_simplex.Solver`` (for the C ICHM of core/ichm.py), or None when every LP
+        is delegated to the fallback backend."""
+        s = getattr(self, "_s", None)
+        return None if self._delegate or s is None or not self.feasible else s
+
+    @property
     def pivots(self) -> int:
         """Simplex pivots performed so far (phase 1 included)."""
         return int(self._s.pivots) if hasattr(self, "_s") else 0

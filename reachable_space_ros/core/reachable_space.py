@@ -17,7 +17,7 @@ import numpy as np
 from . import lp_backends
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .formulation import YConstraints, build_constraints, plane_rows
-from .ichm import IchmResult, iterative_convex_hull
+from .ichm import IchmResult, iterative_convex_hull, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
 from .planes import PlaneError, Planes, prune_planes
 from .polytope import Polytope, Status
@@ -251,11 +251,7 @@ class ReachableSpaceComputer:
             # cost more support evaluations than they save (benchmarks/bench_reachable_space.py)
             use_warm = opts.warm_start and kind == "frame"
             warm = self._warm.get(key) if use_warm else None
-            result = iterative_convex_hull(
-                support, opts.tolerance, initial_directions=warm,
-                max_iterations=opts.max_iterations, max_lps=opts.max_lps,
-                time_limit=opts.time_limit, bounding_ball=ball,
-                certify_hausdorff=opts.certify_hausdorff)
+            result = self._ichm(support, ball, cons, opts, warm)
             poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0)
             if poly.status == Status.OK and use_warm:
                 # facet normals only: adding one direction per vertex cone halves the rounds
@@ -272,6 +268,32 @@ class ReachableSpaceComputer:
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
+
+    def _ichm(self, support, ball, cons: YConstraints, opts: ReachableSpaceOptions,
+              warm: np.ndarray | None) -> IchmResult:
+        """ICHM on `support`: in C (core/_ichm.c) when every source is a native LP solver, else
+        (other backends, certify_hausdorff, and the C path's DEGENERATE / LP / hull failures)
+        the Python loop of core/ichm.py."""
+        sources = None if opts.certify_hausdorff else _native_sources(support)
+        if sources is not None:
+            solvers, P, o = sources
+            bound = None
+            if len(solvers) > 1:  # lets the union skip points that cannot win (link_envelope)
+                mid = 0.5 * (cons.lower + cons.upper)
+                bound = (np.where(np.isfinite(mid), mid, 0.0), 0.5 * (cons.upper - cons.lower),
+                         np.ascontiguousarray(cons.y_torque_center),
+                         np.ascontiguousarray(cons.y_torque_gens))
+            _, result = native_iterative_convex_hull(
+                solvers, P, o, opts.tolerance, initial_directions=warm,
+                max_iterations=opts.max_iterations, max_lps=opts.max_lps,
+                time_limit=opts.time_limit, bound=bound)
+            if result is not None:
+                return result
+        return iterative_convex_hull(
+            support, opts.tolerance, initial_directions=warm,
+            max_iterations=opts.max_iterations, max_lps=opts.max_lps,
+            time_limit=opts.time_limit, bounding_ball=ball,
+            certify_hausdorff=opts.certify_hausdorff)
 
     def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
                  opts: ReachableSpaceOptions):
@@ -362,6 +384,21 @@ class ReachableSpaceComputer:
             torques=torques, current_position=np.asarray(x, float),
             free_position=np.asarray(x_free, float), converged=result.converged,
             backend=backend, hausdorff_bound=result.hausdorff_bound)
+
+
+def _native_sources(support) -> tuple[list, np.ndarray, np.ndarray] | None:
+    """(C solvers, P (S, 3, n), o (S, 3)) of a point or union oracle whose LPs all run on the
+    native simplex; None otherwise."""
+    if isinstance(support, _PointSupport):
+        solvers, J, xf = [support.solver], support.J[None], support.x_free[None]
+    elif isinstance(support, UnionSupport):
+        solvers, J, xf = support.solvers, support.J, support.x_free
+    else:
+        return None
+    native = [getattr(s, "c_solver", None) for s in solvers]
+    if any(c is None for c in native):
+        return None
+    return native, J, xf
 
 
 class _PointSupport:
