@@ -146,8 +146,9 @@ def _coplanar_representatives(points: np.ndarray, simplices: np.ndarray, neighbo
     n, e = eq[:, :3], eq[:, 3]
     J = neighbors                                                     # (F, 3)
     idx = np.arange(F)
-    plane_dist = np.abs(points @ n.T + e)                             # (N points, F planes)
-    dist = plane_dist[simplices[J], idx[:, None, None]].max(axis=2)   # (F, 3 neighbours)
+    # distance of each neighbour's vertices to triangle i's plane: O(F), not O(N F)
+    corners = points[simplices[J]]                                    # (F, 3 neighbours, 3, 3)
+    dist = np.abs(np.einsum("fnvd,fd->fnv", corners, n) + e[:, None, None]).max(axis=2)
     near = (dist <= tol) & (np.einsum("id,ind->in", n, n[J]) > 0.0)
     back = np.argmax(J[J] == idx[:, None, None], axis=2)             # slot of i in j's list
     near &= near[J, back]

@@ -121,8 +121,7 @@ class EvaluationSettings:
         return self.configs if self.timing_configs is None else min(self.configs, self.timing_configs)
 
     def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["cartesian_limits"] = {k: v for k, v in dataclasses.asdict(self.cartesian_limits).items()}
+        d = dataclasses.asdict(self)  # cartesian_limits becomes a nested dict
         d["horizons"], d["plane_counts"] = list(self.horizons), list(self.plane_counts)
         d["robot"] = "Franka Emika Panda (example-robot-data), tip panda_hand_tcp"
         return d
@@ -219,7 +218,7 @@ def random_planes(rng: np.random.Generator, polytope: Polytope, count: int) -> P
 
 
 class ConfigurationEvaluator:
-    """Evaluates configurations; holds one robot, computer, simulator (one per process)."""
+    """Evaluates configurations with one robot, computer and simulator (one per process)."""
 
     def __init__(self, settings: EvaluationSettings, robot: Optional[RobotModel] = None) -> None:
         self.settings = settings
@@ -276,10 +275,10 @@ class ConfigurationEvaluator:
                       poly: Polytope) -> list[PlaneTiming]:
         out = []
         for count in self.settings.plane_counts:
-            rng = np.random.default_rng([self.settings.seed, index, h_index, count])
             if count == 0:
                 timed = poly  # the very same call as the accuracy run
             else:
+                rng = np.random.default_rng([self.settings.seed, index, h_index, count])
                 planes = random_planes(rng, poly, count)
                 timed = self.computer.compute(
                     q, dq, options=self.options.replace(horizon=horizon, planes=planes))

@@ -69,22 +69,10 @@ def hull_volume(points) -> float:
     return float(hull.volume) if hull.dimension == 3 else 0.0
 
 
-def inside_halfspaces(points, normals, offsets, tolerance: float = 1e-6) -> np.ndarray:
-    """Mask of points x with ``normals x <= offsets + tolerance`` (H-representation test)."""
-    arr = _points(points)
-    a = np.asarray(normals, dtype=float).reshape(-1, 3)
-    b = np.asarray(offsets, dtype=float).reshape(-1)
-    if a.shape[0] != b.shape[0]:
-        raise MetricsError(f"{a.shape[0]} normals but {b.shape[0]} offsets")
-    if a.shape[0] == 0:
-        return np.zeros(arr.shape[0], dtype=bool)
-    return np.all(arr @ a.T <= b + tolerance, axis=1)
-
-
 def set_metrics(points, inside, volume: float, volume_r2: Optional[float] = None) -> SetMetrics:
     """m1 (eq. 20), m2 (eq. 21), m3 (eq. 22) of a set S of volume ``volume``.
 
-    ``points`` is X (K, 3); ``inside`` is the (K,) mask of X ∩ S (from the set's H-representation);
+    ``points`` is X (K, 3); ``inside`` is the (K,) mask of X ∩ S (``Polytope.contains``, the H-rep);
     ``volume_r2``: Vol(CH(X)) when already known (it is the same for every set S compared
     against one X), computed here otherwise.
     """
