@@ -34,7 +34,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from reachable_space_ros.core.polytope import Polytope, Status
 
-from .messages import ns_to_stamp
+from .messages import ns_to_stamp, points_from_array
 
 MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID = 0, 1, 2, 3
 MARKER_IDS = (MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID)
@@ -101,10 +101,6 @@ def delete_namespace(ns: str, stamp_ns: int, frame_id: str) -> list[Marker]:
     return [_delete(ns, i, stamp_ns, frame_id) for i in MARKER_IDS]
 
 
-def _pts(arr: np.ndarray) -> list[Point]:
-    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(arr, float).tolist()]
-
-
 def _flat_polygon(vertices: np.ndarray) -> np.ndarray:
     """Indices of a flat convex point set ordered around its centroid (in its best-fit plane)."""
     centred = vertices - vertices.mean(axis=0)
@@ -168,7 +164,7 @@ def polytope_markers(p: Polytope, stamp_ns: int, frame_id: str, style: MarkerSty
         mesh = _base(ns, MESH_ID, Marker.TRIANGLE_LIST, stamp_ns, frame_id)
         mesh.scale.x = mesh.scale.y = mesh.scale.z = 1.0
         mesh.color = _colour(style.mesh_color)
-        mesh.points = _pts(verts[tris].reshape(-1, 3))
+        mesh.points = points_from_array(verts[tris].reshape(-1, 3))
         out.append(mesh)
     else:
         out.append(_delete(ns, MESH_ID, stamp_ns, frame_id))
@@ -178,7 +174,7 @@ def polytope_markers(p: Polytope, stamp_ns: int, frame_id: str, style: MarkerSty
         lines = _base(ns, EDGES_ID, Marker.LINE_LIST, stamp_ns, frame_id)
         lines.scale.x = lines.scale.y = lines.scale.z = float(style.edge_width)
         lines.color = _colour(style.edge_color)
-        lines.points = _pts(verts[edges].reshape(-1, 3))
+        lines.points = points_from_array(verts[edges].reshape(-1, 3))
         out.append(lines)
     else:
         out.append(_delete(ns, EDGES_ID, stamp_ns, frame_id))
@@ -187,7 +183,7 @@ def polytope_markers(p: Polytope, stamp_ns: int, frame_id: str, style: MarkerSty
         dots = _base(ns, VERTICES_ID, Marker.SPHERE_LIST, stamp_ns, frame_id)
         dots.scale.x = dots.scale.y = dots.scale.z = float(style.vertex_size)
         dots.color = _colour(style.edge_color)
-        dots.points = _pts(verts)
+        dots.points = points_from_array(verts)
         out.append(dots)
     else:
         out.append(_delete(ns, VERTICES_ID, stamp_ns, frame_id))

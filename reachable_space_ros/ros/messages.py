@@ -46,8 +46,42 @@ def ns_to_stamp(ns: int) -> Time:
 
 
 # ----------------------------------------------------------------------------- polytopes
-def _points(arr: np.ndarray) -> list[Point]:
-    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(arr, float).reshape(-1, 3).tolist()]
+def _xyz_builder(cls):
+    """A fast constructor of ``cls(x=, y=, z=)`` (Point, Vector3) from three floats.
+
+    The generated ``__init__`` and property setters cost ~0.7 µs per message; markers carry
+    hundreds of points per tick, so set the slots directly. Verified once against the regular
+    constructor (same serialized bytes); if rosidl's layout ever differs, use the constructor.
+    """
+    from rclpy.serialization import serialize_message
+
+    new = cls.__new__
+
+    def fast(x: float, y: float, z: float):
+        m = new(cls)
+        m._x, m._y, m._z, m._check_fields = x, y, z, False
+        return m
+
+    try:
+        if serialize_message(fast(0.5, -1.25, 2.0)) == serialize_message(cls(x=0.5, y=-1.25, z=2.0)):
+            return fast
+    except (AttributeError, TypeError):
+        pass
+    return lambda x, y, z: cls(x=x, y=y, z=z)
+
+
+_make_point = _xyz_builder(Point)
+_make_vector3 = _xyz_builder(Vector3)
+
+
+def points_from_array(arr: np.ndarray) -> list[Point]:
+    """(N, 3) finite array -> geometry_msgs/Point list."""
+    return [_make_point(x, y, z) for x, y, z in np.asarray(arr, float).reshape(-1, 3).tolist()]
+
+
+def vectors_from_array(arr: np.ndarray) -> list[Vector3]:
+    """(N, 3) finite array -> geometry_msgs/Vector3 list."""
+    return [_make_vector3(x, y, z) for x, y, z in np.asarray(arr, float).reshape(-1, 3).tolist()]
 
 
 def _point(v) -> Point:
@@ -90,10 +124,9 @@ def polytope_to_msg(p: Polytope, stamp_ns: int, frame_id: str) -> ReachablePolyt
     msg.compute_time = float(p.compute_ms) * 1e-3 if np.isfinite(p.compute_ms) else 0.0
     if status not in (Status.OK, Status.DEGENERATE):
         return msg  # EMPTY / FAILED: no geometry, volume 0
-    msg.vertices = _points(p.vertices)
+    msg.vertices = points_from_array(p.vertices)
     msg.triangles = np.asarray(p.triangles, dtype=np.uint32).reshape(-1)
-    msg.normals = [Vector3(x=x, y=y, z=z)
-                   for x, y, z in np.asarray(p.normals, float).reshape(-1, 3).tolist()]
+    msg.normals = vectors_from_array(p.normals)
     msg.offsets = np.asarray(p.offsets, dtype=float).reshape(-1)
     msg.volume = float(p.volume) if status == Status.OK else 0.0
     msg.max_gap = float(p.max_gap)
