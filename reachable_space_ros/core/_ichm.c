@@ -32,6 +32,9 @@ typedef struct {
     double off;
     double gap;
     int alive, cert;
+    int hseen;     /* history entries already compared with this face (certify_known) */
+    int hbest;     /* the nearest queried direction among them (-1: none) */
+    double cbest;  /* its cosine with n */
     unsigned mark; /* 2 s: visible from the point being added at stamp s, 2 s + 1: not */
 } Face;
 
@@ -116,6 +119,9 @@ static int hull_new_face(Hull *H, int a, int b, int c)
     f->cert = 0;
     f->gap = INFINITY;
     f->mark = 0;
+    f->hseen = 0;
+    f->hbest = -1;
+    f->cbest = -2.0;
     if (face_plane(H, f)) return -2;
     return H->nf++;
 }
@@ -311,7 +317,7 @@ static void hull_free(Hull *H)
 void ichm_output_free(IchmOutput *out)
 {
     free(out->V); free(out->W); free(out->T); free(out->N); free(out->E); free(out->gap);
-    free(out->Q); free(out->Qv);
+    free(out->Q); free(out->Qv); free(out->Fn); free(out->Fo); free(out->TF);
     memset(out, 0, sizeof(*out));
 }
 
@@ -331,8 +337,90 @@ static int history_add(History *h, const double *d, double v)
     return 0;
 }
 
+static int uf_find(int *up, int i)
+{
+    while (up[i] != i) { up[i] = up[up[i]]; i = up[i]; }
+    return i;
+}
+
+/* Largest |n.v - off| over the vertices of triangle t (plane e = [n, off]). */
+static double plane_dev(const IchmOutput *o, const double *e, int t)
+{
+    double m = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        const double *v = o->V + 3 * (size_t)o->T[3 * t + k];
+        double d = fabs(dot3(e, v) - e[3]);
+        if (d > m) m = d;
+    }
+    return m;
+}
+
+/* Coplanar merge of the exported mesh (same rule as core/hull.py _coplanar_representatives:
+ * neighbours i, j are one facet when each one's vertices are within `tol` of the other's plane
+ * and their normals agree in sign); a facet's normal is that of its lowest-index triangle, its
+ * offset the max of n.v over every vertex; the volume by the divergence theorem. */
+static int merge_facets(IchmOutput *o, double tol)
+{
+    const int nf = o->nf, nv = o->nv;
+    int *up = malloc(sizeof(int) * (size_t)(nf ? nf : 1));
+    int *fid = malloc(sizeof(int) * (size_t)(nf ? nf : 1));
+    o->TF = malloc(sizeof(int) * (size_t)(nf ? nf : 1));
+    o->Fn = malloc(sizeof(double) * 3 * (size_t)(nf ? nf : 1));
+    o->Fo = malloc(sizeof(double) * (size_t)(nf ? nf : 1));
+    if (!up || !fid || !o->TF || !o->Fn || !o->Fo) { free(up); free(fid); return -1; }
+    for (int i = 0; i < nf; ++i) up[i] = i;
+    for (int i = 0; i < nf; ++i) {
+        const double *ei = o->E + 4 * (size_t)i;
+        for (int k = 0; k < 3; ++k) {
+            int j = o->N[3 * i + k];
+            if (j <= i) continue;
+            const double *ej = o->E + 4 * (size_t)j;
+            if (!(dot3(ei, ej) > 0.0)) continue;
+            if (plane_dev(o, ei, j) > tol || plane_dev(o, ej, i) > tol) continue;
+            int a = uf_find(up, i), b = uf_find(up, j);
+            if (a < b) up[b] = a; else if (b < a) up[a] = b;
+        }
+    }
+    int nk = 0;
+    for (int i = 0; i < nf; ++i) {
+        int r = uf_find(up, i);
+        if (r == i) {
+            fid[i] = nk;
+            memcpy(o->Fn + 3 * (size_t)nk, o->E + 4 * (size_t)i, 3 * sizeof(double));
+            ++nk;
+        }
+        o->TF[i] = fid[r]; /* r <= i: already numbered */
+    }
+    double width = INFINITY;
+    for (int f = 0; f < nk; ++f) {
+        const double *n = o->Fn + 3 * (size_t)f;
+        double m = -INFINITY, lo = INFINITY;
+        for (int v = 0; v < nv; ++v) {
+            double d = dot3(n, o->V + 3 * (size_t)v);
+            if (d > m) m = d;
+            if (d < lo) lo = d;
+        }
+        o->Fo[f] = m;
+        if (m - lo < width) width = m - lo;
+    }
+    o->min_width = width;
+    double vol = 0.0;
+    for (int i = 0; i < nf; ++i) {
+        const double *a = o->V + 3 * (size_t)o->T[3 * i], *b = o->V + 3 * (size_t)o->T[3 * i + 1],
+                     *c = o->V + 3 * (size_t)o->T[3 * i + 2];
+        /* a.((b - a) x (c - a)) = a.(b x c) */
+        vol += a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) +
+               a[2] * (b[0] * c[1] - b[1] * c[0]);
+    }
+    o->volume = vol / 6.0;
+    o->nk = nk;
+    free(up);
+    free(fid);
+    return 0;
+}
+
 /* Compacts the live faces into `out`. */
-static int export_hull(Hull *H, IchmOutput *out, const double ball_c[3], double ball_r)
+static int export_hull(Hull *H, IchmOutput *out, double merge_tol)
 {
     int *remap = malloc(sizeof(int) * (size_t)(H->nv ? H->nv : 1));
     int *fmap = malloc(sizeof(int) * (size_t)(H->nf ? H->nf : 1));
@@ -373,8 +461,7 @@ static int export_hull(Hull *H, IchmOutput *out, const double ball_c[3], double 
             out->E[4 * o + k] = f->n[k];
         }
         out->E[4 * o + 3] = f->off;
-        /* uncertified: the bound from the ball B(c, R) ⊇ P, h(n) <= n.c + R */
-        double g = f->cert ? f->gap : dot3(f->n, ball_c) + ball_r - f->off;
+        double g = f->gap; /* certified, or the bound set by the caller */
         out->gap[o] = g;
         if (g > mg) mg = g;
     }
@@ -383,7 +470,7 @@ static int export_hull(Hull *H, IchmOutput *out, const double ball_c[3], double 
     out->max_gap = mg;
     free(remap);
     free(fmap);
-    return 0;
+    return merge_facets(out, merge_tol);
 }
 
 typedef struct {
@@ -392,6 +479,66 @@ typedef struct {
     double value;
     double x[3];
 } Query;
+
+/* Certifies face f without a query when a queried direction d is close to its normal n: for a
+ * ball B(c, R) ⊇ P, h(n) <= h(d) + (n - d).c + |n - d| R (h_{P-c}(n) - h_{P-c}(d) <=
+ * h_{P-c}(n - d) <= |n - d| R), |n - d| = sqrt(2 - 2 n.d); identical directions give the exact
+ * gap.  (As ichm.py's _certify_known; the values may be upper bounds of h(d): still valid.) */
+static double known_gap_bound(Face *f, const History *h, const double c[3], double R)
+{
+    for (int j = f->hseen; j < h->nq; ++j) {
+        double cs = dot3(f->n, h->Q + 3 * (size_t)j);
+        if (cs > f->cbest) { f->cbest = cs; f->hbest = j; }
+    }
+    f->hseen = h->nq;
+    double ball = dot3(f->n, c) + R - f->off; /* h(n) <= n.c + R */
+    if (f->hbest < 0) return ball;
+    const double *d = h->Q + 3 * (size_t)f->hbest;
+    double g = h->Qv[f->hbest] - f->off;
+    if (!(f->cbest > 1.0 - 1e-14)) {
+        double t = 2.0 - 2.0 * f->cbest;
+        g += dot3(f->n, c) - dot3(d, c) + sqrt(t > 0.0 ? t : 0.0) * R;
+    }
+    return g < ball ? g : ball;
+}
+
+static void certify_known(Face *f, const History *h, const double c[3], double R, double tol)
+{
+    double g = known_gap_bound(f, h, c, R);
+    if (g <= tol) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; }
+}
+
+/* Greedy nearest-neighbour order of the query directions, from `last`: the LP oracle warm-starts
+ * every solve from the previous optimal vertex, so neighbouring directions need few pivots. */
+static void order_queries(Query *qs, int nq, const Hull *H, double last[3])
+{
+    for (int r = 0; r < nq; ++r) {
+        int bi = r;
+        double bd = -INFINITY;
+        for (int q = r; q < nq; ++q) {
+            double c = dot3(H->F[qs[q].face].n, last);
+            if (c > bd) { bd = c; bi = q; }
+        }
+        Query t = qs[r]; qs[r] = qs[bi]; qs[bi] = t;
+        memcpy(last, H->F[qs[r].face].n, 3 * sizeof(double));
+    }
+}
+
+/* The same for the initial directions (a permutation `ord` of 0..K-1). */
+static void order_directions(const double *D, int K, int *ord)
+{
+    for (int i = 0; i < K; ++i) ord[i] = i;
+    for (int r = 1; r < K; ++r) {
+        const double *last = D + 3 * ord[r - 1];
+        int bi = r;
+        double bd = -INFINITY;
+        for (int q = r; q < K; ++q) {
+            double c = dot3(D + 3 * ord[q], last);
+            if (c > bd) { bd = c; bi = q; }
+        }
+        int t = ord[r]; ord[r] = ord[bi]; ord[bi] = t;
+    }
+}
 
 int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
 {
@@ -404,22 +551,48 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     H.wdim = wd;
     History hist = {0};
     Query *qs = NULL;
-    int cap_q = 0;
+    int cap_q = 0, cap_qw = 0;
     double *X = malloc(sizeof(double) * 3 * (size_t)K);
     double *Wt = malloc(sizeof(double) * (size_t)(wd ? wd : 1) * K);
     double *qw = NULL; /* witnesses of one round, cap_q x wd */
+    int *ord = NULL;
+    double *vals0 = NULL, *Dn = NULL;
     int status = ICHM_CONVERGED;
     if (!X || !Wt || K < 6) { status = K < 6 ? ICHM_DEGENERATE : ICHM_NO_MEMORY; goto done; }
-    for (int i = 0; i < K; ++i) {
-        double v;
+    /* unit directions; zero or non-finite rows are dropped (warm starts pass raw normals) */
+    Dn = malloc(sizeof(double) * 3 * (size_t)K);
+    if (!Dn) { status = ICHM_NO_MEMORY; goto done; }
+    {
+        int k = 0;
+        for (int i = 0; i < K; ++i) {
+            const double *d = D0 + 3 * (size_t)i;
+            double len = sqrt(dot3(d, d));
+            if (!(len > 1e-12) || !isfinite(len)) continue;
+            for (int j = 0; j < 3; ++j) Dn[3 * k + j] = d[j] / len;
+            ++k;
+        }
+        if (k < 6) { status = ICHM_DEGENERATE; goto done; }
+        K = k;
+        D0 = Dn;
+    }
+    /* values in input order (the ± axes first: the bounding box below), solved in NN order */
+    ord = malloc(sizeof(int) * (size_t)K);
+    vals0 = malloc(sizeof(double) * (size_t)K);
+    if (!ord || !vals0) { status = ICHM_NO_MEMORY; goto done; }
+    order_directions(D0, K, ord);
+    for (int r = 0; r < K; ++r) {
+        const int i = ord[r];
         int ex;
         if (prm->support(prm->ctx, D0 + 3 * i, -INFINITY, -INFINITY, X + 3 * i,
-                         Wt + (size_t)wd * i, &v, &ex) != 0 || !ex || !isfinite(v)) {
+                         Wt + (size_t)wd * i, vals0 + i, &ex) != 0 || !ex || !isfinite(vals0[i])) {
             status = ICHM_LP_FAILURE;
             goto done;
         }
-        if (history_add(&hist, D0 + 3 * i, v)) { status = ICHM_NO_MEMORY; goto done; }
     }
+    for (int i = 0; i < K; ++i)
+        if (history_add(&hist, D0 + 3 * i, vals0[i])) { status = ICHM_NO_MEMORY; goto done; }
+    double last[3];
+    memcpy(last, D0 + 3 * ord[K - 1], sizeof(last));
     out->lp_count = K;
     /* the ± axes give P's bounding box: its ball bounds uncertified gaps */
     double hi[3] = {hist.Qv[0], hist.Qv[1], hist.Qv[2]};
@@ -443,6 +616,8 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
         int nq = 0;
         for (int i = 0; i < H.nf; ++i) {
             if (!H.F[i].alive || H.F[i].cert) continue;
+            certify_known(H.F + i, &hist, bc, br, tol);
+            if (H.F[i].cert) continue;
             if (grow((void **)&qs, &cap_q, nq + 1, sizeof(Query))) { status = ICHM_NO_MEMORY; goto done; }
             qs[nq++].face = i;
         }
@@ -451,9 +626,13 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
         if (out->lp_count + nq > prm->max_lps) { status = ICHM_LP_CAP; break; }
         if (prm->time_limit > 0 && now_s() - t0 > prm->time_limit) { status = ICHM_TIME_CAP; break; }
         out->rounds++;
-        double *nw = realloc(qw, sizeof(double) * (size_t)(wd ? wd : 1) * cap_q);
-        if (!nw) { status = ICHM_NO_MEMORY; goto done; }
-        qw = nw;
+        order_queries(qs, nq, &H, last);
+        if (cap_qw < cap_q) { /* witnesses follow the query buffer's (amortised) capacity */
+            double *nw = realloc(qw, sizeof(double) * (size_t)(wd ? wd : 1) * cap_q);
+            if (!nw) { status = ICHM_NO_MEMORY; goto done; }
+            qw = nw;
+            cap_qw = cap_q;
+        }
         for (int q = 0; q < nq; ++q) {
             const Face *f = H.F + qs[q].face;
             if (prm->support(prm->ctx, f->n, f->off, f->off + tol, qs[q].x, qw + (size_t)wd * q,
@@ -476,13 +655,18 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
             if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
         }
     }
-    if (export_hull(&H, out, bc, br)) { status = ICHM_NO_MEMORY; goto done; }
+    for (int i = 0; i < H.nf; ++i) /* budget ran out: the tightest known bound of each gap */
+        if (H.F[i].alive && !H.F[i].cert) H.F[i].gap = known_gap_bound(H.F + i, &hist, bc, br);
+    if (export_hull(&H, out, prm->merge_tolerance)) { status = ICHM_NO_MEMORY; goto done; }
+    /* as core/hull.py: a hull this thin along a facet normal may be flat; the Python path
+     * decides from the principal extents (so both paths give the same status) */
+    if (out->min_width <= prm->flat_tolerance) status = ICHM_DEGENERATE;
 done:
     out->status = status;
     out->nq = hist.nq;
     out->Q = hist.Q;
     out->Qv = hist.Qv;
     hull_free(&H);
-    free(X); free(Wt); free(qs); free(qw);
+    free(X); free(Wt); free(qs); free(qw); free(ord); free(vals0); free(Dn);
     return status;
 }

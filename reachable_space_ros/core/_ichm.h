@@ -9,7 +9,8 @@
 /* Outcome codes: keep equal to reachable_space_ros.core.ichm.NativeStatus. */
 enum {
     ICHM_CONVERGED = 0, ICHM_ROUND_CAP = 1, ICHM_LP_CAP = 2, ICHM_TIME_CAP = 3,
-    ICHM_DEGENERATE = 4, /* fewer than 4 affinely independent support points (flat/lower dim) */
+    ICHM_DEGENERATE = 4, /* fewer than 4 affinely independent support points, or a hull no
+                            wider than flat_tolerance along some facet normal (flat/lower dim) */
     ICHM_LP_FAILURE = 5, ICHM_HULL_FAILURE = 6 /* numerical trouble in the hull */,
     ICHM_NO_MEMORY = 7
 };
@@ -28,6 +29,8 @@ typedef int (*ichm_support_fn)(void *ctx, const double d[3], double known, doubl
 typedef struct {
     double tolerance;      /* delta: a facet is certified when h(n) - offset <= delta */
     double flat_tolerance; /* initial cloud thinner than this: ICHM_DEGENERATE */
+    double merge_tolerance; /* adjacent triangles whose vertices lie within this of each other's
+                               plane (same side) form one facet (as core/hull.py) */
     int max_rounds;
     long max_lps;
     double time_limit;     /* seconds, <= 0: none */
@@ -49,13 +52,19 @@ typedef struct {
     int *N;           /* nf x 3: triangle opposite vertex k (qhull's `neighbors` convention) */
     double *E;        /* nf x 4: unit outward normal and offset (n.x <= offset) */
     double *gap;      /* nf: certified gap h(n) - offset (upper bound when not certified) */
+    int nk;           /* facets after merging coplanar neighbouring triangles */
+    double *Fn;       /* nk x 3 unit outward facet normals (of the facet's first triangle) */
+    double *Fo;       /* nk: offsets, max over every vertex of n.v (all satisfy the H-rep) */
+    int *TF;          /* nf: facet of each triangle */
+    double volume;    /* of the mesh (divergence theorem) */
+    double min_width; /* min over facets of the hull's width along the facet normal */
     int nq;           /* queried directions */
     double *Q;        /* nq x 3 */
     double *Qv;       /* nq: support value (an upper bound when the oracle stopped early) */
 } IchmOutput;
 
-/* Runs ICHM from the K initial unit directions D0 (K x 3; the first 6 must be +-x, +-y, +-z:
- * they bound P exactly).  Fills `out` (free it with ichm_output_free), returns out->status.
+/* Runs ICHM from the K initial directions D0 (K x 3, normalised here, zero/non-finite rows
+ * dropped; the first 6 must be +-x, +-y, +-z: they bound P exactly).  Fills `out` (free it with ichm_output_free), returns out->status.
  * Does not touch Python: call it with the GIL released. */
 int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out);
 void ichm_output_free(IchmOutput *out);

@@ -1225,21 +1225,21 @@ typedef struct {
     double *base, *ub; /* S */
     int *ord;          /* S */
     double *y0, *y1;   /* n */
+    double *pre;       /* S x (3 + 3 + 3 n): P_i mid, P_i zc, P_i G (row-major 3 x n) */
 } SourceSet;
 
-static double source_bound(const SourceSet *U, const double *c)
+/* Upper bound of max_y c.y, c = P_i^T d, over the shared set (box and torque zonotope):
+ * min(c.mid + |c|.rad, c.zc + sum_k |c.g_k|), with P_i mid, P_i zc and P_i G precomputed so
+ * that the zonotope part costs 3 n instead of n^2. */
+static double source_bound(const SourceSet *U, int i, const double *d, const double *c)
 {
     const int n = U->n;
-    double box = 0.0, zono = 0.0;
-    for (int j = 0; j < n; ++j) {
-        if (c[j] != 0.0) box += c[j] * U->mid[j] + fabs(c[j]) * U->rad[j];
-        zono += c[j] * U->zc[j];
-    }
-    for (int k = 0; k < n; ++k) {
-        double s = 0.0;
-        for (int j = 0; j < n; ++j) s += c[j] * U->zg[(size_t)j * n + k];
-        zono += fabs(s);
-    }
+    const double *pm = U->pre + (size_t)i * (6 + 3 * (size_t)n), *pz = pm + 3, *pg = pm + 6;
+    double box = d[0] * pm[0] + d[1] * pm[1] + d[2] * pm[2];
+    for (int j = 0; j < n; ++j)
+        if (c[j] != 0.0) box += fabs(c[j]) * U->rad[j];
+    double zono = d[0] * pz[0] + d[1] * pz[1] + d[2] * pz[2];
+    for (int k = 0; k < n; ++k) zono += fabs(d[0] * pg[k] + d[1] * pg[n + k] + d[2] * pg[2 * n + k]);
     if (isnan(box)) box = INFINITY;
     return box < zono ? box : zono;
 }
@@ -1250,21 +1250,24 @@ static int source_support(void *ctx, const double d[3], double known, double thr
     (void)known;
     SourceSet *U = (SourceSet *)ctx;
     const int n = U->n, S = U->S;
+    const int use_bound = U->has_bound && S > 1;
     for (int i = 0; i < S; ++i) {
         const double *Pi = U->P + (size_t)i * 3 * n, *oi = U->o + 3 * (size_t)i;
         double *c = U->C + (size_t)i * n;
         for (int j = 0; j < n; ++j) c[j] = d[0] * Pi[j] + d[1] * Pi[n + j] + d[2] * Pi[2 * n + j];
         U->base[i] = d[0] * oi[0] + d[1] * oi[1] + d[2] * oi[2];
-        U->ub[i] = (U->has_bound && S > 1) ? U->base[i] + source_bound(U, c) : INFINITY;
-        /* insertion by decreasing bound (S is at most a few hundred points) */
-        int r = i;
-        while (r > 0 && U->ub[U->ord[r - 1]] < U->ub[i]) { U->ord[r] = U->ord[r - 1]; --r; }
-        U->ord[r] = i;
+        U->ub[i] = use_bound ? U->base[i] + source_bound(U, i, d, c) : INFINITY;
+        U->ord[i] = 0; /* not yet solved */
     }
     double best = -INFINITY, *yb = U->y0, *yt = U->y1;
     int bi = -1;
     for (int r = 0; r < S; ++r) {
-        const int i = U->ord[r];
+        /* the unsolved source with the largest bound (few are solved: selection, not a sort) */
+        int i = -1;
+        double top = -INFINITY;
+        for (int k = 0; k < S; ++k)
+            if (!U->ord[k] && (i < 0 || U->ub[k] > top)) { top = U->ub[k]; i = k; }
+        U->ord[i] = 1;
         if (U->ub[i] <= best) break;
         if (U->ub[i] <= thr && best <= thr) {
             *exact = 0;
@@ -1293,27 +1296,28 @@ static PyObject *bytes_of(const void *p, size_t size)
 }
 
 PyDoc_STRVAR(ichm_doc,
-"ichm(solvers, P, o, D0, tolerance, flat_tolerance, max_rounds, max_lps, time_limit,\n"
-"     bound=None) -> tuple\n\n"
+"ichm(solvers, P, o, D0, tolerance, flat_tolerance, merge_tolerance, max_rounds, max_lps,\n"
+"     time_limit, bound=None) -> tuple\n\n"
 "ICHM (Skuric et al. 2022) on the support of CH(∪_i {P[i] y + o[i] | y in solvers[i]'s set}):\n"
 "P (S, 3, n), o (S, 3) float64, D0 (K, 3) unit initial directions (the first 6: +x +y +z -x\n"
 "-y -z), time_limit <= 0: none, bound: None or (mid, rad, zc, zg) with max c.y <=\n"
 "min(c.mid + |c|.rad, c.zc + |c zg|_1) over every source's set.  Returns (status, rounds,\n"
-"lp_count, max_gap, nv, nf, nq, V, W, T, N, E, gap, Q, Qv), arrays as bytearrays: V (nv,3),\n"
-"W (nv, n+1) = [y, source], T (nf,3) int32 outward, N (nf,3) int32 (triangle opposite each\n"
-"vertex), E (nf,4) [normal, offset], gap (nf,), Q (nq,3), Qv (nq,).  Releases the GIL.");
+"lp_count, max_gap, nv, nf, nq, nk, volume, V, W, T, N, E, gap, Q, Qv, Fn, Fo, TF), arrays\n"
+"as bytearrays: V (nv,3), W (nv, n+1) = [y, source], T (nf,3) int32 outward, N (nf,3) int32\n"
+"(triangle opposite each vertex), E (nf,4) [normal, offset], gap (nf,), Q (nq,3), Qv (nq,),\n"
+"Fn (nk,3) / Fo (nk,) merged facets, TF (nf,) int32 facet of each triangle.  Releases the GIL.");
 
 static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
 {
     (void)mod;
     static char *kwlist[] = {"solvers", "P", "o", "D0", "tolerance", "flat_tolerance",
-                             "max_rounds", "max_lps", "time_limit", "bound", NULL};
+                             "merge_tolerance", "max_rounds", "max_lps", "time_limit", "bound", NULL};
     PyObject *osol, *oP, *oo, *oD, *obound = Py_None;
-    double tol, flat_tol, tlim;
+    double tol, flat_tol, merge_tol, tlim;
     int max_rounds;
     long max_lps;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOddild|O", kwlist, &osol, &oP, &oo, &oD,
-                                     &tol, &flat_tol, &max_rounds, &max_lps, &tlim, &obound))
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOdddild|O", kwlist, &osol, &oP, &oo, &oD,
+                                     &tol, &flat_tol, &merge_tol, &max_rounds, &max_lps, &tlim, &obound))
         return NULL;
     if (!(tol > 0.0) || !isfinite(tol)) {
         PyErr_SetString(PyExc_ValueError, "tolerance must be finite and > 0");
@@ -1383,6 +1387,24 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
         U.has_bound = 1;
         U.mid = bb[0].buf; U.rad = bb[1].buf; U.zc = bb[2].buf; U.zg = bb[3].buf;
     }
+    if (U.has_bound) {
+        U.pre = (double *)PyMem_RawMalloc(sizeof(double) * (size_t)S * (6 + 3 * (size_t)n));
+        if (!U.pre) { PyErr_NoMemory(); goto out; }
+        const double *Pall = bP.buf;
+        for (Py_ssize_t i = 0; i < S; ++i) {
+            const double *Pi = Pall + (size_t)i * 3 * n;
+            double *pm = U.pre + (size_t)i * (6 + 3 * (size_t)n), *pz = pm + 3, *pg = pm + 6;
+            for (int r = 0; r < 3; ++r) {
+                pm[r] = dot(Pi + (size_t)r * n, U.mid, n);
+                pz[r] = dot(Pi + (size_t)r * n, U.zc, n);
+                for (int k = 0; k < n; ++k) {
+                    double t = 0.0;
+                    for (int j = 0; j < n; ++j) t += Pi[(size_t)r * n + j] * U.zg[(size_t)j * n + k];
+                    pg[(size_t)r * n + k] = t;
+                }
+            }
+        }
+    }
     U.S = (int)S;
     U.n = n;
     U.P = bP.buf;
@@ -1396,7 +1418,7 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
     U.y1 = U.y0 + n;
     for (Py_ssize_t i = 0; i < S; ++i) U.sol[i]->busy = 1;
     busy_set = 1;
-    IchmParams prm = {tol, flat_tol, max_rounds, max_lps, tlim, n + 1, source_support, &U};
+    IchmParams prm = {tol, flat_tol, merge_tol, max_rounds, max_lps, tlim, n + 1, source_support, &U};
     IchmOutput res;
     const double *D0 = bD.buf;
     const int K = (int)bD.shape[0];
@@ -1412,12 +1434,13 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
     }
     const size_t wd = (size_t)n + 1;
     result = Py_BuildValue(
-        "iildiiiNNNNNNNN", res.status, res.rounds, res.lp_count, res.max_gap, res.nv, res.nf,
-        res.nq, bytes_of(res.V, sizeof(double) * 3 * res.nv),
+        "iildiiiidNNNNNNNNNNN", res.status, res.rounds, res.lp_count, res.max_gap, res.nv, res.nf,
+        res.nq, res.nk, res.volume, bytes_of(res.V, sizeof(double) * 3 * res.nv),
         bytes_of(res.W, sizeof(double) * wd * res.nv), bytes_of(res.T, sizeof(int) * 3 * res.nf),
         bytes_of(res.N, sizeof(int) * 3 * res.nf), bytes_of(res.E, sizeof(double) * 4 * res.nf),
         bytes_of(res.gap, sizeof(double) * res.nf), bytes_of(res.Q, sizeof(double) * 3 * res.nq),
-        bytes_of(res.Qv, sizeof(double) * res.nq));
+        bytes_of(res.Qv, sizeof(double) * res.nq), bytes_of(res.Fn, sizeof(double) * 3 * res.nk),
+        bytes_of(res.Fo, sizeof(double) * res.nk), bytes_of(res.TF, sizeof(int) * res.nf));
     ichm_output_free(&res);
 out:
     if (busy_set)
@@ -1425,6 +1448,7 @@ out:
     PyMem_RawFree(U.sol);
     PyMem_RawFree(U.C);
     PyMem_RawFree(U.ord);
+    PyMem_RawFree(U.pre);
     for (int k = 0; k < nbuf; ++k) PyBuffer_Release(&bb[k]);
     if (have_P) PyBuffer_Release(&bP);
     if (have_o) PyBuffer_Release(&bo);

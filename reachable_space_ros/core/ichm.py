@@ -15,9 +15,18 @@ the Hausdorff distance is certified too, from the outer polytope of all queries 
 
 The oracle is generic: one point's polytope (eq. 10 as an LP in y) or the convex hull of a union
 of polytopes (eq. 11/13: the union's support is the max of the supports).
+
+Two implementations of the same loop and certificate:
+- `native_iterative_convex_hull`: the default of ReachableSpaceComputer, in C (core/_ichm.c,
+  GIL released) on sources "native simplex solver + affine map": the hull grows incrementally
+  (beneath-beyond) instead of being re-hulled by qhull every round, and the final mesh is merged
+  in C; it hands DEGENERATE (flat / lower-dimensional), LP and hull failures back to the caller;
+- `iterative_convex_hull`: Python/qhull on any oracle: the fallback (other LP backends,
+  degenerate hulls, `certify_hausdorff`) and the reference in tests.
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from enum import IntEnum
@@ -26,10 +35,13 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .hull import FacetSet, HullGeometry, _Triangulation, hull_facets
+from .hull import HullGeometry, hull_facets
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "outer_vertices",
-           "SupportOracle", "NativeStatus", "native_iterative_convex_hull", "initial_directions"]
+           "SupportOracle", "NativeStatus", "native_iterative_convex_hull", "native_available",
+           "initial_directions_for"]
 
 SupportOracle = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -79,13 +91,16 @@ def outer_vertices(dirs: np.ndarray, vals: np.ndarray, center: np.ndarray) -> np
 
 
 _AXES = np.vstack([np.eye(3), -np.eye(3)])
+_KEY_WEIGHTS = np.array([0.7548776662466927, 0.5698402909980532, 0.4301597090019468])
 _DEFAULT_DIRECTIONS = default_directions()
 
 
 def _unit_rows(D: np.ndarray) -> np.ndarray:
     D = np.asarray(D, dtype=float).reshape(-1, 3)
-    norms = np.linalg.norm(D, axis=1)
+    norms = np.sqrt(np.einsum("ij,ij->i", D, D))
     ok = np.isfinite(norms) & (norms > 1e-12)
+    if ok.all():
+        return D / norms[:, None]
     return D[ok] / norms[ok, None]
 
 
@@ -93,9 +108,11 @@ def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False
     """Drop repeated directions and (unless keep_axes) the ± axes (always queried first)."""
     if not keep_axes:
         D = D[np.abs(D).max(axis=1) < 1.0 - tol]
-    keys = np.round(D / tol) + 0.0
-    _, idx = np.unique(keys, axis=0, return_index=True)
-    return D[np.sort(idx)]
+    # one scalar key per rounded row (random weights: collisions have probability ~0;
+    # np.unique on rows costs ~100 us here, on scalars a few)
+    keys = np.round(D * (1.0 / tol)) @ _KEY_WEIGHTS
+    _, idx = np.unique(keys, return_index=True)
+    return D if idx.size == D.shape[0] else D[np.sort(idx)]
 
 
 def initial_directions_for(warm: np.ndarray | None) -> np.ndarray:
@@ -103,10 +120,8 @@ def initial_directions_for(warm: np.ndarray | None) -> np.ndarray:
     8 diagonals or the deduplicated unit rows of `warm` (a previous polytope's facet normals)."""
     if warm is None:
         return _DEFAULT_DIRECTIONS
-    return np.vstack([_AXES, _dedupe_directions(_unit_rows(warm))])
+    return np.concatenate([_AXES, _dedupe_directions(_unit_rows(warm))])
 
-
-initial_directions = initial_directions_for
 
 
 def _certify_known(normals: np.ndarray, offsets: np.ndarray, dirs: np.ndarray,
@@ -277,6 +292,15 @@ def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
     return U, (U @ g.vertices.T).max(axis=1), float(dist.max())
 
 
+def native_available() -> bool:
+    """Whether the C extension is built with the C ICHM (an older build has only the simplex)."""
+    try:
+        from . import _simplex
+    except ImportError:
+        return False
+    return hasattr(_simplex, "ichm")
+
+
 class NativeStatus(IntEnum):
     """Outcome codes of the C ICHM (core/_ichm.h)."""
 
@@ -293,12 +317,31 @@ _STOP_REASONS = {NativeStatus.CONVERGED: "converged", NativeStatus.ROUND_CAP: "i
                  NativeStatus.LP_CAP: "LP limit", NativeStatus.TIME_CAP: "time limit"}
 
 
+def _is_convex(g: HullGeometry, tolerance: float) -> bool:
+    """The mesh bounds a convex body exactly once.
+
+    (1) every vertex satisfies every facet inequality (within a hair of δ): no fold; (2) the
+    triangles' solid angles seen from the vertex centroid (an interior point) add up to 4π
+    (Van Oosterom–Strackee): winding number 1, so no multiply-covered sheet.
+    """
+    slack = g.vertices @ g.normals.T - g.offsets
+    if not slack.size or float(slack.max()) > 1e-6 * tolerance + 1e-12:
+        return False
+    a, b, c = (g.vertices[g.triangles[:, k]] - g.vertices.mean(axis=0) for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    numerator = np.einsum("ij,ij->i", a, np.cross(b, c))
+    denominator = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
+                   + np.einsum("ij,ij->i", a, c) * lb + np.einsum("ij,ij->i", b, c) * la)
+    winding = 2.0 * np.arctan2(numerator, denominator).sum() / (4.0 * np.pi)
+    return abs(winding - 1.0) < 1e-6
+
+
 def native_iterative_convex_hull(
     solvers: Sequence, P: np.ndarray, o: np.ndarray, tolerance: float,
     initial_directions: np.ndarray | None = None, max_iterations: int = 100,
     max_lps: int = 20000, time_limit: float | None = None, *,
     bound: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
-    flat_tolerance: float | None = None,
+    flat_tolerance: float | None = None, merge_tolerance: float = 1e-9,
 ) -> tuple[NativeStatus, IchmResult | None]:
     """ICHM in C (core/_ichm.c) on the support of CH(∪_i {P[i] y + o[i] | y ∈ Y_i}) (eq. 10-13).
 
@@ -308,6 +351,8 @@ def native_iterative_convex_hull(
     others), but the hull grows incrementally (beneath-beyond) instead of being re-hulled every
     round. `bound` = (mid, rad, zc, zg): max c.y <= min(c.mid + |c|.rad, c.zc + |c zg|_1) over
     every Y_i (YConstraints.support_bound), which lets the union skip sources that cannot win.
+    The final mesh is merged in C by core/hull.py's rule (adjacent triangles within
+    `merge_tolerance` of each other's plane are one facet).
 
     Returns (status, result); result is None for DEGENERATE / LP_FAILURE / HULL_FAILURE (the
     caller then runs the Python path, which handles those cases).
@@ -317,27 +362,34 @@ def native_iterative_convex_hull(
     if not (tolerance > 0 and np.isfinite(tolerance)):
         raise ValueError(f"tolerance must be > 0, got {tolerance}")
     flat_tol = tolerance * 1e-3 if flat_tolerance is None else flat_tolerance
-    D = np.ascontiguousarray(initial_directions_for(initial_directions))
+    # the C side normalises and drops zero / non-finite rows; repeated directions only cost an
+    # LP without pivots there, so no dedupe (~10 us in numpy)
+    D = _DEFAULT_DIRECTIONS if initial_directions is None else np.concatenate(
+        [_AXES, np.asarray(initial_directions, dtype=float).reshape(-1, 3)])
     P = np.ascontiguousarray(P, dtype=float)
     n = P.shape[2]
-    (status, rounds, lp_count, max_gap, nv, nf, nq, V, W, T, N, E, gap, Q, Qv) = _simplex.ichm(
+    (status, rounds, lp_count, max_gap, nv, nf, nq, nk, volume, V, W, T, _N, _E, _gap, Q, Qv,
+     Fn, Fo, TF) = _simplex.ichm(
         list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
-        float(flat_tol), int(max_iterations), int(max_lps),
+        float(flat_tol), float(merge_tolerance), int(max_iterations), int(max_lps),
         0.0 if time_limit is None else float(time_limit), bound)
     status = NativeStatus(status)
     if status not in _STOP_REASONS:
         return status, None
-    V = np.frombuffer(V).reshape(nv, 3)
     W = np.frombuffer(W).reshape(nv, n + 1)
-    T = np.frombuffer(T, dtype=np.int32).reshape(nf, 3).astype(np.intp)
-    N = np.frombuffer(N, dtype=np.int32).reshape(nf, 3).astype(np.intp)
-    E = np.frombuffer(E).reshape(nf, 4)
-    eq = np.hstack([E[:, :3], -E[:, 3:]])   # qhull's convention: n.x + e <= 0
-    fs = FacetSet(E[:, :3], E[:, 3], 3, V, qhull=_Triangulation(T, N, eq))
-    geometry = fs.geometry()                # coplanar merge, winding check, volume (core/hull.py)
+    geometry = HullGeometry(
+        vertices=np.frombuffer(V).reshape(nv, 3),
+        triangles=np.frombuffer(T, dtype=np.int32).reshape(nf, 3).astype(np.intp),
+        normals=np.frombuffer(Fn).reshape(nk, 3), offsets=np.frombuffer(Fo), volume=volume,
+        dimension=3, source_indices=np.arange(nv),
+        triangle_facets=np.frombuffer(TF, dtype=np.int32).astype(np.intp))
+    if not _is_convex(geometry, tolerance):
+        # a safety net, not a code path: the mesh must be the boundary of a convex body (every
+        # vertex inside every facet); anything else goes to the Python path
+        _LOG.warning("native ICHM produced a non-convex mesh; using the Python path")
+        return NativeStatus.HULL_FAILURE, None
     converged = status == NativeStatus.CONVERGED and max_gap <= tolerance
     return status, IchmResult(
-        hull=geometry, witnesses=W[geometry.source_indices], lp_count=int(lp_count),
-        iterations=int(rounds), max_gap=float(max_gap), converged=converged,
-        stop_reason=_STOP_REASONS[status], directions=np.frombuffer(Q).reshape(nq, 3),
-        values=np.frombuffer(Qv))
+        hull=geometry, witnesses=W, lp_count=int(lp_count), iterations=int(rounds),
+        max_gap=float(max_gap), converged=converged, stop_reason=_STOP_REASONS[status],
+        directions=np.frombuffer(Q).reshape(nq, 3), values=np.frombuffer(Qv))

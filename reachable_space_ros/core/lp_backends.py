@@ -113,9 +113,13 @@ def _as_vector(name: str, value: object) -> np.ndarray:
     return arr
 
 
-def prepare_lp(lower: object, upper: object, G: object, h: object) -> LpData:
+def prepare_lp(lower: object, upper: object, G: object, h: object, *,
+               normalized: bool = False) -> LpData:
     """Validate and normalise the feasible set (see the module docstring for the conventions).
 
+    ``normalized=True``: the caller guarantees the rows of G already have unit norm (as
+    core/formulation.py builds them), so they are not rescaled again (h must then be finite;
+    otherwise the general path runs).
     Raises ``ValueError`` for malformed input (shapes, NaN, non-finite G, ``lower = +inf``...).
     (Written for speed: it runs once per solver, i.e. once per polytope and point.)
     """
@@ -141,7 +145,7 @@ def prepare_lp(lower: object, upper: object, G: object, h: object) -> LpData:
     if (lo > up).any():
         j = int(np.argmax(lo > up))
         reason = f"lower[{j}] = {lo[j]} > upper[{j}] = {up[j]}"
-    if not Gm.shape[0]:
+    if not Gm.shape[0] or (normalized and np.isfinite(hv).all()):
         return LpData(lo, up, Gm, hv, reason)
     norms = np.sqrt(np.einsum("ij,ij->i", Gm, Gm))
     zero = norms <= 1e-14 * max(float(norms.max()), 1e-300)
@@ -641,10 +645,11 @@ def available_backends() -> tuple[str, ...]:
     return tuple(names)
 
 
-def make_solver(name: str, lower: object, upper: object, G: object, h: object,
-                **options: object) -> SupportSolver:
+def make_solver(name: str, lower: object, upper: object, G: object, h: object, *,
+                normalized: bool = False, **options: object) -> SupportSolver:
     """Build the support oracle ``name`` for ``{lower <= y <= upper, G y <= h}``.
 
+    ``normalized``: the rows of G are already unit norm (see :func:`prepare_lp`).
     ``options`` go to the backend (only ``native`` has some: ``fallback="highs"`` or None,
     ``max_iter``).
 
@@ -655,4 +660,4 @@ def make_solver(name: str, lower: object, upper: object, G: object, h: object,
         factory = _BACKENDS[name]
     except KeyError:
         raise ValueError(f"unknown LP backend {name!r}; known: {sorted(_BACKENDS)}") from None
-    return factory(prepare_lp(lower, upper, G, h), **options)
+    return factory(prepare_lp(lower, upper, G, h, normalized=normalized), **options)

@@ -17,7 +17,7 @@ import numpy as np
 from . import lp_backends
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .formulation import YConstraints, build_constraints, plane_rows
-from .ichm import IchmResult, iterative_convex_hull, native_iterative_convex_hull
+from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
 from .planes import PlaneError, Planes, prune_planes
 from .polytope import Polytope, Status
@@ -115,6 +115,8 @@ class ReachableSpaceComputer:
         self.evaluator = StateEvaluator(robot)
         self._warm: dict[tuple, np.ndarray] = {}
         self._native_missing = False
+        self._arm_spec: PointSpec | None = None
+        self._native_ichm = native_available()
 
     # -- public entry points ----------------------------------------------------------------
     def compute(self, q, dq, frame: str | None = None,
@@ -158,7 +160,13 @@ class ReachableSpaceComputer:
         """Envelope of the whole arm: CH of every link's points' polytopes, one ICHM.
         Default links: the robot's collision boxes on moving links."""
         return self._run("arm", name, q, dq, options,
-                         lambda: envelope_points(list(links) if links else arm_links(self.robot)))
+                         lambda: envelope_points(list(links)) if links else self._arm_points())
+
+    def _arm_points(self) -> PointSpec:
+        """The default whole-arm points (the robot's moving collision boxes), built once."""
+        if self._arm_spec is None:
+            self._arm_spec = envelope_points(arm_links(self.robot))
+        return self._arm_spec
 
     def compute_cube(self, q, dq, frame: str | None = None,
                      limits: CartesianLimits = FRANKA_PANDA_CARTESIAN,
@@ -216,24 +224,30 @@ class ReachableSpaceComputer:
             compute_ms=(time.perf_counter() - t0) * 1e3, backend="")
 
     def _make_solver(self, name: str, lower, upper, G, h):
-        """(solver, backend used): "native" falls back to "highs" when it is not built."""
+        """(solver, backend used): "native" falls back to "highs" when it is not built.
+        The rows of G come unit-norm from formulation.py (torque rows, plane_rows)."""
         if name == "native" and self._native_missing:
             name = "highs"
         try:
-            return lp_backends.make_solver(name, lower, upper, G, h), name
+            return lp_backends.make_solver(name, lower, upper, G, h, normalized=True), name
         except ImportError as exc:
             if name != "native":
                 raise _Failure(Status.FAILED, f"LP backend {name!r} is not available: {exc}")
             self._native_missing = True
             _LOG.warning("LP backend 'native' is not built (%s); using 'highs' "
                          "(build it: python setup.py build_ext --inplace)", exc)
-            return lp_backends.make_solver("highs", lower, upper, G, h), "highs"
+            return lp_backends.make_solver("highs", lower, upper, G, h, normalized=True), "highs"
 
     def warmup(self) -> None:
         """One computation at the mid-range state, so the first real call does not pay for
         lazy imports and first-use initialisation (call it at start-up)."""
         self.compute(self.robot.neutral(), np.zeros(self.robot.n),
                      options=self.options.replace(warm_start=False))
+        try:  # the default whole-arm points (collision boxes: mesh AABBs) and one envelope
+            self._arm_points()
+            self.compute_arm(self.robot.neutral(), np.zeros(self.robot.n))
+        except ModelError:  # a robot without collision geometry: no arm envelope to warm
+            pass
 
     def _solve(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
                opts: ReachableSpaceOptions, t0: float) -> Polytope:
@@ -241,17 +255,18 @@ class ReachableSpaceComputer:
         try:
             ps = self.evaluator.points(spec.frames, spec.offsets)
             x_free_all = ps.free_positions(opts.horizon)
-            x, x_free = ps.x.mean(axis=0), x_free_all.mean(axis=0)
             if kind == "frame":
                 x, x_free = ps.x[0], x_free_all[0]
+            else:
+                x, x_free = ps.x.mean(axis=0), x_free_all.mean(axis=0)
             cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names)
-            support, ball, backend = self._support(ps, x_free_all, cons, opts)
+            sources, backend = self._support(ps, x_free_all, cons, opts)
             key = (kind, label)
             # warm start for single-frame polytopes only: for envelopes the previous normals
             # cost more support evaluations than they save (benchmarks/bench_reachable_space.py)
             use_warm = opts.warm_start and kind == "frame"
             warm = self._warm.get(key) if use_warm else None
-            result = self._ichm(support, ball, cons, opts, warm)
+            result = self._ichm(sources, opts, warm)
             poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0)
             if poly.status == Status.OK and use_warm:
                 # facet normals only: adding one direction per vertex cone halves the rounds
@@ -269,35 +284,30 @@ class ReachableSpaceComputer:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
 
-    def _ichm(self, support, ball, cons: YConstraints, opts: ReachableSpaceOptions,
+    def _ichm(self, sources: "_Sources", opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
-        """ICHM on `support`: in C (core/_ichm.c) when every source is a native LP solver, else
-        (other backends, certify_hausdorff, and the C path's DEGENERATE / LP / hull failures)
-        the Python loop of core/ichm.py."""
-        sources = None if opts.certify_hausdorff else _native_sources(support)
-        if sources is not None:
-            solvers, P, o = sources
-            bound = None
-            if len(solvers) > 1:  # lets the union skip points that cannot win (link_envelope)
-                mid = 0.5 * (cons.lower + cons.upper)
-                bound = (np.where(np.isfinite(mid), mid, 0.0), 0.5 * (cons.upper - cons.lower),
-                         np.ascontiguousarray(cons.y_torque_center),
-                         np.ascontiguousarray(cons.y_torque_gens))
+        """ICHM on the support of CH(∪ P_i): in C (core/_ichm.c) when every source's LPs run on
+        the native simplex; else (other backends, certify_hausdorff, and the C path's
+        DEGENERATE / LP / hull failures) the Python loop of core/ichm.py."""
+        native = None
+        if not opts.certify_hausdorff and self._native_ichm:
+            native = sources.native_solvers()
+        if native is not None:
             _, result = native_iterative_convex_hull(
-                solvers, P, o, opts.tolerance, initial_directions=warm,
+                native, sources.J, sources.x_free, opts.tolerance, initial_directions=warm,
                 max_iterations=opts.max_iterations, max_lps=opts.max_lps,
-                time_limit=opts.time_limit, bound=bound)
+                time_limit=opts.time_limit, bound=sources.native_bound())
             if result is not None:
                 return result
         return iterative_convex_hull(
-            support, opts.tolerance, initial_directions=warm,
+            sources.oracle(), opts.tolerance, initial_directions=warm,
             max_iterations=opts.max_iterations, max_lps=opts.max_lps,
-            time_limit=opts.time_limit, bounding_ball=ball,
+            time_limit=opts.time_limit, bounding_ball=sources.ball(),
             certify_hausdorff=opts.certify_hausdorff)
 
     def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
-                 opts: ReachableSpaceOptions):
-        """The support oracle of CH(∪ P_i) with planes, a ball containing it, the backend.
+                 opts: ReachableSpaceOptions) -> tuple["_Sources", str]:
+        """The LP sources of CH(∪ P_i) with planes (one per reachable point) and the backend.
 
         Raises _Failure(EMPTY, reason) when no point can be reached.
         """
@@ -312,26 +322,32 @@ class ReachableSpaceComputer:
                 base, backend = self._make_solver(backend, cons.lower, cons.upper, cons.G, cons.h)
             return base
 
-        solvers: list = []
-        keep: list[int] = []
-        zero_ok: list[bool] = []  # tau = tau_d (y = 0) feasible: x_free is reachable
         zero_box = bool((cons.lower <= 0).all() and (cons.upper >= 0).all() and (cons.h >= 0).all())
-        for i in range(len(ps)):
-            pruned = prune_planes(opts.planes, ps.J[i], x_free[i], cons.support_bound)
-            if pruned.excluded_by is not None:
-                continue
-            if pruned.b.size == 0:
-                solver, zero = base_solver(), zero_box
-            else:
-                Gp, hp = plane_rows(pruned.A, pruned.b, ps.J[i], x_free[i])
-                solver, backend = self._make_solver(
-                    backend, cons.lower, cons.upper, np.vstack([cons.G, Gp]),
-                    np.concatenate([cons.h, hp]))
-                zero = zero_box and bool((hp >= 0).all())
-            if solver.feasible:
-                solvers.append(solver)
-                zero_ok.append(zero)
-                keep.append(i)
+        planes = opts.planes
+        if planes is None or planes.b.size == 0:   # every point shares the plane-free set
+            solver = base_solver()
+            P = len(ps)
+            keep = list(range(P)) if solver.feasible else []
+            solvers = [solver] * len(keep)
+            zero_ok = [zero_box] * len(keep)
+        else:
+            solvers, keep, zero_ok = [], [], []   # zero_ok: y = 0 feasible, x_free reachable
+            for i in range(len(ps)):
+                pruned = prune_planes(planes, ps.J[i], x_free[i], cons.support_bound)
+                if pruned.excluded_by is not None:
+                    continue
+                if pruned.b.size == 0:
+                    solver, zero = base_solver(), zero_box
+                else:
+                    Gp, hp = plane_rows(pruned.A, pruned.b, ps.J[i], x_free[i])
+                    solver, backend = self._make_solver(
+                        backend, cons.lower, cons.upper, np.vstack([cons.G, Gp]),
+                        np.concatenate([cons.h, hp]))
+                    zero = zero_box and bool((hp >= 0).all())
+                if solver.feasible:
+                    solvers.append(solver)
+                    zero_ok.append(zero)
+                    keep.append(i)
         if not keep:
             # which family is to blame: re-solve feasibility without the planes
             if not base_solver().feasible:
@@ -340,28 +356,17 @@ class ReachableSpaceComputer:
                                              "limits")
             raise _Failure(Status.EMPTY, EMPTY_PLANES)
         idx = np.asarray(keep)
-        J, xf = ps.J[idx], x_free[idx]
-        if idx.size == 1:  # ICHM bounds a single polytope exactly from its ± axis queries
-            return _PointSupport(solvers[0], J[0], xf[0]), None, backend
-        # the union's bounding box from every point's zonotope bound -> a ball for ICHM
-        axes = np.vstack([np.eye(3), -np.eye(3)])
-        C = np.einsum("kd,pdn->kpn", axes, J).reshape(-1, cons.n)
-        bnd = (xf @ axes.T).T.reshape(-1) + cons.support_bound(C)  # (6*P,) ordered k-major
-        bnd = bnd.reshape(6, -1).max(axis=1)
-        hi, lo = bnd[:3], -bnd[3:]
-        ball = None
-        if np.isfinite(bnd).all():
-            ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
-        return UnionSupport(solvers, J, xf, cons.support_bound,
-                            np.asarray(zero_ok, dtype=bool)), ball, backend
+        J, xf = (ps.J, x_free) if idx.size == len(ps) else (ps.J[idx], x_free[idx])
+        return _Sources(solvers, J, xf, np.asarray(zero_ok, dtype=bool), cons), backend
 
     def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
                   ps: PointSet, x, x_free, t0) -> Polytope:
         hull = result.hull
         Y = result.witnesses[:, :cons.n]
         torques = cons.torques(Y)
-        arrays = (hull.vertices, hull.normals, hull.offsets, torques)
-        if not all(np.isfinite(a).all() for a in arrays):
+        # one NaN/inf anywhere makes the sum non-finite (the values are far from overflow)
+        total = (hull.vertices.sum() + hull.normals.sum() + hull.offsets.sum() + torques.sum())
+        if not np.isfinite(total):
             raise _Failure(Status.FAILED, "the LP solutions contain NaN or inf")
         if hull.dimension == 3:
             status, msg = Status.OK, ""
@@ -386,19 +391,54 @@ class ReachableSpaceComputer:
             backend=backend, hausdorff_bound=result.hausdorff_bound)
 
 
-def _native_sources(support) -> tuple[list, np.ndarray, np.ndarray] | None:
-    """(C solvers, P (S, 3, n), o (S, 3)) of a point or union oracle whose LPs all run on the
-    native simplex; None otherwise."""
-    if isinstance(support, _PointSupport):
-        solvers, J, xf = [support.solver], support.J[None], support.x_free[None]
-    elif isinstance(support, UnionSupport):
-        solvers, J, xf = support.solvers, support.J, support.x_free
-    else:
-        return None
-    native = [getattr(s, "c_solver", None) for s in solvers]
-    if any(c is None for c in native):
-        return None
-    return native, J, xf
+class _Sources:
+    """The support sources of CH(∪_i P_i) (eq. 10-13): point i is x_free[i] + J[i] y over the
+    set of solvers[i] (points without planes share one solver). The Python oracles, the
+    bounding ball and the C path's inputs are built only when used."""
+
+    __slots__ = ("solvers", "J", "x_free", "zero_ok", "cons")
+
+    def __init__(self, solvers: list, J: np.ndarray, x_free: np.ndarray, zero_ok: np.ndarray,
+                 cons: YConstraints) -> None:
+        self.solvers, self.J, self.x_free, self.zero_ok, self.cons = (
+            solvers, J, x_free, zero_ok, cons)
+
+    def native_solvers(self) -> list | None:
+        """The C solvers of every source, or None if some source is not native."""
+        native = [getattr(s, "c_solver", None) for s in self.solvers]
+        return None if any(c is None for c in native) else native
+
+    def native_bound(self):
+        """(mid, rad, zc, zg) of YConstraints.support_bound for the C union (None: one point,
+        nothing to skip)."""
+        if len(self.solvers) == 1:
+            return None
+        c = self.cons
+        mid = 0.5 * (c.lower + c.upper)
+        return (np.where(np.isfinite(mid), mid, 0.0), 0.5 * (c.upper - c.lower),
+                np.ascontiguousarray(c.y_torque_center), np.ascontiguousarray(c.y_torque_gens))
+
+    def oracle(self):
+        """The Python support oracle (for core/ichm.iterative_convex_hull)."""
+        if len(self.solvers) == 1:
+            return _PointSupport(self.solvers[0], self.J[0], self.x_free[0])
+        return UnionSupport(self.solvers, self.J, self.x_free, self.cons.support_bound,
+                            self.zero_ok)
+
+    def ball(self) -> tuple[np.ndarray, float] | None:
+        """A ball containing the union, from every point's zonotope bound along the ± axes
+        (None for one point: ICHM bounds it exactly from its ± axis queries)."""
+        if len(self.solvers) == 1:
+            return None
+        axes = np.vstack([np.eye(3), -np.eye(3)])
+        n = self.cons.n
+        C = np.einsum("kd,pdn->kpn", axes, self.J).reshape(-1, n)
+        bnd = (self.x_free @ axes.T).T.reshape(-1) + self.cons.support_bound(C)  # k-major
+        bnd = bnd.reshape(6, -1).max(axis=1)
+        if not np.isfinite(bnd).all():
+            return None
+        hi, lo = bnd[:3], -bnd[3:]
+        return 0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo)))
 
 
 class _PointSupport:
