@@ -15,6 +15,7 @@ setup(
         Extension(
             f"{PACKAGE}.core._simplex",
             sources=[f"{PACKAGE}/core/_simplex.c", f"{PACKAGE}/core/_ichm.c"],
+            depends=[f"{PACKAGE}/core/_ichm.h"],
             extra_compile_args=["-std=c99"],
         )
     ],
