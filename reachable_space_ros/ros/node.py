@@ -354,17 +354,11 @@ class ReachableSpaceNode(Node):
         return self._worker.is_alive()
 
 
-GIL_SWITCH_INTERVAL_S = 0.0005
-
 
 def main(args: list[str] | None = None) -> int:
     """Entry point `reachable_space_node`: spin until SIGINT/SIGTERM, exit 0 (2 on bad setup)."""
     node: ReachableSpaceNode | None = None
     code = 0
-    # The executor thread (receiving) and the worker (computing) share the GIL; CPython hands it
-    # over every 5 ms by default, which showed up as ~5 ms of added p99 latency. 0.5 ms keeps the
-    # hand-off well under the computation time at a negligible switching cost.
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     try:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # rclpy.init installs the real handler
         rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers that shut the context down
