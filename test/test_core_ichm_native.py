@@ -283,3 +283,95 @@ def test_lp_failure_hands_back_to_python(panda):
     assert status == NativeStatus.LP_FAILURE and res is None
     ref = _python_ichm(solver, pt.J, xf, certify_hausdorff=False)
     assert ref.converged and solver.fallbacks > 0
+
+
+def _area_and_winding(g):
+    """(mesh area / area of qhull's hull of the same vertices, winding number of the mesh about
+    the vertex centroid by Van Oosterom–Strackee solid angles): both 1 for the boundary of a
+    convex body covered once; a branched double cover gives 2 and 2."""
+    from scipy.spatial import ConvexHull
+    V, T = g.vertices, g.triangles
+    a, b, c = (V[T[:, k]] - V.mean(axis=0) for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    num = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", a, c) * lb
+           + np.einsum("ij,ij->i", b, c) * la)
+    return area / ConvexHull(V).area, 2.0 * np.arctan2(num, den).sum() / (4.0 * np.pi)
+
+
+def _raw_native_results(monkeypatch):
+    """Disables the convexity safety net of native_iterative_convex_hull and records the C
+    results the computer receives (so they are checked themselves, not the Python fallback)."""
+    from reachable_space_ros.core import ichm, reachable_space
+    monkeypatch.setattr(ichm, "_is_convex", lambda g, tol: True)
+    seen = []
+
+    def recording(*args, **kw):
+        status, res = ichm.native_iterative_convex_hull(*args, **kw)
+        seen.append((status, res))
+        return status, res
+    monkeypatch.setattr(reachable_space, "native_iterative_convex_hull", recording)
+    return seen
+
+
+# payload bag, states 148 -> 149 (q, dq): the warm start from 148's facet normals once gave a
+# closed, oriented, locally convex mesh covering the polytope twice (area and volume 2x)
+_FOLD_STATES = (
+    [-0.5946838946749623, 0.23978410061461589, 0.5478085594329416, -1.8740537049529324,
+     -1.4152233349102112, 2.742908412095834, -0.5542841100434241, -0.2618513119244921,
+     0.1892088967925967, 0.17732174750889912, -0.06747648440781297, -0.24950338129962643,
+     0.14626101216680087, -0.25549106528467336],
+    [-0.6061247944811846, 0.2480510824171266, 0.5555561637195227, -1.8770019112907539,
+     -1.4261247245797082, 2.749298899786924, -0.5654471157118605, -0.19667914066785652,
+     0.14211669574676114, 0.13318813896878087, -0.05068226265878544, -0.1874044864122372,
+     0.10985810983531219, -0.19190189577048244])
+
+
+def test_warm_start_repeated_vertex_does_not_fold(monkeypatch):
+    """Regression: a warm-start support point repeating a hull vertex that rounding leaves a
+    hair beyond a far, near-coplanar triangle must be dropped, not fanned in (the fan folds)."""
+    from reachable_space_ros.core import Payload
+    seen = _raw_native_results(monkeypatch)
+    robot = RobotModel.panda().with_payload(Payload(mass=2.0))
+    comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(horizon=0.15, tolerance=TOL))
+    for s in _FOLD_STATES:
+        p = comp.compute(np.array(s[:7]), np.array(s[7:]))
+        assert p.status == Status.OK and p.backend == "native"
+    assert len(seen) == 2 and all(st == NativeStatus.CONVERGED for st, _ in seen)
+    g = seen[-1][1].hull
+    _check_mesh(g)
+    ratio, winding = _area_and_winding(g)
+    assert abs(ratio - 1.0) <= 1e-9 and abs(winding - 1.0) <= 1e-9
+
+
+def _smooth_trajectory(robot, count, dt, seed):
+    """(q, dq) along q(t) = mid + sum_k a_k sin(w_k t + phi_k), inside the joint limits."""
+    rng = np.random.default_rng(seed)
+    L = robot.limits
+    mid, half = 0.5 * (L.q_max + L.q_min), 0.5 * (L.q_max - L.q_min)
+    amp = rng.uniform(0.1, 0.3, (3, robot.n)) * half
+    w = rng.uniform(0.5, 3.0, (3, robot.n))
+    phi = rng.uniform(0, 2 * np.pi, (3, robot.n))
+    for t in dt * np.arange(count):
+        yield (mid + (amp * np.sin(w * t + phi)).sum(axis=0),
+               (amp * w * np.cos(w * t + phi)).sum(axis=0))
+
+
+@pytest.mark.parametrize("mass", [0.0, 2.0, 5.0])
+def test_warm_start_stress_single_cover(monkeypatch, mass):
+    """Consecutive states of a smooth trajectory, warm-started as in the node, for three
+    payloads and three horizons: every raw C mesh is convex and covers the polytope once."""
+    from reachable_space_ros.core import Payload
+    seen = _raw_native_results(monkeypatch)
+    robot = RobotModel.panda().with_payload(Payload(mass=mass) if mass else None)
+    comps = [ReachableSpaceComputer(robot, ReachableSpaceOptions(horizon=h, tolerance=TOL))
+             for h in (0.05, 0.15, 0.5)]
+    for q, dq in _smooth_trajectory(robot, 300, 0.02, seed=int(mass)):
+        for comp in comps:
+            assert comp.compute(q, dq).status == Status.OK
+    assert len(seen) == 900
+    for status, res in seen:
+        assert status == NativeStatus.CONVERGED
+        ratio, winding = _area_and_winding(res.hull)
+        assert abs(ratio - 1.0) <= 1e-9 and abs(winding - 1.0) <= 1e-9

@@ -13,8 +13,8 @@
  * Loop: one round queries the oracle along the outward normal n of every live, uncertified
  * triangle; a support value h(n) <= offset + delta certifies it (gap = h(n) - offset), a larger
  * one adds its support point (>= delta beyond the triangle).  Certified triangles stay certified
- * until a point sees them.  Dropping a point (inside H within eps) is always safe: certificates
- * are measured against the actual hull.  Converged when every live triangle is certified:
+ * until a point sees them.  Dropping a point (inside H within eps_add) is always safe:
+ * certificates are measured against the actual hull.  Converged when every live triangle is certified:
  * H ⊆ P ⊆ {x | n.x <= offset + gap for every triangle}.
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
@@ -48,7 +48,8 @@ typedef struct {
     int *vstart;      /* per vertex: new face whose horizon edge starts here */
     int *stack, cap_s;
     int *newf, cap_n;
-    double eps;
+    double eps;     /* visibility of a face from a point being added */
+    double eps_add; /* a point is added only this far beyond some face (>> eps, << delta) */
 } Hull;
 
 static double now_s(void)
@@ -215,14 +216,22 @@ static int hull_farthest_face(const Hull *H, const double *p, double *d)
     return best;
 }
 
-/* Adds p (with witness w) when it lies > eps beyond the hull, starting from face f (-1: the
- * farthest face).  1 added, 0 dropped (inside within eps), < 0 error. */
+/* Adds p (with witness w) when it lies > eps_add beyond the hull, starting from face f (-1: the
+ * farthest face).  1 added, 0 dropped (inside within eps_add), < 0 error.
+ *
+ * Why eps_add >> eps: keeping near-coplanar neighbours leaves rounding-level (a few eps)
+ * non-convexity, so a vertex may sit a hair beyond some far, near-coplanar face.  A repeat of
+ * such a vertex (warm starts query many near-identical directions) would then be "beyond" that
+ * face although it lies in the surface, and its fan from that face folds over the surface: a
+ * closed, oriented, locally convex mesh that covers the hull twice.  A point genuinely outside
+ * by more than the non-convexity sees a proper disc; one closer is within eps_add of H and
+ * dropping it is safe (ICHM's points lie >= delta beyond their face). */
 static int hull_insert(Hull *H, const double *p, const double *w, int f)
 {
     double d;
-    if (f < 0 || !H->F[f].alive || face_dist(H, H->F + f, p) <= H->eps) {
+    if (f < 0 || !H->F[f].alive || face_dist(H, H->F + f, p) <= H->eps_add) {
         f = hull_farthest_face(H, p, &d);
-        if (f < 0 || !(d > H->eps)) return 0;
+        if (f < 0 || !(d > H->eps_add)) return 0;
     }
     int pi = hull_add_vertex(H, p, w);
     if (pi < 0) return -1;
@@ -606,6 +615,8 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     br = sqrt(br);
     /* visibility threshold: well above rounding of n.p - off at these coordinates */
     H.eps = 1e-12 * (sqrt(scale) + br) + 1e-15;
+    /* (~1e-9 of the scale; kept below delta so a point delta beyond its face is never dropped) */
+    H.eps_add = fmax(H.eps, fmin(1e3 * H.eps, 0.5 * tol));
     {
         int st = hull_init(&H, X, Wt, K, prm->flat_tolerance);
         if (st == -3) { status = ICHM_DEGENERATE; goto done; }
