@@ -106,3 +106,22 @@ def test_every_parameter_is_documented_with_a_range_when_numeric() -> None:
 def test_node_docs_list_the_current_parameter_table(repo_root) -> None:
     """docs/NODE.md embeds parameter_table_markdown(): regenerate it when a parameter changes."""
     assert parameter_table_markdown() in (repo_root / "docs" / "NODE.md").read_text()
+
+
+def test_params_files_layer_like_several_params_file_arguments(tmp_path) -> None:
+    """A later file wins for every parameter it sets, even when it sets the default back."""
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("/**:\n  ros__parameters:\n    horizon: 0.25\n    rate: 20.0\n")
+    b.write_text("/**:\n  ros__parameters:\n    horizon: 0.15\n")
+    both = NodeConfig.from_yaml_files([a, b])
+    assert (both.horizon, both.rate) == (0.15, 20.0)
+    assert NodeConfig.from_yaml_files([b, a]).horizon == 0.25
+    assert NodeConfig.from_yaml_files([]) == NodeConfig()
+
+
+def test_malformed_params_file_is_a_one_line_error(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    horizon: [0.1\n")
+    with pytest.raises(ConfigError) as info:
+        NodeConfig.from_yaml(bad)
+    assert "\n" not in str(info.value)

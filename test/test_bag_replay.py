@@ -170,3 +170,12 @@ def test_cli_replay_of_sqlite3_input_prints_summary(tmp_path):
                             str(sqlite), str(out)], cwd=REPO, capture_output=True, text=True,
                            timeout=60)
     assert again.returncode == 2 and "exists already" in again.stderr
+
+
+def test_replay_with_a_bad_config_leaves_no_output(tmp_path) -> None:
+    params = tmp_path / "bad.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    end_effector_frame: no_such_frame\n")
+    out = tmp_path / "out"
+    with pytest.raises(Exception):
+        replay(REPO / "bags" / "panda_free", out, params=[params], progress=None)
+    assert not out.exists()

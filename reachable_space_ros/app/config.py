@@ -22,7 +22,7 @@ import array
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -315,26 +315,16 @@ class NodeConfig:
     @classmethod
     def from_yaml(cls, path: str | Path, node_name: str = "reachable_space_node") -> "NodeConfig":
         """Config from a ROS 2 params file (``/**`` and ``node_name`` sections are merged)."""
-        import yaml  # local: only the offline tools need it
+        return cls.from_yaml_files([path], node_name)
 
-        try:
-            doc = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"cannot read params file {path}: {exc}") from exc
-        if not isinstance(doc, dict):
-            raise ConfigError(f"{path}: not a ROS 2 params file")
+    @classmethod
+    def from_yaml_files(cls, paths: Sequence[str | Path],
+                        node_name: str = "reachable_space_node") -> "NodeConfig":
+        """Config from several params files, later ones overriding earlier ones parameter by
+        parameter, as several ``--params-file`` arguments do for the node."""
         merged: dict[str, Any] = {}
-        # wildcard first, so a section naming the node overrides it
-        keys = sorted(doc, key=lambda k: 0 if str(k) in ("/**", "**") else 1)
-        for key in keys:
-            if not _section_matches(str(key), node_name):
-                continue
-            section = doc[key]
-            params = section.get("ros__parameters", {}) if isinstance(section, dict) else None
-            if not isinstance(params, dict):
-                raise ConfigError(f"{path}: section {key!r} has no ros__parameters mapping")
-            merged.update(_flatten(params))
-        merged.pop("use_sim_time", None)  # a standard ROS parameter, not ours
+        for path in paths:
+            merged.update(_read_params_file(Path(path), node_name))
         return cls.from_params(merged)
 
     def with_params(self, params: Mapping[str, Any]) -> "NodeConfig":
@@ -406,6 +396,31 @@ def _check_fields_match_specs() -> None:
 
 
 _check_fields_match_specs()
+
+
+def _read_params_file(path: Path, node_name: str) -> dict[str, Any]:
+    """The flat ``ros__parameters`` of a params file that apply to ``node_name``."""
+    import yaml  # local: only the offline tools need it
+
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"cannot read params file {path}: {first}") from exc
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: not a ROS 2 params file")
+    merged: dict[str, Any] = {}
+    # wildcard first, so a section naming the node overrides it
+    for key in sorted(doc, key=lambda k: 0 if str(k) in ("/**", "**") else 1):
+        if not _section_matches(str(key), node_name):
+            continue
+        section = doc[key]
+        params = section.get("ros__parameters", {}) if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ConfigError(f"{path}: section {key!r} has no ros__parameters mapping")
+        merged.update(_flatten(params))
+    merged.pop("use_sim_time", None)  # a standard ROS parameter, not ours
+    return merged
 
 
 def _section_matches(key: str, node_name: str) -> bool:

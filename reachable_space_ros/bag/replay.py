@@ -51,15 +51,9 @@ TF_STATIC_TOPIC = "/tf_static"
 
 
 def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
-    """NodeConfig from ROS params files, later files overriding earlier ones (like several
-    `--params-file`): a parameter a later file sets to a non-default value wins."""
-    config = NodeConfig()
-    default = NodeConfig()
-    for path in params:
-        layer = NodeConfig.from_yaml(path)
-        changes = {name: layer.to_params()[name] for name in default.changed(layer)}
-        config = config.with_params(changes)
-    return config
+    """NodeConfig from ROS params files, later files overriding earlier ones parameter by
+    parameter (like several `--params-file`); the node's defaults without any."""
+    return NodeConfig.from_yaml_files(params)
 
 
 # ----------------------------------------------------------------------------- TF
@@ -220,14 +214,14 @@ class _Progress:
 class _Replayer:
     """Feeds one bag's messages to the engine the way the node does and writes the outputs."""
 
-    def __init__(self, config: NodeConfig, writer: BagWriter, joint_topic: str, planes_topic: str,
-                 summary: ReplaySummary) -> None:
+    def __init__(self, config: NodeConfig, engine: ReachableSpaceEngine, writer: BagWriter,
+                 joint_topic: str, planes_topic: str, summary: ReplaySummary) -> None:
         from reachable_space_ros.ros import messages, qos
         from reachable_space_ros.ros.markers import TickMarkers
 
         self.messages = messages
         self.config = config
-        self.engine = ReachableSpaceEngine(config)
+        self.engine = engine
         self.policy: TickPolicy = TickPolicy(config.rate)
         self.writer, self.summary = writer, summary
         self.joint_topic, self.planes_topic = joint_topic, planes_topic
@@ -327,10 +321,11 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
     total = sum(t.count for t in copied)
     summary = ReplaySummary()
     bar = _Progress(total, progress)
+    engine = ReachableSpaceEngine(config)  # before the output exists: a bad config leaves none
     with BagWriter(output_bag) as writer:
         in_conns = {t.topic: writer.add_topic(t.topic, t.msgtype, t.qos, rihs01=t.rihs01)
                     for t in copied}
-        replayer = _Replayer(config, writer, joint_topic, planes_topic, summary)
+        replayer = _Replayer(config, engine, writer, joint_topic, planes_topic, summary)
         done = 0
         for msg in read_bag(input_bag, [t.topic for t in copied]):
             writer.write(in_conns[msg.topic], msg.timestamp, msg.data)
