@@ -8,6 +8,7 @@ MCAP bag it wrote. All three are separate processes on a private DDS domain (loc
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import random
 import signal
@@ -106,6 +107,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"no rosbag2 bag at {args.bag}")
     if not args.params.is_file():
         raise CliError(f"no parameters file at {args.params}")
+    if not (args.rate > 0 and math.isfinite(args.rate)):
+        raise CliError(f"--rate must be a positive number, got {args.rate}")
+    if args.duration is not None and not (args.duration > 0):
+        raise CliError(f"--duration must be > 0, got {args.duration}")
     output = args.output or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
     if output.exists():
         raise CliError(f"{output} exists; choose another --output")

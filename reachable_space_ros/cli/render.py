@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from reachable_space_ros.cli.errors import CliError
 
@@ -50,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
         if args.planes:
             planes = Planes.from_rows([args.planes[i:i + 4] for i in range(0, len(args.planes), 4)])
         if args.bag:
+            if not math.isfinite(args.time):
+                raise CliError(f"--time must be finite, got {args.time}")
             state = state_from_bag(args.bag, args.time, robot)
             q, dq = state.q, state.dq
             planes = planes if args.planes else state.planes
@@ -62,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
             if len(q) != robot.n or len(dq) != robot.n:
                 raise CliError(f"--q and --dq need {robot.n} values each "
                                f"({', '.join(robot.joint_names)})")
+            if not all(math.isfinite(v) for v in (*q, *dq)):
+                raise CliError("--q and --dq must be finite numbers")
             title = args.title if args.title is not None else ""
         path, polytopes = render_state(robot, q, dq, args.output, horizons=args.horizon,
                                        masses=args.payload_mass, planes=planes, links=args.links,

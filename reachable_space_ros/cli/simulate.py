@@ -33,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--duration must be > 0, got {duration}")
     if args.wait_for_subscribers < 0:
         raise CliError("--wait-for-subscribers must be >= 0")
+    if args.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {args.seed}")
     try:
         source = SimulatedPanda(args.scenario, args.seed, args.payload_mass)
     except SimSourceError as exc:
