@@ -27,6 +27,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from reachable_space_ros.core.planes import PlaneError, Planes
+from reachable_space_ros.core.reachable_space import KNOWN_BACKENDS
 from reachable_space_ros.core.robot_model import Payload
 
 
@@ -379,9 +380,9 @@ class NodeConfig:
             raise ConfigError("robot.urdf_path and robot.use_robot_description are exclusive")
         if not self.end_effector_frame:
             raise ConfigError("end_effector_frame: must not be empty")
-        if self.backend not in ("native", "highs", "glpk", "osqp", "scipy"):
-            raise ConfigError(f"backend: {self.backend!r} is not one of native, highs, glpk, "
-                              "osqp, scipy")
+        if self.backend not in KNOWN_BACKENDS:
+            raise ConfigError(f"backend: {self.backend!r} is not one of "
+                              f"{', '.join(KNOWN_BACKENDS)}")
         if self.arm_geometry not in ("boxes", "segments"):
             raise ConfigError(f"arm_geometry: {self.arm_geometry!r} is not 'boxes' or 'segments'")
         if len(set(self.envelope_links)) != len(self.envelope_links):

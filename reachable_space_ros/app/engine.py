@@ -63,7 +63,7 @@ class TickResult:
     stamp_ns: int
     polytopes: list[Polytope]      # [end effector, envelopes..., arm]
     cube: Polytope | None = None   # cube baseline C_x of the end effector (cube.publish)
-    compute_ms: float = 0.0
+    compute_ms: float = 0.0  # the engine's computation, without the on_end_effector callback
 
     @property
     def ee(self) -> Polytope:
@@ -185,23 +185,29 @@ class ReachableSpaceEngine:
         return [Segment(f"{a}:{b}", a, b) for a, b in zip(chain, chain[1:])]
 
     def _apply(self, config: NodeConfig) -> None:
-        """Build the computer and options of the run-time parameters of ``config``."""
+        """Build the computer and options of the run-time parameters of ``config``.
+
+        Everything is built first and assigned last, so a rejected change leaves the engine as
+        it was."""
         try:
-            self._options = ReachableSpaceOptions(
+            options = ReachableSpaceOptions(
                 horizon=config.horizon, tolerance=config.tolerance, backend=config.backend,
                 planes=None, time_limit=config.time_limit or None)
-            self._cube_limits = CartesianLimits(v_max=config.cube_max_velocity,
-                                                a_max=config.cube_max_acceleration)
+            cube_limits = CartesianLimits(v_max=config.cube_max_velocity,
+                                          a_max=config.cube_max_acceleration)
         except (OptionsError, ValueError) as exc:
             raise ConfigError(str(exc)) from exc
+        static_planes = config.static_planes()
+        robot, computer = self.robot, getattr(self, "_computer", None)
         payload_key = (config.payload_mass, config.payload_com, config.payload_inertia)
         if payload_key != getattr(self, "_payload_key", None):
             if hasattr(self, "_payload_key"):  # at construction build_robot set it already
-                self.robot = self.robot.with_payload(config.payload())
-            self._computer = ReachableSpaceComputer(self.robot, self._options)
-            self._payload_key = payload_key
-        self._static_planes = config.static_planes()
+                robot = robot.with_payload(config.payload())
+            computer = ReachableSpaceComputer(robot, options)
+        self._options, self._cube_limits, self._static_planes = options, cube_limits, static_planes
+        self.robot, self._computer, self._payload_key = robot, computer, payload_key
         self.config = config
+        self._tick_options = None  # rebuilt with the planes at the next tick
 
     def update(self, config: NodeConfig) -> None:
         """Apply a run-time parameter change (validated NodeConfig)."""
@@ -215,6 +221,7 @@ class ReachableSpaceEngine:
     def set_environment_planes(self, planes: Planes | None) -> None:
         """The latest environment_planes set, in the output base frame (None clears it)."""
         self.dynamic_planes = planes if planes is not None and len(planes) else None
+        self._tick_options = None
 
     def apply_environment_planes(self, frame_id: str, planes: Planes | None) -> str | None:
         """Take the planes of one environment_planes message expressed in ``frame_id``.
@@ -268,11 +275,14 @@ class ReachableSpaceEngine:
         the envelopes are computed (the node publishes it right away: lower latency).
         """
         t0 = time.perf_counter()
-        opts = self._options.replace(planes=self.planes())
-        comp = self._computer
+        if self._tick_options is None:  # planes or options changed since the last tick
+            self._tick_options = self._options.replace(planes=self.planes())
+        opts, comp = self._tick_options, self._computer
         ee = self._finish(comp.compute(q, dq, options=opts), notes)
         if on_end_effector is not None:
+            t_callback = time.perf_counter()
             on_end_effector(ee)
+            t0 += time.perf_counter() - t_callback  # publishing is not part of compute_ms
         polys = [ee]
         for env in self._envelopes:
             if len(env.links) == 1:

@@ -283,10 +283,9 @@ class ReachableSpaceNode(Node):
                 if config.publish_polytope:
                     self._pub_polytope.publish(ee_msg[0])
 
-            t0 = time.monotonic()
             result = engine.compute(sample.reading.q, sample.reading.dq, sample.stamp_ns,
                                     notes=sample.reading.note_text, on_end_effector=publish_ee)
-            self._compute.add(t0, (time.monotonic() - t0) * 1e3)
+            self._compute.add(time.monotonic(), result.compute_ms)
         self._publish(result, ee_msg[0], frame_id, config)
         done = time.monotonic()
         self._outputs.add(done)
@@ -318,7 +317,8 @@ class ReachableSpaceNode(Node):
             totals.update(engine.counters)
         totals["received"] = self._inputs.total
         totals["dropped"] = self._policy.dropped
-        window = {k: v - self._previous_totals.get(k, 0) for k, v in totals.items()}
+        # max(0, .): a rebuilt engine (new robot_description) restarts its counters
+        window = {k: max(0, v - self._previous_totals.get(k, 0)) for k, v in totals.items()}
         self._previous_totals = totals
         status, message = self._last_status if self._last_status else (None, "")
         snap = DiagnosticsSnapshot(
