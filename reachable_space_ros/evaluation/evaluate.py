@@ -30,14 +30,13 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from reachable_space_ros.core.cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
+from reachable_space_ros.core.cube import FRANKA_PANDA_CARTESIAN, CartesianLimits
 from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import (
     DEFAULT_DT, LIMIT_MODES, SimulationError, TorqueSimulator, steps_for)
-from reachable_space_ros.core.state_terms import StateEvaluator
 from reachable_space_ros.evaluation.metrics import SetMetrics, set_metrics, simulated_points
 
 PAPER_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
@@ -229,19 +228,14 @@ class ConfigurationEvaluator:
             time_limit=None)
         self.computer = ReachableSpaceComputer(self.robot, self.options)
         self.simulator = TorqueSimulator(self.robot, settings.dt, settings.limits)
-        self.state = StateEvaluator(self.robot)
         # The first computation of a process pays one-off set-up costs; keep them out of timings.
         self.computer.compute(self.robot.neutral(), np.zeros(self.robot.n),
                               options=self.options.replace(horizon=settings.horizons[0]))
 
     def _cube(self, q: np.ndarray, dq: np.ndarray, horizon: float) -> Polytope:
-        t0 = time.perf_counter()
-        self.state.evaluate(q, dq)
-        tip = self.state.point(self.robot.tip_frame)
-        cube = cube_polytope(tip.x, tip.J @ dq, horizon, self.settings.cartesian_limits,
-                             frame=self.robot.tip_frame, base_frame=self.robot.base_frame)
-        cube.compute_ms = (time.perf_counter() - t0) * 1e3  # include the kinematics it needs
-        return cube
+        """C_x of eq. 24 (its compute_ms includes the kinematics it needs)."""
+        return self.computer.compute_cube(q, dq, limits=self.settings.cartesian_limits,
+                                          options=self.options.replace(horizon=horizon))
 
     def evaluate_horizon(self, index: int, q: np.ndarray, dq: np.ndarray,
                          horizon: float) -> tuple[Sample, Polytope]:
