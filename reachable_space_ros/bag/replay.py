@@ -217,7 +217,7 @@ class _Replayer:
     def __init__(self, config: NodeConfig, engine: ReachableSpaceEngine, writer: BagWriter,
                  joint_topic: str, planes_topic: str, summary: ReplaySummary) -> None:
         from reachable_space_ros.ros import messages, qos
-        from reachable_space_ros.ros.markers import TickMarkers
+        from reachable_space_ros.ros.tick_outputs import TickOutputs
 
         self.messages = messages
         self.config = config
@@ -237,7 +237,7 @@ class _Replayer:
             TF_STATIC_TOPIC: writer.add_topic(TF_STATIC_TOPIC, TF_TYPE,
                                               [qos_from_rclpy(qos.LATCHED)]),
         }
-        self._markers = TickMarkers()
+        self._tick = TickOutputs()
         self._static_written = False
 
     def _write(self, topic: str, timestamp: int, data: bytes) -> None:
@@ -277,15 +277,11 @@ class _Replayer:
         self.summary.polytopes += 1
         self.summary.statuses[result.ee.status.name] += 1
         self.summary.volumes.append(float(result.ee.volume))
+        ee = self._tick.end_effector(result.ee, stamp_ns, fid)
         if cfg.publish_polytope:
-            self._write(POLYTOPE_TOPIC, timestamp,
-                        serialize_message(self.messages.polytope_to_msg(result.ee, stamp_ns, fid)))
-        if cfg.publish_polytopes:
-            self._write(POLYTOPES_TOPIC, timestamp, serialize_message(
-                self.messages.polytopes_to_array_msg(result.polytopes, stamp_ns, fid)))
-        if cfg.publish_markers:
-            self._write(MARKERS_TOPIC, timestamp,
-                        serialize_message(self._markers.tick(result, stamp_ns, fid, cfg)))
+            self._write(POLYTOPE_TOPIC, timestamp, serialize_message(ee))
+        for topic, msg in self._tick.rest(result, ee, fid, cfg):
+            self._write(f"/{topic}", timestamp, serialize_message(msg))
 
     def planes(self, timestamp: int, data: bytes) -> None:
         from rclpy.serialization import deserialize_message

@@ -45,7 +45,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from reachable_space_ros.app.config import PARAMETERS, SPECS, ConfigError, NodeConfig
-from reachable_space_ros.app.engine import EngineError, ReachableSpaceEngine, TickResult
+from reachable_space_ros.app.engine import EngineError, ReachableSpaceEngine
 from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.app.stats import EventWindow
 from reachable_space_ros.app.tick_policy import TickPolicy
@@ -54,9 +54,8 @@ from reachable_space_ros.core.robot_model import ModelError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
-from .markers import TickMarkers
-from .messages import (PlanesReading, joint_state_fields, planes_from_msg, polytope_to_msg,
-                       polytopes_to_array_msg)
+from .tick_outputs import MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC, TickOutputs
+from .messages import PlanesReading, joint_state_fields, planes_from_msg
 
 NODE_NAME = "reachable_space_node"
 
@@ -126,15 +125,15 @@ class ReachableSpaceNode(Node):
         self._totals: dict[str, int] = {}
         self._previous_totals: dict[str, int] = {}
         self._last_status: tuple[int, str] | None = None
-        self._markers = TickMarkers()
+        self._tick_outputs = TickOutputs()
         self._env_planes: PlanesReading | None = None
 
-        self._pub_polytope = self.create_publisher(ReachablePolytope, "reachable_space/polytope",
-                                                   qos.OUTPUT)
-        self._pub_polytopes = self.create_publisher(ReachablePolytopeArray,
-                                                    "reachable_space/polytopes", qos.OUTPUT)
-        self._pub_markers = self.create_publisher(MarkerArray, "reachable_space/markers",
-                                                  qos.MARKERS)
+        self._pub_polytope = self.create_publisher(ReachablePolytope, POLYTOPE_TOPIC, qos.OUTPUT)
+        self._tick_publishers = {  # the outputs after the end effector, by TickOutputs topic
+            POLYTOPES_TOPIC: self.create_publisher(ReachablePolytopeArray, POLYTOPES_TOPIC,
+                                                   qos.OUTPUT),
+            MARKERS_TOPIC: self.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS),
+        }
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics",
                                                       qos.DIAGNOSTICS)
 
@@ -279,32 +278,23 @@ class ReachableSpaceNode(Node):
             ee_msg: list[ReachablePolytope] = []
 
             def publish_ee(p) -> None:  # the latency-critical output goes out first
-                ee_msg.append(polytope_to_msg(p, sample.stamp_ns, frame_id))
+                if config.publish_polytope or config.publish_polytopes:
+                    ee_msg.append(self._tick_outputs.end_effector(p, sample.stamp_ns, frame_id))
                 if config.publish_polytope:
                     self._pub_polytope.publish(ee_msg[0])
 
             result = engine.compute(sample.reading.q, sample.reading.dq, sample.stamp_ns,
                                     notes=sample.reading.note_text, on_end_effector=publish_ee)
             self._compute.add(time.monotonic(), result.compute_ms)
-        self._publish(result, ee_msg[0], frame_id, config)
+        for topic, msg in self._tick_outputs.rest(result, ee_msg[0] if ee_msg else None,
+                                                  frame_id, config):
+            self._tick_publishers[topic].publish(msg)
         done = time.monotonic()
         self._outputs.add(done)
         self._latency.add(done, (done - sample.received) * 1e3)
         ee = result.ee
         self._last_status = (int(ee.status), ee.status_message)
         self._count("published")
-
-    def _publish(self, result: TickResult, ee: ReachablePolytope, frame_id: str,
-                 config: NodeConfig) -> None:
-        """The outputs after the end-effector polytope: the array (reusing ``ee``), markers."""
-        stamp = result.stamp_ns
-        if config.publish_polytopes:
-            self._pub_polytopes.publish(
-                polytopes_to_array_msg([ee, *result.polytopes[1:]], stamp, frame_id))
-        if config.publish_markers:
-            self._pub_markers.publish(self._markers.tick(result, stamp, frame_id, config))
-        elif (cleared := self._markers.clear(stamp, frame_id)) is not None:
-            self._pub_markers.publish(cleared)  # switched off: remove what rviz still shows
 
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:

@@ -1,0 +1,51 @@
+"""The messages of one engine tick, in publication order (the node and the offline replay).
+
+- ``end_effector(p, stamp_ns, frame_id)``: the ``reachable_space/polytope`` message, built first
+  so the node can publish it before the envelopes are computed (latency);
+- ``rest(result, ee_msg, frame_id, config)``: the ``(topic, message)`` pairs that follow it:
+  ``reachable_space/polytopes`` (reusing ``ee_msg``) and ``reachable_space/markers`` (or, once,
+  a clear when markers were switched off), as the ``publish.*`` parameters ask.
+
+Topic names are relative, as the node advertises them.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from reachable_space_msgs.msg import ReachablePolytope
+
+from reachable_space_ros.app.config import NodeConfig
+from reachable_space_ros.app.engine import TickResult
+from reachable_space_ros.core.polytope import Polytope
+
+from .markers import TickMarkers
+from .messages import polytope_to_msg, polytopes_to_array_msg
+
+POLYTOPE_TOPIC = "reachable_space/polytope"
+POLYTOPES_TOPIC = "reachable_space/polytopes"
+MARKERS_TOPIC = "reachable_space/markers"
+
+
+class TickOutputs:
+    """Builds each tick's messages; remembers which markers are shown (see TickMarkers)."""
+
+    def __init__(self) -> None:
+        self._markers = TickMarkers()
+
+    @staticmethod
+    def end_effector(p: Polytope, stamp_ns: int, frame_id: str) -> ReachablePolytope:
+        return polytope_to_msg(p, stamp_ns, frame_id)
+
+    def rest(self, result: TickResult, ee_msg: ReachablePolytope | None, frame_id: str,
+             config: NodeConfig) -> list[tuple[str, Any]]:
+        stamp = result.stamp_ns
+        out: list[tuple[str, Any]] = []
+        if config.publish_polytopes:
+            ee_msg = ee_msg if ee_msg is not None else self.end_effector(result.ee, stamp, frame_id)
+            out.append((POLYTOPES_TOPIC, polytopes_to_array_msg(
+                [ee_msg, *result.polytopes[1:]], stamp, frame_id)))
+        if config.publish_markers:
+            out.append((MARKERS_TOPIC, self._markers.tick(result, stamp, frame_id, config)))
+        elif (cleared := self._markers.clear(stamp, frame_id)) is not None:
+            out.append((MARKERS_TOPIC, cleared))  # switched off: remove what rviz still shows
+        return out
