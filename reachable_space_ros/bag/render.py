@@ -226,7 +226,7 @@ def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
             break
         if msg.topic == planes_topic:
             reading = planes_from_msg(deserialize_message(msg.data, EnvironmentPlanes))
-            planes = Planes(reading.A, reading.b) if len(reading.b) else None
+            planes = reading.planes
             continue
         names, pos, vel, stamp = joint_state_fields(deserialize_message(msg.data, JointState))
         r = read_joint_state(names, pos, vel, robot.joint_names, robot.limits, margin)

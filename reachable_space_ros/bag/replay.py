@@ -35,7 +35,6 @@ import pinocchio as pin
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine, TickResult
 from reachable_space_ros.app.tick_policy import TickPolicy
-from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.robot_model import RobotModel
 
 from .bagio import BagError, BagWriter, metadata, qos_from_rclpy, read_bag, topics
@@ -297,7 +296,7 @@ class _Replayer:
             self.summary.report("plane_rejected", f"t={timestamp}: environment plane rejected: "
                                                   f"{reason}")
         reason = self.engine.apply_environment_planes(
-            reading.frame_id, Planes(reading.A, reading.b) if len(reading.b) else None)
+            reading.frame_id, reading.planes)
         if reason is not None:
             self.summary.report("planes_frame", f"t={timestamp}: {reason}")
 

@@ -26,6 +26,7 @@ from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
 from sensor_msgs.msg import JointState
 from shape_msgs.msg import Plane
 
+from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 
 KIND_TO_MSG = {"frame": ReachablePolytope.KIND_FRAME,
@@ -184,29 +185,33 @@ def polytopes_from_array_msg(msg: ReachablePolytopeArray) -> list[Polytope]:
 class PlanesReading:
     """Planes of one EnvironmentPlanes message as unit-normal ``A x <= b`` (eq. 8)."""
 
-    A: np.ndarray  # (k, 3)
-    b: np.ndarray  # (k,)
+    planes: Planes | None  # the valid planes (None when there are none)
     rejected: list[str] = field(default_factory=list)  # one reason per rejected plane
     frame_id: str = ""
+
+    def __len__(self) -> int:
+        return 0 if self.planes is None else len(self.planes)
 
 
 def planes_from_msg(msg: EnvironmentPlanes) -> PlanesReading:
     """EnvironmentPlanes -> ``A x <= b``: plane ``c`` allows ``c0 x + c1 y + c2 z + c3 <= 0``,
-    i.e. ``a = c[:3] / |c[:3]|``, ``b = -c3 / |c[:3]|``. A zero or non-finite plane is rejected
-    (listed in ``rejected``); the others are kept."""
-    rows, offsets, rejected = [], [], []
+    i.e. ``a = c[:3]``, ``b = -c3`` (normalised by core ``Planes``, which also decides what is
+    malformed, exactly as for the ``planes`` parameter). A malformed plane is rejected (listed in
+    ``rejected``); the others are kept."""
+    kept, rejected = [], []
     for i, plane in enumerate(msg.planes):
         c = np.asarray(plane.coef, float)
-        norm = float(np.linalg.norm(c[:3]))
-        if not np.all(np.isfinite(c)):
-            rejected.append(f"plane {i} {c.tolist()} is not finite")
-        elif norm < 1e-9:
-            rejected.append(f"plane {i} {c.tolist()} has a zero normal")
-        else:
-            rows.append(c[:3] / norm)
-            offsets.append(-c[3] / norm)
-    return PlanesReading(A=np.array(rows, float).reshape(-1, 3), b=np.array(offsets, float),
-                         rejected=rejected, frame_id=msg.header.frame_id)
+        try:
+            Planes(c[None, :3], -c[3:])
+        except PlaneError as exc:
+            rejected.append(f"plane {i} {c.tolist()}: {str(exc).replace('plane 0 ', '')}")
+            continue
+        kept.append(c)
+    planes = None
+    if kept:
+        rows = np.array(kept)
+        planes = Planes(rows[:, :3], -rows[:, 3])
+    return PlanesReading(planes=planes, rejected=rejected, frame_id=msg.header.frame_id)
 
 
 def planes_to_msg(A: np.ndarray, b: np.ndarray, stamp_ns: int = 0, frame_id: str = ""

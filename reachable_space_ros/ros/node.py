@@ -49,7 +49,6 @@ from reachable_space_ros.app.engine import EngineError, ReachableSpaceEngine
 from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.app.stats import EventWindow
 from reachable_space_ros.app.tick_policy import TickPolicy
-from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.robot_model import ModelError
 
 from . import qos
@@ -250,12 +249,12 @@ class ReachableSpaceNode(Node):
     def _apply_planes(self, engine: ReachableSpaceEngine, reading: PlanesReading) -> None:
         """Hand the planes of one message to the engine (caller holds the lock)."""
         reason = engine.apply_environment_planes(
-            reading.frame_id, Planes(reading.A, reading.b) if len(reading.b) else None)
+            reading.frame_id, reading.planes)
         if reason is not None:
-            self._count("planes rejected", len(reading.b))
+            self._count("planes rejected", len(reading))
             self._throttle.warn("planes_frame", reason)
             return
-        self.get_logger().info(f"environment planes: {len(reading.b)} active")
+        self.get_logger().info(f"environment planes: {len(reading)} active")
 
     # ------------------------------------------------------------------ worker
     def _work(self) -> None:
