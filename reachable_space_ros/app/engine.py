@@ -314,7 +314,7 @@ class ReachableSpaceEngine:
         """Express in the output base frame, add input notes, and never let a NaN through."""
         if self._transform is not None:
             p = self._transform.polytope(p, self.base_frame)
-        if p.status in (Status.OK, Status.DEGENERATE) and not _all_finite(p):
+        if p.status in (Status.OK, Status.DEGENERATE) and not p.is_finite():
             p = Polytope(status=Status.FAILED, status_message="non-finite numbers in the result",
                          frame=p.frame, base_frame=p.base_frame, kind=p.kind, horizon=p.horizon,
                          tolerance=p.tolerance, compute_ms=p.compute_ms)
@@ -322,8 +322,3 @@ class ReachableSpaceEngine:
             p.status_message = f"{p.status_message}; {notes}" if p.status_message else notes
         return p
 
-
-def _all_finite(p: Polytope) -> bool:
-    arrays = (p.vertices, p.normals, p.offsets, p.current_position, p.free_position)
-    return (all(np.isfinite(np.asarray(a, float)).all() for a in arrays)
-            and bool(np.isfinite(p.volume)) and bool(np.isfinite(p.max_gap)))

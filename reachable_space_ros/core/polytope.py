@@ -66,6 +66,15 @@ class Polytope:
         """True when there is geometry to use (OK or DEGENERATE)."""
         return self.status in (Status.OK, Status.DEGENERATE)
 
+    def is_finite(self) -> bool:
+        """Every number a consumer sees (geometry, positions, volume, certificate, horizon and
+        tolerance) is finite; an OK/DEGENERATE result that is not must not be published."""
+        arrays = (self.vertices, self.normals, self.offsets, self.current_position,
+                  self.free_position)
+        scalars = (self.volume, self.max_gap, self.horizon, self.tolerance)
+        return (all(np.isfinite(np.asarray(a, float)).all() for a in arrays if a is not None)
+                and bool(np.isfinite(np.asarray(scalars, float)).all()))
+
     def contains(self, points, tol: float = 1e-9) -> np.ndarray | bool:
         """Whether each point satisfies the H-rep within `tol` (an array for (K, 3) input)."""
         p = np.asarray(points, dtype=float)

@@ -146,8 +146,7 @@ def facet_edges(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def _drawable(p: Polytope) -> bool:
-    return (p.status in (Status.OK, Status.DEGENERATE) and len(p.vertices) > 0
-            and bool(np.all(np.isfinite(p.vertices))) and np.isfinite(p.volume))
+    return p.status in (Status.OK, Status.DEGENERATE) and len(p.vertices) > 0 and p.is_finite()
 
 
 def polytope_markers(p: Polytope, stamp_ns: int, frame_id: str, style: MarkerStyle,

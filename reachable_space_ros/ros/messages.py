@@ -90,13 +90,6 @@ def _point(v) -> Point:
     return Point(x=x, y=y, z=z)
 
 
-def _finite(p: Polytope) -> bool:
-    arrays = (p.vertices, p.normals, p.offsets, p.current_position, p.free_position)
-    scalars = (p.volume, p.max_gap, p.horizon, p.tolerance, p.compute_ms)
-    return (all(np.all(np.isfinite(np.asarray(a, float))) for a in arrays if a is not None)
-            and all(np.isfinite(float(s)) for s in scalars))
-
-
 def _vec_or_zero(v) -> np.ndarray:
     arr = np.zeros(3) if v is None else np.asarray(v, float).reshape(3)
     return arr if np.all(np.isfinite(arr)) else np.zeros(3)
@@ -118,7 +111,7 @@ def polytope_to_msg(p: Polytope, stamp_ns: int, frame_id: str) -> ReachablePolyt
     msg.current_position = _point(_vec_or_zero(p.current_position))
     msg.free_position = _point(_vec_or_zero(p.free_position))
     status, message = int(p.status), p.status_message
-    if status in (Status.OK, Status.DEGENERATE) and not _finite(p):
+    if status in (Status.OK, Status.DEGENERATE) and not p.is_finite():
         status, message = int(Status.FAILED), "non-finite numbers in the result"
     msg.status, msg.status_message = status, message
     msg.lp_count = int(p.lp_count)
