@@ -3,8 +3,8 @@
 API (pure Python, no rclpy; one engine per robot, not thread-safe: callers serialise ``compute``
 and ``update``):
 
-- ``ReachableSpaceEngine(config, robot=None, *, urdf_xml=None)``: the robot comes from ``robot``,
-  else ``urdf_xml`` (robot_description), else ``config.robot_urdf_path``, else the Panda.
+- ``ReachableSpaceEngine(config, *, urdf_xml=None)``: the robot comes from ``urdf_xml``
+  (robot_description), else ``config.robot_urdf_path``, else the Panda (with the payload).
   Raises ``EngineError`` (or core ``ModelError``) when the model or the frames are unusable.
 - ``engine.read(names, position, velocity, stamp_ns) -> JointReading``: validates one joint state
   (app.joint_input) and rejects stamps going backwards; counts problems in ``engine.counters``.
@@ -119,10 +119,10 @@ def build_robot(config: NodeConfig, urdf_xml: str | None = None) -> RobotModel:
 class ReachableSpaceEngine:
     """Planes state + one tick -> polytopes (see the module docstring)."""
 
-    def __init__(self, config: NodeConfig, robot: RobotModel | None = None, *,
-                 urdf_xml: str | None = None, warm_up: bool = True) -> None:
+    def __init__(self, config: NodeConfig, *, urdf_xml: str | None = None,
+                 warm_up: bool = True) -> None:
         self.config = config
-        self.robot = robot if robot is not None else build_robot(config, urdf_xml)
+        self.robot = build_robot(config, urdf_xml)
         self.base_frame, self._transform = self._resolve_base_frame(config.base_frame)
         self._envelopes = self._resolve_envelopes(config.envelope_links)
         self._arm_links = self._resolve_arm(config)

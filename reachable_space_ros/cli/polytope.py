@@ -143,16 +143,6 @@ def _json_ready(poly) -> dict:
 
 
 def run(args) -> int:
-    # CliError is handled here too: under `python -m reachable_space_ros.cli.main` the
-    # dispatcher's module is __main__, whose CliError is a different class from ours
-    try:
-        return _run(args)
-    except CliError as exc:
-        print(f"reachable-space polytope: error: {exc}", file=sys.stderr)
-        return 2
-
-
-def _run(args) -> int:
     for name in ("horizon", "tolerance"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):

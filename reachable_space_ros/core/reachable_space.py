@@ -21,7 +21,7 @@ from .ichm import IchmResult, iterative_convex_hull, native_available, native_it
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
 from .planes import PlaneError, Planes, prune_planes
 from .polytope import Polytope, Status
-from .robot_model import LinkBox, ModelError, RobotModel
+from .robot_model import ModelError, RobotModel
 from .state_terms import DynamicsTerms, PointSet, StateError, StateEvaluator
 
 __all__ = [
