@@ -194,10 +194,12 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
             if measuring.is_set():
                 m.published += 1
             k += 1
+        # Rates are per second of the sending window: the drain below only collects results of
+        # states sent inside it (dividing by window + drain read a perfect 100 Hz as 97 Hz).
+        m.duration = time.monotonic() - wall0
         time.sleep(0.3)  # results in flight
         measuring.clear()
-        m.duration = time.monotonic() - wall0
-        m.cpu_percent = 100.0 * (cpu_seconds(proc.pid) - cpu0) / m.duration
+        m.cpu_percent = 100.0 * (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - wall0)
     finally:
         proc.send_signal(signal.SIGINT)
         try:

@@ -38,6 +38,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
                                       ReachablePolytopeArray)
 from sensor_msgs.msg import JointState
@@ -65,10 +66,9 @@ class NodeSetupError(RuntimeError):
 
 @dataclass
 class _Sample:
-    """A validated joint state waiting to be computed."""
+    """A received joint state (serialized) waiting for the worker."""
 
-    reading: JointReading
-    stamp_ns: int
+    data: bytes
     received: float  # monotonic time of receipt [s]
 
 
@@ -146,7 +146,7 @@ class ReachableSpaceNode(Node):
             except (EngineError, ModelError, ConfigError) as exc:
                 raise NodeSetupError(str(exc)) from exc
         self.create_subscription(JointState, "joint_states", self._on_joint_state,
-                                 qos.JOINT_STATES)
+                                 qos.JOINT_STATES, raw=True)
         self.create_subscription(EnvironmentPlanes, "environment_planes", self._on_planes,
                                  qos.ENVIRONMENT_PLANES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -217,21 +217,34 @@ class ReachableSpaceNode(Node):
     def _count(self, key: str, n: int = 1) -> None:
         self._totals[key] = self._totals.get(key, 0) + n
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, data: bytes) -> None:
+        # Raw: at 1 kHz the Python executor is the node's main load, so the callback only keeps
+        # the newest bytes; the worker decodes and validates the state it computes (a state
+        # replaced before its tick is dropped unread, and counted as dropped).
         received = time.monotonic()
         self._inputs.add(received)
-        engine = self._engine
-        if engine is None:
+        if self._engine is None:
             self._count("no_model")
             return
+        self._policy.offer(_Sample(data, received))
+
+    def _read(self, engine: ReachableSpaceEngine, data: bytes) -> tuple[JointReading, int] | None:
+        """Decode and validate one joint state -> (reading, stamp [ns]); None (warned, counted)
+        when unusable."""
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception as exc:  # corrupt bytes from a foreign publisher
+            self._count("undecodable")
+            self._throttle.warn("undecodable", f"joint state not decodable: {exc}")
+            return None
         names, position, velocity, stamp_ns = joint_state_fields(msg)
         reading = engine.read(names, position, velocity, stamp_ns)
         if not reading.ok:  # counted by the engine
             self._throttle.warn(reading.problem, f"joint state ignored: {reading.reason}")
-            return
+            return None
         for note, text in reading.notes.items():
             self._throttle.warn(note, f"joint state used with a correction: {text}")
-        self._policy.offer(_Sample(reading, stamp_ns, received))
+        return reading, stamp_ns
 
     def _on_planes(self, msg: EnvironmentPlanes) -> None:
         reading = planes_from_msg(msg)
@@ -273,17 +286,21 @@ class ReachableSpaceNode(Node):
             engine, config = self._engine, self.config
             if engine is None:
                 return
+            read = self._read(engine, sample.data)
+            if read is None:
+                return
+            reading, stamp_ns = read
             frame_id = config.frame_id(engine.base_frame)
             ee_msg: list[ReachablePolytope] = []
 
             def publish_ee(p) -> None:  # the latency-critical output goes out first
                 if config.publish_polytope or config.publish_polytopes:
-                    ee_msg.append(self._tick_outputs.end_effector(p, sample.stamp_ns, frame_id))
+                    ee_msg.append(self._tick_outputs.end_effector(p, stamp_ns, frame_id))
                 if config.publish_polytope:
                     self._pub_polytope.publish(ee_msg[0])
 
-            result = engine.compute(sample.reading.q, sample.reading.dq, sample.stamp_ns,
-                                    notes=sample.reading.note_text, on_end_effector=publish_ee)
+            result = engine.compute(reading.q, reading.dq, stamp_ns,
+                                    notes=reading.note_text, on_end_effector=publish_ee)
             self._compute.add(time.monotonic(), result.compute_ms)
         for topic, msg in self._tick_outputs.rest(result, ee_msg[0] if ee_msg else None,
                                                   frame_id, config):
