@@ -19,6 +19,7 @@ parameter callback.
 """
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -369,6 +370,11 @@ def main(args: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # rclpy.init installs the real handler
         rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers that shut the context down
         node = ReachableSpaceNode()
+        # Everything built so far (model, imports, message classes) lives as long as the node:
+        # keep it out of the garbage collector's full passes, whose pauses grow with it and
+        # showed up in the latency tail.
+        gc.collect()
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
