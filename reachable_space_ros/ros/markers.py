@@ -217,13 +217,22 @@ class TickMarkers:
 
     def __init__(self) -> None:
         self._shown: set[str] = set()
+        self._styles_of = None  # the config the cached styles were built from
+        self._styles: dict[str, MarkerStyle] = {}
+
+    def _style(self, config, role: str) -> MarkerStyle:
+        if config is not self._styles_of:  # configs are immutable: a change is a new object
+            self._styles_of = config
+            self._styles = {r: MarkerStyle.from_config(config, r)
+                            for r in ("ee", "envelope", "cube")}
+        return self._styles[role]
 
     def tick(self, result, stamp_ns: int, frame_id: str, config) -> MarkerArray:
         """Markers of an engine ``TickResult`` (polytopes in order, first = end effector)."""
-        items = [(p, MarkerStyle.from_config(config, "ee" if i == 0 else "envelope"))
+        items = [(p, self._style(config, "ee" if i == 0 else "envelope"))
                  for i, p in enumerate(result.polytopes)]
         if result.cube is not None:
-            items.append((result.cube, MarkerStyle.from_config(config, "cube")))
+            items.append((result.cube, self._style(config, "cube")))
         shown = {marker_namespace(p) for p, _ in items}
         stale, self._shown = sorted(self._shown - shown), shown
         return build_marker_array(items, stamp_ns, frame_id, clear=stale)
