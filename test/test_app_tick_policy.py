@@ -1,8 +1,7 @@
 """app/tick_policy.py: newest-state-only ticking and its drop counts."""
 from __future__ import annotations
 
-import threading
-import time
+import pytest
 
 from reachable_space_ros.app.tick_policy import TickPolicy
 
@@ -45,40 +44,6 @@ def test_rate_idle_ticks_and_late_consumer_restarts_grid() -> None:
     assert p.take(5.001) is None and p.take(5.010) == "c"
 
 
-def test_wait_blocks_until_offer_and_close_releases() -> None:
-    p = TickPolicy(0.0)
-    out = []
-    th = threading.Thread(target=lambda: out.append(p.wait(timeout=5.0)))
-    th.start()
-    time.sleep(0.05)
-    p.offer("x")
-    th.join(2.0)
-    assert out == ["x"]
-    th = threading.Thread(target=lambda: out.append(p.wait(timeout=5.0)))
-    th.start()
-    p.close()
-    th.join(2.0)
-    assert not th.is_alive() and out[-1] is None
-
-
-def test_wait_at_rate_returns_steadily() -> None:
-    p = TickPolicy(50.0)
-    stop = threading.Event()
-
-    def produce():
-        k = 0
-        while not stop.is_set():
-            p.offer(k)
-            k += 1
-            time.sleep(0.001)
-    th = threading.Thread(target=produce)
-    th.start()
-    try:
-        t0 = time.monotonic()
-        got = [p.wait(timeout=1.0) for _ in range(10)]
-        elapsed = time.monotonic() - t0
-    finally:
-        stop.set()
-        th.join()
-    assert all(g is not None for g in got) and got == sorted(got)
-    assert 0.15 <= elapsed <= 0.5  # 10 ticks at 50 Hz = 0.18-0.2 s (first is immediate)
+def test_negative_rate_is_refused() -> None:
+    with pytest.raises(ValueError, match="rate"):
+        TickPolicy(-1.0)

@@ -364,6 +364,29 @@ def test_rate_limits_output_to_the_newest_state(live) -> None:
         assert r.successful
 
 
+def test_rate_zero_burst_computes_the_newest_not_a_stale_queue(live) -> None:
+    """States arriving during a computation are skipped (counted as dropped), never queued."""
+    def totals() -> dict[str, int]:
+        st = live.diagnostics_after(time.monotonic(), lambda s: True)
+        return {k[len("total "):]: int(v) for k, v in values(st).items()
+                if k.startswith("total ")}
+
+    time.sleep(0.3)
+    before = totals()
+    live.poly.clear()
+    sent = [live.send() for _ in range(40)]  # back to back: far faster than one tick
+    live.result(sent[-1])                    # the newest is computed
+    time.sleep(0.3)
+    order = [stamp_to_ns(m.header.stamp) for m in live.poly.messages]
+    assert order == sorted(set(order)) and set(order) <= set(sent)
+    assert len(order) <= 20, f"{len(order)} of {len(sent)} states computed: a stale queue"
+    after = totals()
+    delta = {k: after.get(k, 0) - before.get(k, 0) for k in ("received", "dropped", "published")}
+    assert delta["received"] >= len(sent) - 2  # best effort on loopback: at most a rare loss
+    assert delta["published"] == len(order)
+    assert delta["dropped"] == delta["received"] - delta["published"]  # each one accounted
+
+
 def test_diagnostics_report_rates_latency_and_status(live) -> None:
     t = time.monotonic()
     for _ in range(20):

@@ -2,11 +2,10 @@
 
 API: ``EventWindow(window_s)``: ``add(t, value=0.0)``, ``rate(now)`` [Hz] and
 ``percentile(p, now)`` of the values of the events within the last ``window_s`` seconds.
-Thread-safe (the node's worker and subscription threads both record events).
+Not thread-safe: the node records and reads its windows from its one executor thread.
 """
 from __future__ import annotations
 
-import threading
 from collections import deque
 
 import numpy as np
@@ -20,20 +19,17 @@ class EventWindow:
             raise ValueError("window_s must be > 0")
         self.window_s = float(window_s)
         self._events: deque[tuple[float, float]] = deque(maxlen=max_events)
-        self._lock = threading.Lock()
         self.total = 0
 
     def add(self, t: float, value: float = 0.0) -> None:
-        with self._lock:
-            self._events.append((t, value))
-            self.total += 1
+        self._events.append((t, value))
+        self.total += 1
 
     def _recent(self, now: float) -> list[tuple[float, float]]:
         start = now - self.window_s
-        with self._lock:
-            while self._events and self._events[0][0] < start:
-                self._events.popleft()
-            return list(self._events)
+        while self._events and self._events[0][0] < start:
+            self._events.popleft()
+        return list(self._events)
 
     def count(self, now: float) -> int:
         return len(self._recent(now))

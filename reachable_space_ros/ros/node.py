@@ -11,16 +11,15 @@ Publishes:
   reachable_space/markers    visualization_msgs/MarkerArray
   /diagnostics               diagnostic_msgs/DiagnosticArray
 
-Threads: the executor (main thread) runs subscriptions, parameter services and the diagnostics
-timer; one worker thread computes. A joint-state callback only validates and hands the state to
-the TickPolicy (newest only), so subscriptions keep draining while a polytope is computed, and
-the worker always computes on the newest state. The engine is guarded by a lock shared with the
-parameter callback.
+One thread: the executor runs everything, the computation included. A tick at rate 0 runs in the
+joint-state callback itself, after taking the states already queued behind it (the newest is
+computed, the others are counted as dropped); at rate R > 0 a steady-clock timer ticks on the
+newest state received since the previous tick. Computing where the state is received keeps
+thread hand-offs (and the GIL waits they cost) off the latency path.
 """
 from __future__ import annotations
 
 import gc
-import os
 import signal
 import sys
 
@@ -29,7 +28,6 @@ import sys
 if __name__ == "__main__" and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
 
-import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +35,7 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -67,7 +66,7 @@ class NodeSetupError(RuntimeError):
 
 @dataclass
 class _Sample:
-    """A received joint state (serialized) waiting for the worker."""
+    """A received joint state (serialized) waiting for its tick."""
 
     data: bytes
     received: float  # monotonic time of receipt [s]
@@ -93,17 +92,15 @@ class _Throttle:
         self._logger, self.period = logger, period
         self._last: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
-        self._lock = threading.Lock()
 
     def warn(self, cause: str, text: str) -> None:
         now = time.monotonic()
-        with self._lock:
-            last = self._last.get(cause)
-            if last is not None and now - last < self.period:
-                self._suppressed[cause] = self._suppressed.get(cause, 0) + 1
-                return
-            extra = self._suppressed.pop(cause, 0)
-            self._last[cause] = now
+        last = self._last.get(cause)
+        if last is not None and now - last < self.period:
+            self._suppressed[cause] = self._suppressed.get(cause, 0) + 1
+            return
+        extra = self._suppressed.pop(cause, 0)
+        self._last[cause] = now
         suffix = f" ({extra} more since the last report)" if extra else ""
         self._logger.warning(f"{text}{suffix}")
 
@@ -114,11 +111,12 @@ class ReachableSpaceNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.config = self._declare_and_read_parameters()
-        self._lock = threading.Lock()          # engine and config
         self._engine: ReachableSpaceEngine | None = None
         self._model_state = "waiting"
         self._throttle = _Throttle(self.get_logger(), self.config.warning_throttle)
-        self._policy: TickPolicy[_Sample] = TickPolicy(self.config.rate)
+        # The node's rate grid is a ROS timer (_set_tick_rate): its policy only holds the newest
+        # state (rate 0 semantics); the offline replay, which has no timer, uses the policy's grid.
+        self._policy: TickPolicy[_Sample] = TickPolicy(0.0)
         window = self.config.diagnostics_period
         self._inputs, self._outputs = EventWindow(window), EventWindow(window)
         self._latency, self._compute = EventWindow(window), EventWindow(window)
@@ -146,16 +144,14 @@ class ReachableSpaceNode(Node):
                 self._set_engine(ReachableSpaceEngine(self.config))
             except (EngineError, ModelError, ConfigError) as exc:
                 raise NodeSetupError(str(exc)) from exc
-        self.create_subscription(JointState, "joint_states", self._on_joint_state,
-                                 qos.JOINT_STATES, raw=True)
+        self._joint_states = self.create_subscription(
+            JointState, "joint_states", self._on_joint_state, qos.JOINT_STATES, raw=True)
+        self._tick_timer = None
+        self._set_tick_rate(self.config.rate)
         self.create_subscription(EnvironmentPlanes, "environment_planes", self._on_planes,
                                  qos.ENVIRONMENT_PLANES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
-
-        self._worker = threading.Thread(target=self._work, name="reachable_space_worker",
-                                        daemon=True)
-        self._worker.start()
 
     # ------------------------------------------------------------------ parameters
     def _declare_and_read_parameters(self) -> NodeConfig:
@@ -180,26 +176,24 @@ class ReachableSpaceNode(Node):
             new = self.config.with_params(ours)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        with self._lock:
-            if self._engine is not None:
-                try:
-                    self._engine.update(new)
-                except (EngineError, ModelError, ConfigError) as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-            old, self.config = self.config, new
+        if self._engine is not None:
+            try:
+                self._engine.update(new)
+            except (EngineError, ModelError, ConfigError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        old, self.config = self.config, new
         if new.rate != old.rate:
-            self._policy.set_rate(new.rate)
+            self._set_tick_rate(new.rate)
         self.get_logger().info(
             "parameters changed: " + ", ".join(f"{k}={v}" for k, v in sorted(ours.items())))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ model
     def _set_engine(self, engine: ReachableSpaceEngine) -> None:
-        with self._lock:
-            if self._env_planes is not None:
-                self._apply_planes(engine, self._env_planes)
-            self._engine = engine
-            self._model_state = "ready"
+        if self._env_planes is not None:
+            self._apply_planes(engine, self._env_planes)
+        self._engine = engine
+        self._model_state = "ready"
         r = engine.robot
         self.get_logger().info(
             f"model {r.name!r}: {r.n} joints, base {engine.base_frame!r}, end effector "
@@ -219,15 +213,17 @@ class ReachableSpaceNode(Node):
         self._totals[key] = self._totals.get(key, 0) + n
 
     def _on_joint_state(self, data: bytes) -> None:
-        # Raw: at 1 kHz the Python executor is the node's main load, so the callback only keeps
-        # the newest bytes; the worker decodes and validates the state it computes (a state
-        # replaced before its tick is dropped unread, and counted as dropped).
+        # Raw: the callback keeps the newest serialized state; only the state that is computed
+        # is decoded and validated (a state replaced before its tick is dropped unread).
         received = time.monotonic()
         self._inputs.add(received)
         if self._engine is None:
             self._count("no_model")
             return
         self._policy.offer(_Sample(data, received))
+        if self._tick_timer is None:  # rate 0: compute now, on the newest state there is
+            self._drain_joint_states()
+            self._tick()
 
     def _read(self, engine: ReachableSpaceEngine, data: bytes) -> tuple[JointReading, int] | None:
         """Decode and validate one joint state -> (reading, stamp [ns]); None (warned, counted)
@@ -252,16 +248,15 @@ class ReachableSpaceNode(Node):
         for reason in reading.rejected:
             self._count("planes rejected")
             self._throttle.warn("planes", f"environment plane rejected: {reason}")
-        with self._lock:
-            self._env_planes = reading  # applied again if the model is (re)built later
-            if self._engine is None:
-                self.get_logger().info("environment_planes received before the robot model: "
-                                       "they apply once it is loaded")
-                return
-            self._apply_planes(self._engine, reading)
+        self._env_planes = reading  # applied again if the model is (re)built later
+        if self._engine is None:
+            self.get_logger().info("environment_planes received before the robot model: "
+                                   "they apply once it is loaded")
+            return
+        self._apply_planes(self._engine, reading)
 
     def _apply_planes(self, engine: ReachableSpaceEngine, reading: PlanesReading) -> None:
-        """Hand the planes of one message to the engine (caller holds the lock)."""
+        """Hand the planes of one message to the engine."""
         reason = engine.apply_environment_planes(
             reading.frame_id, reading.planes)
         if reason is not None:
@@ -270,39 +265,56 @@ class ReachableSpaceNode(Node):
             return
         self.get_logger().info(f"environment planes: {len(reading)} active")
 
-    # ------------------------------------------------------------------ worker
-    def _work(self) -> None:
-        while not self._policy.closed:
-            sample = self._policy.wait(timeout=0.1)
-            if sample is None:
-                continue
-            try:
-                self._process(sample)
-            except Exception as exc:  # never let the worker die: report and go on
-                self._count("worker errors")
-                self._throttle.warn("worker", f"computation failed: {exc!r}")
+    # ------------------------------------------------------------------ tick
+    def _drain_joint_states(self) -> None:
+        """Offer the joint states already queued behind the one being handled, so a tick at
+        rate 0 computes the newest (and the ones it skips are counted as dropped)."""
+        handle = self._joint_states.handle
+        with handle:
+            while (taken := handle.take_message(JointState, True)) is not None:
+                now = time.monotonic()
+                self._inputs.add(now)
+                self._policy.offer(_Sample(taken[0], now))
+
+    def _set_tick_rate(self, rate: float) -> None:
+        """rate 0: a tick per received state; rate > 0: a steady-clock timer every 1/rate s."""
+        if self._tick_timer is not None:
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = None
+        if rate > 0:
+            self._tick_timer = self.create_timer(1.0 / rate, self._tick,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _tick(self) -> None:
+        sample = self._policy.take(time.monotonic())
+        if sample is None:
+            return  # nothing new since the previous tick
+        try:
+            self._process(sample)
+        except Exception as exc:  # never let one state stop the node: report and go on
+            self._count("tick errors")
+            self._throttle.warn("tick", f"computation failed: {exc!r}")
 
     def _process(self, sample: _Sample) -> None:
-        with self._lock:
-            engine, config = self._engine, self.config
-            if engine is None:
-                return
-            read = self._read(engine, sample.data)
-            if read is None:
-                return
-            reading, stamp_ns = read
-            frame_id = config.frame_id(engine.base_frame)
-            ee_msg: list[ReachablePolytope] = []
+        engine, config = self._engine, self.config
+        if engine is None:
+            return
+        read = self._read(engine, sample.data)
+        if read is None:
+            return
+        reading, stamp_ns = read
+        frame_id = config.frame_id(engine.base_frame)
+        ee_msg: list[ReachablePolytope] = []
 
-            def publish_ee(p) -> None:  # the latency-critical output goes out first
-                if config.publish_polytope or config.publish_polytopes:
-                    ee_msg.append(self._tick_outputs.end_effector(p, stamp_ns, frame_id))
-                if config.publish_polytope:
-                    self._pub_polytope.publish(ee_msg[0])
+        def publish_ee(p) -> None:  # the latency-critical output goes out first
+            if config.publish_polytope or config.publish_polytopes:
+                ee_msg.append(self._tick_outputs.end_effector(p, stamp_ns, frame_id))
+            if config.publish_polytope:
+                self._pub_polytope.publish(ee_msg[0])
 
-            result = engine.compute(reading.q, reading.dq, stamp_ns,
-                                    notes=reading.note_text, on_end_effector=publish_ee)
-            self._compute.add(time.monotonic(), result.compute_ms)
+        result = engine.compute(reading.q, reading.dq, stamp_ns,
+                                notes=reading.note_text, on_end_effector=publish_ee)
+        self._compute.add(time.monotonic(), result.compute_ms)
         for topic, msg in self._tick_outputs.rest(result, ee_msg[0] if ee_msg else None,
                                                   frame_id, config):
             self._tick_publishers[topic].publish(msg)
@@ -349,17 +361,6 @@ class ReachableSpaceNode(Node):
         self._pub_diagnostics.publish(
             diagnostic_array(snap, name, hardware, self.get_clock().now().nanoseconds))
 
-    # ------------------------------------------------------------------ shutdown
-    def close(self) -> None:
-        """Stop the worker (idempotent); call before destroy_node."""
-        self._policy.close()
-        if self._worker.is_alive() and threading.current_thread() is not self._worker:
-            self._worker.join(timeout=5.0)
-
-    @property
-    def worker_alive(self) -> bool:
-        return self._worker.is_alive()
-
 
 
 def main(args: list[str] | None = None) -> int:
@@ -393,15 +394,8 @@ def main(args: list[str] | None = None) -> int:
             raise
     finally:
         if node is not None:
-            node.close()
             node.destroy_node()
         rclpy.try_shutdown()
-    if node is not None and node.worker_alive:
-        # A computation that does not return (it would hold up interpreter shutdown): leave now,
-        # everything ROS-side is already closed.
-        print(f"[{NODE_NAME}] worker still busy at shutdown; exiting", file=sys.stderr,
-              flush=True)
-        os._exit(code)
     return code
 
 

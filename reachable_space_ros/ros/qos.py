@@ -2,7 +2,7 @@
 
 | topic                          | reliability | durability      | depth | why                          |
 | ------------------------------ | ----------- | --------------- | ----- | ---------------------------- |
-| joint_states (sub)             | best effort | volatile        | 5     | sensor data: newest matters; matches reliable and best-effort publishers |
+| joint_states (sub)             | best effort | volatile        | 50    | sensor data: matches reliable and best-effort publishers; 50 ms of a 1 kHz stream, so states arriving during a computation are counted (dropped), not lost unseen |
 | environment_planes (sub)       | reliable    | transient local | 1     | planes published before the node started still apply |
 | robot_description (sub)        | reliable    | transient local | 1     | as robot_state_publisher publishes it |
 | reachable_space/polytope(s)    | reliable    | volatile        | 5     | every consumer gets every result; no stale replay on join |
@@ -11,11 +11,10 @@
 """
 from __future__ import annotations
 
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-JOINT_STATES = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=qos_profile_sensor_data.depth,
+JOINT_STATES = QoSProfile(  # sensor-data QoS with a deeper history (table above)
+    history=HistoryPolicy.KEEP_LAST, depth=50,
     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
 LATCHED = QoSProfile(
