@@ -304,11 +304,10 @@ def _raw_native_results(monkeypatch):
     """Disables the convexity safety net of native_iterative_convex_hull and records the C
     results the computer receives (so they are checked themselves, not the Python fallback)."""
     from reachable_space_ros.core import ichm, reachable_space
-    monkeypatch.setattr(ichm, "_is_convex", lambda g, tol: True)
     seen = []
 
     def recording(*args, **kw):
-        status, res = ichm.native_iterative_convex_hull(*args, **kw)
+        status, res = ichm.native_iterative_convex_hull(*args, **kw, check_mesh=False)
         seen.append((status, res))
         return status, res
     monkeypatch.setattr(reachable_space, "native_iterative_convex_hull", recording)

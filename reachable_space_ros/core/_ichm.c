@@ -482,6 +482,39 @@ static int export_hull(Hull *H, IchmOutput *out, double merge_tol)
     return merge_facets(out, merge_tol);
 }
 
+/* The safety net on the final mesh: it must bound a convex body exactly once.
+ * (1) no vertex lies beyond a triangle's plane by more than `slack` (no fold; near-coplanar
+ * neighbours differ by rounding only); (2) the triangles' solid angles seen from the vertex
+ * centroid (an interior point) add up to 4 pi (Van Oosterom-Strackee): winding number 1, so no
+ * multiply-covered sheet (a warm start once gave a locally convex double cover). */
+static int mesh_bounds_convex_body(const IchmOutput *o, double slack)
+{
+    if (o->nv < 4 || o->nf < 4) return 0;
+    double c[3] = {0.0, 0.0, 0.0};
+    for (int v = 0; v < o->nv; ++v)
+        for (int k = 0; k < 3; ++k) c[k] += o->V[3 * (size_t)v + k];
+    for (int k = 0; k < 3; ++k) c[k] /= o->nv;
+    double omega = 0.0;
+    for (int t = 0; t < o->nf; ++t) {
+        const double *e = o->E + 4 * (size_t)t;
+        for (int v = 0; v < o->nv; ++v)
+            if (!(dot3(e, o->V + 3 * (size_t)v) - e[3] <= slack)) return 0;
+        double r[3][3], len[3];
+        for (int k = 0; k < 3; ++k) {
+            const double *p = o->V + 3 * (size_t)o->T[3 * t + k];
+            for (int j = 0; j < 3; ++j) r[k][j] = p[j] - c[j];
+            len[k] = sqrt(dot3(r[k], r[k]));
+        }
+        const double *a = r[0], *b = r[1], *d = r[2];
+        double num = a[0] * (b[1] * d[2] - b[2] * d[1]) + a[1] * (b[2] * d[0] - b[0] * d[2]) +
+                     a[2] * (b[0] * d[1] - b[1] * d[0]);
+        double den = len[0] * len[1] * len[2] + dot3(a, b) * len[2] + dot3(a, d) * len[1] +
+                     dot3(b, d) * len[0];
+        omega += 2.0 * atan2(num, den);
+    }
+    return fabs(omega / (4.0 * 3.14159265358979323846) - 1.0) < 1e-6;
+}
+
 typedef struct {
     int face;
     int exact;
@@ -669,6 +702,10 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     for (int i = 0; i < H.nf; ++i) /* budget ran out: the tightest known bound of each gap */
         if (H.F[i].alive && !H.F[i].cert) H.F[i].gap = known_gap_bound(H.F + i, &hist, bc, br);
     if (export_hull(&H, out, prm->merge_tolerance)) { status = ICHM_NO_MEMORY; goto done; }
+    if (prm->check_mesh && !mesh_bounds_convex_body(out, H.eps_add + 1e-6 * tol)) {
+        status = ICHM_HULL_FAILURE; /* a safety net, not a code path: the Python path runs */
+        goto done;
+    }
     /* as core/hull.py: a hull this thin along a facet normal may be flat; the Python path
      * decides from the principal extents (so both paths give the same status) */
     if (out->min_width <= prm->flat_tolerance) status = ICHM_DEGENERATE;

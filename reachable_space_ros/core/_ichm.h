@@ -35,6 +35,8 @@ typedef struct {
     long max_lps;
     double time_limit;     /* seconds, <= 0: none */
     int wdim;              /* doubles of witness per support point */
+    int check_mesh;        /* 1: a final mesh that does not bound a convex body exactly once is
+                              ICHM_HULL_FAILURE (mesh_bounds_convex_body); 0: tests only */
     ichm_support_fn support;
     void *ctx;
 } IchmParams;

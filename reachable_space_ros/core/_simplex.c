@@ -1297,11 +1297,12 @@ static PyObject *bytes_of(const void *p, size_t size)
 
 PyDoc_STRVAR(ichm_doc,
 "ichm(solvers, P, o, D0, tolerance, flat_tolerance, merge_tolerance, max_rounds, max_lps,\n"
-"     time_limit, bound=None) -> tuple\n\n"
+"     time_limit, bound=None, check_mesh=True) -> tuple\n\n"
 "ICHM (Skuric et al. 2022) on the support of CH(∪_i {P[i] y + o[i] | y in solvers[i]'s set}):\n"
 "P (S, 3, n), o (S, 3) float64, D0 (K, 3) unit initial directions (the first 6: +x +y +z -x\n"
 "-y -z), time_limit <= 0: none, bound: None or (mid, rad, zc, zg) with max c.y <=\n"
-"min(c.mid + |c|.rad, c.zc + |c zg|_1) over every source's set.  Returns (status, rounds,\n"
+"min(c.mid + |c|.rad, c.zc + |c zg|_1) over every source's set, check_mesh: a final mesh that\n"
+"does not bound a convex body once is status 6 (HULL_FAILURE).  Returns (status, rounds,\n"
 "lp_count, max_gap, nv, nf, nq, nk, volume, V, W, T, N, E, gap, Q, Qv, Fn, Fo, TF), arrays\n"
 "as bytearrays: V (nv,3), W (nv, n+1) = [y, source], T (nf,3) int32 outward, N (nf,3) int32\n"
 "(triangle opposite each vertex), E (nf,4) [normal, offset], gap (nf,), Q (nq,3), Qv (nq,),\n"
@@ -1311,13 +1312,15 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
 {
     (void)mod;
     static char *kwlist[] = {"solvers", "P", "o", "D0", "tolerance", "flat_tolerance",
-                             "merge_tolerance", "max_rounds", "max_lps", "time_limit", "bound", NULL};
+                             "merge_tolerance", "max_rounds", "max_lps", "time_limit", "bound",
+                             "check_mesh", NULL};
     PyObject *osol, *oP, *oo, *oD, *obound = Py_None;
     double tol, flat_tol, merge_tol, tlim;
-    int max_rounds;
+    int max_rounds, check_mesh = 1;
     long max_lps;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOdddild|O", kwlist, &osol, &oP, &oo, &oD,
-                                     &tol, &flat_tol, &merge_tol, &max_rounds, &max_lps, &tlim, &obound))
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOdddild|Op", kwlist, &osol, &oP, &oo, &oD,
+                                     &tol, &flat_tol, &merge_tol, &max_rounds, &max_lps, &tlim,
+                                     &obound, &check_mesh))
         return NULL;
     if (!(tol > 0.0) || !isfinite(tol)) {
         PyErr_SetString(PyExc_ValueError, "tolerance must be finite and > 0");
@@ -1418,7 +1421,8 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
     U.y1 = U.y0 + n;
     for (Py_ssize_t i = 0; i < S; ++i) U.sol[i]->busy = 1;
     busy_set = 1;
-    IchmParams prm = {tol, flat_tol, merge_tol, max_rounds, max_lps, tlim, n + 1, source_support, &U};
+    IchmParams prm = {tol, flat_tol, merge_tol, max_rounds, max_lps, tlim, n + 1, check_mesh,
+                      source_support, &U};
     IchmOutput res;
     const double *D0 = bD.buf;
     const int K = (int)bD.shape[0];

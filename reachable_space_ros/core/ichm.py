@@ -26,7 +26,6 @@ Two implementations of the same loop and certificate:
 """
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import dataclass
 from enum import IntEnum
@@ -37,7 +36,6 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .hull import HullGeometry, hull_facets
 
-_LOG = logging.getLogger(__name__)
 
 __all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "outer_vertices",
            "SupportOracle", "NativeStatus", "native_iterative_convex_hull", "native_available",
@@ -317,31 +315,12 @@ _STOP_REASONS = {NativeStatus.CONVERGED: "converged", NativeStatus.ROUND_CAP: "i
                  NativeStatus.LP_CAP: "LP limit", NativeStatus.TIME_CAP: "time limit"}
 
 
-def _is_convex(g: HullGeometry, tolerance: float) -> bool:
-    """The mesh bounds a convex body exactly once.
-
-    (1) every vertex satisfies every facet inequality (within a hair of δ): no fold; (2) the
-    triangles' solid angles seen from the vertex centroid (an interior point) add up to 4π
-    (Van Oosterom–Strackee): winding number 1, so no multiply-covered sheet.
-    """
-    slack = g.vertices @ g.normals.T - g.offsets
-    if not slack.size or float(slack.max()) > 1e-6 * tolerance + 1e-12:
-        return False
-    a, b, c = (g.vertices[g.triangles[:, k]] - g.vertices.mean(axis=0) for k in range(3))
-    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
-    numerator = np.einsum("ij,ij->i", a, np.cross(b, c))
-    denominator = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
-                   + np.einsum("ij,ij->i", a, c) * lb + np.einsum("ij,ij->i", b, c) * la)
-    winding = 2.0 * np.arctan2(numerator, denominator).sum() / (4.0 * np.pi)
-    return abs(winding - 1.0) < 1e-6
-
-
 def native_iterative_convex_hull(
     solvers: Sequence, P: np.ndarray, o: np.ndarray, tolerance: float,
     initial_directions: np.ndarray | None = None, max_iterations: int = 100,
     max_lps: int = 20000, time_limit: float | None = None, *,
     bound: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
-    flat_tolerance: float | None = None, merge_tolerance: float = 1e-9,
+    flat_tolerance: float | None = None, merge_tolerance: float = 1e-9, check_mesh: bool = True,
 ) -> tuple[NativeStatus, IchmResult | None]:
     """ICHM in C (core/_ichm.c) on the support of CH(∪_i {P[i] y + o[i] | y ∈ Y_i}) (eq. 10-13).
 
@@ -352,7 +331,10 @@ def native_iterative_convex_hull(
     round. `bound` = (mid, rad, zc, zg): max c.y <= min(c.mid + |c|.rad, c.zc + |c zg|_1) over
     every Y_i (YConstraints.support_bound), which lets the union skip sources that cannot win.
     The final mesh is merged in C by core/hull.py's rule (adjacent triangles within
-    `merge_tolerance` of each other's plane are one facet).
+    `merge_tolerance` of each other's plane are one facet). `check_mesh`: the safety net on the
+    final mesh (in C): it must bound a convex body exactly once (no vertex beyond a triangle's
+    plane, winding number 1 about the vertex centroid), else HULL_FAILURE; tests switch it off
+    to check the raw C mesh themselves.
 
     Returns (status, result); result is None for DEGENERATE / LP_FAILURE / HULL_FAILURE (the
     caller then runs the Python path, which handles those cases).
@@ -372,7 +354,7 @@ def native_iterative_convex_hull(
      Fn, Fo, TF) = _simplex.ichm(
         list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
         float(flat_tol), float(merge_tolerance), int(max_iterations), int(max_lps),
-        0.0 if time_limit is None else float(time_limit), bound)
+        0.0 if time_limit is None else float(time_limit), bound, bool(check_mesh))
     status = NativeStatus(status)
     if status not in _STOP_REASONS:
         return status, None
@@ -383,11 +365,6 @@ def native_iterative_convex_hull(
         normals=np.frombuffer(Fn).reshape(nk, 3), offsets=np.frombuffer(Fo), volume=volume,
         dimension=3, source_indices=np.arange(nv),
         triangle_facets=np.frombuffer(TF, dtype=np.int32).astype(np.intp))
-    if not _is_convex(geometry, tolerance):
-        # a safety net, not a code path: the mesh must be the boundary of a convex body (every
-        # vertex inside every facet); anything else goes to the Python path
-        _LOG.warning("native ICHM produced a non-convex mesh; using the Python path")
-        return NativeStatus.HULL_FAILURE, None
     converged = status == NativeStatus.CONVERGED and max_gap <= tolerance
     return status, IchmResult(
         hull=geometry, witnesses=W, lp_count=int(lp_count), iterations=int(rounds),
