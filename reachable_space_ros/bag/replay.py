@@ -276,11 +276,11 @@ class _Replayer:
         self.summary.polytopes += 1
         self.summary.statuses[result.ee.status.name] += 1
         self.summary.volumes.append(float(result.ee.volume))
-        ee = self._tick.end_effector(result.ee, stamp_ns, fid)
         if cfg.publish_polytope:
-            self._write(POLYTOPE_TOPIC, timestamp, serialize_message(ee))
-        for topic, msg in self._tick.rest(result, ee, fid, cfg):
-            self._write(f"/{topic}", timestamp, serialize_message(msg))
+            self._write(POLYTOPE_TOPIC, timestamp, self._tick.end_effector(result.ee, stamp_ns, fid))
+        for topic, msg in self._tick.rest(result, fid, cfg):
+            self._write(f"/{topic}", timestamp,
+                        msg if isinstance(msg, bytes) else serialize_message(msg))
 
     def planes(self, timestamp: int, data: bytes) -> None:
         from rclpy.serialization import deserialize_message

@@ -2,11 +2,13 @@
 
 API (used by the node and by bag/replay.py):
 
-- ``polytope_to_msg(p, stamp_ns, frame_id) -> ReachablePolytope``; a polytope with any non-finite
-  number is sent as STATUS_FAILED without geometry (no NaN ever reaches a topic).
-- ``polytope_from_msg(msg) -> Polytope`` (geometry, status, kind, metadata; ``torques`` empty).
-- ``polytopes_to_array_msg(polytopes, stamp_ns, frame_id) -> ReachablePolytopeArray`` and
-  ``polytopes_from_array_msg(msg) -> list[Polytope]``.
+- ``polytope_to_cdr(p, stamp_ns, frame_id) -> bytes`` (a serialized ReachablePolytope, written
+  from the arrays: ros/cdr.py) and ``polytope_to_msg`` (the same as a message object); a
+  polytope with any non-finite number is sent as STATUS_FAILED without geometry (no NaN ever
+  reaches a topic). ``polytopes_to_array_cdr(polytopes, stamp_ns, frame_id) -> bytes`` (a
+  ReachablePolytopeArray).
+- ``polytope_from_msg(msg) -> Polytope`` (geometry, status, kind, metadata; ``torques`` empty)
+  and ``polytopes_from_array_msg(msg) -> list[Polytope]``.
 - ``planes_from_msg(msg) -> PlanesReading``: EnvironmentPlanes (``c0 x + c1 y + c2 z + c3 <= 0``)
   -> unit-normal ``A x <= b`` with the rejected planes and why; ``planes_to_msg(A, b, stamp_ns,
   frame_id)`` the other way.
@@ -16,11 +18,12 @@ API (used by the node and by bag/replay.py):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Vector3
+from geometry_msgs.msg import Point
+from rclpy.serialization import deserialize_message
 from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
                                       ReachablePolytopeArray)
 from sensor_msgs.msg import JointState
@@ -28,6 +31,8 @@ from shape_msgs.msg import Plane
 
 from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.polytope import Polytope, Status
+
+from .cdr import CdrWriter
 
 KIND_TO_MSG = {"frame": ReachablePolytope.KIND_FRAME,
                "segment": ReachablePolytope.KIND_LINK_SEGMENT,
@@ -48,7 +53,7 @@ def ns_to_stamp(ns: int) -> Time:
 
 # ----------------------------------------------------------------------------- polytopes
 def _xyz_builder(cls):
-    """A fast constructor of ``cls(x=, y=, z=)`` (Point, Vector3) from three floats.
+    """A fast constructor of ``cls(x=, y=, z=)`` (Point) from three floats.
 
     The generated ``__init__`` and property setters cost ~0.7 µs per message; markers carry
     hundreds of points per tick, so set the slots directly. Verified once against the regular
@@ -72,7 +77,6 @@ def _xyz_builder(cls):
 
 
 _make_point = _xyz_builder(Point)
-_make_vector3 = _xyz_builder(Vector3)
 
 
 def points_from_array(arr: np.ndarray) -> list[Point]:
@@ -80,51 +84,71 @@ def points_from_array(arr: np.ndarray) -> list[Point]:
     return [_make_point(x, y, z) for x, y, z in np.asarray(arr, float).reshape(-1, 3).tolist()]
 
 
-def vectors_from_array(arr: np.ndarray) -> list[Vector3]:
-    """(N, 3) finite array -> geometry_msgs/Vector3 list."""
-    return [_make_vector3(x, y, z) for x, y, z in np.asarray(arr, float).reshape(-1, 3).tolist()]
-
-
-def _point(v) -> Point:
-    x, y, z = (float(c) for c in np.asarray(v, float).reshape(3))
-    return Point(x=x, y=y, z=z)
-
-
 def _vec_or_zero(v) -> np.ndarray:
     arr = np.zeros(3) if v is None else np.asarray(v, float).reshape(3)
     return arr if np.all(np.isfinite(arr)) else np.zeros(3)
 
 
-def polytope_to_msg(p: Polytope, stamp_ns: int, frame_id: str) -> ReachablePolytope:
-    """``p`` as a ReachablePolytope stamped ``stamp_ns`` in ``frame_id`` (the prefixed base frame).
+def _finite_or_zero(v: float) -> float:
+    return float(v) if np.isfinite(v) else 0.0
+
+
+_NO_POINTS = np.zeros((0, 3))
+_NO_VALUES = np.zeros(0)
+
+
+def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str) -> None:
+    """The ReachablePolytope of ``p`` (stamped ``stamp_ns`` in ``frame_id``, the prefixed base
+    frame) into ``w``, its fields in the order of ReachablePolytope.msg.
 
     Geometry is sent only for OK/DEGENERATE polytopes whose numbers are all finite; otherwise
-    the status becomes FAILED (non-finite numbers) or stays EMPTY/FAILED with no geometry.
+    the status becomes FAILED (non-finite numbers) or stays EMPTY/FAILED with no geometry and
+    volume 0.
     """
-    msg = ReachablePolytope()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.frame = p.frame
-    msg.kind = KIND_TO_MSG.get(p.kind, ReachablePolytope.KIND_FRAME)
-    msg.horizon = float(p.horizon) if np.isfinite(p.horizon) else 0.0
-    msg.tolerance = float(p.tolerance) if np.isfinite(p.tolerance) else 0.0
-    msg.current_position = _point(_vec_or_zero(p.current_position))
-    msg.free_position = _point(_vec_or_zero(p.free_position))
     status, message = int(p.status), p.status_message
     if status in (Status.OK, Status.DEGENERATE) and not p.is_finite():
         status, message = int(Status.FAILED), "non-finite numbers in the result"
-    msg.status, msg.status_message = status, message
-    msg.lp_count = int(p.lp_count)
-    msg.compute_time = float(p.compute_ms) * 1e-3 if np.isfinite(p.compute_ms) else 0.0
-    if status not in (Status.OK, Status.DEGENERATE):
-        return msg  # EMPTY / FAILED: no geometry, volume 0
-    msg.vertices = points_from_array(p.vertices)
-    msg.triangles = np.asarray(p.triangles, dtype=np.uint32).reshape(-1)
-    msg.normals = vectors_from_array(p.normals)
-    msg.offsets = np.asarray(p.offsets, dtype=float).reshape(-1)
-    msg.volume = float(p.volume) if status == Status.OK else 0.0
-    msg.max_gap = float(p.max_gap)
-    return msg
+    geometry = status in (Status.OK, Status.DEGENERATE)
+    w.header(stamp_ns, frame_id)
+    w.string(p.frame)
+    w.u8(KIND_TO_MSG.get(p.kind, ReachablePolytope.KIND_FRAME))
+    w.f64(_finite_or_zero(p.horizon))
+    w.f64(_finite_or_zero(p.tolerance))
+    w.f64s(_vec_or_zero(p.current_position))
+    w.f64s(_vec_or_zero(p.free_position))
+    w.xyz_seq(p.vertices if geometry else _NO_POINTS)
+    w.u32_seq(p.triangles if geometry else _NO_VALUES)
+    w.xyz_seq(p.normals if geometry else _NO_POINTS)
+    w.f64_seq(p.offsets if geometry else _NO_VALUES)
+    w.f64(float(p.volume) if status == Status.OK else 0.0)
+    w.f64(float(p.max_gap) if geometry else 0.0)
+    w.u32(int(p.lp_count))
+    w.f64(float(p.compute_ms) * 1e-3 if np.isfinite(p.compute_ms) else 0.0)
+    w.u8(status)
+    w.string(message)
+
+
+def polytope_to_cdr(p: Polytope, stamp_ns: int, frame_id: str) -> bytes:
+    """``p`` as a serialized ReachablePolytope (``write_polytope``), ready for
+    ``Publisher.publish`` or a bag."""
+    w = CdrWriter()
+    write_polytope(w, p, stamp_ns, frame_id)
+    return w.data()
+
+
+def polytopes_to_array_cdr(polytopes: Sequence[Polytope], stamp_ns: int, frame_id: str) -> bytes:
+    """Several polytopes of one state as a serialized ReachablePolytopeArray."""
+    w = CdrWriter()
+    w.header(stamp_ns, frame_id)
+    w.u32(len(polytopes))
+    for p in polytopes:
+        write_polytope(w, p, stamp_ns, frame_id)
+    return w.data()
+
+
+def polytope_to_msg(p: Polytope, stamp_ns: int, frame_id: str) -> ReachablePolytope:
+    """``polytope_to_cdr`` as a message object."""
+    return deserialize_message(polytope_to_cdr(p, stamp_ns, frame_id), ReachablePolytope)
 
 
 def polytope_from_msg(msg: ReachablePolytope) -> Polytope:
@@ -155,18 +179,6 @@ def polytope_from_msg(msg: ReachablePolytope) -> Polytope:
         free_position=np.array([msg.free_position.x, msg.free_position.y, msg.free_position.z]),
         converged=int(msg.status) == Status.OK and msg.max_gap <= msg.tolerance,
     )
-
-
-def polytopes_to_array_msg(polytopes: Iterable[Polytope | ReachablePolytope], stamp_ns: int,
-                           frame_id: str) -> ReachablePolytopeArray:
-    """Several polytopes of one state; items already converted (ReachablePolytope) are reused."""
-    msg = ReachablePolytopeArray()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.polytopes = [p if isinstance(p, ReachablePolytope) else polytope_to_msg(p, stamp_ns,
-                                                                                frame_id)
-                     for p in polytopes]
-    return msg
 
 
 def polytopes_from_array_msg(msg: ReachablePolytopeArray) -> list[Polytope]:

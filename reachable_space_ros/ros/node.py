@@ -304,19 +304,15 @@ class ReachableSpaceNode(Node):
             return
         reading, stamp_ns = read
         frame_id = config.frame_id(engine.base_frame)
-        ee_msg: list[ReachablePolytope] = []
 
         def publish_ee(p) -> None:  # the latency-critical output goes out first
-            if config.publish_polytope or config.publish_polytopes:
-                ee_msg.append(self._tick_outputs.end_effector(p, stamp_ns, frame_id))
             if config.publish_polytope:
-                self._pub_polytope.publish(ee_msg[0])
+                self._pub_polytope.publish(self._tick_outputs.end_effector(p, stamp_ns, frame_id))
 
         result = engine.compute(reading.q, reading.dq, stamp_ns,
                                 notes=reading.note_text, on_end_effector=publish_ee)
         self._compute.add(time.monotonic(), result.compute_ms)
-        for topic, msg in self._tick_outputs.rest(result, ee_msg[0] if ee_msg else None,
-                                                  frame_id, config):
+        for topic, msg in self._tick_outputs.rest(result, frame_id, config):
             self._tick_publishers[topic].publish(msg)
         done = time.monotonic()
         self._outputs.add(done)

@@ -1,25 +1,24 @@
 """The messages of one engine tick, in publication order (the node and the offline replay).
 
-- ``end_effector(p, stamp_ns, frame_id)``: the ``reachable_space/polytope`` message, built first
-  so the node can publish it before the envelopes are computed (latency);
-- ``rest(result, ee_msg, frame_id, config)``: the ``(topic, message)`` pairs that follow it:
-  ``reachable_space/polytopes`` (reusing ``ee_msg``) and ``reachable_space/markers`` (or, once,
-  a clear when markers were switched off), as the ``publish.*`` parameters ask.
+- ``end_effector(p, stamp_ns, frame_id) -> bytes``: the serialized ``reachable_space/polytope``
+  message, built first so the node can publish it before the envelopes are computed (latency);
+- ``rest(result, frame_id, config)``: the ``(topic, message)`` pairs that follow it:
+  ``reachable_space/polytopes`` (serialized) and ``reachable_space/markers`` (a MarkerArray, or,
+  once, a clear when markers were switched off), as the ``publish.*`` parameters ask.
 
+Both a publisher and a bag writer take either form (bytes are sent or written as they are).
 Topic names are relative, as the node advertises them.
 """
 from __future__ import annotations
 
 from typing import Any
 
-from reachable_space_msgs.msg import ReachablePolytope
-
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import TickResult
 from reachable_space_ros.core.polytope import Polytope
 
 from .markers import TickMarkers
-from .messages import polytope_to_msg, polytopes_to_array_msg
+from .messages import polytope_to_cdr, polytopes_to_array_cdr
 
 POLYTOPE_TOPIC = "reachable_space/polytope"
 POLYTOPES_TOPIC = "reachable_space/polytopes"
@@ -33,17 +32,16 @@ class TickOutputs:
         self._markers = TickMarkers()
 
     @staticmethod
-    def end_effector(p: Polytope, stamp_ns: int, frame_id: str) -> ReachablePolytope:
-        return polytope_to_msg(p, stamp_ns, frame_id)
+    def end_effector(p: Polytope, stamp_ns: int, frame_id: str) -> bytes:
+        return polytope_to_cdr(p, stamp_ns, frame_id)
 
-    def rest(self, result: TickResult, ee_msg: ReachablePolytope | None, frame_id: str,
-             config: NodeConfig) -> list[tuple[str, Any]]:
+    def rest(self, result: TickResult, frame_id: str, config: NodeConfig
+             ) -> list[tuple[str, Any]]:
         stamp = result.stamp_ns
         out: list[tuple[str, Any]] = []
         if config.publish_polytopes:
-            ee_msg = ee_msg if ee_msg is not None else self.end_effector(result.ee, stamp, frame_id)
-            out.append((POLYTOPES_TOPIC, polytopes_to_array_msg(
-                [ee_msg, *result.polytopes[1:]], stamp, frame_id)))
+            out.append((POLYTOPES_TOPIC, polytopes_to_array_cdr(result.polytopes, stamp,
+                                                                frame_id)))
         if config.publish_markers:
             out.append((MARKERS_TOPIC, self._markers.tick(result, stamp, frame_id, config)))
         elif (cleared := self._markers.clear(stamp, frame_id)) is not None:

@@ -1,0 +1,95 @@
+"""Plain little-endian CDR (XCDR1), the serialization of ROS 2 messages, written from numpy.
+
+Why: converting a polytope into rclpy message objects and letting rclpy serialize them costs
+~0.3 ms per polytope (one Python object per vertex and normal); writing the bytes directly from
+the arrays costs ~20 µs, and ``Publisher.publish(bytes)`` sends them as they are. The output is
+byte-identical to ``rclpy.serialization.serialize_message`` (tested per message type).
+
+Rules (OMG CDR as Fast CDR writes it): a 4-byte encapsulation header ``00 01 00 00``; every
+primitive aligned to its size (at most 8) relative to the end of that header; a string is a
+uint32 length including the terminating NUL, its bytes and the NUL; a sequence is a uint32
+count followed by its elements; a struct is its members in order, without padding of its own.
+
+API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f64s(values) / string / u32_seq(arr) /
+f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles), ``time(ns)``,
+``header(stamp_ns, frame_id)``; ``data()`` -> bytes.
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+_HEADER = b"\x00\x01\x00\x00"  # CDR_LE
+_U32 = struct.Struct("<I")
+_I32_U32 = struct.Struct("<iI")
+_F64 = struct.Struct("<d")
+_NS = 1_000_000_000
+
+
+class CdrWriter:
+    """Appends CDR-encoded values to one buffer (module docstring)."""
+
+    __slots__ = ("_buf",)
+
+    def __init__(self) -> None:
+        self._buf = bytearray(_HEADER)
+
+    def _align(self, size: int) -> None:
+        pad = -(len(self._buf) - 4) % size
+        if pad:
+            self._buf += bytes(pad)
+
+    def u8(self, value: int) -> None:
+        self._buf.append(value)
+
+    def u32(self, value: int) -> None:
+        self._align(4)
+        self._buf += _U32.pack(value)
+
+    def f64(self, value: float) -> None:
+        self._align(8)
+        self._buf += _F64.pack(value)
+
+    def f64s(self, values: np.ndarray) -> None:
+        """Consecutive float64 members (e.g. the x, y, z of one Point)."""
+        self._align(8)
+        self._buf += np.ascontiguousarray(values, dtype="<f8").tobytes()
+
+    def string(self, text: str) -> None:
+        raw = text.encode()
+        self.u32(len(raw) + 1)
+        self._buf += raw
+        self._buf.append(0)
+
+    def time(self, ns: int) -> None:
+        """builtin_interfaces/Time (int32 sec, uint32 nanosec) of ``ns`` >= 0."""
+        ns = max(int(ns), 0)
+        self._align(4)
+        self._buf += _I32_U32.pack(ns // _NS, ns % _NS)
+
+    def header(self, stamp_ns: int, frame_id: str) -> None:
+        """std_msgs/Header."""
+        self.time(stamp_ns)
+        self.string(frame_id)
+
+    def u32_seq(self, values: np.ndarray) -> None:
+        values = np.ascontiguousarray(values, dtype="<u4").reshape(-1)
+        self.u32(values.size)
+        self._buf += values.tobytes()
+
+    def f64_seq(self, values: np.ndarray) -> None:
+        values = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
+        self.u32(values.size)
+        if values.size:  # no alignment for an empty sequence (as Fast CDR)
+            self.f64s(values)
+
+    def xyz_seq(self, points: np.ndarray) -> None:
+        """A sequence of geometry_msgs/Point or Vector3 from an (N, 3) array."""
+        points = np.ascontiguousarray(points, dtype="<f8").reshape(-1, 3)
+        self.u32(len(points))
+        if len(points):
+            self.f64s(points)
+
+    def data(self) -> bytes:
+        return bytes(self._buf)

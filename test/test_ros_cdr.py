@@ -1,0 +1,114 @@
+"""ros/cdr.py and the polytope writers of ros/messages.py against two other CDR implementations.
+
+Each case is checked two ways: rclpy decodes our bytes to the expected field values, and
+rosbags (an independent pure-Python CDR implementation, which zero-fills padding as we do)
+re-encodes what it decodes from them to exactly our bytes. (rclpy's own bytes differ from both
+in the padding bytes only: Fast CDR leaves them uninitialised; checked too.)
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray
+
+from reachable_space_ros.bag.typestore import typestore
+from reachable_space_ros.core.hull import convex_hull
+from reachable_space_ros.core.polytope import Polytope, Status
+from reachable_space_ros.ros.cdr import CdrWriter
+from reachable_space_ros.ros.messages import (polytope_from_msg, polytope_to_cdr,
+                                              polytopes_to_array_cdr)
+
+
+def _polytope(status: Status = Status.OK, frame: str = "panda_hand_tcp", kind: str = "frame",
+              seed: int = 0, message: str = "") -> Polytope:
+    rng = np.random.default_rng(seed)
+    h = convex_hull(rng.normal(size=(12 + seed, 3)))
+    return Polytope(vertices=h.vertices, triangles=h.triangles, normals=h.normals,
+                    offsets=h.offsets, volume=h.volume, status=status, status_message=message,
+                    frame=frame, kind=kind, horizon=0.2, tolerance=1e-3, lp_count=57 + seed,
+                    max_gap=4e-4, compute_ms=0.61, current_position=rng.normal(size=3),
+                    free_position=rng.normal(size=3))
+
+
+def _same_as_rclpy(data: bytes, msg_type):
+    """``data`` decoded by rclpy, after checking it is canonical CDR (module docstring)."""
+    store = typestore()
+    name = f"reachable_space_msgs/msg/{msg_type.__name__}"
+    assert store.serialize_cdr(store.deserialize_cdr(data, name), name).tobytes() == data
+    msg = deserialize_message(data, msg_type)
+    theirs = serialize_message(msg)
+    assert len(theirs) == len(data)
+    assert all(a == b or a == 0 for a, b in zip(data, theirs))  # differences: padding only
+    return msg
+
+
+# frame names of every length mod 8 shift the alignment of everything after them
+@pytest.mark.parametrize("frame", ["", "a", "ab", "abc", "link", "panda", "é-link", "abcdefgh"])
+@pytest.mark.parametrize("stamp_ns", [0, 1, 1_797_172_114_093_668_926])
+def test_polytope_bytes_equal_rclpy(frame: str, stamp_ns: int) -> None:
+    p = _polytope(frame=frame, message="not certified (iteration limit)")
+    msg = _same_as_rclpy(polytope_to_cdr(p, stamp_ns, "robot1/" + frame), ReachablePolytope)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == divmod(stamp_ns, 10**9)
+    assert msg.header.frame_id == "robot1/" + frame and msg.frame == frame
+    back = polytope_from_msg(msg)
+    np.testing.assert_array_equal(back.vertices, p.vertices)
+    np.testing.assert_array_equal(back.triangles, p.triangles)
+    np.testing.assert_array_equal(back.normals, p.normals)
+    np.testing.assert_array_equal(back.offsets, p.offsets)
+    np.testing.assert_array_equal(back.current_position, p.current_position)
+    np.testing.assert_array_equal(back.free_position, p.free_position)
+    assert (back.volume, back.max_gap, back.lp_count, back.status) == (
+        p.volume, p.max_gap, p.lp_count, Status.OK)
+    assert (msg.horizon, msg.tolerance, msg.compute_time) == (0.2, 1e-3, 0.61e-3)
+    assert msg.status_message == "not certified (iteration limit)"
+
+
+@pytest.mark.parametrize("status", [Status.DEGENERATE, Status.EMPTY, Status.FAILED])
+def test_other_statuses(status: Status) -> None:
+    p = _polytope(status=status, message="why")
+    msg = _same_as_rclpy(polytope_to_cdr(p, 5, "base"), ReachablePolytope)
+    assert msg.status == status and msg.status_message == "why"
+    geometry = status == Status.DEGENERATE
+    assert (len(msg.vertices) > 0) == geometry and (len(msg.offsets) > 0) == geometry
+    assert msg.volume == 0.0  # only an OK polytope has a volume
+
+
+def test_non_finite_numbers_become_failed_without_geometry() -> None:
+    p = _polytope()
+    p.vertices[0, 1] = math.nan
+    p.horizon = math.inf
+    msg = _same_as_rclpy(polytope_to_cdr(p, 5, "base"), ReachablePolytope)
+    assert msg.status == ReachablePolytope.STATUS_FAILED
+    assert "non-finite" in msg.status_message
+    assert not msg.vertices and not msg.triangles and not msg.normals and not msg.offsets
+    assert msg.horizon == 0.0 and msg.volume == 0.0
+
+
+def test_array_of_polytopes_equals_rclpy() -> None:
+    parts = [_polytope(frame="panda_hand_tcp"),
+             _polytope(status=Status.EMPTY, frame="abc", kind="segment", seed=1),
+             _polytope(frame="panda_link5", kind="box", seed=2, message="clamped"),
+             _polytope(frame="arm", kind="arm", seed=3)]
+    msg = _same_as_rclpy(polytopes_to_array_cdr(parts, 42, "base"), ReachablePolytopeArray)
+    assert [m.frame for m in msg.polytopes] == ["panda_hand_tcp", "abc", "panda_link5", "arm"]
+    assert [m.kind for m in msg.polytopes] == [ReachablePolytope.KIND_FRAME,
+                                               ReachablePolytope.KIND_LINK_SEGMENT,
+                                               ReachablePolytope.KIND_LINK_BOX,
+                                               ReachablePolytope.KIND_ARM]
+    for m, p in zip(msg.polytopes, parts):
+        assert len(m.vertices) == (len(p.vertices) if p.status == Status.OK else 0)
+    empty = _same_as_rclpy(polytopes_to_array_cdr([], 42, "b"), ReachablePolytopeArray)
+    assert empty.polytopes == []
+
+
+def test_writer_aligns_relative_to_the_encapsulation_header() -> None:
+    w = CdrWriter()
+    w.u8(7)
+    w.f64(1.5)
+    w.u32(3)
+    data = w.data()
+    assert data[:4] == b"\x00\x01\x00\x00"
+    assert data[4:] == bytes([7]) + bytes(7) + np.float64(1.5).tobytes() + (3).to_bytes(4, "little")
