@@ -5,8 +5,10 @@
 
 For each scenario the node runs as its own process (isolated ROS_DOMAIN_ID, localhost only);
 this process publishes sensor_msgs/JointState along a smooth trajectory at the input rate and
-measures, per computed state, the time from `publish()` to the receipt of its polytope (matched
-by stamp). CPU use of the node process comes from /proc/<pid>/stat (utime + stime). The
+measures, per computed state, the time from `publish()` to the receipt of its polytope: the
+serialized message handed to a raw subscription, matched by its header stamp ("latency"), and
+the same plus rclpy's deserialization into message objects ("decoded": what an rclpy consumer
+that decodes every polytope sees; C++ consumers such as rviz2 decode faster). CPU use of the node process comes from /proc/<pid>/stat (utime + stime). The
 reference measured in the same run is the offline engine (app.engine, same parameters, same
 states, in this process): "ROS overhead" = node latency / offline compute time.
 
@@ -24,6 +26,7 @@ import math
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -45,11 +48,13 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from reachable_space_ros.app.config import NodeConfig  # noqa: E402
 from reachable_space_ros.app.engine import ReachableSpaceEngine  # noqa: E402
-from reachable_space_ros.ros.messages import joint_state_msg, stamp_to_ns  # noqa: E402
+from reachable_space_ros.ros.messages import joint_state_msg  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 Q_HOME = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the CDR header
 
 
 @dataclass
@@ -123,6 +128,7 @@ def cpu_seconds(pid: int) -> float:
 class Measurement:
     published: int = 0
     latencies_ms: list[float] = field(default_factory=list)
+    decoded_ms: list[float] = field(default_factory=list)  # receipt + rclpy deserialization
     arrivals: list[float] = field(default_factory=list)
     cpu_percent: float = 0.0
     duration: float = 0.0
@@ -148,17 +154,24 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
     measuring = threading.Event()
     lock = threading.Lock()
 
-    def on_result(msg) -> None:
+    def on_result(data: bytes) -> None:
+        # receipt: the serialized message reaches this process (raw subscription; the header
+        # stamp is the first field of both output types); decoding it into Python objects is
+        # the consumer's own cost, measured separately
         now = time.monotonic_ns()
-        stamp = stamp_to_ns(msg.header.stamp)
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        stamp = sec * 1_000_000_000 + nanosec
         with lock:
             t_pub = sent.get(stamp)
         if t_pub is not None and measuring.is_set():
+            deserialize_message(data, sc.msg_type)
             m.latencies_ms.append((now - t_pub) * 1e-6)
+            m.decoded_ms.append((time.monotonic_ns() - t_pub) * 1e-6)
             m.arrivals.append(now * 1e-9)
 
     node.create_subscription(sc.msg_type, sc.topic, on_result,
-                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+                             raw=True)
     pub = node.create_publisher(JointState, "joint_states",
                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     spinner = threading.Thread(target=executor.spin, daemon=True)
@@ -233,6 +246,7 @@ def report(sc: Scenario, m: Measurement) -> str:
     ratio = lat99 / off99 if m.offline_ms else float("nan")
     return (f"| {sc.name} | {sc.input_hz:g} | {sc.params.get('rate', 0.0):g} | "
             f"{m.published / m.duration:.0f} | {out_hz:.1f} | {lat50:.2f} | {lat99:.2f} | "
+            f"{pct(m.decoded_ms, 50):.2f} / {pct(m.decoded_ms, 99):.2f} | "
             f"{pct(gaps, 50):.1f} / {pct(gaps, 99):.1f} | {m.cpu_percent:.0f} | "
             f"{off50:.2f} / {off99:.2f} | {ratio:.2f} | {sc.target} |")
 
@@ -254,9 +268,9 @@ def main() -> int:
           f"{args.duration:g} --only {','.join(names)}")
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print("| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
-          "| gap p50 / p99 ms | node CPU % | offline compute p50 / p99 ms | p99 ratio node/offline "
-          "| target |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| decoded p50 / p99 ms | gap p50 / p99 ms | node CPU % | offline compute p50 / p99 ms "
+          "| p99 ratio node/offline | target |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         print(row)
     return 0

@@ -20,6 +20,7 @@ Dense rows are scaled to unit norm (the LP backends see well-scaled data whateve
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -40,13 +41,28 @@ class YConstraints:
     horizon: float
     M: np.ndarray
     tau_d: np.ndarray
-    y_torque_center: np.ndarray   # centre of the torque-box image in y
-    y_torque_gens: np.ndarray     # (n, n) generators (columns) of the torque-box image in y
+    tau_mid: np.ndarray           # centre of the torque box [tau_min, tau_max]
+    tau_rad: np.ndarray           # its half widths
     box_conflict: str | None      # why lower > upper somewhere (None: the box is non-empty)
 
     @property
     def n(self) -> int:
         return int(self.lower.size)
+
+    @cached_property
+    def _s_Minv(self) -> np.ndarray:
+        return (0.5 * self.horizon * self.horizon) * np.linalg.inv(self.M)
+
+    @cached_property
+    def y_torque_center(self) -> np.ndarray:
+        """Centre s M^-1 (tau_mid - tau_d) of the torque-box image in y (built on first use:
+        only unions and plane pruning need it)."""
+        return self._s_Minv @ (self.tau_mid - self.tau_d)
+
+    @cached_property
+    def y_torque_gens(self) -> np.ndarray:
+        """(n, n) generators (columns) s M^-1 diag(tau_rad) of the torque-box image in y."""
+        return self._s_Minv * self.tau_rad[None, :]
 
     def torques(self, Y: np.ndarray) -> np.ndarray:
         """tau = tau_d + (2 / t_h^2) M y for each row of Y (K, n)."""
@@ -92,20 +108,17 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
     hi_v = 0.5 * t * (limits.dq_max - dq)
     lower = np.maximum(lo_p, lo_v)
     upper = np.minimum(hi_p, hi_v)
-    conflict = _box_conflict(lo_p, hi_p, lo_v, hi_v, joint_names)
-    norms = np.linalg.norm(M, axis=1)
+    conflict = (_box_conflict(lo_p, hi_p, lo_v, hi_v, joint_names) if (lower > upper).any()
+                else None)
+    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
     Mn = M / norms[:, None]
     G = np.vstack([Mn, -Mn])
     h = np.concatenate([s * (limits.tau_max - dyn.tau_d) / norms,
                         -s * (limits.tau_min - dyn.tau_d) / norms])
-    Minv = np.linalg.inv(M)
-    tau_mid = 0.5 * (limits.tau_max + limits.tau_min)
-    tau_rad = 0.5 * (limits.tau_max - limits.tau_min)
     return YConstraints(
         lower=lower, upper=upper, G=G, h=h, horizon=t, M=M, tau_d=dyn.tau_d,
-        y_torque_center=s * Minv @ (tau_mid - dyn.tau_d),
-        y_torque_gens=s * Minv * tau_rad[None, :],
-        box_conflict=conflict)
+        tau_mid=0.5 * (limits.tau_max + limits.tau_min),
+        tau_rad=0.5 * (limits.tau_max - limits.tau_min), box_conflict=conflict)
 
 
 def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
