@@ -36,6 +36,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -270,11 +271,14 @@ class ReachableSpaceNode(Node):
         """Offer the joint states already queued behind the one being handled, so a tick at
         rate 0 computes the newest (and the ones it skips are counted as dropped)."""
         handle = self._joint_states.handle
-        with handle:
-            while (taken := handle.take_message(JointState, True)) is not None:
-                now = time.monotonic()
-                self._inputs.add(now)
-                self._policy.offer(_Sample(taken[0], now))
+        try:
+            with handle:
+                while (taken := handle.take_message(JointState, True)) is not None:
+                    now = time.monotonic()
+                    self._inputs.add(now)
+                    self._policy.offer(_Sample(taken[0], now))
+        except InvalidHandle:  # destroyed while shutting down: nothing more to take
+            pass
 
     def _set_tick_rate(self, rate: float) -> None:
         """rate 0: a tick per received state; rate > 0: a steady-clock timer every 1/rate s."""
