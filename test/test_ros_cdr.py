@@ -1,4 +1,4 @@
-"""ros/cdr.py and the polytope writers of ros/messages.py against two other CDR implementations.
+"""ros/cdr.py and the writers built on it (polytopes, markers) against two other CDR encoders.
 
 Each case is checked two ways: rclpy decodes our bytes to the expected field values, and
 rosbags (an independent pure-Python CDR implementation, which zero-fills padding as we do)
@@ -112,3 +112,48 @@ def test_writer_aligns_relative_to_the_encapsulation_header() -> None:
     data = w.data()
     assert data[:4] == b"\x00\x01\x00\x00"
     assert data[4:] == bytes([7]) + bytes(7) + np.float64(1.5).tobytes() + (3).to_bytes(4, "little")
+
+
+def test_marker_array_equals_rclpy_and_keeps_the_marker_rules() -> None:
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from reachable_space_ros.ros.markers import MarkerStyle, marker_array_cdr
+
+    shown = MarkerStyle(show_vertices=True)
+    items = [(_polytope(frame="panda_hand_tcp"), shown),
+             (_polytope(status=Status.EMPTY, frame="abc", kind="segment", seed=1), MarkerStyle()),
+             (_polytope(frame="panda_link5", kind="box", seed=2), MarkerStyle(show_volume=False))]
+    data = marker_array_cdr(items, 1_797_172_114_093_668_926, "robot1/panda_link0",
+                            clear=["frame/gone"])
+    store = typestore()
+    name = "visualization_msgs/msg/MarkerArray"
+    assert store.serialize_cdr(store.deserialize_cdr(data, name), name).tobytes() == data
+    msg = deserialize_message(data, MarkerArray)
+    assert len(msg.markers) == 16
+    by_key = {(m.ns, m.id): m for m in msg.markers}
+    assert set(by_key) == {(ns, i) for ns in ("frame/panda_hand_tcp", "segment/abc",
+                                              "box/panda_link5", "frame/gone") for i in range(4)}
+    for m in msg.markers:
+        assert m.header.frame_id == "robot1/panda_link0"
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1_797_172_114, 93_668_926)
+        assert m.pose.orientation.w == 1.0 and m.color.a > 0 and not m.frame_locked
+        assert m.lifetime.sec == 0 and m.lifetime.nanosec == 0
+    mesh = by_key[("frame/panda_hand_tcp", 0)]
+    p = items[0][0]
+    assert mesh.type == Marker.TRIANGLE_LIST and mesh.action == Marker.ADD
+    pts = np.array([[q.x, q.y, q.z] for q in mesh.points])
+    np.testing.assert_array_equal(pts, p.vertices[p.triangles].reshape(-1, 3))
+    assert np.allclose([mesh.color.r, mesh.color.g, mesh.color.b, mesh.color.a],
+                       shown.mesh_color)  # float32 on the wire
+    assert by_key[("frame/panda_hand_tcp", 1)].type == Marker.LINE_LIST
+    assert by_key[("frame/panda_hand_tcp", 1)].scale.x == shown.edge_width
+    assert len(by_key[("frame/panda_hand_tcp", 2)].points) == len(p.vertices)
+    text = by_key[("frame/panda_hand_tcp", 3)]
+    assert text.type == Marker.TEXT_VIEW_FACING and text.text.startswith("panda_hand_tcp: ")
+    assert text.pose.position.z > p.vertices[:, 2].max()
+    assert all(by_key[("segment/abc", i)].action == Marker.DELETE for i in range(4))
+    assert all(by_key[("frame/gone", i)].action == Marker.DELETE for i in range(4))
+    assert by_key[("box/panda_link5", 2)].action == Marker.DELETE       # vertices off
+    assert by_key[("box/panda_link5", 3)].action == Marker.DELETE       # volume text off
+    empty = deserialize_message(marker_array_cdr([], 0, "b"), MarkerArray)
+    assert empty.markers == []

@@ -268,8 +268,6 @@ class _Replayer:
             self._compute(timestamp, *due)
 
     def _compute(self, timestamp: int, reading, stamp_ns: int) -> None:
-        from rclpy.serialization import serialize_message
-
         result: TickResult = self.engine.compute(reading.q, reading.dq, stamp_ns,
                                                  notes=reading.note_text)
         cfg, fid = self.config, self.frame_id
@@ -278,9 +276,8 @@ class _Replayer:
         self.summary.volumes.append(float(result.ee.volume))
         if cfg.publish_polytope:
             self._write(POLYTOPE_TOPIC, timestamp, self._tick.end_effector(result.ee, stamp_ns, fid))
-        for topic, msg in self._tick.rest(result, fid, cfg):
-            self._write(f"/{topic}", timestamp,
-                        msg if isinstance(msg, bytes) else serialize_message(msg))
+        for topic, data in self._tick.rest(result, fid, cfg):
+            self._write(f"/{topic}", timestamp, data)
 
     def planes(self, timestamp: int, data: bytes) -> None:
         from rclpy.serialization import deserialize_message

@@ -2,17 +2,19 @@
 
 Why: converting a polytope into rclpy message objects and letting rclpy serialize them costs
 ~0.3 ms per polytope (one Python object per vertex and normal); writing the bytes directly from
-the arrays costs ~20 µs, and ``Publisher.publish(bytes)`` sends them as they are. The output is
-byte-identical to ``rclpy.serialization.serialize_message`` (tested per message type).
+the arrays costs ~20 µs, and ``Publisher.publish(bytes)`` sends them as they are. The output
+decodes with rclpy and is byte-identical to rosbags' encoder (zero padding; rclpy leaves
+padding bytes uninitialised), tested per message type in test/test_ros_cdr.py.
 
 Rules (OMG CDR as Fast CDR writes it): a 4-byte encapsulation header ``00 01 00 00``; every
 primitive aligned to its size (at most 8) relative to the end of that header; a string is a
 uint32 length including the terminating NUL, its bytes and the NUL; a sequence is a uint32
 count followed by its elements; a struct is its members in order, without padding of its own.
 
-API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f64s(values) / string / u32_seq(arr) /
-f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles), ``time(ns)``,
-``header(stamp_ns, frame_id)``; ``data()`` -> bytes.
+API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f32s(values) / f64s(values) / string /
+u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles),
+``time(ns)`` (builtin_interfaces/Time or Duration), ``header(stamp_ns, frame_id)``; ``data()``
+-> bytes.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ import numpy as np
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE
 _U32 = struct.Struct("<I")
+_I32 = struct.Struct("<i")
 _I32_U32 = struct.Struct("<iI")
 _F64 = struct.Struct("<d")
 _NS = 1_000_000_000
@@ -50,6 +53,15 @@ class CdrWriter:
     def f64(self, value: float) -> None:
         self._align(8)
         self._buf += _F64.pack(value)
+
+    def i32(self, value: int) -> None:
+        self._align(4)
+        self._buf += _I32.pack(value)
+
+    def f32s(self, values) -> None:
+        """Consecutive float32 members (e.g. the r, g, b, a of one ColorRGBA)."""
+        self._align(4)
+        self._buf += np.ascontiguousarray(values, dtype="<f4").tobytes()
 
     def f64s(self, values: np.ndarray) -> None:
         """Consecutive float64 members (e.g. the x, y, z of one Point)."""

@@ -1,18 +1,20 @@
 """visualization_msgs/MarkerArray of reachable-space polytopes, valid for rviz2 and Foxglove.
 
-API (stateless; the node and bag/render/replay call it):
+API (the node and bag/replay call it; bag/render uses the mesh helpers):
 
 - ``MarkerStyle.from_config(config, role)``: colours and sizes of one role ("ee", "envelope",
   "cube") from the ``markers.*`` parameters.
 - ``marker_namespace(p) -> str``: ``"<kind>/<frame>"``, e.g. ``"frame/panda_hand_tcp"``.
-- ``polytope_markers(p, stamp_ns, frame_id, style, ns=None) -> list[Marker]``: the 4 markers of
-  one polytope with fixed ids in its namespace: 0 mesh (TRIANGLE_LIST), 1 edges (LINE_LIST of the
-  facet boundaries), 2 vertices (SPHERE_LIST), 3 volume text (TEXT_VIEW_FACING). Markers that do
-  not apply (EMPTY/FAILED polytope, vertices or text switched off) are DELETE actions with the
-  same ns/id, so rviz2 updates in place without flicker and never shows a stale polytope.
-- ``delete_namespace(ns, stamp_ns, frame_id) -> list[Marker]``: DELETE for the 4 ids of ``ns``.
-- ``build_marker_array(items, stamp_ns, frame_id, clear=()) -> MarkerArray``: ``items`` are
-  ``(polytope, style)`` pairs; namespaces in ``clear`` are deleted.
+- ``write_polytope_markers(w, p, stamp_ns, frame_id, style, ns=None)``: the 4 markers of one
+  polytope with fixed ids in its namespace, into a ros/cdr.py writer: 0 mesh (TRIANGLE_LIST),
+  1 edges (LINE_LIST of the facet boundaries), 2 vertices (SPHERE_LIST), 3 volume text
+  (TEXT_VIEW_FACING). Markers that do not apply (EMPTY/FAILED polytope, vertices or text
+  switched off) are DELETE actions with the same ns/id, so rviz2 updates in place without
+  flicker and never shows a stale polytope.
+- ``marker_array_cdr(items, stamp_ns, frame_id, clear=()) -> bytes``: a serialized MarkerArray;
+  ``items`` are ``(polytope, style)`` pairs; the 4 ids of each namespace in ``clear`` are
+  deleted.
+- ``mesh_triangles``, ``facet_edges``: what is drawn (shared with bag/render.py).
 - ``TickMarkers``: the one stateful piece, shared by the node and the offline replay: the
   MarkerArray of one engine tick (end effector, envelopes, cube) that also deletes the namespaces
   of polytopes no longer published (rviz2 keeps showing a marker until it is deleted).
@@ -20,21 +22,20 @@ API (stateless; the node and bag/render/replay call it):
 Every marker: stamped like its polytope, identity pose (unit quaternion), lifetime 0, frame_locked
 false, colour alpha > 0, finite points, per-type non-zero scale (TRIANGLE_LIST scale 1 since rviz
 scales the points by it; LINE_LIST scale.x = width; SPHERE_LIST x=y=z = diameter; TEXT scale.z
-= height).
+= height). Written as CDR straight from the arrays (ros/cdr.py): a tick's markers carry
+hundreds of points, which as message objects cost ~0.6 ms per tick.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
-from geometry_msgs.msg import Point
-from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
 from reachable_space_ros.core.polytope import Polytope, Status
 
-from .messages import ns_to_stamp, points_from_array
+from .cdr import CdrWriter
 
 MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID = 0, 1, 2, 3
 MARKER_IDS = (MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID)
@@ -71,34 +72,44 @@ def marker_namespace(p: Polytope) -> str:
     return f"{p.kind}/{p.frame}"
 
 
-def _colour(rgba: Sequence[float]) -> ColorRGBA:
-    r, g, b, a = (float(c) for c in rgba)
-    return ColorRGBA(r=r, g=g, b=b, a=a)
+_IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # position, quaternion x y z w
+_WHITE = (1.0, 1.0, 1.0, 1.0)
+_UNIT = np.ones(3)
+_NO_POINTS = np.zeros((0, 3))
 
 
-def _base(ns: str, marker_id: int, marker_type: int, stamp_ns: int, frame_id: str) -> Marker:
-    m = Marker()
-    m.header.stamp = ns_to_stamp(stamp_ns)
-    m.header.frame_id = frame_id
-    m.ns = ns
-    m.id = marker_id
-    m.type = marker_type
-    m.action = Marker.ADD
-    m.pose.orientation.w = 1.0
-    m.frame_locked = False  # lifetime stays 0 (forever): the next result replaces it in place
-    return m
+def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, action: int,
+                  stamp_ns: int, frame_id: str, scale: np.ndarray, color: Sequence[float],
+                  points: np.ndarray = _NO_POINTS, pose: np.ndarray = _IDENTITY_POSE,
+                  text: str = "") -> None:
+    """One visualization_msgs/Marker, its fields in the order of Marker.msg (Jazzy)."""
+    w.header(stamp_ns, frame_id)
+    w.string(ns)
+    w.i32(marker_id)
+    w.i32(marker_type)
+    w.i32(action)
+    w.f64s(pose)
+    w.f64s(scale)
+    w.f32s(color)
+    w.time(0)           # lifetime 0: forever, the next result replaces it in place
+    w.u8(0)             # frame_locked false
+    w.xyz_seq(points)
+    w.u32(0)            # colors: none (one colour per marker)
+    w.string("")        # texture_resource
+    w.header(0, "")     # texture (sensor_msgs/CompressedImage): header, format, data
+    w.string("")
+    w.u32(0)
+    w.u32(0)            # uv_coordinates
+    w.string(text)
+    w.string("")        # mesh_resource
+    w.string("")        # mesh_file (visualization_msgs/MeshFile): filename, data
+    w.u32(0)
+    w.u8(0)             # mesh_use_embedded_materials
 
 
-def _delete(ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> Marker:
-    m = _base(ns, marker_id, Marker.TRIANGLE_LIST, stamp_ns, frame_id)
-    m.action = Marker.DELETE
-    m.scale.x = m.scale.y = m.scale.z = 1.0
-    m.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-    return m
-
-
-def delete_namespace(ns: str, stamp_ns: int, frame_id: str) -> list[Marker]:
-    return [_delete(ns, i, stamp_ns, frame_id) for i in MARKER_IDS]
+def _write_delete(w: CdrWriter, ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> None:
+    _write_marker(w, ns, marker_id, Marker.TRIANGLE_LIST, Marker.DELETE, stamp_ns, frame_id,
+                  _UNIT, _WHITE)
 
 
 def _flat_polygon(vertices: np.ndarray) -> np.ndarray:
@@ -149,67 +160,56 @@ def _drawable(p: Polytope) -> bool:
     return p.status in (Status.OK, Status.DEGENERATE) and len(p.vertices) > 0 and p.is_finite()
 
 
-def polytope_markers(p: Polytope, stamp_ns: int, frame_id: str, style: MarkerStyle,
-                     ns: str | None = None) -> list[Marker]:
+def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
+                           style: MarkerStyle, ns: str | None = None) -> None:
     """The 4 markers (ids 0-3) of ``p`` in namespace ``ns`` (default ``marker_namespace(p)``)."""
     ns = ns or marker_namespace(p)
     if not _drawable(p):
-        return delete_namespace(ns, stamp_ns, frame_id)
+        for i in MARKER_IDS:
+            _write_delete(w, ns, i, stamp_ns, frame_id)
+        return
     verts = np.asarray(p.vertices, float).reshape(-1, 3)
-    tris = mesh_triangles(verts, np.asarray(p.triangles, np.int64).reshape(-1, 3))
-    out: list[Marker] = []
-
+    triangles = np.asarray(p.triangles, np.int64).reshape(-1, 3)
+    tris = mesh_triangles(verts, triangles)
     if len(tris):
-        mesh = _base(ns, MESH_ID, Marker.TRIANGLE_LIST, stamp_ns, frame_id)
-        mesh.scale.x = mesh.scale.y = mesh.scale.z = 1.0
-        mesh.color = _colour(style.mesh_color)
-        mesh.points = points_from_array(verts[tris].reshape(-1, 3))
-        out.append(mesh)
+        _write_marker(w, ns, MESH_ID, Marker.TRIANGLE_LIST, Marker.ADD, stamp_ns, frame_id,
+                      _UNIT, style.mesh_color, verts[tris].reshape(-1, 3))
     else:
-        out.append(_delete(ns, MESH_ID, stamp_ns, frame_id))
-
-    edges = facet_edges(verts, np.asarray(p.triangles, np.int64).reshape(-1, 3))
+        _write_delete(w, ns, MESH_ID, stamp_ns, frame_id)
+    edges = facet_edges(verts, triangles)
     if len(edges):
-        lines = _base(ns, EDGES_ID, Marker.LINE_LIST, stamp_ns, frame_id)
-        lines.scale.x = lines.scale.y = lines.scale.z = float(style.edge_width)
-        lines.color = _colour(style.edge_color)
-        lines.points = points_from_array(verts[edges].reshape(-1, 3))
-        out.append(lines)
+        _write_marker(w, ns, EDGES_ID, Marker.LINE_LIST, Marker.ADD, stamp_ns, frame_id,
+                      np.full(3, float(style.edge_width)), style.edge_color,
+                      verts[edges].reshape(-1, 3))
     else:
-        out.append(_delete(ns, EDGES_ID, stamp_ns, frame_id))
-
+        _write_delete(w, ns, EDGES_ID, stamp_ns, frame_id)
     if style.show_vertices:
-        dots = _base(ns, VERTICES_ID, Marker.SPHERE_LIST, stamp_ns, frame_id)
-        dots.scale.x = dots.scale.y = dots.scale.z = float(style.vertex_size)
-        dots.color = _colour(style.edge_color)
-        dots.points = points_from_array(verts)
-        out.append(dots)
+        _write_marker(w, ns, VERTICES_ID, Marker.SPHERE_LIST, Marker.ADD, stamp_ns, frame_id,
+                      np.full(3, float(style.vertex_size)), style.edge_color, verts)
     else:
-        out.append(_delete(ns, VERTICES_ID, stamp_ns, frame_id))
-
+        _write_delete(w, ns, VERTICES_ID, stamp_ns, frame_id)
     if style.show_volume:
-        text = _base(ns, TEXT_ID, Marker.TEXT_VIEW_FACING, stamp_ns, frame_id)
-        top = verts.mean(axis=0)
-        top[2] = verts[:, 2].max() + 1.5 * style.text_size
-        text.pose.position = Point(x=float(top[0]), y=float(top[1]), z=float(top[2]))
-        text.scale.x = text.scale.y = text.scale.z = float(style.text_size)
-        text.color = _colour(style.text_color)
-        text.text = f"{p.frame}: {float(p.volume) * 1e3:.3g} L"
-        out.append(text)
+        pose = _IDENTITY_POSE.copy()
+        pose[:3] = verts.mean(axis=0)
+        pose[2] = verts[:, 2].max() + 1.5 * style.text_size
+        _write_marker(w, ns, TEXT_ID, Marker.TEXT_VIEW_FACING, Marker.ADD, stamp_ns, frame_id,
+                      np.full(3, float(style.text_size)), style.text_color, pose=pose,
+                      text=f"{p.frame}: {float(p.volume) * 1e3:.3g} L")
     else:
-        out.append(_delete(ns, TEXT_ID, stamp_ns, frame_id))
-    return out
+        _write_delete(w, ns, TEXT_ID, stamp_ns, frame_id)
 
 
-def build_marker_array(items: Iterable[tuple[Polytope, MarkerStyle]], stamp_ns: int,
-                       frame_id: str, clear: Iterable[str] = ()) -> MarkerArray:
-    """One MarkerArray for several polytopes; namespaces in ``clear`` are deleted."""
-    arr = MarkerArray()
+def marker_array_cdr(items: Sequence[tuple[Polytope, MarkerStyle]], stamp_ns: int,
+                     frame_id: str, clear: Sequence[str] = ()) -> bytes:
+    """One serialized MarkerArray for several polytopes; namespaces in ``clear`` are deleted."""
+    w = CdrWriter()
+    w.u32(len(MARKER_IDS) * (len(items) + len(clear)))
     for p, style in items:
-        arr.markers.extend(polytope_markers(p, stamp_ns, frame_id, style))
+        write_polytope_markers(w, p, stamp_ns, frame_id, style)
     for ns in clear:
-        arr.markers.extend(delete_namespace(ns, stamp_ns, frame_id))
-    return arr
+        for i in MARKER_IDS:
+            _write_delete(w, ns, i, stamp_ns, frame_id)
+    return w.data()
 
 
 class TickMarkers:
@@ -227,19 +227,20 @@ class TickMarkers:
                             for r in ("ee", "envelope", "cube")}
         return self._styles[role]
 
-    def tick(self, result, stamp_ns: int, frame_id: str, config) -> MarkerArray:
-        """Markers of an engine ``TickResult`` (polytopes in order, first = end effector)."""
+    def tick(self, result, stamp_ns: int, frame_id: str, config) -> bytes:
+        """Serialized markers of an engine ``TickResult`` (polytopes in order, first = end
+        effector)."""
         items = [(p, self._style(config, "ee" if i == 0 else "envelope"))
                  for i, p in enumerate(result.polytopes)]
         if result.cube is not None:
             items.append((result.cube, self._style(config, "cube")))
         shown = {marker_namespace(p) for p, _ in items}
         stale, self._shown = sorted(self._shown - shown), shown
-        return build_marker_array(items, stamp_ns, frame_id, clear=stale)
+        return marker_array_cdr(items, stamp_ns, frame_id, clear=stale)
 
-    def clear(self, stamp_ns: int, frame_id: str) -> MarkerArray | None:
+    def clear(self, stamp_ns: int, frame_id: str) -> bytes | None:
         """DELETE everything still shown (markers switched off); None when nothing is shown."""
         if not self._shown:
             return None
         stale, self._shown = sorted(self._shown), set()
-        return build_marker_array([], stamp_ns, frame_id, clear=stale)
+        return marker_array_cdr([], stamp_ns, frame_id, clear=stale)

@@ -22,7 +22,6 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point
 from rclpy.serialization import deserialize_message
 from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
                                       ReachablePolytopeArray)
@@ -52,38 +51,6 @@ def ns_to_stamp(ns: int) -> Time:
 
 
 # ----------------------------------------------------------------------------- polytopes
-def _xyz_builder(cls):
-    """A fast constructor of ``cls(x=, y=, z=)`` (Point) from three floats.
-
-    The generated ``__init__`` and property setters cost ~0.7 µs per message; markers carry
-    hundreds of points per tick, so set the slots directly. Verified once against the regular
-    constructor (same serialized bytes); if rosidl's layout ever differs, use the constructor.
-    """
-    from rclpy.serialization import serialize_message
-
-    new = cls.__new__
-
-    def fast(x: float, y: float, z: float):
-        m = new(cls)
-        m._x, m._y, m._z, m._check_fields = x, y, z, False
-        return m
-
-    try:
-        if serialize_message(fast(0.5, -1.25, 2.0)) == serialize_message(cls(x=0.5, y=-1.25, z=2.0)):
-            return fast
-    except (AttributeError, TypeError):
-        pass
-    return lambda x, y, z: cls(x=x, y=y, z=z)
-
-
-_make_point = _xyz_builder(Point)
-
-
-def points_from_array(arr: np.ndarray) -> list[Point]:
-    """(N, 3) finite array -> geometry_msgs/Point list."""
-    return [_make_point(x, y, z) for x, y, z in np.asarray(arr, float).reshape(-1, 3).tolist()]
-
-
 def _vec_or_zero(v) -> np.ndarray:
     arr = np.zeros(3) if v is None else np.asarray(v, float).reshape(3)
     return arr if np.all(np.isfinite(arr)) else np.zeros(3)

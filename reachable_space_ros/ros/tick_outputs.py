@@ -2,16 +2,14 @@
 
 - ``end_effector(p, stamp_ns, frame_id) -> bytes``: the serialized ``reachable_space/polytope``
   message, built first so the node can publish it before the envelopes are computed (latency);
-- ``rest(result, frame_id, config)``: the ``(topic, message)`` pairs that follow it:
-  ``reachable_space/polytopes`` (serialized) and ``reachable_space/markers`` (a MarkerArray, or,
-  once, a clear when markers were switched off), as the ``publish.*`` parameters ask.
+- ``rest(result, frame_id, config)``: the ``(topic, bytes)`` pairs that follow it:
+  ``reachable_space/polytopes`` and ``reachable_space/markers`` (or, once, a clear when markers
+  were switched off), as the ``publish.*`` parameters ask.
 
-Both a publisher and a bag writer take either form (bytes are sent or written as they are).
-Topic names are relative, as the node advertises them.
+Every message is serialized CDR (ros/cdr.py), which a publisher sends and a bag writer writes as
+it is. Topic names are relative, as the node advertises them.
 """
 from __future__ import annotations
-
-from typing import Any
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import TickResult
@@ -36,9 +34,9 @@ class TickOutputs:
         return polytope_to_cdr(p, stamp_ns, frame_id)
 
     def rest(self, result: TickResult, frame_id: str, config: NodeConfig
-             ) -> list[tuple[str, Any]]:
+             ) -> list[tuple[str, bytes]]:
         stamp = result.stamp_ns
-        out: list[tuple[str, Any]] = []
+        out: list[tuple[str, bytes]] = []
         if config.publish_polytopes:
             out.append((POLYTOPES_TOPIC, polytopes_to_array_cdr(result.polytopes, stamp,
                                                                 frame_id)))
