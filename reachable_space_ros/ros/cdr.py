@@ -13,8 +13,8 @@ count followed by its elements; a struct is its members in order, without paddin
 
 API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f32s(values) / f64s(values) / string /
 u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles),
-``time(ns)`` (builtin_interfaces/Time or Duration), ``header(stamp_ns, frame_id)``; ``data()``
--> bytes.
+``time(ns)`` (builtin_interfaces/Time or Duration), ``header(stamp_ns, frame_id)``,
+``block(bytes)`` (constant members encoded once with ``encoded(write)``); ``data()`` -> bytes.
 """
 from __future__ import annotations
 
@@ -103,5 +103,19 @@ class CdrWriter:
         if len(points):
             self.f64s(points)
 
+    def block(self, data: bytes, alignment: int = 4) -> None:
+        """Pre-encoded members (from ``encoded``) whose padding depends only on the start offset
+        modulo ``alignment``: aligned here, then appended as they are."""
+        self._align(alignment)
+        self._buf += data
+
     def data(self) -> bytes:
         return bytes(self._buf)
+
+
+def encoded(write) -> bytes:
+    """The bytes ``write(w)`` appends to a fresh writer (for ``CdrWriter.block``: members made of
+    4-byte types, strings and bytes encode the same at any 4-aligned offset)."""
+    w = CdrWriter()
+    write(w)
+    return w.data()[len(_HEADER):]

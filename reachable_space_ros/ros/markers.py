@@ -35,7 +35,7 @@ from visualization_msgs.msg import Marker
 
 from reachable_space_ros.core.polytope import Polytope, Status
 
-from .cdr import CdrWriter
+from .cdr import CdrWriter, encoded
 
 MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID = 0, 1, 2, 3
 MARKER_IDS = (MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID)
@@ -76,6 +76,18 @@ _IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # position, quat
 _WHITE = (1.0, 1.0, 1.0, 1.0)
 _UNIT = np.ones(3)
 _NO_POINTS = np.zeros((0, 3))
+# the unused members around `text`, encoded once (4-byte types and strings only)
+_BEFORE_TEXT = encoded(lambda w: (
+    w.u32(0),            # colors: none (one colour per marker)
+    w.string(""),        # texture_resource
+    w.header(0, ""),     # texture (sensor_msgs/CompressedImage): header, format, data
+    w.string(""), w.u32(0),
+    w.u32(0)))           # uv_coordinates
+_AFTER_TEXT = encoded(lambda w: (
+    w.string(""),        # mesh_resource
+    w.string(""),        # mesh_file (visualization_msgs/MeshFile): filename, data
+    w.u32(0),
+    w.u8(0)))            # mesh_use_embedded_materials
 
 
 def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, action: int,
@@ -94,17 +106,9 @@ def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, actio
     w.time(0)           # lifetime 0: forever, the next result replaces it in place
     w.u8(0)             # frame_locked false
     w.xyz_seq(points)
-    w.u32(0)            # colors: none (one colour per marker)
-    w.string("")        # texture_resource
-    w.header(0, "")     # texture (sensor_msgs/CompressedImage): header, format, data
-    w.string("")
-    w.u32(0)
-    w.u32(0)            # uv_coordinates
+    w.block(_BEFORE_TEXT)
     w.string(text)
-    w.string("")        # mesh_resource
-    w.string("")        # mesh_file (visualization_msgs/MeshFile): filename, data
-    w.u32(0)
-    w.u8(0)             # mesh_use_embedded_materials
+    w.block(_AFTER_TEXT)
 
 
 def _write_delete(w: CdrWriter, ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> None:
