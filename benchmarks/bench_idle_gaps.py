@@ -52,7 +52,8 @@ def main() -> int:
     args = parser.parse_args()
     engine = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}))
     gap = args.gap_ms * 1e-3
-    cases = [("back to back (reference)", 0.0, False), (f"after {args.gap_ms:g} ms busy", gap, True),
+    cases = [("back to back (reference)", 0.0, False),
+             (f"after {args.gap_ms:g} ms busy", gap, True),
              (f"after {args.gap_ms:g} ms asleep", gap, False)]
     print(f"command: PYTHONPATH=. python benchmarks/bench_idle_gaps.py --states {args.states} "
           f"--gap-ms {args.gap_ms:g}")

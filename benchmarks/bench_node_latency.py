@@ -8,9 +8,12 @@ this process publishes sensor_msgs/JointState along a smooth trajectory at the i
 measures, per computed state, the time from `publish()` to the receipt of its polytope: the
 serialized message handed to a raw subscription, matched by its header stamp ("latency"), and
 the same plus rclpy's deserialization into message objects ("decoded": what an rclpy consumer
-that decodes every polytope sees; C++ consumers such as rviz2 decode faster). CPU use of the node process comes from /proc/<pid>/stat (utime + stime). The
-reference measured in the same run is the offline engine (app.engine, same parameters, same
-states, in this process): "ROS overhead" = node latency / offline compute time.
+that decodes every polytope sees; rviz2 and Foxglove decode in their own code). CPU use of the
+node process comes from /proc/<pid>/stat (utime + stime). The references measured in the same
+run are the offline engine (app.engine, same parameters, same states, in this process): "p99
+ratio node/offline" = node latency / offline compute time, and the bare relay (the ROS path
+alone, below): "p99 ratio node/relay" tells what the node adds to the ROS path whatever the
+host's speed at the time (the p99 of both moves with it).
 
 Scenarios and targets (issue 4):
   relay   reference: a bare rclpy relay (no computation), 100 Hz     ROS path latency
@@ -237,7 +240,7 @@ def pct(values, p) -> float:
     return float(np.percentile(values, p)) if len(values) else float("nan")
 
 
-def report(sc: Scenario, m: Measurement) -> str:
+def report(sc: Scenario, m: Measurement, relay_p99: float) -> str:
     n_out = len(m.latencies_ms)
     out_hz = n_out / m.duration if m.duration else 0.0
     gaps = np.diff(m.arrivals) * 1e3 if n_out > 1 else np.array([])
@@ -248,7 +251,7 @@ def report(sc: Scenario, m: Measurement) -> str:
             f"{m.published / m.duration:.0f} | {out_hz:.1f} | {lat50:.2f} | {lat99:.2f} | "
             f"{pct(m.decoded_ms, 50):.2f} / {pct(m.decoded_ms, 99):.2f} | "
             f"{pct(gaps, 50):.1f} / {pct(gaps, 99):.1f} | {m.cpu_percent:.0f} | "
-            f"{off50:.2f} / {off99:.2f} | {ratio:.2f} | {sc.target} |")
+            f"{off50:.2f} / {off99:.2f} | {ratio:.2f} | {lat99 / relay_p99:.2f} | {sc.target} |")
 
 
 def main() -> int:
@@ -259,18 +262,21 @@ def main() -> int:
     args = parser.parse_args()
     sys.setswitchinterval(0.0005)  # the receiving thread must not wait for the GIL
     names = [n.strip() for n in args.only.split(",") if n.strip()]
-    rows = []
+    if "relay" in names:  # the reference of the last column: measured first
+        names = ["relay"] + [n for n in names if n != "relay"]
+    results = {}
     for name in names:
-        sc = SCENARIOS[name]
         print(f"running {name} ({args.duration:g} s) ...", file=sys.stderr, flush=True)
-        rows.append(report(sc, run_scenario(sc, args.duration)))
+        results[name] = run_scenario(SCENARIOS[name], args.duration)
+    relay_p99 = pct(results["relay"].latencies_ms, 99) if "relay" in results else float("nan")
+    rows = [report(SCENARIOS[n], m, relay_p99) for n, m in results.items()]
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
           f"{args.duration:g} --only {','.join(names)}")
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print("| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
           "| decoded p50 / p99 ms | gap p50 / p99 ms | node CPU % | offline compute p50 / p99 ms "
-          "| p99 ratio node/offline | target |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| p99 ratio node/offline | p99 ratio node/relay | target |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         print(row)
     return 0
