@@ -92,7 +92,7 @@ def test_simulate_record_keeps_every_message_and_graph_metadata(procs, tmp_path)
     assert planes["offered_qos_profiles"][0]["reliability"] == "reliable"
     assert by_topic["/joint_states"]["offered_qos_profiles"][0]["durability"] == "volatile"
     # Deterministic for a seed: what was recorded is what the source generates for seed 7.
-    from reachable_space_ros.bag.sim_source import SimulatedPanda
+    from reachable_space_ros.sim.simulated_panda import SimulatedPanda
     from reachable_space_ros.bag.typestore import JOINT_STATE_TYPE, typestore
 
     store = typestore()

@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 
-from reachable_space_ros.bag.render import Layer, Scene, render, stick_points, view_box
+from reachable_space_ros.viz.render import Layer, Scene, render, stick_points, view_box
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer
 from reachable_space_ros.core.robot_model import RobotModel
 

@@ -1,6 +1,6 @@
 """Offline replay of every bundled bag: the node's computation, outputs readable by rosbags and
 mcap, nothing lost, volumes equal to the goldens of test/data/bag_replay_golden.json (written by
-`python -m reachable_space_ros.bag.goldens`), malformed input reported and never fatal."""
+`PYTHONPATH=test python -m support.goldens`), malformed input reported and never fatal."""
 from __future__ import annotations
 
 import json
@@ -14,7 +14,7 @@ import pytest
 
 from reachable_space_ros.app.joint_input import PROBLEMS
 from reachable_space_ros.bag.bagio import metadata, read_bag, topics
-from reachable_space_ros.bag.goldens import BUNDLED, GOLDEN, replay_bundled, summary_record
+from support.goldens import BUNDLED, GOLDEN, replay_bundled, summary_record
 from reachable_space_ros.bag.replay import (MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC,
                                             TF_STATIC_TOPIC, TF_TOPIC, replay)
 from reachable_space_ros.bag.typestore import (MARKER_ARRAY_TYPE, POLYTOPE_TYPE, TF_TYPE,

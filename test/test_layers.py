@@ -1,4 +1,4 @@
-"""Imports point one way: core <- app/evaluation <- ros <- bag <- cli (see docs/DESIGN.md)."""
+"""Imports point one way: core <- app/evaluation <- ros <- bag/sim <- viz <- cli (docs/DESIGN.md)."""
 from __future__ import annotations
 
 import ast
@@ -13,7 +13,9 @@ ALLOWED = {
     "evaluation": {"core", "evaluation"},
     "ros": {"core", "app", "ros"},
     "bag": {"core", "app", "ros", "bag"},
-    "cli": {"core", "app", "evaluation", "ros", "bag", "cli"},
+    "sim": {"core", "app", "ros", "sim"},
+    "viz": {"core", "app", "ros", "bag", "viz"},
+    "cli": {"core", "app", "evaluation", "ros", "bag", "sim", "viz", "cli"},
 }
 PURE_LAYERS = {"core", "app", "evaluation"}
 ROS_MODULES = ("rclpy", "rosidl", "rmw")

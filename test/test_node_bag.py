@@ -19,7 +19,7 @@ from visualization_msgs.msg import MarkerArray
 
 from reachable_space_ros.bag.bagio import read_bag
 from reachable_space_ros.ros.messages import joint_state_fields, stamp_to_ns
-from test_node_harness import (REPO, NodeProcess, RosSide, marker_problems, offline_engine,
+from support.node_harness import (REPO, NodeProcess, RosSide, marker_problems, offline_engine,
                                polytope_arrays, polytope_problems)
 
 WAIT = 20.0

@@ -21,7 +21,7 @@ from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, Rea
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.messages import joint_state_msg, stamp_to_ns
-from test_node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
+from support.node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
                                offline_engine, polytope_arrays, polytope_problems)
 
 PARAMS = {"envelope_links": ["panda_link5"], "cube.publish": True,

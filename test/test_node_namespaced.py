@@ -18,7 +18,7 @@ from visualization_msgs.msg import MarkerArray
 from reachable_space_ros.core.robot_model import panda_urdf_path
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.messages import joint_state_msg
-from test_node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
+from support.node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
                                polytope_arrays, polytope_problems)
 
 WAIT = 20.0

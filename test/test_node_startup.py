@@ -11,7 +11,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from reachable_space_ros.ros.node import _Throttle
-from test_node_harness import REPO, NodeProcess, RosSide
+from support.node_harness import REPO, NodeProcess, RosSide
 
 
 @pytest.mark.parametrize("params, words", [

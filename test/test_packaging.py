@@ -73,7 +73,7 @@ def test_package_xml_matches_imports() -> None:
     run_keys = _package_deps(("depend", "exec_depend"))
     test_keys = _package_deps(("test_depend",))
     code = _imports(sorted((REPO / "reachable_space_ros").rglob("*.py")))
-    local = {p.stem for p in (REPO / "test").rglob("*.py")}  # test helper modules
+    local = {p.stem for p in (REPO / "test").rglob("*.py")} | {"support"}  # test helper modules
     tests = _imports(sorted((REPO / "test").rglob("*.py"))) - code - local
 
     def key(module: str) -> str:

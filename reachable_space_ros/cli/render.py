@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from reachable_space_ros.bag.bagio import BagError
-    from reachable_space_ros.bag.render import RenderError, render_state, state_from_bag
+    from reachable_space_ros.viz.render import RenderError, render_state, state_from_bag
     from reachable_space_ros.core.planes import PlaneError, Planes
     from reachable_space_ros.core.robot_model import ModelError, RobotModel
 

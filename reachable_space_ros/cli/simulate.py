@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reachable_space_ros.bag.sim_source import SimSourceError, SimulatedPanda, run_over_dds
+    from reachable_space_ros.sim.simulated_panda import SimSourceError, SimulatedPanda, run_over_dds
 
     duration = _DURATIONS[args.scenario] if args.duration is None else args.duration
     if not duration > 0:

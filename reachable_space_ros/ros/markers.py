@@ -1,6 +1,6 @@
 """visualization_msgs/MarkerArray of reachable-space polytopes, valid for rviz2 and Foxglove.
 
-API (the node and bag/replay call it; bag/render uses the mesh helpers):
+API (the node and bag/replay call it; viz/render uses the mesh helpers):
 
 - ``MarkerStyle.from_config(config, role)``: colours and sizes of one role ("ee", "envelope",
   "cube") from the ``markers.*`` parameters.
@@ -14,7 +14,7 @@ API (the node and bag/replay call it; bag/render uses the mesh helpers):
 - ``marker_array_cdr(items, stamp_ns, frame_id, clear=()) -> bytes``: a serialized MarkerArray;
   ``items`` are ``(polytope, style)`` pairs; the 4 ids of each namespace in ``clear`` are
   deleted.
-- ``mesh_triangles``, ``facet_edges``: what is drawn (shared with bag/render.py).
+- ``mesh_triangles``, ``facet_edges``: what is drawn (shared with viz/render.py).
 - ``TickMarkers``: the one stateful piece, shared by the node and the offline replay: the
   MarkerArray of one engine tick (end effector, envelopes, cube) that also deletes the namespaces
   of polytopes no longer published (rviz2 keeps showing a marker until it is deleted).

@@ -1,6 +1,6 @@
 """Golden values of the offline replay of every bundled bag (test/test_bag_replay.py checks them).
 
-    python -m reachable_space_ros.bag.goldens            # rewrites test/data/bag_replay_golden.json
+    PYTHONPATH=test python -m support.goldens           # rewrites test/data/bag_replay_golden.json
 
 Each bag is replayed with test/data/bag_replay.params.yaml (+ its own params file, e.g. the
 payload); the golden keeps the message counts, the statuses, the rejected-input counts and the
@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .replay import ReplaySummary, replay
+from reachable_space_ros.bag.replay import ReplaySummary, replay
 
 REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "test" / "data" / "bag_replay_golden.json"

@@ -1,6 +1,6 @@
 """The README pictures: the paper's scenarios (Skuric, Padois, Daney 2022, Fig. 1-4) on the Panda.
 
-    python -m reachable_space_ros.bag.figures docs/img
+    python -m reachable_space_ros.viz.figures docs/img
 
 writes fig1_horizons.png, fig1_joint_limits.png, fig2_velocities.png, fig2_payloads.png,
 fig3_planes.png and fig4_link_envelopes.png. Configurations are the paper's: the initial

@@ -214,7 +214,7 @@ def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
     from reachable_space_ros.app.joint_input import read_joint_state
     from reachable_space_ros.ros.messages import joint_state_fields, planes_from_msg
 
-    from .bagio import read_bag
+    from reachable_space_ros.bag.bagio import read_bag
 
     margin = NodeConfig().joint_limit_margin
     start = None

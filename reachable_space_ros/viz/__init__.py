@@ -1,0 +1,1 @@
+"""Pictures: the robot with its polytopes as PNGs (render) and the README figures (figures)."""
