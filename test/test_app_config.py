@@ -53,6 +53,8 @@ def test_yaml_node_section_overrides_wildcard(tmp_path) -> None:
     ({"markers.mesh_color": [0.1, 0.2, 0.3, 0.0]}, "alpha"),
     ({"markers.edge_color": [2.0, 0.2, 0.3, 1.0]}, "RGBA"),
     ({"backend": "cplex"}, "backend"),
+    ({"model": "quadratic"}, "model: unknown model 'quadratic'; valid models: "),
+    ({"model": 3}, "string"),
     ({"end_effector_frame": ""}, "empty"),
     ({"robot.urdf_path": "/x.urdf", "robot.use_robot_description": True}, "exclusive"),
     ({"envelope_links": ["a", "a"]}, "duplicate"),
@@ -88,7 +90,7 @@ def test_changed_and_round_trip() -> None:
 
 
 def test_runtime_set_is_what_the_issue_requires() -> None:
-    for name in ("horizon", "tolerance", "payload.mass", "payload.com", "payload.inertia",
+    for name in ("horizon", "model", "tolerance", "payload.mass", "payload.com", "payload.inertia",
                  "planes", "rate"):
         assert name in RUNTIME_PARAMETERS
     for name in ("robot.urdf_path", "end_effector_frame", "frame_prefix", "base_frame"):

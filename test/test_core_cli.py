@@ -64,6 +64,7 @@ def test_configs_file_in_one_process(tmp_path):
     (("--plane", "0,0,0,1"), "zero normal"),
     (("--plane", "0,0,1"), "--plane needs 4 values"),
     (("--horizon", "0"), "--horizon must be"),
+    (("--model", "quadratic"), "unknown model 'quadratic'; valid models: linear"),
     (("--frame", "nope"), "frame 'nope' not in the model"),
     (("--configs", "/nonexistent.json"), "cannot read"),
     (("--urdf", "/nonexistent.urdf"), "URDF file not found"),

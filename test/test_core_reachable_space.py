@@ -9,6 +9,7 @@ from reachable_space_ros.core import (EMPTY_LIMITS, EMPTY_PLANES, OptionsError, 
                                       ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
                                       Segment, Status, StateEvaluator, cube_polytope)
 from reachable_space_ros.core.formulation import build_constraints
+from reachable_space_ros.core.reachable_space import KNOWN_MODELS, MODELS
 
 Q_HOME = np.array([0, 0, 0, -np.pi / 2, 0, 3 * np.pi / 5, 0])
 STATES = [
@@ -218,6 +219,13 @@ def test_options_validation():
         ReachableSpaceOptions(backend="cplex")
     with pytest.raises(OptionsError, match="zero normal"):
         ReachableSpaceOptions(planes=[[0, 0, 0, 1]])
+    valid = ", ".join(KNOWN_MODELS)
+    with pytest.raises(OptionsError, match=f"unknown model 'quadratic'; valid models: {valid}"):
+        ReachableSpaceOptions(model="quadratic")
+    for planned in set(MODELS) - set(KNOWN_MODELS):
+        with pytest.raises(OptionsError, match=f"not implemented yet; valid models: {valid}"):
+            ReachableSpaceOptions(model=planned)
+    assert ReachableSpaceOptions().model == "linear"
 
 
 def test_deterministic(panda):

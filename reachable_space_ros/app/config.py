@@ -27,7 +27,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from reachable_space_ros.core.planes import PlaneError, Planes
-from reachable_space_ros.core.reachable_space import KNOWN_BACKENDS
+from reachable_space_ros.core.reachable_space import (KNOWN_BACKENDS, KNOWN_MODELS, MODELS,
+                                                      OptionsError, check_model)
 from reachable_space_ros.core.robot_model import Payload
 
 
@@ -91,6 +92,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("horizon", 0.15, DOUBLE,
               "Horizon t_h [s] over which a constant torque is held (eq. 4-7). The linear model is "
               "accurate up to about 0.25 s.", range=(0.001, 2.0), runtime=True),
+    ParamSpec("model", "linear", STRING,
+              "Reachable-space model (docs/CORE.md, Models), one of: "
+              + "; ".join(f"'{k}': {MODELS[k]}" for k in KNOWN_MODELS) + ".", runtime=True),
     ParamSpec("tolerance", 1e-3, DOUBLE,
               "ICHM accuracy delta [m]: stop when every facet is within this of the true polytope.",
               range=(1e-6, 0.1), runtime=True),
@@ -259,6 +263,7 @@ class NodeConfig:
     arm_envelope: bool = False
     arm_geometry: str = "boxes"
     horizon: float = 0.15
+    model: str = "linear"
     tolerance: float = 1e-3
     backend: str = "native"
     time_limit: float = 0.25
@@ -383,6 +388,10 @@ class NodeConfig:
         if self.backend not in KNOWN_BACKENDS:
             raise ConfigError(f"backend: {self.backend!r} is not one of "
                               f"{', '.join(KNOWN_BACKENDS)}")
+        try:
+            check_model(self.model)
+        except OptionsError as exc:
+            raise ConfigError(f"model: {exc}") from exc
         if self.arm_geometry not in ("boxes", "segments"):
             raise ConfigError(f"arm_geometry: {self.arm_geometry!r} is not 'boxes' or 'segments'")
         if len(set(self.envelope_links)) != len(self.envelope_links):

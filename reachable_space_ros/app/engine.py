@@ -15,7 +15,7 @@ and ``update``):
 - ``engine.process(names, position, velocity, stamp_ns) -> TickResult | None``: read + compute.
 - ``engine.set_environment_planes(planes | None)``: the latest EnvironmentPlanes (replaces the
   previous set); combined with the static ``planes`` parameter (eq. 8-10).
-- ``engine.update(new_config)``: applies the run-time parameters (horizon, tolerance, time limit,
+- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time limit,
   payload, planes, limit margin, cube limits); raises ``EngineError`` if a read-only one changed.
 
 ``envelope_links`` entries: ``"link"`` is the envelope of that link's collision boxes (eq. 12-13;
@@ -192,7 +192,7 @@ class ReachableSpaceEngine:
         try:
             options = ReachableSpaceOptions(
                 horizon=config.horizon, tolerance=config.tolerance, backend=config.backend,
-                planes=None, time_limit=config.time_limit or None)
+                planes=None, time_limit=config.time_limit or None, model=config.model)
             cube_limits = CartesianLimits(v_max=config.cube_max_velocity,
                                           a_max=config.cube_max_acceleration)
         except (OptionsError, ValueError) as exc:

@@ -4,6 +4,7 @@ Examples::
 
     reachable-space polytope --q 0,0,0,-1.57,0,1.88,0 --horizon 0.15
     reachable-space polytope --plane 0,0,-1,-0.5 --json
+    reachable-space polytope --model outer --horizon 0.5     # guaranteed outer bound
     reachable-space polytope --configs states.json --json     # [{"q": [...], "dq": [...]}, ...]
 """
 from __future__ import annotations
@@ -16,6 +17,7 @@ import sys
 import numpy as np
 
 from reachable_space_ros.cli.errors import CliError
+from reachable_space_ros.core.reachable_space import KNOWN_MODELS
 
 HELP = "compute the reachable-space polytope of a robot state and print it"
 
@@ -24,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--q", help="joint positions, comma separated (default: mid-range)")
     parser.add_argument("--dq", help="joint velocities, comma separated (default: zeros)")
     parser.add_argument("--horizon", type=float, default=0.15, help="horizon t_h in s (0.15)")
+    parser.add_argument("--model", default="linear",
+                        help="reachable-space model: " + ", ".join(KNOWN_MODELS)
+                        + " (linear: the paper's; outer: a guaranteed outer bound)")
     parser.add_argument("--tolerance", type=float, default=1e-3,
                         help="ICHM tolerance delta in m (0.001)")
     parser.add_argument("--frame", help="frame whose reachable space is computed (default: tip)")
@@ -100,7 +105,8 @@ def _build(args):
         if args.plane:
             planes = Planes.from_rows([_floats(p, "--plane", 4) for p in args.plane])
         options = ReachableSpaceOptions(horizon=args.horizon, tolerance=args.tolerance,
-                                        backend=args.backend, planes=planes, warm_start=False)
+                                        backend=args.backend, planes=planes, warm_start=False,
+                                        model=args.model)
     except (ModelError, OptionsError, PlaneError) as exc:
         raise CliError(str(exc)) from None
     frame = args.frame or robot.tip_frame

@@ -31,11 +31,25 @@ __all__ = [
     "EMPTY_PLANES",
     "EMPTY_LIMITS",
     "KNOWN_BACKENDS",
+    "MODELS",
+    "KNOWN_MODELS",
 ]
 
 _LOG = logging.getLogger(__name__)
 
 KNOWN_BACKENDS = ("native", "highs", "glpk", "osqp", "scipy")
+#: Every model of the reachable space (the ``model`` option, the CLI's ``--model``, the node's
+#: ``model`` parameter): name -> what its polytope is. The one source of the list.
+MODELS: dict[str, str] = {
+    "linear": "the paper's linearised dynamics (eq. 7-10): an approximation, accurate up to "
+              "about t_h = 0.25 s",
+    "nonlinear": "every vertex reached by its own admissible constant torque under the nonlinear "
+                 "dynamics (an inner set)",
+    "outer": "a guaranteed outer bound of every position reachable under any torque profile "
+             "within the limits (for separation distances)",
+}
+#: The models this version computes (the others of MODELS are planned: an OptionsError says so).
+KNOWN_MODELS: tuple[str, ...] = ("linear",)
 #: The two reasons an EMPTY polytope can have (the start of status_message).
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
@@ -43,6 +57,16 @@ EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
 
 class OptionsError(ValueError):
     """ReachableSpaceOptions has an invalid value."""
+
+
+def check_model(model: object) -> str:
+    """``model`` if it is one of KNOWN_MODELS, else OptionsError naming the valid ones."""
+    valid = ", ".join(KNOWN_MODELS)
+    if model in KNOWN_MODELS:
+        return str(model)
+    if model in MODELS:
+        raise OptionsError(f"model {model!r} is not implemented yet; valid models: {valid}")
+    raise OptionsError(f"unknown model {model!r}; valid models: {valid}")
 
 
 @dataclass(frozen=True)
@@ -59,6 +83,7 @@ class ReachableSpaceOptions:
     reported as hausdorff_bound; see ichm.iterative_convex_hull). Off by default: the facet
     certificate (max_gap) costs less, and its Hausdorff error stays below sqrt(3)·tolerance at
     sharp corners.
+    model: which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
     """
 
     horizon: float = 0.15
@@ -70,6 +95,7 @@ class ReachableSpaceOptions:
     time_limit: float | None = 1.0
     warm_start: bool = True
     certify_hausdorff: bool = False
+    model: str = "linear"
 
     def __post_init__(self) -> None:
         for name in ("horizon", "tolerance"):
@@ -80,6 +106,7 @@ class ReachableSpaceOptions:
             object.__setattr__(self, name, float(value))
         if self.backend not in KNOWN_BACKENDS:
             raise OptionsError(f"unknown backend {self.backend!r}; known: {KNOWN_BACKENDS}")
+        check_model(self.model)
         if int(self.max_iterations) < 1 or int(self.max_lps) < 1:
             raise OptionsError("max_iterations and max_lps must be >= 1")
         if self.time_limit is not None and not (self.time_limit > 0):
@@ -251,6 +278,11 @@ class ReachableSpaceComputer:
 
     def _solve(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
                opts: ReachableSpaceOptions, t0: float) -> Polytope:
+        """The polytope of the points of `spec` at the evaluated state, by ``opts.model``."""
+        return getattr(self, _MODEL_SOLVERS[opts.model])(kind, label, dyn, spec, opts, t0)
+
+    def _solve_linear(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
+                      opts: ReachableSpaceOptions, t0: float) -> Polytope:
         x = x_free = None
         try:
             ps = self.evaluator.points(spec.frames, spec.offsets)
@@ -389,6 +421,11 @@ class ReachableSpaceComputer:
             torques=torques, current_position=np.asarray(x, float),
             free_position=np.asarray(x_free, float), converged=result.converged,
             backend=backend, hausdorff_bound=result.hausdorff_bound)
+
+
+#: model -> the ReachableSpaceComputer method computing it (one per name of KNOWN_MODELS).
+_MODEL_SOLVERS: dict[str, str] = {"linear": "_solve_linear"}
+assert set(_MODEL_SOLVERS) == set(KNOWN_MODELS) <= set(MODELS)
 
 
 class _Sources:
