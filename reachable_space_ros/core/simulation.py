@@ -74,6 +74,7 @@ class TorqueSimulator:
         self._dq_lo, self._dq_hi = np.asarray(lim.dq_min, float), np.asarray(lim.dq_max, float)
         self._tau_lo, self._tau_hi = np.asarray(lim.tau_min, float), np.asarray(lim.tau_max, float)
         self._frame_ids: dict[str, int] = {}
+        self._rollouts: dict = {}  # frame -> core.rollout.Rollout, built on first use
 
     # ------------------------------------------------------------------ helpers
     def _state(self, name: str, value, batch: Optional[int] = None) -> np.ndarray:
@@ -106,7 +107,15 @@ class TorqueSimulator:
         if q.ndim == 1 and dq.ndim == 1 and tau.ndim == 1:
             return np.array(pin.aba(self._model, self._data, q, dq, tau), dtype=float)
         rows = max(a.shape[0] for a in (q, dq, tau) if a.ndim == 2)
-        Q, V, T = (np.asfortranarray(np.broadcast_to(a, (rows, self.n)).T) for a in (q, dq, tau))
+        return self.aba_rows(*(np.broadcast_to(a, (rows, self.n)) for a in (q, dq, tau)))
+
+    def aba_rows(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``acceleration`` of (B, n) float arrays, without validation (the rollout loop's
+        path): one ``pin.abaInParallel`` call (one ``pin.aba`` for B = 1)."""
+        if q.shape[0] == 1:
+            return np.array(pin.aba(self._model, self._data, q[0], dq[0], tau[0]),
+                            dtype=float)[None, :]
+        Q, V, T = (np.asfortranarray(a.T) for a in (q, dq, tau))
         if self._pool is None:
             self._pool = pin.ModelPool(self._model, 1)
         return np.asarray(pin.abaInParallel(1, self._pool, Q, V, T), dtype=float).T
@@ -120,10 +129,21 @@ class TorqueSimulator:
         q = self._state("q", q)
         dq = self._state("dq", dq)
         tau = self._state("tau", tau)
-        clamp = self.limit_mode == "clamp"
-        if clamp:
+        if self.limit_mode == "clamp":
             tau = np.clip(tau, self._tau_lo, self._tau_hi)
-        ddq = self.acceleration(q, dq, tau)
+        q_next, dq_next = self.integrate(q, dq, self.acceleration(q, dq, tau))
+        if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(dq_next))):
+            raise SimulationError("the simulated dynamics diverged (non-finite state)")
+        return q_next, dq_next
+
+    def integrate(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 18 from the acceleration ddq (already computed for the applied torque), with the
+        configured limit handling (module docstring); no validation, no finiteness check.
+
+        The single integration step of the package (``core.rollout`` uses it too).
+        """
+        clamp = self.limit_mode == "clamp"
         dq_next = dq + ddq * self.dt
         if clamp:
             dq_next = np.clip(dq_next, self._dq_lo, self._dq_hi)
@@ -134,8 +154,6 @@ class TorqueSimulator:
             q_next = np.where(above, self._q_hi, np.where(below, self._q_lo, q_next))
             dq_next = np.where(above, np.minimum(dq_next, 0.0), dq_next)
             dq_next = np.where(below, np.maximum(dq_next, 0.0), dq_next)
-        if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(dq_next))):
-            raise SimulationError("the simulated dynamics diverged (non-finite state)")
         return q_next, dq_next
 
     # ------------------------------------------------------------------ kinematics
@@ -158,21 +176,19 @@ class TorqueSimulator:
         Returns the frame positions at every step, shape (B, N + 1, 3) with N = horizon / dt;
         index 0 is the start position (identical for all rows).
         """
-        q0 = self._state("q0", q0)
-        dq0 = self._state("dq0", dq0)
-        if q0.ndim != 1 or dq0.ndim != 1:
-            raise SimulationError("q0 and dq0 must be single states of shape (n,)")
+        from .rollout import Rollout  # the one rollout loop (core/rollout.py builds on this class)
+
         taus = np.atleast_2d(self._state("taus", taus))
-        steps = steps_for(horizon, self.dt)
-        rows = taus.shape[0]
-        out = np.empty((rows, steps + 1, 3))
-        out[:, 0] = self.positions(q0, frame)
-        q = np.tile(q0, (rows, 1))
-        dq = np.tile(dq0, (rows, 1))
-        for k in range(1, steps + 1):
-            q, dq = self.step(q, dq, taus)
-            out[:, k] = self.positions(q, frame)
-        return out
+        key = self.robot.tip_frame if frame is None else frame
+        self.frame_id(key)
+        engine = self._rollouts.get(key)
+        if engine is None:
+            engine = self._rollouts[key] = Rollout(self.robot, self.dt, key)
+        semantics = "clamp" if self.limit_mode == "clamp" else "admissible"  # "none": eq. 18 as is
+        traj = engine.simulate(q0, dq0, taus, horizon, semantics)
+        if traj.diverged.any():
+            raise SimulationError("the simulated dynamics diverged (non-finite state)")
+        return traj.x
 
     def rollout(self, q0, dq0, tau, horizon: float, frame: Optional[str] = None) -> np.ndarray:
         """Simulate one held torque (n,) from (q0, dq0); positions (N + 1, 3), start included."""
