@@ -157,3 +157,14 @@ def test_marker_array_equals_rclpy_and_keeps_the_marker_rules() -> None:
     assert by_key[("box/panda_link5", 3)].action == Marker.DELETE       # volume text off
     empty = deserialize_message(marker_array_cdr([], 0, "b"), MarkerArray)
     assert empty.markers == []
+
+
+def test_marker_style_defaults_are_the_node_parameters() -> None:
+    """MarkerStyle's defaults come from the parameter table, and from_config maps each field."""
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.ros.markers import MarkerStyle
+
+    assert MarkerStyle.from_config(NodeConfig(), "ee") == MarkerStyle()
+    red = NodeConfig(markers_mesh_color=(1.0, 0.0, 0.0, 1.0), markers_edge_width=0.01)
+    assert MarkerStyle.from_config(red, "ee") == MarkerStyle(mesh_color=(1.0, 0.0, 0.0, 1.0),
+                                                             edge_width=0.01)

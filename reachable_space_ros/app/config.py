@@ -5,7 +5,8 @@ API (pure Python, no rclpy; used by the node and by the offline replay tool):
 - ``PARAMETERS``: tuple of ``ParamSpec`` (ROS name, default, kind, description, range, runtime).
   The node declares exactly these (``ros/node.py`` turns them into ParameterDescriptors).
 - ``NodeConfig``: frozen dataclass, one field per parameter (dots in the ROS name become ``_``:
-  ``payload.mass`` -> ``payload_mass``). Construct with ``NodeConfig()`` (defaults),
+  ``payload.mass`` -> ``payload_mass``), made from ``PARAMETERS``: adding a parameter is one
+  ``ParamSpec`` line there (its field, default, ROS descriptor and docs/NODE.md row follow). Construct with ``NodeConfig()`` (defaults),
   ``NodeConfig.from_params({"horizon": 0.1, ...})`` (ROS names), ``NodeConfig.from_yaml(path)``
   (a ROS 2 params file such as ``config/panda.yaml``), or ``config.with_params({...})`` for a
   run-time change. All of them validate and raise ``ConfigError`` with the reason.
@@ -20,19 +21,20 @@ from __future__ import annotations
 
 import array
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
+from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.reachable_space import (KNOWN_BACKENDS, KNOWN_MODELS, MODELS,
                                                       OptionsError, check_model)
 from reachable_space_ros.core.robot_model import Payload
 
 
-class ConfigError(ValueError):
+class ConfigError(ReachableSpaceError, ValueError):
     """A parameter value that the node cannot use; the message names the parameter and why."""
 
 
@@ -99,7 +101,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "ICHM accuracy delta [m]: stop when every facet is within this of the true polytope.",
               range=(1e-6, 0.1), runtime=True),
     ParamSpec("backend", "native", STRING,
-              "LP backend of the ICHM support queries: native, highs, glpk, osqp or scipy."),
+              f"LP backend of the ICHM support queries: {', '.join(KNOWN_BACKENDS[:-1])} or "
+              f"{KNOWN_BACKENDS[-1]}."),
     ParamSpec("time_limit", 0.25, DOUBLE,
               "Wall-time budget of one polytope [s]; ICHM then stops early and reports the "
               "uncertified gap in max_gap and status_message. 0: no limit.", range=(0.0, 10.0),
@@ -247,52 +250,17 @@ def planes_from_flat(flat: tuple[float, ...], what: str = "planes") -> Planes | 
 
 
 def _defaults() -> dict[str, Any]:
-    return {s.field_name: _coerce(s, s.default) for s in PARAMETERS}
+    return {s.field_name: default(s.name) for s in PARAMETERS}
 
 
-@dataclass(frozen=True)
-class NodeConfig:
-    """All node parameters (see ``PARAMETERS`` for units, ranges and meaning)."""
+def default(name: str) -> Any:
+    """The validated default of parameter ``name`` (ROS name), as NodeConfig holds it."""
+    spec = SPECS[name]
+    return _coerce(spec, spec.default)
 
-    robot_urdf_path: str = ""
-    robot_use_robot_description: bool = False
-    robot_locked_joints: tuple[str, ...] = ()
-    base_frame: str = ""
-    end_effector_frame: str = "panda_hand_tcp"
-    envelope_links: tuple[str, ...] = ()
-    arm_envelope: bool = False
-    arm_geometry: str = "boxes"
-    horizon: float = 0.15
-    model: str = "linear"
-    tolerance: float = 1e-3
-    backend: str = "native"
-    time_limit: float = 0.25
-    rate: float = 0.0
-    joint_limit_margin: float = 0.02
-    payload_mass: float = 0.0
-    payload_com: tuple[float, ...] = (0.0, 0.0, 0.0)
-    payload_inertia: tuple[float, ...] = (0.0,) * 6
-    planes: tuple[float, ...] = ()
-    cube_publish: bool = False
-    cube_max_velocity: float = 1.7
-    cube_max_acceleration: float = 13.0
-    markers_mesh_color: tuple[float, ...] = (0.1, 0.5, 1.0, 0.35)
-    markers_envelope_color: tuple[float, ...] = (1.0, 0.55, 0.1, 0.25)
-    markers_edge_color: tuple[float, ...] = (0.05, 0.15, 0.45, 0.9)
-    markers_cube_color: tuple[float, ...] = (0.9, 0.2, 0.2, 0.15)
-    markers_text_color: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
-    markers_edge_width: float = 0.002
-    markers_show_vertices: bool = False
-    markers_vertex_size: float = 0.006
-    markers_show_volume: bool = True
-    markers_text_size: float = 0.025
-    frame_prefix: str = ""
-    publish_polytope: bool = True
-    publish_polytopes: bool = True
-    publish_markers: bool = True
-    publish_diagnostics: bool = True
-    diagnostics_period: float = 1.0
-    warning_throttle: float = 5.0
+
+class _NodeConfigMethods:
+    """The behaviour of NodeConfig; its fields come from PARAMETERS (below the class)."""
 
     def __post_init__(self) -> None:
         # Every construction path validates: coerce each field through its spec, then cross-check.
@@ -398,14 +366,22 @@ class NodeConfig:
             raise ConfigError(f"envelope_links: duplicate names in {list(self.envelope_links)}")
 
 
-def _check_fields_match_specs() -> None:
-    """The dataclass and the spec table must list the same parameters with the same defaults."""
-    names = [f.name for f in fields(NodeConfig)]
-    assert names == [s.field_name for s in PARAMETERS], "NodeConfig fields != PARAMETERS"
-    assert NodeConfig().to_fields() == _defaults(), "NodeConfig defaults != PARAMETERS defaults"
+_FIELD_TYPES: dict[str, Any] = {BOOL: bool, INTEGER: int, DOUBLE: float, STRING: str,
+                               DOUBLE_ARRAY: tuple[float, ...], STRING_ARRAY: tuple[str, ...]}
+_NODE_CONFIG_DOC = """All node parameters, one field per ParamSpec of ``PARAMETERS`` (see there for units,
+ranges and meaning); every construction validates (``ConfigError``)."""
 
-
-_check_fields_match_specs()
+if TYPE_CHECKING:
+    class NodeConfig(_NodeConfigMethods):  # the fields, for type checkers
+        def __init__(self, **fields: Any) -> None: ...
+        def __getattr__(self, name: str) -> Any: ...
+else:
+    NodeConfig = make_dataclass(
+        "NodeConfig",
+        [(s.field_name, _FIELD_TYPES[s.kind], field(default=default(s.name)))
+         for s in PARAMETERS],
+        bases=(_NodeConfigMethods,), frozen=True, namespace={"__doc__": _NODE_CONFIG_DOC})
+    NodeConfig.__module__ = __name__
 
 
 def _read_params_file(path: Path, node_name: str) -> dict[str, Any]:
@@ -467,6 +443,6 @@ def parameter_table_markdown() -> str:
     return "\n".join(rows)
 
 
-__all__ = ["BOOL", "ConfigError", "DOUBLE", "DOUBLE_ARRAY", "NodeConfig", "PARAMETERS",
+__all__ = ["BOOL", "ConfigError", "DOUBLE", "DOUBLE_ARRAY", "NodeConfig", "PARAMETERS", "default",
            "ParamSpec", "RUNTIME_PARAMETERS", "SPECS", "STRING", "STRING_ARRAY", "inertia_matrix",
            "planes_from_flat", "parameter_table_markdown"]

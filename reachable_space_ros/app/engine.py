@@ -41,6 +41,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from reachable_space_ros.core.cube import CartesianLimits
+from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.link_envelope import LinkSpec, Segment
 from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
@@ -52,7 +53,7 @@ from .config import RUNTIME_PARAMETERS, ConfigError, NodeConfig
 from .joint_input import STAMP_BACKWARDS, JointReading, StampMonitor, read_joint_state
 
 
-class EngineError(ValueError):
+class EngineError(ReachableSpaceError, ValueError):
     """The configuration does not fit the robot model (unknown frame, read-only change, ...)."""
 
 

@@ -30,6 +30,8 @@ from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter
 from ruamel.yaml import YAML
 
+from reachable_space_ros.core.errors import ReachableSpaceError
+
 from .typestore import type_info
 
 ROS_DISTRO = "jazzy"
@@ -39,7 +41,7 @@ LATCHED_PLAYBACK_DEPTH = 10  # transient local: a late joiner gets the last few 
 INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE as rclpy reports it
 
 
-class BagError(RuntimeError):
+class BagError(ReachableSpaceError, RuntimeError):
     """A bag cannot be opened, read or written (path, format, unknown type)."""
 
 

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence, TextIO
 
+from reachable_space_ros.core.errors import ReachableSpaceError
+
 from .bagio import BagError, BagWriter, message_class, qos_from_rclpy
-from .typestore import TypestoreError
 
 RECORD_DEPTH = 1000  # keep-last depth of the recording subscriptions: a 10 s burst at 100 Hz
 GRAPH_POLL_S = 0.1
@@ -90,7 +91,7 @@ class Recorder:
             cls = message_class(msgtype)
             conn = self.writer.add_topic(topic, msgtype, [qos_from_rclpy(i.qos_profile) for i in infos],
                                          rihs01=rihs01 if rihs01.startswith("RIHS01_") else None)
-        except (BagError, TypestoreError) as exc:
+        except ReachableSpaceError as exc:  # BagError, TypestoreError
             self._failed.add(topic)
             self.errors.append(f"{topic}: {exc}")
             self.log(f"not recording {topic}: {exc}")

@@ -17,6 +17,8 @@ from pathlib import Path
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from reachable_space_ros.core.errors import ReachableSpaceError
+
 MSGS_PACKAGE = "reachable_space_msgs"
 POLYTOPE_TYPE = f"{MSGS_PACKAGE}/msg/ReachablePolytope"
 POLYTOPE_ARRAY_TYPE = f"{MSGS_PACKAGE}/msg/ReachablePolytopeArray"
@@ -26,7 +28,7 @@ TF_TYPE = "tf2_msgs/msg/TFMessage"
 MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 
 
-class TypestoreError(RuntimeError):
+class TypestoreError(ReachableSpaceError, RuntimeError):
     """The message package's installed interface files cannot be found or parsed."""
 
 

@@ -19,6 +19,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from reachable_space_ros.core.errors import ReachableSpaceError
+
 HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live line, "
         "record everything it publishes to MCAP")
 
@@ -52,7 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after this many seconds even if the bag goes on")
 
 
-class DemoError(RuntimeError):
+class DemoError(ReachableSpaceError, RuntimeError):
     """A part of the demo (node, recorder, player) failed; reported as one line, exit 1."""
 
 

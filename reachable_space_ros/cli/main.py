@@ -11,6 +11,8 @@ import importlib
 import sys
 from typing import Sequence
 
+from reachable_space_ros.core.errors import ReachableSpaceError
+
 from .errors import CliError  # noqa: F401  (re-exported for the subcommands)
 
 # subcommand -> module in reachable_space_ros.cli
@@ -56,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except CliError as exc:
+    except ReachableSpaceError as exc:  # CliError, or any error of ours a subcommand let through
         print(f"reachable-space {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

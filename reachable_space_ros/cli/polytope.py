@@ -89,9 +89,8 @@ def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.nd
 
 
 def _build(args):
-    from reachable_space_ros.core import (ModelError, OptionsError, Payload, Planes, PlaneError,
-                                          ReachableSpaceComputer, ReachableSpaceOptions,
-                                          RobotModel)
+    from reachable_space_ros.core import (Payload, Planes, ReachableSpaceComputer,
+                                          ReachableSpaceError, ReachableSpaceOptions, RobotModel)
     try:
         payload = None
         if args.payload_mass or args.payload_com:
@@ -107,7 +106,7 @@ def _build(args):
         options = ReachableSpaceOptions(horizon=args.horizon, tolerance=args.tolerance,
                                         backend=args.backend, planes=planes, warm_start=False,
                                         model=args.model)
-    except (ModelError, OptionsError, PlaneError) as exc:
+    except ReachableSpaceError as exc:
         raise CliError(str(exc)) from None
     frame = args.frame or robot.tip_frame
     if frame not in robot.frame_names():

@@ -34,10 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reachable_space_ros.bag.bagio import BagError
-    from reachable_space_ros.viz.render import RenderError, render_state, state_from_bag
-    from reachable_space_ros.core.planes import PlaneError, Planes
-    from reachable_space_ros.core.robot_model import ModelError, RobotModel
+    from reachable_space_ros.core.errors import ReachableSpaceError
+    from reachable_space_ros.core.planes import Planes
+    from reachable_space_ros.core.robot_model import RobotModel
+    from reachable_space_ros.viz.render import render_state, state_from_bag
 
     if any(not h > 0 for h in args.horizon):
         raise CliError("--horizon values must be > 0")
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         path, polytopes = render_state(robot, q, dq, args.output, horizons=args.horizon,
                                        masses=args.payload_mass, planes=planes, links=args.links,
                                        whole_robot=args.whole_robot, title=title)
-    except (BagError, RenderError, PlaneError, ModelError) as exc:
+    except ReachableSpaceError as exc:
         raise CliError(str(exc)) from exc
     for label, p in polytopes:
         print(f"{label}: {p.status.name} volume {p.volume * 1e3:.3f} dm^3, {len(p.vertices)} vertices"

@@ -25,11 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reachable_space_ros.app.config import ConfigError
-    from reachable_space_ros.app.engine import EngineError
-    from reachable_space_ros.bag.bagio import BagError
     from reachable_space_ros.bag.replay import replay
-    from reachable_space_ros.core.robot_model import ModelError
+    from reachable_space_ros.core.errors import ReachableSpaceError
 
     for path in args.params:
         if not Path(path).is_file():
@@ -39,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         summary = replay(args.input, args.output, args.params, args.joint_states_topic,
                          args.planes_topic, progress=None if args.quiet else sys.stderr)
-    except (BagError, ConfigError, EngineError, ModelError) as exc:
+    except ReachableSpaceError as exc:
         raise CliError(str(exc)) from exc
     for line in summary.reports[: args.reports]:
         print(f"  {line}", file=sys.stderr)

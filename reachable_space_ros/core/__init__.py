@@ -6,6 +6,7 @@ Pure numpy/scipy/pinocchio (never rclpy). Typical use::
     poly = ReachableSpaceComputer(RobotModel.panda()).compute(q, dq)
 """
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
+from .errors import ReachableSpaceError
 from .hull import HullError, HullGeometry, convex_hull
 from .ichm import IchmResult, iterative_convex_hull
 from .link_envelope import LinkSpec, Segment, arm_links
@@ -23,6 +24,7 @@ from .state_terms import DynamicsTerms, PointTerms, StateError, StateEvaluator, 
 
 __all__ = [
     "CartesianLimits", "FRANKA_PANDA_CARTESIAN", "cube_polytope",
+    "ReachableSpaceError",
     "HullError", "HullGeometry", "convex_hull",
     "IchmResult", "iterative_convex_hull",
     "LinkSpec", "Segment", "arm_links",

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from .errors import ReachableSpaceError
+
 try:  # scipy's qhull binding without the ConvexHull wrapper (~45 % cheaper per call)
     from scipy.spatial._qhull import _Qhull
 except ImportError:  # pragma: no cover - other scipy layouts: the public class is used
@@ -29,7 +31,7 @@ except ImportError:  # pragma: no cover - other scipy layouts: the public class 
 __all__ = ["HullError", "HullGeometry", "FacetSet", "convex_hull", "hull_facets"]
 
 
-class HullError(ValueError):
+class HullError(ReachableSpaceError, ValueError):
     """The input cannot be hulled (no points, NaN)."""
 
 

@@ -42,7 +42,10 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
+from .errors import ReachableSpaceError
+
 __all__ = [
+    "BACKENDS",
     "FEASIBILITY_TOLERANCE",
     "LpData",
     "LpError",
@@ -70,7 +73,7 @@ class LpStatus(IntEnum):
     ERROR = 5
 
 
-class LpError(RuntimeError):
+class LpError(ReachableSpaceError, RuntimeError):
     """An LP could not be solved to optimality (status says why)."""
 
     def __init__(self, message: str, status: LpStatus = LpStatus.ERROR,
@@ -621,6 +624,8 @@ _BACKENDS: dict[str, Callable[[LpData], SupportSolver]] = {
     "osqp": OsqpSolver,
     "scipy": ScipySolver,
 }
+#: Every backend name, ``native`` first (the one list: options, the node parameter, the CLIs).
+BACKENDS: tuple[str, ...] = tuple(_BACKENDS)
 _REQUIRES: dict[str, str] = {
     "native": "reachable_space_ros.core._simplex",
     "highs": "highspy",

@@ -17,12 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ReachableSpaceError
+
 __all__ = ["PlaneError", "Planes", "PrunedPlanes", "prune_planes"]
 
 _MIN_NORMAL = 1e-12
 
 
-class PlaneError(ValueError):
+class PlaneError(ReachableSpaceError, ValueError):
     """A plane is malformed (wrong shape, NaN/inf, zero normal)."""
 
 

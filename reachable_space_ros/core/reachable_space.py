@@ -16,6 +16,7 @@ import numpy as np
 
 from . import lp_backends
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
+from .errors import ReachableSpaceError
 from .formulation import YConstraints, build_constraints, plane_rows
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
@@ -37,7 +38,7 @@ __all__ = [
 
 _LOG = logging.getLogger(__name__)
 
-KNOWN_BACKENDS = ("native", "highs", "glpk", "osqp", "scipy")
+KNOWN_BACKENDS = lp_backends.BACKENDS  # the registry of core/lp_backends.py
 #: Every model of the reachable space (the ``model`` option, the CLI's ``--model``, the node's
 #: ``model`` parameter): name -> what its polytope is. The one source of the list.
 MODELS: dict[str, str] = {
@@ -55,7 +56,7 @@ EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
 
 
-class OptionsError(ValueError):
+class OptionsError(ReachableSpaceError, ValueError):
     """ReachableSpaceOptions has an invalid value."""
 
 

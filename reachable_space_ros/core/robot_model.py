@@ -16,6 +16,8 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
+from .errors import ReachableSpaceError
+
 __all__ = [
     "ModelError",
     "Payload",
@@ -30,7 +32,7 @@ PANDA_TIP_FRAME = "panda_hand_tcp"
 _PANDA_RELATIVE = "example-robot-data/robots/panda_description/urdf/panda.urdf"
 
 
-class ModelError(ValueError):
+class ModelError(ReachableSpaceError, ValueError):
     """The robot description, the joint selection, the limits or the payload are unusable."""
 
 

@@ -31,12 +31,14 @@ from typing import Literal, Optional, Sequence
 import numpy as np
 import pinocchio as pin
 
+from .errors import ReachableSpaceError
+
 DEFAULT_DT = 0.005  # [s] the paper's simulation sample time (section 4)
 LimitMode = Literal["clamp", "none"]
 LIMIT_MODES: tuple[str, ...] = ("clamp", "none")
 
 
-class SimulationError(ValueError):
+class SimulationError(ReachableSpaceError, ValueError):
     """Bad simulation input (shape, non-finite value, horizon) or diverging dynamics."""
 
 

@@ -15,12 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .errors import ReachableSpaceError
 from .robot_model import ModelError, RobotModel
 
 __all__ = ["DynamicsTerms", "PointTerms", "PointSet", "StateEvaluator", "StateError", "x_star"]
 
 
-class StateError(ValueError):
+class StateError(ReachableSpaceError, ValueError):
     """q or dq have the wrong size or are not finite."""
 
 

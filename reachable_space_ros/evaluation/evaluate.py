@@ -31,6 +31,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from reachable_space_ros.core.cube import FRANKA_PANDA_CARTESIAN, CartesianLimits
+from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
@@ -43,7 +44,7 @@ PAPER_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 PAPER_PLANE_COUNTS: tuple[int, ...] = (0, 10, 100, 500, 1000)
 
 
-class EvaluationError(ValueError):
+class EvaluationError(ReachableSpaceError, ValueError):
     """Invalid evaluation settings."""
 
 

@@ -18,10 +18,11 @@ from typing import Optional
 
 import numpy as np
 
+from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.hull import convex_hull
 
 
-class MetricsError(ValueError):
+class MetricsError(ReachableSpaceError, ValueError):
     """Bad metric input (shapes, non-finite points)."""
 
 

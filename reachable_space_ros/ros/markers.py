@@ -33,6 +33,7 @@ from typing import Sequence
 import numpy as np
 from visualization_msgs.msg import Marker
 
+from reachable_space_ros.app.config import default
 from reachable_space_ros.core.polytope import Polytope, Status
 
 from .cdr import CdrWriter, encoded
@@ -45,14 +46,15 @@ MARKER_IDS = (MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID)
 class MarkerStyle:
     """Colours (RGBA) and sizes [m] of one polytope's markers."""
 
-    mesh_color: tuple[float, float, float, float] = (0.1, 0.5, 1.0, 0.35)
-    edge_color: tuple[float, float, float, float] = (0.05, 0.15, 0.45, 0.9)
-    text_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
-    edge_width: float = 0.002
-    show_vertices: bool = False
-    vertex_size: float = 0.006
-    show_volume: bool = True
-    text_size: float = 0.025
+    # defaults: the node parameters' (app/config.py PARAMETERS, the one table)
+    mesh_color: tuple[float, ...] = default("markers.mesh_color")
+    edge_color: tuple[float, ...] = default("markers.edge_color")
+    text_color: tuple[float, ...] = default("markers.text_color")
+    edge_width: float = default("markers.edge_width")
+    show_vertices: bool = default("markers.show_vertices")
+    vertex_size: float = default("markers.vertex_size")
+    show_volume: bool = default("markers.show_volume")
+    text_size: float = default("markers.text_size")
 
     @classmethod
     def from_config(cls, config, role: str = "ee") -> "MarkerStyle":

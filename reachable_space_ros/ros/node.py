@@ -47,11 +47,11 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from reachable_space_ros.app.config import PARAMETERS, SPECS, ConfigError, NodeConfig
-from reachable_space_ros.app.engine import EngineError, ReachableSpaceEngine
+from reachable_space_ros.app.engine import ReachableSpaceEngine
 from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.app.stats import EventWindow
 from reachable_space_ros.app.tick_policy import TickPolicy
-from reachable_space_ros.core.robot_model import ModelError
+from reachable_space_ros.core.errors import ReachableSpaceError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
@@ -61,7 +61,7 @@ from .messages import PlanesReading, joint_state_fields, planes_from_msg
 NODE_NAME = "reachable_space_node"
 
 
-class NodeSetupError(RuntimeError):
+class NodeSetupError(ReachableSpaceError, RuntimeError):
     """The node cannot start (bad parameters, unusable robot model): one line for the log."""
 
 
@@ -143,7 +143,7 @@ class ReachableSpaceNode(Node):
         else:
             try:
                 self._set_engine(ReachableSpaceEngine(self.config))
-            except (EngineError, ModelError, ConfigError) as exc:
+            except ReachableSpaceError as exc:
                 raise NodeSetupError(str(exc)) from exc
         self._joint_states = self.create_subscription(
             JointState, "joint_states", self._on_joint_state, qos.JOINT_STATES, raw=True)
@@ -180,7 +180,7 @@ class ReachableSpaceNode(Node):
         if self._engine is not None:
             try:
                 self._engine.update(new)
-            except (EngineError, ModelError, ConfigError) as exc:
+            except ReachableSpaceError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         old, self.config = self.config, new
         if new.rate != old.rate:
@@ -203,7 +203,7 @@ class ReachableSpaceNode(Node):
     def _on_robot_description(self, msg: String) -> None:
         try:
             engine = ReachableSpaceEngine(self.config, urdf_xml=msg.data)
-        except (EngineError, ModelError, ConfigError) as exc:
+        except ReachableSpaceError as exc:
             self._model_state = f"error: {exc}"
             self.get_logger().error(f"cannot use robot_description: {exc}")
             return

@@ -27,6 +27,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.robot_model import Payload, RobotModel
 from reachable_space_ros.core.simulation import TorqueSimulator
 
@@ -44,7 +45,7 @@ PLANES_TOPIC = "/environment_planes"
 INFO_TOPIC = "/simulation/info"
 
 
-class SimSourceError(ValueError):
+class SimSourceError(ReachableSpaceError, ValueError):
     """Bad simulation options (scenario, mass, duration)."""
 
 

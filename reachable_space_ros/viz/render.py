@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
 
+from reachable_space_ros.core.errors import ReachableSpaceError  # noqa: E402
 from reachable_space_ros.core.planes import Planes  # noqa: E402
 from reachable_space_ros.core.polytope import Polytope  # noqa: E402
 from reachable_space_ros.core.robot_model import RobotModel  # noqa: E402
@@ -28,7 +29,7 @@ from reachable_space_ros.ros.markers import facet_edges, mesh_triangles  # noqa:
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
 
-class RenderError(ValueError):
+class RenderError(ReachableSpaceError, ValueError):
     """Nothing drawable, or bad picture options."""
 
 
