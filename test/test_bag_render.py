@@ -70,3 +70,16 @@ def test_render_api_multi_panel(tmp_path):
                   tmp_path / "two.png", shared_box=True)
     img = mpimg.imread(path)
     assert img.shape[1] > 1.5 * img.shape[0]
+
+
+def test_render_reads_a_bag_as_the_node_does():
+    """The node's input path (ros/inputs.py): a plane set in another frame than the base frame is
+    ignored (the previous set stays), malformed planes and joint states are skipped."""
+    from reachable_space_ros.viz.render import state_from_bag
+
+    robot, bag = RobotModel.panda(), REPO / "bags" / "panda_malformed"
+    # 0.85 s: a valid plane in frame 'world_that_does_not_exist'; every earlier plane is malformed
+    assert state_from_bag(bag, 0.9, robot).planes is None
+    state = state_from_bag(bag, 1.2, robot)  # 1.10 s: the same plane in panda_link0
+    assert state.planes is not None and len(state.planes) == 1
+    assert np.all(np.isfinite(state.q)) and state.q.shape == (robot.n,)

@@ -121,9 +121,10 @@ class ReachableSpaceEngine:
     """Planes state + one tick -> polytopes (see the module docstring)."""
 
     def __init__(self, config: NodeConfig, *, urdf_xml: str | None = None,
-                 warm_up: bool = True) -> None:
+                 robot: RobotModel | None = None, warm_up: bool = True) -> None:
+        """``robot``: a model built already (else ``build_robot(config, urdf_xml)``)."""
         self.config = config
-        self.robot = build_robot(config, urdf_xml)
+        self.robot = robot if robot is not None else build_robot(config, urdf_xml)
         self.base_frame, self._transform = self._resolve_base_frame(config.base_frame)
         self._envelopes = self._resolve_envelopes(config.envelope_links)
         self._arm_links = self._resolve_arm(config)

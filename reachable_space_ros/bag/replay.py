@@ -215,10 +215,10 @@ class _Replayer:
 
     def __init__(self, config: NodeConfig, engine: ReachableSpaceEngine, writer: BagWriter,
                  joint_topic: str, planes_topic: str, summary: ReplaySummary) -> None:
-        from reachable_space_ros.ros import messages, qos
+        from reachable_space_ros.ros import inputs, qos
         from reachable_space_ros.ros.tick_outputs import TickOutputs
 
-        self.messages = messages
+        self.inputs = inputs
         self.config = config
         self.engine = engine
         self.policy: TickPolicy = TickPolicy(config.rate)
@@ -244,20 +244,11 @@ class _Replayer:
         self.summary.output_counts[topic] += 1
 
     def joint_state(self, timestamp: int, data: bytes) -> None:
-        from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import JointState
-
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception as exc:  # corrupt bytes: report, never fatal
-            self.summary.report("undecodable", f"t={timestamp}: joint state not decodable: {exc}")
+        got = self.inputs.read_joint_state(self.engine, data)
+        if got.problem is not None:
+            self.summary.report(got.problem.cause, f"t={timestamp}: {got.problem.text}")
             return
-        names, position, velocity, stamp_ns = self.messages.joint_state_fields(msg)
-        reading = self.engine.read(names, position, velocity, stamp_ns)
-        if not reading.ok:
-            self.summary.report(reading.problem, f"t={timestamp}: joint state ignored: "
-                                                 f"{reading.reason}")
-            return
+        reading, stamp_ns = got.reading, got.stamp_ns
         if not self._static_written:
             self._write(TF_STATIC_TOPIC, timestamp, self.tree.message(reading.q, stamp_ns, True))
             self._static_written = True
@@ -280,22 +271,16 @@ class _Replayer:
             self._write(f"/{topic}", timestamp, data)
 
     def planes(self, timestamp: int, data: bytes) -> None:
-        from rclpy.serialization import deserialize_message
-        from reachable_space_msgs.msg import EnvironmentPlanes
-
-        try:
-            msg = deserialize_message(data, EnvironmentPlanes)
-        except Exception as exc:
-            self.summary.report("undecodable", f"t={timestamp}: planes not decodable: {exc}")
+        msg = self.inputs.decode_planes(data)
+        if isinstance(msg, self.inputs.InputReport):
+            self.summary.report(msg.cause, f"t={timestamp}: {msg.text}")
             return
-        reading = self.messages.planes_from_msg(msg)
-        for reason in reading.rejected:
-            self.summary.report("plane_rejected", f"t={timestamp}: environment plane rejected: "
-                                                  f"{reason}")
-        reason = self.engine.apply_environment_planes(
-            reading.frame_id, reading.planes)
-        if reason is not None:
-            self.summary.report("planes_frame", f"t={timestamp}: {reason}")
+        reading, rejected = self.inputs.read_planes(msg)
+        for report in rejected:
+            self.summary.report(report.cause, f"t={timestamp}: {report.text}")
+        report = self.inputs.apply_planes(self.engine, reading)
+        if report is not None:
+            self.summary.report(report.cause, f"t={timestamp}: {report.text}")
 
 
 def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path | str] = (),

@@ -39,7 +39,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
                                       ReachablePolytopeArray)
 from sensor_msgs.msg import JointState
@@ -48,7 +47,6 @@ from visualization_msgs.msg import MarkerArray
 
 from reachable_space_ros.app.config import PARAMETERS, SPECS, ConfigError, NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine
-from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.app.stats import EventWindow
 from reachable_space_ros.app.tick_policy import TickPolicy
 from reachable_space_ros.core.errors import ReachableSpaceError
@@ -56,7 +54,8 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
 from .tick_outputs import MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC, TickOutputs
-from .messages import PlanesReading, joint_state_fields, planes_from_msg
+from .inputs import JointInput, apply_planes, read_joint_state, read_planes
+from .messages import PlanesReading
 
 NODE_NAME = "reachable_space_node"
 
@@ -226,29 +225,24 @@ class ReachableSpaceNode(Node):
             self._drain_joint_states()
             self._tick()
 
-    def _read(self, engine: ReachableSpaceEngine, data: bytes) -> tuple[JointReading, int] | None:
-        """Decode and validate one joint state -> (reading, stamp [ns]); None (warned, counted)
-        when unusable."""
-        try:
-            msg = deserialize_message(data, JointState)
-        except Exception as exc:  # corrupt bytes from a foreign publisher
-            self._count("undecodable")
-            self._throttle.warn("undecodable", f"joint state not decodable: {exc}")
+    def _read(self, engine: ReachableSpaceEngine, data: bytes) -> JointInput | None:
+        """Decode and validate one joint state (ros/inputs.py); None (warned, counted) when
+        unusable."""
+        got = read_joint_state(engine, data)
+        if got.problem is not None:
+            if got.reading is None:  # undecodable; the engine counts the states it rejects
+                self._count("undecodable")
+            self._throttle.warn(got.problem.cause, got.problem.text)
             return None
-        names, position, velocity, stamp_ns = joint_state_fields(msg)
-        reading = engine.read(names, position, velocity, stamp_ns)
-        if not reading.ok:  # counted by the engine
-            self._throttle.warn(reading.problem, f"joint state ignored: {reading.reason}")
-            return None
-        for note, text in reading.notes.items():
-            self._throttle.warn(note, f"joint state used with a correction: {text}")
-        return reading, stamp_ns
+        for note in got.corrections:
+            self._throttle.warn(note.cause, note.text)
+        return got
 
     def _on_planes(self, msg: EnvironmentPlanes) -> None:
-        reading = planes_from_msg(msg)
-        for reason in reading.rejected:
+        reading, rejected = read_planes(msg)
+        for report in rejected:
             self._count("planes rejected")
-            self._throttle.warn("planes", f"environment plane rejected: {reason}")
+            self._throttle.warn(report.cause, report.text)
         self._env_planes = reading  # applied again if the model is (re)built later
         if self._engine is None:
             self.get_logger().info("environment_planes received before the robot model: "
@@ -258,11 +252,10 @@ class ReachableSpaceNode(Node):
 
     def _apply_planes(self, engine: ReachableSpaceEngine, reading: PlanesReading) -> None:
         """Hand the planes of one message to the engine."""
-        reason = engine.apply_environment_planes(
-            reading.frame_id, reading.planes)
-        if reason is not None:
+        report = apply_planes(engine, reading)
+        if report is not None:
             self._count("planes rejected", len(reading))
-            self._throttle.warn("planes_frame", reason)
+            self._throttle.warn(report.cause, report.text)
             return
         self.get_logger().info(f"environment planes: {len(reading)} active")
 
@@ -303,10 +296,10 @@ class ReachableSpaceNode(Node):
         engine, config = self._engine, self.config
         if engine is None:
             return
-        read = self._read(engine, sample.data)
-        if read is None:
+        got = self._read(engine, sample.data)
+        if got is None:
             return
-        reading, stamp_ns = read
+        reading, stamp_ns = got.reading, got.stamp_ns
         frame_id = config.frame_id(engine.base_frame)
 
         def publish_ee(p) -> None:  # the latency-critical output goes out first

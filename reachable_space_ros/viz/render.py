@@ -206,36 +206,33 @@ class BagState:
 def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
                    joint_topic: str = "/joint_states",
                    planes_topic: str = "/environment_planes") -> BagState:
-    """The last joint state valid for the node (app.joint_input) at `t` s after the bag's start."""
-    from rclpy.serialization import deserialize_message
-    from reachable_space_msgs.msg import EnvironmentPlanes
-    from sensor_msgs.msg import JointState
-
+    """The last joint state valid for the node at `t` s after the bag's start, and the planes
+    then: the node's own input path (ros/inputs.py: undecodable messages, rejected states, planes
+    in another frame than the base frame are skipped as the node skips them)."""
     from reachable_space_ros.app.config import NodeConfig
-    from reachable_space_ros.app.joint_input import read_joint_state
-    from reachable_space_ros.ros.messages import joint_state_fields, planes_from_msg
-
+    from reachable_space_ros.app.engine import ReachableSpaceEngine
     from reachable_space_ros.bag.bagio import read_bag
+    from reachable_space_ros.ros.inputs import (InputReport, apply_planes, decode_planes,
+                                                read_joint_state, read_planes)
 
-    margin = NodeConfig().joint_limit_margin
+    engine = ReachableSpaceEngine(NodeConfig(), robot=robot, warm_up=False)
     start = None
     found: BagState | None = None
-    planes: Planes | None = None
     for msg in read_bag(bag, [joint_topic, planes_topic]):
         start = msg.timestamp if start is None else start
         if msg.timestamp - start > t * 1e9:
             break
         if msg.topic == planes_topic:
-            reading = planes_from_msg(deserialize_message(msg.data, EnvironmentPlanes))
-            planes = reading.planes
+            planes_msg = decode_planes(msg.data)
+            if not isinstance(planes_msg, InputReport):
+                apply_planes(engine, read_planes(planes_msg)[0])
             continue
-        names, pos, vel, stamp = joint_state_fields(deserialize_message(msg.data, JointState))
-        r = read_joint_state(names, pos, vel, robot.joint_names, robot.limits, margin)
-        if r.ok:
-            found = BagState(r.q, r.dq, stamp, planes)
+        got = read_joint_state(engine, msg.data)
+        if got.ok and got.reading is not None:
+            found = BagState(got.reading.q, got.reading.dq, got.stamp_ns, None)
     if found is None:
         raise RenderError(f"no valid {joint_topic} message in {bag} up to t = {t} s")
-    found.planes = planes
+    found.planes = engine.dynamic_planes
     return found
 
 

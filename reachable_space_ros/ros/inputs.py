@@ -1,0 +1,107 @@
+"""The one input path of the node, the offline replay and render: decode -> validate -> engine.
+
+- Joint states: ``read_joint_state(target, data) -> JointInput``: a serialized
+  sensor_msgs/JointState (CDR, as a raw subscription or a bag hands it over) is decoded, then
+  validated by ``target.read`` (``app.engine.ReachableSpaceEngine.read``: app/joint_input.py plus
+  the stamp order, counted by the engine). The node calls it in its tick on the one state it
+  computes, so the bytes of a state replaced before its tick are never decoded.
+- Planes: ``decode_planes(data)`` (bag bytes; the node's subscription decodes itself), then
+  ``read_planes(msg)`` (``ros.messages.planes_from_msg``: malformed planes rejected one by one),
+  then ``apply_planes(target, reading)`` (``ReachableSpaceEngine.apply_environment_planes``: a set
+  in another frame than the base frame is ignored, the previous set stays).
+
+Whatever a step drops or corrects comes back as an ``InputReport(cause, text)``: the node logs it
+(throttled per cause) and counts it, the replay lists it, render skips the input. The texts are
+the same everywhere; only the node's log and the replay's report add their context.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from rclpy.serialization import deserialize_message
+from reachable_space_msgs.msg import EnvironmentPlanes
+from sensor_msgs.msg import JointState
+
+from reachable_space_ros.app.joint_input import JointReading
+from reachable_space_ros.core.planes import Planes
+
+from .messages import PlanesReading, joint_state_fields, planes_from_msg
+
+#: report causes of this module (the others are app/joint_input.py's problem and note keys)
+UNDECODABLE = "undecodable"
+PLANE_REJECTED = "plane_rejected"
+PLANES_FRAME = "planes_frame"
+
+
+class InputTarget(Protocol):
+    """What the input path hands its data to (app.engine.ReachableSpaceEngine)."""
+
+    def read(self, names: list[str], position, velocity, stamp_ns: int) -> JointReading: ...
+
+    def apply_environment_planes(self, frame_id: str, planes: Planes | None) -> str | None: ...
+
+
+@dataclass(frozen=True)
+class InputReport:
+    """One input dropped or corrected: a short cause (a counter/throttle key) and a text."""
+
+    cause: str
+    text: str
+
+
+@dataclass(frozen=True)
+class JointInput:
+    """A joint state through the input path: the reading (None: undecodable) and its stamp."""
+
+    reading: JointReading | None
+    stamp_ns: int = 0
+    problem: InputReport | None = None  # why the state is not used (None: it is)
+    corrections: list[InputReport] = field(default_factory=list)  # used, with these notes
+
+    @property
+    def ok(self) -> bool:
+        return self.problem is None
+
+
+def read_joint_state(target: InputTarget, data: bytes) -> JointInput:
+    """Decode the serialized JointState ``data`` and validate it with ``target.read``."""
+    try:
+        msg = deserialize_message(data, JointState)
+    except Exception as exc:  # corrupt bytes from a foreign publisher or a damaged bag
+        return JointInput(None, problem=InputReport(UNDECODABLE,
+                                                    f"joint state not decodable: {exc}"))
+    names, position, velocity, stamp_ns = joint_state_fields(msg)
+    reading = target.read(names, position, velocity, stamp_ns)
+    if not reading.ok:
+        return JointInput(reading, stamp_ns, InputReport(str(reading.problem),
+                                                         f"joint state ignored: {reading.reason}"))
+    return JointInput(reading, stamp_ns, corrections=[
+        InputReport(note, f"joint state used with a correction: {text}")
+        for note, text in reading.notes.items()])
+
+
+def decode_planes(data: bytes) -> EnvironmentPlanes | InputReport:
+    """The EnvironmentPlanes of serialized ``data``, or the report of why it cannot be read."""
+    try:
+        return deserialize_message(data, EnvironmentPlanes)
+    except Exception as exc:
+        return InputReport(UNDECODABLE, f"planes not decodable: {exc}")
+
+
+def read_planes(msg: EnvironmentPlanes) -> tuple[PlanesReading, list[InputReport]]:
+    """The valid planes of ``msg`` (``planes_from_msg``) and one report per rejected plane."""
+    reading = planes_from_msg(msg)
+    return reading, [InputReport(PLANE_REJECTED, f"environment plane rejected: {reason}")
+                     for reason in reading.rejected]
+
+
+def apply_planes(target: InputTarget, reading: PlanesReading) -> InputReport | None:
+    """Hand the planes of one message to ``target``; the report when their frame is not the
+    base frame (the set is then ignored)."""
+    reason = target.apply_environment_planes(reading.frame_id, reading.planes)
+    return None if reason is None else InputReport(PLANES_FRAME, reason)
+
+
+__all__ = ["InputReport", "InputTarget", "JointInput", "PLANES_FRAME", "PLANE_REJECTED",
+           "UNDECODABLE", "apply_planes", "decode_planes", "read_joint_state", "read_planes"]
