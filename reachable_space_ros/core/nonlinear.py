@@ -1,0 +1,371 @@
+"""``model: nonlinear``: a polytope whose every vertex is reached by its own admissible torque.
+
+The set approximated is the ``admissible`` semantics (core/rollout.py, docs/EVALUATION.md): the
+positions x_k, k = 0..N (t = k dt in [0, t_h]) of the frame under a constant torque tau in the
+torque box whose trajectory keeps q_k and dq_k within their limits at every step, under the
+nonlinear dynamics of eq. 18. The result is the convex hull of positions *actually simulated*
+from admissible constant torques (at the reference step ``dt``), so it is an inner set of that
+semantics' convex hull: each vertex is x_k(tau_i) of a published torque ``torques[i]`` whose
+whole trajectory x_0..x_N is admissible and lies in the polytope.
+
+Why not the paper's LP alone: the admissible constant torques form a thin, curved set (the
+wrists' small inertia turns the change of gravity and coupling along the motion into large
+accelerations), so the LP optimum of the linear model, held constant, leaves the velocity
+limits by several rad/s beyond ~0.1 s, and even a time-varying linearisation about the free
+trajectory is off by that much at the LP's vertices. Each support point is therefore refined on
+the simulated trajectory itself.
+
+Algorithm (one call; the knobs are ``NonlinearSettings``)
+--------------------------------------------------------
+1. Start: tau_0 = clip(tau_d, torque box), tau_d = C(q, dq) dq + g(q) (eq. 1), if admissible;
+   else one feasibility-restoration step on its linearisation. None admissible: EMPTY.
+2. Support queries, all m directions d_j (Fibonacci sphere) in one batch, ``iterations``
+   sequential quadratic-programming steps (here: sequential *linear* programming with a trust
+   region, the objective being linear in x): at the current admissible iterate tau_j,
+
+       max_u  d_j . (x_N + S^x_N u)   s.t.  tau_min <= tau_j + u <= tau_max,  |u| <= rho_j,
+              g_k + (d g_k / d tau) u <= 0   at every ``constraint_stride``-th step k
+
+   with x_N, S^x_N, g_k and their Jacobians from one batched sensitivity rollout
+   (``Rollout.simulate(sensitivities=True)``, step ``linearisation_dt``); the step is accepted
+   when the simulated trajectory is admissible and improves d_j . x_N (the trust radius rho_j
+   grows), else rejected (rho_j halves). Rows that cannot bind in the trust box are dropped.
+3. The best iterate of every direction is re-simulated at the reference step ``dt``; one that is
+   not admissible there falls back to its last iterate that is (or to tau_0).
+4. The polytope is the hull of every ``hull_stride``-th position (and the last) of every
+   admissible trajectory; ``torques[i]`` is the torque whose trajectory gives vertex i.
+
+``lp_count`` counts the LPs; ``iterations`` the SQP steps; ``max_gap`` is 0 and ``converged``
+False: the nonlinear set has no certificate (compare it with ``evaluate --truth``).
+
+Empty or failing cases return a status, never NaN: the start state outside its limits or no
+admissible constant torque found (EMPTY, e.g. a joint at its position limit moving outwards
+faster than the torque can stop it), a diverging nominal simulation (FAILED).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from . import lp_backends
+from .hull import HullError, convex_hull
+from .planes import Planes
+from .polytope import Polytope, Status
+from .rollout import Rollout, Trajectory
+from .simulation import DEFAULT_DT, SimulationError, steps_for
+
+__all__ = ["NonlinearSettings", "NonlinearModel", "EMPTY_ADMISSIBLE", "fibonacci_directions"]
+
+#: Start of status_message when no admissible constant torque exists (or none was found).
+#: Step lengths tried along each SQP step (one batch), longest first.
+LINE_SEARCH = (1.0, 0.5, 0.25)
+GROW = 1.5
+EMPTY_ADMISSIBLE = "no admissible constant torque keeps the joints within their limits"
+
+
+def fibonacci_directions(m: int) -> np.ndarray:
+    """m unit vectors (m, 3) spread over the sphere (Fibonacci lattice), deterministic."""
+    i = np.arange(m) + 0.5
+    z = 1.0 - 2.0 * i / m
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+@dataclass(frozen=True)
+class NonlinearSettings:
+    """Knobs of ``model: nonlinear`` (module docstring; cost/accuracy: benchmarks/bench_nonlinear.py).
+
+    dt : reference step (s) of the simulation that produces the vertices (the evaluator's).
+    linearisation_dt : step of the SQP's sensitivity rollouts (None: dt); t_h must be a whole
+        number of it.
+    directions : support directions m (Fibonacci sphere).
+    iterations : SQP steps per direction.
+    trust : initial trust radius, as a fraction of each joint's torque half-range.
+    constraint_stride : the linearised limits are imposed every this many linearisation steps
+        (and at the last).
+    hull_stride : every this many reference steps of each trajectory enter the hull (1: all).
+    """
+
+    dt: float = DEFAULT_DT
+    linearisation_dt: Optional[float] = 0.01
+    directions: int = 26
+    iterations: int = 6
+    trust: float = 0.3
+    constraint_stride: int = 1
+    hull_stride: int = 1
+
+
+class NonlinearModel:
+    """Computes ``model: nonlinear`` polytopes of one robot's frames (module docstring).
+
+    Keeps one reference and one linearisation ``Rollout`` per frame. Not thread-safe.
+    """
+
+    def __init__(self, robot, settings: NonlinearSettings | None = None) -> None:
+        self.robot = robot
+        self.settings = settings or NonlinearSettings()
+        self._rollouts: dict[tuple[str, float], Rollout] = {}
+        lim = robot.limits
+        self._tau_lo = np.asarray(lim.tau_min, float)
+        self._tau_hi = np.asarray(lim.tau_max, float)
+        self._dirs = fibonacci_directions(max(4, int(self.settings.directions)))
+
+    def _rollout(self, frame: str, dt: float) -> Rollout:
+        key = (frame, float(dt))
+        if key not in self._rollouts:
+            self._rollouts[key] = Rollout(self.robot, dt, frame)
+        return self._rollouts[key]
+
+    # ------------------------------------------------------------------ pieces
+    @staticmethod
+    def _constraint_steps(N: int, stride: int) -> np.ndarray:
+        return np.unique(np.append(np.arange(stride, N + 1, stride), N))
+
+    def _rows(self, traj: Trajectory, b: int, ks: np.ndarray, planes: Planes | None):
+        """Residuals g (R,) <= 0 and their Jacobians G (R, n) of trajectory b at steps ks:
+        the joint limits and the environment planes A x_k <= b."""
+        g = traj.residuals()[b, ks].reshape(-1)
+        Gj = traj.residual_jacobians()[b, ks]
+        G = Gj.reshape(-1, Gj.shape[-1])
+        if planes is not None and len(planes) > 0:
+            gp = (traj.x[b, ks] @ planes.A.T - planes.b).reshape(-1)
+            Gp = np.einsum("pd,sdn->spn", planes.A, traj.sens_x[b, ks]).reshape(-1, G.shape[1])
+            g, G = np.concatenate([g, gp]), np.vstack([G, Gp])
+        return g, G
+
+    def _lp_step(self, g, G, c, lo, hi, backend: str):
+        """argmax c.u over {lo <= u <= hi, g + G u <= 0} (rows that cannot bind in the box
+        dropped), or None when that set is empty or the LP fails."""
+        keep = np.isfinite(g)
+        g, G = g[keep], G[keep]
+        mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        worst = g + G @ mid + np.abs(G) @ rad
+        act = worst > 0
+        g, G = g[act], G[act]
+        norms = np.linalg.norm(G, axis=1)
+        zero = norms <= 1e-12
+        if np.any(zero & (g > 0)):
+            return None
+        G, g, norms = G[~zero], g[~zero], norms[~zero]
+        try:
+            solver = lp_backends.make_solver(backend, lo, hi, G / norms[:, None], -g / norms,
+                                             normalized=True)
+            if not solver.feasible:
+                return None
+            u, _ = solver.maximize(c)
+        except ImportError:
+            return self._lp_step(g, G, c, lo, hi, "highs") if backend != "highs" else None
+        except (lp_backends.LpError, ValueError):
+            return None
+        return np.asarray(u, float)
+
+    def _ok(self, traj: Trajectory, planes: Planes | None) -> np.ndarray:
+        """(B,) admissible, and every position x_1..x_N within the environment planes."""
+        ok = traj.admissible()
+        if planes is not None and len(planes) > 0:
+            viol = np.einsum("bkd,pd->bkp", traj.x[:, 1:], planes.A) - planes.b
+            ok &= ~(viol > 1e-9).any(axis=(1, 2))
+        return ok
+
+    def _start(self, ref: Rollout, lin: Rollout, q, dq, tau_bar, horizon, planes, backend):
+        """An admissible start torque (module docstring, step 1), or None; and the LPs used."""
+        if self._ok(ref.simulate(q, dq, tau_bar, horizon), planes)[0]:
+            return tau_bar, 0
+        nom = lin.simulate(q, dq, tau_bar, horizon, sensitivities=True)
+        ks = self._constraint_steps(nom.steps, max(1, int(self.settings.constraint_stride)))
+        g, G = self._rows(nom, 0, ks, planes)
+        lo, hi = self._tau_lo - tau_bar, self._tau_hi - tau_bar
+        # the most central feasible torque of the linearisation: its rows tightened by a margin
+        for margin in (0.2, 0.05, 0.0):
+            u = self._lp_step(g + margin * np.abs(g).max(initial=0.0) * 0.0 + margin, G,
+                              np.zeros(tau_bar.size), lo, hi, backend)
+            if u is None:
+                continue
+            for a in (1.0, 0.5, 0.25):
+                tau = np.clip(tau_bar + a * u, self._tau_lo, self._tau_hi)
+                if self._ok(ref.simulate(q, dq, tau, horizon), planes)[0]:
+                    return tau, 1
+        return None, 1
+
+    def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None):
+        """The SQP support refinement of every direction (module docstring, step 2), from
+        ``warm`` (m, n) (the previous call's torques; rows not admissible here restart from
+        tau0) or from tau0.
+
+        Returns (best (m, n), history list of accepted (m, n) iterates, LPs solved, steps)."""
+        s = self.settings
+        D = self._dirs
+        m, n = D.shape[0], tau0.size
+        half = 0.5 * (self._tau_hi - self._tau_lo)
+        rho = np.full((m, 1), float(s.trust)) * half[None, :]
+        cur = np.tile(tau0, (m, 1)) if warm is None else np.array(warm, float)
+        cur_val = np.full(m, -np.inf)
+        margin = np.zeros(m)        # rows tightened by the curvature seen at rejected steps
+        history = [cur.copy()]
+        lps = steps = 0
+        stride = max(1, int(s.constraint_stride))
+        alphas = np.asarray(LINE_SEARCH)
+        for _ in range(int(s.iterations)):
+            # linearise at every distinct iterate (all rows share tau0 at the first step)
+            uniq, inv = np.unique(np.vstack([cur, tau0[None]]), axis=0, return_inverse=True)
+            inv = np.asarray(inv).reshape(-1)
+            tr = lin.simulate(q, dq, uniq, horizon, sensitivities=True)
+            ks = self._constraint_steps(tr.steps, stride)
+            ok_here = self._ok(tr, planes)
+            restart = ~ok_here[inv[:m]]            # a warm torque not admissible at this state
+            cur[restart] = tau0
+            inv = np.where(restart, inv[m], inv[:m])
+            cur_val = np.where(ok_here[inv], np.einsum("md,md->m", D, tr.x[inv, -1]), -np.inf)
+            rows = [self._rows(tr, b, ks, planes) for b in range(uniq.shape[0])]
+            step = np.zeros_like(cur)
+            for j in range(m):
+                b = inv[j]
+                g, G = rows[b]
+                lo = np.maximum(self._tau_lo - cur[j], -rho[j])
+                hi = np.minimum(self._tau_hi - cur[j], rho[j])
+                u = self._lp_step(g + margin[j], G, D[j] @ tr.sens_x[b, -1], lo, hi, backend)
+                lps += 1
+                if u is not None:
+                    step[j] = u
+                else:
+                    margin[j] *= 0.25   # the back-off cannot be met in the trust region
+            steps += 1
+            moved = np.flatnonzero(np.abs(step).max(axis=1) > 1e-9)
+            if moved.size == 0:
+                break
+            # line search, all rows and step lengths in one batch
+            cand = np.clip(cur[moved][None] + alphas[:, None, None] * step[moved][None],
+                           self._tau_lo, self._tau_hi)                     # (A, M, n)
+            trial = lin.simulate(q, dq, cand.reshape(-1, n), horizon)
+            val = np.einsum("amd,amd->am", np.broadcast_to(D[moved], cand.shape[:2] + (3,)),
+                            trial.x[:, -1].reshape(alphas.size, moved.size, 3))
+            okt = self._ok(trial, planes).reshape(alphas.size, moved.size)
+            good = okt & (val > cur_val[moved][None] + 1e-12)
+            first = np.where(good.any(axis=0), good.argmax(axis=0), -1)
+            viol_full = trial.violation().reshape(alphas.size, moved.size)[0]
+            for i, j in enumerate(moved):
+                a = first[i]
+                if a >= 0:
+                    cur[j] = cand[a, i]
+                    if a == 0:
+                        rho[j] *= GROW
+                else:
+                    rho[j] *= 0.4
+                    margin[j] *= 0.16  # the curvature error scales with the step squared
+                if not okt[0, i]:
+                    # back off the linearised limits by the curvature error of the full step
+                    margin[j] = max(margin[j], float(min(viol_full[i], 1.0)))
+            history.append(cur.copy())
+        return cur, history, lps, steps
+
+    # ------------------------------------------------------------------ the polytope
+    def compute(self, q, dq, tau_d, frame: str, opts, label: Optional[str] = None,
+                t0: Optional[float] = None) -> Polytope:
+        """The nonlinear polytope of ``frame`` at (q, dq) (``opts``: ReachableSpaceOptions for
+        horizon, tolerance, backend and planes; ``tau_d`` = C(q, dq) dq + g(q) at the state).
+
+        Never raises on numeric trouble: a Polytope with a status and a reason.
+        """
+        t0 = time.perf_counter() if t0 is None else t0
+        s = self.settings
+        n = self.robot.n
+        label = frame if label is None else label
+        base = dict(frame=label, base_frame=self.robot.base_frame, kind="frame",
+                    horizon=opts.horizon, tolerance=opts.tolerance)
+
+        def fail(status: Status, msg: str, x=None) -> Polytope:
+            return Polytope(status=status, status_message=msg, torques=np.zeros((0, n)),
+                            current_position=np.zeros(3) if x is None else x,
+                            free_position=np.zeros(3) if x is None else x,
+                            compute_ms=(time.perf_counter() - t0) * 1e3, backend="", **base)
+        try:
+            ref = self._rollout(frame, s.dt)
+            lin = self._rollout(frame, s.linearisation_dt or s.dt)
+            steps_for(opts.horizon, ref.dt)
+            steps_for(opts.horizon, lin.dt)
+            q = np.asarray(q, float)
+            dq = np.asarray(dq, float)
+            tau_bar = np.clip(np.asarray(tau_d, float), self._tau_lo, self._tau_hi)
+            nom = ref.simulate(q, dq, tau_bar, opts.horizon)
+        except SimulationError as exc:
+            return fail(Status.FAILED, f"model nonlinear: {exc}")
+        x0 = nom.x[0, 0].copy()
+        x_free = nom.x[0, -1].copy()
+        if nom.diverged[0]:
+            return fail(Status.FAILED, "model nonlinear: the nominal simulation diverged", x0)
+        start = nom.residuals()[0, 0]
+        if np.any(start > 0):
+            j = int(np.argmax(start)) % n
+            return fail(Status.EMPTY, f"{EMPTY_ADMISSIBLE}: joint {self.robot.joint_names[j]} "
+                                      "starts outside its position/velocity limits", x0)
+        try:
+            tau0, lps0 = self._start(ref, lin, q, dq, tau_bar, opts.horizon, opts.planes,
+                                     opts.backend)
+            if tau0 is None:
+                return fail(Status.EMPTY, f"{EMPTY_ADMISSIBLE}: none found from the free "
+                                          "motion's torque nor its linearised restoration", x0)
+            best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon, opts.planes,
+                                                  opts.backend)
+            taus, X = self._verify(ref, q, dq, tau0, best, history, opts)
+        except SimulationError as exc:
+            return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
+        return self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)
+
+    def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts):
+        """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts."""
+        taus = np.vstack([tau0[None], np.unique(best, axis=0)])
+        tr = ref.simulate(q, dq, taus, opts.horizon)
+        ok = self._ok(tr, opts.planes)
+        keep_t, keep_x = [taus[ok]], [tr.x[ok]]
+        bad = set(map(bytes, (t.tobytes() for t in taus[~ok])))
+        for past in reversed(history[:-1]):  # older accepted iterates of the failing rows
+            if not bad:
+                break
+            rows = [j for j in range(best.shape[0]) if best[j].tobytes() in bad]
+            cand = np.unique(past[rows], axis=0)
+            if cand.shape[0] == 0:
+                break
+            trc = ref.simulate(q, dq, cand, opts.horizon)
+            okc = self._ok(trc, opts.planes)
+            keep_t.append(cand[okc])
+            keep_x.append(trc.x[okc])
+            if okc.all():
+                break
+            best = np.where(np.isin(np.arange(best.shape[0]), rows)[:, None], past, best)
+            bad = set(map(bytes, (t.tobytes() for t in cand[~okc])))
+        return np.vstack(keep_t), np.concatenate(keep_x, axis=0)
+
+    def _assemble(self, taus, X, x0, x_free, lp_count, iterations, opts, base, t0) -> Polytope:
+        n = self.robot.n
+        if taus.shape[0] == 0:
+            return Polytope(status=Status.EMPTY, status_message=f"{EMPTY_ADMISSIBLE}: none of "
+                            "the refined torques is admissible at the reference step",
+                            torques=np.zeros((0, n)), current_position=x0, free_position=x_free,
+                            compute_ms=(time.perf_counter() - t0) * 1e3, **base)
+        stride = max(1, int(self.settings.hull_stride))
+        N = X.shape[1] - 1
+        ks = np.unique(np.append(np.arange(0, N + 1, stride), N))
+        pts = X[:, ks].reshape(-1, 3)
+        owner = np.repeat(np.arange(X.shape[0]), ks.size)
+        try:
+            hull = convex_hull(pts, flat_tolerance=opts.tolerance * 1e-3)
+        except HullError as exc:
+            return Polytope(status=Status.FAILED, status_message=f"model nonlinear: {exc}",
+                            torques=np.zeros((0, n)), current_position=x0, free_position=x_free,
+                            compute_ms=(time.perf_counter() - t0) * 1e3, **base)
+        torques = taus[owner[hull.source_indices]]
+        status, msg = Status.OK, ""
+        if hull.dimension < 3:
+            status = Status.DEGENERATE
+            msg = f"lower-dimensional polytope (dimension {hull.dimension})"
+        return Polytope(
+            vertices=hull.vertices, triangles=hull.triangles, normals=hull.normals,
+            offsets=hull.offsets, volume=float(hull.volume), status=status, status_message=msg,
+            lp_count=int(lp_count), max_gap=0.0, iterations=int(iterations),
+            compute_ms=(time.perf_counter() - t0) * 1e3, torques=torques, current_position=x0,
+            free_position=np.asarray(x_free, float), converged=False, backend=opts.backend,
+            **base)
