@@ -113,6 +113,7 @@ class NonlinearModel:
         self._tau_lo = np.asarray(lim.tau_min, float)
         self._tau_hi = np.asarray(lim.tau_max, float)
         self._dirs = fibonacci_directions(max(4, int(self.settings.directions)))
+        self._warm: dict[tuple[str, float], np.ndarray] = {}
 
     def _rollout(self, frame: str, dt: float) -> Rollout:
         key = (frame, float(dt))
@@ -125,16 +126,18 @@ class NonlinearModel:
     def _constraint_steps(N: int, stride: int) -> np.ndarray:
         return np.unique(np.append(np.arange(stride, N + 1, stride), N))
 
-    def _rows(self, traj: Trajectory, b: int, ks: np.ndarray, planes: Planes | None):
-        """Residuals g (R,) <= 0 and their Jacobians G (R, n) of trajectory b at steps ks:
-        the joint limits and the environment planes A x_k <= b."""
-        g = traj.residuals()[b, ks].reshape(-1)
-        Gj = traj.residual_jacobians()[b, ks]
-        G = Gj.reshape(-1, Gj.shape[-1])
+    def _rows(self, traj: Trajectory, ks: np.ndarray, planes: Planes | None):
+        """Residuals g (B, R) <= 0 and their Jacobians G (B, R, n) of every trajectory at steps
+        ks: the joint limits and the environment planes A x_k <= b."""
+        B = traj.x.shape[0]
+        g = traj.residuals()[:, ks].reshape(B, -1)
+        sq, sv = traj.sens_q[:, ks], traj.sens_dq[:, ks]
+        G = np.concatenate([sq, -sq, sv, -sv], axis=-2).reshape(B, g.shape[1], -1)
         if planes is not None and len(planes) > 0:
-            gp = (traj.x[b, ks] @ planes.A.T - planes.b).reshape(-1)
-            Gp = np.einsum("pd,sdn->spn", planes.A, traj.sens_x[b, ks]).reshape(-1, G.shape[1])
-            g, G = np.concatenate([g, gp]), np.vstack([G, Gp])
+            gp = (traj.x[:, ks] @ planes.A.T - planes.b).reshape(B, -1)
+            Gp = np.einsum("pd,bsdn->bspn", planes.A, traj.sens_x[:, ks]).reshape(
+                B, gp.shape[1], -1)
+            g, G = np.concatenate([g, gp], axis=1), np.concatenate([G, Gp], axis=1)
         return g, G
 
     def _lp_step(self, g, G, c, lo, hi, backend: str):
@@ -177,7 +180,8 @@ class NonlinearModel:
             return tau_bar, 0
         nom = lin.simulate(q, dq, tau_bar, horizon, sensitivities=True)
         ks = self._constraint_steps(nom.steps, max(1, int(self.settings.constraint_stride)))
-        g, G = self._rows(nom, 0, ks, planes)
+        g, G = self._rows(nom, ks, planes)
+        g, G = g[0], G[0]
         lo, hi = self._tau_lo - tau_bar, self._tau_hi - tau_bar
         # the most central feasible torque of the linearisation: its rows tightened by a margin
         for margin in (0.2, 0.05, 0.0):
@@ -191,7 +195,8 @@ class NonlinearModel:
                     return tau, 1
         return None, 1
 
-    def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None):
+    def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None,
+             deadline: float = np.inf):
         """The SQP support refinement of every direction (module docstring, step 2), from
         ``warm`` (m, n) (the previous call's torques; rows not admissible here restart from
         tau0) or from tau0.
@@ -210,6 +215,8 @@ class NonlinearModel:
         stride = max(1, int(s.constraint_stride))
         alphas = np.asarray(LINE_SEARCH)
         for _ in range(int(s.iterations)):
+            if time.perf_counter() > deadline:
+                break
             # linearise at every distinct iterate (all rows share tau0 at the first step)
             uniq, inv = np.unique(np.vstack([cur, tau0[None]]), axis=0, return_inverse=True)
             inv = np.asarray(inv).reshape(-1)
@@ -220,11 +227,11 @@ class NonlinearModel:
             cur[restart] = tau0
             inv = np.where(restart, inv[m], inv[:m])
             cur_val = np.where(ok_here[inv], np.einsum("md,md->m", D, tr.x[inv, -1]), -np.inf)
-            rows = [self._rows(tr, b, ks, planes) for b in range(uniq.shape[0])]
+            g_all, G_all = self._rows(tr, ks, planes)
             step = np.zeros_like(cur)
             for j in range(m):
                 b = inv[j]
-                g, G = rows[b]
+                g, G = g_all[b], G_all[b]
                 lo = np.maximum(self._tau_lo - cur[j], -rho[j])
                 hi = np.minimum(self._tau_hi - cur[j], rho[j])
                 u = self._lp_step(g + margin[j], G, D[j] @ tr.sens_x[b, -1], lo, hi, backend)
@@ -263,10 +270,18 @@ class NonlinearModel:
         return cur, history, lps, steps
 
     # ------------------------------------------------------------------ the polytope
+    def reset_warm_start(self) -> None:
+        """Forget the previous calls' support torques (the next call starts cold)."""
+        self._warm.clear()
+
     def compute(self, q, dq, tau_d, frame: str, opts, label: Optional[str] = None,
-                t0: Optional[float] = None) -> Polytope:
+                t0: Optional[float] = None, warm_start: bool = False) -> Polytope:
         """The nonlinear polytope of ``frame`` at (q, dq) (``opts``: ReachableSpaceOptions for
         horizon, tolerance, backend and planes; ``tau_d`` = C(q, dq) dq + g(q) at the state).
+
+        ``warm_start``: start each direction's SQP from the previous call's torque (same frame
+        and horizon) where it is still admissible (a stream of nearby states converges over
+        the calls at the cost of a few steps each).
 
         Never raises on numeric trouble: a Polytope with a status and a reason.
         """
@@ -308,12 +323,22 @@ class NonlinearModel:
             if tau0 is None:
                 return fail(Status.EMPTY, f"{EMPTY_ADMISSIBLE}: none found from the free "
                                           "motion's torque nor its linearised restoration", x0)
+            key = (frame, float(opts.horizon))
+            warm = self._warm.get(key) if warm_start else None
+            deadline = np.inf if opts.time_limit is None else t0 + 0.8 * opts.time_limit
             best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon, opts.planes,
-                                                  opts.backend)
+                                                  opts.backend, warm, deadline)
+            if warm_start:
+                self._warm[key] = best
             taus, X = self._verify(ref, q, dq, tau0, best, history, opts)
         except SimulationError as exc:
             return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
-        return self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)
+        poly = self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)
+        if poly.ok and steps < int(s.iterations) and time.perf_counter() > deadline:
+            note = (f"time limit {opts.time_limit:g} s: {steps} of {s.iterations} SQP steps "
+                    "(an inner set, less refined)")
+            poly.status_message = f"{poly.status_message}; {note}" if poly.status_message else note
+        return poly
 
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts):
         """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts."""

@@ -50,7 +50,7 @@ MODELS: dict[str, str] = {
              "within the limits (for separation distances)",
 }
 #: The models this version computes (the others of MODELS are planned: an OptionsError says so).
-KNOWN_MODELS: tuple[str, ...] = ("linear",)
+KNOWN_MODELS: tuple[str, ...] = ("linear", "nonlinear")
 #: The two reasons an EMPTY polytope can have (the start of status_message).
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
@@ -145,6 +145,7 @@ class ReachableSpaceComputer:
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
+        self._nonlinear = None  # core.nonlinear.NonlinearModel, built on first use
 
     # -- public entry points ----------------------------------------------------------------
     def compute(self, q, dq, frame: str | None = None,
@@ -218,6 +219,8 @@ class ReachableSpaceComputer:
     def reset_warm_start(self) -> None:
         """Forget the previous polytopes (next computations start cold)."""
         self._warm.clear()
+        if self._nonlinear is not None:
+            self._nonlinear.reset_warm_start()
 
     # -- pipeline ------------------------------------------------------------------------------
     def _run(self, kind, label, q, dq, options, make_spec) -> Polytope:
@@ -281,6 +284,19 @@ class ReachableSpaceComputer:
                opts: ReachableSpaceOptions, t0: float) -> Polytope:
         """The polytope of the points of `spec` at the evaluated state, by ``opts.model``."""
         return getattr(self, _MODEL_SOLVERS[opts.model])(kind, label, dyn, spec, opts, t0)
+
+    def _solve_nonlinear(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
+                         opts: ReachableSpaceOptions, t0: float) -> Polytope:
+        """``model: nonlinear`` (core/nonlinear.py): frame polytopes only."""
+        if kind != "frame" or np.any(spec.offsets != 0.0):
+            return self._failed(kind, label, opts, _Failure(
+                Status.FAILED, "model nonlinear computes the polytope of a frame (no offset, "
+                               "link or arm envelopes yet): use model linear for those"), t0)
+        if self._nonlinear is None:
+            from .nonlinear import NonlinearModel  # built on first use: linear never pays it
+            self._nonlinear = NonlinearModel(self.robot)
+        return self._nonlinear.compute(dyn.q, dyn.dq, dyn.tau_d, spec.frames[0], opts,
+                                       label=label, t0=t0, warm_start=opts.warm_start)
 
     def _solve_linear(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
                       opts: ReachableSpaceOptions, t0: float) -> Polytope:
@@ -425,7 +441,7 @@ class ReachableSpaceComputer:
 
 
 #: model -> the ReachableSpaceComputer method computing it (one per name of KNOWN_MODELS).
-_MODEL_SOLVERS: dict[str, str] = {"linear": "_solve_linear"}
+_MODEL_SOLVERS: dict[str, str] = {"linear": "_solve_linear", "nonlinear": "_solve_nonlinear"}
 assert set(_MODEL_SOLVERS) == set(KNOWN_MODELS) <= set(MODELS)
 
 

@@ -334,6 +334,7 @@ class Rollout:
         Av = np.empty((B, n, n))
         Minv = np.empty((B, n, n))
         ddq = np.empty((B, n))
+        Jx = np.empty((B, 3, n))
         # d tau_applied / d tau: 0 where the clamp clips the torque
         tau_gain = (((profiles >= self._limits[4]) & (profiles <= self._limits[5])).astype(float)
                     if clamp else np.ones_like(profiles))
@@ -343,9 +344,9 @@ class Rollout:
                 s = seg[k] if k < N else -1
                 for b in range(B):
                     qb = Q[b, k]
-                    J = pin.computeFrameJacobian(model, data, qb, fid, pin.LOCAL_WORLD_ALIGNED)
+                    Jx[b] = pin.computeFrameJacobian(model, data, qb, fid,
+                                                     pin.LOCAL_WORLD_ALIGNED)[:3]
                     X[b, k] = data.oMf[fid].translation
-                    SX[b, k] = J[:3] @ SQ[b, k]
                     if k < N:
                         if diverged[b]:
                             Aq[b] = Av[b] = Minv[b] = 0.0
@@ -355,6 +356,7 @@ class Rollout:
                             model, data, qb, V[b, k], applied[b, s])
                         Aq[b], Av[b], Minv[b] = a_q, a_v, m_inv
                         ddq[b] = data.ddq
+                SX[:, k] = Jx @ SQ[:, k]
                 if k == N:
                     break
                 SA = Aq @ SQ[:, k] + Av @ SV[:, k]

@@ -1,0 +1,115 @@
+"""model: nonlinear (core/nonlinear.py): every vertex is reproduced by simulating its torque,
+which is admissible; empty, failing and odd inputs give a status, never NaN."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reachable_space_ros.core import ReachableSpaceComputer, ReachableSpaceOptions, RobotModel
+from reachable_space_ros.core.nonlinear import (
+    EMPTY_ADMISSIBLE, NonlinearModel, NonlinearSettings, fibonacci_directions)
+from reachable_space_ros.core.polytope import Status
+from reachable_space_ros.core.rollout import Rollout
+from reachable_space_ros.core.state_terms import StateEvaluator
+
+Q0 = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 3 * np.pi / 5, 0.0])
+FAST = NonlinearSettings(directions=10, iterations=3)
+
+
+@pytest.fixture(scope="module")
+def panda() -> RobotModel:
+    return RobotModel.panda()
+
+
+def compute(robot, q, dq, horizon, settings=FAST, **opts):
+    tau_d = StateEvaluator(robot).evaluate(q, dq).tau_d
+    return NonlinearModel(robot, settings).compute(
+        q, dq, tau_d, robot.tip_frame, ReachableSpaceOptions(horizon=horizon, **opts))
+
+
+def assert_finite(poly) -> None:
+    assert poly.is_finite()
+    assert np.isfinite(np.asarray(poly.torques, float)).all()
+
+
+@pytest.mark.parametrize("dq", [np.zeros(7), np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2])])
+def test_every_vertex_is_reached_by_its_admissible_torque(panda, dq):
+    horizon = 0.2
+    poly = compute(panda, Q0, dq, horizon)
+    assert poly.status == Status.OK, poly.status_message
+    assert_finite(poly)
+    assert poly.torques.shape == (poly.vertices.shape[0], 7)
+    assert poly.volume > 1e-6
+    traj = Rollout(panda, FAST.dt).simulate(Q0, dq, poly.torques, horizon, "admissible")
+    assert traj.admissible().all()            # every published torque is admissible
+    lim = panda.limits
+    assert np.all(poly.torques >= lim.tau_min) and np.all(poly.torques <= lim.tau_max)
+    # each vertex is a position of its own torque's trajectory (within delta; here exactly)
+    gaps = np.linalg.norm(traj.x - poly.vertices[:, None, :], axis=2).min(axis=1)
+    assert gaps.max() <= 1e-9
+    # and no position of those trajectories leaves the polytope by more than delta
+    assert poly.distance_outside(traj.x.reshape(-1, 3)).max() <= poly.tolerance
+    np.testing.assert_allclose(poly.current_position, traj.x[0, 0])
+
+
+def test_refinement_grows_the_polytope_beyond_the_free_motion(panda):
+    """More SQP steps reach farther (the start torque alone gives a curve, not a volume)."""
+    small = compute(panda, Q0, np.zeros(7), 0.2, NonlinearSettings(directions=10, iterations=1))
+    large = compute(panda, Q0, np.zeros(7), 0.2, NonlinearSettings(directions=10, iterations=4))
+    assert large.volume > small.volume > 0.0
+
+
+def test_horizon_not_a_whole_number_of_steps_is_a_status(panda):
+    comp = ReachableSpaceComputer(panda)
+    poly = comp.compute(Q0, np.zeros(7), options=ReachableSpaceOptions(
+        horizon=0.0123, model="nonlinear"))
+    assert poly.status == Status.FAILED
+    assert "whole number" in poly.status_message
+    assert_finite(poly)
+
+
+def test_joint_at_its_limit_moving_out_is_empty(panda):
+    q = Q0.copy()
+    q[3] = panda.limits.q_max[3]
+    dq = np.zeros(7)
+    dq[3] = panda.limits.dq_max[3]          # at the limit, at full speed outwards
+    poly = compute(panda, q, dq, 0.1)
+    assert poly.status == Status.EMPTY
+    assert poly.status_message.startswith(EMPTY_ADMISSIBLE)
+    assert_finite(poly)
+    outside = Q0.copy()
+    outside[0] = panda.limits.q_max[0] + 0.1
+    poly = compute(panda, outside, np.zeros(7), 0.1)
+    assert poly.status == Status.EMPTY and "starts outside" in poly.status_message
+
+
+def test_diverging_candidates_never_leak_nan(panda):
+    """Torque limits so large that most SQP trials diverge: flagged and rejected, no NaN."""
+    huge = panda.with_limits(tau_min=-1e12, tau_max=1e12)
+    poly = compute(huge, Q0, np.zeros(7), 0.1)
+    assert_finite(poly)
+    assert poly.status in (Status.OK, Status.DEGENERATE, Status.EMPTY)
+    if poly.ok:
+        traj = Rollout(huge, FAST.dt).simulate(Q0, np.zeros(7), poly.torques, 0.1)
+        assert traj.admissible().all()
+
+
+def test_model_option_dispatch_and_linear_unchanged(panda):
+    comp = ReachableSpaceComputer(panda)
+    opts = ReachableSpaceOptions(horizon=0.1)
+    before = comp.compute(Q0, np.zeros(7), options=opts.replace(warm_start=False))
+    nonlin = comp.compute(Q0, np.zeros(7), options=opts.replace(model="nonlinear"))
+    after = comp.compute(Q0, np.zeros(7), options=opts.replace(warm_start=False))
+    assert nonlin.status == Status.OK and nonlin.vertices.shape[0] >= 4
+    for a, b in ((before.vertices, after.vertices), (before.torques, after.torques)):
+        np.testing.assert_array_equal(a, b)
+    again = comp.compute(Q0 + 1e-3, np.zeros(7), options=opts.replace(model="nonlinear"))
+    assert again.status == Status.OK                 # warm-started from the previous call
+    arm = comp.compute_arm(Q0, np.zeros(7), options=opts.replace(model="nonlinear"))
+    assert arm.status == Status.FAILED and "frame" in arm.status_message
+
+
+def test_fibonacci_directions_are_unit_and_spread():
+    D = fibonacci_directions(50)
+    np.testing.assert_allclose(np.linalg.norm(D, axis=1), 1.0)
+    assert np.abs(D.mean(axis=0)).max() < 0.05
