@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Benchmark: cost / accuracy of ``model: nonlinear`` against its knobs, measured in one run.
+
+    PYTHONPATH=. python benchmarks/bench_nonlinear.py [--configs 10] [--horizon 0.5]
+
+Workload (fixed seed): random Panda states q ~ U(0.8 [q_min, q_max]), dq = 0, end-effector
+frame, δ = 1 mm. For each knob setting (``NonlinearSettings``: directions m, SQP iterations,
+linearisation step) the median ms per polytope (cold: no warm start), and its accuracy against
+a reference computed with much more effort in the same run (m = 50, 25 iterations,
+linearisation step = the reference 5 ms): the median volume ratio Vol(P) / Vol(P_ref) and the
+median over 100 Fibonacci directions of the support deficit max(0, h_ref(d) - h_P(d)) in mm.
+A warm-started stream (the node's case: 20 states 10 ms apart on a smooth trajectory) is timed
+for the default setting. Accuracy against the method-independent ground truth:
+``reachable-space evaluate --truth --models nonlinear`` (docs/EVALUATION.md).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from reachable_space_ros.core import ReachableSpaceOptions, RobotModel, StateEvaluator
+from reachable_space_ros.core.nonlinear import (NonlinearModel, NonlinearSettings,
+                                                fibonacci_directions)
+
+GRID = [
+    ("default", NonlinearSettings()),
+    ("m=14", NonlinearSettings(directions=14)),
+    ("m=50", NonlinearSettings(directions=50)),
+    ("iterations=3", NonlinearSettings(iterations=3)),
+    ("iterations=12", NonlinearSettings(iterations=12)),
+    ("lin dt=5 ms", NonlinearSettings(linearisation_dt=0.005)),
+    ("lin dt=25 ms", NonlinearSettings(linearisation_dt=0.025)),
+    ("constraint stride 2", NonlinearSettings(constraint_stride=2)),
+]
+REFERENCE = NonlinearSettings(directions=50, iterations=25, linearisation_dt=0.005)
+
+
+def support(poly, D):
+    return (poly.vertices @ D.T).max(axis=0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--configs", type=int, default=10)
+    ap.add_argument("--horizon", type=float, default=0.5)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    robot = RobotModel.panda()
+    ev = StateEvaluator(robot)
+    rng = np.random.default_rng(args.seed)
+    lim = robot.limits
+    mid, half = 0.5 * (lim.q_min + lim.q_max), 0.5 * (lim.q_max - lim.q_min)
+    states = [mid + 0.8 * half * rng.uniform(-1, 1, robot.n) for _ in range(args.configs)]
+    opts = ReachableSpaceOptions(horizon=args.horizon, time_limit=None)
+    D = fibonacci_directions(100)
+    ref_model = NonlinearModel(robot, REFERENCE)
+    models = {name: NonlinearModel(robot, s) for name, s in GRID}
+    rows: dict[str, dict[str, list[float]]] = {name: {"ms": [], "vol": [], "def": []}
+                                               for name in models}
+    ref_ms = []
+    for q in states:
+        dq = np.zeros(robot.n)
+        tau_d = ev.evaluate(q, dq).tau_d
+        ref = ref_model.compute(q, dq, tau_d, robot.tip_frame, opts)
+        ref_ms.append(ref.compute_ms)
+        if not ref.ok or ref.volume <= 0:
+            continue
+        h_ref = support(ref, D)
+        for name, model in models.items():
+            t0 = time.perf_counter()
+            p = model.compute(q, dq, tau_d, robot.tip_frame, opts)
+            rows[name]["ms"].append((time.perf_counter() - t0) * 1e3)
+            if p.ok:
+                rows[name]["vol"].append(p.volume / ref.volume)
+                rows[name]["def"].append(1e3 * np.median(np.maximum(h_ref - support(p, D), 0)))
+    print(f"model nonlinear, Panda, t_h = {args.horizon} s, {args.configs} states, cold")
+    print(f"reference (m=50, 25 iterations, lin dt 5 ms): median {np.median(ref_ms):.0f} ms")
+    print(f"{'setting':22s} {'ms median':>10s} {'vol/ref':>8s} {'deficit mm':>11s}")
+    for name, r in rows.items():
+        print(f"{name:22s} {np.median(r['ms']):10.1f} {np.median(r['vol']):8.3f} "
+              f"{np.median(r['def']):11.1f}")
+    # warm-started stream at 100 Hz (the node's use)
+    model = NonlinearModel(robot)
+    q0 = states[0]
+    ts = []
+    for k in range(20):
+        q = q0 + 0.2 * np.sin(np.arange(robot.n) + 2 * np.pi * 0.5 * k * 0.01)
+        q = np.clip(q, lim.q_min, lim.q_max)
+        dq = 0.2 * 2 * np.pi * 0.5 * np.cos(np.arange(robot.n) + 2 * np.pi * 0.5 * k * 0.01)
+        t0 = time.perf_counter()
+        model.compute(q, dq, ev.evaluate(q, dq).tau_d, robot.tip_frame, opts, warm_start=True)
+        ts.append((time.perf_counter() - t0) * 1e3)
+    print(f"warm-started stream (default): median {np.median(ts[1:]):.1f} ms per polytope")
+
+
+if __name__ == "__main__":
+    main()
