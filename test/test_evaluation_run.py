@@ -18,7 +18,7 @@ from reachable_space_ros.core.simulation import steps_for
 from reachable_space_ros.evaluation.evaluate import (
     ConfigurationEvaluator, EvaluationError, EvaluationSettings, accuracy_records, random_planes,
     run_evaluation, sample_state)
-from reachable_space_ros.evaluation.progress import ProgressBar
+from reachable_space_ros.app.progress import ProgressBar
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = dict(configs=3, horizons=(0.05, 0.25), plane_counts=(0, 10), seed=7)

@@ -381,10 +381,12 @@ def test_rate_zero_burst_computes_the_newest_not_a_stale_queue(live) -> None:
     assert order == sorted(set(order)) and set(order) <= set(sent)
     assert len(order) <= 20, f"{len(order)} of {len(sent)} states computed: a stale queue"
     after = totals()
-    delta = {k: after.get(k, 0) - before.get(k, 0) for k in ("received", "dropped", "published")}
+    delta = {k: after.get(k, 0) - before.get(k, 0)
+             for k in ("received", "dropped", "published", "read")}
     assert delta["received"] >= len(sent) - 2  # best effort on loopback: at most a rare loss
     assert delta["published"] == len(order)
     assert delta["dropped"] == delta["received"] - delta["published"]  # each one accounted
+    assert delta["read"] == delta["published"]  # the engine's count: a dropped state is not read
 
 
 def test_diagnostics_report_rates_latency_and_status(live) -> None:

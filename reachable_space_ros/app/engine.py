@@ -7,7 +7,8 @@ and ``update``):
   (robot_description), else ``config.robot_urdf_path``, else the Panda (with the payload).
   Raises ``EngineError`` (or core ``ModelError``) when the model or the frames are unusable.
 - ``engine.read(names, position, velocity, stamp_ns) -> JointReading``: validates one joint state
-  (app.joint_input) and rejects stamps going backwards; counts problems in ``engine.counters``.
+  (app.joint_input) and rejects stamps going backwards; counts them in ``engine.counters``
+  (``EngineCounters``: states read, computed, rejected/corrected by kind, statuses).
 - ``engine.compute(q, dq, stamp_ns, notes="", on_end_effector=None) -> TickResult``: every
   polytope of one state (``on_end_effector(p)`` is called as soon as the first one is ready):
   the end effector first, then one envelope per ``envelope_links`` entry, then the arm envelope;
@@ -35,7 +36,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
@@ -55,6 +56,29 @@ from .joint_input import STAMP_BACKWARDS, JointReading, StampMonitor, read_joint
 
 class EngineError(ReachableSpaceError, ValueError):
     """The configuration does not fit the robot model (unknown frame, read-only change, ...)."""
+
+
+@dataclass
+class EngineCounters:
+    """What an engine counted since it was built (the node publishes them on /diagnostics)."""
+
+    read: int = 0       # joint states validated (accepted or rejected)
+    computed: int = 0   # states computed
+    rejected: Counter[str] = field(default_factory=Counter)   # app.joint_input problem -> count
+    corrected: Counter[str] = field(default_factory=Counter)  # app.joint_input note -> count
+    statuses: Counter[str] = field(default_factory=Counter)   # end-effector Status name -> count
+
+    def copy(self) -> "EngineCounters":
+        return EngineCounters(self.read, self.computed, Counter(self.rejected),
+                              Counter(self.corrected), Counter(self.statuses))
+
+    def totals(self) -> dict[str, int]:
+        """The counters counted at least once, by their /diagnostics name (``total <name>``)."""
+        out = {"read": self.read, "computed": self.computed}
+        out.update({f"rejected {k}": v for k, v in self.rejected.items()})
+        out.update({f"corrected {k}": v for k, v in self.corrected.items()})
+        out.update({f"status {k}": v for k, v in self.statuses.items()})
+        return {k: v for k, v in out.items() if v}
 
 
 @dataclass
@@ -130,12 +154,12 @@ class ReachableSpaceEngine:
         self._arm_links = self._resolve_arm(config)
         self.dynamic_planes: Planes | None = None
         self.stamps = StampMonitor()
-        self.counters: Counter[str] = Counter()
+        self.counters = EngineCounters()
         self._apply(config)
         if warm_up:  # the first computation pays one-off costs (imports, allocations)
             q0 = self.robot.neutral()
             self.compute(q0, np.zeros(self.robot.n), 0)
-            self.counters.clear()
+            self.counters = EngineCounters()
 
     # ------------------------------------------------------------------ setup
     def _resolve_base_frame(self, name: str) -> tuple[str, _RigidTransform | None]:
@@ -262,11 +286,12 @@ class ReachableSpaceEngine:
             why = self.stamps.check(stamp_ns)
             if why is not None:
                 reading = JointReading(problem=STAMP_BACKWARDS, reason=why)
-        self.counters["received"] += 1
-        if not reading.ok:
-            self.counters[f"rejected {reading.problem}"] += 1
+        counters = self.counters
+        counters.read += 1
+        if reading.problem is not None:
+            counters.rejected[reading.problem] += 1
         for note in reading.notes:
-            self.counters[f"corrected {note}"] += 1
+            counters.corrected[note] += 1
         return reading
 
     def compute(self, q: np.ndarray, dq: np.ndarray, stamp_ns: int, notes: str = "",
@@ -300,8 +325,8 @@ class ReachableSpaceEngine:
                 if self.config.cube_publish else None)
         polys = [ee] + [self._finish(p, notes) for p in polys[1:]]
         cube = self._finish(cube, "") if cube is not None else None
-        self.counters["computed"] += 1
-        self.counters[f"status {polys[0].status.name}"] += 1
+        self.counters.computed += 1
+        self.counters.statuses[polys[0].status.name] += 1
         return TickResult(stamp_ns, polys, cube, (time.perf_counter() - t0) * 1e3)
 
     def process(self, names: Sequence[str], position: Sequence[float],

@@ -13,7 +13,7 @@ API (pure Python, no rclpy; the node and the offline replay both use it, each fr
   one period restarts the grid from ``now`` instead of bursting to catch up. The offline replay,
   which has no timer, ticks this way on the recorded receipt times.
 
-Counters: ``offered``, ``taken``, ``dropped``, ``idle_ticks`` (``stats()`` returns them).
+Counters (attributes): ``offered``, ``taken``, ``dropped``, ``idle_ticks``.
 """
 from __future__ import annotations
 

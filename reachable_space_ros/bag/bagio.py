@@ -31,6 +31,7 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from ruamel.yaml import YAML
 
 from reachable_space_ros.core.errors import ReachableSpaceError
+from reachable_space_ros.ros.cdr import sec_nanosec
 
 from .typestore import type_info
 
@@ -92,7 +93,7 @@ class BagWriter(Writer):
 
 # ----------------------------------------------------------------------------- QoS
 def _ns_to_time(ns: int) -> QosTime:
-    return QosTime(*divmod(int(ns), 1_000_000_000))
+    return QosTime(*sec_nanosec(ns))
 
 
 def qos_from_rclpy(profile) -> Qos:

@@ -34,19 +34,25 @@ import pinocchio as pin
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine, TickResult
+from reachable_space_ros.app.progress import ProgressBar
 from reachable_space_ros.app.tick_policy import TickPolicy
 from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.ros import topics as ros_topics
+from reachable_space_ros.ros.cdr import sec_nanosec
 
 from .bagio import BagError, BagWriter, metadata, qos_from_rclpy, read_bag, topics
 from .typestore import (MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE, POLYTOPE_TYPE, TF_TYPE,
                         typestore)
 from .verify import cross_read
 
-POLYTOPE_TOPIC = "/reachable_space/polytope"
-POLYTOPES_TOPIC = "/reachable_space/polytopes"
-MARKERS_TOPIC = "/reachable_space/markers"
-TF_TOPIC = "/tf"
-TF_STATIC_TOPIC = "/tf_static"
+# the topics as a bag names them (ros/topics.py)
+POLYTOPE_TOPIC = ros_topics.absolute(ros_topics.POLYTOPE_TOPIC)
+POLYTOPES_TOPIC = ros_topics.absolute(ros_topics.POLYTOPES_TOPIC)
+MARKERS_TOPIC = ros_topics.absolute(ros_topics.MARKERS_TOPIC)
+TF_TOPIC = ros_topics.TF_TOPIC
+TF_STATIC_TOPIC = ros_topics.TF_STATIC_TOPIC
+JOINT_STATES_TOPIC = ros_topics.absolute(ros_topics.JOINT_STATES_TOPIC)
+PLANES_TOPIC = ros_topics.absolute(ros_topics.ENVIRONMENT_PLANES_TOPIC)
 
 
 def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
@@ -135,7 +141,7 @@ class LinkTree:
         """A rosbags tf2_msgs/TFMessage (tf2_msgs has no Python package in this environment)."""
         store = typestore()
         T = store.types
-        sec, nsec = divmod(int(max(stamp_ns, 0)), 1_000_000_000)
+        sec, nsec = sec_nanosec(stamp_ns)
         items = []
         for parent, child, rel in self.transforms(q, static):
             x, y, z, w = pin.Quaternion(rel.rotation).coeffs()
@@ -183,30 +189,6 @@ class ReplaySummary:
                "messages out: " + ", ".join(f"{t} {n}" for t, n in sorted(self.output_counts.items())),
                f"time: {self.seconds:.2f} s"]
         return out
-
-
-class _Progress:
-    """A throttled progress bar on a text stream (stderr)."""
-
-    def __init__(self, total: int, out: TextIO | None, width: int = 30) -> None:
-        self.total, self.out, self.width = max(total, 1), out, width
-        self._last = 0.0
-
-    def update(self, done: int, force: bool = False) -> None:
-        now = time.monotonic()
-        if self.out is None or (not force and now - self._last < 0.2):
-            return
-        self._last = now
-        frac = min(done / self.total, 1.0)
-        bar = "#" * int(frac * self.width)
-        self.out.write(f"\rreplay [{bar:<{self.width}}] {frac * 100:5.1f}% {done}/{self.total}")
-        self.out.flush()
-
-    def close(self, done: int) -> None:
-        self.update(done, force=True)
-        if self.out is not None:
-            self.out.write("\n")
-            self.out.flush()
 
 
 # ----------------------------------------------------------------------------- replay
@@ -268,7 +250,7 @@ class _Replayer:
         if cfg.publish_polytope:
             self._write(POLYTOPE_TOPIC, timestamp, self._tick.end_effector(result.ee, stamp_ns, fid))
         for topic, data in self._tick.rest(result, fid, cfg):
-            self._write(f"/{topic}", timestamp, data)
+            self._write(ros_topics.absolute(topic), timestamp, data)
 
     def planes(self, timestamp: int, data: bytes) -> None:
         msg = self.inputs.decode_planes(data)
@@ -284,7 +266,7 @@ class _Replayer:
 
 
 def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path | str] = (),
-           joint_topic: str = "/joint_states", planes_topic: str = "/environment_planes",
+           joint_topic: str = JOINT_STATES_TOPIC, planes_topic: str = PLANES_TOPIC,
            progress: TextIO | None = sys.stderr) -> ReplaySummary:
     """Replay `input_bag` through the node's computation into the new MCAP bag `output_bag`."""
     t0 = time.perf_counter()
@@ -297,7 +279,8 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
     copied = [t for t in in_topics if t.topic not in reserved]
     total = sum(t.count for t in copied)
     summary = ReplaySummary()
-    bar = _Progress(total, progress)
+    bar = (ProgressBar(total, "messages", progress, label="replay")
+           if progress is not None else None)
     engine = ReachableSpaceEngine(config)  # before the output exists: a bad config leaves none
     with BagWriter(output_bag) as writer:
         in_conns = {t.topic: writer.add_topic(t.topic, t.msgtype, t.qos, rihs01=t.rihs01)
@@ -313,9 +296,11 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
             elif msg.topic == planes_topic:
                 replayer.planes(msg.timestamp, msg.data)
             done += 1
-            bar.update(done)
+            if bar:
+                bar.update()
         summary.dropped = replayer.policy.dropped
-        bar.close(done)
+        if bar:
+            bar.close()
     _check_counts(output_bag, summary, {t.topic: t.count for t in copied})
     summary.seconds = time.perf_counter() - t0
     return summary

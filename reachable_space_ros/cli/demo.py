@@ -20,14 +20,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from reachable_space_ros.core.errors import ReachableSpaceError
+from reachable_space_ros.ros import topics
+from reachable_space_ros.ros.topics import JOINT_STATES_TOPIC, POLYTOPE_TOPIC
 
 HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live line, "
         "record everything it publishes to MCAP")
 
 NODE_NAME = "reachable_space_node"
-POLYTOPE_TOPIC = "reachable_space/polytope"
 IGNORED_TOPICS = {"/rosout", "/parameter_events"}
-INPUT_TOPICS = ("/joint_states", "/environment_planes")  # what the node subscribes to
+INPUT_TOPICS = tuple(topics.absolute(t) for t in topics.INPUT_TOPICS)  # what the node subscribes to
 STARTUP_TIMEOUT_S = 60.0
 
 
@@ -150,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
     failure: str | None = None
     with ros_session("reachable_space_demo") as session:
         node, executor = session.node, session.executor
-        node.create_subscription(JointState, "joint_states", on_joint_state, qos_profile_sensor_data)
+        node.create_subscription(JointState, JOINT_STATES_TOPIC, on_joint_state,
+                                 qos_profile_sensor_data)
         node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, on_polytope, 10)
         try:
             print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)

@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"unknown backend {settings.backend!r}; known: {', '.join(KNOWN_BACKENDS)}")
     from reachable_space_ros.evaluation import report
     from reachable_space_ros.evaluation.evaluate import run_evaluation, settings_summary
-    from reachable_space_ros.evaluation.progress import ProgressBar
+    from reachable_space_ros.app.progress import ProgressBar
 
     for line in settings_summary(settings):
         print(line, file=sys.stderr)

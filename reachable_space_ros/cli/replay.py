@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from reachable_space_ros.cli.errors import CliError
+from reachable_space_ros.ros.topics import ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC, absolute
 
 HELP = ("Replay a rosbag2 bag (MCAP or sqlite3) through the node's computation offline and write "
         "an MCAP bag with the inputs, reachable_space/{polytope,polytopes,markers}, /tf and /tf_static.")
@@ -17,8 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--params", action="append", default=[], metavar="YAML",
                         help="ROS 2 params file of the node (repeatable; later files override), "
                              "e.g. config/panda.yaml")
-    parser.add_argument("--joint-states-topic", default="/joint_states")
-    parser.add_argument("--planes-topic", default="/environment_planes")
+    parser.add_argument("--joint-states-topic", default=absolute(JOINT_STATES_TOPIC))
+    parser.add_argument("--planes-topic", default=absolute(ENVIRONMENT_PLANES_TOPIC))
     parser.add_argument("--reports", type=int, default=10,
                         help="print at most this many malformed-input reports (default 10)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

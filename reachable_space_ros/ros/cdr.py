@@ -13,7 +13,7 @@ count followed by its elements; a struct is its members in order, without paddin
 
 API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f32s(values) / f64s(values) / string /
 u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles),
-``time(ns)`` (builtin_interfaces/Time or Duration), ``header(stamp_ns, frame_id)``,
+``time(ns)`` (builtin_interfaces/Time or Duration; ``sec_nanosec(ns)`` its fields), ``header(stamp_ns, frame_id)``,
 ``block(bytes)`` (constant members encoded once with ``encoded(write)``); ``data()`` -> bytes.
 """
 from __future__ import annotations
@@ -28,6 +28,12 @@ _I32 = struct.Struct("<i")
 _I32_U32 = struct.Struct("<iI")
 _F64 = struct.Struct("<d")
 _NS = 1_000_000_000
+
+
+def sec_nanosec(ns: int) -> tuple[int, int]:
+    """The ``(sec, nanosec)`` of a builtin_interfaces/Time (or Duration) of ``ns`` nanoseconds,
+    clamped at 0 (the one ns -> stamp conversion of the package)."""
+    return divmod(max(int(ns), 0), _NS)
 
 
 class CdrWriter:
@@ -76,9 +82,8 @@ class CdrWriter:
 
     def time(self, ns: int) -> None:
         """builtin_interfaces/Time (int32 sec, uint32 nanosec) of ``ns`` >= 0."""
-        ns = max(int(ns), 0)
         self._align(4)
-        self._buf += _I32_U32.pack(ns // _NS, ns % _NS)
+        self._buf += _I32_U32.pack(*sec_nanosec(ns))
 
     def header(self, stamp_ns: int, frame_id: str) -> None:
         """std_msgs/Header."""

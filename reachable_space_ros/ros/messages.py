@@ -31,7 +31,7 @@ from shape_msgs.msg import Plane
 from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 
-from .cdr import CdrWriter
+from .cdr import CdrWriter, sec_nanosec
 
 KIND_TO_MSG = {"frame": ReachablePolytope.KIND_FRAME,
                "segment": ReachablePolytope.KIND_LINK_SEGMENT,
@@ -46,8 +46,8 @@ def stamp_to_ns(stamp: Time) -> int:
 
 
 def ns_to_stamp(ns: int) -> Time:
-    ns = max(int(ns), 0)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = sec_nanosec(ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 # ----------------------------------------------------------------------------- polytopes

@@ -23,14 +23,19 @@ import gc
 import signal
 import sys
 
+NODE_NAME = "reachable_space_node"
+
 # SIGTERM while the heavy imports below run (about a second) must still stop with exit code 0;
-# rclpy.init() installs its own SIGINT/SIGTERM handlers afterwards (main()).
-if __name__ == "__main__" and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+# rclpy.init() installs its own SIGINT/SIGTERM handlers afterwards (main()). Only in the node's
+# own process: `python -m reachable_space_ros.ros.node` or the `reachable_space_node` entry point
+# (which imports this module before calling main()), never in a process that imports it.
+if ((__name__ == "__main__" or sys.argv and sys.argv[0].endswith(NODE_NAME))
+        and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL):
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
 
 import time
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -46,22 +51,45 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from reachable_space_ros.app.config import PARAMETERS, SPECS, ConfigError, NodeConfig
-from reachable_space_ros.app.engine import ReachableSpaceEngine
+from reachable_space_ros.app.engine import EngineCounters, ReachableSpaceEngine
 from reachable_space_ros.app.stats import EventWindow
 from reachable_space_ros.app.tick_policy import TickPolicy
 from reachable_space_ros.core.errors import ReachableSpaceError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
-from .tick_outputs import MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC, TickOutputs
 from .inputs import JointInput, apply_planes, read_joint_state, read_planes
 from .messages import PlanesReading
-
-NODE_NAME = "reachable_space_node"
+from .tick_outputs import TickOutputs
+from .topics import (DIAGNOSTICS_TOPIC, ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC,
+                     MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC, ROBOT_DESCRIPTION_TOPIC)
 
 
 class NodeSetupError(ReachableSpaceError, RuntimeError):
     """The node cannot start (bad parameters, unusable robot model): one line for the log."""
+
+
+@dataclass
+class _NodeCounters:
+    """What the node counts itself (the engine counts the states it reads and computes)."""
+
+    no_model: int = 0         # joint states received before the robot model
+    undecodable: int = 0      # joint states whose bytes do not decode
+    planes_rejected: int = 0  # environment planes rejected (malformed or in another frame)
+    tick_errors: int = 0      # ticks that raised (reported, the node goes on)
+    published: int = 0        # ticks published
+
+    def totals(self) -> dict[str, int]:
+        """The counters counted at least once, by their /diagnostics name (``total <name>``)."""
+        names = {"planes_rejected": "planes rejected", "tick_errors": "tick errors"}
+        return {names.get(k, k): v for k, v in asdict(self).items() if v}
+
+
+def _window(now: Mapping[str, int], before: Mapping[str, int]) -> dict[str, int]:
+    """What each counter added since ``before`` (0 or more: a rebuilt engine restarts its
+    counters), without the ones that did not move."""
+    out = {k: max(0, v - before.get(k, 0)) for k, v in now.items()}
+    return {k: v for k, v in out.items() if v}
 
 
 @dataclass
@@ -120,8 +148,9 @@ class ReachableSpaceNode(Node):
         window = self.config.diagnostics_period
         self._inputs, self._outputs = EventWindow(window), EventWindow(window)
         self._latency, self._compute = EventWindow(window), EventWindow(window)
-        self._totals: dict[str, int] = {}
+        self._counts = _NodeCounters()
         self._previous_totals: dict[str, int] = {}
+        self._previous_engine = EngineCounters()
         self._last_status: tuple[int, str] | None = None
         self._tick_outputs = TickOutputs()
         self._env_planes: PlanesReading | None = None
@@ -132,11 +161,11 @@ class ReachableSpaceNode(Node):
                                                    qos.OUTPUT),
             MARKERS_TOPIC: self.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS),
         }
-        self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics",
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                       qos.DIAGNOSTICS)
 
         if self.config.robot_use_robot_description:
-            self.create_subscription(String, "robot_description", self._on_robot_description,
+            self.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, self._on_robot_description,
                                      qos.ROBOT_DESCRIPTION)
             self.get_logger().info("waiting for robot_description")
         else:
@@ -145,10 +174,10 @@ class ReachableSpaceNode(Node):
             except ReachableSpaceError as exc:
                 raise NodeSetupError(str(exc)) from exc
         self._joint_states = self.create_subscription(
-            JointState, "joint_states", self._on_joint_state, qos.JOINT_STATES, raw=True)
+            JointState, JOINT_STATES_TOPIC, self._on_joint_state, qos.JOINT_STATES, raw=True)
         self._tick_timer = None
         self._set_tick_rate(self.config.rate)
-        self.create_subscription(EnvironmentPlanes, "environment_planes", self._on_planes,
+        self.create_subscription(EnvironmentPlanes, ENVIRONMENT_PLANES_TOPIC, self._on_planes,
                                  qos.ENVIRONMENT_PLANES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
@@ -209,16 +238,13 @@ class ReachableSpaceNode(Node):
         self._set_engine(engine)
 
     # ------------------------------------------------------------------ inputs
-    def _count(self, key: str, n: int = 1) -> None:
-        self._totals[key] = self._totals.get(key, 0) + n
-
     def _on_joint_state(self, data: bytes) -> None:
         # Raw: the callback keeps the newest serialized state; only the state that is computed
         # is decoded and validated (a state replaced before its tick is dropped unread).
         received = time.monotonic()
         self._inputs.add(received)
         if self._engine is None:
-            self._count("no_model")
+            self._counts.no_model += 1
             return
         self._policy.offer(_Sample(data, received))
         if self._tick_timer is None:  # rate 0: compute now, on the newest state there is
@@ -231,7 +257,7 @@ class ReachableSpaceNode(Node):
         got = read_joint_state(engine, data)
         if got.problem is not None:
             if got.reading is None:  # undecodable; the engine counts the states it rejects
-                self._count("undecodable")
+                self._counts.undecodable += 1
             self._throttle.warn(got.problem.cause, got.problem.text)
             return None
         for note in got.corrections:
@@ -241,7 +267,7 @@ class ReachableSpaceNode(Node):
     def _on_planes(self, msg: EnvironmentPlanes) -> None:
         reading, rejected = read_planes(msg)
         for report in rejected:
-            self._count("planes rejected")
+            self._counts.planes_rejected += 1
             self._throttle.warn(report.cause, report.text)
         self._env_planes = reading  # applied again if the model is (re)built later
         if self._engine is None:
@@ -254,7 +280,7 @@ class ReachableSpaceNode(Node):
         """Hand the planes of one message to the engine."""
         report = apply_planes(engine, reading)
         if report is not None:
-            self._count("planes rejected", len(reading))
+            self._counts.planes_rejected += len(reading)
             self._throttle.warn(report.cause, report.text)
             return
         self.get_logger().info(f"environment planes: {len(reading)} active")
@@ -289,7 +315,7 @@ class ReachableSpaceNode(Node):
         try:
             self._process(sample)
         except Exception as exc:  # never let one state stop the node: report and go on
-            self._count("tick errors")
+            self._counts.tick_errors += 1
             self._throttle.warn("tick", f"computation failed: {exc!r}")
 
     def _process(self, sample: _Sample) -> None:
@@ -316,7 +342,7 @@ class ReachableSpaceNode(Node):
         self._latency.add(done, (done - sample.received) * 1e3)
         ee = result.ee
         self._last_status = (int(ee.status), ee.status_message)
-        self._count("published")
+        self._counts.published += 1
 
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
@@ -324,14 +350,12 @@ class ReachableSpaceNode(Node):
         if not config.publish_diagnostics:
             return
         now = time.monotonic()
-        totals = dict(self._totals)
-        if engine is not None:
-            totals.update(engine.counters)
-        totals["received"] = self._inputs.total
-        totals["dropped"] = self._policy.dropped
-        # max(0, .): a rebuilt engine (new robot_description) restarts its counters
-        window = {k: max(0, v - self._previous_totals.get(k, 0)) for k, v in totals.items()}
-        self._previous_totals = totals
+        counts = engine.counters.copy() if engine is not None else EngineCounters()
+        totals = {**self._counts.totals(), **counts.totals(),
+                  "received": self._inputs.total, "dropped": self._policy.dropped}
+        window = _window(totals, self._previous_totals)
+        before, self._previous_totals, self._previous_engine = (self._previous_engine, totals,
+                                                                counts)
         status, message = self._last_status if self._last_status else (None, "")
         snap = DiagnosticsSnapshot(
             window=config.diagnostics_period, model_state=self._model_state,
@@ -341,10 +365,8 @@ class ReachableSpaceNode(Node):
             compute_p50_ms=self._compute.percentile(50, now),
             compute_p99_ms=self._compute.percentile(99, now),
             received=window.get("received", 0), dropped=window.get("dropped", 0),
-            rejected={k.split(" ", 1)[1]: v for k, v in window.items()
-                      if k.startswith("rejected ") and v},
-            corrected={k.split(" ", 1)[1]: v for k, v in window.items()
-                       if k.startswith("corrected ") and v},
+            rejected=_window(counts.rejected, before.rejected),
+            corrected=_window(counts.corrected, before.corrected),
             planes_rejected=window.get("planes rejected", 0), totals=totals,
             active_planes=engine.active_plane_count if engine else 0,
             last_status=status, last_status_message=message,

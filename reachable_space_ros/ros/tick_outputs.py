@@ -17,10 +17,7 @@ from reachable_space_ros.core.polytope import Polytope
 
 from .markers import TickMarkers
 from .messages import polytope_to_cdr, polytopes_to_array_cdr
-
-POLYTOPE_TOPIC = "reachable_space/polytope"
-POLYTOPES_TOPIC = "reachable_space/polytopes"
-MARKERS_TOPIC = "reachable_space/markers"
+from .topics import MARKERS_TOPIC, POLYTOPES_TOPIC
 
 
 class TickOutputs:

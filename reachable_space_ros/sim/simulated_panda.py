@@ -30,6 +30,8 @@ import numpy as np
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.robot_model import Payload, RobotModel
 from reachable_space_ros.core.simulation import TorqueSimulator
+from reachable_space_ros.ros import topics
+from reachable_space_ros.ros.cdr import sec_nanosec
 
 SCENARIOS = ("free", "planes", "payload", "malformed")
 PUBLISH_RATE = 100.0  # [Hz] joint_states
@@ -40,8 +42,8 @@ SPEED_FRACTION = 0.5  # reference speed <= this fraction of the velocity limit
 KP = 100.0  # [1/s^2] PD gains of the (M-scaled) tracking error: 10 rad/s, critically damped
 KD = 20.0  # [1/s]
 
-JOINT_STATES_TOPIC = "/joint_states"
-PLANES_TOPIC = "/environment_planes"
+JOINT_STATES_TOPIC = topics.absolute(topics.JOINT_STATES_TOPIC)
+PLANES_TOPIC = topics.absolute(topics.ENVIRONMENT_PLANES_TOPIC)
 INFO_TOPIC = "/simulation/info"
 
 
@@ -264,7 +266,7 @@ def _joint_state_msg(js: dict, stamp_ns: int):
     from sensor_msgs.msg import JointState
 
     msg = JointState()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(stamp_ns, 0), 1_000_000_000)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec_nanosec(stamp_ns)
     msg.header.frame_id = f"malformed:{js['label']}" if "label" in js else ""
     msg.name = list(js["name"])
     msg.position = [float(v) for v in js["position"]]
@@ -278,7 +280,7 @@ def _planes_msg(planes: PlaneSet, frame_id: str, stamp_ns: int):
     from shape_msgs.msg import Plane
 
     msg = EnvironmentPlanes()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(stamp_ns, 0), 1_000_000_000)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec_nanosec(stamp_ns)
     msg.header.frame_id = frame_id
     msg.planes = [Plane(coef=[float(c) for c in coef]) for coef in planes]
     return msg

@@ -25,6 +25,8 @@ from reachable_space_ros.core.planes import Planes  # noqa: E402
 from reachable_space_ros.core.polytope import Polytope  # noqa: E402
 from reachable_space_ros.core.robot_model import RobotModel  # noqa: E402
 from reachable_space_ros.ros.markers import facet_edges, mesh_triangles  # noqa: E402
+from reachable_space_ros.ros.topics import (ENVIRONMENT_PLANES_TOPIC,  # noqa: E402
+                                            JOINT_STATES_TOPIC, absolute)
 
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
@@ -204,8 +206,8 @@ class BagState:
 
 
 def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
-                   joint_topic: str = "/joint_states",
-                   planes_topic: str = "/environment_planes") -> BagState:
+                   joint_topic: str = absolute(JOINT_STATES_TOPIC),
+                   planes_topic: str = absolute(ENVIRONMENT_PLANES_TOPIC)) -> BagState:
     """The last joint state valid for the node at `t` s after the bag's start, and the planes
     then: the node's own input path (ros/inputs.py: undecodable messages, rejected states, planes
     in another frame than the base frame are skipped as the node skips them)."""

@@ -1,10 +1,12 @@
-"""A plain-text progress bar on a stream (stderr by default), no dependency.
+"""The package's one progress bar: plain text on a stream (stderr by default), no dependency.
 
-On a terminal it redraws one line with carriage returns; on a pipe or a file it prints a new line
-only every 10% so logs stay short.
+On a terminal it redraws one line with carriage returns (at most every ``min_interval`` s, so a
+bar over many cheap items costs nothing); on a pipe or a file it prints a new line only every
+10% so logs stay short. Used by ``reachable-space evaluate`` and ``reachable-space replay``.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Optional, TextIO
@@ -21,7 +23,7 @@ class ProgressBar:
     """``bar = ProgressBar(total, "configurations"); bar.update(); ...; bar.close()``."""
 
     def __init__(self, total: int, unit: str = "items", stream: Optional[TextIO] = None,
-                 width: int = 30, label: str = "evaluate") -> None:
+                 width: int = 30, label: str = "evaluate", min_interval: float = 0.2) -> None:
         self.total = max(0, int(total))
         self.unit = unit
         self.stream = stream if stream is not None else sys.stderr
@@ -31,6 +33,8 @@ class ProgressBar:
         self._start = time.monotonic()
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._last_decile = -1
+        self.min_interval = min_interval
+        self._drawn = -math.inf  # monotonic time of the last redraw on a terminal
         self._render()
 
     def line(self) -> str:
@@ -43,8 +47,12 @@ class ProgressBar:
         return (f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] "
                 f"{self.done}/{self.total} {self.unit}, {_clock(elapsed)} elapsed{tail}")
 
-    def _render(self) -> None:
+    def _render(self, force: bool = False) -> None:
         if self._tty:
+            now = time.monotonic()
+            if not force and self.done < self.total and now - self._drawn < self.min_interval:
+                return
+            self._drawn = now
             self.stream.write("\r" + self.line())
             self.stream.flush()
             return
@@ -60,5 +68,6 @@ class ProgressBar:
 
     def close(self) -> None:
         if self._tty:
+            self._render(force=True)
             self.stream.write("\n")
             self.stream.flush()
