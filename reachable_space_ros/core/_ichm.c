@@ -32,6 +32,7 @@ typedef struct {
     double off;
     double gap;
     int alive, cert;
+    int gex;       /* gap measured by an exact LP along n (not a bound from other directions) */
     int hseen;     /* history entries already compared with this face (certify_known) */
     int hbest;     /* the nearest queried direction among them (-1: none) */
     double cbest;  /* its cosine with n */
@@ -118,6 +119,7 @@ static int hull_new_face(Hull *H, int a, int b, int c)
     f->nb[0] = f->nb[1] = f->nb[2] = -1;
     f->alive = 1;
     f->cert = 0;
+    f->gex = 0;
     f->gap = INFINITY;
     f->mark = 0;
     f->hseen = 0;
@@ -413,11 +415,20 @@ static int merge_facets(IchmOutput *o, double tol)
         if (m - lo < width) width = m - lo;
     }
     o->min_width = width;
+    /* about the vertex centroid g: sum (a - g).((b - g) x (c - g)) / 6; about the base-frame
+     * origin the terms (~|x|^3) cancel to rounding for a small polytope far from it */
+    double g[3] = {0.0, 0.0, 0.0};
+    for (int v = 0; v < nv; ++v)
+        for (int k = 0; k < 3; ++k) g[k] += o->V[3 * (size_t)v + k];
+    for (int k = 0; k < 3; ++k) g[k] /= (nv ? nv : 1);
     double vol = 0.0;
     for (int i = 0; i < nf; ++i) {
-        const double *a = o->V + 3 * (size_t)o->T[3 * i], *b = o->V + 3 * (size_t)o->T[3 * i + 1],
-                     *c = o->V + 3 * (size_t)o->T[3 * i + 2];
-        /* a.((b - a) x (c - a)) = a.(b x c) */
+        double a[3], b[3], c[3];
+        for (int k = 0; k < 3; ++k) {
+            a[k] = o->V[3 * (size_t)o->T[3 * i] + k] - g[k];
+            b[k] = o->V[3 * (size_t)o->T[3 * i + 1] + k] - g[k];
+            c[k] = o->V[3 * (size_t)o->T[3 * i + 2] + k] - g[k];
+        }
         vol += a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) +
                a[2] * (b[0] * c[1] - b[1] * c[0]);
     }
@@ -582,6 +593,127 @@ static void order_directions(const double *D, int K, int *ord)
     }
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* The Hausdorff certificate (vertex cones).                                                 */
+/*                                                                                           */
+/* d_H(H, P) = max over unit u of h_P(u) - h_H(u) (H ⊆ P convex).  Every u lies in the normal */
+/* cone N_v of some vertex v of H (h_H(u) = u.v), which the normals n_i of the triangles at v */
+/* span.  Each certified triangle i gives h_P(n_i) <= off_i + gap_i, so with the slack        */
+/* s_i = off_i + gap_i - n_i.v >= 0 and u = sum l_i n_i (l >= 0):                            */
+/*     h_P(u) - u.v <= sum l_i s_i                                                           */
+/* (h_P is sublinear).  N_v is covered by the fan of cones (n_f, n_L, n_R) from one triangle */
+/* f at v over the edges (v, a) with triangles L, R; on a cone of three independent normals  */
+/* l is unique and sum l_i s_i = w.u with N^T w = s, so its max over the unit vectors of the */
+/* cone is |w| if w lies in the cone, else the max over the cone's three arcs (the same rule  */
+/* in 2-D) and its three rays (s_i).  The max over every cone of every vertex bounds          */
+/* d_H(H, P): this is `max_gap`.  It equals the facet gap on a smooth, finely meshed set and  */
+/* grows where facets meet at sharp angles with non-zero gaps (a thin set: sliver triangles   */
+/* whose normals are nearly opposite), exactly where the facet gaps alone say nothing.       */
+/* ---------------------------------------------------------------------------------------- */
+
+/* max over unit u in cone(a, b) of the linear w.u with w.a = sa, w.b = sb (interior of the
+ * arc only; the rays are counted by the caller); 0 when none (or degenerate). */
+static double arc_bound(const double *a, double sa, const double *b, double sb, double u[3])
+{
+    double c = dot3(a, b), det = 1.0 - c * c;
+    if (!(det > 1e-12)) return 0.0;
+    double ma = (sa - c * sb) / det, mb = (sb - c * sa) / det;
+    if (ma < 0.0 || mb < 0.0) return 0.0;
+    double r2 = ma * sa + mb * sb;
+    if (!(r2 > 0.0)) return 0.0;
+    double r = sqrt(r2);
+    for (int k = 0; k < 3; ++k) u[k] = (ma * a[k] + mb * b[k]) / r;
+    return r;
+}
+
+/* max over unit u in cone(n0, n1, n2) of min_{l >= 0, N l = u} l.s (see above); u its argmax. */
+static double cone_bound(const double *n0, double s0, const double *n1, double s1,
+                         const double *n2, double s2, double u[3])
+{
+    const double *n[3] = {n0, n1, n2};
+    const double s[3] = {s0, s1, s2};
+    double best = 0.0, t[3];
+    for (int i = 0; i < 3; ++i)
+        if (s[i] > best) { best = s[i]; memcpy(u, n[i], sizeof(t)); }
+    if (!(best > 0.0)) return 0.0;
+    for (int i = 0; i < 3; ++i) {
+        double r = arc_bound(n[i], s[i], n[(i + 1) % 3], s[(i + 1) % 3], t);
+        if (r > best) { best = r; memcpy(u, t, sizeof(t)); }
+    }
+    /* interior: l = G^-1 s (G the Gram matrix), valid when l >= 0; |w|^2 = l.s */
+    double g01 = dot3(n0, n1), g02 = dot3(n0, n2), g12 = dot3(n1, n2);
+    double c00 = 1.0 - g12 * g12, c01 = g02 * g12 - g01, c02 = g01 * g12 - g02;
+    double c11 = 1.0 - g02 * g02, c12 = g01 * g02 - g12, c22 = 1.0 - g01 * g01;
+    double det = c00 + g01 * c01 + g02 * c02;
+    if (det > 1e-12) {
+        double l0 = (c00 * s0 + c01 * s1 + c02 * s2) / det;
+        double l1 = (c01 * s0 + c11 * s1 + c12 * s2) / det;
+        double l2 = (c02 * s0 + c12 * s1 + c22 * s2) / det;
+        double r2 = l0 * s0 + l1 * s1 + l2 * s2;
+        if (l0 >= 0.0 && l1 >= 0.0 && l2 >= 0.0 && r2 > best * best) {
+            double r = sqrt(r2);
+            best = r;
+            for (int k = 0; k < 3; ++k) u[k] = (l0 * n0[k] + l1 * n1[k] + l2 * n2[k]) / r;
+        }
+    }
+    return best;
+}
+
+static inline double face_slack(const Hull *H, const Face *f, int v)
+{
+    double s = f->off + f->gap - dot3(f->n, H->V + 3 * (size_t)v);
+    return s > 0.0 ? s : 0.0;
+}
+
+/* The vertex-cone bound of every vertex of the live hull into rho[v] (0 for dead vertices) and
+ * its worst direction into dir[3 v]; returns the max.  first: scratch of H->nv ints. */
+static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first)
+{
+    for (int v = 0; v < H->nv; ++v) { first[v] = -1; rho[v] = 0.0; }
+    for (int i = 0; i < H->nf; ++i) {
+        const Face *f = H->F + i;
+        if (!f->alive) continue;
+        for (int k = 0; k < 3; ++k)
+            if (first[f->v[k]] < 0) first[f->v[k]] = i;
+    }
+    double top = 0.0, u[3];
+    for (int i = 0; i < H->nf; ++i) {
+        const Face *f = H->F + i;
+        if (!f->alive) continue;
+        for (int k = 0; k < 3; ++k) {
+            int g = f->nb[k];
+            if (g < i) continue; /* each edge once (from its lower face) */
+            const Face *G = H->F + g;
+            int ends[2] = {f->v[k], f->v[(k + 1) % 3]};
+            for (int e = 0; e < 2; ++e) {
+                int v = ends[e], r = first[v];
+                if (r == i || r == g) continue;
+                const Face *R = H->F + r;
+                double sr = face_slack(H, R, v), sf = face_slack(H, f, v), sg = face_slack(H, G, v);
+                double smax = fmax(sr, fmax(sf, sg));
+                if (!(smax > 0.0)) continue;
+                /* cheap screen: every candidate is <= smax / |N l| and |N l| >= min_i e.n_i for
+                 * the unit mean e of the three normals */
+                double m3[3];
+                for (int j = 0; j < 3; ++j) m3[j] = R->n[j] + f->n[j] + G->n[j];
+                double lm = sqrt(dot3(m3, m3));
+                if (lm > 0.0) {
+                    double m = fmin(dot3(m3, R->n), fmin(dot3(m3, f->n), dot3(m3, G->n))) / lm;
+                    if (m > 0.0 && smax / m <= rho[v]) continue;
+                }
+                double r0 = cone_bound(R->n, sr, f->n, sf, G->n, sg, u);
+                if (r0 > rho[v]) {
+                    rho[v] = r0;
+                    memcpy(dir + 3 * (size_t)v, u, sizeof(u));
+                }
+            }
+        }
+    }
+    for (int v = 0; v < H->nv; ++v)
+        if (rho[v] > top) top = rho[v];
+    return top;
+}
+
 int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
 {
     memset(out, 0, sizeof(*out));
@@ -599,6 +731,8 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     double *qw = NULL; /* witnesses of one round, cap_q x wd */
     int *ord = NULL;
     double *vals0 = NULL, *Dn = NULL;
+    double *vrho = NULL, *vdir = NULL; /* vertex-cone bounds (the Hausdorff certificate) */
+    int *vfirst = NULL, cap_vr = 0, cap_vd = 0, cap_vf = 0;
     int status = ICHM_CONVERGED;
     if (!X || !Wt || K < 6) { status = K < 6 ? ICHM_DEGENERATE : ICHM_NO_MEMORY; goto done; }
     /* unit directions; zero or non-finite rows are dropped (warm starts pass raw normals) */
@@ -665,7 +799,76 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
             if (grow((void **)&qs, &cap_q, nq + 1, sizeof(Query))) { status = ICHM_NO_MEMORY; goto done; }
             qs[nq++].face = i;
         }
-        if (nq == 0) break;
+        if (nq == 0) {
+            /* every facet certified: the vertex cones (the Hausdorff certificate, above) */
+            if (grow((void **)&vrho, &cap_vr, H.nv, sizeof(double)) ||
+                grow((void **)&vdir, &cap_vd, H.nv, 3 * sizeof(double)) ||
+                grow((void **)&vfirst, &cap_vf, H.nv, sizeof(int))) { status = ICHM_NO_MEMORY; goto done; }
+            if (vertex_bounds(&H, vrho, vdir, vfirst) <= tol) break;
+            int nfail = 0;
+            for (int v = 0; v < H.nv; ++v) nfail += vrho[v] > tol;
+            if (out->rounds + 1 > prm->max_rounds) { status = ICHM_ROUND_CAP; break; }
+            if (out->lp_count + nfail > prm->max_lps) { status = ICHM_LP_CAP; break; }
+            if (prm->time_limit > 0 && now_s() - t0 > prm->time_limit) { status = ICHM_TIME_CAP; break; }
+            out->rounds++;
+            int added = 0;
+            const int nv0 = H.nv;
+            if (grow((void **)&qw, &cap_qw, 1, sizeof(double) * (size_t)(wd ? wd : 1))) { status = ICHM_NO_MEMORY; goto done; }
+            for (int v = 0; v < nv0; ++v) {
+                if (!(vrho[v] > tol)) continue;
+                double x[3], val, n[3];
+                int ex, st, tightened = 0, changed = 0;
+                /* 1. the gaps at v that are bounds (certify_known, early-stopped unions): an
+                 * exact LP either finds a point beyond the face or tightens the gap */
+                for (int i = 0; i < H.nf && !changed; ++i) {
+                    Face *f = H.F + i;
+                    if (!f->alive || f->gex || !(f->gap > H.eps_add) ||
+                        (f->v[0] != v && f->v[1] != v && f->v[2] != v)) continue;
+                    memcpy(n, f->n, sizeof(n));
+                    if (prm->support(prm->ctx, n, -INFINITY, -INFINITY, x, qw, &val, &ex) != 0 ||
+                        !ex || !isfinite(val)) { status = ICHM_LP_FAILURE; goto done; }
+                    out->lp_count++;
+                    if (history_add(&hist, n, val)) { status = ICHM_NO_MEMORY; goto done; }
+                    st = hull_insert(&H, x, qw, i);
+                    if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
+                    if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
+                    if (st == 1) { changed = 1; break; }
+                    f = H.F + i;
+                    double g = val - f->off;
+                    f->gap = g > 0.0 ? (g < f->gap ? g : f->gap) : 0.0;
+                    f->gex = 1;
+                    tightened = 1;
+                }
+                if (changed || tightened) { ++added; continue; }
+                /* 2. the worst direction of v's cone: a point found beyond H refines the mesh */
+                if (prm->support(prm->ctx, vdir + 3 * (size_t)v, -INFINITY, -INFINITY, x, qw, &val,
+                                 &ex) != 0 || !ex || !isfinite(val)) { status = ICHM_LP_FAILURE; goto done; }
+                out->lp_count++;
+                if (history_add(&hist, vdir + 3 * (size_t)v, val)) { status = ICHM_NO_MEMORY; goto done; }
+                st = hull_insert(&H, x, qw, -1);
+                if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
+                if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
+                if (st == 1) { ++added; continue; }
+                /* 3. the hull reaches P along it: add the support points of the faces at v
+                 * whose (exact) gaps are not zero (the slack the bound multiplies) */
+                for (int i = 0; i < H.nf; ++i) {
+                    Face *f = H.F + i;
+                    if (!f->alive || !(f->gap > H.eps_add) ||
+                        (f->v[0] != v && f->v[1] != v && f->v[2] != v)) continue;
+                    memcpy(n, f->n, sizeof(n));
+                    if (prm->support(prm->ctx, n, -INFINITY, -INFINITY, x, qw, &val, &ex) != 0 ||
+                        !ex || !isfinite(val)) { status = ICHM_LP_FAILURE; goto done; }
+                    out->lp_count++;
+                    st = hull_insert(&H, x, qw, i);
+                    if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
+                    if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
+                    added += st;
+                    if (st == 1) break; /* the faces at v changed */
+                }
+            }
+            if (!added) { status = ICHM_UNCERTIFIED; break; }
+            continue;
+        }
         if (out->rounds + 1 > prm->max_rounds) { status = ICHM_ROUND_CAP; break; }
         if (out->lp_count + nq > prm->max_lps) { status = ICHM_LP_CAP; break; }
         if (prm->time_limit > 0 && now_s() - t0 > prm->time_limit) { status = ICHM_TIME_CAP; break; }
@@ -691,7 +894,7 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
             Face *f = H.F + qs[q].face;
             double g = qs[q].value - f->off;
             if (g <= tol || !qs[q].exact) {
-                if (f->alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; }
+                if (f->alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; f->gex = qs[q].exact; }
                 continue;
             }
             int st = hull_insert(&H, qs[q].x, qw + (size_t)wd * q, f->alive ? qs[q].face : -1);
@@ -701,7 +904,12 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     }
     for (int i = 0; i < H.nf; ++i) /* budget ran out: the tightest known bound of each gap */
         if (H.F[i].alive && !H.F[i].cert) H.F[i].gap = known_gap_bound(H.F + i, &hist, bc, br);
+    if (grow((void **)&vrho, &cap_vr, H.nv, sizeof(double)) ||
+        grow((void **)&vdir, &cap_vd, H.nv, 3 * sizeof(double)) ||
+        grow((void **)&vfirst, &cap_vf, H.nv, sizeof(int))) { status = ICHM_NO_MEMORY; goto done; }
+    double hausdorff = vertex_bounds(&H, vrho, vdir, vfirst);
     if (export_hull(&H, out, prm->merge_tolerance)) { status = ICHM_NO_MEMORY; goto done; }
+    if (hausdorff > out->max_gap) out->max_gap = hausdorff; /* bounds d_H(H, P) */
     if (prm->check_mesh && !mesh_bounds_convex_body(out, H.eps_add + 1e-6 * tol)) {
         status = ICHM_HULL_FAILURE; /* a safety net, not a code path: the Python path runs */
         goto done;
@@ -716,5 +924,51 @@ done:
     out->Qv = hist.Qv;
     hull_free(&H);
     free(X); free(Wt); free(qs); free(qw); free(ord); free(vals0); free(Dn);
+    free(vrho); free(vdir); free(vfirst);
+    return status;
+}
+
+int ichm_hull_mesh(const double *X, int K, double flat_tol, double merge_tol, IchmOutput *out)
+{
+    memset(out, 0, sizeof(*out));
+    Hull H;
+    memset(&H, 0, sizeof(H));
+    H.wdim = 1;
+    int status = ICHM_CONVERGED;
+    double *Wt = malloc(sizeof(double) * (size_t)(K ? K : 1));
+    if (!Wt) { status = ICHM_NO_MEMORY; goto done; }
+    if (K < 4) { status = ICHM_DEGENERATE; goto done; }
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (int i = 0; i < K; ++i) {
+        Wt[i] = (double)i;
+        for (int k = 0; k < 3; ++k) {
+            double x = X[3 * (size_t)i + k];
+            if (!isfinite(x)) { status = ICHM_HULL_FAILURE; goto done; }
+            if (x < lo[k]) lo[k] = x;
+            if (x > hi[k]) hi[k] = x;
+        }
+    }
+    double scale = 0.0, br = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        double c = 0.5 * (hi[k] + lo[k]);
+        scale += c * c;
+        br += 0.25 * (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    /* as ichm_run: visibility at rounding level; points within eps_add (~1e-9 of the scale) of
+     * the hull, e.g. a repeat of a vertex, are merged into it (dropped) */
+    H.eps = 1e-12 * (sqrt(scale) + sqrt(br)) + 1e-15;
+    H.eps_add = 1e3 * H.eps;
+    int st = hull_init(&H, X, Wt, K, flat_tol);
+    if (st == -3) { status = ICHM_DEGENERATE; goto done; }
+    if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
+    if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
+    for (int i = 0; i < H.nf; ++i) H.F[i].gap = 0.0;
+    if (export_hull(&H, out, merge_tol)) { status = ICHM_NO_MEMORY; goto done; }
+    if (!mesh_bounds_convex_body(out, H.eps_add)) { status = ICHM_HULL_FAILURE; goto done; }
+    if (out->min_width <= flat_tol) status = ICHM_DEGENERATE;
+done:
+    out->status = status;
+    hull_free(&H);
+    free(Wt);
     return status;
 }

@@ -12,7 +12,9 @@ enum {
     ICHM_DEGENERATE = 4, /* fewer than 4 affinely independent support points, or a hull no
                             wider than flat_tolerance along some facet normal (flat/lower dim) */
     ICHM_LP_FAILURE = 5, ICHM_HULL_FAILURE = 6 /* numerical trouble in the hull */,
-    ICHM_NO_MEMORY = 7
+    ICHM_NO_MEMORY = 7,
+    ICHM_UNCERTIFIED = 8 /* facets certified, but the vertex-cone (Hausdorff) bound stays above
+                            the tolerance and refining found no new point: use the Python path */
 };
 
 /*
@@ -45,7 +47,7 @@ typedef struct {
     int status;
     int rounds;
     long lp_count;
-    double max_gap;
+    double max_gap;   /* bounds the Hausdorff distance d_H(H, P) (vertex cones, _ichm.c) */
     int nv;           /* hull vertices */
     double *V;        /* nv x 3 */
     double *W;        /* nv x wdim witnesses */
@@ -70,5 +72,12 @@ typedef struct {
  * Does not touch Python: call it with the GIL released. */
 int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out);
 void ichm_output_free(IchmOutput *out);
+
+/* The closed, outward mesh of CH(X) (K x 3) by the same incremental hull, export (coplanar
+ * merge) and safety net as ichm_run: the one mesh clean-up of every path (points within ~1e-9
+ * of the scale of the hull are merged into it; each facet has its triangles).  W holds each
+ * vertex's index in X.  Returns ICHM_CONVERGED, ICHM_DEGENERATE (flat), ICHM_HULL_FAILURE or
+ * ICHM_NO_MEMORY. */
+int ichm_hull_mesh(const double *X, int K, double flat_tol, double merge_tol, IchmOutput *out);
 
 #endif

@@ -1461,8 +1461,50 @@ out:
     return result;
 }
 
+PyDoc_STRVAR(hull_mesh_doc,
+"hull_mesh(points, flat_tolerance, merge_tolerance) -> tuple\n\n"
+"The closed outward mesh of CH(points) ((K, 3) float64) by ICHM's incremental hull, export and\n"
+"safety net (_ichm.c ichm_hull_mesh: the one mesh clean-up).  Returns (status, nv, nf, nk,\n"
+"volume, V, src, T, N, Fn, Fo, TF): status 0 ok, 4 flat, 6 hull failure; V (nv,3), src (nv,)\n"
+"float64 index of each vertex in points, T (nf,3) int32, N (nf,3) int32, Fn (nk,3), Fo (nk,),\n"
+"TF (nf,) int32, as bytearrays.  Releases the GIL.");
+
+static PyObject *py_hull_mesh(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *oX;
+    double flat_tol, merge_tol;
+    if (!PyArg_ParseTuple(args, "Odd", &oX, &flat_tol, &merge_tol)) return NULL;
+    Py_buffer bX;
+    if (get_buffer(oX, &bX, 2, 0, 0, "points")) return NULL;
+    if (bX.shape[1] != 3 || bX.shape[0] > 10000000) {
+        PyBuffer_Release(&bX);
+        PyErr_SetString(PyExc_ValueError, "points must be (K, 3)");
+        return NULL;
+    }
+    IchmOutput res;
+    const int K = (int)bX.shape[0];
+    Py_BEGIN_ALLOW_THREADS
+    ichm_hull_mesh((const double *)bX.buf, K, flat_tol, merge_tol, &res);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&bX);
+    if (res.status == ICHM_NO_MEMORY) {
+        ichm_output_free(&res);
+        return PyErr_NoMemory();
+    }
+    PyObject *result = Py_BuildValue(
+        "iiiidNNNNNNN", res.status, res.nv, res.nf, res.nk, res.volume,
+        bytes_of(res.V, sizeof(double) * 3 * res.nv), bytes_of(res.W, sizeof(double) * res.nv),
+        bytes_of(res.T, sizeof(int) * 3 * res.nf), bytes_of(res.N, sizeof(int) * 3 * res.nf),
+        bytes_of(res.Fn, sizeof(double) * 3 * res.nk), bytes_of(res.Fo, sizeof(double) * res.nk),
+        bytes_of(res.TF, sizeof(int) * res.nf));
+    ichm_output_free(&res);
+    return result;
+}
+
 static PyMethodDef module_methods[] = {
     {"ichm", (PyCFunction)(void (*)(void))py_ichm, METH_VARARGS | METH_KEYWORDS, ichm_doc},
+    {"hull_mesh", (PyCFunction)py_hull_mesh, METH_VARARGS, hull_mesh_doc},
     {NULL, NULL, 0, NULL},
 };
 

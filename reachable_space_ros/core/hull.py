@@ -28,7 +28,7 @@ try:  # scipy's qhull binding without the ConvexHull wrapper (~45 % cheaper per 
 except ImportError:  # pragma: no cover - other scipy layouts: the public class is used
     _Qhull = None
 
-__all__ = ["HullError", "HullGeometry", "FacetSet", "convex_hull", "hull_facets"]
+__all__ = ["HullError", "HullGeometry", "FacetSet", "convex_hull", "hull_facets", "clean_mesh"]
 
 
 class HullError(ReachableSpaceError, ValueError):
@@ -218,7 +218,9 @@ def _mesh3(fs: FacetSet) -> HullGeometry:
     tri = remap[simplices]
     V = points[verts]
     cross = _triangle_normals(V, tri)  # outward, |cross| = 2 area
-    volume = float(np.einsum("ij,ij->i", V[tri[:, 0]], cross).sum() / 6.0)  # divergence theorem
+    # divergence theorem about the vertex centroid (about the origin the ~|x|^3 terms cancel to
+    # rounding for a small polytope far from it)
+    volume = float(np.einsum("ij,ij->i", V[tri[:, 0]] - V.mean(axis=0), cross).sum() / 6.0)
     return HullGeometry(
         vertices=V, triangles=tri, normals=unit, offsets=offsets, volume=volume, dimension=3,
         source_indices=verts, triangle_facets=inverse)
@@ -321,3 +323,38 @@ def convex_hull(points, *, flat_tolerance: float = 1e-9, merge_tolerance: float 
     """
     return hull_facets(points, flat_tolerance=flat_tolerance, merge_tolerance=merge_tolerance,
                        joggle=joggle).geometry()
+
+
+def clean_mesh(g: HullGeometry, *, flat_tolerance: float = 1e-9,
+               merge_tolerance: float = 1e-9) -> HullGeometry:
+    """The one mesh clean-up of every path: `g`'s vertices re-hulled by the C ICHM's incremental
+    hull, export and safety net (core/_ichm.c `ichm_hull_mesh`), the code that builds the C
+    path's own meshes.
+
+    Result: vertices within ~1e-9 of the hull's scale merged (one kept), every triangle with an
+    area, each directed edge used once and its reverse once (closed, one consistent outward
+    winding, Euler characteristic 2), coplanar triangles merged into facets that each have
+    their triangles, offsets = max over the vertices, volume about the centroid.
+    `source_indices` still index the points `g` was built from. Returns `g` unchanged when it
+    is not 3-D, when the C extension is not built, or when the C hull declines (flat at its
+    precision, numerical trouble): qhull's mesh is then the best there is.
+    """
+    if g.dimension != 3 or g.vertices.shape[0] < 4:
+        return g
+    try:
+        from . import _simplex
+        hull_mesh = _simplex.hull_mesh
+    except (ImportError, AttributeError):
+        return g
+    status, nv, nf, nk, volume, V, src, T, _N, Fn, Fo, TF = hull_mesh(
+        np.ascontiguousarray(g.vertices, dtype=float), float(flat_tolerance),
+        float(merge_tolerance))
+    if status != 0:
+        return g
+    idx = np.frombuffer(src).astype(np.intp)
+    return HullGeometry(
+        vertices=np.frombuffer(V).reshape(nv, 3).copy(),
+        triangles=np.frombuffer(T, dtype=np.int32).reshape(nf, 3).astype(np.intp),
+        normals=np.frombuffer(Fn).reshape(nk, 3).copy(), offsets=np.frombuffer(Fo).copy(),
+        volume=float(volume), dimension=3, source_indices=g.source_indices[idx],
+        triangle_facets=np.frombuffer(TF, dtype=np.int32).astype(np.intp))

@@ -34,7 +34,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .hull import HullGeometry, hull_facets
+from .hull import HullGeometry, clean_mesh, hull_facets
 
 
 __all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "outer_vertices",
@@ -200,7 +200,7 @@ def iterative_convex_hull(
         todo = gaps > tolerance
         Q, O = normals[todo], offsets[todo]
         if Q.shape[0] == 0:
-            if not (certify_hausdorff and hull.dimension == 3):
+            if hull.dimension != 3:
                 break
             Q, O, hausdorff = _outer_queries(hull, dirs, dvals, tolerance)
             if Q.shape[0] == 0:
@@ -224,15 +224,52 @@ def iterative_convex_hull(
         if rehull:
             cloud = np.vstack([cloud, pts[grow]])
             cloud_w = np.vstack([cloud_w, wit[grow]])
-    finite = gaps[np.isfinite(gaps)]
-    max_gap = float(finite.max()) if finite.size == gaps.size and gaps.size else (
-        float("inf") if gaps.size else 0.0)
+    geometry = clean_mesh(hull.geometry(), flat_tolerance=flat_tol)
+    if hull.dimension == 3:
+        if not np.isfinite(hausdorff) or stop != "converged":  # a budget ran out first
+            hausdorff = _outer_queries(hull, dirs, dvals, tolerance)[2]
+        max_gap = float(hausdorff)
+    else:
+        max_gap = _low_dimensional_bound(geometry, gaps)
+    if not np.isfinite(max_gap):
+        max_gap = float("inf")
     converged = stop == "converged" and max_gap <= tolerance
-    geometry = hull.geometry()
     return IchmResult(
         hull=geometry, witnesses=cloud_w[geometry.source_indices], lp_count=lp_count,
         iterations=rounds, max_gap=max_gap, converged=converged, stop_reason=stop,
         directions=dirs, values=dvals, hausdorff_bound=hausdorff)
+
+
+def _low_dimensional_bound(g: HullGeometry, gaps: np.ndarray) -> float:
+    """A bound of d_H(H, P) for a flat, segment or point hull H from its facet gaps.
+
+    Flat (hull.py's _hull2: normals ±w then one in-plane normal m_k per polygon edge k, edge k
+    from vertex k to k+1): at the vertex between edges k-1 and k, the in-plane part of any u in
+    its normal cone is a non-negative combination of m_{k-1}, m_k and gains at most |w_k|,
+    w_k.m_{k-1} = g_{k-1}, w_k.m_k = g_k (the 2-D vertex cone, as in _ichm.c), when w_k lies
+    in the cone (else max(g_{k-1}, g_k)); the part along ±w at most the larger ±w gap (h_P is
+    sublinear). Segment / point: H-rep = ± three orthonormal axes: the norm of the larger gap
+    per axis.
+    """
+    gaps = np.maximum(np.asarray(gaps, dtype=float), 0.0)
+    if gaps.size == 0:
+        return 0.0
+    if not np.isfinite(gaps).all():
+        return float("inf")
+    if g.dimension == 2:
+        m, ge = g.normals[2:], gaps[2:]
+        mp, gp = np.roll(m, 1, axis=0), np.roll(ge, 1)
+        c = np.einsum("ij,ij->i", m, mp)
+        det = 1.0 - c * c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = (gp - c * ge) / det
+            b = (ge - c * gp) / det
+        inside = (det > 1e-12) & (a >= 0) & (b >= 0)
+        corner = np.where(inside, np.sqrt(np.maximum(a * gp + b * ge, 0.0)),
+                          np.maximum(ge, gp))
+        return float(corner.max(initial=0.0) + gaps[:2].max())
+    per_axis = np.maximum(gaps[:3], gaps[3:6])
+    return float(np.linalg.norm(per_axis))
 
 
 def _closest_points_on_mesh(W: np.ndarray, V: np.ndarray, T: np.ndarray
@@ -309,6 +346,9 @@ class NativeStatus(IntEnum):
     DEGENERATE = 4      # fewer than 4 affinely independent support points: use the Python path
     LP_FAILURE = 5      # an LP the C walks could not certify: use the Python path (HiGHS backup)
     HULL_FAILURE = 6    # numerical trouble in the incremental hull: use the Python path
+    NO_MEMORY = 7
+    UNCERTIFIED = 8     # the vertex-cone (Hausdorff) bound stays above the tolerance and
+                        # refining found no new point (thin sets): use the Python path
 
 
 _STOP_REASONS = {NativeStatus.CONVERGED: "converged", NativeStatus.ROUND_CAP: "iteration limit",

@@ -31,6 +31,7 @@ __all__ = [
     "ReachableSpaceComputer",
     "EMPTY_PLANES",
     "EMPTY_LIMITS",
+    "EMPTY_TOLERANCE",
     "KNOWN_BACKENDS",
     "MODELS",
     "KNOWN_MODELS",
@@ -54,6 +55,13 @@ KNOWN_MODELS: tuple[str, ...] = ("linear", "nonlinear")
 #: The two reasons an EMPTY polytope can have (the start of status_message).
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
+#: The emptiness decision's relative tolerance. A set is non-empty when phase 1 of the LP
+#: backend finds a point within its feasibility tolerance (lp_backends.FEASIBILITY_TOLERANCE,
+#: rows a.y <= b with unit a, y in rad, met to 1e-9 max(1, |b|)); when the support LPs of such a
+#: set then fail (a sliver thinner than the solvers can resolve), the rows are loosened by
+#: EMPTY_TOLERANCE max(1, |b|): still empty -> EMPTY, else the loosened set's polytope,
+#: DEGENERATE (never FAILED).
+EMPTY_TOLERANCE = 1e-8
 
 
 class OptionsError(ReachableSpaceError, ValueError):
@@ -315,8 +323,20 @@ class ReachableSpaceComputer:
             # cost more support evaluations than they save (benchmarks/bench_reachable_space.py)
             use_warm = opts.warm_start and kind == "frame"
             warm = self._warm.get(key) if use_warm else None
-            result = self._ichm(sources, opts, warm)
-            poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0)
+            note = ""
+            try:
+                result = self._ichm(sources, opts, warm)
+            except lp_backends.LpError as exc:
+                # the LPs of a set that phase 1 called non-empty within the feasibility
+                # tolerance failed: the set is (at most) a sliver of that thickness. Decide on
+                # the rows relaxed by EMPTY_TOLERANCE: empty -> EMPTY, else its (flat) polytope
+                sources, backend = self._support(ps, x_free_all, cons, opts,
+                                                 relax=EMPTY_TOLERANCE)
+                result = self._ichm(sources, opts, None)
+                note = (f"the set is thinner than the emptiness tolerance (rows relaxed by "
+                        f"{EMPTY_TOLERANCE:g} relative; exact LPs: {exc})")
+            poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0,
+                                  note)
             if poly.status == Status.OK and use_warm:
                 # facet normals only: adding one direction per vertex cone halves the rounds
                 # but doubles the LPs (measured)
@@ -355,13 +375,17 @@ class ReachableSpaceComputer:
             certify_hausdorff=opts.certify_hausdorff)
 
     def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
-                 opts: ReachableSpaceOptions) -> tuple["_Sources", str]:
+                 opts: ReachableSpaceOptions, relax: float = 0.0) -> tuple["_Sources", str]:
         """The LP sources of CH(∪ P_i) with planes (one per reachable point) and the backend.
 
+        `relax` > 0: every dense row (torque and plane) a.y <= b is loosened to
+        a.y <= b + relax max(1, |b|) (the emptiness decision, see EMPTY_TOLERANCE).
         Raises _Failure(EMPTY, reason) when no point can be reached.
         """
         if cons.box_conflict is not None:
             raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
+        if relax > 0:
+            cons = dataclasses.replace(cons, h=cons.h + relax * np.maximum(1.0, np.abs(cons.h)))
         backend = opts.backend
         base = None  # the set without planes: built only when some point needs it
 
@@ -389,6 +413,8 @@ class ReachableSpaceComputer:
                     solver, zero = base_solver(), zero_box
                 else:
                     Gp, hp = plane_rows(pruned.A, pruned.b, ps.J[i], x_free[i])
+                    if relax > 0:
+                        hp = hp + relax * np.maximum(1.0, np.abs(hp))
                     solver, backend = self._make_solver(
                         backend, cons.lower, cons.upper, np.vstack([cons.G, Gp]),
                         np.concatenate([cons.h, hp]))
@@ -409,7 +435,7 @@ class ReachableSpaceComputer:
         return _Sources(solvers, J, xf, np.asarray(zero_ok, dtype=bool), cons), backend
 
     def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
-                  ps: PointSet, x, x_free, t0) -> Polytope:
+                  ps: PointSet, x, x_free, t0, note: str = "") -> Polytope:
         hull = result.hull
         Y = result.witnesses[:, :cons.n]
         torques = cons.torques(Y)
@@ -425,6 +451,9 @@ class ReachableSpaceComputer:
                       "(kinematic singularity or planes squeezing it)",
                    1: "segment polytope (dimension 1)",
                    0: "single point: the point cannot move within the horizon"}[hull.dimension]
+        if note:
+            status = Status.DEGENERATE  # a sliver within the emptiness tolerance
+            msg = f"{msg}; {note}" if msg else note
         if not result.converged:
             note = (f"not certified ({result.stop_reason}): max_gap {result.max_gap:.3g} m > "
                     f"tolerance {opts.tolerance:.3g} m")

@@ -1,0 +1,154 @@
+"""Issue #11: the certificate holds on every input (thin, flat, near-empty), one mesh clean-up,
+volumes about the centroid, the emptiness decision; every reproducer of the issue, and a short
+seeded property-based fuzz against independent ground-truth LPs (test/support/fuzz.py; the
+long run is tools/fuzz_core.py)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from reachable_space_ros.core import (Payload, ReachableSpaceComputer, ReachableSpaceOptions,
+                                      RobotModel)
+from reachable_space_ros.core.hull import clean_mesh, convex_hull
+from reachable_space_ros.core.polytope import Status
+from support.fuzz import Case, Tally, Truth, check_result, fuzz, mesh_defects
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return RobotModel.panda()
+
+
+def _check(p, robot, q, dq, horizon, planes=None, probes=48, seed=0) -> Tally:
+    truth = Truth(robot, q, dq, horizon, (robot.tip_frame,), np.zeros((1, 3)), planes)
+    tally = Tally()
+    check_result(p, truth, robot, Case(q, dq, horizon, planes), tally,
+                 np.random.default_rng(seed), probes)
+    return tally
+
+
+# reproducer 1: two opposite planes 36 um apart (a thin slab)
+Q1 = np.array([0.05957315778562222, -0.7908213688346302, 0.43542092014742195, -0.5378460056788468,
+               2.494507588267155, 1.2101792667818925, 1.9303169351494094])
+DQ1 = np.array([0.28400806836822967, 0.041855472582826625, -0.27260960006445667,
+                0.21456709045417244, -0.008225502587132172, -0.3190408187944389,
+                -0.07503470198853934])
+N1 = [-0.8842294882089212, 0.4581059992397327, 0.09097859991423882]
+PLANES1 = np.array([N1 + [0.46627715431512096], [-v for v in N1] + [-0.466241203419282]])
+H1 = 1.7869366997400054
+
+
+@pytest.mark.parametrize("backend", ["native", "highs"])
+def test_thin_slab_certificate_bounds_the_true_set(panda, backend):
+    comp = ReachableSpaceComputer(panda)
+    opts = ReachableSpaceOptions(horizon=H1, warm_start=False, planes=PLANES1, backend=backend)
+    p = comp.compute(Q1, DQ1, options=opts)
+    assert p.status == Status.OK and p.converged and p.max_gap <= p.tolerance
+    t = _check(p, panda, Q1, DQ1, H1, PLANES1, probes=64)
+    assert t.bad == 0, t.problems
+    assert t.worst_ratio <= 1.01
+
+
+def test_thin_slab_warm_and_cold_within_the_certificate(panda):
+    """Warm and cold runs of one state both bound the true set, so they differ by at most the
+    sum of their certificates along any direction."""
+    comp = ReachableSpaceComputer(panda)
+    opts = ReachableSpaceOptions(horizon=H1, planes=PLANES1)
+    cold = comp.compute(Q1, DQ1, options=opts.replace(warm_start=False))
+    comp.compute(Q1 + 1e-3, DQ1, options=opts)
+    warm = comp.compute(Q1, DQ1, options=opts)
+    for p in (cold, warm):
+        t = _check(p, panda, Q1, DQ1, H1, PLANES1, probes=32, seed=1)
+        assert t.bad == 0, t.problems
+    U = np.random.default_rng(3).normal(size=(200, 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    diff = np.abs((cold.vertices @ U.T).max(axis=0) - (warm.vertices @ U.T).max(axis=0))
+    assert diff.max() <= cold.max_gap + warm.max_gap + 1e-9
+
+
+def test_plane_just_missing_the_set_is_never_failed(panda):
+    """Reproducer 2: a plane ~1e-9 m outside the set: EMPTY or DEGENERATE, never FAILED."""
+    q = np.array([-2.6861924869951346, 1e-09, -0.8352431714574595, -0.069800001,
+                  2.633164760925259, 0.0, 1.4288506094135216])
+    dq = np.array([2.9778015417645234, 3.947190179818941, 2.0035122974683146,
+                   1.8127542413395483, 4.309427945014979, 5.100527179543094, -1.7320947866513499])
+    h = 0.01362464436695359
+    planes = [[-0.41836093577999717, 0.6255282796939513, 0.6585503008247822, 0.4900455212496688]]
+    comp = ReachableSpaceComputer(panda)
+    for backend in ("native", "highs"):
+        p = comp.compute(q, dq, options=ReachableSpaceOptions(
+            horizon=h, warm_start=False, planes=planes, backend=backend))
+        assert p.status in (Status.EMPTY, Status.DEGENERATE), (backend, p.status_message)
+        assert p.is_finite()
+
+
+def test_tiny_polytope_volume_about_the_centroid(panda):
+    """Reproducer 3: a ~1e-18 m^3 polytope far from the base origin: the volume agrees with
+    qhull's to 1e-6 (about the origin it was 11 % off, once negative)."""
+    robot = panda.with_payload(Payload(20.0, com=(0, 0, 0.05)))
+    q = np.array([-0.8813836175440226, 1.2370786967351428, 0.9793417741655186,
+                  -1.1555395065275664, 0.0353341259414659, 1.2172326162238738,
+                  1.1651975813857178])
+    dq = np.array([-3.0851269949534847, 0.5772035515409302, 2.717031291975025,
+                   0.41666959827897543, 0.4917536725963876, 2.469645234901585,
+                   -3.562088611931708])
+    comp = ReachableSpaceComputer(robot)
+    for backend in ("native", "highs"):
+        p = comp.compute(q, dq, options=ReachableSpaceOptions(
+            horizon=0.0015849481554150071, warm_start=False, backend=backend))
+        if p.status == Status.OK:
+            ref = ConvexHull(p.vertices).volume
+            assert p.volume > 0 and abs(p.volume - ref) <= 1e-6 * ref, (backend, p.volume, ref)
+
+
+def test_python_path_meshes_are_clean(panda):
+    """Reproducer 4: the qhull path's mesh had a coincident vertex pair and directed edges used
+    twice; after the shared clean-up every check of support/fuzz.mesh_defects passes."""
+    q = np.array([0, 0, 0, -1.5708, 0, 1.8675, 0])
+    dq = np.array([-0.18363925878542986, 1.8013024004640021, 3.1110875114843406,
+                   -0.3352675732621968, 0.02209626917111951, 2.3771186667265827,
+                   0.8513907885265013])
+    comp = ReachableSpaceComputer(panda)
+    p = comp.compute(q, dq, options=ReachableSpaceOptions(
+        horizon=0.06032740796408992, warm_start=False, backend="highs"))
+    assert p.status == Status.OK
+    assert mesh_defects(p) == []
+    t = _check(p, panda, q, dq, 0.06032740796408992, probes=16)
+    assert t.bad == 0, t.problems
+
+
+def test_clean_mesh_merges_coincident_vertices_and_closes():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(60, 3))
+    pts = np.vstack([pts, pts[:10] + 1e-13])   # repeats within rounding
+    g = convex_hull(pts, joggle=True)
+    c = clean_mesh(g)
+
+    class P:  # the attributes mesh_defects reads
+        vertices, triangles, normals, offsets = c.vertices, c.triangles, c.normals, c.offsets
+    assert mesh_defects(P) == []
+    assert abs(c.volume - ConvexHull(pts).volume) <= 1e-9 * c.volume
+    assert np.allclose(pts[c.source_indices], c.vertices)
+
+
+def test_torques_within_limits_at_tiny_horizons(panda):
+    """Reproducer 5: at t_h = 1e-5 the highs path's torques broke the limits by up to 3 N m."""
+    rng = np.random.default_rng(11)
+    L = panda.limits
+    comp = ReachableSpaceComputer(panda)
+    for _ in range(4):
+        q, dq = rng.uniform(L.q_min, L.q_max), rng.uniform(-1, 1, panda.n)
+        for backend in ("native", "highs"):
+            p = comp.compute(q, dq, options=ReachableSpaceOptions(
+                horizon=1e-5, warm_start=False, backend=backend))
+            if p.ok:
+                assert (p.torques <= L.tau_max + 1e-6 * L.tau_max).all(), backend
+                assert (p.torques >= L.tau_min - 1e-6 * np.abs(L.tau_min)).all(), backend
+
+
+def test_short_fuzz_finds_nothing():
+    """A short seeded run of the property-based fuzz (the long one: tools/fuzz_core.py)."""
+    tally = fuzz(seed=20261214, cases=10, probes=8)
+    assert tally.cases == 10 and tally.probes > 0
+    assert tally.bad == 0, "\n".join(tally.problems)
