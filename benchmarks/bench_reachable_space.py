@@ -3,6 +3,12 @@
 
     PYTHONPATH=. python benchmarks/bench_reachable_space.py            # full run (~2 min)
     PYTHONPATH=. python benchmarks/bench_reachable_space.py --configs 20 --quick
+    PYTHONPATH=. python benchmarks/bench_reachable_space.py --quick --no-pycapacity \
+        --baseline ../old-checkout --rounds 3      # this code vs an older checkout, same run
+
+With --baseline DIR (a checkout of another commit, its C extension built in place), the
+workload runs in child processes alternately importing this checkout and DIR, `--rounds` times
+each, and the report gives both medians (over the rounds' medians) and their ratio.
 
 Workload (fixed seed): 100 random Panda configurations q ~ U(q_min, q_max), dq ~ U(-0.5, 0.5),
 δ = 1 mm, end-effector frame panda_hand_tcp. For every configuration both implementations run
@@ -25,7 +31,10 @@ states and along the 100 Hz trajectory.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
+import subprocess
 import sys
 import time
 import warnings
@@ -197,13 +206,48 @@ def report(table, args) -> str:
     return "\n".join(out)
 
 
+def compare(args, argv) -> int:
+    """Run the workload in child processes alternating this checkout and args.baseline."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    child = [a for a in argv if a not in ("--baseline", args.baseline, "--rounds",
+                                           str(args.rounds))]
+    runs: dict[str, list] = {"new": [], "old": []}
+    for r in range(args.rounds):
+        for which, root in (("old", args.baseline), ("new", here)):
+            env = dict(os.environ, PYTHONPATH=os.path.abspath(root))
+            out = subprocess.run([sys.executable, os.path.abspath(__file__), *child, "--json"],
+                                 env=env, check=True, capture_output=True, text=True).stdout
+            runs[which].append(json.loads(out.strip().splitlines()[-1]))
+            print(f"[bench] round {r + 1}/{args.rounds} {which} done", file=sys.stderr)
+    print(f"Command: `PYTHONPATH=. python benchmarks/bench_reachable_space.py {' '.join(argv)}`")
+    print(f"Baseline: {args.baseline}; {args.rounds} alternating rounds; median over rounds of "
+          "each round's median (ms)\n")
+    print("| case | t_h (s) | planes | baseline median (ms) | this median (ms) | ratio | "
+          "baseline p99 | this p99 | LPs baseline / this |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for i, row in enumerate(runs["new"][0]):
+        old = np.median([run[i][3][0] for run in runs["old"]])
+        new = np.median([run[i][3][0] for run in runs["new"]])
+        old99 = np.median([run[i][3][1] for run in runs["old"]])
+        new99 = np.median([run[i][3][1] for run in runs["new"]])
+        print(f"| {row[0]} | {row[1]:g} | {row[2]} | {old:.3f} | {new:.3f} | {new / old:.2f}x "
+              f"| {old99:.2f} | {new99:.2f} | {runs['old'][0][i][5]:.0f} / {row[5]:.0f} |")
+    return 0
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", type=int, default=100)
     ap.add_argument("--tolerance", type=float, default=1e-3)
     ap.add_argument("--quick", action="store_true", help="horizons 0.15 only, planes 0/100/1000")
     ap.add_argument("--no-pycapacity", action="store_true")
+    ap.add_argument("--baseline", metavar="DIR", help="compare with the checkout in DIR")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating rounds with --baseline")
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.baseline:
+        return compare(args, argv)
     global HORIZONS, PLANE_COUNTS
     if args.quick:
         HORIZONS, PLANE_COUNTS = (0.15,), (0, 100, 1000)
@@ -217,7 +261,10 @@ def main(argv=None) -> int:
     bench_planes(robot, configs, args.tolerance, rsa, table)
     bench_warm(robot, args.tolerance, table)
     bench_arm(robot, configs[: max(10, args.configs // 4)], args.tolerance, table)
-    print(report(table, args))
+    if args.json:
+        print(json.dumps(table))
+    else:
+        print(report(table, args))
     return 0
 
 

@@ -152,3 +152,19 @@ def test_short_fuzz_finds_nothing():
     tally = fuzz(seed=20261214, cases=10, probes=8)
     assert tally.cases == 10 and tally.probes > 0
     assert tally.bad == 0, "\n".join(tally.problems)
+
+
+def test_link_and_joint_of_one_name_do_not_break_the_computer():
+    """Reproducer 6: the Z1 names a link and a joint "gripperStator"; pinocchio's getFrameId
+    then raises "Several frames match", which escaped compute_arm() and warmup()."""
+    from test_core_model import TWO_LINK_URDF
+    urdf = TWO_LINK_URDF.replace('joint name="j2"', 'joint name="l2"')
+    robot = RobotModel.from_urdf(urdf_xml=urdf, tip_frame="tip")
+    assert [f.name for f in robot.model.frames].count("l2") == 2
+    comp = ReachableSpaceComputer(robot)
+    comp.warmup()
+    q, dq = robot.neutral(), np.zeros(robot.n)
+    arm = comp.compute_arm(q, dq)
+    link = comp.compute(q, dq, frame="l2")
+    assert arm.status in (Status.OK, Status.DEGENERATE), arm.status_message
+    assert link.status in (Status.OK, Status.DEGENERATE), link.status_message

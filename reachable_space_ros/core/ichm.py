@@ -6,7 +6,9 @@ For a convex body P ⊂ R^3 known only through its support oracle
                                                  values[i] = D[i].points[i],
 
 ICHM grows an inner hull H = CH(found points) ⊆ P until every facet (n, d) of H is certified:
-h_P(n) - d <= δ, so H ⊆ P ⊆ {x | n.x <= d + δ for every facet}. Each iteration queries the
+h_P(n) - d <= δ, so H ⊆ P ⊆ {x | n.x <= d + δ for every facet}, and then until the Hausdorff
+distance d_H(H, P) is certified <= δ (facet gaps alone bound nothing at sharp angles: thin
+sets; see `max_gap` below and docs/CORE.md). Each iteration queries the
 oracle once, in a batch, along the normals of the facets not yet certified, adds the support
 points that lie more than δ beyond their facet, and re-hulls. A facet is certified without a new
 query when its normal was queried before (exactly, or nearly: see `_certify_known`). Optionally
@@ -52,7 +54,7 @@ class IchmResult:
     witnesses: np.ndarray   # (N, w) oracle witness (e.g. the LP's y) of each hull vertex
     lp_count: int           # support directions queried
     iterations: int         # hull/query rounds
-    max_gap: float          # max over facets of h_P(n) - d (an upper bound when not exact)
+    max_gap: float          # bounds d_H(hull, P) (so also every facet's h_P(n) - d)
     converged: bool         # max_gap <= tolerance
     stop_reason: str        # "converged" or which budget ran out
     directions: np.ndarray  # (Q, 3) every queried direction (for warm starts / diagnostics)
@@ -163,12 +165,15 @@ def iterative_convex_hull(
     hulls are treated as lower-dimensional.
 
     Facet gaps alone do not bound the Hausdorff distance: pushing three orthogonal faces out by
-    δ moves their corner by √3 δ (one query inside each vertex's normal cone does not fix it
-    either: measured, no gain). `certify_hausdorff` bounds it rigorously: every queried direction
-    d_j gives P ⊆ {d_j . x <= h_P(d_j)}, so P lies in their intersection O, and
-    d_H(H, P) <= d_H(H, O) = max over vertices w of O of dist(w, H) (exact point-to-mesh
-    distances). Vertices of O farther than δ are queried (direction: from their closest hull
-    point to w) until none is left; the bound is returned as `hausdorff_bound`.
+    δ moves their corner by √3 δ, and on thin sets sliver facets with nearly opposite normals
+    leave the set far beyond H. So once the facets are certified the Hausdorff distance is,
+    always (3-D hulls): every queried direction d_j gives P ⊆ {d_j . x <= h_P(d_j)}, so P lies
+    in their intersection O, and d_H(H, P) <= d_H(H, O) = max over vertices w of O of
+    dist(w, H) (exact point-to-mesh distances). Vertices of O farther than δ are queried
+    (direction: from their closest hull point to w) until none is left; that bound is
+    `max_gap` (= `hausdorff_bound`). Flat / lower-dimensional hulls: `_low_dimensional_bound`.
+    `certify_hausdorff` is kept for the caller's API (the certificate is always on here).
+    The final mesh goes through hull.clean_mesh (the C path's hull code).
     Raises whatever the oracle raises (the caller maps it to a status).
     """
     if not (tolerance > 0 and np.isfinite(tolerance)):
@@ -237,7 +242,7 @@ def iterative_convex_hull(
     return IchmResult(
         hull=geometry, witnesses=cloud_w[geometry.source_indices], lp_count=lp_count,
         iterations=rounds, max_gap=max_gap, converged=converged, stop_reason=stop,
-        directions=dirs, values=dvals, hausdorff_bound=hausdorff)
+        directions=dirs, values=dvals, hausdorff_bound=max_gap)
 
 
 def _low_dimensional_bound(g: HullGeometry, gaps: np.ndarray) -> float:
@@ -376,7 +381,8 @@ def native_iterative_convex_hull(
     plane, winding number 1 about the vertex centroid), else HULL_FAILURE; tests switch it off
     to check the raw C mesh themselves.
 
-    Returns (status, result); result is None for DEGENERATE / LP_FAILURE / HULL_FAILURE (the
+    Returns (status, result); result is None for DEGENERATE / LP_FAILURE / HULL_FAILURE /
+    UNCERTIFIED (the
     caller then runs the Python path, which handles those cases).
     """
     from . import _simplex
@@ -409,4 +415,5 @@ def native_iterative_convex_hull(
     return status, IchmResult(
         hull=geometry, witnesses=W, lp_count=int(lp_count), iterations=int(rounds),
         max_gap=float(max_gap), converged=converged, stop_reason=_STOP_REASONS[status],
-        directions=np.frombuffer(Q).reshape(nq, 3), values=np.frombuffer(Qv))
+        directions=np.frombuffer(Q).reshape(nq, 3), values=np.frombuffer(Qv),
+        hausdorff_bound=float(max_gap))

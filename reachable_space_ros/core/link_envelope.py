@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from .robot_model import LinkBox, ModelError, RobotModel
+from .state_terms import frame_by_name
 
 __all__ = ["Segment", "LinkSpec", "PointSpec", "envelope_points", "UnionSupport", "arm_links"]
 
@@ -82,8 +83,7 @@ def arm_links(robot: RobotModel, moving_only: bool = True) -> tuple[LinkBox, ...
         return boxes
     out = []
     for box in boxes:
-        fid = robot.model.getFrameId(box.frame)
-        if robot.model.frames[fid].parentJoint > 0:
+        if frame_by_name(robot.model, box.frame).parentJoint > 0:
             out.append(box)
     return tuple(out)
 

@@ -88,10 +88,9 @@ class ReachableSpaceOptions:
     ICHM budgets (a polytope that runs out is returned uncertified: converged False);
     warm_start: start ICHM from the previous polytope's facet normals (same frame; single
     frames only);
-    certify_hausdorff: also certify the Hausdorff distance to the exact polytope (<= tolerance,
-    reported as hausdorff_bound; see ichm.iterative_convex_hull). Off by default: the facet
-    certificate (max_gap) costs less, and its Hausdorff error stays below sqrt(3)·tolerance at
-    sharp corners.
+    certify_hausdorff: certify with the Python outer-polytope certificate (core/ichm.py
+    iterative_convex_hull) instead of the C vertex cones. Either way max_gap bounds the
+    Hausdorff distance to the exact polytope; this one is tighter and slower.
     model: which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
     """
 
@@ -285,7 +284,7 @@ class ReachableSpaceComputer:
         try:  # the default whole-arm points (collision boxes: mesh AABBs) and one envelope
             self._arm_points()
             self.compute_arm(self.robot.neutral(), np.zeros(self.robot.n))
-        except ModelError:  # a robot without collision geometry: no arm envelope to warm
+        except (ModelError, ValueError):  # no (usable) collision geometry: nothing to warm
             pass
 
     def _solve(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
@@ -438,7 +437,11 @@ class ReachableSpaceComputer:
                   ps: PointSet, x, x_free, t0, note: str = "") -> Polytope:
         hull = result.hull
         Y = result.witnesses[:, :cons.n]
-        torques = cons.torques(Y)
+        # y meets the torque rows to the LP's tolerance only: at tiny horizons an absolute
+        # ~1e-7 rad (HiGHS) is N m of torque ((2 / t_h^2) M y); the torque reported is the
+        # nearest one within the limits (it moves the vertex by J (t_h^2 / 2) M^-1 of the
+        # difference: far below the tolerance)
+        torques = np.clip(cons.torques(Y), cons.tau_mid - cons.tau_rad, cons.tau_mid + cons.tau_rad)
         # one NaN/inf anywhere makes the sum non-finite (the values are far from overflow)
         total = (hull.vertices.sum() + hull.normals.sum() + hull.offsets.sum() + torques.sum())
         if not np.isfinite(total):

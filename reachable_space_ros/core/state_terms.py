@@ -21,6 +21,16 @@ from .robot_model import ModelError, RobotModel
 __all__ = ["DynamicsTerms", "PointTerms", "PointSet", "StateEvaluator", "StateError", "x_star"]
 
 
+def frame_by_name(model: pin.Model, name: str) -> pin.Frame:
+    """The frame called `name`. URDFs may give a link and a joint the same name (the Z1's
+    "gripperStator"), which pin.Model.getFrameId rejects ("Several frames match"); the link
+    (BODY) frame is the one meant. Raises ModelError when there is none."""
+    matches = [f for f in model.frames if f.name == name]
+    if not matches:
+        raise ModelError(f"frame {name!r} not in the model")
+    return next((f for f in matches if f.type == pin.FrameType.BODY), matches[0])
+
+
 class StateError(ReachableSpaceError, ValueError):
     """q or dq have the wrong size or are not finite."""
 
@@ -159,9 +169,7 @@ class StateEvaluator:
     def _frame(self, name: str) -> tuple[int, pin.SE3]:
         cached = self._frames.get(name)
         if cached is None:
-            if not self.model.existFrame(name):
-                raise ModelError(f"frame {name!r} not in the model")
-            frame = self.model.frames[self.model.getFrameId(name)]
+            frame = frame_by_name(self.model, name)
             cached = self._frames[name] = (int(frame.parentJoint), pin.SE3(frame.placement))
         return cached
 
