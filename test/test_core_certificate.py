@@ -168,3 +168,32 @@ def test_link_and_joint_of_one_name_do_not_break_the_computer():
     link = comp.compute(q, dq, frame="l2")
     assert arm.status in (Status.OK, Status.DEGENERATE), arm.status_message
     assert link.status in (Status.OK, Status.DEGENERATE), link.status_message
+
+
+def test_batched_plane_rows_and_pruning_equal_the_per_point_ones(panda):
+    """The whole-arm envelope builds every point's plane rows and pruning in one batch
+    (formulation.plane_rows_many, planes.prune_planes_many): same rows as one point at a time."""
+    from reachable_space_ros.core import StateEvaluator
+    from reachable_space_ros.core.formulation import build_constraints, plane_rows, plane_rows_many
+    from reachable_space_ros.core.planes import Planes, prune_planes, prune_planes_many
+    rng = np.random.default_rng(4)
+    ev = StateEvaluator(panda)
+    dyn = ev.evaluate(panda.neutral(), rng.uniform(-0.5, 0.5, panda.n))
+    comp = ReachableSpaceComputer(panda)
+    spec = comp._arm_points()
+    ps = ev.points(spec.frames, spec.offsets)
+    xf = ps.free_positions(0.15)
+    cons = build_constraints(dyn, panda.limits, 0.15, panda.joint_names)
+    A = rng.normal(size=(5, 3))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    planes = Planes(A, A @ xf.mean(axis=0) + rng.uniform(-0.3, 0.3, 5))
+    G, h, usable = plane_rows_many(planes.A, planes.b, ps.J, xf)
+    keep, excluded = prune_planes_many(planes, ps.J, xf, cons.support_bound)
+    assert keep.any() and (~keep).any()
+    for i in range(len(ps)):
+        Gi, hi = plane_rows(planes.A, planes.b, ps.J[i], xf[i])
+        np.testing.assert_allclose(G[i, usable[i]], Gi, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(h[i, usable[i]], hi, rtol=1e-12, atol=1e-15)
+        one = prune_planes(planes, ps.J[i], xf[i], cons.support_bound)
+        np.testing.assert_array_equal(one.b, planes.b[keep[i]])
+        assert one.excluded_by == (None if excluded[i] < 0 else excluded[i])

@@ -27,7 +27,7 @@ import numpy as np
 from .robot_model import JointLimits
 from .state_terms import DynamicsTerms
 
-__all__ = ["YConstraints", "build_constraints", "plane_rows"]
+__all__ = ["YConstraints", "build_constraints", "plane_rows", "plane_rows_many"]
 
 
 @dataclass(frozen=True)
@@ -133,3 +133,15 @@ def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
     norms = np.linalg.norm(G, axis=1)
     keep = norms > 1e-12
     return G[keep] / norms[keep, None], h[keep] / norms[keep]
+
+
+def plane_rows_many(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`plane_rows` of P points at once (J (P, 3, n), x_free (P, 3)): G (P, k, n), h (P, k)
+    unit-scaled, and usable (P, k): False for the rows plane_rows drops."""
+    G = np.einsum("kd,pdn->pkn", A, J)
+    h = b - x_free @ A.T
+    norms = np.linalg.norm(G, axis=2)
+    usable = norms > 1e-12
+    scale = np.where(usable, norms, 1.0)
+    return G / scale[..., None], h / scale, usable

@@ -651,10 +651,14 @@ def available_backends() -> tuple[str, ...]:
 
 
 def make_solver(name: str, lower: object, upper: object, G: object, h: object, *,
-                normalized: bool = False, **options: object) -> SupportSolver:
+                normalized: bool = False, trusted: bool = False,
+                **options: object) -> SupportSolver:
     """Build the support oracle ``name`` for ``{lower <= y <= upper, G y <= h}``.
 
     ``normalized``: the rows of G are already unit norm (see :func:`prepare_lp`).
+    ``trusted`` (with ``normalized``): lower/upper/G/h are float arrays of matching shapes, G
+    and h finite, owned by the solver from now on, lower <= upper: no validation nor copies
+    (the per-point sets of an envelope: ~30 us each saved).
     ``options`` go to the backend (only ``native`` has some: ``fallback="highs"`` or None,
     ``max_iter``).
 
@@ -665,4 +669,8 @@ def make_solver(name: str, lower: object, upper: object, G: object, h: object, *
         factory = _BACKENDS[name]
     except KeyError:
         raise ValueError(f"unknown LP backend {name!r}; known: {sorted(_BACKENDS)}") from None
-    return factory(prepare_lp(lower, upper, G, h, normalized=normalized), **options)
+    if trusted and normalized:
+        data = LpData(lower, upper, G, h, "")
+    else:
+        data = prepare_lp(lower, upper, G, h, normalized=normalized)
+    return factory(data, **options)

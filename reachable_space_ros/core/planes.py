@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import ReachableSpaceError
 
-__all__ = ["PlaneError", "Planes", "PrunedPlanes", "prune_planes"]
+__all__ = ["PlaneError", "Planes", "PrunedPlanes", "prune_planes", "prune_planes_many", "pruned_for"]
 
 _MIN_NORMAL = 1e-12
 
@@ -105,16 +105,30 @@ def prune_planes(planes: Planes | None, J: np.ndarray, x_free: np.ndarray,
     """
     if planes is None or len(planes) == 0:
         return PrunedPlanes(np.zeros((0, 3)), np.zeros(0), None, 0)
+    keep, excluded = prune_planes_many(planes, J[None], x_free[None], support_bound)
+    return pruned_for(planes, keep[0], int(excluded[0]))
+
+
+def prune_planes_many(planes: Planes, J: np.ndarray, x_free: np.ndarray, support_bound
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """`prune_planes` of P points at once (one support_bound call: the whole arm's 128
+    points cost one batch instead of 128): J (P, 3, n), x_free (P, 3). Returns keep (P, k)
+    bool and excluded (P,) (index of a plane excluding point p's polytope, -1: none)."""
     A, b = planes.A, planes.b
-    C = A @ J
-    centre = A @ x_free
+    k, P, n = b.size, J.shape[0], J.shape[2]
+    C = np.einsum("kd,pdn->pkn", A, J).reshape(P * k, n)
+    centre = x_free @ A.T                                          # (P, k)
     bounds = support_bound(np.vstack([C, -C]))
-    k = b.size
-    ub = centre + bounds[:k]
-    lb = centre - bounds[k:]
+    ub = centre + bounds[:P * k].reshape(P, k)
+    lb = centre - bounds[P * k:].reshape(P, k)
     # a tiny margin so a plane through a vertex of the bounding zonotope is not kept for noise
     margin = 1e-12 * (1.0 + np.abs(b))
-    excluded = np.flatnonzero(lb > b + margin)
-    keep = ub > b + margin
-    return PrunedPlanes(A[keep], b[keep], int(excluded[0]) if excluded.size else None,
-                        int(k - np.count_nonzero(keep)))
+    out = lb > b + margin
+    excluded = np.where(out.any(axis=1), np.argmax(out, axis=1), -1)
+    return ub > b + margin, excluded
+
+
+def pruned_for(planes: Planes, keep: np.ndarray, excluded: int) -> PrunedPlanes:
+    """One point's PrunedPlanes from a row of `prune_planes_many`."""
+    return PrunedPlanes(planes.A[keep], planes.b[keep], None if excluded < 0 else excluded,
+                        int(keep.size - np.count_nonzero(keep)))

@@ -17,10 +17,10 @@ import numpy as np
 from . import lp_backends
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .errors import ReachableSpaceError
-from .formulation import YConstraints, build_constraints, plane_rows
+from .formulation import YConstraints, build_constraints, plane_rows_many
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
-from .planes import PlaneError, Planes, prune_planes
+from .planes import PlaneError, Planes, prune_planes_many
 from .polytope import Polytope, Status
 from .robot_model import ModelError, RobotModel
 from .state_terms import DynamicsTerms, PointSet, StateError, StateEvaluator
@@ -261,13 +261,15 @@ class ReachableSpaceComputer:
             free_position=np.zeros(3) if x_free is None else x_free,
             compute_ms=(time.perf_counter() - t0) * 1e3, backend="")
 
-    def _make_solver(self, name: str, lower, upper, G, h):
+    def _make_solver(self, name: str, lower, upper, G, h, trusted: bool = False):
         """(solver, backend used): "native" falls back to "highs" when it is not built.
-        The rows of G come unit-norm from formulation.py (torque rows, plane_rows)."""
+        The rows of G come unit-norm from formulation.py (torque rows, plane_rows); `trusted`:
+        fresh finite arrays built here (lp_backends.make_solver)."""
         if name == "native" and self._native_missing:
             name = "highs"
         try:
-            return lp_backends.make_solver(name, lower, upper, G, h, normalized=True), name
+            return lp_backends.make_solver(name, lower, upper, G, h, normalized=True,
+                                           trusted=trusted), name
         except ImportError as exc:
             if name != "native":
                 raise _Failure(Status.FAILED, f"LP backend {name!r} is not available: {exc}")
@@ -351,6 +353,10 @@ class ReachableSpaceComputer:
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
+        except Exception as exc:  # noqa: BLE001 - the computer never raises (issue #11)
+            _LOG.exception("unexpected error computing %s %s", kind, label)
+            return self._failed(kind, label, opts, _Failure(
+                Status.FAILED, f"internal error: {type(exc).__name__}: {exc}"), t0, x, x_free)
 
     def _ichm(self, sources: "_Sources", opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
@@ -404,19 +410,27 @@ class ReachableSpaceComputer:
             zero_ok = [zero_box] * len(keep)
         else:
             solvers, keep, zero_ok = [], [], []   # zero_ok: y = 0 feasible, x_free reachable
+            # one batch for every point (the whole arm: 128), then a solver only for the points
+            # some plane can cut; the others share the plane-free one
+            kept, excluded = prune_planes_many(planes, ps.J, x_free, cons.support_bound)
+            cut = kept.any(axis=1)
+            if cut.any():   # eq. 9 rows of every point at once (formulation.plane_rows)
+                G_all, h_all, rows = plane_rows_many(planes.A, planes.b, ps.J, x_free)
+                rows &= kept
+                trusted = bool(np.isfinite(cons.h).all())
+                if relax > 0:
+                    h_all = h_all + relax * np.maximum(1.0, np.abs(h_all))
             for i in range(len(ps)):
-                pruned = prune_planes(planes, ps.J[i], x_free[i], cons.support_bound)
-                if pruned.excluded_by is not None:
+                if excluded[i] >= 0:
                     continue
-                if pruned.b.size == 0:
+                if not cut[i]:
                     solver, zero = base_solver(), zero_box
                 else:
-                    Gp, hp = plane_rows(pruned.A, pruned.b, ps.J[i], x_free[i])
-                    if relax > 0:
-                        hp = hp + relax * np.maximum(1.0, np.abs(hp))
+                    r = rows[i]
+                    hp = h_all[i, r]
                     solver, backend = self._make_solver(
-                        backend, cons.lower, cons.upper, np.vstack([cons.G, Gp]),
-                        np.concatenate([cons.h, hp]))
+                        backend, cons.lower, cons.upper, np.concatenate([cons.G, G_all[i, r]]),
+                        np.concatenate([cons.h, hp]), trusted=trusted)
                     zero = zero_box and bool((hp >= 0).all())
                 if solver.feasible:
                     solvers.append(solver)
