@@ -1,8 +1,10 @@
 """`reachable-space`: one command, one module per subcommand.
 
 Each subcommand module in this package defines `HELP` (one line), `add_arguments(parser)` and
-`run(args) -> int`. Modules are imported only when their subcommand runs, so `reachable-space
-polytope` never pays for rclpy and a broken optional piece cannot take the others down.
+`run(args) -> int`; it raises `CliError` (cli/errors.py) for a user error, and any other error of
+the package (`ReachableSpaceError`) it lets through is printed as one line too (exit code 2).
+Modules are imported only when their subcommand runs, so `reachable-space polytope` never pays
+for rclpy and a broken optional piece cannot take the others down.
 """
 from __future__ import annotations
 
@@ -12,8 +14,6 @@ import sys
 from typing import Sequence
 
 from reachable_space_ros.core.errors import ReachableSpaceError
-
-from .errors import CliError  # noqa: F401  (re-exported for the subcommands)
 
 # subcommand -> module in reachable_space_ros.cli
 SUBCOMMANDS: dict[str, str] = {

@@ -55,7 +55,28 @@ FRANKA_PANDA_CARTESIAN = CartesianLimits()
 
 def cube_bounds(x, dx, horizon: float, limits: CartesianLimits = FRANKA_PANDA_CARTESIAN
                 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Corners (lo, hi) of C_x (module docstring), or None when no acceleration is admissible."""
+    """The box C_x of eq. 24 as its two corners.
+
+    Per axis, with the admissible accelerations a in [max(a_min, (v_min - dx)/t_h),
+    min(a_max, (v_max - dx)/t_h)] (module docstring),
+
+        lo = x + dx t_h + a_lo t_h^2 / 2,    hi = x + dx t_h + a_hi t_h^2 / 2.
+
+    Parameters
+    ----------
+    x, dx : array_like, shape (3,)
+        Position [m] and velocity [m/s] of the point in the base frame.
+    horizon : float
+        t_h [s].
+    limits : CartesianLimits
+        Per-axis velocity and acceleration limits (eq. 23); the Panda datasheet by default.
+
+    Returns
+    -------
+    (lo, hi) : tuple of ndarray, shape (3,) each, or None
+        None when on some axis no acceleration brings the velocity within its limits by the
+        end of the horizon (C_x is empty).
+    """
     x, dx = np.asarray(x, float).reshape(3), np.asarray(dx, float).reshape(3)
     t = float(horizon)
     v_min, v_max, a_min, a_max = limits.arrays()

@@ -69,11 +69,24 @@ class YConstraints:
         return self.tau_d + (2.0 / (self.horizon * self.horizon)) * (Y @ self.M)
 
     def support_bound(self, C: np.ndarray) -> np.ndarray:
-        """Upper bound of max c . y over the feasible set, for each row c of C (K, n).
+        """Upper bounds of the support max c.y of the feasible set, one per row c of C.
 
-        The feasible set lies in the y-box and in the torque-box image (a zonotope), so
-        min(support of the box, support of the zonotope) bounds its support. Exact when only
-        one of the two constraint families is active.
+        The feasible set lies in the y-box (centre m, half widths r) and in the image of the
+        torque box under y = s M^-1 (tau - tau_d) (a zonotope, centre z_c, generators Z), so
+
+            max c.y <= min(c.m + |c|.r,  c.z_c + |c Z|_1),
+
+        exact when only one of the two constraint families is active.
+
+        Parameters
+        ----------
+        C : ndarray, shape (K, n)
+            Directions in y.
+
+        Returns
+        -------
+        ndarray, shape (K,)
+            The bounds (inf along an unbounded box direction the zonotope does not cap).
         """
         mid = 0.5 * (self.lower + self.upper)
         rad = 0.5 * (self.upper - self.lower)
@@ -98,7 +111,34 @@ def _box_conflict(lo_p, hi_p, lo_v, hi_v, names) -> str | None:
 
 def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
                       joint_names=None) -> YConstraints:
-    """The y-constraints of eq. 7 at the state `dyn` for horizon t_h (module docstring)."""
+    """The constraints of eq. 7 in the displacement variable y at one state.
+
+    With s = t_h^2 / 2, the feasible set is {y | lower <= y <= upper, G y <= h}:
+
+        lower = max(q_min - q - dq t_h, (t_h/2)(dq_min - dq))        (position, velocity)
+        upper = min(q_max - q - dq t_h, (t_h/2)(dq_max - dq))
+        s (tau_min - tau_d) <= M y <= s (tau_max - tau_d)              (torque: the 2n rows)
+
+    the torque rows scaled to unit norm (row i and its bound divided by |M_i|).
+
+    Parameters
+    ----------
+    dyn : DynamicsTerms
+        q, dq, the joint-space inertia M and the torque tau_d that keeps ddq = 0 (eq. 1).
+    limits : JointLimits
+        q_min/q_max [rad], dq_min/dq_max [rad/s], tau_min/tau_max [N m], each (n,).
+    horizon : float
+        t_h [s] over which the torque is held constant (eq. 4-6).
+    joint_names : sequence of str, optional
+        Names for the message when the two boxes do not intersect.
+
+    Returns
+    -------
+    YConstraints
+        ``lower``, ``upper`` (n,), ``G`` (2n, n), ``h`` (2n,), the torque box (``tau_mid``,
+        ``tau_rad``) for ``support_bound``, and ``box_conflict``: why lower > upper somewhere
+        (the joint limits cannot be met within the horizon: an empty P_x), else None.
+    """
     t = float(horizon)
     s = 0.5 * t * t
     q, dq, M = dyn.q, dyn.dq, dyn.M
@@ -123,10 +163,31 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
 
 def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 9 in y: A J y <= b - A x_free, rows scaled to unit norm.
+    """The planes A_e x <= b_e of eq. 8 as rows in y (eq. 9): with x = x_free + J y,
 
-    Rows whose A J vanishes (the point cannot move along the plane normal) are dropped; the
-    caller decides beforehand whether such a plane excludes x_free (see planes.prune_planes).
+        (A_e J) y <= b_e - A_e x_free,
+
+    each row and its bound divided by |A_e,i J|.
+
+    Parameters
+    ----------
+    A : ndarray, shape (k, 3)
+        Unit plane normals A_e in the base frame.
+    b : ndarray, shape (k,)
+        Plane offsets b_e [m].
+    J : ndarray, shape (3, n)
+        The point's translational Jacobian.
+    x_free : ndarray, shape (3,)
+        The point reached with tau = tau_d (eq. 6).
+
+    Returns
+    -------
+    G : ndarray, shape (k', n)
+        Unit-norm rows; the rows whose A_e J vanishes (the point cannot move along that normal)
+        are dropped: the caller decides beforehand whether such a plane excludes x_free
+        (``planes.prune_planes``).
+    h : ndarray, shape (k',)
+        Their bounds.
     """
     G = A @ J
     h = b - A @ x_free

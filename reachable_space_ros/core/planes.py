@@ -99,9 +99,29 @@ class PrunedPlanes:
 
 def prune_planes(planes: Planes | None, J: np.ndarray, x_free: np.ndarray,
                  support_bound) -> PrunedPlanes:
-    """Keep the planes that can cut x_free + J(Y); `support_bound(C)` bounds max c.y over Y.
+    """The planes that can cut P = x_free + J(Y), and whether one excludes all of P.
 
-    See the module docstring; J is (3, n), x_free (3,).
+    For a plane a.x <= b, the values a.x over P lie in [a.x_free - u(-a J), a.x_free + u(a J)]
+    with u(c) >= max c.y over Y (``support_bound``). The plane cannot cut P when the upper end
+    is <= b (dropped), and excludes every point of P when the lower end is > b.
+
+    Parameters
+    ----------
+    planes : Planes or None
+        Unit-normal planes A x <= b in the base frame (eq. 8).
+    J : ndarray, shape (3, n)
+        The point's translational Jacobian.
+    x_free : ndarray, shape (3,)
+        The point reached with tau = tau_d (eq. 6).
+    support_bound : callable
+        ``support_bound(C (K, n)) -> (K,)`` upper bounds of max c.y over the feasible set Y
+        (``YConstraints.support_bound``).
+
+    Returns
+    -------
+    PrunedPlanes
+        The kept rows ``A``, ``b``, ``excluded_by`` (index of a plane that excludes all of P,
+        else None) and the count of ``dropped`` planes.
     """
     if planes is None or len(planes) == 0:
         return PrunedPlanes(np.zeros((0, 3)), np.zeros(0), None, 0)
