@@ -5,6 +5,10 @@ compared with the nonlinear simulation of the vertex torques (metrics m1-m3), an
 computation times are measured, also with 10..1000 random environment planes. Writes
 results.json, samples.csv, summary.csv, planes.csv and metrics.png, time_horizon.png,
 time_planes.png into --out, and prints the summary table.
+
+With --truth the models (--models) are judged against the ground truth of one semantics
+(--semantics, docs/EVALUATION.md): truth_summary.json, truth_samples.csv, truth_results.json,
+truth_table.md and truth_metrics.png.
 """
 from __future__ import annotations
 
@@ -17,13 +21,15 @@ from reachable_space_ros.cli.errors import CliError
 HELP = "accuracy evaluation of the polytope against the nonlinear simulation (m1-m3, timings)"
 
 _DEFAULT_HORIZONS = "0.05,0.15,0.25,0.5,0.75,1.0,1.5,2.0"
+_TRUTH_HORIZONS = "0.05,0.15,0.25,0.5,1.0"
 _DEFAULT_PLANES = "0,10,100,500,1000"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--configs", type=int, default=100, help="random configurations (100)")
-    parser.add_argument("--horizons", default=_DEFAULT_HORIZONS,
-                        help=f"comma-separated horizons t_h in s ({_DEFAULT_HORIZONS})")
+    parser.add_argument("--horizons", default=None,
+                        help=f"comma-separated horizons t_h in s ({_DEFAULT_HORIZONS}; with "
+                             f"--truth {_TRUTH_HORIZONS})")
     parser.add_argument("--seed", type=int, default=0, help="random seed (0)")
     parser.add_argument("--out", default="evaluation", help="output directory (./evaluation)")
     parser.add_argument("--workers", type=int, default=0, help="worker processes (0: one per CPU)")
@@ -41,6 +47,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="configurations that get the plane sweep (default: all)")
     parser.add_argument("--backend", default="native", help="LP backend (native)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    truth = parser.add_argument_group("ground truth (--truth)")
+    truth.add_argument("--truth", action="store_true",
+                       help="judge the models against the ground truth of --semantics")
+    truth.add_argument("--semantics", default="admissible",
+                       help="admissible (default), clamp or any (docs/EVALUATION.md)")
+    truth.add_argument("--models", default=None,
+                       help="comma-separated models (default: every implemented one and cube)")
+    truth.add_argument("--directions", type=int, default=200,
+                       help="support directions of the truth (200)")
+    truth.add_argument("--segments", type=int, default=4,
+                       help="torque segments K of the 'any' semantics (4)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -50,7 +67,8 @@ def _settings(args: argparse.Namespace):
 
     try:
         return EvaluationSettings(
-            configs=args.configs, horizons=horizons_from_text(args.horizons), seed=args.seed,
+            configs=args.configs, horizons=horizons_from_text(args.horizons or _DEFAULT_HORIZONS),
+            seed=args.seed,
             dt=args.dt, tolerance=args.tolerance, limits=args.limits,
             velocity_scale=args.velocity_scale, inside_tolerance=args.inside_tol,
             plane_counts=counts_from_text(args.planes), timing_configs=args.timing_configs,
@@ -59,11 +77,55 @@ def _settings(args: argparse.Namespace):
         raise CliError(str(exc)) from exc
 
 
+def _truth_settings(args: argparse.Namespace):
+    from reachable_space_ros.evaluation.evaluate import EvaluationError, horizons_from_text
+    from reachable_space_ros.evaluation.truth import TruthError, TruthSettings
+    from reachable_space_ros.evaluation.truth_run import (
+        TruthRunSettings, known_models, models_from_text)
+
+    try:
+        models = models_from_text(args.models) if args.models is not None else known_models()
+        return TruthRunSettings(
+            semantics=args.semantics, models=models, configs=args.configs,
+            horizons=horizons_from_text(args.horizons or _TRUTH_HORIZONS), seed=args.seed,
+            velocity_scale=args.velocity_scale, tolerance=args.tolerance, workers=args.workers,
+            truth=TruthSettings(directions=args.directions, segments=args.segments, dt=args.dt))
+    except (EvaluationError, TruthError) as exc:
+        raise CliError(str(exc)) from exc
+
+
+def _run_truth(args: argparse.Namespace, out: Path) -> int:
+    from reachable_space_ros.evaluation.progress import ProgressBar
+    from reachable_space_ros.evaluation.truth_report import markdown_table, write_truth_outputs
+    from reachable_space_ros.evaluation.truth_run import run_truth_evaluation
+
+    settings = _truth_settings(args)
+    print(f"ground truth '{settings.semantics}': {settings.configs} configurations x "
+          f"{len(settings.horizons)} horizons {list(settings.horizons)} s, models "
+          f"{', '.join(settings.models)}, {settings.truth.directions} directions, seed "
+          f"{settings.seed}, {settings.worker_count} worker(s)", file=sys.stderr)
+    bar = None if args.quiet else ProgressBar(settings.configs, "configurations")
+    result = run_truth_evaluation(
+        settings, progress=(lambda done, total: bar.update()) if bar else None)
+    if bar:
+        bar.close()
+    files = write_truth_outputs(result.to_dict(), out, plots=not args.no_plots)
+    print(markdown_table(result.summary()))
+    bad = sum(1 for t in result.truths if t["status"] != "OK")
+    print(f"\n{len(result.truths)} truths ({bad} not OK), wall time {result.wall_time_s:.1f} s "
+          f"with {result.workers} worker(s)")
+    for kind, path in files.items():
+        print(f"{kind}: {path}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    settings = _settings(args)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
+    if args.truth:
+        return _run_truth(args, out)
+    settings = _settings(args)
     from reachable_space_ros.core.reachable_space import KNOWN_BACKENDS
     if settings.backend not in KNOWN_BACKENDS:
         raise CliError(f"unknown backend {settings.backend!r}; known: {', '.join(KNOWN_BACKENDS)}")

@@ -1,0 +1,594 @@
+"""Ground truth of the reachable space, independent of any approximation (docs/EVALUATION.md).
+
+The set (one ``semantics`` of ``SEMANTICS``, stated in docs/EVALUATION.md, "Semantics"): every
+position x_k = f_DK(q_k), k = 0..N (N = t_h / dt), of the frame on the trajectories of the
+nonlinear dynamics (eq. 18, ``core.simulation``) from (q, dq) whose torque is
+
+- ``admissible``: constant in the torque box, q_k and dq_k within their limits at every step;
+- ``clamp``: constant in the torque box, the hardware saturating velocity and position
+  (``TorqueSimulator(limits="clamp")``), so every torque counts;
+- ``any``: piecewise constant over K segments in the torque box, q_k and dq_k within their limits
+  at every step.
+
+Its convex hull is estimated from inside by support points: for each direction d of a Fibonacci
+sphere, the best position found, argmax d.x over every admissible trajectory the optimiser
+visited. Each direction is a nonlinear programme over the torque profile u (scaled to [-1, 1]),
+
+    max_u  d . x_N(u)    s.t.  -1 <= u <= 1,  limit margins of every step >= 0,
+
+solved by scipy's SLSQP (sequential quadratic programming: the problem is small and dense, 7 or
+7K variables and 4 n B aggregated limit rows, B blocks of steps each contributing its smallest
+margin per joint and bound; SLSQP handles such inequality-constrained problems with exact
+gradients in a few iterations, with no extra dependency) with the analytic sensitivities of the
+rollout (Pinocchio's ABA derivatives, ``core.nonlinear``). Starts: the linear model's LP optimum in
+that direction (the P_x vertex torque, scaled toward the holding torque until admissible), the
+best solution of the neighbouring directions already solved, and, for every ``restart_every``-th
+direction, random admissible torques. Refinement rounds restart every direction from its
+neighbours' solutions when one of them is better in its direction; the gain of the last round and
+the spread between restarts are the reported convergence. Interior samples: the positions of
+random admissible torques (profiles).
+
+Only admissible trajectories (violation <= ``feasibility_tol`` at every step) ever contribute a
+point, so every truth point is truly reachable (an inner estimate of the set's hull).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+from scipy.optimize import linprog, minimize
+
+from reachable_space_ros.core.hull import HullGeometry, convex_hull
+from reachable_space_ros.core.polytope import Polytope, Status
+from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.rollout import SEMANTICS, Rollout, Trajectory
+from reachable_space_ros.core.simulation import DEFAULT_DT, SimulationError, steps_for
+
+#: The default semantics (docs/EVALUATION.md, "Semantics"; the names: core.rollout.SEMANTICS).
+DEFAULT_SEMANTICS = SEMANTICS[0]
+
+
+class TruthError(ValueError):
+    """Bad ground-truth input (semantics, horizon not a whole number of steps, state shape)."""
+
+
+@dataclass(frozen=True)
+class TruthSettings:
+    """How hard the ground truth is searched for.
+
+    directions: support directions (Fibonacci sphere); segments: K torque segments of ``any``;
+    dt: simulation step (s); rounds: refinement rounds after the first pass; restart_every /
+    restarts: every restart_every-th direction is also solved from ``restarts`` random admissible
+    starts (the spread statistic); interior: interior samples, the positions at t_h/4, t_h/2,
+    3t_h/4 and t_h of interior/4 random admissible torques (profiles); maxiter: SLSQP iterations per solve; rows: limit rows per joint and bound
+    (its smallest margins over the trajectory, see _Problem._margins); feasibility_tol: limit
+    violation (rad, rad/s) still counted admissible; neighbours: directions whose solutions seed
+    a direction.
+    """
+
+    directions: int = 200
+    segments: int = 4
+    dt: float = DEFAULT_DT
+    rounds: int = 1
+    restart_every: int = 10
+    restarts: int = 2
+    interior: int = 200
+    maxiter: int = 30
+    rows: int = 3
+    feasibility_tol: float = 1e-6
+    neighbours: int = 6
+
+    def __post_init__(self) -> None:
+        if int(self.directions) < 4:
+            raise TruthError("at least 4 directions are needed")
+        if int(self.segments) < 1 or int(self.rows) < 1:
+            raise TruthError("segments and rows must be >= 1")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise TruthError(f"dt must be a positive number of seconds, got {self.dt}")
+        if min(int(self.rounds), int(self.restarts), int(self.interior)) < 0:
+            raise TruthError("rounds, restarts and interior must be >= 0")
+        if int(self.restart_every) < 1 or int(self.maxiter) < 1 or int(self.neighbours) < 1:
+            raise TruthError("restart_every, maxiter and neighbours must be >= 1")
+
+    def replace(self, **changes) -> "TruthSettings":
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass
+class GroundTruth:
+    """The ground truth of one (state, horizon, semantics).
+
+    status "OK" (points and a hull), "EMPTY" (no admissible torque exists: certified by the first
+    step's LP, or the start violates the limits), "FAILED" (no admissible torque found, or a
+    degenerate hull), always with ``reason``. ``points`` are the truth points T (support points,
+    interior samples and the start position); ``hull`` = CH(T).
+    """
+
+    semantics: str
+    horizon: float
+    status: str
+    reason: str = ""
+    directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    support_values: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (D,) d.x [m]
+    support_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    profiles: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (D, K, n) [Nm]
+    interior_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    hull: Optional[HullGeometry] = None
+    last_round_gain_mm: float = 0.0          # max over directions, gain of the last round
+    last_round_gain_median_mm: float = 0.0
+    restart_spread_mm: float = 0.0           # median over restarted directions
+    restart_spread_max_mm: float = 0.0
+    rollouts: int = 0                        # rollouts with sensitivities
+    solves: int = 0                          # SLSQP runs
+    compute_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "OK"
+
+    @property
+    def volume(self) -> float:
+        return float(self.hull.volume) if self.hull is not None else 0.0
+
+    def summary(self) -> dict:
+        """The scalars (JSON-ready)."""
+        return {"semantics": self.semantics, "horizon": self.horizon, "status": self.status,
+                "reason": self.reason, "volume": self.volume,
+                "n_points": int(self.points.shape[0]),
+                "directions": int(self.directions.shape[0]),
+                "last_round_gain_mm": self.last_round_gain_mm,
+                "last_round_gain_median_mm": self.last_round_gain_median_mm,
+                "restart_spread_mm": self.restart_spread_mm,
+                "restart_spread_max_mm": self.restart_spread_max_mm,
+                "rollouts": self.rollouts, "solves": self.solves, "compute_s": self.compute_s}
+
+
+def single_threaded_blas() -> int:
+    """Limit every OpenBLAS loaded in this process (numpy's, scipy's) to one thread; the number
+    of libraries limited (0 where /proc/self/maps does not exist).
+
+    SLSQP's dense steps are tiny (7-28 variables): OpenBLAS threads only add synchronisation,
+    which on a loaded 2-core machine made each SLSQP iteration 20x slower (measured: 28
+    variables, 84 rows, 600 ms -> 23 ms per solve). Worker processes also get
+    OPENBLAS_NUM_THREADS=1 (truth_run), this covers the calling process.
+    """
+    import ctypes
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower()
+                     and line.split()[-1].startswith("/")}
+    except OSError:
+        return 0
+    count = 0
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn(1)
+                count += 1
+                break
+    return count
+
+
+def fibonacci_sphere(count: int) -> np.ndarray:
+    """``count`` unit vectors spread evenly on the sphere (golden-angle spiral), (count, 3)."""
+    i = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * i / count
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+class _Problem:
+    """One (state, horizon, semantics): the rollouts, the limit margins and the pool of
+    admissible positions found so far."""
+
+    def __init__(self, solver: "TruthSolver", q0: np.ndarray, dq0: np.ndarray, horizon: float,
+                 semantics: str) -> None:
+        s = solver.settings
+        self.solver, self.settings = solver, s
+        self.q0, self.dq0, self.horizon, self.semantics = q0, dq0, horizon, semantics
+        self.steps = steps_for(horizon, s.dt)
+        self.K = s.segments if semantics == "any" else 1
+        self.K = min(self.K, self.steps)
+        n = solver.n
+        self.n, self.P = n, self.K * n
+        lim = solver.robot.limits
+        self.tau_c = 0.5 * (np.asarray(lim.tau_max) + np.asarray(lim.tau_min))
+        self.tau_h = 0.5 * (np.asarray(lim.tau_max) - np.asarray(lim.tau_min))
+        self.q_lo, self.q_hi = np.asarray(lim.q_min, float), np.asarray(lim.q_max, float)
+        self.v_lo, self.v_hi = np.asarray(lim.dq_min, float), np.asarray(lim.dq_max, float)
+        self.constrained = semantics != "clamp"
+        self.rows = max(1, min(int(s.rows), self.steps))
+        n_ = solver.n
+        self.row_scale = np.concatenate([np.ones(2 * n_), 1.0 / self.v_hi, 1.0 / self.v_hi])
+        self.x0 = solver.rollout.positions(q0[None])[0]
+        self.rollouts = 0
+        self.solves = 0
+        self.pool_points: list[np.ndarray] = [self.x0[None, :]]
+        self._cache_key: Optional[bytes] = None
+        self._cache: Optional[tuple] = None
+
+    # -- torque profile <-> u --------------------------------------------------------------
+    def taus(self, u: np.ndarray) -> np.ndarray:
+        return self.tau_c + self.tau_h * np.asarray(u, float).reshape(self.K, self.n)
+
+    def u_of(self, taus: np.ndarray) -> np.ndarray:
+        t = np.broadcast_to(np.asarray(taus, float), (self.K, self.n))
+        return np.clip((t - self.tau_c) / self.tau_h, -1.0, 1.0).reshape(-1)
+
+    # -- one rollout with sensitivities ------------------------------------------------------
+    def evaluate(self, u: np.ndarray) -> Optional[tuple]:
+        """(x (N+1, 3), dx_N/du (3, P), margins (M,), dmargins/du (M, P), violation), or None
+        when the simulation diverged. Cached on u (SLSQP asks fun, jac, cons separately)."""
+        key = np.asarray(u, float).tobytes()
+        if key == self._cache_key:
+            return self._cache
+        self.rollouts += 1
+        traj = self.solver.rollout.simulate(self.q0, self.dq0, self.taus(u)[None], self.horizon,
+                                            self.semantics, sensitivities=True)
+        result = None if traj.diverged[0] else self._margins(traj)
+        self._cache_key, self._cache = key, result
+        return result
+
+    def _margins(self, traj: Trajectory) -> Optional[tuple]:
+        gain = np.tile(self.tau_h, self.K)[None, :]                 # d tau / d u
+        x = traj.x[0]
+        dx = traj.sens_x[0, -1] * gain
+        if not (np.isfinite(x).all() and np.isfinite(dx).all()):
+            return None
+        if not self.constrained:
+            return x, dx, np.zeros(0), np.zeros((0, self.P)), 0.0
+        # margins -g_k of steps 1..N (N, 4n): rad for positions, velocities as a share of the
+        # velocity limit; per joint and bound only the `rows` smallest over the trajectory
+        # (the near-active steps, in margin order): few rows, and the steps next to the binding
+        # one are in the QP, so a switch of the binding step is seen before it happens
+        m = -traj.residuals()[0, 1:] * self.row_scale
+        g = -traj.residual_jacobians()[0, 1:] * self.row_scale[:, None] * gain
+        if not (np.isfinite(m).all() and np.isfinite(g).all()):
+            return None
+        r = self.rows
+        if r < m.shape[0]:
+            k = np.argpartition(m, r - 1, axis=0)[:r]                    # (r, 4n)
+            k = np.take_along_axis(k, np.argsort(np.take_along_axis(m, k, axis=0), axis=0), 0)
+        else:
+            k = np.broadcast_to(np.arange(m.shape[0])[:, None], m.shape)
+        cols = np.arange(m.shape[1])[None, :]
+        margins = m[k, cols].reshape(-1)
+        grads = g[k, cols].reshape(-1, self.P)
+        return x, dx, margins, grads, float(max(0.0, -m.min()))
+
+    # -- the pool of admissible positions ---------------------------------------------------
+    def admit(self, result) -> bool:
+        if result is None or result[4] > self.settings.feasibility_tol:
+            return False
+        self.pool_points.append(result[0][1:])
+        return True
+
+    # -- one SLSQP solve in direction d from u0 ------------------------------------------------
+    def solve(self, d: np.ndarray, u0: np.ndarray) -> tuple[float, np.ndarray,
+                                                            Optional[np.ndarray]]:
+        """(best admissible d.x_N visited [m], its u, its x_N); -inf when none was admissible.
+
+        Every admissible rollout SLSQP asks for goes into the pool (each u once)."""
+        best: list = [-math.inf, np.asarray(u0, float), None]
+        seen: set = set()
+        self.solves += 1
+
+        def visit(u):
+            res = self.evaluate(u)
+            key = np.asarray(u, float).tobytes()
+            if res is not None and key not in seen:
+                seen.add(key)
+                if self.admit(res):
+                    val = float(d @ res[0][-1])
+                    if val > best[0]:
+                        best[0], best[1], best[2] = val, np.array(u, float), res[0][-1].copy()
+            return res
+
+        def fun(u):
+            res = visit(u)
+            return 1e6 if res is None else -1e3 * float(d @ (res[0][-1] - self.x0))   # [mm]
+
+        def jac(u):
+            res = visit(u)
+            return np.zeros(self.P) if res is None else -1e3 * (d @ res[1])
+
+        cons = []
+        if self.constrained:
+            # rows in 1e-3 units (mrad, per mille of the velocity limit), tightened by
+            # feasibility_tol: SLSQP ends within ftol of its rows, so its end point is admissible
+            rows = self.rows * 4 * self.n
+            tight = 1e3 * self.settings.feasibility_tol
+
+            def cfun(u):
+                res = visit(u)
+                return -np.ones(rows) if res is None else 1e3 * res[2] - tight
+
+            def cjac(u):
+                res = visit(u)
+                return np.zeros((rows, self.P)) if res is None else 1e3 * res[3]
+            cons = [{"type": "ineq", "fun": cfun, "jac": cjac}]
+        try:
+            u_end = minimize(fun, best[1], jac=jac, bounds=[(-1.0, 1.0)] * self.P,
+                             constraints=cons, method="SLSQP",
+                             options={"maxiter": self.settings.maxiter, "ftol": 1e-3}).x
+        except (ValueError, ArithmeticError):  # an optimiser failure: keep what was visited
+            u_end = None
+        if u_end is not None and self.constrained:
+            res = self.evaluate(u_end)
+            if res is not None and res[4] > self.settings.feasibility_tol and (
+                    float(d @ res[0][-1]) > best[0]):
+                # SLSQP may end just outside the limits: the admissible point on the way back
+                # to the holding torque (the largest admissible scaling, one batched rollout)
+                repaired = self.solver.repair(self, u_end)
+                if repaired is not None:
+                    visit(repaired)
+        return best[0], best[1], best[2]
+
+
+class TruthSolver:
+    """Computes ground truths for one robot (one instance per process; see the module doc)."""
+
+    def __init__(self, robot: Optional[RobotModel] = None,
+                 settings: Optional[TruthSettings] = None) -> None:
+        self.robot = robot or RobotModel.panda()
+        self.settings = settings or TruthSettings()
+        self.n = self.robot.n
+        single_threaded_blas()
+        self.rollout = Rollout(self.robot, self.settings.dt)
+        self._model = self.robot.model
+        self._data = self._model.createData()
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _holding_torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """tau_d = C(q, dq) dq + g(q): the torque of zero acceleration at the start."""
+        import pinocchio as pin
+        return np.array(pin.rnea(self._model, self._data, q, dq, np.zeros(self.n)), float)
+
+    def _first_step_feasible(self, prob: _Problem) -> Optional[str]:
+        """None when some torque in the box keeps step 1 within the limits, else why not.
+
+        Step 1 is affine in tau (w = M^-1 (tau - tau_d), q_1 = q + dq dt + w dt^2/2,
+        dq_1 = dq + w dt): an exact LP, so a "no" certifies the admissible set empty."""
+        import pinocchio as pin
+        dt, q, dq = self.settings.dt, prob.q0, prob.dq0
+        M = np.array(pin.crba(self._model, self._data, q), float)
+        M = np.triu(M) + np.triu(M, 1).T
+        tau_d = self._holding_torque(q, dq)
+        lim = self.robot.limits
+        lo = np.maximum((prob.q_lo - q - dq * dt) * 2 / dt ** 2, (prob.v_lo - dq) / dt)
+        hi = np.minimum((prob.q_hi - q - dq * dt) * 2 / dt ** 2, (prob.v_hi - dq) / dt)
+        bad = np.flatnonzero(lo > hi)
+        if bad.size:
+            return f"joint {int(bad[0]) + 1} cannot stay within its limits in the first step"
+        A = np.vstack([M, -M])
+        b = np.concatenate([np.asarray(lim.tau_max) - tau_d, tau_d - np.asarray(lim.tau_min)])
+        res = linprog(np.zeros(self.n), A_ub=A, b_ub=b, bounds=list(zip(lo, hi)),
+                      method="highs")
+        if res.status == 2:
+            return ("no torque in the torque box keeps the positions and velocities within "
+                    "their limits in the first step")
+        return None
+
+    def _admissible_batch(self, prob: _Problem, profiles: np.ndarray) -> tuple[np.ndarray,
+                                                                               np.ndarray]:
+        """Which profiles (B, K, n) are admissible, and their end positions (B, 3) (one batched
+        rollout without sensitivities; diverged rows are flagged, never admissible)."""
+        traj = self.rollout.simulate(prob.q0, prob.dq0, profiles, prob.horizon, prob.semantics)
+        return traj.admissible(self.settings.feasibility_tol), traj.x[:, -1]
+
+    def repair(self, prob: _Problem, u: np.ndarray) -> Optional[np.ndarray]:
+        """The admissible profile nearest to u along the way back to the holding torque."""
+        tau_d = self._holding_torque(prob.q0, prob.dq0)
+        alphas = np.array([1.0, 0.995, 0.99, 0.98, 0.96, 0.93, 0.9, 0.85, 0.8, 0.7, 0.5, 0.3])
+        prof = prob.taus(u)[None]
+        cand = tau_d + alphas[:, None, None] * (prof - tau_d)
+        ok, _ = self._admissible_batch(prob, cand)
+        if not ok.any():
+            return None
+        return prob.u_of(cand[int(ok.argmax())])
+
+    def _scaled_admissible(self, prob: _Problem, profiles: np.ndarray, tau_d: np.ndarray,
+                           keep_order: bool = False) -> np.ndarray:
+        """Each profile (B, K, n) scaled toward the holding torque, tau_d + a (tau - tau_d), with
+        the largest a of a fixed grid that is admissible; rows with none are NaN (dropped
+        unless ``keep_order``)."""
+        if not prob.constrained:
+            return profiles
+        alphas = np.array([1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02, 0.0])
+        B = profiles.shape[0]
+        cand = tau_d + alphas[None, :, None, None] * (profiles[:, None] - tau_d)   # (B, A, K, n)
+        ok, _ = self._admissible_batch(prob, cand.reshape(-1, prob.K, self.n))
+        ok = ok.reshape(B, alphas.size)
+        out = cand[np.arange(B), ok.argmax(axis=1)]
+        out[~ok.any(axis=1)] = np.nan
+        return out if keep_order else out[ok.any(axis=1)]
+
+    # -- the ground truth ------------------------------------------------------------------------
+    def solve(self, q, dq, horizon: float, semantics: str = DEFAULT_SEMANTICS,
+              linear: Optional[Polytope] = None, seed: int = 0,
+              rotate: bool = False) -> GroundTruth:
+        """The ground truth at (q, dq) for ``horizon`` under ``semantics``.
+
+        ``linear``: the linear model's polytope at the same state and horizon (its vertex torques
+        are the LP starts; without it the starts are the neighbours' and random ones).
+        ``seed``: the random starts and interior samples; ``rotate``: turn the direction set by a
+        random rotation of that seed (an independent set of directions). Raises TruthError on bad input;
+        numeric trouble gives a GroundTruth with status EMPTY or FAILED, never NaN.
+        """
+        t0 = time.perf_counter()
+        if semantics not in SEMANTICS:
+            raise TruthError(f"semantics must be one of {SEMANTICS}, got {semantics!r}")
+        q = np.asarray(q, float).reshape(-1)
+        dq = np.asarray(dq, float).reshape(-1)
+        if q.shape != (self.n,) or dq.shape != (self.n,) or not (
+                np.isfinite(q).all() and np.isfinite(dq).all()):
+            raise TruthError(f"q and dq must be {self.n} finite numbers")
+        try:
+            prob = _Problem(self, q, dq, float(horizon), semantics)
+        except SimulationError as exc:
+            raise TruthError(str(exc)) from exc
+        out = GroundTruth(semantics=semantics, horizon=float(horizon), status="FAILED")
+        if prob.constrained:
+            viol = np.concatenate([q - prob.q_hi, prob.q_lo - q, dq - prob.v_hi, prob.v_lo - dq])
+            if viol.max() > self.settings.feasibility_tol:
+                out.status, out.reason = "EMPTY", "the start state violates the joint limits"
+                return self._finish(out, prob, t0)
+            why = self._first_step_feasible(prob)
+            if why is not None:
+                out.status, out.reason = "EMPTY", why
+                return self._finish(out, prob, t0)
+        rng = np.random.default_rng([int(seed), 7])
+        D = fibonacci_sphere(self.settings.directions)
+        if rotate:
+            Qr, Rr = np.linalg.qr(rng.normal(size=(3, 3)))
+            D = D @ (Qr * np.sign(np.diag(Rr))).T
+        self._search(prob, out, linear, rng, D)
+        return self._finish(out, prob, t0)
+
+    def _search(self, prob: _Problem, out: GroundTruth, linear: Optional[Polytope],
+                rng: np.random.Generator, D: np.ndarray) -> None:
+        s = self.settings
+        tau_d = self._holding_torque(prob.q0, prob.dq0)
+        n_dir = D.shape[0]
+        # candidate starts, each with its end point (so picking the best along d is free):
+        # the LP optimum per direction (the linear model's vertex torque, made admissible),
+        # random admissible profiles (also the interior samples), the solved neighbours
+        lp_u = np.full((n_dir, prob.P), np.nan)
+        lp_end = np.full((n_dir, 3), np.nan)
+        if linear is not None and linear.ok and linear.torques.shape[0]:
+            best_v = (D @ linear.vertices.T).argmax(axis=1)
+            uniq, inv = np.unique(best_v, return_inverse=True)
+            lo, hi = np.asarray(self.robot.limits.tau_min), np.asarray(self.robot.limits.tau_max)
+            prof = np.clip(np.repeat(linear.torques[uniq][:, None, :], prob.K, axis=1), lo, hi)
+            prof = self._scaled_admissible(prob, prof, tau_d, keep_order=True)
+            good = np.isfinite(prof).all(axis=(1, 2))
+            if good.any():
+                _, lp_ends = self._trajectory_points(prob, prof[good])
+                rows = np.full((prof.shape[0], 3), np.nan)
+                rows[good] = lp_ends
+                for j in np.flatnonzero(good):
+                    lp_u[inv == j] = prob.u_of(prof[j])
+                    lp_end[inv == j] = rows[j]
+        rand = prob.tau_c + prob.tau_h * rng.uniform(
+            -1, 1, size=(max(1, -(-s.interior // 4)), prob.K, self.n))
+        interior = self._scaled_admissible(prob, rand, tau_d)
+        interior = interior[np.isfinite(interior).all(axis=(1, 2))]
+        if interior.shape[0]:
+            inner_pts, inner_ends = self._trajectory_points(prob, interior)
+        else:
+            inner_pts, inner_ends = np.zeros((0, 3)), np.zeros((0, 3))
+        hold = prob.u_of(np.broadcast_to(tau_d, (prob.K, self.n)))
+        # first pass, directions in spiral order, each solved once from its best start
+        nbr = np.argsort(-(D @ D.T), axis=1)[:, 1:s.neighbours + 1]
+        val = np.full(n_dir, -math.inf)
+        U = np.tile(hold, (n_dir, 1))
+        ends = np.tile(prob.x0, (n_dir, 1))
+        for i in range(n_dir):
+            cands: list[tuple[float, np.ndarray]] = [(float(D[i] @ prob.x0), hold)]
+            if np.isfinite(lp_u[i]).all():
+                cands.append((float(D[i] @ lp_end[i]), lp_u[i]))
+            if inner_ends.shape[0]:
+                k = int((inner_ends @ D[i]).argmax())
+                cands.append((float(D[i] @ inner_ends[k]), prob.u_of(interior[k])))
+            cands += [(float(D[i] @ ends[j]), U[j]) for j in nbr[i] if math.isfinite(val[j])]
+            u_start = max(cands, key=lambda c: c[0])[1]
+            v, u, e = prob.solve(D[i], u_start)
+            if v > val[i]:
+                val[i], U[i], ends[i] = v, u, e
+        # refinement rounds: restart a direction from a neighbour whose end point beats its own
+        gains = np.zeros(n_dir)
+        for _ in range(s.rounds):
+            before = self._support(prob, D)
+            for i in range(n_dir):
+                j = max((j for j in nbr[i] if math.isfinite(val[j])),
+                        key=lambda j: float(D[i] @ ends[j]), default=None)
+                if j is None or not (float(D[i] @ ends[j]) > val[i] + 1e-6):
+                    continue
+                v, u, e = prob.solve(D[i], U[j])
+                if v > val[i]:
+                    val[i], U[i], ends[i] = v, u, e
+            gains = np.maximum(self._support(prob, D) - before, 0.0)
+        # restarts from random admissible starts: the spread between local optima
+        spreads = []
+        if s.restarts and interior.shape[0]:
+            for i in range(0, n_dir, s.restart_every):
+                vals = [val[i]]
+                for _ in range(s.restarts):
+                    r = interior[rng.integers(interior.shape[0])]
+                    v, u, e = prob.solve(D[i], prob.u_of(r))
+                    vals.append(v)
+                    if v > val[i]:
+                        val[i], U[i], ends[i] = v, u, e
+                finite = [x for x in vals if math.isfinite(x)]
+                if len(finite) > 1:
+                    spreads.append(max(finite) - min(finite))
+        support = self._support(prob, D)
+        pool = np.vstack(prob.pool_points)
+        if not np.isfinite(val).any() and pool.shape[0] <= 1:
+            out.status = "FAILED"
+            out.reason = ("no admissible torque found (the first step is feasible, so the set is "
+                          "not certified empty)")
+            return
+        arg = (pool @ D.T).argmax(axis=0)
+        out.directions, out.support_values = D, support
+        out.support_points = pool[arg]
+        out.profiles = np.stack([prob.taus(u) for u in U])
+        out.interior_points = np.vstack([inner_pts, prob.x0[None, :]])
+        out.points = np.vstack([out.support_points, out.interior_points])
+        out.last_round_gain_mm = float(gains.max()) * 1e3 if s.rounds else 0.0
+        out.last_round_gain_median_mm = float(np.median(gains)) * 1e3 if s.rounds else 0.0
+        if spreads:
+            out.restart_spread_mm = float(np.median(spreads)) * 1e3
+            out.restart_spread_max_mm = float(np.max(spreads)) * 1e3
+        hull = convex_hull(out.points)
+        out.hull = hull
+        if hull.dimension < 3:
+            out.status = "FAILED"
+            out.reason = f"the truth points span dimension {hull.dimension} only"
+        else:
+            out.status, out.reason = "OK", ""
+
+    def _trajectory_points(self, prob: _Problem, profiles: np.ndarray) -> tuple[np.ndarray,
+                                                                                np.ndarray]:
+        """(positions at every few steps, end positions (B, 3)) of admissible profiles
+        (B, K, n): the interior samples and the starts' end points."""
+        traj = self.rollout.simulate(prob.q0, prob.dq0, profiles, prob.horizon, prob.semantics)
+        at = np.unique(np.ceil(np.arange(1, 5) * prob.steps / 4).astype(int))
+        return traj.x[:, at].reshape(-1, 3), traj.x[:, -1]
+
+    @staticmethod
+    def _support(prob: _Problem, D: np.ndarray) -> np.ndarray:
+        pool = np.vstack(prob.pool_points)
+        return (pool @ D.T).max(axis=0)
+
+    def _finish(self, out: GroundTruth, prob: _Problem, t0: float) -> GroundTruth:
+        out.rollouts, out.solves = prob.rollouts, prob.solves
+        out.compute_s = time.perf_counter() - t0
+        if out.status != "OK":
+            out.points = np.zeros((0, 3))
+            out.hull = None
+        return out
+
+
+def linear_start(robot: RobotModel, q, dq, horizon: float) -> Polytope:
+    """The linear model's polytope (the LP starts of the truth), cold and without time budget."""
+    from reachable_space_ros.core.reachable_space import (
+        ReachableSpaceComputer, ReachableSpaceOptions)
+    opts = ReachableSpaceOptions(horizon=horizon, warm_start=False, time_limit=None)
+    return ReachableSpaceComputer(robot, opts).compute(q, dq)
+
+
+__all__ = ["SEMANTICS", "DEFAULT_SEMANTICS", "TruthError", "TruthSettings", "GroundTruth",
+           "TruthSolver", "fibonacci_sphere", "linear_start", "Status"]

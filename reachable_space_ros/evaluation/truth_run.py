@@ -1,0 +1,296 @@
+"""`evaluate --truth`: the models of the reachable space against the ground truth of one semantics.
+
+For each random configuration (q, dq) (``evaluation.evaluate.sample_state``) and each horizon t_h:
+
+1. the linear polytope P_x (also the LP starts of the truth) and every other requested model
+   (``ReachableSpaceOptions(model=...)``; ``cube`` is ``compute_cube``, eq. 24), timed;
+2. the ground truth of the semantics (``evaluation.truth``);
+3. per model, the truth metrics (``evaluation.metrics.truth_metrics``: coverage with a 1 mm
+   slack, volume_ratio, hausdorff_out_mm, hausdorff_in_mm) and m1-m3 unchanged (eq. 20-22 against
+   the clamp simulation of the model's own vertex torques; the cube, which has none, against
+   those of P_x as in ``evaluate``).
+
+Determinism: configuration i uses ``sample_state(seed, i)`` and truth seed [seed, i, horizon
+index]; every polytope is computed cold without a time budget, so the metrics do not depend on
+the number of workers (the timings do). Configurations are spread over a process pool (spawn).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from reachable_space_ros.core.polytope import Polytope
+from reachable_space_ros.core.reachable_space import (
+    KNOWN_MODELS, MODELS, OptionsError, ReachableSpaceComputer, ReachableSpaceOptions, check_model)
+from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator, steps_for
+from reachable_space_ros.evaluation.evaluate import EvaluationError, sample_state
+from reachable_space_ros.evaluation.metrics import (
+    COVERAGE_SLACK, simulated_points, set_metrics, truth_metrics)
+from reachable_space_ros.evaluation.truth import (
+    DEFAULT_SEMANTICS, SEMANTICS, GroundTruth, TruthError, TruthSettings, TruthSolver)
+
+#: The horizons of the truth evaluation (s) and the README table.
+TRUTH_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 1.0)
+#: The baseline besides the models of core.reachable_space.MODELS.
+CUBE = "cube"
+
+
+def known_models() -> tuple[str, ...]:
+    """Every model this version computes, plus the cube (the default of --models)."""
+    return tuple(KNOWN_MODELS) + (CUBE,)
+
+
+def check_models(models) -> tuple[str, ...]:
+    """The model names, each implemented (EvaluationError naming the valid ones otherwise)."""
+    out = []
+    for m in models:
+        if m != CUBE:
+            try:
+                check_model(m)
+            except OptionsError as exc:
+                raise EvaluationError(f"{exc} (or {CUBE!r})") from exc
+        if m in out:
+            raise EvaluationError(f"model {m!r} given twice")
+        out.append(m)
+    if not out:
+        raise EvaluationError("at least one model is needed")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class TruthRunSettings:
+    """Everything that defines a truth evaluation (written into its results)."""
+
+    semantics: str = DEFAULT_SEMANTICS
+    models: tuple[str, ...] = field(default_factory=known_models)
+    configs: int = 100
+    horizons: tuple[float, ...] = TRUTH_HORIZONS
+    seed: int = 0
+    velocity_scale: float = 0.0
+    tolerance: float = 1e-3
+    slack: float = COVERAGE_SLACK
+    workers: int = 0
+    truth: TruthSettings = field(default_factory=TruthSettings)
+
+    def __post_init__(self) -> None:
+        if self.semantics not in SEMANTICS:
+            raise EvaluationError(f"semantics must be one of {SEMANTICS}, got {self.semantics!r}")
+        object.__setattr__(self, "models", check_models(self.models))
+        if int(self.configs) < 1:
+            raise EvaluationError(f"configs must be >= 1, got {self.configs}")
+        horizons = tuple(float(h) for h in self.horizons)
+        if not horizons or len(set(horizons)) != len(horizons):
+            raise EvaluationError("horizons must be given and distinct")
+        for h in horizons:
+            try:
+                steps_for(h, self.truth.dt)
+            except SimulationError as exc:
+                raise EvaluationError(str(exc)) from exc
+        object.__setattr__(self, "horizons", horizons)
+        if not (math.isfinite(self.velocity_scale) and 0.0 <= self.velocity_scale <= 1.0):
+            raise EvaluationError(f"velocity_scale must be in [0, 1], got {self.velocity_scale}")
+        if not (math.isfinite(self.slack) and self.slack >= 0):
+            raise EvaluationError(f"slack must be >= 0, got {self.slack}")
+        if int(self.workers) < 0:
+            raise EvaluationError("workers must be >= 0")
+
+    @property
+    def worker_count(self) -> int:
+        wanted = self.workers or (os.cpu_count() or 1)
+        return max(1, min(int(wanted), int(self.configs)))
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["models"], d["horizons"] = list(self.models), list(self.horizons)
+        d["robot"] = "Franka Emika Panda (example-robot-data), tip panda_hand_tcp"
+        return d
+
+
+def _num(value) -> Optional[float]:
+    return None if value is None or not math.isfinite(float(value)) else float(value)
+
+
+class TruthConfigurationEvaluator:
+    """One configuration at every horizon: truth and models (one instance per process)."""
+
+    def __init__(self, settings: TruthRunSettings, robot: Optional[RobotModel] = None) -> None:
+        self.settings = settings
+        self.robot = robot or RobotModel.panda()
+        self.options = ReachableSpaceOptions(tolerance=settings.tolerance, warm_start=False,
+                                             time_limit=None)
+        self.computer = ReachableSpaceComputer(self.robot, self.options)
+        self.solver = TruthSolver(self.robot, settings.truth)
+        self.simulator = TorqueSimulator(self.robot, settings.truth.dt, "clamp")
+        # one-off set-up costs out of the timings
+        warm = self.options.replace(horizon=settings.horizons[0])
+        for m in settings.models:
+            self._model(m, self.robot.neutral(), np.zeros(self.robot.n), warm)
+
+    def _model(self, model: str, q, dq, opts: ReachableSpaceOptions) -> Polytope:
+        if model == CUBE:
+            return self.computer.compute_cube(q, dq, options=opts)
+        return self.computer.compute(q, dq, options=opts.replace(model=model))
+
+    def _m123(self, poly: Polytope, q, dq, horizon: float,
+              fallback: Optional[np.ndarray]) -> tuple[Optional[dict], Optional[np.ndarray]]:
+        """m1-m3 of ``poly`` against the clamp simulation of its vertex torques (or of
+        ``fallback``'s X when it has none): (metrics dict, X)."""
+        X = fallback
+        if poly.torques.shape[0] and poly.torques.shape[0] == poly.vertices.shape[0]:
+            try:
+                X = simulated_points(self.simulator.rollout_batch(q, dq, poly.torques, horizon))
+            except SimulationError:
+                X = fallback
+        if X is None or not poly.ok:
+            return None, X
+        sm = set_metrics(X, poly.contains(X, 1e-6), poly.volume)
+        return {"m1": sm.m1, "m2": sm.m2, "m3": sm.m3}, X
+
+    def evaluate_horizon(self, index: int, h_index: int, q, dq, horizon: float) -> tuple[
+            list[dict], dict]:
+        s = self.settings
+        opts = self.options.replace(horizon=horizon)
+        polys = {m: self._model(m, q, dq, opts) for m in s.models}
+        linear = polys.get("linear") or self._model("linear", q, dq, opts)
+        truth = self.solver.solve(q, dq, horizon, s.semantics, linear=linear,
+                                  seed=int(np.random.SeedSequence([s.seed, index, h_index])
+                                           .generate_state(1)[0]))
+        truth_row = {"config": index, "horizon": horizon, **truth.summary()}
+        rows = []
+        _, X_lin = self._m123(linear, q, dq, horizon, None)
+        for m, poly in polys.items():
+            row: dict = {"config": index, "horizon": horizon, "semantics": s.semantics,
+                         "model": m, "status": poly.status.name, "reason": poly.status_message,
+                         "compute_ms": _num(poly.compute_ms), "volume": _num(poly.volume),
+                         "n_vertices": int(poly.vertices.shape[0]),
+                         "truth_status": truth.status, "truth_volume": truth.volume}
+            m123, _ = self._m123(poly, q, dq, horizon, X_lin)
+            row.update(m123 or {"m1": None, "m2": None, "m3": None})
+            if truth.ok:
+                tm = truth_metrics(poly if poly.ok else None, truth.points, truth.hull, s.slack)
+                row.update(coverage=tm.coverage, volume_ratio=tm.volume_ratio,
+                           hausdorff_out_mm=tm.hausdorff_out_mm,
+                           hausdorff_in_mm=tm.hausdorff_in_mm, metrics_reason=tm.reason)
+            else:
+                row.update(coverage=None, volume_ratio=None, hausdorff_out_mm=None,
+                           hausdorff_in_mm=None, metrics_reason=f"truth {truth.status}: "
+                                                                f"{truth.reason}")
+            rows.append(row)
+        return rows, truth_row
+
+    def evaluate(self, index: int) -> tuple[list[dict], list[dict]]:
+        s = self.settings
+        q, dq = sample_state(self.robot, s.seed, index, s.velocity_scale)
+        rows, truths = [], []
+        for h_index, horizon in enumerate(s.horizons):
+            r, t = self.evaluate_horizon(index, h_index, q, dq, horizon)
+            for row in r:
+                row["q"], row["dq"] = q.tolist(), dq.tolist()
+            rows.extend(r)
+            truths.append(t)
+        return rows, truths
+
+
+_WORKER: Optional[TruthConfigurationEvaluator] = None
+
+
+def _init_worker(settings: TruthRunSettings) -> None:
+    global _WORKER
+    _WORKER = TruthConfigurationEvaluator(settings)
+
+
+def _run_index(index: int) -> tuple[int, list[dict], list[dict]]:
+    assert _WORKER is not None, "worker not initialised"
+    rows, truths = _WORKER.evaluate(index)
+    return index, rows, truths
+
+
+@dataclass
+class TruthRunResult:
+    settings: TruthRunSettings
+    samples: list[dict]      # one per configuration, horizon and model
+    truths: list[dict]       # one per configuration and horizon (GroundTruth.summary)
+    wall_time_s: float
+    workers: int
+
+    def summary(self) -> dict:
+        return truth_summary(self.settings.semantics, self.settings.models,
+                             self.settings.horizons, self.samples)
+
+    def to_dict(self) -> dict:
+        return {"settings": self.settings.to_dict(), "workers": self.workers,
+                "wall_time_s": self.wall_time_s,
+                "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                            "python": platform.python_version()},
+                "summary": self.summary(), "truths": self.truths, "samples": self.samples}
+
+
+def truth_summary(semantics: str, models, horizons, samples: list[dict]) -> dict:
+    """truth_summary.json: per model and t_h (key str(float)) the mean coverage, the medians of
+    volume_ratio, hausdorff_out_mm, hausdorff_in_mm and compute_ms, and the count n of samples
+    whose truth is OK (None where no value is defined)."""
+    def med(vals):
+        v = [x for x in vals if x is not None and math.isfinite(x)]
+        return float(np.median(v)) if v else None
+
+    out: dict = {"semantics": semantics, "models": {}}
+    for m in models:
+        per: dict = {}
+        for h in horizons:
+            rows = [r for r in samples if r["model"] == m and math.isclose(r["horizon"], h)
+                    and r["truth_status"] == "OK"]
+            cov = [r["coverage"] for r in rows if r["coverage"] is not None]
+            per[str(float(h))] = {
+                "coverage": float(np.mean(cov)) if cov else None,
+                "volume_ratio": med(r["volume_ratio"] for r in rows),
+                "hausdorff_out_mm": med(r["hausdorff_out_mm"] for r in rows),
+                "hausdorff_in_mm": med(r["hausdorff_in_mm"] for r in rows),
+                "compute_ms": med(r["compute_ms"] for r in rows),
+                "n": len(rows)}
+        out["models"][m] = per
+    return out
+
+
+def run_truth_evaluation(settings: TruthRunSettings,
+                         progress: Optional[Callable[[int, int], None]] = None) -> TruthRunResult:
+    """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each."""
+    t0 = time.perf_counter()
+    workers = settings.worker_count
+    results: dict[int, tuple[list[dict], list[dict]]] = {}
+    total = settings.configs
+    if workers == 1:
+        ev = TruthConfigurationEvaluator(settings)
+        for index in range(total):
+            results[index] = ev.evaluate(index)
+            if progress:
+                progress(len(results), total)
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(settings,)) as pool:
+            for index, rows, truths in pool.imap_unordered(_run_index, range(total)):
+                results[index] = (rows, truths)
+                if progress:
+                    progress(len(results), total)
+    samples = [r for i in sorted(results) for r in results[i][0]]
+    truths = [t for i in sorted(results) for t in results[i][1]]
+    return TruthRunResult(settings=settings, samples=samples, truths=truths,
+                          wall_time_s=time.perf_counter() - t0, workers=workers)
+
+
+def models_from_text(text: str) -> tuple[str, ...]:
+    """"linear,cube" -> ("linear", "cube") (checked: only implemented models)."""
+    return check_models(tuple(m.strip() for m in text.split(",") if m.strip()))
+
+
+__all__ = ["TRUTH_HORIZONS", "CUBE", "MODELS", "known_models", "check_models", "TruthRunSettings",
+           "TruthConfigurationEvaluator", "TruthRunResult", "truth_summary",
+           "run_truth_evaluation", "models_from_text", "GroundTruth", "TruthError"]

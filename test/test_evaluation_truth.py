@@ -1,0 +1,193 @@
+"""The ground truth (evaluation/truth.py), its metrics (evaluation/metrics.py) and
+`reachable-space evaluate --truth` end to end."""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from reachable_space_ros.core.hull import convex_hull
+from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
+from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.rollout import Rollout
+from reachable_space_ros.evaluation.evaluate import EvaluationError
+from reachable_space_ros.evaluation.metrics import distance_to_set, truth_metrics
+from reachable_space_ros.evaluation.truth import (
+    SEMANTICS, TruthError, TruthSettings, TruthSolver, fibonacci_sphere, linear_start)
+from reachable_space_ros.evaluation.truth_run import TruthRunSettings, check_models, truth_summary
+
+Q_STAR = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
+CORNERS = np.array(list(itertools.product([-1.0, 1.0], repeat=3)))
+
+
+@pytest.fixture(scope="module")
+def panda() -> RobotModel:
+    return RobotModel.panda()
+
+
+# ---------------------------------------------------------------------------- metrics
+def test_metrics_cube_in_cube_exact() -> None:
+    """S = [-1, 1]^3 around the truth [-0.5, 0.5]^3 and the other way round: exact values."""
+    outer, inner_pts = convex_hull(CORNERS), 0.5 * CORNERS
+    inner = convex_hull(inner_pts)
+    m = truth_metrics(outer, inner_pts, inner)
+    assert (m.coverage, m.volume_ratio, m.hausdorff_out_mm) == (1.0, 8.0, 0.0)
+    assert m.hausdorff_in_mm == pytest.approx(500.0 * math.sqrt(3), abs=1e-9)
+    T = np.vstack([CORNERS, np.zeros((1, 3))])          # 8 corners outside, the centre inside
+    m = truth_metrics(inner, T, outer)
+    assert m.coverage == pytest.approx(1 / 9)
+    assert m.volume_ratio == pytest.approx(1 / 8)
+    assert m.hausdorff_out_mm == pytest.approx(500.0 * math.sqrt(3), abs=1e-9)
+    assert m.hausdorff_in_mm == 0.0
+    # the 1 mm slack: a truth 0.9 mm outside a face is covered, 1.1 mm is not
+    m = truth_metrics(outer, np.array([[1.0009, 0, 0], [0, 1.0011, 0]]), inner)
+    assert m.coverage == 0.5 and m.hausdorff_out_mm == pytest.approx(1.1, abs=1e-9)
+
+
+def test_distance_to_set_exact_at_faces_edges_corners() -> None:
+    cube = convex_hull(CORNERS)
+    pts = np.array([[2, 0, 0], [2, 2, 0], [2, 2, 2], [0.5, 0.2, -0.9], [-1, 0.3, 1.0],
+                    [0, -3, 0.5]])
+    d = distance_to_set(pts, cube)
+    assert d == pytest.approx([1.0, math.sqrt(2), math.sqrt(3), 0.0, 0.0, 2.0], abs=1e-12)
+
+
+def test_metrics_without_a_set_have_no_nan() -> None:
+    inner = convex_hull(0.5 * CORNERS)
+    m = truth_metrics(None, 0.5 * CORNERS, inner)
+    assert m.coverage == 0.0 and m.volume_ratio == 0.0
+    assert m.hausdorff_out_mm is None and m.hausdorff_in_mm is None and m.reason
+
+
+def test_summary_schema() -> None:
+    rows = [{"model": "linear", "horizon": 0.15, "truth_status": "OK", "coverage": c,
+             "volume_ratio": v, "hausdorff_out_mm": 1.0, "hausdorff_in_mm": 2.0, "compute_ms": 3.0}
+            for c, v in ((1.0, 1.0), (0.5, 3.0))]
+    s = truth_summary("clamp", ("linear", "cube"), (0.15,), rows)
+    assert s == {"semantics": "clamp", "models": {
+        "linear": {"0.15": {"coverage": 0.75, "volume_ratio": 2.0, "hausdorff_out_mm": 1.0,
+                            "hausdorff_in_mm": 2.0, "compute_ms": 3.0, "n": 2}},
+        "cube": {"0.15": {"coverage": None, "volume_ratio": None, "hausdorff_out_mm": None,
+                          "hausdorff_in_mm": None, "compute_ms": None, "n": 0}}}}
+
+
+# ---------------------------------------------------------------------------- the truth
+def _random_admissible_points(panda, semantics: str, horizon: float, seed: int) -> np.ndarray:
+    """Positions of random admissible torques (profiles), drawn independently of the truth."""
+    ro = Rollout(panda)
+    lim = panda.limits
+    K = 4 if semantics == "any" else 1
+    rng = np.random.default_rng(seed)
+    U = rng.uniform(lim.tau_min, lim.tau_max, size=(60, K, panda.n))
+    import pinocchio as pin
+    g = pin.computeGeneralizedGravity(panda.model, panda.model.createData(), Q_STAR)
+    pts = []
+    for a in (1.0, 0.3, 0.1, 0.03):
+        traj = ro.simulate(Q_STAR, np.zeros(panda.n), g + a * (U - g), horizon, semantics)
+        ok = traj.admissible(1e-9)
+        pts.append(traj.x[ok, 1:].reshape(-1, 3))
+    return np.vstack(pts)
+
+
+@pytest.mark.parametrize("semantics", SEMANTICS)
+def test_truth_support_dominates_random_samples(panda, semantics) -> None:
+    horizon = 0.05
+    solver = TruthSolver(panda, TruthSettings(directions=12, restarts=0, interior=40))
+    truth = solver.solve(Q_STAR, np.zeros(7), horizon, semantics,
+                         linear=linear_start(panda, Q_STAR, np.zeros(7), horizon))
+    assert truth.status == "OK", truth.reason
+    X = _random_admissible_points(panda, semantics, horizon, seed=123)
+    assert X.shape[0] > 100
+    best_random = (X @ truth.directions.T).max(axis=0)
+    assert np.all(truth.support_values >= best_random - 1e-9)
+    # and by a margin: the optimiser, not luck (random torques stay well inside)
+    assert np.median(truth.support_values - best_random) > 1e-3
+    assert np.isfinite(truth.points).all() and truth.volume > 0
+    assert truth.summary()["rollouts"] > 0
+
+
+def test_truth_equals_the_exact_linear_model_on_a_cartesian_robot() -> None:
+    """Prismatic joints (constant M, no velocity terms): the linear model is exact, so the
+    admissible truth's support must match P_x's in every direction (within ICHM's δ)."""
+    from test_evaluation_metrics import CARTESIAN_URDF
+    robot = RobotModel.from_urdf(urdf_xml=CARTESIAN_URDF, tip_frame="tip")
+    q0, dq0, horizon = np.array([0.3, 0.0, 0.1, -0.2]), np.zeros(4), 0.2
+    poly = ReachableSpaceComputer(robot).compute(q0, dq0, options=ReachableSpaceOptions(
+        horizon=horizon, warm_start=False, time_limit=None, tolerance=1e-4))
+    truth = TruthSolver(robot, TruthSettings(directions=20, restarts=1, interior=20)).solve(
+        q0, dq0, horizon, "admissible", linear=poly)
+    assert truth.status == "OK", truth.reason
+    h_poly = (poly.vertices @ truth.directions.T).max(axis=0)
+    assert np.abs(truth.support_values - h_poly).max() < 1e-3
+    m = truth_metrics(poly, truth.points, truth.hull)
+    assert m.coverage == 1.0 and m.hausdorff_out_mm < 1.0
+
+
+def test_bad_input_gives_a_clear_error_or_status(panda, monkeypatch) -> None:
+    solver = TruthSolver(panda, TruthSettings(directions=8, restarts=0, interior=8))
+    with pytest.raises(TruthError, match="whole number"):
+        solver.solve(Q_STAR, np.zeros(7), 0.123)
+    with pytest.raises(TruthError, match="semantics"):
+        solver.solve(Q_STAR, np.zeros(7), 0.05, "sometimes")
+    with pytest.raises(EvaluationError, match="whole number"):
+        TruthRunSettings(horizons=(0.05, 0.0123), models=("linear",))
+    with pytest.raises(EvaluationError, match="unknown model"):
+        check_models(("linear", "magic"))
+    # at a joint limit moving out at full speed: no torque can stop joint 1 within a step
+    lim = panda.limits
+    q, dq = Q_STAR.copy(), np.zeros(7)
+    q[0], dq[0] = lim.q_max[0], lim.dq_max[0]
+    for semantics in ("admissible", "any"):
+        t = solver.solve(q, dq, 0.05, semantics)
+        assert t.status == "EMPTY" and "first step" in t.reason and t.points.shape == (0, 3)
+    assert solver.solve(q, dq, 0.05, "clamp").status == "OK"   # the hardware stops it
+    # a diverging simulation: every rollout flagged diverged -> FAILED with a reason, no NaN
+    real = Rollout.simulate
+
+    def diverging(self, *args, **kwargs):
+        traj = real(self, *args, **kwargs)
+        traj.diverged[:] = True
+        return traj
+    monkeypatch.setattr(Rollout, "simulate", diverging)
+    t = solver.solve(Q_STAR, np.zeros(7), 0.05, "admissible")
+    assert t.status == "FAILED" and "no admissible torque" in t.reason
+    assert json.dumps(t.summary(), allow_nan=False)
+
+
+def test_fibonacci_directions_are_unit_and_spread() -> None:
+    D = fibonacci_sphere(200)
+    assert np.allclose(np.linalg.norm(D, axis=1), 1.0)
+    assert np.abs(D.mean(axis=0)).max() < 0.01
+    cos = D @ D.T - 2 * np.eye(200)
+    assert math.degrees(math.acos(cos.max())) > 10.0    # no two directions closer than 10 deg
+
+
+# ---------------------------------------------------------------------------- end to end
+def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
+    out = tmp_path / "truth"
+    cmd = [sys.executable, "-m", "reachable_space_ros.cli.main", "evaluate", "--truth",
+           "--semantics", "admissible", "--models", "linear,cube", "--configs", "3",
+           "--horizons", "0.05,0.1", "--directions", "12", "--seed", "3", "--out", str(out),
+           "--quiet", "--workers", "2"]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((out / "truth_summary.json").read_text())
+    assert summary["semantics"] == "admissible"
+    assert set(summary["models"]) == {"linear", "cube"}
+    for per in summary["models"].values():
+        assert set(per) == {"0.05", "0.1"}
+        for row in per.values():
+            assert set(row) == {"coverage", "volume_ratio", "hausdorff_out_mm",
+                                "hausdorff_in_mm", "compute_ms", "n"}
+            assert row["n"] == 3 and 0.0 <= row["coverage"] <= 1.0 and row["volume_ratio"] > 0
+    lines = (out / "truth_samples.csv").read_text().splitlines()
+    assert len(lines) == 1 + 3 * 2 * 2 and "nan" not in "".join(lines).lower()
+    assert (out / "truth_metrics.png").stat().st_size > 1000
+    bad = subprocess.run(cmd[:-4] + ["--semantics", "maybe", "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "semantics" in bad.stderr and "Traceback" not in bad.stderr
