@@ -42,6 +42,7 @@ from typing import Optional
 import numpy as np
 from scipy.optimize import linprog, minimize
 
+from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.hull import HullGeometry, convex_hull
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.robot_model import RobotModel
@@ -52,7 +53,7 @@ from reachable_space_ros.core.simulation import DEFAULT_DT, SimulationError, ste
 DEFAULT_SEMANTICS = SEMANTICS[0]
 
 
-class TruthError(ValueError):
+class TruthError(ReachableSpaceError, ValueError):
     """Bad ground-truth input (semantics, horizon not a whole number of steps, state shape)."""
 
 
