@@ -172,8 +172,8 @@ def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
     out = tmp_path / "truth"
     cmd = [sys.executable, "-m", "reachable_space_ros.cli.main", "evaluate", "--truth",
            "--semantics", "admissible", "--models", "linear,cube", "--configs", "3",
-           "--horizons", "0.05,0.1", "--directions", "12", "--seed", "3", "--out", str(out),
-           "--quiet", "--workers", "2"]
+           "--horizons", "0.05,0.1", "--directions", "12", "--seed", "3", "--quiet",
+           "--workers", "2", "--truth-cache", str(tmp_path / "cache"), "--out", str(out)]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     summary = json.loads((out / "truth_summary.json").read_text())
@@ -188,6 +188,13 @@ def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
     lines = (out / "truth_samples.csv").read_text().splitlines()
     assert len(lines) == 1 + 3 * 2 * 2 and "nan" not in "".join(lines).lower()
     assert (out / "truth_metrics.png").stat().st_size > 1000
-    bad = subprocess.run(cmd[:-4] + ["--semantics", "maybe", "--out", str(out)],
+    # a rerun reuses the stored truths: the same truth volumes
+    again = tmp_path / "again"
+    run = subprocess.run(cmd[:-1] + [str(again)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    col = lines[0].split(",").index("truth_volume")
+    assert ([r.split(",")[col] for r in lines[1:]]
+            == [r.split(",")[col] for r in (again / "truth_samples.csv").read_text().splitlines()[1:]])
+    bad = subprocess.run(cmd[:-2] + ["--semantics", "maybe", "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "semantics" in bad.stderr and "Traceback" not in bad.stderr

@@ -75,10 +75,10 @@ class TruthSettings:
     segments: int = 4
     dt: float = DEFAULT_DT
     rounds: int = 1
-    restart_every: int = 10
+    restart_every: int = 20
     restarts: int = 2
     interior: int = 200
-    maxiter: int = 30
+    maxiter: int = 20
     rows: int = 3
     feasibility_tol: float = 1e-6
     neighbours: int = 6
@@ -135,6 +135,32 @@ class GroundTruth:
     @property
     def volume(self) -> float:
         return float(self.hull.volume) if self.hull is not None else 0.0
+
+    _ARRAYS = ("directions", "support_values", "support_points", "profiles", "interior_points",
+               "points")
+
+    def save(self, path) -> None:
+        """Write to ``path`` (.npz: the arrays and the scalars as JSON; the hull is rebuilt)."""
+        import json
+        np.savez_compressed(path, summary=np.array(json.dumps(self.summary(), allow_nan=False)),
+                            **{k: getattr(self, k) for k in self._ARRAYS})
+
+    @classmethod
+    def load(cls, path) -> "GroundTruth":
+        """Read what ``save`` wrote (TruthError when the file is unreadable)."""
+        import json
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["summary"]))
+                arrays = {k: np.array(z[k]) for k in cls._ARRAYS}
+        except (OSError, KeyError, ValueError) as exc:
+            raise TruthError(f"cannot read the ground truth {path}: {exc}") from exc
+        keep = {f.name for f in dataclasses.fields(cls)}
+        out = cls(**{k: v for k, v in meta.items() if k in keep and k not in cls._ARRAYS},
+                  **arrays)
+        if out.status == "OK":
+            out.hull = convex_hull(out.points)
+        return out
 
     def summary(self) -> dict:
         """The scalars (JSON-ready)."""

@@ -17,12 +17,15 @@ the number of workers (the timings do). Configurations are spread over a process
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import multiprocessing
 import os
 import platform
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
@@ -80,6 +83,7 @@ class TruthRunSettings:
     slack: float = COVERAGE_SLACK
     workers: int = 0
     truth: TruthSettings = field(default_factory=TruthSettings)
+    truth_cache: Optional[str] = None   # directory of computed truths (reused when identical)
 
     def __post_init__(self) -> None:
         if self.semantics not in SEMANTICS:
@@ -155,15 +159,36 @@ class TruthConfigurationEvaluator:
         sm = set_metrics(X, poly.contains(X, 1e-6), poly.volume)
         return {"m1": sm.m1, "m2": sm.m2, "m3": sm.m3}, X
 
+    def _truth(self, q, dq, horizon: float, linear: Polytope, seed: int) -> GroundTruth:
+        """The ground truth, from ``truth_cache`` when it holds the same one (same state,
+        horizon, semantics, truth settings and seed), else computed (and stored there)."""
+        s = self.settings
+        path = None
+        if s.truth_cache:
+            key = hashlib.sha1(json.dumps(
+                [np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon, s.semantics, seed,
+                 dataclasses.asdict(s.truth)]).encode()).hexdigest()[:20]
+            path = Path(s.truth_cache) / f"truth-{s.semantics}-{key}.npz"
+            if path.is_file():
+                try:
+                    return GroundTruth.load(path)
+                except TruthError:
+                    pass
+        truth = self.solver.solve(q, dq, horizon, s.semantics, linear=linear, seed=seed)
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            truth.save(path)
+        return truth
+
     def evaluate_horizon(self, index: int, h_index: int, q, dq, horizon: float) -> tuple[
             list[dict], dict]:
         s = self.settings
         opts = self.options.replace(horizon=horizon)
         polys = {m: self._model(m, q, dq, opts) for m in s.models}
         linear = polys.get("linear") or self._model("linear", q, dq, opts)
-        truth = self.solver.solve(q, dq, horizon, s.semantics, linear=linear,
-                                  seed=int(np.random.SeedSequence([s.seed, index, h_index])
-                                           .generate_state(1)[0]))
+        truth = self._truth(q, dq, horizon, linear,
+                            int(np.random.SeedSequence([s.seed, index, h_index])
+                                .generate_state(1)[0]))
         truth_row = {"config": index, "horizon": horizon, **truth.summary()}
         rows = []
         _, X_lin = self._m123(linear, q, dq, horizon, None)
