@@ -18,7 +18,7 @@ from reachable_space_ros.core.rollout import Rollout
 from reachable_space_ros.evaluation.evaluate import EvaluationError
 from reachable_space_ros.evaluation.metrics import distance_to_set, truth_metrics
 from reachable_space_ros.evaluation.truth import (
-    SEMANTICS, TruthError, TruthSettings, TruthSolver, fibonacci_sphere, linear_start)
+    SEMANTICS, TruthError, TruthSettings, TruthSolver, fibonacci_directions, linear_start)
 from reachable_space_ros.evaluation.truth_run import TruthRunSettings, check_models, truth_summary
 
 Q_STAR = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
@@ -160,7 +160,7 @@ def test_bad_input_gives_a_clear_error_or_status(panda, monkeypatch) -> None:
 
 
 def test_fibonacci_directions_are_unit_and_spread() -> None:
-    D = fibonacci_sphere(200)
+    D = fibonacci_directions(200)
     assert np.allclose(np.linalg.norm(D, axis=1), 1.0)
     assert np.abs(D.mean(axis=0)).max() < 0.01
     cos = D @ D.T - 2 * np.eye(200)

@@ -296,18 +296,39 @@ class ConfigurationEvaluator:
 
 
 # ---------------------------------------------------------------------------- the pool
-_WORKER: Optional[ConfigurationEvaluator] = None
+_WORKER = None
 
 
-def _init_worker(settings: EvaluationSettings) -> None:
+def _init_worker(factory: Callable, settings) -> None:
     global _WORKER
-    _WORKER = ConfigurationEvaluator(settings)
+    _WORKER = factory(settings)
 
 
-def _run_index(index: int) -> tuple[int, list[Sample], list[PlaneTiming]]:
+def _run_index(index: int) -> tuple[int, object]:
     assert _WORKER is not None, "worker not initialised"
-    samples, timings = _WORKER.evaluate(index)
-    return index, samples, timings
+    return index, _WORKER.evaluate(index)
+
+
+def map_configurations(factory: Callable, settings, total: int, workers: int,
+                       progress: Optional[Callable[[int, int], None]] = None) -> dict[int, object]:
+    """{i: factory(settings).evaluate(i)} for i < total: in this process when ``workers`` is 1,
+    else over a spawn pool (each worker builds its evaluator once, in its initializer);
+    ``progress(done, total)`` after each configuration."""
+    results: dict[int, object] = {}
+    if workers == 1:
+        evaluator = factory(settings)
+        for index in range(total):
+            results[index] = evaluator.evaluate(index)
+            if progress:
+                progress(len(results), total)
+        return results
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(factory, settings)) as pool:
+        for index, result in pool.imap_unordered(_run_index, range(total)):
+            results[index] = result
+            if progress:
+                progress(len(results), total)
+    return results
 
 
 def run_evaluation(settings: EvaluationSettings,
@@ -315,21 +336,8 @@ def run_evaluation(settings: EvaluationSettings,
     """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each one."""
     t0 = time.perf_counter()
     workers = settings.worker_count
-    results: dict[int, tuple[list[Sample], list[PlaneTiming]]] = {}
-    total = settings.configs
-    if workers == 1:
-        evaluator = ConfigurationEvaluator(settings)
-        for index in range(total):
-            results[index] = evaluator.evaluate(index)
-            if progress:
-                progress(len(results), total)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(settings,)) as pool:
-            for index, samples, timings in pool.imap_unordered(_run_index, range(total)):
-                results[index] = (samples, timings)
-                if progress:
-                    progress(len(results), total)
+    results = map_configurations(ConfigurationEvaluator, settings, settings.configs, workers,
+                                 progress)
     samples = [s for i in sorted(results) for s in results[i][0]]
     timings = [t for i in sorted(results) for t in results[i][1]]
     return EvaluationResult(settings=settings, samples=samples, plane_timings=timings,

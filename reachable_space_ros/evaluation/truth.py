@@ -44,6 +44,7 @@ from scipy.optimize import linprog, minimize
 
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.hull import HullGeometry, convex_hull
+from reachable_space_ros.core.nonlinear import fibonacci_directions
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.rollout import SEMANTICS, Rollout, Trajectory
@@ -205,15 +206,6 @@ def single_threaded_blas() -> int:
                 count += 1
                 break
     return count
-
-
-def fibonacci_sphere(count: int) -> np.ndarray:
-    """``count`` unit vectors spread evenly on the sphere (golden-angle spiral), (count, 3)."""
-    i = np.arange(count) + 0.5
-    z = 1.0 - 2.0 * i / count
-    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
-    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
-    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
 class _Problem:
@@ -477,7 +469,7 @@ class TruthSolver:
                 out.status, out.reason = "EMPTY", why
                 return self._finish(out, prob, t0)
         rng = np.random.default_rng([int(seed), 7])
-        D = fibonacci_sphere(self.settings.directions)
+        D = fibonacci_directions(self.settings.directions)
         if rotate:
             Qr, Rr = np.linalg.qr(rng.normal(size=(3, 3)))
             D = D @ (Qr * np.sign(np.diag(Rr))).T
@@ -618,4 +610,4 @@ def linear_start(robot: RobotModel, q, dq, horizon: float) -> Polytope:
 
 
 __all__ = ["SEMANTICS", "DEFAULT_SEMANTICS", "TruthError", "TruthSettings", "GroundTruth",
-           "TruthSolver", "fibonacci_sphere", "linear_start", "Status"]
+           "TruthSolver", "fibonacci_directions", "linear_start", "Status"]

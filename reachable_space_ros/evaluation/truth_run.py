@@ -20,7 +20,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 import platform
 import time
@@ -35,7 +34,8 @@ from reachable_space_ros.core.reachable_space import (
     KNOWN_MODELS, MODELS, OptionsError, ReachableSpaceComputer, ReachableSpaceOptions, check_model)
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator, steps_for
-from reachable_space_ros.evaluation.evaluate import EvaluationError, sample_state
+from reachable_space_ros.evaluation.evaluate import (
+    EvaluationError, map_configurations, sample_state)
 from reachable_space_ros.evaluation.metrics import (
     COVERAGE_SLACK, simulated_points, set_metrics, truth_metrics)
 from reachable_space_ros.evaluation.truth import (
@@ -225,20 +225,6 @@ class TruthConfigurationEvaluator:
         return rows, truths
 
 
-_WORKER: Optional[TruthConfigurationEvaluator] = None
-
-
-def _init_worker(settings: TruthRunSettings) -> None:
-    global _WORKER
-    _WORKER = TruthConfigurationEvaluator(settings)
-
-
-def _run_index(index: int) -> tuple[int, list[dict], list[dict]]:
-    assert _WORKER is not None, "worker not initialised"
-    rows, truths = _WORKER.evaluate(index)
-    return index, rows, truths
-
-
 @dataclass
 class TruthRunResult:
     settings: TruthRunSettings
@@ -290,21 +276,8 @@ def run_truth_evaluation(settings: TruthRunSettings,
     """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each."""
     t0 = time.perf_counter()
     workers = settings.worker_count
-    results: dict[int, tuple[list[dict], list[dict]]] = {}
-    total = settings.configs
-    if workers == 1:
-        ev = TruthConfigurationEvaluator(settings)
-        for index in range(total):
-            results[index] = ev.evaluate(index)
-            if progress:
-                progress(len(results), total)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(settings,)) as pool:
-            for index, rows, truths in pool.imap_unordered(_run_index, range(total)):
-                results[index] = (rows, truths)
-                if progress:
-                    progress(len(results), total)
+    results = map_configurations(TruthConfigurationEvaluator, settings, settings.configs,
+                                 workers, progress)
     samples = [r for i in sorted(results) for r in results[i][0]]
     truths = [t for i in sorted(results) for t in results[i][1]]
     return TruthRunResult(settings=settings, samples=samples, truths=truths,
