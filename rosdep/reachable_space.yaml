@@ -14,6 +14,9 @@ python3-mcap-pip:
 python3-rosbags-pip:
   debian: {pip: {packages: [rosbags]}}
   ubuntu: {pip: {packages: [rosbags]}}
+python3-foxglove-sdk-pip:
+  debian: {pip: {packages: [foxglove-sdk]}}
+  ubuntu: {pip: {packages: [foxglove-sdk]}}
 python3-pycapacity-pip:
   debian: {pip: {packages: [pycapacity]}}
   ubuntu: {pip: {packages: [pycapacity]}}

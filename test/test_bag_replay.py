@@ -14,6 +14,7 @@ import pytest
 
 from reachable_space_ros.app.joint_input import PROBLEMS
 from reachable_space_ros.bag.bagio import metadata, read_bag, topics
+from support.foxglove import check_robot_topics, foxglove_decode
 from support.goldens import BUNDLED, GOLDEN, replay_bundled, summary_record
 from reachable_space_ros.bag.replay import (MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC,
                                             TF_STATIC_TOPIC, TF_TOPIC, replay)
@@ -179,3 +180,15 @@ def test_replay_with_a_bad_config_leaves_no_output(tmp_path) -> None:
     with pytest.raises(Exception):
         replay(REPO / "bags" / "panda_free", out, params=[params], progress=None)
     assert not out.exists()
+
+
+def test_output_bags_decode_in_foxglove_libraries_and_show_the_robot(replayed):
+    """Every replay output read by Foxglove's own libraries: all messages decode, counts agree,
+    /robot_description latched, /tf + /tf_static cover every link of the URDF."""
+    outs = {bag: next(out.glob("*.mcap")) for bag, (_, out) in replayed.items()}
+    summaries = dict(zip(outs, foxglove_decode(list(outs.values()))))
+    for bag, summary in summaries.items():
+        counts = {t: e["count"] for t, e in summary["topics"].items() if e["count"]}
+        assert counts == dict(replayed[bag][0].output_counts), bag
+        check_robot_topics(summary)
+        assert summary["urdfLinks"][0] == "panda_link0"

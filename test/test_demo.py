@@ -6,6 +6,7 @@ import subprocess
 from pathlib import Path
 
 from mcap.reader import make_reader
+from support.foxglove import check_robot_topics, foxglove_decode
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -32,3 +33,10 @@ def test_run_demo_end_to_end(tmp_path: Path) -> None:
     assert counts.get("/reachable_space/polytope", 0) >= 100, counts
     assert counts.get("/reachable_space/markers", 0) >= 100, counts
     assert counts.get("/diagnostics", 0) >= 1, counts
+
+    # The bag shows the robot, read by Foxglove's own libraries.
+    for topic in ("/robot_description", "/tf_static", "/tf", "/joint_states"):
+        assert counts.get(topic, 0) >= 1, counts
+    (summary,) = foxglove_decode(mcaps)
+    assert {t: e["count"] for t, e in summary["topics"].items() if e["count"]} == counts
+    check_robot_topics(summary)

@@ -1,4 +1,4 @@
-"""Imports point one way: core <- app/evaluation <- ros <- bag/sim <- viz <- cli (docs/DESIGN.md)."""
+"""Imports point one way: core <- app/evaluation <- ros <- bag/sim <- viz/viewer <- cli (docs/DESIGN.md)."""
 from __future__ import annotations
 
 import ast
@@ -15,7 +15,8 @@ ALLOWED = {
     "bag": {"core", "app", "ros", "bag"},
     "sim": {"core", "app", "ros", "sim"},
     "viz": {"core", "app", "ros", "bag", "viz"},
-    "cli": {"core", "app", "evaluation", "ros", "bag", "sim", "viz", "cli"},
+    "viewer": {"core", "app", "ros", "bag", "viewer"},
+    "cli": {"core", "app", "evaluation", "ros", "bag", "sim", "viz", "viewer", "cli"},
 }
 PURE_LAYERS = {"core", "app", "evaluation"}
 ROS_MODULES = ("rclpy", "rosidl", "rmw")

@@ -32,6 +32,8 @@ MODULE_KEYS = {
     "cvxopt": "python3-cvxopt",
     "mcap": "python3-mcap-pip",
     "rosbags": "python3-rosbags-pip",
+    "foxglove": "python3-foxglove-sdk-pip",
+    "websockets": "python3-websockets",
     "pytest": "python3-pytest",
     "pycapacity": "python3-pycapacity-pip",
     "example_robot_data": "example-robot-data",
@@ -46,7 +48,7 @@ DATA_ONLY_KEYS = {"example-robot-data"}
 # Keys the public rosdistro defines; the -pip ones are defined by rosdep/reachable_space.yaml.
 ROSDISTRO_KEYS = {
     "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib", "python3-cvxopt",
-    "python3-pytest", "pinocchio", "example-robot-data",
+    "python3-pytest", "pinocchio", "example-robot-data", "python3-websockets",
 }
 ROSDEP_BLOCKS = ("rosidl_", "ament_", "rpyutils", "rcutils")  # runtime pieces of the ROS wheels
 
@@ -158,6 +160,9 @@ def test_colcon_installs_executables_and_data(colcon_install: Path) -> None:
     assert (share / "package.xml").is_file()
     assert (share / "config" / "panda.yaml").is_file()
     assert (share / "launch" / "reachable_space.launch.py").is_file()
+    for installed in ("config/reachable_space.rviz", "config/foxglove_layout.json",
+                      "launch/demo.launch.py"):
+        assert (share / installed).is_file(), installed
     index = colcon_install / "reachable_space_ros" / "share" / "ament_index" / "resource_index"
     assert (index / "packages" / "reachable_space_ros").is_file()
     msgs_share = colcon_install / "reachable_space_msgs" / "share" / "reachable_space_msgs" / "msg"

@@ -14,10 +14,12 @@ Planes messages are applied in log-time order exactly as the node applies them (
 zero or non-finite normal rejected, sets in another frame than the base frame ignored).
 
 The output bag holds the input topics byte for byte (same QoS and type hashes), then
-`/reachable_space/polytope`, `/reachable_space/polytopes`, `/reachable_space/markers`, and `/tf`
-(every movable link, at every valid joint state) + `/tf_static` (fixed links) from Pinocchio
-forward kinematics, rooted at the URDF root link, with the node's frame_prefix, so Foxglove
-draws the markers on the robot. Malformed input is reported and skipped, never fatal; counts are
+`/reachable_space/polytope`, `/reachable_space/polytopes`, `/reachable_space/markers`, and the
+robot as robot_state_publisher would publish it (bag/robot_topics.py): `/robot_description` (the URDF,
+latched QoS), `/tf_static` (fixed links) and `/tf` (every movable link, at every valid joint
+state) from Pinocchio forward kinematics, rooted at the URDF root link, with the node's
+frame_prefix, so Foxglove and rviz2 draw the arm under its polytope (`/joint_states` is copied
+from the input). Malformed input is reported and skipped, never fatal; counts are
 verified by reading the output back with both rosbags and mcap.
 """
 from __future__ import annotations
@@ -29,20 +31,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence, TextIO
 
-import numpy as np
-import pinocchio as pin
-
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine, TickResult
 from reachable_space_ros.app.progress import ProgressBar
 from reachable_space_ros.app.tick_policy import TickPolicy
-from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros import topics as ros_topics
-from reachable_space_ros.ros.cdr import sec_nanosec
 
 from .bagio import BagError, BagWriter, metadata, qos_from_rclpy, read_bag, topics
-from .typestore import (MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE, POLYTOPE_TYPE, TF_TYPE,
-                        typestore)
+from .robot_topics import TOPICS as ROBOT_TOPICS
+from .robot_topics import RobotTopics
+from .typestore import MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE, POLYTOPE_TYPE
 from .verify import cross_read
 
 # the topics as a bag names them (ros/topics.py)
@@ -51,6 +49,7 @@ POLYTOPES_TOPIC = ros_topics.absolute(ros_topics.POLYTOPES_TOPIC)
 MARKERS_TOPIC = ros_topics.absolute(ros_topics.MARKERS_TOPIC)
 TF_TOPIC = ros_topics.TF_TOPIC
 TF_STATIC_TOPIC = ros_topics.TF_STATIC_TOPIC
+ROBOT_DESCRIPTION_TOPIC = ros_topics.absolute(ros_topics.ROBOT_DESCRIPTION_TOPIC)
 JOINT_STATES_TOPIC = ros_topics.absolute(ros_topics.JOINT_STATES_TOPIC)
 PLANES_TOPIC = ros_topics.absolute(ros_topics.ENVIRONMENT_PLANES_TOPIC)
 
@@ -59,103 +58,6 @@ def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
     """NodeConfig from ROS params files, later files overriding earlier ones parameter by
     parameter (like several `--params-file`); the node's defaults without any."""
     return NodeConfig.from_yaml_files(params)
-
-
-# ----------------------------------------------------------------------------- TF
-@dataclass(frozen=True)
-class _Link:
-    name: str
-    parent: str
-    frame_id: int
-    parent_id: int
-    static: bool
-
-
-def _self_parented(model: pin.Model, fid: int) -> bool:
-    """Whether the frame above `fid` is its own parent (a broken link of a reduced model)."""
-    above = model.frames[fid].parentFrame
-    return model.frames[above].parentFrame == above and above != 0
-
-
-def _parent_body(model: pin.Model, fid: int) -> int:
-    """Index of the nearest BODY frame above frame `fid` (the root link at worst).
-
-    Follows `parentFrame`; a reduced model can leave a frame whose parentFrame is itself (locked
-    joints), then the nearest earlier BODY frame on the same joint is its parent.
-    """
-    seen, current = {fid}, model.frames[fid].parentFrame
-    while True:
-        frame = model.frames[current]
-        if frame.type == pin.FrameType.BODY or current == 0:
-            return current
-        if current in seen or frame.parentFrame == current:
-            joint = frame.parentJoint
-            earlier = [i for i in range(current - 1, 0, -1)
-                       if model.frames[i].type == pin.FrameType.BODY
-                       and model.frames[i].parentJoint == joint and not _self_parented(model, i)]
-            return earlier[0] if earlier else 1
-        seen.add(current)
-        current = frame.parentFrame
-
-
-class LinkTree:
-    """The robot's links (URDF BODY frames) as a TF tree from Pinocchio forward kinematics.
-
-    Each link's transform is relative to its parent link; a link whose transform involves no
-    controlled joint is static (/tf_static). The root is the URDF root link (the base frame).
-    """
-
-    def __init__(self, robot: RobotModel, prefix: str = "") -> None:
-        self.robot, self.prefix = robot, prefix
-        model = robot.model
-        self._data = model.createData()
-        links = []
-        for fid, frame in enumerate(model.frames):
-            if frame.type != pin.FrameType.BODY or frame.name == robot.base_frame:
-                continue
-            parent = _parent_body(model, fid)
-            pframe = model.frames[parent]
-            links.append(_Link(frame.name, pframe.name, fid, parent,
-                               static=frame.parentJoint == pframe.parentJoint))
-        self.links = links
-        self._tip = model.getFrameId(robot.tip_frame)
-
-    def transforms(self, q: np.ndarray, static: bool) -> list[tuple[str, str, pin.SE3]]:
-        """(parent, child, parent_T_child) of the static or the moving links at q."""
-        model, data = self.robot.model, self._data
-        pin.framesForwardKinematics(model, data, np.asarray(q, float))
-        out = []
-        for link in self.links:
-            if link.static == static:
-                rel = data.oMf[link.parent_id].actInv(data.oMf[link.frame_id])
-                out.append((self.prefix + link.parent, self.prefix + link.name, rel))
-        if static and self.robot.tip_frame not in {l.name for l in self.links}:
-            # The tool frame (a fixed frame, not a link) so Foxglove can show it too.
-            tip = model.frames[self._tip]
-            parent = _parent_body(model, self._tip)
-            rel = data.oMf[parent].actInv(data.oMf[self._tip])
-            out.append((self.prefix + model.frames[parent].name, self.prefix + tip.name, rel))
-        return out
-
-    def message(self, q: np.ndarray, stamp_ns: int, static: bool):
-        """A rosbags tf2_msgs/TFMessage (tf2_msgs has no Python package in this environment)."""
-        store = typestore()
-        T = store.types
-        sec, nsec = sec_nanosec(stamp_ns)
-        items = []
-        for parent, child, rel in self.transforms(q, static):
-            x, y, z, w = pin.Quaternion(rel.rotation).coeffs()
-            tx, ty, tz = rel.translation
-            items.append(T["geometry_msgs/msg/TransformStamped"](
-                header=T["std_msgs/msg/Header"](
-                    stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
-                    frame_id=parent),
-                child_frame_id=child,
-                transform=T["geometry_msgs/msg/Transform"](
-                    translation=T["geometry_msgs/msg/Vector3"](x=float(tx), y=float(ty), z=float(tz)),
-                    rotation=T["geometry_msgs/msg/Quaternion"](x=float(x), y=float(y), z=float(z),
-                                                               w=float(w)))))
-        return store.serialize_cdr(T[TF_TYPE](transforms=items), TF_TYPE)
 
 
 # ----------------------------------------------------------------------------- summary
@@ -207,19 +109,15 @@ class _Replayer:
         self.writer, self.summary = writer, summary
         self.joint_topic, self.planes_topic = joint_topic, planes_topic
         self.frame_id = config.frame_id(self.engine.base_frame)
-        self.tree = LinkTree(self.engine.robot, config.frame_prefix)
+        self.robot_topics = RobotTopics(writer, config, self.engine.robot)
         out_qos = [qos_from_rclpy(qos.OUTPUT)]
         self.conns = {
             POLYTOPE_TOPIC: writer.add_topic(POLYTOPE_TOPIC, POLYTOPE_TYPE, out_qos),
             POLYTOPES_TOPIC: writer.add_topic(POLYTOPES_TOPIC, POLYTOPE_ARRAY_TYPE, out_qos),
             MARKERS_TOPIC: writer.add_topic(MARKERS_TOPIC, MARKER_ARRAY_TYPE,
                                             [qos_from_rclpy(qos.MARKERS)]),
-            TF_TOPIC: writer.add_topic(TF_TOPIC, TF_TYPE, [qos_from_rclpy(qos.OUTPUT)]),
-            TF_STATIC_TOPIC: writer.add_topic(TF_STATIC_TOPIC, TF_TYPE,
-                                              [qos_from_rclpy(qos.LATCHED)]),
         }
         self._tick = TickOutputs()
-        self._static_written = False
 
     def _write(self, topic: str, timestamp: int, data: bytes) -> None:
         self.writer.write(self.conns[topic], timestamp, data)
@@ -231,10 +129,7 @@ class _Replayer:
             self.summary.report(got.problem.cause, f"t={timestamp}: {got.problem.text}")
             return
         reading, stamp_ns = got.reading, got.stamp_ns
-        if not self._static_written:
-            self._write(TF_STATIC_TOPIC, timestamp, self.tree.message(reading.q, stamp_ns, True))
-            self._static_written = True
-        self._write(TF_TOPIC, timestamp, self.tree.message(reading.q, stamp_ns, False))
+        self.robot_topics.joint_state(timestamp, reading.q, stamp_ns)
         self.policy.offer((reading, stamp_ns))
         due = self.policy.take(timestamp * 1e-9)
         if due is not None:
@@ -275,7 +170,7 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
     if not any(t.topic == joint_topic for t in in_topics):
         raise BagError(f"{input_bag} has no {joint_topic} topic "
                        f"(it has {', '.join(t.topic for t in in_topics)})")
-    reserved = {POLYTOPE_TOPIC, POLYTOPES_TOPIC, MARKERS_TOPIC, TF_TOPIC, TF_STATIC_TOPIC}
+    reserved = {POLYTOPE_TOPIC, POLYTOPES_TOPIC, MARKERS_TOPIC, *ROBOT_TOPICS}
     copied = [t for t in in_topics if t.topic not in reserved]
     total = sum(t.count for t in copied)
     summary = ReplaySummary()
@@ -299,6 +194,7 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
             if bar:
                 bar.update()
         summary.dropped = replayer.policy.dropped
+        summary.output_counts.update(replayer.robot_topics.counts)
         if bar:
             bar.close()
     _check_counts(output_bag, summary, {t.topic: t.count for t in copied})

@@ -25,6 +25,8 @@ POLYTOPE_ARRAY_TYPE = f"{MSGS_PACKAGE}/msg/ReachablePolytopeArray"
 PLANES_TYPE = f"{MSGS_PACKAGE}/msg/EnvironmentPlanes"
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
+ROBOT_DESCRIPTION_TYPE = "std_msgs/msg/String"
+DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 
 

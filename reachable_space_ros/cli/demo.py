@@ -15,8 +15,6 @@ import signal
 import subprocess
 import sys
 import time
-from collections import deque
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from reachable_space_ros.core.errors import ReachableSpaceError
@@ -53,33 +51,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many seconds even if the bag goes on")
+    add_view_arguments(parser, "--foxglove")
+
+
+def add_view_arguments(parser: argparse.ArgumentParser, switch: str | None = None) -> None:
+    """--host/--port of the Foxglove live view (and the switch that turns it on, if any)."""
+    from reachable_space_ros.viewer.server import DEFAULT_HOST, DEFAULT_PORT
+
+    if switch is not None:
+        parser.add_argument(switch, action="store_true",
+                            help="serve a live Foxglove WebSocket view (robot, polytope, "
+                                 "diagnostics) while the demo runs; open "
+                                 "config/foxglove_layout.json in Foxglove")
+    parser.add_argument("--port", type=int, default=DEFAULT_PORT,
+                        help=f"Foxglove WebSocket port (default {DEFAULT_PORT}, as "
+                             "foxglove_bridge: change it if that one runs)")
+    parser.add_argument("--host", default=DEFAULT_HOST,
+                        help=f"address to listen on (default {DEFAULT_HOST}; another one is "
+                             "reachable from other machines: a warning)")
 
 
 class DemoError(ReachableSpaceError, RuntimeError):
     """A part of the demo (node, recorder, player) failed; reported as one line, exit 1."""
-
-
-@dataclass
-class LiveStats:
-    """What the live line shows, from messages seen by the demo's own subscriber."""
-
-    started: float = field(default_factory=time.monotonic)
-    arrivals: deque = field(default_factory=lambda: deque(maxlen=200))   # receipt times
-    latencies: deque = field(default_factory=lambda: deque(maxlen=500))  # joint state -> polytope
-    sent: dict = field(default_factory=dict)                             # stamp -> receipt time
-    count: int = 0
-    volume: float = float("nan")
-    status: str = "-"
-
-    def line(self) -> str:
-        now = time.monotonic()
-        recent = [t for t in self.arrivals if now - t <= 1.0]
-        lat = sorted(self.latencies)
-        p50 = lat[len(lat) // 2] * 1e3 if lat else float("nan")
-        p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else float("nan")
-        return (f"[demo] {now - self.started:6.1f} s | {len(recent):5.1f} ticks/s | "
-                f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms | volume {self.volume * 1e3:7.3f} L | "
-                f"status {self.status} | polytopes {self.count}")
 
 
 def _cli(*args: str) -> list[str]:
@@ -126,42 +119,34 @@ def run(args: argparse.Namespace) -> int:
     from sensor_msgs.msg import JointState
 
     from ..ros.session import ros_session
+    from ..viewer.live import LiveStats
 
     stats = LiveStats()
-
-    def stamp_key(header) -> tuple[int, int]:
-        return (header.stamp.sec, header.stamp.nanosec)
-
-    def on_joint_state(msg: JointState) -> None:
-        stats.sent[stamp_key(msg.header)] = time.monotonic()
-        if len(stats.sent) > 5000:
-            stats.sent.pop(next(iter(stats.sent)))
-
-    def on_polytope(msg: ReachablePolytope) -> None:
-        now = time.monotonic()
-        stats.count += 1
-        stats.arrivals.append(now)
-        sent = stats.sent.get(stamp_key(msg.header))
-        if sent is not None:
-            stats.latencies.append(now - sent)
-        stats.volume = msg.volume
-        stats.status = {0: "OK", 1: "DEGENERATE", 2: "EMPTY", 3: "FAILED"}.get(msg.status, "?")
+    view = _start_view(args, stats) if args.foxglove else None
 
     procs: dict[str, subprocess.Popen] = {}
     failure: str | None = None
     with ros_session("reachable_space_demo") as session:
         node, executor = session.node, session.executor
-        node.create_subscription(JointState, JOINT_STATES_TOPIC, on_joint_state,
+        node.create_subscription(JointState, JOINT_STATES_TOPIC, stats.on_joint_state,
                                  qos_profile_sensor_data)
-        node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, on_polytope, 10)
+        node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, stats.on_polytope, 10)
+        if view is not None:
+            view.attach(node)
         try:
             print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)
             procs["node"] = subprocess.Popen(_node_command(args.params))
             topics = _wait_for_publishers(node, executor, procs["node"])
-            print(f"[demo] recording {len(topics)} topics to {output}", flush=True)
+            print(f"[demo] recording {len(topics)} topics, the joint states and the robot's TF "
+                  f"to {output}", flush=True)
+            # The bag shows the robot: the input joint states and, from them, what
+            # robot_state_publisher would publish (/robot_description, /tf_static, /tf).
             procs["record"] = subprocess.Popen(
-                _cli("record", "-o", str(output), "--topics", *topics), stdout=subprocess.DEVNULL)
-            _spin_for(executor, 2.0)  # let the recorder discover and subscribe before data flows
+                _cli("record", "-o", str(output), "--topics", *topics, INPUT_TOPICS[0],
+                     "--robot-tf", str(args.params)), stdout=subprocess.DEVNULL)
+            # Data flows once the recorder has subscribed (it starts slowly on a loaded host).
+            _wait_for_recorder(node, executor, procs["record"], topics)
+            _spin_for(executor, 0.5)
             print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
             procs["play"] = subprocess.Popen(
                 _cli("play", str(args.bag), "--rate", str(args.rate), "--topics", *INPUT_TOPICS,
@@ -184,6 +169,8 @@ def run(args: argparse.Namespace) -> int:
         finally:
             for name in ("play", "node", "record"):  # the recorder last: it keeps the final messages
                 _stop(procs.get(name))
+            if view is not None:
+                view.close(node)
 
     from ..bag.bagio import topics as bag_topics
 
@@ -200,10 +187,43 @@ def run(args: argparse.Namespace) -> int:
     return 0 if stats.count > 0 else 1
 
 
+def _start_view(args: argparse.Namespace, stats):
+    """The Foxglove live view of the demo's robot (a clear error if its port is taken)."""
+    from reachable_space_ros.app.config import ConfigError, NodeConfig
+    from reachable_space_ros.viewer.bridge import LiveView
+    from reachable_space_ros.viewer.server import ViewerError
+
+    from .errors import CliError
+
+    try:
+        view = LiveView(NodeConfig.from_yaml_files([args.params]), host=args.host,
+                        port=args.port, stats=stats)
+    except (ViewerError, ConfigError) as exc:
+        raise CliError(str(exc)) from exc
+    print(f"[demo] Foxglove live view on ws://{args.host}:{view.port} "
+          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'})", flush=True)
+    return view
+
+
 def _spin_for(executor, seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
+
+
+def _wait_for_recorder(node, executor, proc: subprocess.Popen, topics: list[str]) -> None:
+    """Until the recorder subscribes to every topic of the node (it subscribes as they appear)."""
+    from ..bag.recorder import RECORDER_NODE
+
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise DemoError(f"the recorder exited with code {proc.returncode} during start-up")
+        executor.spin_once(timeout_sec=0.1)
+        if all(any(i.node_name == RECORDER_NODE for i in node.get_subscriptions_info_by_topic(t))
+               for t in topics):
+            return
+    raise DemoError(f"the recorder did not subscribe within {STARTUP_TIMEOUT_S} s")
 
 
 def _wait_for_publishers(node, executor, proc: subprocess.Popen) -> list[str]:

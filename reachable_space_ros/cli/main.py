@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, str] = {
     "render": "render",
     "simulate": "simulate",
     "demo": "demo",
+    "view": "view",
 }
 
 

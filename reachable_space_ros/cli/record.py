@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from reachable_space_ros.cli.errors import CliError
 
@@ -15,6 +16,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="topics to record (subscribed as soon as a publisher appears)")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many seconds (default: until SIGINT/SIGTERM)")
+    parser.add_argument("--robot-tf", nargs="+", type=Path, default=[], metavar="PARAMS",
+                        help="also write the robot of these node parameters files (as "
+                             "robot_state_publisher would): /robot_description, /tf_static and "
+                             "/tf from the recorded joint_states")
     parser.add_argument("--no-compression", action="store_true",
                         help="write uncompressed MCAP chunks (default: zstd chunks)")
 
@@ -25,9 +30,16 @@ def run(args: argparse.Namespace) -> int:
 
     if args.duration is not None and not args.duration > 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
+    from reachable_space_ros.app.config import ConfigError
+    from reachable_space_ros.core.robot_model import ModelError
+
+    for path in args.robot_tf:
+        if not path.is_file():
+            raise CliError(f"no parameters file at {path}")
     try:
-        result = record(args.output, args.topics, args.duration, compress=not args.no_compression)
-    except BagError as exc:
+        result = record(args.output, args.topics, args.duration, compress=not args.no_compression,
+                        robot_params=args.robot_tf)
+    except (BagError, ConfigError, ModelError) as exc:
         raise CliError(str(exc)) from exc
     for t in result.topics.values():
         print(f"{t.topic}: {t.count} messages [{t.msgtype}]")

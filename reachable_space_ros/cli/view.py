@@ -1,0 +1,69 @@
+"""`reachable-space view`: a Foxglove WebSocket view of a running reachable_space graph.
+
+Attaches to the live graph over DDS (this machine's ROS_DOMAIN_ID) and serves what the node and
+the robot publish to the Foxglove app at ws://HOST:PORT (viewer/bridge.py): the robot from the
+parameters file's URDF with /tf from Pinocchio at every joint state, the polytope messages, the
+markers and the diagnostics. No ROS installation is needed besides this package's venv.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .demo import _share_dir, add_view_arguments
+from .errors import CliError
+
+HELP = "serve a live Foxglove WebSocket view of a running reachable_space node (over DDS)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--params", type=Path, nargs="+",
+                        default=[_share_dir() / "config" / "panda.yaml"],
+                        help="the node's parameters file(s): which robot, frame prefix "
+                             "(default: config/panda.yaml)")
+    parser.add_argument("--namespace", default="",
+                        help="namespace of the node (its relative topics resolve in it)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="stop after this many seconds (default: until Ctrl-C)")
+    add_view_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from reachable_space_ros.app.config import ConfigError, NodeConfig
+    from reachable_space_ros.core.robot_model import ModelError
+    from reachable_space_ros.ros.session import ros_session
+    from reachable_space_ros.viewer.bridge import LiveView
+    from reachable_space_ros.viewer.server import ViewerError
+
+    for path in args.params:
+        if not path.is_file():
+            raise CliError(f"no parameters file at {path}")
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration must be > 0, got {args.duration}")
+    try:
+        view = LiveView(NodeConfig.from_yaml_files(args.params), namespace=args.namespace,
+                        host=args.host, port=args.port)
+    except (ViewerError, ConfigError, ModelError) as exc:
+        raise CliError(str(exc)) from exc
+    print(f"[view] Foxglove live view on ws://{args.host}:{view.port} "
+          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}); Ctrl-C stops",
+          flush=True)
+    with ros_session("reachable_space_view") as session:
+        view.attach(session.node)
+        try:
+            start = time.monotonic()
+            next_line = start + 1.0
+            while not session.stop:
+                session.executor.spin_once(timeout_sec=0.05)
+                now = time.monotonic()
+                if now >= next_line and view.stats is not None:
+                    print(view.stats.line("[view]"), flush=True)
+                    next_line += 1.0
+                if args.duration is not None and now - start > args.duration:
+                    break
+        finally:
+            view.close(session.node)
+    print("[view] stopped", file=sys.stderr)
+    return 0

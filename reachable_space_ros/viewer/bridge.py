@@ -1,0 +1,193 @@
+"""``LiveView``: the ROS graph of one robot, forwarded to a Foxglove WebSocket server.
+
+Channels (CDR with their ros2msg schemas, as a rosbag2 MCAP or foxglove_bridge carries them;
+the schemas are the typestore's, bag/typestore.py):
+
+| channel | type | source |
+| --- | --- | --- |
+| /robot_description | std_msgs/String | the configured robot's URDF; sent again to each new subscriber |
+| /tf_static | tf2_msgs/TFMessage | fixed links + tool frame; sent again to each new subscriber |
+| /tf | tf2_msgs/TFMessage | Pinocchio forward kinematics at every valid joint state |
+| /joint_states | sensor_msgs/JointState | the graph (raw bytes) |
+| /reachable_space/polytope(s), /reachable_space/markers | the node's messages | the graph |
+| /diagnostics | diagnostic_msgs/DiagnosticArray | the graph |
+| /reachable_space/live | JSON | rate, latency p50/p99, volume, status (viewer/live.py), 10 Hz |
+
+Everything is received as serialized bytes (``raw=True``) and logged as it is: the view
+re-encodes nothing but the robot's own TF (ros/robot_tf.py). Topic names come from the node's
+topic table (ros/topics.py), resolved in ``namespace``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import foxglove
+from foxglove.websocket import ServerListener
+
+from reachable_space_ros.app.config import NodeConfig
+from reachable_space_ros.app.engine import build_robot
+from reachable_space_ros.app.joint_input import read_joint_state
+from reachable_space_ros.bag.bagio import message_class
+from reachable_space_ros.bag.typestore import (DIAGNOSTICS_TYPE, JOINT_STATE_TYPE,
+                                               MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE,
+                                               POLYTOPE_TYPE, ROBOT_DESCRIPTION_TYPE, TF_TYPE,
+                                               type_info)
+from reachable_space_ros.core.robot_model import _package_dirs, panda_urdf_path
+from reachable_space_ros.ros import qos
+from reachable_space_ros.ros.robot_tf import (JOINT_STATES_TOPIC, ROBOT_DESCRIPTION_TOPIC,
+                                              TF_STATIC_TOPIC, TF_TOPIC, RobotTf,
+                                              robot_description_cdr, urdf_text)
+from reachable_space_ros.ros.topics import (DIAGNOSTICS_TOPIC, MARKERS_TOPIC, POLYTOPE_TOPIC,
+                                           POLYTOPES_TOPIC)
+
+from .live import LiveStats
+from .server import DEFAULT_HOST, DEFAULT_PORT, start_server
+
+LIVE_TOPIC = "/reachable_space/live"
+LIVE_PERIOD_S = 0.1
+LIVE_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "elapsed_s": {"type": "number"}, "rate_hz": {"type": "number"},
+        "latency_p50_ms": {"type": ["number", "null"]},
+        "latency_p99_ms": {"type": ["number", "null"]},
+        "volume_l": {"type": ["number", "null"]}, "status": {"type": "string"},
+        "polytopes": {"type": "integer"},
+    },
+}
+
+
+def _resolve(namespace: str, topic: str) -> str:
+    """``topic`` as the node in ``namespace`` resolves it (absolute names stay)."""
+    if topic.startswith("/"):
+        return topic
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return f"{ns}/{topic}"
+
+
+class _Listener(ServerListener):
+    """Resends the latched topics to each new subscriber (every other event: ignored)."""
+
+    def __init__(self, view: LiveView) -> None:
+        self.view = view
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.view.send_latched(channel.topic)
+
+
+class LiveView:
+    """Foxglove channels for one robot and the DDS subscriptions feeding them."""
+
+    def __init__(self, config: NodeConfig, namespace: str = "", host: str = DEFAULT_HOST,
+                 port: int = DEFAULT_PORT, stats: LiveStats | None = None) -> None:
+        self.config = config
+        self.robot = build_robot(config)
+        self.tree = RobotTf(self.robot, config.frame_prefix)
+        self.namespace = namespace
+        self.stats = stats
+        self._own_stats = stats is None
+        self._urdf_cdr = robot_description_cdr(urdf_text(config))
+        self._tf_static_cdr = self.tree.tf_static()
+        self._last_live = 0.0
+        self._subs: list[Any] = []
+        self.topics = {  # resolved topic -> (type, QoS of its subscription)
+            JOINT_STATES_TOPIC: (JOINT_STATE_TYPE, qos.JOINT_STATES),
+            _resolve(namespace, POLYTOPE_TOPIC): (POLYTOPE_TYPE, qos.OUTPUT),
+            _resolve(namespace, POLYTOPES_TOPIC): (POLYTOPE_ARRAY_TYPE, qos.OUTPUT),
+            _resolve(namespace, MARKERS_TOPIC): (MARKER_ARRAY_TYPE, qos.MARKERS),
+            DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, qos.DIAGNOSTICS),
+        }
+        self.joint_topic = _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/"))
+        self.topics[self.joint_topic] = self.topics.pop(JOINT_STATES_TOPIC)
+        self.polytope_topic = _resolve(namespace, POLYTOPE_TOPIC)
+        robot_types = {ROBOT_DESCRIPTION_TOPIC: ROBOT_DESCRIPTION_TYPE,
+                       TF_STATIC_TOPIC: TF_TYPE, TF_TOPIC: TF_TYPE}
+        self.channels: dict[str, Any] = {}
+        for topic, msgtype in {**robot_types,
+                               **{t: m for t, (m, _) in self.topics.items()}}.items():
+            info = type_info(msgtype)
+            self.channels[topic] = foxglove.Channel(
+                topic, message_encoding="cdr",
+                schema=foxglove.Schema(name=msgtype, encoding="ros2msg",
+                                       data=info.msgdef.encode()))
+        self.channels[LIVE_TOPIC] = foxglove.Channel(LIVE_TOPIC, schema=LIVE_SCHEMA)
+        urdf_path = config.robot_urdf_path or panda_urdf_path()
+        self.server = start_server(host, port, listener=_Listener(self),
+                                   asset_roots=[Path(d) for d in _package_dirs(urdf_path)])
+        self.port = int(self.server.port)
+        self.send_latched(ROBOT_DESCRIPTION_TOPIC)
+        self.send_latched(TF_STATIC_TOPIC)
+
+    # ------------------------------------------------------------------ forwarding
+    def send_latched(self, topic: str) -> None:
+        """Log the latched topics (URDF, fixed links) again: a new client gets them too."""
+        data = {ROBOT_DESCRIPTION_TOPIC: self._urdf_cdr, TF_STATIC_TOPIC: self._tf_static_cdr}
+        if topic in data:
+            self.channels[topic].log(data[topic], log_time=time.time_ns())
+
+    def attach(self, node: Any) -> None:
+        """Subscribe (raw) on ``node`` to every forwarded topic."""
+        for topic, (msgtype, profile) in self.topics.items():
+            self._subs.append(node.create_subscription(
+                message_class(msgtype), topic, self._forwarder(topic), profile, raw=True))
+        if self._own_stats:  # the view's own live status (the demo passes its own)
+            self.stats = LiveStats()
+            self._subs.append(node.create_subscription(
+                message_class(JOINT_STATE_TYPE), self.joint_topic, self.stats.on_joint_state,
+                qos.JOINT_STATES))
+            self._subs.append(node.create_subscription(
+                message_class(POLYTOPE_TYPE), self.polytope_topic, self.stats.on_polytope,
+                qos.OUTPUT))
+
+    def _forwarder(self, topic: str):
+        channel = self.channels[topic]
+        if topic == self.joint_topic:
+            def on_joint_state(data: bytes) -> None:
+                channel.log(data, log_time=time.time_ns())
+                self._robot_tf(data)
+            return on_joint_state
+        if topic == self.polytope_topic:
+            def on_polytope(data: bytes) -> None:
+                channel.log(data, log_time=time.time_ns())
+                self._live()
+            return on_polytope
+
+        def forward(data: bytes) -> None:
+            channel.log(data, log_time=time.time_ns())
+        return forward
+
+    def _robot_tf(self, data: bytes) -> None:
+        """/tf of the robot at a joint state (invalid states: no TF, as the node ignores them)."""
+        from rclpy.serialization import deserialize_message
+
+        from reachable_space_ros.ros.messages import joint_state_fields
+
+        try:
+            msg = deserialize_message(data, message_class(JOINT_STATE_TYPE))
+        except Exception:  # noqa: BLE001  (corrupt bytes: forwarded as they are, no TF)
+            return
+        names, position, _, stamp_ns = joint_state_fields(msg)
+        reading = read_joint_state(names, position, (), self.robot.joint_names,
+                                   self.robot.limits, self.config.joint_limit_margin)
+        if reading.ok:
+            self.channels[TF_TOPIC].log(self.tree.tf(reading.q, stamp_ns),
+                                        log_time=time.time_ns())
+
+    def _live(self) -> None:
+        now = time.monotonic()
+        if self.stats is None or now - self._last_live < LIVE_PERIOD_S:
+            return
+        self._last_live = now
+        self.channels[LIVE_TOPIC].log(self.stats.record(), log_time=time.time_ns())
+
+    def close(self, node: Any = None) -> None:
+        """Stop the server (and drop the subscriptions from ``node``)."""
+        if node is not None:
+            for sub in self._subs:
+                node.destroy_subscription(sub)
+        self._subs.clear()
+        self.server.stop()
+        for channel in self.channels.values():
+            channel.close()

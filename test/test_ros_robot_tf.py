@@ -1,0 +1,53 @@
+"""ros/robot_tf.py: the robot's TF as CDR, checked against rosbags' encoder and Pinocchio."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from reachable_space_ros.bag.typestore import ROBOT_DESCRIPTION_TYPE, TF_TYPE, typestore
+from reachable_space_ros.core.robot_model import RobotModel, panda_urdf_path
+from reachable_space_ros.ros.robot_tf import RobotTf, robot_description_cdr
+
+
+def _random_q(robot: RobotModel, rng: np.random.Generator) -> np.ndarray:
+    lo, hi = robot.limits.q_min, robot.limits.q_max
+    return lo + (hi - lo) * rng.random(robot.n)
+
+
+def test_tf_bytes_are_rosbags_bytes_and_match_pinocchio() -> None:
+    robot = RobotModel.panda()
+    tree = RobotTf(robot, prefix="left/")
+    store = typestore()
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = _random_q(robot, rng)
+        pin.framesForwardKinematics(model, data, q)
+        for static in (False, True):
+            raw = tree.message(q, 1_700_000_000_123_456_789, static)
+            msg = store.deserialize_cdr(raw, TF_TYPE)
+            assert store.serialize_cdr(msg, TF_TYPE) == raw  # byte for byte, padding included
+            for t in msg.transforms:
+                assert (t.header.stamp.sec, t.header.stamp.nanosec) == (1_700_000_000, 123_456_789)
+                parent = data.oMf[model.getFrameId(t.header.frame_id.removeprefix("left/"))]
+                child = data.oMf[model.getFrameId(t.child_frame_id.removeprefix("left/"))]
+                want = parent.actInv(child)
+                r, p = t.transform.rotation, t.transform.translation
+                got = pin.XYZQUATToSE3(np.array([p.x, p.y, p.z, r.x, r.y, r.z, r.w]))
+                np.testing.assert_allclose(got.homogeneous, want.homogeneous, atol=1e-12)
+
+
+def test_tf_tree_covers_every_urdf_link_and_robot_description_round_trips() -> None:
+    robot = RobotModel.panda()
+    tree = RobotTf(robot)
+    urdf = Path(panda_urdf_path()).read_text()
+    links = set(re.findall(r'<link\s+name="([^"]+)"', urdf))
+    children = set(tree.child_frames())
+    assert links - children == {robot.base_frame}  # the root: everything hangs from it
+    moving = {link.name for link in tree.links if not link.static}
+    assert moving == {f"panda_link{i}" for i in range(1, 8)}
+    decoded = typestore().deserialize_cdr(robot_description_cdr(urdf), ROBOT_DESCRIPTION_TYPE)
+    assert decoded.data == urdf
