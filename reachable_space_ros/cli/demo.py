@@ -189,16 +189,16 @@ def run(args: argparse.Namespace) -> int:
 
 def _start_view(args: argparse.Namespace, stats):
     """The Foxglove live view of the demo's robot (a clear error if its port is taken)."""
-    from reachable_space_ros.app.config import ConfigError, NodeConfig
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.core.errors import ReachableSpaceError
     from reachable_space_ros.viewer.bridge import LiveView
-    from reachable_space_ros.viewer.server import ViewerError
 
     from .errors import CliError
 
     try:
         view = LiveView(NodeConfig.from_yaml_files([args.params]), host=args.host,
                         port=args.port, stats=stats)
-    except (ViewerError, ConfigError) as exc:
+    except ReachableSpaceError as exc:  # ViewerError, ConfigError, ModelError
         raise CliError(str(exc)) from exc
     print(f"[demo] Foxglove live view on ws://{args.host}:{view.port} "
           f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'})", flush=True)

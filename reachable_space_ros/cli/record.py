@@ -25,21 +25,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reachable_space_ros.bag.bagio import BagError
     from reachable_space_ros.bag.recorder import record
+    from reachable_space_ros.core.errors import ReachableSpaceError
 
     if args.duration is not None and not args.duration > 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
-    from reachable_space_ros.app.config import ConfigError
-    from reachable_space_ros.core.robot_model import ModelError
-
     for path in args.robot_tf:
         if not path.is_file():
             raise CliError(f"no parameters file at {path}")
     try:
         result = record(args.output, args.topics, args.duration, compress=not args.no_compression,
                         robot_params=args.robot_tf)
-    except (BagError, ConfigError, ModelError) as exc:
+    except ReachableSpaceError as exc:  # BagError, ConfigError, ModelError
         raise CliError(str(exc)) from exc
     for t in result.topics.values():
         print(f"{t.topic}: {t.count} messages [{t.msgtype}]")

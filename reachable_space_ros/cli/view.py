@@ -31,11 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reachable_space_ros.app.config import ConfigError, NodeConfig
-    from reachable_space_ros.core.robot_model import ModelError
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.core.errors import ReachableSpaceError
     from reachable_space_ros.ros.session import ros_session
     from reachable_space_ros.viewer.bridge import LiveView
-    from reachable_space_ros.viewer.server import ViewerError
 
     for path in args.params:
         if not path.is_file():
@@ -45,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         view = LiveView(NodeConfig.from_yaml_files(args.params), namespace=args.namespace,
                         host=args.host, port=args.port)
-    except (ViewerError, ConfigError, ModelError) as exc:
+    except ReachableSpaceError as exc:  # ViewerError, ConfigError, ModelError
         raise CliError(str(exc)) from exc
     print(f"[view] Foxglove live view on ws://{args.host}:{view.port} "
           f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}); Ctrl-C stops",

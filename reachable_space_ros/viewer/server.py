@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any, Sequence
 from urllib.parse import unquote, urlparse
 
+from reachable_space_ros.core.errors import ReachableSpaceError
+
 DEFAULT_PORT = 8765
 DEFAULT_HOST = "127.0.0.1"
 LOOPBACK_HOSTS = {"127.0.0.1", "localhost", "::1"}
@@ -25,7 +27,7 @@ SERVER_NAME = "reachable_space"
 ASSET_SUFFIXES = {".dae", ".stl", ".obj", ".glb", ".gltf", ".png", ".jpg", ".jpeg"}
 
 
-class ViewerError(RuntimeError):
+class ViewerError(ReachableSpaceError, RuntimeError):
     """The live view cannot start (port in use, bad host, foxglove-sdk missing)."""
 
 
