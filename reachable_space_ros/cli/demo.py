@@ -50,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="bag directory to write (default: out/demo-<time>)")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
     parser.add_argument("--duration", type=float, default=None,
-                        help="stop after this many seconds even if the bag goes on")
+                        help="stop after this many seconds of input (from the first joint "
+                             "state) even if the bag goes on")
     add_view_arguments(parser, "--foxglove")
 
 
@@ -158,7 +159,10 @@ def run(args: argparse.Namespace) -> int:
                 if time.monotonic() >= next_line:
                     print(stats.line(), flush=True)
                     next_line += 1.0
-                if args.duration is not None and time.monotonic() - stats.started > args.duration:
+                # --duration counts from the first joint state: a player that starts slowly on
+                # a loaded host still plays that long.
+                if (args.duration is not None and stats.first_input is not None
+                        and time.monotonic() - stats.first_input > args.duration):
                     _stop(procs["play"])
                 if procs["node"].poll() is not None:
                     raise DemoError(f"{NODE_NAME} exited with code {procs['node'].returncode}")

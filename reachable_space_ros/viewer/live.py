@@ -28,12 +28,16 @@ class LiveStats:
     latencies: deque = field(default_factory=lambda: deque(maxlen=500))  # joint state -> polytope
     sent: dict = field(default_factory=dict)                             # stamp -> receipt time
     count: int = 0
+    first_input: float | None = None                                     # first joint state
     volume: float = float("nan")
     status: str = "-"
 
     def on_joint_state(self, msg: Any) -> None:
         """A sensor_msgs/JointState arrived."""
-        self.sent[_stamp_key(msg.header)] = time.monotonic()
+        now = time.monotonic()
+        if self.first_input is None:
+            self.first_input = now
+        self.sent[_stamp_key(msg.header)] = now
         if len(self.sent) > MAX_PENDING:
             self.sent.pop(next(iter(self.sent)))
 

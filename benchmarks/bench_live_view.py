@@ -1,0 +1,116 @@
+"""The demo's own output rate and latency with and without the Foxglove live view, in one run.
+
+    PYTHONPATH=. python benchmarks/bench_live_view.py [--duration 15] [--pairs 2]
+
+Runs `reachable-space demo --duration D` alternately without and with `--foxglove` (a real
+WebSocket client, subprotocol foxglove.sdk.v1, subscribed to every channel the server
+advertises, as the Foxglove app would be), and prints for each run the demo's own numbers: the
+median output rate of its per-second live lines (the first 2 s and the final line left out) and
+the latency p50 / p99 of its last line (joint state -> polytope receipt, the last 500 states),
+then the medians per mode and the ratios with/without.
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import websockets
+
+LINE = re.compile(r"\]\s+([\d.]+) s \|\s*([\d.]+) ticks/s \| latency p50\s+([\d.na]+) ms "
+                  r"p99\s+([\d.na]+) ms")
+URL = re.compile(r"ws://[\d.]+:(\d+)")
+
+
+async def _client(port: int, stop: threading.Event, counts: dict) -> None:
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"],
+                                  max_size=None) as ws:
+        subscribed: set[int] = set()
+        while not stop.is_set():
+            try:
+                msg = await asyncio.wait_for(ws.recv(), 0.5)
+            except asyncio.TimeoutError:
+                continue
+            except websockets.ConnectionClosed:
+                return
+            if isinstance(msg, str):
+                data = json.loads(msg)
+                if data.get("op") == "advertise":
+                    new = [c["id"] for c in data["channels"] if c["id"] not in subscribed]
+                    subscribed.update(new)
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                        {"id": cid, "channelId": cid} for cid in new]}))
+            else:
+                counts["messages"] = counts.get("messages", 0) + 1
+                counts["bytes"] = counts.get("bytes", 0) + len(msg)
+
+
+def run_demo(duration: float, foxglove: bool, workdir: Path) -> dict:
+    out = workdir / f"demo-{time.monotonic_ns()}"
+    cmd = [sys.executable, "-m", "reachable_space_ros.cli.main", "demo", "--duration",
+           str(duration), "-o", str(out)]
+    if foxglove:
+        cmd += ["--foxglove", "--port", "0"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    lines: list[str] = []
+    stop, counts, thread = threading.Event(), {}, None
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+        m = URL.search(line)
+        if m and thread is None:
+            port = int(m.group(1))
+            thread = threading.Thread(target=lambda: asyncio.run(_client(port, stop, counts)),
+                                      daemon=True)
+            thread.start()
+    proc.wait()
+    stop.set()
+    if thread is not None:
+        thread.join(timeout=10)
+    rows = [m.groups() for line in lines if (m := LINE.search(line))]
+    if proc.returncode != 0 or len(rows) < 4:
+        raise SystemExit(f"demo failed (exit {proc.returncode}):\n{''.join(lines[-20:])}")
+    rates = [float(r[1]) for r in rows[:-1] if float(r[0]) >= 2.0]
+    return {"rate": statistics.median(rates), "p50": float(rows[-1][2]),
+            "p99": float(rows[-1][3]), "client_messages": counts.get("messages", 0)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=15.0)
+    parser.add_argument("--pairs", type=int, default=2)
+    args = parser.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    results: dict[bool, list[dict]] = {False: [], True: []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.pairs):
+            for foxglove in (False, True):
+                r = run_demo(args.duration, foxglove, Path(tmp))
+                results[foxglove].append(r)
+                print(f"run {i + 1} {'with   ' if foxglove else 'without'} --foxglove: "
+                      f"{r['rate']:6.1f} ticks/s | latency p50 {r['p50']:5.2f} ms "
+                      f"p99 {r['p99']:6.2f} ms | client received {r['client_messages']} messages",
+                      flush=True)
+    med = {k: {m: statistics.median(r[m] for r in v) for m in ("rate", "p50", "p99")}
+           for k, v in results.items()}
+    for key, label in ((False, "without"), (True, "with")):
+        m = med[key]
+        print(f"median {label:7s}: {m['rate']:6.1f} ticks/s | latency p50 {m['p50']:5.2f} ms "
+              f"p99 {m['p99']:6.2f} ms")
+    print(f"ratio with/without: rate {med[True]['rate'] / med[False]['rate']:.3f} | "
+          f"p50 {med[True]['p50'] / med[False]['p50']:.2f} | "
+          f"p99 {med[True]['p99'] / med[False]['p99']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
