@@ -13,7 +13,7 @@ import yaml
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.robot_tf import ROBOT_DESCRIPTION_TOPIC, TF_TOPIC
-from reachable_space_ros.ros.tick_outputs import MARKERS_TOPIC, POLYTOPE_TOPIC
+from reachable_space_ros.ros.topics import MARKERS_TOPIC, POLYTOPE_TOPIC
 
 REPO = Path(__file__).resolve().parents[1]
 RVIZ = REPO / "config" / "reachable_space.rviz"
