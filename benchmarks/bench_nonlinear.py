@@ -27,6 +27,8 @@ from reachable_space_ros.core.nonlinear import (NonlinearModel, NonlinearSetting
 GRID = [
     ("default", NonlinearSettings()),
     ("m=14", NonlinearSettings(directions=14)),
+    ("extra=60", NonlinearSettings(extra_directions=60)),
+    ("m=14 extra=60", NonlinearSettings(directions=14, extra_directions=60)),
     ("m=50", NonlinearSettings(directions=50)),
     ("iterations=3", NonlinearSettings(iterations=3)),
     ("iterations=12", NonlinearSettings(iterations=12)),

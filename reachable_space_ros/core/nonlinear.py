@@ -63,6 +63,9 @@ __all__ = ["NonlinearSettings", "NonlinearModel", "EMPTY_ADMISSIBLE", "fibonacci
 #: Step lengths tried along each SQP step (one batch), longest first.
 LINE_SEARCH = (1.0, 0.5, 0.25)
 GROW = 1.5
+#: Back-off of the linearised limits after a rejected full step: this share of its violation
+#: (rad, rad/s), at most MARGIN_CAP.
+MARGIN_GAIN, MARGIN_CAP = 0.5, 0.2
 EMPTY_ADMISSIBLE = "no admissible constant torque keeps the joints within their limits"
 
 
@@ -84,6 +87,7 @@ class NonlinearSettings:
         number of it.
     directions : support directions m (Fibonacci sphere).
     iterations : SQP steps per direction.
+    extra_directions : directions e refined by one step from the converged torques (step 2b).
     trust : initial trust radius, as a fraction of each joint's torque half-range.
     constraint_stride : the linearised limits are imposed every this many linearisation steps
         (and at the last).
@@ -93,9 +97,10 @@ class NonlinearSettings:
     dt: float = DEFAULT_DT
     linearisation_dt: Optional[float] = 0.01
     directions: int = 26
-    iterations: int = 6
+    iterations: int = 8
+    extra_directions: int = 0
     trust: float = 0.3
-    constraint_stride: int = 1
+    constraint_stride: int = 2
     hull_stride: int = 1
 
 
@@ -166,6 +171,11 @@ class NonlinearModel:
             return None
         return np.asarray(u, float)
 
+    @staticmethod
+    def _trial_positions(planes: Planes | None) -> str:
+        """SQP trials need x_N only, unless planes must be checked along the trajectory."""
+        return "all" if planes is not None and len(planes) > 0 else "last"
+
     def _ok(self, traj: Trajectory, planes: Planes | None) -> np.ndarray:
         """(B,) admissible, and every position x_1..x_N within the environment planes."""
         ok = traj.admissible()
@@ -234,12 +244,15 @@ class NonlinearModel:
                 g, G = g_all[b], G_all[b]
                 lo = np.maximum(self._tau_lo - cur[j], -rho[j])
                 hi = np.minimum(self._tau_hi - cur[j], rho[j])
-                u = self._lp_step(g + margin[j], G, D[j] @ tr.sens_x[b, -1], lo, hi, backend)
+                c = D[j] @ tr.sens_x[b, -1]
+                u = self._lp_step(g + margin[j], G, c, lo, hi, backend)
                 lps += 1
+                if u is None and margin[j] > 0.0:   # the back-off cannot be met: drop it
+                    margin[j] *= 0.25
+                    u = self._lp_step(g, G, c, lo, hi, backend)
+                    lps += 1
                 if u is not None:
                     step[j] = u
-                else:
-                    margin[j] *= 0.25   # the back-off cannot be met in the trust region
             steps += 1
             moved = np.flatnonzero(np.abs(step).max(axis=1) > 1e-9)
             if moved.size == 0:
@@ -247,7 +260,8 @@ class NonlinearModel:
             # line search, all rows and step lengths in one batch
             cand = np.clip(cur[moved][None] + alphas[:, None, None] * step[moved][None],
                            self._tau_lo, self._tau_hi)                     # (A, M, n)
-            trial = lin.simulate(q, dq, cand.reshape(-1, n), horizon)
+            trial = lin.simulate(q, dq, cand.reshape(-1, n), horizon, "admissible",
+                                 positions=self._trial_positions(planes))
             val = np.einsum("amd,amd->am", np.broadcast_to(D[moved], cand.shape[:2] + (3,)),
                             trial.x[:, -1].reshape(alphas.size, moved.size, 3))
             okt = self._ok(trial, planes).reshape(alphas.size, moved.size)
@@ -265,9 +279,60 @@ class NonlinearModel:
                     margin[j] *= 0.16  # the curvature error scales with the step squared
                 if not okt[0, i]:
                     # back off the linearised limits by the curvature error of the full step
-                    margin[j] = max(margin[j], float(min(viol_full[i], 1.0)))
+                    margin[j] = max(margin[j], MARGIN_GAIN * float(min(viol_full[i], MARGIN_CAP)))
             history.append(cur.copy())
+        self._last = (rho, margin)
         return cur, history, lps, steps
+
+    def _densify(self, lin: Rollout, q, dq, anchors, horizon, planes, backend):
+        """Step 2b: support points in ``extra_directions`` more directions for the cost of one
+        SQP step each, on the linearisations of the converged torques of step 2: direction e
+        starts from the anchor best in e and takes one trust-region LP step with a line search.
+
+        Returns (admissible torques (E', n) at the linearisation step, LPs solved)."""
+        s = self.settings
+        E = fibonacci_directions(int(s.extra_directions))
+        rho, margin = self._last
+        uniq, inv = np.unique(anchors, axis=0, return_inverse=True)
+        inv = np.asarray(inv).reshape(-1)
+        tr = lin.simulate(q, dq, uniq, horizon, sensitivities=True)
+        ok = self._ok(tr, planes)
+        ks = self._constraint_steps(tr.steps, max(1, int(s.constraint_stride)))
+        g_all, G_all = self._rows(tr, ks, planes)
+        vals = np.where(ok[None, :], E @ tr.x[:, -1].T, -np.inf)       # (E, U)
+        pick = vals.argmax(axis=1)
+        # the trust radius and back-off of the anchor direction that found that torque
+        owner = np.array([int(np.flatnonzero(inv == b)[0]) for b in range(uniq.shape[0])])
+        n = anchors.shape[1]
+        cand = []
+        base_val = []
+        for e in range(E.shape[0]):
+            b = pick[e]
+            if not ok[b]:
+                continue
+            j = owner[b]
+            lo = np.maximum(self._tau_lo - uniq[b], -rho[j])
+            hi = np.minimum(self._tau_hi - uniq[b], rho[j])
+            u = self._lp_step(g_all[b] + margin[j], G_all[b], E[e] @ tr.sens_x[b, -1], lo, hi,
+                              backend)
+            if u is not None and np.abs(u).max() > 1e-9:
+                cand.append((e, uniq[b], u))
+                base_val.append(vals[e, b])
+        lps = E.shape[0]
+        if not cand:
+            return np.zeros((0, n)), lps
+        alphas = np.asarray(LINE_SEARCH[:2])
+        T = np.array([[np.clip(t + a * u, self._tau_lo, self._tau_hi) for _, t, u in cand]
+                      for a in alphas])                                   # (A, C, n)
+        trial = lin.simulate(q, dq, T.reshape(-1, n), horizon, "admissible",
+                             positions=self._trial_positions(planes))
+        okt = self._ok(trial, planes).reshape(alphas.size, -1)
+        dirs = E[[e for e, _, _ in cand]]
+        val = np.einsum("cd,acd->ac", dirs, trial.x[:, -1].reshape(alphas.size, -1, 3))
+        good = okt & (val > np.asarray(base_val)[None, :])
+        first = np.where(good.any(axis=0), good.argmax(axis=0), -1)
+        keep = np.flatnonzero(first >= 0)
+        return T[first[keep], keep], lps
 
     # ------------------------------------------------------------------ the polytope
     def reset_warm_start(self) -> None:
@@ -330,7 +395,12 @@ class NonlinearModel:
                                                   opts.backend, warm, deadline)
             if warm_start:
                 self._warm[key] = best
-            taus, X = self._verify(ref, q, dq, tau0, best, history, opts)
+            extra = np.zeros((0, n))
+            if int(s.extra_directions) > 0 and time.perf_counter() <= deadline:
+                extra, lps_x = self._densify(lin, q, dq, best, opts.horizon, opts.planes,
+                                             opts.backend)
+                lps += lps_x
+            taus, X = self._verify(ref, q, dq, tau0, best, history, opts, extra)
         except SimulationError as exc:
             return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
         poly = self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)
@@ -340,9 +410,10 @@ class NonlinearModel:
             poly.status_message = f"{poly.status_message}; {note}" if poly.status_message else note
         return poly
 
-    def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts):
-        """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts."""
-        taus = np.vstack([tau0[None], np.unique(best, axis=0)])
+    def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
+        """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts
+        (the extra directions' torques are dropped when not admissible at the reference)."""
+        taus = np.vstack([tau0[None], np.unique(best, axis=0), extra])
         tr = ref.simulate(q, dq, taus, opts.horizon)
         ok = self._ok(tr, opts.planes)
         keep_t, keep_x = [taus[ok]], [tr.x[ok]]

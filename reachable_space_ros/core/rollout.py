@@ -115,7 +115,9 @@ class Trajectory:
     t : (N+1,) times k dt.
     tau : (B, K, n) the torque profiles as given (before any clamp saturation).
     q, dq : (B, N+1, n) joint positions and velocities, index 0 the start state.
-    x : (B, N+1, 3) the frame's positions x_k = f_DK(q_k) in the base frame.
+    x : (B, N+1, 3) the frame's positions x_k = f_DK(q_k) in the base frame (with
+        ``positions="last"``: (B, 1, 3), x_N only).
+    x_steps : the steps k of the rows of ``x`` along axis 1.
     segment : (N,) segment s(k) of each step.
     semantics : the semantics the rollout was run under.
     diverged : (B,) the trajectory became non-finite or faster than ``DIVERGENCE_SPEED``; it is
@@ -136,6 +138,7 @@ class Trajectory:
     sens_q: Optional[np.ndarray] = None
     sens_dq: Optional[np.ndarray] = None
     sens_x: Optional[np.ndarray] = None
+    x_steps: Optional[np.ndarray] = None
 
     @property
     def steps(self) -> int:
@@ -237,7 +240,7 @@ class Rollout:
 
     # ------------------------------------------------------------------ simulation
     def simulate(self, q0, dq0, tau, horizon: float, semantics: Semantics = "admissible",
-                 sensitivities: bool = False) -> Trajectory:
+                 sensitivities: bool = False, positions: str = "all") -> Trajectory:
         """Roll out every torque profile of ``tau`` from (q0, dq0) over ``horizon``.
 
         Parameters
@@ -247,6 +250,9 @@ class Rollout:
         horizon : t_h (s), a whole number of steps ``dt``.
         semantics : ``"admissible"``, ``"clamp"`` or ``"any"`` (module docstring).
         sensitivities : also propagate d(q, dq, x)_k / d p (p = vec(tau), K n entries).
+        positions : ``"all"`` (x at every step) or ``"last"`` (only x_N is computed: ``x`` is
+            then (B, 1, 3) and ``x_steps`` is [N]; the forward kinematics of the other steps
+            is the largest cost of a plain batch). Ignored with sensitivities.
 
         Returns
         -------
@@ -284,10 +290,17 @@ class Rollout:
         else:
             sq = sv = sx = None
             self._run_plain(applied, seg, Q, V, diverged, sim)
-            X = self.positions(Q)
+            if positions == "last":
+                X = self.positions(Q[:, N:])
+            elif positions == "all":
+                X = self.positions(Q)
+            else:
+                raise SimulationError(f"positions must be 'all' or 'last', got {positions!r}")
+        x_steps = np.arange(N + 1) if X.shape[1] == N + 1 else np.array([N])
         return Trajectory(t=np.arange(N + 1) * self.dt, tau=profiles, q=Q, dq=V, x=X,
                           segment=seg, semantics=semantics, diverged=diverged,
-                          limits=self._limits, sens_q=sq, sens_dq=sv, sens_x=sx)
+                          limits=self._limits, sens_q=sq, sens_dq=sv, sens_x=sx,
+                          x_steps=x_steps)
 
     def positions(self, Q: np.ndarray) -> np.ndarray:
         """x = f_DK(q) of the frame for every row of Q (..., n) -> (..., 3)."""
