@@ -27,9 +27,16 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
               g_k + (d g_k / d tau) u <= 0   at every ``constraint_stride``-th step k
 
    with x_N, S^x_N, g_k and their Jacobians from one batched sensitivity rollout
-   (``Rollout.simulate(sensitivities=True)``, step ``linearisation_dt``); the step is accepted
-   when the simulated trajectory is admissible and improves d_j . x_N (the trust radius rho_j
-   grows), else rejected (rho_j halves). Rows that cannot bind in the trust box are dropped.
+   (``Rollout.simulate(sensitivities=True)``, step ``linearisation_dt``). The step u is tried
+   at lengths a in ``LINE_SEARCH`` (one batch); the longest whose simulated trajectory is
+   admissible and improves d_j . x_N is accepted (the trust radius rho_j grows after a full
+   step, shrinks when none is accepted). A full step that breaks a limit backs the linearised
+   limits of that direction off by ``MARGIN_GAIN`` times its violation (the curvature error),
+   which is shrunk with the trust region and dropped when the LP cannot meet it. Rows that
+   cannot bind in the trust box are dropped.
+2b. ``extra_directions`` more directions e, each one LP step (with the same line search) from
+   the converged torque best in e, on that torque's linearisation: more support points for
+   about a third of the cost of as many SQP directions.
 3. The best iterate of every direction is re-simulated at the reference step ``dt``; one that is
    not admissible there falls back to its last iterate that is (or to tau_0).
 4. The polytope is the hull of every ``hull_stride``-th position (and the last) of every
