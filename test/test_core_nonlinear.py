@@ -13,7 +13,7 @@ from reachable_space_ros.core.rollout import Rollout
 from reachable_space_ros.core.state_terms import StateEvaluator
 
 Q0 = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 3 * np.pi / 5, 0.0])
-FAST = NonlinearSettings(directions=10, iterations=3)
+FAST = NonlinearSettings(directions=10, iterations=3, extra_directions=10)
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +54,10 @@ def test_every_vertex_is_reached_by_its_admissible_torque(panda, dq):
 
 def test_refinement_grows_the_polytope_beyond_the_free_motion(panda):
     """More SQP steps reach farther (the start torque alone gives a curve, not a volume)."""
-    small = compute(panda, Q0, np.zeros(7), 0.2, NonlinearSettings(directions=10, iterations=1))
-    large = compute(panda, Q0, np.zeros(7), 0.2, NonlinearSettings(directions=10, iterations=4))
+    one, four = (NonlinearSettings(directions=10, iterations=k, extra_directions=0)
+                 for k in (1, 4))
+    small = compute(panda, Q0, np.zeros(7), 0.2, one)
+    large = compute(panda, Q0, np.zeros(7), 0.2, four)
     assert large.volume > small.volume > 0.0
 
 

@@ -102,10 +102,10 @@ class NonlinearSettings:
     """
 
     dt: float = DEFAULT_DT
-    linearisation_dt: Optional[float] = 0.01
+    linearisation_dt: Optional[float] = None
     directions: int = 26
-    iterations: int = 8
-    extra_directions: int = 0
+    iterations: int = 10
+    extra_directions: int = 60
     trust: float = 0.3
     constraint_stride: int = 2
     hull_stride: int = 1
