@@ -58,6 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="support directions of the truth (200)")
     truth.add_argument("--segments", type=int, default=4,
                        help="torque segments K of the 'any' semantics (4)")
+    truth.add_argument("--rounds", type=int, default=4,
+                       help="at most this many refinement rounds of the truth (4; they stop "
+                            "once a round adds < 0.1 mm)")
     truth.add_argument("--truth-cache", default=None,
                        help="directory keeping computed truths: a rerun (e.g. with other "
                             "--models) reuses the identical ones")
@@ -92,14 +95,15 @@ def _truth_settings(args: argparse.Namespace):
             semantics=args.semantics, models=models, configs=args.configs,
             horizons=horizons_from_text(args.horizons or _TRUTH_HORIZONS), seed=args.seed,
             velocity_scale=args.velocity_scale, tolerance=args.tolerance, workers=args.workers,
-            truth=TruthSettings(directions=args.directions, segments=args.segments, dt=args.dt),
+            truth=TruthSettings(directions=args.directions, segments=args.segments, dt=args.dt,
+                                rounds=args.rounds),
             truth_cache=args.truth_cache)
     except (EvaluationError, TruthError) as exc:
         raise CliError(str(exc)) from exc
 
 
 def _run_truth(args: argparse.Namespace, out: Path) -> int:
-    from reachable_space_ros.evaluation.progress import ProgressBar
+    from reachable_space_ros.app.progress import ProgressBar
     from reachable_space_ros.evaluation.truth_report import markdown_table, write_truth_outputs
     from reachable_space_ros.evaluation.truth_run import run_truth_evaluation
 

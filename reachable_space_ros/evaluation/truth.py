@@ -34,6 +34,7 @@ point, so every truth point is truly reachable (an inner estimate of the set's h
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -63,7 +64,8 @@ class TruthSettings:
     """How hard the ground truth is searched for.
 
     directions: support directions (Fibonacci sphere); segments: K torque segments of ``any``;
-    dt: simulation step (s); rounds: refinement rounds after the first pass; restart_every /
+    dt: simulation step (s); rounds: at most this many refinement rounds after the first pass
+    (they stop once a round adds less than 0.1 mm to every support value); restart_every /
     restarts: every restart_every-th direction is also solved from ``restarts`` random admissible
     starts (the spread statistic); interior: interior samples, the positions at t_h/4, t_h/2,
     3t_h/4 and t_h of interior/4 random admissible torques (profiles); maxiter: SLSQP iterations per solve; rows: limit rows per joint and bound
@@ -75,7 +77,7 @@ class TruthSettings:
     directions: int = 200
     segments: int = 4
     dt: float = DEFAULT_DT
-    rounds: int = 1
+    rounds: int = 4
     restart_every: int = 20
     restarts: int = 2
     interior: int = 200
@@ -127,7 +129,8 @@ class GroundTruth:
     restart_spread_max_mm: float = 0.0
     rollouts: int = 0                        # rollouts with sensitivities
     solves: int = 0                          # SLSQP runs
-    compute_s: float = 0.0
+    compute_s: float = 0.0                   # wall time
+    cpu_s: float = 0.0                       # CPU time of this process
 
     @property
     def ok(self) -> bool:
@@ -173,7 +176,8 @@ class GroundTruth:
                 "last_round_gain_median_mm": self.last_round_gain_median_mm,
                 "restart_spread_mm": self.restart_spread_mm,
                 "restart_spread_max_mm": self.restart_spread_max_mm,
-                "rollouts": self.rollouts, "solves": self.solves, "compute_s": self.compute_s}
+                "rollouts": self.rollouts, "solves": self.solves, "compute_s": self.compute_s,
+                "cpu_s": self.cpu_s}
 
 
 def single_threaded_blas() -> int:
@@ -407,6 +411,22 @@ class TruthSolver:
         traj = self.rollout.simulate(prob.q0, prob.dq0, profiles, prob.horizon, prob.semantics)
         return traj.admissible(self.settings.feasibility_tol), traj.x[:, -1]
 
+    def _corner_starts(self, prob: _Problem, tau_d: np.ndarray,
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The corners of the torque box (all 2^n, or 256 random ones for n > 8) as constant
+        profiles made admissible by scaling toward tau_d: u (C, P) and end points (C, 3)."""
+        n = self.n
+        if n <= 8:
+            signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
+        else:
+            signs = rng.choice((-1.0, 1.0), size=(256, n))
+        prof = np.repeat((prob.tau_c + prob.tau_h * signs)[:, None, :], prob.K, axis=1)
+        prof = self._scaled_admissible(prob, prof, tau_d)
+        if prof.shape[0] == 0:
+            return np.zeros((0, prob.P)), np.zeros((0, 3))
+        _, ends = self._trajectory_points(prob, prof)
+        return np.stack([prob.u_of(p) for p in prof]), ends
+
     def repair(self, prob: _Problem, u: np.ndarray) -> Optional[np.ndarray]:
         """The admissible profile nearest to u along the way back to the holding torque."""
         tau_d = self._holding_torque(prob.q0, prob.dq0)
@@ -446,7 +466,7 @@ class TruthSolver:
         random rotation of that seed (an independent set of directions). Raises TruthError on bad input;
         numeric trouble gives a GroundTruth with status EMPTY or FAILED, never NaN.
         """
-        t0 = time.perf_counter()
+        t0 = time.perf_counter(), time.process_time()
         if semantics not in SEMANTICS:
             raise TruthError(f"semantics must be one of {SEMANTICS}, got {semantics!r}")
         q = np.asarray(q, float).reshape(-1)
@@ -500,6 +520,10 @@ class TruthSolver:
                 for j in np.flatnonzero(good):
                     lp_u[inv == j] = prob.u_of(prof[j])
                     lp_end[inv == j] = rows[j]
+        # full-effort starts: every corner of the torque box (each joint at one of its limits:
+        # which way each joint goes is the combinatorial part a local optimiser cannot find),
+        # scaled like the LP ones
+        corner_u, corner_end = self._corner_starts(prob, tau_d, rng)
         rand = prob.tau_c + prob.tau_h * rng.uniform(
             -1, 1, size=(max(1, -(-s.interior // 4)), prob.K, self.n))
         interior = self._scaled_admissible(prob, rand, tau_d)
@@ -518,6 +542,9 @@ class TruthSolver:
             cands: list[tuple[float, np.ndarray]] = [(float(D[i] @ prob.x0), hold)]
             if np.isfinite(lp_u[i]).all():
                 cands.append((float(D[i] @ lp_end[i]), lp_u[i]))
+            if corner_end.shape[0]:
+                k = int((corner_end @ D[i]).argmax())
+                cands.append((float(D[i] @ corner_end[k]), corner_u[k]))
             if inner_ends.shape[0]:
                 k = int((inner_ends @ D[i]).argmax())
                 cands.append((float(D[i] @ inner_ends[k]), prob.u_of(interior[k])))
@@ -528,7 +555,9 @@ class TruthSolver:
                 val[i], U[i], ends[i] = v, u, e
         # refinement rounds: restart a direction from a neighbour whose end point beats its own
         gains = np.zeros(n_dir)
-        for _ in range(s.rounds):
+        for _ in range(s.rounds):   # until a round adds less than 0.1 mm anywhere
+            if _ and gains.max() < 1e-4:
+                break
             before = self._support(prob, D)
             for i in range(n_dir):
                 j = max((j for j in nbr[i] if math.isfinite(val[j])),
@@ -592,9 +621,10 @@ class TruthSolver:
         pool = np.vstack(prob.pool_points)
         return (pool @ D.T).max(axis=0)
 
-    def _finish(self, out: GroundTruth, prob: _Problem, t0: float) -> GroundTruth:
+    def _finish(self, out: GroundTruth, prob: _Problem, t0: tuple[float, float]) -> GroundTruth:
         out.rollouts, out.solves = prob.rollouts, prob.solves
-        out.compute_s = time.perf_counter() - t0
+        out.compute_s = time.perf_counter() - t0[0]
+        out.cpu_s = time.process_time() - t0[1]
         if out.status != "OK":
             out.points = np.zeros((0, 3))
             out.hull = None
