@@ -179,6 +179,27 @@ def bench_arm(robot, configs, tol, table, h=0.15):
         table.append((kind, h, 0, stats(ms), None, float(np.mean(lps))))
 
 
+ARM_PLANE_COUNTS = (1, 3, 7)
+
+
+def bench_arm_planes(robot, configs, tol, table, h=0.15):
+    """Whole-arm envelope with k planes at a random fraction U(0.3, 1) of the plane-free
+    envelope's extent along random normals (as random_planes, on the envelope)."""
+    comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(tolerance=tol, horizon=h))
+    comp.warmup()
+    rng = np.random.default_rng(11)
+    free = [comp.compute_arm(q, dq) for q, dq in configs]
+    for k in ARM_PLANE_COUNTS:
+        ms, lps = [], []
+        for (q, dq), p0 in zip(configs, free):
+            opts = comp.options.replace(planes=random_planes(p0, k, rng))
+            t0 = time.perf_counter()
+            p = comp.compute_arm(q, dq, options=opts)
+            ms.append((time.perf_counter() - t0) * 1e3)
+            lps.append(p.lp_count)
+        table.append(("arm-planes", h, k, stats(ms), None, float(np.mean(lps))))
+
+
 def report(table, args) -> str:
     out = [f"Command: `PYTHONPATH=. python benchmarks/bench_reachable_space.py "
            f"{' '.join(sys.argv[1:])}`".replace(" `", "`"),
@@ -200,7 +221,8 @@ def report(table, args) -> str:
         label = {"horizon": "end effector", "planes": "end effector + planes",
                  "cold": "100 Hz trajectory, cold", "warm": "100 Hz trajectory, warm start",
                  "arm": "whole-arm envelope (16 boxes, 128 points), random states",
-                 "arm-traj": "whole-arm envelope, 100 Hz trajectory"}[kind]
+                 "arm-traj": "whole-arm envelope, 100 Hz trajectory",
+                 "arm-planes": "whole-arm envelope + planes, random states"}[kind]
         extra = f" ({row[6]:.2f} rounds)" if len(row) > 6 else ""
         out.append(f"| {label} | {h:g} | {k} | {m} | {t} | {ratio} | {lps:.0f}{extra} |")
     return "\n".join(out)
@@ -261,6 +283,7 @@ def main(argv=None) -> int:
     bench_planes(robot, configs, args.tolerance, rsa, table)
     bench_warm(robot, args.tolerance, table)
     bench_arm(robot, configs[: max(10, args.configs // 4)], args.tolerance, table)
+    bench_arm_planes(robot, configs[: max(10, args.configs // 4)], args.tolerance, table)
     if args.json:
         print(json.dumps(table))
     else:

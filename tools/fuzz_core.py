@@ -38,7 +38,7 @@ def main(argv=None) -> int:
 
     t0 = time.monotonic()
     tally = fuzz(args.seed, cases=args.cases, seconds=args.minutes * 60.0, probes=args.probes,
-                 progress=progress)
+                 progress=progress, echo=True)
     minutes = (time.monotonic() - t0) / 60.0
     print(f"[fuzz] done: {minutes:.1f} min, {tally.cases / max(minutes, 1e-9):.0f} cases/min")
     print(tally.summary())

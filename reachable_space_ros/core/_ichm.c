@@ -666,8 +666,11 @@ static inline double face_slack(const Hull *H, const Face *f, int v)
 }
 
 /* The vertex-cone bound of every vertex of the live hull into rho[v] (0 for dead vertices) and
- * its worst direction into dir[3 v]; returns the max.  first: scratch of H->nv ints. */
-static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first)
+ * its worst direction into dir[3 v]; returns the max.  first: scratch of H->nv ints.  A cone
+ * whose cheap upper bound (below) is <= tol keeps that bound (still an upper bound: the
+ * certificate stays rigorous, a hair looser); the exact cone maximum is computed only for the
+ * cones that may exceed tol, which then get refined. */
+static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first, double tol)
 {
     for (int v = 0; v < H->nv; ++v) { first[v] = -1; rho[v] = 0.0; }
     for (int i = 0; i < H->nf; ++i) {
@@ -697,11 +700,18 @@ static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first)
                 double m3[3];
                 for (int j = 0; j < 3; ++j) m3[j] = R->n[j] + f->n[j] + G->n[j];
                 double lm = sqrt(dot3(m3, m3));
+                double r0 = INFINITY;
                 if (lm > 0.0) {
                     double m = fmin(dot3(m3, R->n), fmin(dot3(m3, f->n), dot3(m3, G->n))) / lm;
-                    if (m > 0.0 && smax / m <= rho[v]) continue;
+                    if (m > 0.0) r0 = smax / m;
                 }
-                double r0 = cone_bound(R->n, sr, f->n, sf, G->n, sg, u);
+                if (r0 <= rho[v]) continue;
+                if (r0 <= tol) { /* certified by the screen (its direction: the unit mean) */
+                    rho[v] = r0;
+                    for (int j = 0; j < 3; ++j) dir[3 * (size_t)v + j] = m3[j] / lm;
+                    continue;
+                }
+                r0 = fmin(r0, cone_bound(R->n, sr, f->n, sf, G->n, sg, u));
                 if (r0 > rho[v]) {
                     rho[v] = r0;
                     memcpy(dir + 3 * (size_t)v, u, sizeof(u));
@@ -732,7 +742,8 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     int *ord = NULL;
     double *vals0 = NULL, *Dn = NULL;
     double *vrho = NULL, *vdir = NULL; /* vertex-cone bounds (the Hausdorff certificate) */
-    int *vfirst = NULL, cap_vr = 0, cap_vd = 0, cap_vf = 0;
+    int *vfirst = NULL, cap_vr = 0, cap_vd = 0, cap_vf = 0, vb_valid = 0;
+    double vb_max = INFINITY;
     int status = ICHM_CONVERGED;
     if (!X || !Wt || K < 6) { status = K < 6 ? ICHM_DEGENERATE : ICHM_NO_MEMORY; goto done; }
     /* unit directions; zero or non-finite rows are dropped (warm starts pass raw normals) */
@@ -804,7 +815,8 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
             if (grow((void **)&vrho, &cap_vr, H.nv, sizeof(double)) ||
                 grow((void **)&vdir, &cap_vd, H.nv, 3 * sizeof(double)) ||
                 grow((void **)&vfirst, &cap_vf, H.nv, sizeof(int))) { status = ICHM_NO_MEMORY; goto done; }
-            if (vertex_bounds(&H, vrho, vdir, vfirst) <= tol) break;
+            vb_max = vertex_bounds(&H, vrho, vdir, vfirst, tol);
+            if (vb_max <= tol) { vb_valid = 1; break; }
             int nfail = 0;
             for (int v = 0; v < H.nv; ++v) nfail += vrho[v] > tol;
             if (out->rounds + 1 > prm->max_rounds) { status = ICHM_ROUND_CAP; break; }
@@ -907,7 +919,7 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     if (grow((void **)&vrho, &cap_vr, H.nv, sizeof(double)) ||
         grow((void **)&vdir, &cap_vd, H.nv, 3 * sizeof(double)) ||
         grow((void **)&vfirst, &cap_vf, H.nv, sizeof(int))) { status = ICHM_NO_MEMORY; goto done; }
-    double hausdorff = vertex_bounds(&H, vrho, vdir, vfirst);
+    double hausdorff = vb_valid ? vb_max : vertex_bounds(&H, vrho, vdir, vfirst, tol);
     if (export_hull(&H, out, prm->merge_tolerance)) { status = ICHM_NO_MEMORY; goto done; }
     if (hausdorff > out->max_gap) out->max_gap = hausdorff; /* bounds d_H(H, P) */
     if (prm->check_mesh && !mesh_bounds_convex_body(out, H.eps_add + 1e-6 * tol)) {

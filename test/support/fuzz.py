@@ -71,12 +71,17 @@ class Tally:
     empty_errors: int = 0
     exceptions: int = 0
     worst_ratio: float = 0.0        # max over probes of (h_P - h_H) / max_gap
+    slowest_ms: float = 0.0         # slowest compute_ms of a result
     problems: list = field(default_factory=list)
+    echo: bool = False              # print each problem when found (long runs)
 
     def add_problem(self, kind: str, case: Case, detail: str) -> None:
         setattr(self, kind, getattr(self, kind) + 1)
+        text = f"{kind}: {detail}\n    {case.describe()}"
+        if self.echo:
+            print(text, flush=True)
         if len(self.problems) < 50:
-            self.problems.append(f"{kind}: {detail}\n    {case.describe()}")
+            self.problems.append(text)
 
     @property
     def bad(self) -> int:
@@ -91,7 +96,7 @@ class Tally:
                 f"mesh defects {self.mesh_defects}, volume errors {self.volume_errors}, "
                 f"limit violations {self.limit_violations}, inner violations "
                 f"{self.inner_violations}, EMPTY errors {self.empty_errors}, exceptions "
-                f"{self.exceptions}")
+                f"{self.exceptions}; slowest result {self.slowest_ms:.1f} ms")
 
 
 class Truth:
@@ -220,6 +225,7 @@ def probe_directions(p, rng, count: int) -> np.ndarray:
 def check_result(p, truth: Truth, robot: RobotModel, case: Case, tally: Tally, rng,
                  probes: int) -> None:
     tally.results += 1
+    tally.slowest_ms = max(tally.slowest_ms, float(p.compute_ms))
     tally.statuses[p.status.name] = tally.statuses.get(p.status.name, 0) + 1
     if p.status == Status.FAILED:
         tally.add_problem("failed", case, p.status_message)
@@ -376,12 +382,12 @@ def run_case(case: Case, tally: Tally, rng, probes: int = 24) -> None:
 
 
 def fuzz(seed: int, cases: int | None = None, seconds: float | None = None,
-         probes: int = 24, progress=None) -> Tally:
+         probes: int = 24, progress=None, echo: bool = False) -> Tally:
     """Run `cases` random cases (or until `seconds` elapsed) from `seed`."""
     import time
     rng = np.random.default_rng(seed)
     robot = panda()
-    tally = Tally()
+    tally = Tally(echo=echo)
     t0 = time.monotonic()
     i = 0
     while (cases is None or i < cases) and (seconds is None or time.monotonic() - t0 < seconds):
