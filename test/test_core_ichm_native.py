@@ -374,3 +374,14 @@ def test_warm_start_stress_single_cover(monkeypatch, mass):
         assert status == NativeStatus.CONVERGED
         ratio, winding = _area_and_winding(res.hull)
         assert abs(ratio - 1.0) <= 1e-9 and abs(winding - 1.0) <= 1e-9
+
+
+def test_native_status_codes_are_the_c_ones() -> None:
+    """NativeStatus and the C outcome codes (_ichm.h, exported as _simplex.ICHM_*) are one list."""
+    from reachable_space_ros.core import _simplex
+    from reachable_space_ros.core.ichm import NativeStatus
+
+    c_codes = {name[len("ICHM_"):]: getattr(_simplex, name) for name in dir(_simplex)
+               if name.startswith("ICHM_")}
+    assert c_codes == {s.name: int(s) for s in NativeStatus}
+    assert _simplex.IchmResult.__match_args__[:4] == ("status", "rounds", "lp_count", "max_gap")

@@ -6,7 +6,8 @@
 #ifndef RSR_ICHM_H
 #define RSR_ICHM_H
 
-/* Outcome codes: keep equal to reachable_space_ros.core.ichm.NativeStatus. */
+/* Outcome codes, exported as _simplex.ICHM_*: core/ichm.py NativeStatus is checked equal to
+ * them by test/test_core_ichm_native.py. */
 enum {
     ICHM_CONVERGED = 0, ICHM_ROUND_CAP = 1, ICHM_LP_CAP = 2, ICHM_TIME_CAP = 3,
     ICHM_DEGENERATE = 4, /* fewer than 4 affinely independent support points, or a hull no

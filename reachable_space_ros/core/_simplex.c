@@ -1295,18 +1295,102 @@ static PyObject *bytes_of(const void *p, size_t size)
     return PyByteArray_FromStringAndSize(p ? (const char *)p : "", p ? (Py_ssize_t)size : 0);
 }
 
+/* The result of ichm(): a named tuple type (_simplex.IchmResult), read by field name in
+ * core/ichm.py; arrays as bytearrays. */
+static PyStructSequence_Field ichm_result_fields[] = {
+    {"status", "outcome: one of the ICHM_* constants"},
+    {"rounds", "ICHM rounds run"},
+    {"lp_count", "support queries (LPs) answered"},
+    {"max_gap", "largest h(n) - d over the facets, the certified accuracy [m]"},
+    {"nv", "vertices"}, {"nf", "triangles"}, {"nq", "directions queried"},
+    {"nk", "merged facets"},
+    {"volume", "volume of the hull [m^3]"},
+    {"V", "(nv, 3) float64 vertices"},
+    {"W", "(nv, n + 1) float64 witness of each vertex: [y, source]"},
+    {"T", "(nf, 3) int32 outward triangles"},
+    {"N", "(nf, 3) int32 triangle opposite each vertex"},
+    {"E", "(nf, 4) float64 [normal, offset] of each triangle"},
+    {"gap", "(nf,) float64 gap of each triangle"},
+    {"Q", "(nq, 3) float64 directions queried"},
+    {"Qv", "(nq,) float64 their support values"},
+    {"Fn", "(nk, 3) float64 merged facet normals"},
+    {"Fo", "(nk,) float64 merged facet offsets"},
+    {"TF", "(nf,) int32 merged facet of each triangle"},
+    {NULL, NULL},
+};
+#define ICHM_RESULT_FIELDS 20
+
+static PyStructSequence_Desc ichm_result_desc = {
+    "_simplex.IchmResult", "The result of _simplex.ichm (fields by name).", ichm_result_fields,
+    ICHM_RESULT_FIELDS,
+};
+
+static PyTypeObject *IchmResultType = NULL;
+
+/* res as an IchmResult (n: the dimension of y, for the witnesses). */
+static PyObject *ichm_result(const IchmOutput *res, int n)
+{
+    const size_t wd = (size_t)n + 1;
+    PyObject *items[ICHM_RESULT_FIELDS] = {
+        PyLong_FromLong(res->status), PyLong_FromLong(res->rounds), PyLong_FromLong(res->lp_count),
+        PyFloat_FromDouble(res->max_gap), PyLong_FromLong(res->nv), PyLong_FromLong(res->nf),
+        PyLong_FromLong(res->nq), PyLong_FromLong(res->nk), PyFloat_FromDouble(res->volume),
+        bytes_of(res->V, sizeof(double) * 3 * res->nv), bytes_of(res->W, sizeof(double) * wd * res->nv),
+        bytes_of(res->T, sizeof(int) * 3 * res->nf), bytes_of(res->N, sizeof(int) * 3 * res->nf),
+        bytes_of(res->E, sizeof(double) * 4 * res->nf), bytes_of(res->gap, sizeof(double) * res->nf),
+        bytes_of(res->Q, sizeof(double) * 3 * res->nq), bytes_of(res->Qv, sizeof(double) * res->nq),
+        bytes_of(res->Fn, sizeof(double) * 3 * res->nk), bytes_of(res->Fo, sizeof(double) * res->nk),
+        bytes_of(res->TF, sizeof(int) * res->nf),
+    };
+    PyObject *r = PyStructSequence_New(IchmResultType);
+    int ok = r != NULL;
+    for (int k = 0; k < ICHM_RESULT_FIELDS; ++k) ok = ok && items[k] != NULL;
+    if (!ok) {
+        for (int k = 0; k < ICHM_RESULT_FIELDS; ++k) Py_XDECREF(items[k]);
+        Py_XDECREF(r);
+        return NULL;
+    }
+    for (int k = 0; k < ICHM_RESULT_FIELDS; ++k) PyStructSequence_SetItem(r, k, items[k]);
+    return r;
+}
+
 PyDoc_STRVAR(ichm_doc,
 "ichm(solvers, P, o, D0, tolerance, flat_tolerance, merge_tolerance, max_rounds, max_lps,\n"
-"     time_limit, bound=None, check_mesh=True) -> tuple\n\n"
+"     time_limit, bound=None, check_mesh=True) -> IchmResult\n\n"
 "ICHM (Skuric et al. 2022) on the support of CH(∪_i {P[i] y + o[i] | y in solvers[i]'s set}):\n"
 "P (S, 3, n), o (S, 3) float64, D0 (K, 3) unit initial directions (the first 6: +x +y +z -x\n"
 "-y -z), time_limit <= 0: none, bound: None or (mid, rad, zc, zg) with max c.y <=\n"
 "min(c.mid + |c|.rad, c.zc + |c zg|_1) over every source's set, check_mesh: a final mesh that\n"
-"does not bound a convex body once is status 6 (HULL_FAILURE).  Returns (status, rounds,\n"
-"lp_count, max_gap, nv, nf, nq, nk, volume, V, W, T, N, E, gap, Q, Qv, Fn, Fo, TF), arrays\n"
-"as bytearrays: V (nv,3), W (nv, n+1) = [y, source], T (nf,3) int32 outward, N (nf,3) int32\n"
-"(triangle opposite each vertex), E (nf,4) [normal, offset], gap (nf,), Q (nq,3), Qv (nq,),\n"
-"Fn (nk,3) / Fo (nk,) merged facets, TF (nf,) int32 facet of each triangle.  Releases the GIL.");
+"does not bound a convex body once is status ICHM_HULL_FAILURE.  Returns an IchmResult (status,\n"
+"rounds, lp_count, max_gap, nv, nf, nq, nk, volume and the arrays V, W, T, N, E, gap, Q, Qv, Fn,\n"
+"Fo, TF as bytearrays: see IchmResult's fields).  Releases the GIL.");
+
+/* ichm()'s bound = (mid, rad, zc, zg) into bb[0..3] ((n,), (n,), (n,), (n, n) float64); *nbuf
+ * counts the buffers taken (the caller releases them). 0, or -1 with an exception set. */
+static int parse_bound(PyObject *obound, int n, Py_buffer bb[4], int *nbuf)
+{
+    PyObject *bs = PySequence_Fast(obound, "bound must be (mid, rad, zc, zg)");
+    if (!bs) return -1;
+    int rc = 0;
+    if (PySequence_Fast_GET_SIZE(bs) != 4) {
+        PyErr_SetString(PyExc_ValueError, "bound must be (mid, rad, zc, zg)");
+        rc = -1;
+    }
+    static const char *names[4] = {"mid", "rad", "zc", "zg"};
+    for (int k = 0; k < 4 && rc == 0; ++k) {
+        if (get_buffer(PySequence_Fast_GET_ITEM(bs, k), &bb[k], k == 3 ? 2 : 1, 0, 0, names[k])) {
+            rc = -1;
+            break;
+        }
+        ++*nbuf;
+        if (bb[k].shape[0] != n || (k == 3 && bb[k].shape[1] != n)) {
+            PyErr_SetString(PyExc_ValueError, "bound arrays must be (n,), (n,), (n,), (n, n)");
+            rc = -1;
+        }
+    }
+    Py_DECREF(bs);
+    return rc;
+}
 
 static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
 {
@@ -1366,27 +1450,7 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
         goto out;
     }
     if (obound != Py_None) {
-        PyObject *bs = PySequence_Fast(obound, "bound must be (mid, rad, zc, zg)");
-        if (!bs) goto out;
-        if (PySequence_Fast_GET_SIZE(bs) != 4) {
-            Py_DECREF(bs);
-            PyErr_SetString(PyExc_ValueError, "bound must be (mid, rad, zc, zg)");
-            goto out;
-        }
-        static const char *names[4] = {"mid", "rad", "zc", "zg"};
-        for (int k = 0; k < 4; ++k) {
-            if (get_buffer(PySequence_Fast_GET_ITEM(bs, k), &bb[k], k == 3 ? 2 : 1, 0, 0, names[k])) {
-                Py_DECREF(bs);
-                goto out;
-            }
-            ++nbuf;
-            if (bb[k].shape[0] != n || (k == 3 && bb[k].shape[1] != n)) {
-                Py_DECREF(bs);
-                PyErr_SetString(PyExc_ValueError, "bound arrays must be (n,), (n,), (n,), (n, n)");
-                goto out;
-            }
-        }
-        Py_DECREF(bs);
+        if (parse_bound(obound, n, bb, &nbuf)) goto out;
         U.has_bound = 1;
         U.mid = bb[0].buf; U.rad = bb[1].buf; U.zc = bb[2].buf; U.zg = bb[3].buf;
     }
@@ -1436,15 +1500,7 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
         PyErr_NoMemory();
         goto out;
     }
-    const size_t wd = (size_t)n + 1;
-    result = Py_BuildValue(
-        "iildiiiidNNNNNNNNNNN", res.status, res.rounds, res.lp_count, res.max_gap, res.nv, res.nf,
-        res.nq, res.nk, res.volume, bytes_of(res.V, sizeof(double) * 3 * res.nv),
-        bytes_of(res.W, sizeof(double) * wd * res.nv), bytes_of(res.T, sizeof(int) * 3 * res.nf),
-        bytes_of(res.N, sizeof(int) * 3 * res.nf), bytes_of(res.E, sizeof(double) * 4 * res.nf),
-        bytes_of(res.gap, sizeof(double) * res.nf), bytes_of(res.Q, sizeof(double) * 3 * res.nq),
-        bytes_of(res.Qv, sizeof(double) * res.nq), bytes_of(res.Fn, sizeof(double) * 3 * res.nk),
-        bytes_of(res.Fo, sizeof(double) * res.nk), bytes_of(res.TF, sizeof(int) * res.nf));
+    result = ichm_result(&res, n);
     ichm_output_free(&res);
 out:
     if (busy_set)
@@ -1532,7 +1588,23 @@ PyMODINIT_FUNC PyInit__simplex(void)
     PyModule_AddIntConstant(m, "ITERATION_LIMIT", ST_ITERLIMIT);
     PyModule_AddIntConstant(m, "NUMERICAL", ST_NUMERICAL);
     PyModule_AddIntConstant(m, "ERROR", ST_ERROR);
+    /* the ICHM outcome codes (core/ichm.py NativeStatus is checked equal by a test) */
     PyModule_AddIntConstant(m, "ICHM_CONVERGED", ICHM_CONVERGED);
+    PyModule_AddIntConstant(m, "ICHM_ROUND_CAP", ICHM_ROUND_CAP);
+    PyModule_AddIntConstant(m, "ICHM_LP_CAP", ICHM_LP_CAP);
+    PyModule_AddIntConstant(m, "ICHM_TIME_CAP", ICHM_TIME_CAP);
+    PyModule_AddIntConstant(m, "ICHM_DEGENERATE", ICHM_DEGENERATE);
+    PyModule_AddIntConstant(m, "ICHM_LP_FAILURE", ICHM_LP_FAILURE);
+    PyModule_AddIntConstant(m, "ICHM_HULL_FAILURE", ICHM_HULL_FAILURE);
+    PyModule_AddIntConstant(m, "ICHM_NO_MEMORY", ICHM_NO_MEMORY);
+    PyModule_AddIntConstant(m, "ICHM_UNCERTIFIED", ICHM_UNCERTIFIED);
+    IchmResultType = PyStructSequence_NewType(&ichm_result_desc);
+    if (!IchmResultType || PyModule_AddObject(m, "IchmResult", (PyObject *)IchmResultType) < 0) {
+        Py_XDECREF(IchmResultType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    Py_INCREF(IchmResultType); /* the module's reference was stolen: keep ours for ichm_result */
     PyModule_AddObject(m, "FEASIBILITY_TOLERANCE", PyFloat_FromDouble(FEAS_REL));
     return m;
 }

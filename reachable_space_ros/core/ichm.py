@@ -108,7 +108,9 @@ def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False
     """Drop repeated directions and (unless keep_axes) the ± axes (always queried first)."""
     if not keep_axes:
         D = D[np.abs(D).max(axis=1) < 1.0 - tol]
-    # one scalar key per rounded row (random weights: collisions have probability ~0;
+    # one scalar key per rounded row (fixed weights 1/rho, 1/rho^2, 1 - 1/rho^2, rho the plastic
+    # number as in the R2 sequence: no small integer relation between them, so distinct rounded
+    # unit rows do not share a key in practice;
     # np.unique on rows costs ~100 us here, on scalars a few)
     keys = np.round(D * (1.0 / tol)) @ _KEY_WEIGHTS
     _, idx = np.unique(keys, return_index=True)
@@ -184,55 +186,98 @@ def iterative_convex_hull(
     pts, vals, wit = support(D)
     if not (np.isfinite(pts).all() and np.isfinite(vals).all()):
         raise FloatingPointError("the support oracle returned NaN or inf")
-    # D starts with the ± axes, so their support values give P's exact bounding box: the
-    # smallest ball around it certifies nearly-repeated directions (see _certify_known)
-    hi, lo = vals[:3], -vals[3:6]
-    ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
-    if bounding_ball is not None and bounding_ball[1] < ball[1]:
-        ball = bounding_ball
-    cloud, cloud_w = pts, wit
-    dirs, dvals = D, vals
-    lp_count = int(D.shape[0])
-    rounds = 0
-    stop = "converged"
+    ball = _bounding_ball(vals, bounding_ball)
+    state = _LoopState(cloud=pts, cloud_w=wit, dirs=D, dvals=vals, lp_count=int(D.shape[0]))
+    stop: str | None = None
     hausdorff = float("nan")
     rehull = True
     while True:
         if rehull:
-            hull = hull_facets(cloud, flat_tolerance=flat_tol, joggle=True)
-            normals, offsets = hull.normals, hull.offsets
-        gaps = _certify_known(normals, offsets, dirs, dvals, ball)
-        todo = gaps > tolerance
-        Q, O = normals[todo], offsets[todo]
+            hull = hull_facets(state.cloud, flat_tolerance=flat_tol, joggle=True)
+        Q, O, gaps, bound = _open_queries(hull, state, ball, tolerance)
+        if bound is not None:
+            hausdorff = bound
         if Q.shape[0] == 0:
-            if hull.dimension != 3:
-                break
-            Q, O, hausdorff = _outer_queries(hull, dirs, dvals, tolerance)
-            if Q.shape[0] == 0:
-                break
-        rounds += 1
-        if rounds > max_iterations:
-            stop = "iteration limit"
             break
-        if lp_count + Q.shape[0] > max_lps:
-            stop = "LP limit"
+        state.rounds += 1
+        stop = _budget_stop(state, Q.shape[0], max_iterations, max_lps, time_limit, start)
+        if stop is not None:
             break
-        if time_limit is not None and time.perf_counter() - start > time_limit:
-            stop = "time limit"
-            break
-        pts, vals, wit = support(Q)
-        lp_count += int(Q.shape[0])
-        dirs = np.vstack([dirs, Q])
-        dvals = np.concatenate([dvals, vals])
+        rehull = state.add(Q, O, *support(Q), tolerance)
+    return _loop_result(hull, gaps, hausdorff, stop or "converged", state, tolerance, flat_tol)
+
+
+@dataclass
+class _LoopState:
+    """What the reference loop has learnt so far."""
+
+    cloud: np.ndarray     # support points found (the hull's input)
+    cloud_w: np.ndarray   # their witnesses
+    dirs: np.ndarray      # every direction queried
+    dvals: np.ndarray     # its support value h_P(d)
+    lp_count: int
+    rounds: int = 0
+
+    def add(self, Q: np.ndarray, O: np.ndarray, pts: np.ndarray, vals: np.ndarray,
+            wit: np.ndarray, tolerance: float) -> bool:
+        """Record the answers to the queries Q (facet offsets O); True when a point lies more
+        than `tolerance` beyond its facet (the hull grows)."""
+        self.lp_count += int(Q.shape[0])
+        self.dirs = np.vstack([self.dirs, Q])
+        self.dvals = np.concatenate([self.dvals, vals])
         grow = vals - O > tolerance
-        rehull = bool(grow.any())
-        if rehull:
-            cloud = np.vstack([cloud, pts[grow]])
-            cloud_w = np.vstack([cloud_w, wit[grow]])
+        if not grow.any():
+            return False
+        self.cloud = np.vstack([self.cloud, pts[grow]])
+        self.cloud_w = np.vstack([self.cloud_w, wit[grow]])
+        return True
+
+
+def _bounding_ball(vals: np.ndarray, bounding_ball: tuple[np.ndarray, float] | None
+                   ) -> tuple[np.ndarray, float]:
+    """A ball ⊇ P: around P's exact bounding box (the first queries are the ± axes, whose
+    support values bound it), or `bounding_ball` when smaller (see _certify_known)."""
+    hi, lo = vals[:3], -vals[3:6]
+    ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
+    if bounding_ball is not None and bounding_ball[1] < ball[1]:
+        ball = bounding_ball
+    return ball
+
+
+def _open_queries(hull, state: _LoopState, ball: tuple[np.ndarray, float], tolerance: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None]:
+    """The next queries (directions Q, the hull's offsets O along them), the facet gaps, and the
+    Hausdorff bound once every facet is certified (3-D hulls: the outer polytope's vertices
+    farther than `tolerance` are queried next; None otherwise)."""
+    normals, offsets = hull.normals, hull.offsets
+    gaps = _certify_known(normals, offsets, state.dirs, state.dvals, ball)
+    todo = gaps > tolerance
+    Q, O = normals[todo], offsets[todo]
+    if Q.shape[0] or hull.dimension != 3:
+        return Q, O, gaps, None
+    Q, O, hausdorff = _outer_queries(hull, state.dirs, state.dvals, tolerance)
+    return Q, O, gaps, hausdorff
+
+
+def _budget_stop(state: _LoopState, queries: int, max_iterations: int, max_lps: int,
+                 time_limit: float | None, start: float) -> str | None:
+    """Why the loop stops before the round it is about to run (None: it runs)."""
+    if state.rounds > max_iterations:
+        return "iteration limit"
+    if state.lp_count + queries > max_lps:
+        return "LP limit"
+    if time_limit is not None and time.perf_counter() - start > time_limit:
+        return "time limit"
+    return None
+
+
+def _loop_result(hull, gaps: np.ndarray, hausdorff: float, stop: str, state: _LoopState,
+                 tolerance: float, flat_tol: float) -> IchmResult:
+    """The final mesh (hull.clean_mesh) and its certified accuracy max_gap."""
     geometry = clean_mesh(hull.geometry(), flat_tolerance=flat_tol)
     if hull.dimension == 3:
         if not np.isfinite(hausdorff) or stop != "converged":  # a budget ran out first
-            hausdorff = _outer_queries(hull, dirs, dvals, tolerance)[2]
+            hausdorff = _outer_queries(hull, state.dirs, state.dvals, tolerance)[2]
         max_gap = float(hausdorff)
     else:
         max_gap = _low_dimensional_bound(geometry, gaps)
@@ -240,9 +285,9 @@ def iterative_convex_hull(
         max_gap = float("inf")
     converged = stop == "converged" and max_gap <= tolerance
     return IchmResult(
-        hull=geometry, witnesses=cloud_w[geometry.source_indices], lp_count=lp_count,
-        iterations=rounds, max_gap=max_gap, converged=converged, stop_reason=stop,
-        directions=dirs, values=dvals, hausdorff_bound=max_gap)
+        hull=geometry, witnesses=state.cloud_w[geometry.source_indices],
+        lp_count=state.lp_count, iterations=state.rounds, max_gap=max_gap, converged=converged,
+        stop_reason=stop, directions=state.dirs, values=state.dvals, hausdorff_bound=max_gap)
 
 
 def _low_dimensional_bound(g: HullGeometry, gaps: np.ndarray) -> float:
@@ -333,16 +378,17 @@ def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
 
 
 def native_available() -> bool:
-    """Whether the C extension is built with the C ICHM (an older build has only the simplex)."""
+    """Whether the C extension (the simplex and the C ICHM, core/_simplex.c) is built."""
     try:
-        from . import _simplex
+        from . import _simplex  # noqa: F401
     except ImportError:
         return False
-    return hasattr(_simplex, "ichm")
+    return True
 
 
 class NativeStatus(IntEnum):
-    """Outcome codes of the C ICHM (core/_ichm.h)."""
+    """Outcome codes of the C ICHM (core/_ichm.h; the module's ICHM_* constants, checked equal by
+    test/test_core_ichm_native.py)."""
 
     CONVERGED = 0
     ROUND_CAP = 1
@@ -396,24 +442,24 @@ def native_iterative_convex_hull(
         [_AXES, np.asarray(initial_directions, dtype=float).reshape(-1, 3)])
     P = np.ascontiguousarray(P, dtype=float)
     n = P.shape[2]
-    (status, rounds, lp_count, max_gap, nv, nf, nq, nk, volume, V, W, T, _N, _E, _gap, Q, Qv,
-     Fn, Fo, TF) = _simplex.ichm(
+    out = _simplex.ichm(
         list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
         float(flat_tol), float(merge_tolerance), int(max_iterations), int(max_lps),
         0.0 if time_limit is None else float(time_limit), bound, bool(check_mesh))
-    status = NativeStatus(status)
+    status = NativeStatus(out.status)
     if status not in _STOP_REASONS:
         return status, None
-    W = np.frombuffer(W).reshape(nv, n + 1)
+    nv = out.nv
     geometry = HullGeometry(
-        vertices=np.frombuffer(V).reshape(nv, 3),
-        triangles=np.frombuffer(T, dtype=np.int32).reshape(nf, 3).astype(np.intp),
-        normals=np.frombuffer(Fn).reshape(nk, 3), offsets=np.frombuffer(Fo), volume=volume,
-        dimension=3, source_indices=np.arange(nv),
-        triangle_facets=np.frombuffer(TF, dtype=np.int32).astype(np.intp))
-    converged = status == NativeStatus.CONVERGED and max_gap <= tolerance
+        vertices=np.frombuffer(out.V).reshape(nv, 3),
+        triangles=np.frombuffer(out.T, dtype=np.int32).reshape(out.nf, 3).astype(np.intp),
+        normals=np.frombuffer(out.Fn).reshape(out.nk, 3), offsets=np.frombuffer(out.Fo),
+        volume=out.volume, dimension=3, source_indices=np.arange(nv),
+        triangle_facets=np.frombuffer(out.TF, dtype=np.int32).astype(np.intp))
+    converged = status == NativeStatus.CONVERGED and out.max_gap <= tolerance
     return status, IchmResult(
-        hull=geometry, witnesses=W, lp_count=int(lp_count), iterations=int(rounds),
-        max_gap=float(max_gap), converged=converged, stop_reason=_STOP_REASONS[status],
-        directions=np.frombuffer(Q).reshape(nq, 3), values=np.frombuffer(Qv),
-        hausdorff_bound=float(max_gap))
+        hull=geometry, witnesses=np.frombuffer(out.W).reshape(nv, n + 1),
+        lp_count=int(out.lp_count), iterations=int(out.rounds), max_gap=float(out.max_gap),
+        converged=converged, stop_reason=_STOP_REASONS[status],
+        directions=np.frombuffer(out.Q).reshape(out.nq, 3), values=np.frombuffer(out.Qv),
+        hausdorff_bound=float(out.max_gap))
