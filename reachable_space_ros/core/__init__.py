@@ -4,34 +4,44 @@ Pure numpy/scipy/pinocchio (never rclpy). Typical use::
 
     from reachable_space_ros.core import RobotModel, ReachableSpaceComputer
     poly = ReachableSpaceComputer(RobotModel.panda()).compute(q, dq)
-"""
-from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
-from .errors import ReachableSpaceError
-from .hull import HullError, HullGeometry, convex_hull
-from .ichm import IchmResult, iterative_convex_hull
-from .link_envelope import LinkSpec, Segment, arm_links
-from .planes import PlaneError, Planes
-from .polytope import Polytope, Status
-from .reachable_space import (
-    EMPTY_LIMITS,
-    EMPTY_PLANES,
-    OptionsError,
-    ReachableSpaceComputer,
-    ReachableSpaceOptions,
-)
-from .robot_model import JointLimits, LinkBox, ModelError, Payload, RobotModel
-from .state_terms import DynamicsTerms, PointTerms, StateError, StateEvaluator, x_star
 
-__all__ = [
-    "CartesianLimits", "FRANKA_PANDA_CARTESIAN", "cube_polytope",
-    "ReachableSpaceError",
-    "HullError", "HullGeometry", "convex_hull",
-    "IchmResult", "iterative_convex_hull",
-    "LinkSpec", "Segment", "arm_links",
-    "PlaneError", "Planes",
-    "Polytope", "Status",
-    "EMPTY_LIMITS", "EMPTY_PLANES", "OptionsError", "ReachableSpaceComputer",
-    "ReachableSpaceOptions",
-    "JointLimits", "LinkBox", "ModelError", "Payload", "RobotModel",
-    "DynamicsTerms", "PointTerms", "StateError", "StateEvaluator", "x_star",
-]
+The names below are imported on first use (PEP 562), so importing a light module of the core
+(e.g. ``core.errors``, the error base every layer derives from) does not load Pinocchio, SciPy
+and the C extension: a bag tool or the CLI starts in a fraction of a second.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# public name -> the module of the core that defines it
+_EXPORTS: dict[str, str] = {
+    **dict.fromkeys(("CartesianLimits", "FRANKA_PANDA_CARTESIAN", "cube_polytope"), "cube"),
+    "ReachableSpaceError": "errors",
+    **dict.fromkeys(("HullError", "HullGeometry", "convex_hull"), "hull"),
+    **dict.fromkeys(("IchmResult", "iterative_convex_hull"), "ichm"),
+    **dict.fromkeys(("LinkSpec", "Segment", "arm_links"), "link_envelope"),
+    **dict.fromkeys(("PlaneError", "Planes"), "planes"),
+    **dict.fromkeys(("Polytope", "Status"), "polytope"),
+    **dict.fromkeys(("EMPTY_LIMITS", "EMPTY_PLANES", "OptionsError", "ReachableSpaceComputer",
+                     "ReachableSpaceOptions"), "reachable_space"),
+    **dict.fromkeys(("JointLimits", "LinkBox", "ModelError", "Payload", "RobotModel"),
+                    "robot_model"),
+    **dict.fromkeys(("DynamicsTerms", "PointTerms", "StateError", "StateEvaluator", "x_star"),
+                    "state_terms"),
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
