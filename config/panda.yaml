@@ -7,9 +7,11 @@
     robot:
       urdf_path: ""                  # empty: robot_description (if enabled) or the built-in Panda
       use_robot_description: false   # true: build the model from the robot_description topic
-      locked_joints: []              # empty: the Panda's finger joints (not on the arm chain)
+      locked_joints: []              # 'joint' or 'joint:value'; the fingers are off the chain
+      effort_limits: []              # 'joint:value' overrides of the URDF [N m or N]
+      velocity_limits: []            # 'joint:value' overrides of the URDF [rad/s or m/s]
     base_frame: ""                   # empty: URDF root link (panda_link0)
-    end_effector_frame: panda_hand_tcp
+    end_effector_frame: panda_hand_tcp   # empty: the URDF chain's tip (the Panda: the same)
     envelope_links: []               # e.g. [panda_link3, panda_link5, panda_link7] for envelopes
     arm_envelope: false              # whole-arm envelope (kind ARM)
     arm_geometry: boxes              # its links when envelope_links is empty: boxes | segments

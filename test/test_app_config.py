@@ -23,7 +23,8 @@ def test_panda_yaml_matches_the_declared_parameters(repo_root) -> None:
                 flat[f"{prefix}{k}"] = v
     walk(doc["/**"]["ros__parameters"])
     assert set(flat) == {s.name for s in PARAMETERS}
-    assert config == NodeConfig()
+    # the defaults, but for the Panda's end effector named (the default finds the same tip)
+    assert config == NodeConfig().with_params({"end_effector_frame": "panda_hand_tcp"})
 
 
 def test_yaml_node_section_overrides_wildcard(tmp_path) -> None:
@@ -55,7 +56,10 @@ def test_yaml_node_section_overrides_wildcard(tmp_path) -> None:
     ({"backend": "cplex"}, "backend"),
     ({"model": "quadratic"}, "model: unknown model 'quadratic'; valid models: "),
     ({"model": 3}, "string"),
-    ({"end_effector_frame": ""}, "empty"),
+    ({"robot.effort_limits": ["j1"]}, "joint:value"),
+    ({"robot.velocity_limits": ["j1:-2.0"]}, "> 0"),
+    ({"robot.effort_limits": ["j1:2.0", "j1:3.0"]}, "twice"),
+    ({"robot.locked_joints": ["j1:x"]}, "joint:number"),
     ({"robot.urdf_path": "/x.urdf", "robot.use_robot_description": True}, "exclusive"),
     ({"envelope_links": ["a", "a"]}, "duplicate"),
     ({"publish.markers": 1}, "bool"),

@@ -72,13 +72,23 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "Build the model from the robot_description topic (std_msgs/String, transient local, "
               "as robot_state_publisher publishes it); no output until it arrives."),
     ParamSpec("robot.locked_joints", [], STRING_ARRAY,
-              "Joints of the URDF held fixed (e.g. gripper fingers). Empty: the model's default "
-              "(the Panda's two finger joints)."),
+              "Joints of the URDF held fixed, as 'name' (at its neutral value, or at its value in "
+              "joint_states when present) or 'name:value'. Gripper and mimic joints are locked "
+              "anyway when end_effector_frame is empty."),
+    ParamSpec("robot.effort_limits", [], STRING_ARRAY,
+              "Effort (torque/force) limits by joint name, 'name:value' [N m or N], overriding "
+              "the URDF; required for controlled joints whose URDF gives none."),
+    ParamSpec("robot.velocity_limits", [], STRING_ARRAY,
+              "Velocity limits by joint name, 'name:value' [rad/s or m/s], overriding the URDF; "
+              "required for controlled joints whose URDF gives none."),
     ParamSpec("base_frame", "", STRING,
               "Frame the polytopes and planes are expressed in (before frame_prefix). Empty: the "
               "URDF root link. Must be the root link or a frame rigidly fixed to it."),
-    ParamSpec("end_effector_frame", "panda_hand_tcp", STRING,
-              "Frame whose origin's reachable space is published on reachable_space/polytope."),
+    ParamSpec("end_effector_frame", "", STRING,
+              "Frame whose origin's reachable space is published on reachable_space/polytope; the "
+              "controlled joints are those between the root and it. Empty: the tip of the URDF's "
+              "serial chain (a TCP/tool frame when it has one: panda_hand_tcp, UR's tool0); a "
+              "branching URDF (two arms, arm + head, humanoid) must name it."),
     ParamSpec("envelope_links", [], STRING_ARRAY,
               "Links whose reachable-space envelope (their bounding box, eq. 13) is computed too "
               "and published on reachable_space/polytopes. Empty: none."),
@@ -324,6 +334,44 @@ class _NodeConfigMethods:
         return Payload(mass=self.payload_mass, com=np.array(self.payload_com),
                        inertia=inertia_matrix(self.payload_inertia))
 
+    def _joint_values(self, name: str) -> dict[str, float | None]:
+        """A 'joint' / 'joint:value' list parameter as joint -> value (None: no value)."""
+        spec = SPECS[name]
+        out: dict[str, float | None] = {}
+        for item in getattr(self, spec.field_name):
+            joint, sep, text = item.rpartition(":") if ":" in item else (item, "", "")
+            joint = joint.strip()
+            value: float | None = None
+            if sep:
+                try:
+                    value = float(text)
+                except ValueError:
+                    raise ConfigError(f"{name}: {item!r} is not 'joint:number'") from None
+                if not math.isfinite(value):
+                    raise ConfigError(f"{name}: {item!r} has a non-finite value")
+            if not joint:
+                raise ConfigError(f"{name}: {item!r} has no joint name")
+            if joint in out:
+                raise ConfigError(f"{name}: joint {joint!r} given twice")
+            if name != "robot.locked_joints" and (value is None or value <= 0.0):
+                raise ConfigError(f"{name}: {item!r} must be 'joint:value' with a value > 0")
+            out[joint] = value
+        return out
+
+    def locked_joints(self) -> dict[str, float | None]:
+        """``robot.locked_joints`` as joint -> value (None: neutral / from joint_states)."""
+        return self._joint_values("robot.locked_joints")
+
+    def effort_limits(self) -> dict[str, float]:
+        """``robot.effort_limits`` as joint -> limit."""
+        return {k: float(v) for k, v in self._joint_values("robot.effort_limits").items()
+                if v is not None}
+
+    def velocity_limits(self) -> dict[str, float]:
+        """``robot.velocity_limits`` as joint -> limit."""
+        return {k: float(v) for k, v in self._joint_values("robot.velocity_limits").items()
+                if v is not None}
+
     def static_planes(self) -> Planes | None:
         """The ``planes`` parameter as unit-normal ``A_e x <= b_e`` (eq. 8); None when empty."""
         return planes_from_flat(self.planes, "planes")
@@ -351,8 +399,8 @@ class _NodeConfigMethods:
         planes_from_flat(self.planes, "planes")
         if self.robot_urdf_path and self.robot_use_robot_description:
             raise ConfigError("robot.urdf_path and robot.use_robot_description are exclusive")
-        if not self.end_effector_frame:
-            raise ConfigError("end_effector_frame: must not be empty")
+        for name in ("robot.locked_joints", "robot.effort_limits", "robot.velocity_limits"):
+            self._joint_values(name)
         if self.backend not in KNOWN_BACKENDS:
             raise ConfigError(f"backend: {self.backend!r} is not one of "
                               f"{', '.join(KNOWN_BACKENDS)}")

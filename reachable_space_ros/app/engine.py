@@ -34,6 +34,7 @@ moved to the root frame before the computation.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -48,10 +49,13 @@ from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import (OptionsError, ReachableSpaceComputer,
                                                       ReachableSpaceOptions)
-from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.robot_model import ModelError, RobotModel
 
 from .config import RUNTIME_PARAMETERS, ConfigError, NodeConfig
 from .joint_input import STAMP_BACKWARDS, JointReading, StampMonitor, read_joint_state
+
+
+LOCKED_JOINT_TOLERANCE = 1e-3  # [rad or m] a locked joint moving less keeps the model
 
 
 class EngineError(ReachableSpaceError, ValueError):
@@ -67,14 +71,18 @@ class EngineCounters:
     rejected: Counter[str] = field(default_factory=Counter)   # app.joint_input problem -> count
     corrected: Counter[str] = field(default_factory=Counter)  # app.joint_input note -> count
     statuses: Counter[str] = field(default_factory=Counter)   # end-effector Status name -> count
+    relocked: int = 0   # model rebuilt: a locked joint (torso) moved in the joint states
+    relock_failed: int = 0  # ... and its value could not be used (the model kept)
 
     def copy(self) -> "EngineCounters":
         return EngineCounters(self.read, self.computed, Counter(self.rejected),
-                              Counter(self.corrected), Counter(self.statuses))
+                              Counter(self.corrected), Counter(self.statuses), self.relocked,
+                              self.relock_failed)
 
     def totals(self) -> dict[str, int]:
         """The counters counted at least once, by their /diagnostics name (``total <name>``)."""
-        out = {"read": self.read, "computed": self.computed}
+        out = {"read": self.read, "computed": self.computed, "relocked": self.relocked,
+               "relock failed": self.relock_failed}
         out.update({f"rejected {k}": v for k, v in self.rejected.items()})
         out.update({f"corrected {k}": v for k, v in self.corrected.items()})
         out.update({f"status {k}": v for k, v in self.statuses.items()})
@@ -131,8 +139,10 @@ class _RigidTransform:
 
 def build_robot(config: NodeConfig, urdf_xml: str | None = None) -> RobotModel:
     """The robot model the configuration asks for (ModelError when unusable)."""
-    kw = dict(tip_frame=config.end_effector_frame,
-              locked_joints=list(config.robot_locked_joints) or None,
+    kw = dict(tip_frame=config.end_effector_frame or None,
+              locked_joints=config.locked_joints() or None,
+              effort_limits=config.effort_limits() or None,
+              velocity_limits=config.velocity_limits() or None,
               payload=config.payload())
     if urdf_xml is not None:
         return RobotModel.from_urdf(urdf_xml=urdf_xml, **kw)
@@ -156,6 +166,7 @@ class ReachableSpaceEngine:
         self.stamps = StampMonitor()
         self.counters = EngineCounters()
         self._apply(config)
+        self._locked = self.robot.locked_values()  # followed from joint_states (read)
         if warm_up:  # the first computation pays one-off costs (imports, allocations)
             q0 = self.robot.neutral()
             self.compute(q0, np.zeros(self.robot.n), 0)
@@ -167,13 +178,14 @@ class ReachableSpaceEngine:
         if not name or name == root:
             return root, None
         model = self.robot.model
-        if not model.existFrame(name):
-            raise EngineError(f"base_frame {name!r} is not a frame of the robot model")
-        frame = model.frames[model.getFrameId(name)]
+        try:
+            frame = model.frames[self.robot.frame_id(name)]
+        except ModelError as exc:
+            raise EngineError(f"base_frame: {exc}") from None
         if frame.parentJoint != 0:
             raise EngineError(f"base_frame {name!r} moves with joint "
                               f"{model.names[frame.parentJoint]!r}: it must be fixed to {root!r}")
-        root_pose = model.frames[model.getFrameId(root)].placement
+        root_pose = model.frames[self.robot.frame_id(root)].placement
         pose = root_pose.inverse() * frame.placement
         return name, _RigidTransform(np.array(pose.rotation), np.array(pose.translation))
 
@@ -286,6 +298,8 @@ class ReachableSpaceEngine:
             why = self.stamps.check(stamp_ns)
             if why is not None:
                 reading = JointReading(problem=STAMP_BACKWARDS, reason=why)
+        if reading.ok and self._locked:
+            self._follow_locked_joints(names, position)
         counters = self.counters
         counters.read += 1
         if reading.problem is not None:
@@ -293,6 +307,27 @@ class ReachableSpaceEngine:
         for note in reading.notes:
             counters.corrected[note] += 1
         return reading
+
+    def _follow_locked_joints(self, names: Sequence[str], position: Sequence[float]) -> None:
+        """Locked joints between the root and the chain (a torso, a lift) take their value from
+        the joint state when it names them: the model is rebuilt when one moved by more than
+        LOCKED_JOINT_TOLERANCE since the model was built."""
+        index = {n: i for i, n in enumerate(names)}
+        moved = {}
+        for name, value in self._locked.items():
+            i = index.get(name)
+            if i is None:
+                continue
+            new = float(position[i])
+            if math.isfinite(new) and abs(new - value) > LOCKED_JOINT_TOLERANCE:
+                moved[name] = new
+        if not moved:
+            return
+        robot = self.robot.with_locked_values(moved)
+        self._locked.update(moved)
+        self.robot = robot
+        self._computer = ReachableSpaceComputer(robot, self._options)
+        self.counters.relocked += 1
 
     def compute(self, q: np.ndarray, dq: np.ndarray, stamp_ns: int, notes: str = "",
                 on_end_effector: Callable[[Polytope], None] | None = None) -> TickResult:

@@ -23,7 +23,8 @@ HELP = "compute the reachable-space polytope of a robot state and print it"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--q", help="joint positions, comma separated (default: mid-range)")
+    parser.add_argument("--q", help="joint positions, comma separated (default: mid-range, "
+                                    "moved off a singular pose if need be)")
     parser.add_argument("--dq", help="joint velocities, comma separated (default: zeros)")
     parser.add_argument("--horizon", type=float, default=0.15, help="horizon t_h in s (0.15)")
     parser.add_argument("--model", default="linear",
@@ -33,8 +34,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ICHM tolerance delta in m (0.001)")
     parser.add_argument("--frame", help="frame whose reachable space is computed (default: tip)")
     parser.add_argument("--urdf", help="URDF file (default: the example-robot-data Panda)")
-    parser.add_argument("--tip-frame", default="panda_hand_tcp",
-                        help="tip of the controlled chain (panda_hand_tcp)")
+    parser.add_argument("--tip-frame",
+                        help="end of the controlled chain (default: the URDF chain's tip, e.g. "
+                             "panda_hand_tcp, tool0; a branching URDF must name it)")
+    parser.add_argument("--lock", action="append", default=[], metavar="JOINT[=VALUE]",
+                        help="hold a joint fixed, at VALUE or its neutral value (repeatable)")
+    parser.add_argument("--effort-limit", action="append", default=[], metavar="JOINT=VALUE",
+                        help="effort limit of a joint, overriding the URDF (repeatable)")
+    parser.add_argument("--velocity-limit", action="append", default=[], metavar="JOINT=VALUE",
+                        help="velocity limit of a joint, overriding the URDF (repeatable)")
     parser.add_argument("--payload-mass", type=float, default=0.0, help="payload mass in kg")
     parser.add_argument("--payload-com", help="payload centre of mass x,y,z in the tip frame (m)")
     parser.add_argument("--plane", action="append", default=[], metavar="A,B,C,D",
@@ -55,6 +63,16 @@ def _floats(text: str, what: str, size: int | None = None) -> np.ndarray:
     if not np.isfinite(values).all():
         raise CliError(f"{what} must be finite, got {text!r}")
     return values
+
+
+def _joint_values(items: list[str], what: str, need_value: bool) -> dict[str, float | None]:
+    out: dict[str, float | None] = {}
+    for item in items:
+        joint, sep, text = item.partition("=")
+        if not joint or (need_value and not sep):
+            raise CliError(f"{what} needs JOINT=VALUE, got {item!r}")
+        out[joint] = float(_floats(text, what, 1)[0]) if sep else None
+    return out
 
 
 def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -91,15 +109,21 @@ def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.nd
 def _build(args):
     from reachable_space_ros.core import (Payload, Planes, ReachableSpaceComputer,
                                           ReachableSpaceError, ReachableSpaceOptions, RobotModel)
+    from reachable_space_ros.core.frames import find_frame
     try:
         payload = None
         if args.payload_mass or args.payload_com:
             com = _floats(args.payload_com, "--payload-com", 3) if args.payload_com else (0, 0, 0)
             payload = Payload(mass=args.payload_mass, com=com)
+        kw = dict(tip_frame=args.tip_frame, payload=payload,
+                  locked_joints=_joint_values(args.lock, "--lock", False) or None,
+                  effort_limits=_joint_values(args.effort_limit, "--effort-limit", True) or None,
+                  velocity_limits=_joint_values(args.velocity_limit, "--velocity-limit",
+                                                True) or None)
         if args.urdf:
-            robot = RobotModel.from_urdf(args.urdf, tip_frame=args.tip_frame, payload=payload)
+            robot = RobotModel.from_urdf(args.urdf, **kw)
         else:
-            robot = RobotModel.panda(tip_frame=args.tip_frame, payload=payload)
+            robot = RobotModel.panda(**kw)
         planes = None
         if args.plane:
             planes = Planes.from_rows([_floats(p, "--plane", 4) for p in args.plane])
@@ -109,8 +133,12 @@ def _build(args):
     except ReachableSpaceError as exc:
         raise CliError(str(exc)) from None
     frame = args.frame or robot.tip_frame
-    if frame not in robot.frame_names():
-        raise CliError(f"frame {frame!r} not in the model")
+    try:
+        note = find_frame(robot.model, frame, "--frame").note
+    except ReachableSpaceError as exc:
+        raise CliError(str(exc)) from None
+    for line in robot.notes + ((note,) if note and frame != robot.tip_frame else ()):
+        print(f"note: {line}", file=sys.stderr)
     return robot, ReachableSpaceComputer(robot, options), frame
 
 
@@ -153,8 +181,10 @@ def run(args) -> int:
         if not (math.isfinite(value) and value > 0):
             raise CliError(f"--{name} must be a finite number > 0, got {value}")
     robot, computer, frame = _build(args)
-    states = _states(args, robot.n, robot.neutral())
-    computer.warmup()  # compute_ms then measures the computation, not lazy start-up work
+    states = _states(args, robot.n, robot.working_configuration())
+    # one discarded computation: compute_ms then measures the computation, not lazy start-up
+    # work (not computer.warmup(): it also loads every collision mesh for the arm envelope)
+    computer.compute(*states[0], frame=frame)
     results = [computer.compute(q, dq, frame=frame) for q, dq in states]
     if args.json:
         payload = [_json_ready(p) for p in results]

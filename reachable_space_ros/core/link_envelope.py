@@ -24,8 +24,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .frames import frame_by_name
 from .robot_model import LinkBox, ModelError, RobotModel
-from .state_terms import frame_by_name
 
 __all__ = ["Segment", "LinkSpec", "PointSpec", "envelope_points", "UnionSupport", "arm_links"]
 

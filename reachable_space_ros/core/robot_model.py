@@ -8,8 +8,9 @@ frame, so it changes M, C and g consistently (eq. 1).
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 import os
-import site
+import re
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
 
@@ -17,6 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ReachableSpaceError
+from .frames import close_names, find_frame, frame_index
+from .robot_catalog import EXAMPLE_ROBOT_DATA, resolve_urdf_path, share_directories
+from .urdf_source import UrdfSource, read_urdf
 
 __all__ = [
     "ModelError",
@@ -29,7 +33,7 @@ __all__ = [
 ]
 
 PANDA_TIP_FRAME = "panda_hand_tcp"
-_PANDA_RELATIVE = "example-robot-data/robots/panda_description/urdf/panda.urdf"
+_PANDA_RELATIVE = "panda_description/urdf/panda.urdf"
 
 
 class ModelError(ReachableSpaceError, ValueError):
@@ -154,15 +158,10 @@ class LinkBox:
 def panda_urdf_path() -> str:
     """The Panda URDF shipped by example-robot-data (found in the Python environment)."""
     try:
-        import example_robot_data  # noqa: F401  (its presence locates the data)
-    except ImportError:
-        pass
-    roots = list(site.getsitepackages()) + [site.getusersitepackages()]
-    for root in roots:
-        path = os.path.join(root, "cmeel.prefix", "share", _PANDA_RELATIVE)
-        if os.path.isfile(path):
-            return path
-    raise ModelError("example-robot-data Panda URDF not found; pass urdf_path explicitly")
+        return resolve_urdf_path(f"{EXAMPLE_ROBOT_DATA}/{_PANDA_RELATIVE}")
+    except ModelError:
+        raise ModelError("example-robot-data Panda URDF not found; pass urdf_path explicitly"
+                         ) from None
 
 
 def _package_dirs(urdf_path: str | None) -> list[str]:
@@ -174,7 +173,7 @@ def _package_dirs(urdf_path: str | None) -> list[str]:
         for _ in range(5):
             dirs.append(d)
             d = os.path.dirname(d)
-    dirs += [os.path.join(r, "cmeel.prefix", "share") for r in site.getsitepackages()]
+    dirs += share_directories()
     return [d for d in dirs if os.path.isdir(d)]
 
 
@@ -196,6 +195,291 @@ def _chain_joints(model: pin.Model, frame_id: int) -> list[int]:
     return chain[::-1]
 
 
+# Joint-name words of a gripper or a hand (locked by default when their whole subtree is one).
+_GRIPPER_WORDS = frozenset((
+    "gripper", "finger", "fingertip", "jaw", "knuckle", "thumb", "hand", "claw", "pinky",
+    "index", "middle", "ring", "little", "mrl", "palm"))
+
+
+def _words(name: str) -> set[str]:
+    """Lower-case words of a name: split at non-letters and camelCase humps."""
+    return {w.lower() for w in re.findall(r"[A-Z]?[a-z]+|[A-Z]+(?![a-z])", name)}
+
+
+# Tip-frame preference on the chain's last body: the first class with a match wins.
+_TIP_CLASSES = (re.compile(r"tcp", re.I), re.compile(r"(^|_)tool0$", re.I),
+                re.compile(r"tool", re.I),
+                re.compile(r"end_?effector|(^|_)eef?(_|$)|ee_link|grasp", re.I),
+                re.compile(r"flange", re.I), re.compile(r"gripper|hand", re.I))
+_LINK_FRAMES = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+
+
+@dataclass(frozen=True)
+class _Chain:
+    """The controlled chain chosen from a URDF: its tip frame and joint indices (full model)."""
+
+    tip_frame: str
+    joints: tuple[int, ...]
+    notes: tuple[str, ...] = ()
+
+
+def _is_one_dof(model: pin.Model, jid: int) -> bool:
+    return model.joints[jid].nq == 1 and model.joints[jid].nv == 1
+
+
+def _children(model: pin.Model) -> dict[int, list[int]]:
+    kids: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
+    for j in range(1, model.njoints):
+        kids[model.parents[j]].append(j)
+    return kids
+
+
+def _gripper_joints(model: pin.Model, mimic: Iterable[str]) -> set[int]:
+    """Mimic joints, and the joints of a gripper hanging off the arm: named like a
+    finger/jaw/gripper/hand, with a subtree of such joints only and a movable arm joint above."""
+    kids = _children(model)
+    named = {j for j in range(1, model.njoints) if _words(model.names[j]) & _GRIPPER_WORDS}
+
+    def closed(j: int) -> bool:
+        return j in named and all(closed(k) for k in kids[j])
+
+    def on_arm(j: int) -> bool:
+        a = model.parents[j]
+        while a > 0:
+            if a not in named and model.joints[a].nv > 0:
+                return True
+            a = model.parents[a]
+        return False
+    out = {model.getJointId(n) for n in mimic if model.existJointName(n)}
+    out |= {j for j in named if closed(j) and on_arm(j)}
+    return out
+
+
+def _frame_depth(model: pin.Model, fid: int) -> int:
+    depth = 0
+    while fid > 0 and depth < len(model.frames):
+        fid, depth = model.frames[fid].parentFrame, depth + 1
+    return depth
+
+
+def _tip_of(model: pin.Model, jid: int) -> str:
+    """The preferred tip frame on joint `jid`'s body: a TCP/tool frame, else the deepest link."""
+    frames = [i for i, f in enumerate(model.frames)
+              if f.parentJoint == jid and f.type in _LINK_FRAMES]
+    if not frames:
+        return model.names[jid]
+    for pattern in _TIP_CLASSES:
+        hits = [i for i in frames if pattern.search(model.frames[i].name)]
+        if hits:
+            frames = hits
+            break
+    best = max(frames, key=lambda i: (_frame_depth(model, i), -i))
+    return model.frames[best].name
+
+
+def _default_chain(model: pin.Model, excluded: set[int], grippers: set[int]) -> _Chain:
+    """The URDF's one serial chain of free 1-dof joints, tipped by its preferred tip frame.
+
+    ModelError listing one candidate tip per branch when the free joints form a tree."""
+    free = [j for j in range(1, model.njoints)
+            if _is_one_dof(model, j) and j not in excluded and j not in grippers]
+    if not free:
+        raise ModelError("the URDF has no movable 1-dof joint to control")
+    has_free_below: set[int] = set()
+    for j in free:
+        a = model.parents[j]
+        while a > 0:
+            has_free_below.add(a)
+            a = model.parents[a]
+    leaves = [j for j in free if j not in has_free_below]
+
+    def length(j: int) -> int:
+        return sum(1 for k in _chain_joints(model, _joint_frame(model, j)) if k in free)
+    if len(leaves) > 1:
+        leaves.sort(key=lambda j: (-length(j), j))
+        tips = [f"{_tip_of(model, j)} ({length(j)} joints)" for j in leaves]
+        shown = ", ".join(tips[:8]) + (f", ... ({len(tips) - 8} more)" if len(tips) > 8 else "")
+        raise ModelError(f"the URDF branches into {len(leaves)} chains: name the end-effector "
+                         f"frame (tip_frame / end_effector_frame / --tip-frame), e.g. {shown}")
+    leaf = leaves[0]
+    joints = tuple(j for j in _chain_joints(model, _joint_frame(model, leaf)) if j in free)
+    tip = _tip_of(model, leaf)
+    notes = [f"end effector: {tip!r} (the tip of the URDF's chain)"]
+    if grippers:
+        notes.append("locked gripper joints: " + ", ".join(model.names[j] for j in sorted(grippers)))
+    return _Chain(tip, joints, tuple(notes))
+
+
+def _joint_frame(model: pin.Model, jid: int) -> int:
+    for i, f in enumerate(model.frames):
+        if f.parentJoint == jid and f.type == pin.FrameType.JOINT:
+            return i
+    return next(i for i, f in enumerate(model.frames) if f.parentJoint == jid)
+
+
+def _named_chain(model: pin.Model, tip_frame: str, excluded: set[int]) -> _Chain:
+    """The free 1-dof joints between the root and `tip_frame` (ModelError if unknown/fixed)."""
+    match = find_frame(model, tip_frame, "end-effector frame", "the URDF")
+    joints = tuple(j for j in _chain_joints(model, match.index)
+                   if _is_one_dof(model, j) and j not in excluded)
+    if not joints:
+        raise ModelError(f"no movable joint between the base and {tip_frame!r}")
+    return _Chain(tip_frame, joints, (match.note,) if match.note else ())
+
+
+def _listed_chain(model: pin.Model, tip_frame: str, joint_names: Sequence[str],
+                  locked: Mapping[str, object]) -> _Chain:
+    """The joints the caller named (movable, not locked), in the given order."""
+    note = find_frame(model, tip_frame, "end-effector frame", "the URDF").note
+    joints = []
+    for name in joint_names:
+        if not model.existJointName(name):
+            if any(f.name == name for f in model.frames):  # fixed joints survive as frames
+                raise ModelError(f"joint {name!r} is fixed, not movable")
+            close = close_names(name, model.names[1:])
+            raise ModelError(f"joint {name!r} not in the URDF"
+                             + (f"; close matches: {', '.join(close)}" if close else ""))
+        jid = model.getJointId(name)
+        if model.joints[jid].nv == 0:
+            raise ModelError(f"joint {name!r} is not movable")
+        if name in locked:
+            raise ModelError(f"joint {name!r} is both controlled and locked")
+        if not _is_one_dof(model, jid):
+            raise ModelError(f"joint {name!r} has {model.joints[jid].nv} degrees of freedom; "
+                             "only 1-dof revolute, continuous or prismatic joints can be "
+                             "controlled (it is locked otherwise)")
+        joints.append(jid)
+    if not joints:
+        raise ModelError("joint_names is empty")
+    return _Chain(tip_frame, tuple(joints), (note,) if note else ())
+
+
+def _select_chain(source: UrdfSource, tip_frame: str | None,
+                  joint_names: Sequence[str] | None, locked: Mapping[str, object]) -> _Chain:
+    """Step 2 of `from_urdf`: which joints are controlled and which frame is the tip.
+
+    Locked joints, mimic joints and joints of more than one dof (floating, planar, spherical
+    roots) are never chosen; with no tip frame, gripper joints are locked too and the URDF
+    must hold one serial chain."""
+    model = source.model
+    excluded = {model.getJointId(n) for n in locked}
+    excluded |= {model.getJointId(n) for n in source.mimic if model.existJointName(n)}
+    if joint_names is not None:
+        if tip_frame is None:
+            tip_frame = _tip_of(model, model.getJointId(joint_names[-1])) if joint_names and \
+                model.existJointName(joint_names[-1]) else model.frames[-1].name
+        return _listed_chain(model, tip_frame, joint_names, locked)
+    if tip_frame is not None:
+        return _named_chain(model, tip_frame, excluded)
+    return _default_chain(model, excluded, _gripper_joints(model, source.mimic))
+
+
+def _locked_values(model: pin.Model, locked_joints) -> dict[str, object]:
+    """Step 1: the caller's locked joints as name -> value (None: neutral), names checked."""
+    values = dict(locked_joints) if isinstance(locked_joints, Mapping) else {
+        name: None for name in (locked_joints or ())}
+    for name in values:
+        if not model.existJointName(name):
+            close = close_names(name, model.names[1:])
+            raise ModelError(f"locked joint {name!r} not in the URDF"
+                             + (f"; close matches: {', '.join(close)}" if close else ""))
+    return values
+
+
+def _reference_configuration(model: pin.Model, locked: Mapping[str, object]) -> np.ndarray:
+    """Step 3: the configuration locked joints are frozen at (neutral unless a value is given;
+    a floating/planar root takes its nq numbers, e.g. x y z qx qy qz qw)."""
+    q_ref = pin.neutral(model)
+    for name, value in locked.items():
+        if value is None:
+            continue
+        jm = model.joints[model.getJointId(name)]
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+        if arr.size != jm.nq or not np.isfinite(arr).all():
+            raise ModelError(f"locked joint {name!r} needs {jm.nq} finite value(s), got {value!r}")
+        q_ref[jm.idx_q:jm.idx_q + jm.nq] = arr
+    return q_ref
+
+
+def _reduce(model: pin.Model, joints: Sequence[int], q_ref: np.ndarray) -> pin.Model:
+    """Step 4: freeze every joint but `joints` at `q_ref` (pin.buildReducedModel).
+
+    Pinocchio looks frames up by name there and fails when two share one (SO-100's ``gripper``
+    link and joint, Z1's ``gripperStator``): all but the joint frame of such a name are renamed for
+    the call and given their name back afterwards."""
+    to_lock = [j for j in range(1, model.njoints) if j not in joints]
+    if not to_lock:
+        return pin.Model(model)
+    model = pin.Model(model)
+    counts = Counter(f.name for f in model.frames)
+    renamed = {}
+    for i, frame in enumerate(model.frames):
+        if counts[frame.name] > 1 and frame.type != pin.FrameType.JOINT:
+            renamed[f"{frame.name}\x00frame{i}"] = frame.name
+            model.frames[i].name = f"{frame.name}\x00frame{i}"
+    reduced = pin.buildReducedModel(model, to_lock, q_ref)
+    for i, frame in enumerate(reduced.frames):
+        if frame.name in renamed:
+            reduced.frames[i].name = renamed[frame.name]
+    if reduced.nq != reduced.nv or reduced.nv != len(joints):
+        raise ModelError("reduced model is not a chain of 1-dof joints")
+    return reduced
+
+
+def _named_values(values: Mapping[str, float] | None, names: Sequence[str],
+                  what: str) -> dict[int, float]:
+    out: dict[int, float] = {}
+    for name, value in dict(values or {}).items():
+        if name not in names:
+            raise ModelError(f"{what}: {name!r} is not a controlled joint "
+                             f"(controlled: {', '.join(names)})")
+        v = float(value)
+        if not (np.isfinite(v) and v > 0.0):
+            raise ModelError(f"{what}: {name!r} must be a finite number > 0, got {value!r}")
+        out[names.index(name)] = v
+    return out
+
+
+def _joint_limits(reduced: pin.Model, names: Sequence[str], limits, effort_limits,
+                  velocity_limits) -> JointLimits:
+    """Step 5: the URDF's limits (continuous joints unbounded), with per-joint effort/velocity
+    overrides; ModelError naming the controlled joints that still have none."""
+    effort = np.array(reduced.effortLimit, dtype=float)
+    velocity = np.array(reduced.velocityLimit, dtype=float)
+    for k, v in _named_values(effort_limits, names, "effort_limits").items():
+        effort[k] = v
+    for k, v in _named_values(velocity_limits, names, "velocity_limits").items():
+        velocity[k] = v
+    for arr, label, key in ((effort, "effort", "effort_limits"),
+                            (velocity, "velocity", "velocity_limits")):
+        missing = [names[k] for k in np.flatnonzero(~(arr > 0.0))]
+        if missing and not isinstance(limits, JointLimits):
+            raise ModelError(
+                f"no {label} limit in the URDF for joint(s) {', '.join(missing)}: give them in "
+                f"{key} (node: robot.{key} ['joint:value', ...]; CLI: "
+                f"--{label}-limit joint=value)")
+    urdf_limits = JointLimits(
+        q_min=reduced.lowerPositionLimit, q_max=reduced.upperPositionLimit,
+        dq_min=-velocity, dq_max=velocity, tau_min=-effort, tau_max=effort)
+    if isinstance(limits, JointLimits):
+        if limits.n != len(names):
+            raise ModelError(f"limits are for {limits.n} joints, the model has {len(names)}")
+        return limits
+    return urdf_limits.replace(**dict(limits or {}))
+
+
+@dataclass(frozen=True)
+class _Build:
+    """Everything `from_urdf` was given, to rebuild the chain with other locked values."""
+
+    source: UrdfSource
+    chain: _Chain
+    locked: Mapping[str, object]
+    limits: JointLimits | Mapping[str, object] | None
+    effort_limits: Mapping[str, float] | None
+    velocity_limits: Mapping[str, float] | None
+
+
 class RobotModel:
     """A URDF robot reduced to its n controlled joints (see `from_urdf`)."""
 
@@ -211,6 +495,8 @@ class RobotModel:
         bare_model: pin.Model,
         geometry_source: tuple[str | None, str | None, pin.Model] | None = None,
         name: str = "robot",
+        build: "_Build | None" = None,
+        notes: tuple[str, ...] = (),
     ) -> None:
         self.model = model
         self.data = model.createData()
@@ -220,8 +506,10 @@ class RobotModel:
         self.limits = limits
         self.payload = payload
         self.name = name
+        self.notes = notes  # what the defaults chose (tip, locked grippers, ambiguous names)
         self._bare_model = bare_model  # without payload: `with_payload` replaces, never stacks
         self._geometry_source = geometry_source
+        self._build = build
         self._boxes: tuple[LinkBox, ...] | None = None
 
     # -- construction ---------------------------------------------------------------------
@@ -231,108 +519,113 @@ class RobotModel:
         urdf_path: str | None = None,
         *,
         urdf_xml: str | None = None,
-        tip_frame: str = PANDA_TIP_FRAME,
+        tip_frame: str | None = None,
         joint_names: Sequence[str] | None = None,
-        locked_joints: Iterable[str] | Mapping[str, float] | None = None,
+        locked_joints: Iterable[str] | Mapping[str, object] | None = None,
         limits: JointLimits | Mapping[str, object] | None = None,
+        effort_limits: Mapping[str, float] | None = None,
+        velocity_limits: Mapping[str, float] | None = None,
         payload: Payload | None = None,
     ) -> "RobotModel":
-        """Load a fixed-base URDF (file or XML string).
+        """Load a URDF (file or XML string) as the serial chain that reaches `tip_frame`.
 
-        Controlled joints: `joint_names`, or by default the movable joints on the chain
-        base -> `tip_frame` minus `locked_joints`. Every other joint is locked at its neutral
-        value or at the value given in the `locked_joints` mapping. `limits`: a full
-        JointLimits or a mapping of overrides (e.g. {"tau_max": [...]}) on the URDF limits.
+        Steps (each a function of this module): read the URDF (`urdf_source.read_urdf`:
+        continuous joints become revolute without position limits, mimic joints and missing
+        limits are noted); `_locked_values`; `_select_chain`; `_reference_configuration`;
+        `_reduce` (pin.buildReducedModel); `_joint_limits`.
+
+        Controlled joints: `joint_names`, else the 1-dof joints on the path root -> `tip_frame`
+        minus `locked_joints` and mimic joints. With no `tip_frame`, gripper joints (mimic
+        joints, joints named like finger/jaw/gripper/hand whose subtree is all such) are
+        locked too and the rest must be one serial chain; its tip frame is a TCP/tool frame of
+        its last body when there is one (``panda_hand_tcp``, UR's ``tool0``), else its deepest
+        link; a branching URDF raises ModelError listing one candidate tip per branch.
+        Every other joint (multi-dof roots included) is locked at its neutral value or at the
+        value given in the `locked_joints` mapping (a floating root: x y z qx qy qz qw).
+        `limits`: a full JointLimits or a mapping of field overrides (e.g. {"tau_max": [...]});
+        `effort_limits` / `velocity_limits`: values by joint name, required for controlled
+        joints whose URDF has none.
         """
-        if (urdf_path is None) == (urdf_xml is None):
-            raise ModelError("give exactly one of urdf_path or urdf_xml")
-        try:
-            if urdf_path is not None:
-                if not os.path.isfile(urdf_path):
-                    raise ModelError(f"URDF file not found: {urdf_path}")
-                full = pin.buildModelFromUrdf(urdf_path)
-            else:
-                full = pin.buildModelFromXML(urdf_xml)
-        except ModelError:
-            raise
-        except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
-            raise ModelError(f"cannot parse URDF: {exc}") from exc
-        if not full.existFrame(tip_frame):
-            raise ModelError(f"frame {tip_frame!r} not in the URDF")
+        source = read_urdf(urdf_path, urdf_xml)
+        full = source.model
+        locked = _locked_values(full, locked_joints)
+        chain = _select_chain(source, tip_frame, joint_names, locked)
+        build = _Build(source, chain, locked, limits, effort_limits, velocity_limits)
+        robot = cls._from_build(build)
+        return robot.with_payload(payload) if payload is not None else robot
 
-        locked_values = dict(locked_joints) if isinstance(locked_joints, Mapping) else {
-            name: None for name in (locked_joints or ())}
-        for name in locked_values:
-            if not full.existJointName(name):
-                raise ModelError(f"locked joint {name!r} not in the URDF")
-        if joint_names is not None:
-            controlled = []
-            for name in joint_names:
-                if not full.existJointName(name):
-                    if full.existFrame(name):  # pinocchio keeps fixed joints as frames only
-                        raise ModelError(f"joint {name!r} is fixed, not movable")
-                    raise ModelError(f"joint {name!r} not in the URDF")
-                jid = full.getJointId(name)
-                if full.joints[jid].nv == 0:
-                    raise ModelError(f"joint {name!r} is not movable")
-                if name in locked_values:
-                    raise ModelError(f"joint {name!r} is both controlled and locked")
-                controlled.append(jid)
-        else:
-            controlled = [j for j in _chain_joints(full, full.getFrameId(tip_frame))
-                          if full.names[j] not in locked_values]
-        if not controlled:
-            raise ModelError(f"no movable joint between the base and {tip_frame!r}")
-        for jid in controlled:
-            jm = full.joints[jid]
-            if jm.nq != 1 or jm.nv != 1:
-                raise ModelError(
-                    f"joint {full.names[jid]!r} has nq={jm.nq}, nv={jm.nv}; only 1-dof revolute or "
-                    "prismatic joints can be controlled (lock continuous/multi-dof joints)")
-
-        q_ref = pin.neutral(full)
-        for name, value in locked_values.items():
-            if value is not None:
-                jid = full.getJointId(name)
-                if full.joints[jid].nq != 1:
-                    raise ModelError(f"locked joint {name!r} needs a 1-dof value")
-                q_ref[full.joints[jid].idx_q] = float(value)
-        to_lock = [j for j in range(1, full.njoints) if j not in controlled]
-        reduced = pin.buildReducedModel(full, to_lock, q_ref) if to_lock else pin.Model(full)
+    @classmethod
+    def _from_build(cls, build: "_Build") -> "RobotModel":
+        full = build.source.model
+        reduced = _reduce(full, build.chain.joints, _reference_configuration(full, build.locked))
         names = tuple(reduced.names[j] for j in range(1, reduced.njoints))
-        if reduced.nq != reduced.nv or reduced.nv != len(controlled):
-            raise ModelError("reduced model is not a chain of 1-dof joints")
-
-        urdf_limits = JointLimits(
-            q_min=reduced.lowerPositionLimit, q_max=reduced.upperPositionLimit,
-            dq_min=-reduced.velocityLimit, dq_max=reduced.velocityLimit,
-            tau_min=-reduced.effortLimit, tau_max=reduced.effortLimit)
-        if isinstance(limits, JointLimits):
-            final_limits = limits
-            if limits.n != len(names):
-                raise ModelError(f"limits are for {limits.n} joints, the model has {len(names)}")
-        else:
-            final_limits = urdf_limits.replace(**dict(limits or {}))
+        final_limits = _joint_limits(reduced, names, build.limits, build.effort_limits,
+                                     build.velocity_limits)
         cls._check_limits(final_limits, names)
-
-        robot = cls(
+        return cls(
             reduced,
             joint_names=names,
             base_frame=_root_link_name(full),
-            tip_frame=tip_frame,
+            tip_frame=build.chain.tip_frame,
             limits=final_limits,
             payload=None,
             bare_model=reduced,
-            geometry_source=(urdf_path, urdf_xml, full),
+            geometry_source=(build.source.path,
+                             None if build.source.path else build.source.xml, full),
             name=full.name or "robot",
+            build=build,
+            notes=build.chain.notes,
         )
-        return robot.with_payload(payload) if payload is not None else robot
 
     @classmethod
     def panda(cls, **kwargs) -> "RobotModel":
         """The Franka Panda of example-robot-data, fingers locked, tip `panda_hand_tcp`."""
-        kwargs.setdefault("tip_frame", PANDA_TIP_FRAME)
+        if kwargs.get("tip_frame") is None:
+            kwargs["tip_frame"] = PANDA_TIP_FRAME
         return cls.from_urdf(panda_urdf_path(), **kwargs)
+
+    # -- locked joints ------------------------------------------------------------------------
+    def locked_joint_names(self) -> tuple[str, ...]:
+        """The locked 1-dof joints between the root and the tip (a torso, a lift, a joint the
+        caller locked): their values place the chain, so a joint state naming them may set them
+        with `with_locked_values`. Joints off that path (another arm, the head, fingers) do not
+        move the chain."""
+        if self._build is None:
+            return ()
+        full = self._build.source.model
+        chain = set(self._build.chain.joints)
+        j = full.frames[find_frame(full, self.tip_frame).index].parentJoint
+        out = []
+        while j > 0:
+            if j not in chain and _is_one_dof(full, j):
+                out.append(full.names[j])
+            j = full.parents[j]
+        return tuple(out[::-1])
+
+    def locked_values(self) -> dict[str, float]:
+        """The value each of `locked_joint_names()` is frozen at."""
+        if self._build is None:
+            return {}
+        full = self._build.source.model
+        q_ref = _reference_configuration(full, self._build.locked)
+        return {n: float(q_ref[full.joints[full.getJointId(n)].idx_q])
+                for n in self.locked_joint_names()}
+
+    def with_locked_values(self, values: Mapping[str, float]) -> "RobotModel":
+        """The same chain with some locked joints frozen at new values (same payload, limits
+        overrides and tip); ModelError for a joint that is not locked."""
+        if self._build is None:
+            raise ModelError("this model was not built from a URDF")
+        allowed = set(self.locked_joint_names())
+        bad = sorted(set(values) - allowed)
+        if bad:
+            raise ModelError(f"not locked joint(s) of this model: {', '.join(bad)}")
+        locked = dict(self._build.locked)
+        locked.update({k: float(v) for k, v in values.items()})
+        build = dataclasses.replace(self._build, locked=locked,
+                                    limits=self.limits)
+        robot = RobotModel._from_build(build)
+        return robot.with_payload(self.payload) if self.payload is not None else robot
 
     @staticmethod
     def _check_limits(limits: JointLimits, names: Sequence[str]) -> None:
@@ -348,7 +641,7 @@ class RobotModel:
         kw = dict(joint_names=self.joint_names, base_frame=self.base_frame,
                   tip_frame=self.tip_frame, limits=self.limits, payload=self.payload,
                   bare_model=self._bare_model, geometry_source=self._geometry_source,
-                  name=self.name)
+                  name=self.name, build=self._build, notes=self.notes)
         kw.update(changes)
         robot = RobotModel(model, **kw)
         robot._boxes = self._boxes
@@ -363,9 +656,7 @@ class RobotModel:
         model = pin.Model(self._bare_model)
         if payload is not None and payload.mass > 0.0:
             frame_name = payload.frame or self.tip_frame
-            if not model.existFrame(frame_name):
-                raise ModelError(f"payload frame {frame_name!r} not in the model")
-            frame = model.frames[model.getFrameId(frame_name)]
+            frame = model.frames[frame_index(model, frame_name, "payload frame")]
             if frame.parentJoint == 0:
                 raise ModelError(f"payload frame {frame_name!r} is fixed to the base")
             inertia = pin.Inertia(payload.mass, np.asarray(payload.com), np.asarray(payload.inertia))
@@ -389,15 +680,38 @@ class RobotModel:
         return tuple(f.name for f in self.model.frames)
 
     def frame_id(self, name: str) -> int:
-        if not self.model.existFrame(name):
-            raise ModelError(f"frame {name!r} not in the model")
-        return int(self.model.getFrameId(name))
+        """Index of frame `name` in the reduced model (`frames.find_frame`: a link frame first
+        when several frames share the name; ModelError with close matches when unknown)."""
+        return frame_index(self.model, name)
 
     def neutral(self) -> np.ndarray:
         """Mid-range configuration (zero where limits are infinite), useful as a default."""
         lo, hi = self.limits.q_min, self.limits.q_max
-        mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
-        return mid
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(finite, 0.5 * (np.where(finite, lo, 0.0) + np.where(finite, hi, 0.0)),
+                        0.0)
+
+    def working_configuration(self, min_ratio: float = 0.05) -> np.ndarray:
+        """A mid-range pose where the tip can move in every direction: `neutral()` when the tip's
+        position Jacobian J (3 x n) there has sigma_min(J) >= min_ratio sigma_max(J), else the
+        first such pose of neutral + k * 0.1 * span * (+1, -1, +1, ...) for k = 1, -1, 2, -2, ...
+        (span: the joint range, 2 pi without limits), clipped inside the limits. Many URDFs
+        (Kinova, Talos' arm) are stretched straight, a singular pose, at mid-range."""
+        q0 = self.neutral()
+        lo, hi = self.limits.q_min, self.limits.q_max
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        span = np.where(finite, np.where(finite, hi - lo, 0.0), 2.0 * np.pi)
+        sign = np.where(np.arange(self.n) % 2 == 0, 1.0, -1.0)
+        fid, data = self.frame_id(self.tip_frame), self.model.createData()
+        for k in (0, 1, -1, 2, -2, 3, -3):
+            q = q0 + k * 0.1 * span * sign
+            q = np.where(finite, np.clip(q, lo + 0.05 * span, hi - 0.05 * span), q)
+            J = np.asarray(pin.computeFrameJacobian(self.model, data, q, fid,
+                                                    pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)[:3]
+            s = np.linalg.svd(J, compute_uv=False)
+            if s[0] > 0.0 and s[-1] >= min_ratio * s[0]:
+                return q
+        return q0
 
     def link_boxes(self) -> tuple[LinkBox, ...]:
         """One box per collision geometry: its local AABB (for meshes, the AABB of the mesh
@@ -428,7 +742,7 @@ class RobotModel:
                 continue  # planes/half-spaces have no box
             frame = full.frames[obj.parentFrame]
             frame_name = frame.name
-            if not self.model.existFrame(frame_name):
+            if not any(f.name == frame_name for f in self.model.frames):
                 continue
             # geometry placement is relative to the parent joint; express it in the frame
             placement = frame.placement.inverse() * obj.placement

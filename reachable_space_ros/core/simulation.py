@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ReachableSpaceError
+from .frames import frame_index
 
 DEFAULT_DT = 0.005  # [s] the paper's simulation sample time (section 4)
 LimitMode = Literal["clamp", "none"]
@@ -94,9 +95,10 @@ class TorqueSimulator:
         """Pinocchio frame index of ``frame`` (default: the robot's tip frame)."""
         name = self.robot.tip_frame if frame is None else frame
         if name not in self._frame_ids:
-            if not self._model.existFrame(name):
-                raise SimulationError(f"unknown frame {name!r}")
-            self._frame_ids[name] = int(self._model.getFrameId(name))
+            try:
+                self._frame_ids[name] = frame_index(self._model, name)
+            except ValueError as exc:  # ModelError: unknown name, with close matches
+                raise SimulationError(str(exc)) from None
         return self._frame_ids[name]
 
     # ------------------------------------------------------------------ dynamics

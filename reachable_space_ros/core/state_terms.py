@@ -16,19 +16,10 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ReachableSpaceError
+from .frames import frame_by_name
 from .robot_model import ModelError, RobotModel
 
 __all__ = ["DynamicsTerms", "PointTerms", "PointSet", "StateEvaluator", "StateError", "x_star"]
-
-
-def frame_by_name(model: pin.Model, name: str) -> pin.Frame:
-    """The frame called `name`. URDFs may give a link and a joint the same name (the Z1's
-    "gripperStator"), which pin.Model.getFrameId rejects ("Several frames match"); the link
-    (BODY) frame is the one meant. Raises ModelError when there is none."""
-    matches = [f for f in model.frames if f.name == name]
-    if not matches:
-        raise ModelError(f"frame {name!r} not in the model")
-    return next((f for f in matches if f.type == pin.FrameType.BODY), matches[0])
 
 
 class StateError(ReachableSpaceError, ValueError):
@@ -157,7 +148,8 @@ class StateEvaluator:
         else:
             oMi = data.oMi[jid]
             R, t = oMi.rotation.copy(), oMi.translation.copy()
-            Jl = pin.getJointJacobian(self.model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+            Jl = np.asarray(pin.getJointJacobian(self.model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+                            ).reshape(6, -1)  # a 1-joint chain comes back as a 1-d array
             v, a = data.v[jid], data.a[jid]
             w_loc, v_loc = v.angular, v.linear
             a_origin = R @ (a.linear + _skew(w_loc) @ v_loc)  # classical acceleration

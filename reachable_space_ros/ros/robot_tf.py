@@ -126,7 +126,7 @@ class RobotTf:
             links.append(_Link(frame.name, pframe.name, fid, parent,
                                static=frame.parentJoint == pframe.parentJoint))
         self.links = links
-        tip = model.getFrameId(robot.tip_frame)
+        tip = robot.frame_id(robot.tip_frame)
         self._pairs: dict[bool, list[tuple[int, int]]] = {
             static: [(link.parent_id, link.frame_id) for link in links if link.static == static]
             for static in (True, False)}

@@ -42,7 +42,7 @@ def _volume(p) -> str:
 def joint_velocity_for(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """dq giving the tool the Cartesian velocity v (least squares, J^+ v)."""
     model, data = robot.model, robot.model.createData()
-    jac = pin.computeFrameJacobian(model, data, q, model.getFrameId(robot.tip_frame),
+    jac = pin.computeFrameJacobian(model, data, q, robot.frame_id(robot.tip_frame),
                                    pin.LOCAL_WORLD_ALIGNED)[:3]
     return np.linalg.pinv(jac) @ v
 
@@ -108,13 +108,13 @@ def fig4_link_envelopes(robot: RobotModel) -> list[Scene]:
     pin.framesForwardKinematics(robot.model, data, Q0)
 
     def origin(frame: str) -> np.ndarray:
-        return data.oMf[robot.model.getFrameId(frame)].translation.copy()
+        return data.oMf[robot.frame_id(frame)].translation.copy()
 
     a, b = origin("panda_link3"), origin("panda_link4")
     p_a, p_b = comp.compute(Q0, dq, "panda_link3"), comp.compute(Q0, dq, "panda_link4")
     segment = comp.compute_link(Q0, dq, Segment("link 3", "panda_link3", "panda_link4"))
     box = next(bx for bx in robot.link_boxes() if bx.frame == "panda_link3")
-    placement = data.oMf[robot.model.getFrameId(box.frame)]
+    placement = data.oMf[robot.frame_id(box.frame)]
     corners = (placement.rotation @ box.corners().T).T + placement.translation
     box_env = comp.compute_link(Q0, dq, box)
     links = [bx for bx in robot.link_boxes()

@@ -67,7 +67,7 @@ def stick_points(robot: RobotModel, q) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     pin.forwardKinematics(model, data, q)
     pin.updateFramePlacements(model, data)
-    tip = data.oMf[model.getFrameId(robot.tip_frame)].translation
+    tip = data.oMf[robot.frame_id(robot.tip_frame)].translation
     joints = [data.oMi[j].translation for j in range(1, model.njoints)]
     return np.vstack([np.zeros(3), *joints, tip])
 
