@@ -1,32 +1,37 @@
 """Launch reachable_space_node (ROS 2 Jazzy).
 
-    ros2 launch reachable_space_ros reachable_space.launch.py
+    ros2 launch reachable_space_ros reachable_space.launch.py                # the Panda
+    ros2 launch reachable_space_ros reachable_space.launch.py robot:=ur5
     ros2 launch reachable_space_ros reachable_space.launch.py namespace:=robot1 \
         params_file:=/path/to/params.yaml
 
 Arguments:
+  robot        which of the package's config/<robot>.yaml to load: panda, ur5, xarm7, kinova;
+               default: panda.
   namespace    namespace of the node and of its relative topics (joint_states,
                environment_planes, robot_description, reachable_space/*); default: none.
-  params_file  ROS 2 parameter file; default: the package's config/panda.yaml.
+  params_file  ROS 2 parameter file; default: the package's config/<robot>.yaml.
 """
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = "reachable_space_ros"
 EXECUTABLE = "reachable_space_node"
+ROBOTS = ("panda", "ur5", "xarm7", "kinova")  # config/<robot>.yaml of the package
 
 
 def generate_launch_description() -> LaunchDescription:
-    default_params = os.path.join(get_package_share_directory(PACKAGE), "config", "panda.yaml")
+    robot_params = PathJoinSubstitution(
+        [FindPackageShare(PACKAGE), "config", [LaunchConfiguration("robot"), ".yaml"]])
     return LaunchDescription([
+        DeclareLaunchArgument("robot", default_value="panda", choices=list(ROBOTS),
+                              description="config/<robot>.yaml of the package to load"),
         DeclareLaunchArgument("namespace", default_value="",
                               description="Namespace of the node and its topics"),
-        DeclareLaunchArgument("params_file", default_value=default_params,
+        DeclareLaunchArgument("params_file", default_value=robot_params,
                               description="ROS 2 parameter file of reachable_space_node"),
         Node(
             package=PACKAGE,

@@ -55,7 +55,12 @@ def test_launch_file_is_valid_python_naming_package_and_executable() -> None:
     compile(tree, str(path), "exec")
     consts = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
     assert {"reachable_space_ros", "reachable_space_node", "namespace", "params_file",
-            "panda.yaml"} <= consts
+            "robot", "panda", "config", ".yaml"} <= consts
+    # robot:=<name> loads config/<name>.yaml: every name it offers has its file
+    robots = next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                  and getattr(n.targets[0], "id", "") == "ROBOTS")
+    names = [e.value for e in robots.elts]
+    assert "ur5" in names and all((REPO / "config" / f"{r}.yaml").is_file() for r in names)
     assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
                for n in tree.body)
     # the executable it names is the one setup.py installs

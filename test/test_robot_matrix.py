@@ -13,7 +13,10 @@ import os
 import numpy as np
 import pytest
 
+from reachable_space_ros.app.config import NodeConfig
+from reachable_space_ros.app.engine import ReachableSpaceEngine
 from reachable_space_ros.cli.main import main
+from reachable_space_ros.core import RobotModel, Status
 from reachable_space_ros.core.robot_catalog import (EXAMPLE_ROBOT_DATA, ROBOT_MATRIX,
                                                     resolve_urdf_path)
 from reachable_space_ros.core.urdf_source import read_urdf
@@ -44,6 +47,22 @@ def test_matrix_arm_gives_an_ok_polytope_from_its_urdf(entry) -> None:
     assert (V @ N.T <= o[None] + 1e-9).all()
     if entry.tip_frame is None:  # the default was found alone, and said so
         assert f"end effector: '{d['frame']}'" in err
+
+
+CONFIGS = [e for e in ROBOT_MATRIX if e.config]
+
+
+@pytest.mark.parametrize("entry", CONFIGS, ids=[e.config for e in CONFIGS])
+def test_robot_config_file_runs_the_engine_on_that_arm(entry, repo_root) -> None:
+    config = NodeConfig.from_yaml(repo_root / "config" / f"{entry.config}.yaml")
+    engine = ReachableSpaceEngine(config, warm_up=False)
+    want = RobotModel.from_urdf(entry.urdf, tip_frame=entry.tip_frame)
+    assert engine.robot.joint_names == want.joint_names
+    assert engine.robot.tip_frame == (config.end_effector_frame or want.tip_frame)
+    q = engine.robot.working_configuration()
+    result = engine.compute(q, np.zeros(engine.robot.n), 0)
+    assert [p.status for p in result.polytopes] == [Status.OK] * len(result.polytopes)
+    assert len(result.polytopes) == 1 + len(config.envelope_links)
 
 
 def test_branching_urdf_without_a_frame_is_one_line_listing_tips() -> None:

@@ -66,15 +66,17 @@ _COLOUR = "RGBA in [0, 1], alpha > 0"
 PARAMETERS: tuple[ParamSpec, ...] = (
     # --- robot model (read-only: the model is built once) ---
     ParamSpec("robot.urdf_path", "", STRING,
-              "URDF file of the robot. Empty: use robot_description if "
+              "URDF file of the robot, or a package:// URI (e.g. package://example-robot-data/"
+              "robots/ur_description/urdf/ur5_robot.urdf). Empty: use robot_description if "
               "robot.use_robot_description, else the built-in Franka Panda model."),
     ParamSpec("robot.use_robot_description", False, BOOL,
               "Build the model from the robot_description topic (std_msgs/String, transient local, "
               "as robot_state_publisher publishes it); no output until it arrives."),
     ParamSpec("robot.locked_joints", [], STRING_ARRAY,
-              "Joints of the URDF held fixed, as 'name' (at its neutral value, or at its value in "
-              "joint_states when present) or 'name:value'. Gripper and mimic joints are locked "
-              "anyway when end_effector_frame is empty."),
+              "Joints of the URDF held fixed, as 'name' (at its neutral value) or 'name:value'. "
+              "One between the root and the end effector (a torso, a lift) follows its value in "
+              "joint_states when they carry it. Mimic joints, multi-dof roots and the joints off "
+              "the chain are locked anyway, gripper joints too when end_effector_frame is empty."),
     ParamSpec("robot.effort_limits", [], STRING_ARRAY,
               "Effort (torque/force) limits by joint name, 'name:value' [N m or N], overriding "
               "the URDF; required for controlled joints whose URDF gives none."),

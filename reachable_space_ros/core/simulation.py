@@ -98,7 +98,7 @@ class TorqueSimulator:
             try:
                 self._frame_ids[name] = frame_index(self._model, name)
             except ValueError as exc:  # ModelError: unknown name, with close matches
-                raise SimulationError(str(exc)) from None
+                raise SimulationError(f"unknown frame: {exc}") from None
         return self._frame_ids[name]
 
     # ------------------------------------------------------------------ dynamics
