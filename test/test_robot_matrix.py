@@ -72,6 +72,10 @@ def test_branching_urdf_without_a_frame_is_one_line_listing_tips() -> None:
     assert "r_gripper_tool_frame (8 joints)" in err
 
 
+def names_of(path: str) -> list[str]:
+    return [f.name for f in read_urdf(path).model.frames]
+
+
 def _frame_choices(path: str) -> list[str | None]:
     """Default, the last frame, a duplicated name if any, the root link, an unknown name."""
     try:
@@ -95,5 +99,9 @@ def test_every_urdf_and_frame_ok_or_one_line(path) -> None:
         if code == 0:
             d = json.loads(out)
             assert d["status"] in ("OK", "DEGENERATE", "EMPTY"), (frame, d["status_message"])
+            if frame is None:  # the polytope of another frame than the tip: the root's, the last
+                for other in (names_of(path)[1], names_of(path)[-1]):
+                    code, out, err = cli("--urdf", path, "--json", "--frame", other)
+                    assert code == 0 and json.loads(out)["status"] in ("OK", "DEGENERATE"), err
         else:
             assert code == 2 and len(errors) == 1 and "error:" in errors[0], (frame, err)

@@ -323,7 +323,11 @@ class ReachableSpaceEngine:
                 moved[name] = new
         if not moved:
             return
-        robot = self.robot.with_locked_values(moved)
+        try:
+            robot = self.robot.with_locked_values(moved)
+        except ReachableSpaceError:  # never fatal: keep the model as it is
+            self.counters["locked joints rejected"] += 1
+            return
         self._locked.update(moved)
         self.robot = robot
         self._computer = ReachableSpaceComputer(robot, self._options)

@@ -8,9 +8,9 @@ frame, so it changes M, C and g consistently (eq. 1).
 from __future__ import annotations
 
 import dataclasses
-from collections import Counter
 import os
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
 

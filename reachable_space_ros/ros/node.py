@@ -227,6 +227,8 @@ class ReachableSpaceNode(Node):
         self.get_logger().info(
             f"model {r.name!r}: {r.n} joints, base {engine.base_frame!r}, end effector "
             f"{r.tip_frame!r}, publishing in frame {self.config.frame_id(engine.base_frame)!r}")
+        for note in r.notes:  # what the defaults chose: the tip, locked grippers, shared names
+            self.get_logger().info(f"model: {note}")
 
     def _on_robot_description(self, msg: String) -> None:
         try:
