@@ -326,7 +326,7 @@ class ReachableSpaceEngine:
         try:
             robot = self.robot.with_locked_values(moved)
         except ReachableSpaceError:  # never fatal: keep the model as it is
-            self.counters["locked joints rejected"] += 1
+            self.counters.relock_failed += 1
             return
         self._locked.update(moved)
         self.robot = robot
