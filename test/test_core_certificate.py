@@ -197,3 +197,36 @@ def test_batched_plane_rows_and_pruning_equal_the_per_point_ones(panda):
         one = prune_planes(planes, ps.J[i], xf[i], cons.support_bound)
         np.testing.assert_array_equal(one.b, planes.b[keep[i]])
         assert one.excluded_by == (None if excluded[i] < 0 else excluded[i])
+
+
+@pytest.mark.parametrize("which", ["zero_slab_tiny_horizon", "needle_highs"])
+def test_fuzz_found_slivers(which):
+    """Two long-fuzz finds: a zero-thickness slab at t_h = 1.2e-5 (a sliver the ground truth
+    calls empty by 1e-13 m: DEGENERATE is right) and a needle between slabs 8e-8 and 3e-7 m thin
+    on the highs path (certified to the LP comparison's slack)."""
+    from support.fuzz import run_case
+    if which == "zero_slab_tiny_horizon":
+        n = [0.9300676492000807, 0.26276297301860685, 0.2567679651394598]
+        case = Case(q=np.array([-0.14783084314074513, 1.6330522364187168, -0.6811721857753787,
+                                -1.6019101838312482, 1.4253404309668682, 1.7110988154825992,
+                                -1.9291872222952384]), dq=np.zeros(7),
+                    horizon=1.2184708823876587e-05,
+                    payload=Payload(0.4366968510592931, com=(0.02936216, 0.01666771, -0.06549255)),
+                    planes=np.array([[-0.8171587523088779, 0.576412596733958,
+                                      -0.0003030699811116859, -0.3816736581031983],
+                                     n + [0.12608749685022258],
+                                     [-v for v in n] + [-0.12608749685022258]]))
+    else:
+        a = [0.22416949249448767, -0.7849376686130504, 0.5775992512348619]
+        b = [-0.144563212717697, 0.47939502618381696, 0.8656107014119889]
+        case = Case(q=np.array([1.9504948035592249, -0.6129905448060127, -2.8973,
+                                -0.522141943094315, -1.1193680192770386, 3.0798577749174085,
+                                -0.8750385353985792]), dq=np.zeros(7),
+                    horizon=0.44050735322022216, backend="highs",
+                    planes=np.array([a + [1.1357021620760746], [-v for v in a] + [-1.1357020821698898],
+                                     b + [-0.07710282024985338], [-v for v in b] + [0.07710314754476166],
+                                     [0.8807719735550332, 0.2989126093840953, 0.3672764388729057,
+                                      1.1786122087207536]]))
+    tally = Tally()
+    run_case(case, tally, np.random.default_rng(0), probes=12)
+    assert tally.results == 1 and tally.bad == 0, tally.problems

@@ -30,8 +30,18 @@ from reachable_space_ros.core import (Payload, ReachableSpaceComputer, Reachable
                                       RobotModel, StateEvaluator)
 from reachable_space_ros.core.polytope import Status
 
-#: absolute slack of the LP comparisons (m): HiGHS' feasibility tolerance ~1e-7 on unit rows
-LP_SLACK = 1e-7
+#: absolute slack of the LP comparisons (m): a probe compares two LP answers (the ground
+#: truth's and the tested backend's). It matters only where max_gap is ~1e-7 itself: on a
+#: needle between two slabs 8e-8 and 3e-7 m thin the ground truth (HiGHS, tolerances 1e-10)
+#: contradicted itself by 2.3e-7 m (its supports along 6 axes put the set in a box whose
+#: support along a 7th direction it exceeded)
+LP_SLACK = 5e-7
+#: a set whose ground-truth LP is infeasible by less than this (m along the plane normals;
+#: without planes: unit rows in tau) is a sliver that either answer (EMPTY or a flat polytope)
+#: describes (core's EMPTY_TOLERANCE is relative to the rows in y: far smaller)
+NEAR_EMPTY = 1e-6
+#: the ground truth's HiGHS tolerances (tighter than its defaults, 1e-7)
+_LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 
 
 @dataclass
@@ -122,6 +132,8 @@ class Truth:
         self.A_base = np.vstack(A_rows)
         self.b_base = np.concatenate(b_rows)
         self.bounds = list(zip(L.tau_min, L.tau_max))
+        self.k = 0 if planes is None else len(planes)
+        self.planes = planes
         self.points = []
         for i in range(len(ps)):
             Jy = ps.J[i] @ (0.5 * t * t * Minv)          # x = x_free + Jy (tau - tau_d)
@@ -137,7 +149,8 @@ class Truth:
         """h_P(u) (max over the points: the envelope's support); -inf if every set is empty."""
         best = -np.inf
         for Jy, x0, A, b in self.points:
-            r = linprog(-(Jy.T @ u), A_ub=A, b_ub=b, bounds=self.bounds, method="highs")
+            r = linprog(-(Jy.T @ u), A_ub=A, b_ub=b, bounds=self.bounds, method="highs",
+                        options=_LP_OPTIONS)
             if r.status == 0:
                 best = max(best, float(u @ x0 - r.fun))
             elif r.status != 2:
@@ -145,14 +158,25 @@ class Truth:
         return best
 
     def feasible_margin(self) -> float:
-        """max over the points of the largest s with A tau <= b - s (s < 0: infeasible)."""
+        """max over the points of the largest s with A tau <= b - s (s < 0: infeasible): with
+        planes s loosens the plane rows only, in metres (a.x <= b - s), the joint rows hard;
+        without, every row (unit rows in tau)."""
         best = -np.inf
-        for _, _, A, b in self.points:
+        k = self.k
+        for Jy, x0, A, b in self.points:
             m = A.shape[0]
             c = np.zeros(self.n + 1)
             c[-1] = -1.0
-            Aub = np.hstack([A, np.ones((m, 1))])
-            r = linprog(c, A_ub=Aub, b_ub=b, bounds=self.bounds + [(None, 1.0)], method="highs")
+            col = np.ones((m, 1))
+            if k:   # plane rows back in metres: a.(x0 + Jy tau) <= b_plane - s
+                A = A.copy()
+                b = b.copy()
+                A[m - k:] = self.planes[:, :3] @ Jy
+                b[m - k:] = self.planes[:, 3] - self.planes[:, :3] @ x0
+                col[:m - k] = 0.0
+            Aub = np.hstack([A, col])
+            r = linprog(c, A_ub=Aub, b_ub=b, bounds=self.bounds + [(None, 1.0)], method="highs",
+                        options=_LP_OPTIONS)
             if r.status == 0:
                 best = max(best, -float(r.fun))
         return best
@@ -232,7 +256,7 @@ def check_result(p, truth: Truth, robot: RobotModel, case: Case, tally: Tally, r
         return
     if p.status == Status.EMPTY:
         margin = truth.feasible_margin()
-        if margin > 1e-6:
+        if margin > NEAR_EMPTY:
             tally.add_problem("empty_errors", case, f"EMPTY but feasible by {margin:.3g}")
         return
     if not p.is_finite():
@@ -259,6 +283,12 @@ def check_result(p, truth: Truth, robot: RobotModel, case: Case, tally: Tally, r
     for u, h in zip(U, hH):
         hp = truth.support(u)
         tally.probes += 1
+        if hp == -np.inf:   # the ground truth calls the set empty: must be a sliver
+            margin = truth.feasible_margin()
+            if margin < -NEAR_EMPTY:
+                tally.add_problem("inner_violations", case, f"{p.status.name} polytope of a set "
+                                  f"infeasible by {-margin:.3g}")
+            break
         excess = hp - h
         if p.max_gap > 0 and excess > LP_SLACK:
             tally.worst_ratio = max(tally.worst_ratio, excess / p.max_gap)
