@@ -230,3 +230,23 @@ def test_fuzz_found_slivers(which):
     tally = Tally()
     run_case(case, tally, np.random.default_rng(0), probes=12)
     assert tally.results == 1 and tally.bad == 0, tally.problems
+
+
+def test_thin_envelope_mesh_is_clean(panda):
+    """Long-fuzz find: a whole-arm envelope in a 1.3e-6 m slab (3-D, thinner than the C hull's
+    flat test) went through the Python path and kept qhull's defective mesh; clean_mesh now
+    meshes any 3-D hull however thin."""
+    q = np.array([1.5974190825164007, -0.08019072530638294, -1.8093963450250774,
+                  -1.1637919408619872, 0.8485752883657427, 0.3716799581087269,
+                  -0.1618203411985788])
+    n = [-0.43726304353685896, 0.8984977105410747, -0.03876718856623946]
+    planes = np.array([[-0.9922783974235291, -0.07536899763513605, -0.09850429534831434,
+                        -0.38290776077253647],
+                       n + [-0.14455144541155526], [-v for v in n] + [0.14455272595135513],
+                       [-0.15421401153028347, 0.9437095305693612, -0.2926266572961074,
+                        -0.2325169651430671]])
+    comp = ReachableSpaceComputer(panda)
+    p = comp.compute_arm(q, np.zeros(7), options=ReachableSpaceOptions(
+        horizon=0.010670748796213141, planes=planes))
+    assert p.status == Status.OK, p.status_message
+    assert mesh_defects(p) == []

@@ -346,10 +346,12 @@ def clean_mesh(g: HullGeometry, *, flat_tolerance: float = 1e-9,
         hull_mesh = _simplex.hull_mesh
     except (ImportError, AttributeError):
         return g
+    # g is 3-D already: the C hull only has to mesh it, however thin (its flat test would
+    # otherwise decline a hull thinner than flat_tolerance, leaving qhull's mesh)
+    scale = float(np.abs(g.vertices).max()) + float(np.ptp(g.vertices, axis=0).max())
     status, nv, nf, nk, volume, V, src, T, _N, Fn, Fo, TF = hull_mesh(
-        np.ascontiguousarray(g.vertices, dtype=float), float(flat_tolerance),
-        float(merge_tolerance))
-    if status != 0:
+        np.ascontiguousarray(g.vertices, dtype=float), 1e-13 * scale, float(merge_tolerance))
+    if status not in (0, 4) or nv < 4 or nf < 4:   # 4: thin, but the mesh is complete
         return g
     idx = np.frombuffer(src).astype(np.intp)
     return HullGeometry(
