@@ -1,0 +1,292 @@
+"""`model: outer`: a convex polytope guaranteed to contain every position the robot can reach.
+
+The set bounded is the ``any`` semantics (docs/EVALUATION.md): every position x(t), t ∈ [0, t_h],
+of a point of the robot from the state (q, q̇), under any torque profile within the torque box,
+with the joint positions and velocities within their limits at every step, under the nonlinear
+dynamics (eq. 18) and the environment planes. The bound rests on two facts only, both
+independent of the dynamic model (masses, payload, friction, the torque limits: these can only
+shrink the set, so the bound holds whatever they are):
+
+1. **Joint intervals.** With q̇_i within [q̇_min,i, q̇_max,i] at every step, the simulation's
+   position update q_k+1 = q_k + (q̇_k + q̇_k+1) Δt / 2 (core/simulation.py; as well any update by
+   a velocity within the limits, and continuous time) moves joint i by at most
+   [q̇_min,i Δt, q̇_max,i Δt] per step, so for every t ∈ [0, t_h]
+
+       q_i(t) ∈ I_i = [max(q_min,i, q_i + q̇_min,i t_h), min(q_max,i, q_i + q̇_max,i t_h)].
+
+2. **The exact image of the joint box, bounded by a rotational sweep.** For a revolute chain the
+   point is x = T_1(q_1) ... T_n(q_n) p with T_j(q) = P_j Rot(a_j, q) (P_j the joint placement).
+   Rotations are linear, so for any finite set S, Rot(a, θ) conv(S) = conv(Rot(a, θ) S), and
+
+       {T_j(θ) s : θ ∈ I_j, s ∈ conv(S)} ⊂ conv(∪_{s ∈ S} P_j arc_j(s)),
+
+   with arc_j(s) the circular arc of s about a_j over I_j. An arc of angle Δ < π lies in the
+   triangle of its two end points and the crossing of its end tangents (the point at the mid
+   angle and radius ρ / cos(Δ/2)), so splitting I_j into pieces of at most ``max_arc_step`` rad
+   and keeping these points covers each arc exactly (no sampling: the cover contains the whole
+   arc). Sweeping from the tip to the base, joint by joint (points of several links are merged
+   at the joint they share; each set is cut to its hull's vertices by qhull when large), gives a
+   finite set whose convex hull contains x(q) for every q in the box, hence every reachable
+   position. Its only excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a
+   factor 1/cos(max_arc_step/2) - 1 (0.8 % at 0.25 rad) of each arc's radius.
+
+The polytope is that hull cut by the environment planes (the positions obeying them lie in both).
+What the bound does not use: the torque limits and the dynamics (an acceleration bound would
+shrink the joint intervals at short horizons; it needs a rigorous bound of M⁻¹(τ − C q̇ − g) over
+the joint box, not implemented). Only revolute joints are bounded (a prismatic joint changes the
+lengths): a model with another joint type gives FAILED.
+
+No torque reaches a vertex of this set (it is an outer bound): ``torques`` is empty.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from .hull import _qhull, convex_hull
+from .planes import Planes
+from .robot_model import JointLimits, ModelError, RobotModel
+
+__all__ = ["DEFAULT_ARC_STEP", "OuterBound", "OuterError", "OuterResult", "joint_intervals"]
+
+#: largest angle [rad] covered by one arc piece (its tangent point bulges 1/cos(step/2) - 1)
+DEFAULT_ARC_STEP = 0.35
+#: point sets larger than this are replaced, between two joints, by the vertices of their
+#: support polytope in DEFAULT_DIRECTIONS directions; the result is the support polytope in
+#: DEFAULT_FINAL_DIRECTIONS (more directions: tighter, slower)
+DEFAULT_MAX_POINTS = 300
+DEFAULT_DIRECTIONS = 120
+_REDUCE_ABOVE = 400
+
+
+class OuterError(ValueError):
+    """The outer bound cannot be computed (a joint that is not revolute, a flat result)."""
+
+
+def joint_intervals(q: np.ndarray, limits: JointLimits,
+                    horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi): every q(t), t ∈ [0, t_h], of a trajectory keeping the velocity limits at every
+    step lies in [lo, hi] (fact 1 of the module docstring), within the position limits."""
+    lo = np.maximum(limits.q_min, q + limits.dq_min * horizon)
+    hi = np.minimum(limits.q_max, q + limits.dq_max * horizon)
+    return np.minimum(lo, q), np.maximum(hi, q)
+
+
+def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
+               step: float) -> np.ndarray:
+    """Points whose hull contains every Rot(axis, θ) s, θ ∈ [lo, hi], s ∈ conv(S): the end
+    points of ``m`` equal pieces of the interval and each piece's tangent crossing point."""
+    width = hi - lo
+    if width <= 0.0:
+        angles, scale = np.array([lo]), np.array([1.0])
+    else:
+        m = max(1, math.ceil(width / step))
+        half = 0.5 * width / m
+        ends = lo + 2.0 * half * np.arange(m + 1)
+        mids = ends[:-1] + half
+        angles = np.concatenate([ends, mids])
+        scale = np.concatenate([np.ones(m + 1), np.full(m, 1.0 / math.cos(half))])
+    par = np.outer(S @ axis, axis)              # (P, 3) component along the axis
+    perp = S - par
+    cross = np.cross(axis, S)
+    c = (np.cos(angles) * scale)[:, None, None]
+    s = (np.sin(angles) * scale)[:, None, None]
+    return (par[None] + c * perp[None] + s * cross[None]).reshape(-1, 3)
+
+
+def _support_vertices(S: np.ndarray, directions: np.ndarray,
+                      planes: Planes | None = None) -> tuple[HalfspaceIntersection | None, np.ndarray]:
+    """The outer polytope {x | u·x <= max_S u·x, u ∈ directions} ⊇ conv(S), cut by the planes:
+    (qhull's intersection or None when it is empty / flat, the (K, 4) halfspaces [u, -b])."""
+    b = (S @ directions.T).max(axis=0)
+    A = directions
+    if planes is not None and planes.b.size:
+        A, b = np.vstack([A, planes.A]), np.concatenate([b, planes.b])
+    point, depth = _interior_point(A, b, S.mean(axis=0))
+    halfspaces = np.hstack([A, -b[:, None]])
+    if depth < 1e-9:
+        return None, halfspaces
+    try:
+        return HalfspaceIntersection(halfspaces, point), halfspaces
+    except QhullError:   # pragma: no cover - qhull precision trouble
+        return None, halfspaces
+
+
+def _reduce(S: np.ndarray, directions: np.ndarray, cap: int) -> np.ndarray:
+    """Few points whose hull contains conv(S): S when small, else the vertices of conv(S)
+    (qhull), and when those are more than ``cap`` the vertices of the support polytope of S in
+    ``directions``. S itself when qhull cannot hull it (flat or tiny)."""
+    if len(S) <= _REDUCE_ABOVE:
+        return S
+    try:
+        V = S[_qhull(S, False).vertices]
+    except (QhullError, ValueError):
+        return S
+    if len(V) <= cap:
+        return V
+    hs, _ = _support_vertices(V, directions)
+    return V if hs is None else hs.intersections
+
+
+def fibonacci_directions(k: int) -> np.ndarray:
+    """k unit vectors spread evenly on the sphere (Fibonacci lattice)."""
+    i = np.arange(k) + 0.5
+    z = 1.0 - 2.0 * i / k
+    phi = np.pi * (1.0 + 5.0 ** 0.5) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
+    """A point inside {A x <= b} (unit rows) and its depth (Chebyshev radius; < 0: empty).
+    The guess is taken when it is inside by a margin."""
+    slack = b - A @ guess
+    if slack.min() > 1e-6:
+        return guess, float(slack.min())
+    res = linprog(np.r_[0.0, 0.0, 0.0, -1.0], A_ub=np.hstack([A, np.ones((len(b), 1))]),
+                  b_ub=b, bounds=[(None, None)] * 3 + [(None, 1.0)], method="highs")
+    if res.status != 0:
+        return guess, -1.0
+    return res.x[:3], float(res.x[3])
+
+
+class OuterBound:
+    """Outer bounds of the positions of robot points (module docstring); one per robot.
+
+    The chain (parents, placements, joint axes) is read once from the Pinocchio model.
+    """
+
+    def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP,
+                 max_points: int = DEFAULT_MAX_POINTS,
+                 directions: int = DEFAULT_DIRECTIONS) -> None:
+        if not (0.0 < max_arc_step <= 1.0):
+            raise OuterError(f"max_arc_step must be in (0, 1] rad, got {max_arc_step!r}")
+        model = robot.model
+        self.robot = robot
+        self.step = float(max_arc_step)
+        self.max_points = int(max_points)
+        self.directions = fibonacci_directions(int(directions))
+        self._parents = [int(p) for p in model.parents]
+        self._place = [pin.SE3(model.jointPlacements[j]) for j in range(model.njoints)]
+        self._idx_q = [int(model.joints[j].idx_q) if j else -1 for j in range(model.njoints)]
+        self._supports = [[int(k) for k in model.supports[j]][1:] for j in range(model.njoints)]
+        self._axes = self._joint_axes(model)
+        self._frames: dict[str, tuple[int, pin.SE3]] = {}
+
+    @staticmethod
+    def _joint_axes(model: pin.Model) -> list[np.ndarray | None]:
+        """The unit rotation axis of every joint in its own frame (None: the universe), read from
+        its motion subspace; OuterError if a joint is not a 1-dof revolute joint."""
+        data = model.createData()
+        axes: list[np.ndarray | None] = [None]
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            if joint.nv != 1 or joint.nq != 1:
+                raise OuterError(f"joint {model.names[j]!r} is not a 1-dof joint")
+            v = np.zeros(model.nv)
+            v[joint.idx_v] = 1.0
+            pin.forwardKinematics(model, data, pin.neutral(model), v)
+            rel = data.v[j]   # only joint j moves: its frame's velocity is its motion subspace
+            w, lin = np.array(rel.angular), np.array(rel.linear)
+            if abs(np.linalg.norm(w) - 1.0) > 1e-9 or np.linalg.norm(lin) > 1e-9:
+                raise OuterError(f"joint {model.names[j]!r} is not revolute: the outer model "
+                                 "bounds revolute joints only")
+            axes.append(w / np.linalg.norm(w))
+        return axes
+
+    def _frame(self, name: str) -> tuple[int, pin.SE3]:
+        cached = self._frames.get(name)
+        if cached is None:
+            model = self.robot.model
+            if not model.existFrame(name):
+                raise ModelError(f"frame {name!r} not in the model")
+            frame = model.frames[model.getFrameId(name)]
+            cached = self._frames[name] = (int(frame.parentJoint), pin.SE3(frame.placement))
+        return cached
+
+    def vertices(self, q: np.ndarray, horizon: float, frames, offsets) -> np.ndarray:
+        """Points (base frame) whose convex hull contains every position of the points
+        (frames[i], offsets[i]) over t ∈ [0, t_h] (module docstring)."""
+        lo, hi = joint_intervals(np.asarray(q, float), self.robot.limits, horizon)
+        sets: dict[int, list[np.ndarray]] = {}
+        for name, off in zip(frames, offsets):
+            jid, placement = self._frame(name)
+            sets.setdefault(jid, []).append(placement.act(np.asarray(off, float)).reshape(1, 3))
+        joints = sorted({k for j in sets for k in self._supports[j]}, reverse=True)
+        for j in joints:   # children have larger indices than their parents
+            S = self._reduce(np.vstack(sets.pop(j)))
+            i = self._idx_q[j]
+            swept = _arc_cover(S, self._axes[j], lo[i], hi[i], self.step)
+            placed = swept @ self._place[j].rotation.T + self._place[j].translation
+            sets.setdefault(self._parents[j], []).append(placed)
+        return np.vstack(sets[0])
+
+    def _reduce(self, S: np.ndarray) -> np.ndarray:
+        return _reduce(S, self.directions, self.max_points)
+
+    def polytope(self, q: np.ndarray, horizon: float, frames, offsets,
+                 planes: Planes | None) -> OuterResult | None:
+        """The outer polytope: the hull of ``vertices``, cut by the planes. None: the planes
+        exclude every reachable position."""
+        S = self._reduce(self.vertices(q, horizon, frames, offsets))
+        try:
+            hull = ConvexHull(S)
+        except (QhullError, ValueError):
+            hull = None
+        if hull is None or hull.volume <= 1e-15:   # flat: core/hull.py handles every dimension
+            if planes is not None and planes.b.size:
+                S = S[(S @ planes.A.T <= planes.b).all(axis=1)]
+                if not len(S):
+                    return None
+            g = convex_hull(S)
+            return OuterResult(g.vertices, g.triangles, g.normals, g.offsets, float(g.volume),
+                               g.dimension)
+        if planes is None or planes.b.size == 0 or (S[hull.vertices] @ planes.A.T
+                                                     <= planes.b).all():
+            return OuterResult.from_hull(hull)
+        A = np.vstack([hull.equations[:, :3], planes.A])
+        b = np.concatenate([-hull.equations[:, 3], planes.b])
+        point, depth = _interior_point(A, b, S[hull.vertices].mean(axis=0))
+        if depth < 0.0:
+            return None
+        if depth < 1e-9:
+            raise OuterError("the environment planes leave a flat piece of the outer bound")
+        try:
+            hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), point)
+            return OuterResult.from_hull(ConvexHull(hs.intersections))
+        except QhullError as exc:  # pragma: no cover - qhull precision trouble
+            raise OuterError(f"qhull failed cutting the outer bound: "
+                             f"{str(exc).strip().splitlines()[0]}") from exc
+
+
+@dataclass(frozen=True)
+class OuterResult:
+    """Both representations of the outer polytope (as core/hull.py's HullGeometry)."""
+
+    vertices: np.ndarray    # (N, 3)
+    triangles: np.ndarray   # (F, 3) counter-clockwise seen from outside
+    normals: np.ndarray     # (K, 3) unit, non-redundant
+    offsets: np.ndarray     # (K,)
+    volume: float
+    dimension: int
+
+    @classmethod
+    def from_hull(cls, hull: ConvexHull) -> "OuterResult":
+        """From qhull's hull: its vertices, triangles wound outward, and one row per facet
+        (qhull's triangles of one plane merged)."""
+        V = hull.points[hull.vertices]
+        remap = np.full(len(hull.points), -1)
+        remap[hull.vertices] = np.arange(len(hull.vertices))
+        tri = remap[hull.simplices]
+        n = hull.equations[:, :3]
+        e = np.einsum("fd,fd->f", np.cross(V[tri[:, 1]] - V[tri[:, 0]], V[tri[:, 2]] - V[tri[:, 0]]),
+                      n)
+        tri[e < 0] = tri[e < 0][:, ::-1]
+        _, first = np.unique(np.round(hull.equations, 9), axis=0, return_index=True)
+        first.sort()
+        return cls(V, tri, n[first].copy(), -hull.equations[first, 3], float(hull.volume), 3)
