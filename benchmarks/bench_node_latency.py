@@ -2,6 +2,7 @@
 """End-to-end latency and throughput of reachable_space_node over real DDS.
 
     PYTHONPATH=. python benchmarks/bench_node_latency.py [--duration 5] [--only ee100,ee1k,arm]
+        [--model outer]     # the node's `model` parameter in every scenario (default linear)
 
 For each scenario the node runs as its own process (isolated ROS_DOMAIN_ID, localhost only);
 this process publishes sensor_msgs/JointState along a smooth trajectory at the input rate and
@@ -25,6 +26,7 @@ Scenarios and targets (issue 4):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import random
@@ -259,7 +261,13 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per "
                         "scenario (after 1 s warm-up)")
     parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
+    parser.add_argument("--model", default="linear",
+                        help="the node's model parameter in every scenario (linear, outer, ...)")
     args = parser.parse_args()
+    if args.model != "linear":
+        for key, sc in SCENARIOS.items():
+            if key != "relay":
+                SCENARIOS[key] = dataclasses.replace(sc, params={**sc.params, "model": args.model})
     sys.setswitchinterval(0.0005)  # the receiving thread must not wait for the GIL
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     if "relay" in names:  # the reference of the last column: measured first
@@ -271,7 +279,7 @@ def main() -> int:
     relay_p99 = pct(results["relay"].latencies_ms, 99) if "relay" in results else float("nan")
     rows = [report(SCENARIOS[n], m, relay_p99) for n, m in results.items()]
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
-          f"{args.duration:g} --only {','.join(names)}")
+          f"{args.duration:g} --only {','.join(names)} --model {args.model}")
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print("| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
           "| decoded p50 / p99 ms | gap p50 / p99 ms | node CPU % | offline compute p50 / p99 ms "

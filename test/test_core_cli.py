@@ -27,6 +27,15 @@ def test_json_output_is_a_valid_polytope():
     V, N, o = np.array(d["vertices"]), np.array(d["normals"]), np.array(d["offsets"])
     assert (V @ N.T <= o + 1e-9).all() and np.array(d["triangles"]).max() < len(V)
 
+    # the same state with the guaranteed outer bound: it holds the linear polytope's vertices
+    outer = run("--q", "0,0,0,-1.5708,0,1.885,0", "--dq", "0,0.1,0,0,0,0,0", "--horizon", "0.1",
+                "--model", "outer", "--json")
+    assert outer.returncode == 0, outer.stderr
+    o_d = json.loads(outer.stdout)
+    assert o_d["status"] == "OK" and o_d["lp_count"] == 0 and o_d["volume"] > d["volume"]
+    No, oo = np.array(o_d["normals"]), np.array(o_d["offsets"])
+    assert (V @ No.T <= oo + 1e-9).all()
+
 
 def test_planes_payload_and_text_output():
     free = json.loads(run("--json").stdout)

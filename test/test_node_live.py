@@ -334,7 +334,14 @@ def test_parameter_changes_take_effect_or_are_rejected_with_reason(live) -> None
     assert not r.successful and "number" in r.reason
     (r,) = _set(live, client, end_effector_frame="panda_link7")
     assert not r.successful and "read-only" in r.reason
-    results = _set(live, client, payload__mass=0.0, horizon=0.15)
+    (r,) = _set(live, client, model="quadratic")
+    assert not r.successful and "unknown model 'quadratic'" in r.reason
+    (r,) = _set(live, client, model="outer")
+    assert r.successful, r.reason
+    outer = live.result(live.send())  # the guaranteed outer bound, published the same way
+    assert outer.status == ReachablePolytope.STATUS_OK and outer.lp_count == 0
+    assert outer.volume > heavy.volume and len(outer.vertices) > 3 and len(outer.offsets) > 3
+    results = _set(live, client, payload__mass=0.0, horizon=0.15, model="linear")
     assert all(r.successful for r in results)
     again = live.result(live.send())
     assert again.horizon == 0.15 and again.volume == pytest.approx(before.volume, rel=0.05)

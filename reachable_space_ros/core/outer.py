@@ -25,10 +25,13 @@ shrink the set, so the bound holds whatever they are):
    angle and radius ρ / cos(Δ/2)), so splitting I_j into pieces of at most ``max_arc_step`` rad
    and keeping these points covers each arc exactly (no sampling: the cover contains the whole
    arc). Sweeping from the tip to the base, joint by joint (points of several links are merged
-   at the joint they share; each set is cut to its hull's vertices by qhull when large), gives a
-   finite set whose convex hull contains x(q) for every q in the box, hence every reachable
-   position. Its only excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a
-   factor 1/cos(max_arc_step/2) - 1 (0.8 % at 0.25 rad) of each arc's radius.
+   at the joint they share; a large set is cut to its hull's vertices by qhull and, with more
+   than ``max_points`` of them, replaced by the vertices of its support polytope
+   {x | u·x <= max_S u·x} in ``directions`` fixed directions, which contains it), gives a finite
+   set whose convex hull contains x(q) for every q in the box, hence every reachable position.
+   Its excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a factor
+   1/cos(max_arc_step/2) - 1 (1.5 % at 0.35 rad) of each arc's radius, and the support
+   polytopes' corners.
 
 The polytope is that hull cut by the environment planes (the positions obeying them lie in both).
 What the bound does not use: the torque limits and the dynamics (an acceleration bound would
@@ -48,6 +51,7 @@ import pinocchio as pin
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
+from .errors import ReachableSpaceError
 from .hull import _qhull, convex_hull
 from .planes import Planes
 from .robot_model import JointLimits, ModelError, RobotModel
@@ -64,7 +68,7 @@ DEFAULT_DIRECTIONS = 120
 _REDUCE_ABOVE = 400
 
 
-class OuterError(ValueError):
+class OuterError(ReachableSpaceError, ValueError):
     """The outer bound cannot be computed (a joint that is not revolute, a flat result)."""
 
 

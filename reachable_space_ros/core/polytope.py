@@ -35,8 +35,9 @@ class Polytope:
     (tau = tau_d + (2/t_h^2) M y, clipped to the torque limits). `max_gap` certifies the
     approximation: it bounds the Hausdorff distance to the exact polytope (core/ichm.py), so the
     exact polytope also lies in {normals @ x <= offsets + max_gap}; max_gap <= tolerance when
-    `converged`. The polytope is an inner approximation (its vertices are reachable);
-    `hausdorff_bound` = max_gap (nan when no ICHM ran).
+    `converged`. The polytope of the linear model is an inner approximation (its vertices are
+    reachable); that of `model: outer` contains every reachable position (core/outer.py; no
+    torques, max_gap 0); `hausdorff_bound` = max_gap (nan when no ICHM ran).
     """
 
     vertices: np.ndarray = field(default_factory=_empty3)

@@ -51,7 +51,7 @@ MODELS: dict[str, str] = {
              "within the limits (for separation distances)",
 }
 #: The models this version computes (the others of MODELS are planned: an OptionsError says so).
-KNOWN_MODELS: tuple[str, ...] = ("linear", "nonlinear")
+KNOWN_MODELS: tuple[str, ...] = ("linear", "nonlinear", "outer")
 #: The two reasons an EMPTY polytope can have (the start of status_message).
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
@@ -153,6 +153,7 @@ class ReachableSpaceComputer:
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
         self._nonlinear = None  # core.nonlinear.NonlinearModel, built on first use
+        self._outer = None  # core.outer.OuterBound, built on the first `model: outer` call
 
     # -- public entry points ----------------------------------------------------------------
     def compute(self, q, dq, frame: str | None = None,
@@ -307,16 +308,20 @@ class ReachableSpaceComputer:
         return self._nonlinear.compute(dyn.q, dyn.dq, dyn.tau_d, spec.frames[0], opts,
                                        label=label, t0=t0, warm_start=opts.warm_start)
 
+    def _points(self, kind: str, spec: PointSpec, horizon: float):
+        """(PointSet, current position, free position, free positions of every point): the
+        frame's own, or the mean of an envelope's points."""
+        ps = self.evaluator.points(spec.frames, spec.offsets)
+        x_free_all = ps.free_positions(horizon)
+        if kind == "frame":
+            return ps, ps.x[0], x_free_all[0], x_free_all
+        return ps, ps.x.mean(axis=0), x_free_all.mean(axis=0), x_free_all
+
     def _solve_linear(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
                       opts: ReachableSpaceOptions, t0: float) -> Polytope:
         x = x_free = None
         try:
-            ps = self.evaluator.points(spec.frames, spec.offsets)
-            x_free_all = ps.free_positions(opts.horizon)
-            if kind == "frame":
-                x, x_free = ps.x[0], x_free_all[0]
-            else:
-                x, x_free = ps.x.mean(axis=0), x_free_all.mean(axis=0)
+            ps, x, x_free, x_free_all = self._points(kind, spec, opts.horizon)
             cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names)
             sources, backend = self._support(ps, x_free_all, cons, opts)
             key = (kind, label)
@@ -357,6 +362,51 @@ class ReachableSpaceComputer:
             _LOG.exception("unexpected error computing %s %s", kind, label)
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"internal error: {type(exc).__name__}: {exc}"), t0, x, x_free)
+
+    def _solve_outer(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
+                     opts: ReachableSpaceOptions, t0: float) -> Polytope:
+        """`model: outer` (core/outer.py): the guaranteed outer bound of every position of the
+        points over [0, t_h] under any torque profile within the limits; no torques."""
+        from .outer import OuterBound, OuterError  # on first use: linear never pays the import
+        x = x_free = None
+        try:
+            _, x, x_free, _ = self._points(kind, spec, opts.horizon)
+            lim, tol = self.robot.limits, 1e-9
+            outside = np.flatnonzero((dyn.q < lim.q_min - tol) | (dyn.q > lim.q_max + tol)
+                                     | (dyn.dq < lim.dq_min - tol) | (dyn.dq > lim.dq_max + tol))
+            if outside.size:
+                j = self.robot.joint_names[int(outside[0])]
+                raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: joint {j} is outside its position "
+                                             "or velocity limits now")
+            if self._outer is None:
+                self._outer = OuterBound(self.robot)
+            res = self._outer.polytope(dyn.q, opts.horizon, spec.frames, spec.offsets,
+                                       opts.planes)
+            if res is None:
+                raise _Failure(Status.EMPTY, EMPTY_PLANES)
+            total = res.vertices.sum() + res.normals.sum() + res.offsets.sum() + res.volume
+            if not np.isfinite(total):
+                raise _Failure(Status.FAILED, "the outer bound contains NaN or inf")
+            status, msg = Status.OK, ""
+            if res.dimension < 3:
+                status = Status.DEGENERATE
+                msg = (f"outer bound of dimension {res.dimension}: the point cannot move "
+                       "in every direction within the horizon")
+            return Polytope(
+                vertices=res.vertices, triangles=res.triangles, normals=res.normals,
+                offsets=res.offsets, volume=float(res.volume), status=status, status_message=msg,
+                frame=label, base_frame=self.robot.base_frame, kind=kind, horizon=opts.horizon,
+                tolerance=opts.tolerance, compute_ms=(time.perf_counter() - t0) * 1e3,
+                torques=np.zeros((0, self.robot.n)), current_position=np.asarray(x, float),
+                free_position=np.asarray(x_free, float), converged=True, backend="")
+        except _Failure as f:
+            return self._failed(kind, label, opts, f, t0, x, x_free)
+        except (ModelError, OuterError) as exc:
+            return self._failed(kind, label, opts, _Failure(Status.FAILED, f"outer model: {exc}"),
+                                t0, x, x_free)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            return self._failed(kind, label, opts, _Failure(
+                Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
 
     def _ichm(self, sources: "_Sources", opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
@@ -487,7 +537,8 @@ class ReachableSpaceComputer:
 
 
 #: model -> the ReachableSpaceComputer method computing it (one per name of KNOWN_MODELS).
-_MODEL_SOLVERS: dict[str, str] = {"linear": "_solve_linear", "nonlinear": "_solve_nonlinear"}
+_MODEL_SOLVERS: dict[str, str] = {"linear": "_solve_linear", "nonlinear": "_solve_nonlinear",
+                                  "outer": "_solve_outer"}
 assert set(_MODEL_SOLVERS) == set(KNOWN_MODELS) <= set(MODELS)
 
 

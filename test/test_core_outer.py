@@ -1,0 +1,222 @@
+"""`model: outer` (core/outer.py): a guaranteed outer bound of the `any` semantics.
+
+Every position of simulated trajectories that keep the limits (random velocity-tracking laws,
+bang-bang profiles pushing the end effector along a direction, random piecewise torques of the
+shared rollout) at many states, near the joint limits and at speed, lies inside; the planes cut
+it; bad input gives a status, never NaN.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from reachable_space_ros.core import (EMPTY_LIMITS, EMPTY_PLANES, ReachableSpaceComputer,
+                                      ReachableSpaceOptions, RobotModel, Segment, Status)
+from reachable_space_ros.core.outer import OuterBound, OuterError, joint_intervals
+from reachable_space_ros.core.rollout import simulate
+from reachable_space_ros.core.simulation import TorqueSimulator
+
+DT = 0.005
+Q_HOME = np.array([0, 0, 0, -np.pi / 2, 0, 3 * np.pi / 5, 0])
+
+
+def _states(robot, rng) -> list[tuple[np.ndarray, np.ndarray]]:
+    lim = robot.limits
+    span = lim.q_max - lim.q_min
+    out = [(Q_HOME, np.zeros(robot.n))]
+    for k in range(5):
+        q = lim.q_min + span * rng.uniform(0.1, 0.9, robot.n)
+        dq = lim.dq_max * rng.uniform(-0.6, 0.6, robot.n)
+        out.append((q, dq))
+    # near the joint limits, moving towards them; and at speed (90 % of the velocity limits)
+    q = np.where(rng.random(robot.n) < 0.5, lim.q_min + 0.02, lim.q_max - 0.02)
+    out.append((q, np.where(q > 0.5 * (lim.q_min + lim.q_max), 0.5, -0.5) * lim.dq_max))
+    q = lim.q_min + span * rng.uniform(0.3, 0.7, robot.n)
+    out.append((q, 0.9 * lim.dq_max * np.sign(rng.normal(size=robot.n))))
+    return out
+
+
+def _tracking_trajectories(robot, q0, dq0, targets, horizon, switch=None) -> np.ndarray:
+    """End-effector positions of B velocity-tracking laws tau = clip(g + M K (v_cmd - dq)) in
+    the torque box (v_cmd: the target, slowed down near the position limits; after step
+    `switch[b]` the target's sign flips: bang-bang), simulated by eq. 18 and cut at the first
+    step that leaves the limits (the positions before it are `any` positions)."""
+    sim = TorqueSimulator(robot, dt=DT, limits="none")
+    lim, model = robot.limits, robot.model
+    data = model.createData()
+    B, n = targets.shape
+    steps = int(round(horizon / DT))
+    q, dq = np.tile(q0, (B, 1)), np.tile(dq0, (B, 1))
+    alive = np.ones(B, dtype=bool)
+    pts = [sim.positions(q)]
+    for k in range(steps):
+        tgt = targets if switch is None else np.where((k >= switch)[:, None], -targets, targets)
+        # the speed from which the joint still stops at 20 rad/s^2 before its limit
+        room_hi = np.sqrt(np.maximum(lim.q_max - q, 0.0) * 40.0)
+        room_lo = -np.sqrt(np.maximum(q - lim.q_min, 0.0) * 40.0)
+        v_cmd = np.clip(tgt, room_lo, room_hi)
+        tau = np.empty((B, n))
+        for b in range(B):
+            M = pin.crba(model, data, q[b])
+            M = np.triu(M) + np.triu(M, 1).T
+            g = pin.rnea(model, data, q[b], dq[b], np.zeros(n))
+            tau[b] = g + M @ (30.0 * (v_cmd[b] - dq[b]))
+        tau = np.clip(tau, lim.tau_min, lim.tau_max)
+        ddq = sim.aba_rows(q, dq, tau)
+        q, dq = sim.integrate(q, dq, ddq)
+        ok = ((q >= lim.q_min) & (q <= lim.q_max) & (dq >= lim.dq_min)
+              & (dq <= lim.dq_max)).all(axis=1)
+        alive &= ok
+        if not alive.any():
+            break
+        pts.append(sim.positions(q[alive]))
+    return np.vstack(pts)
+
+
+@pytest.fixture(scope="module")
+def panda() -> RobotModel:
+    return RobotModel.panda()
+
+
+@pytest.fixture(scope="module")
+def outer(panda):
+    return ReachableSpaceComputer(panda, ReachableSpaceOptions(model="outer"))
+
+
+def _outside(poly, X) -> float:
+    """How far the farthest point lies outside the polytope's H-rep [m] (<= 0: inside)."""
+    return float((X @ poly.normals.T - poly.offsets).max())
+
+
+@pytest.mark.parametrize("horizon", [0.1, 0.25, 0.5])
+def test_contains_tracking_and_bang_bang_trajectories(panda, outer, horizon):
+    rng = np.random.default_rng(int(horizon * 1000))
+    lim = panda.limits
+    worst = -np.inf
+    for q0, dq0 in _states(panda, rng):
+        poly = outer.compute(q0, dq0, options=outer.options.replace(horizon=horizon))
+        assert poly.status == Status.OK and poly.is_finite() and poly.volume > 0
+        assert poly.torques.shape == (0, panda.n)
+        # random velocity targets within the limits
+        targets = lim.dq_max * rng.uniform(-0.97, 0.97, (12, panda.n))
+        # bang-bang: full speed along the sign of J^T d for random directions d, flipping once
+        pin.computeJointJacobians(panda.model, panda.data, q0)
+        pin.framesForwardKinematics(panda.model, panda.data, q0)
+        J = pin.getFrameJacobian(panda.model, panda.data, panda.model.getFrameId(panda.tip_frame),
+                                 pin.LOCAL_WORLD_ALIGNED)[:3]
+        D = rng.normal(size=(12, 3))
+        bang = 0.97 * np.where(D @ J > 0, lim.dq_max, lim.dq_min)
+        steps = int(round(horizon / DT))
+        X = np.vstack([
+            _tracking_trajectories(panda, q0, dq0, targets, horizon),
+            _tracking_trajectories(panda, q0, dq0, bang, horizon),
+            _tracking_trajectories(panda, q0, dq0, bang, horizon,
+                                   switch=rng.integers(1, steps + 1, 12))])
+        assert len(X) > 24
+        worst = max(worst, _outside(poly, X))
+        assert np.ptp(X, axis=0).max() > 0.01   # the trajectories do move the end effector
+    assert worst <= 1e-9, f"a reachable position lies {worst:.3g} m outside the outer bound"
+
+
+def test_contains_random_piecewise_any_rollouts(panda, outer):
+    """The shared rollout under `any` (K = 5 segments in the torque box): every admissible
+    step's position lies inside."""
+    rng = np.random.default_rng(7)
+    lim = panda.limits
+    horizon = 0.2
+    for q0, dq0 in _states(panda, rng)[:4]:
+        g = pin.computeGeneralizedGravity(panda.model, panda.data, q0)
+        tau = np.clip(g + rng.uniform(-1, 1, (64, 5, panda.n)) * 0.2 * lim.tau_max,
+                      lim.tau_min, lim.tau_max)
+        tr = simulate(panda, q0, dq0, tau, horizon, semantics="any")
+        Q = tr.q.reshape(-1, panda.n)
+        ok = ((Q >= lim.q_min) & (Q <= lim.q_max)).all(axis=1)
+        V = tr.dq.reshape(-1, panda.n)
+        ok &= ((V >= lim.dq_min) & (V <= lim.dq_max)).all(axis=1)
+        # a step counts only when every step before it kept the limits
+        ok = ok.reshape(tr.q.shape[:2])
+        prefix = np.cumprod(ok, axis=1).astype(bool)
+        X = tr.x.reshape(-1, 3)[prefix.reshape(-1)]
+        assert len(X) > 64
+        poly = outer.compute(q0, dq0, options=outer.options.replace(horizon=horizon))
+        assert _outside(poly, X) <= 1e-9
+
+
+def test_joint_intervals_and_box_corners(panda):
+    """Every corner of the joint box (what velocity limits allow) maps inside the bound."""
+    rng = np.random.default_rng(3)
+    bound = OuterBound(panda)
+    sim = TorqueSimulator(panda, dt=DT)
+    for q0, dq0 in _states(panda, rng)[:4]:
+        lo, hi = joint_intervals(q0, panda.limits, 0.3)
+        assert (lo <= q0).all() and (q0 <= hi).all()
+        assert (lo >= panda.limits.q_min).all() and (hi <= panda.limits.q_max).all()
+        corners = np.where(rng.random((256, panda.n)) < 0.5, lo, hi)
+        inner = rng.uniform(lo, hi, (256, panda.n))
+        res = bound.polytope(q0, 0.3, [panda.tip_frame], [np.zeros(3)], None)
+        X = sim.positions(np.vstack([corners, inner]))
+        assert (X @ res.normals.T - res.offsets).max() <= 1e-9
+        # tight: the hull of the box image is within a few % of the bound's volume
+        from scipy.spatial import ConvexHull
+        assert ConvexHull(X).volume > 0.6 * res.volume
+
+
+def test_planes_cut_it_and_can_empty_it(outer, panda):
+    free = outer.compute(Q_HOME, np.zeros(7))
+    top = free.vertices[:, 2].max()
+    plane_z = top - 0.05
+    cut = outer.compute(Q_HOME, np.zeros(7),
+                        options=outer.options.replace(planes=[[0, 0, 1, plane_z]]))
+    assert cut.status == Status.OK and cut.volume < free.volume
+    assert cut.vertices[:, 2].max() <= plane_z + 1e-9
+    gone = outer.compute(Q_HOME, np.zeros(7),
+                         options=outer.options.replace(planes=[[0, 0, 1, -2.0]]))
+    assert gone.status == Status.EMPTY and gone.status_message == EMPTY_PLANES
+    assert gone.vertices.shape == (0, 3)
+
+
+def test_bad_input_gives_a_status_never_nan(outer, panda):
+    nan = outer.compute(Q_HOME * np.nan, np.zeros(7))
+    assert nan.status == Status.FAILED and "bad state" in nan.status_message
+    far = outer.compute(panda.limits.q_max + 0.2, np.zeros(7))
+    assert far.status == Status.EMPTY and far.status_message.startswith(EMPTY_LIMITS)
+    fast = outer.compute(Q_HOME, 2 * panda.limits.dq_max)
+    assert fast.status == Status.EMPTY
+    for p in (nan, far, fast):
+        assert p.is_finite() and p.vertices.size == 0
+    short = outer.compute(Q_HOME, np.zeros(7), options=outer.options.replace(horizon=1e-4))
+    assert short.ok and short.is_finite()
+
+
+def test_link_and_arm_envelopes_contain_their_points(outer, panda):
+    rng = np.random.default_rng(5)
+    seg = outer.compute_link(Q_HOME, np.zeros(7), Segment("s", "panda_link4", "panda_link7"))
+    assert seg.status == Status.OK and seg.kind == "segment"
+    lo, hi = joint_intervals(Q_HOME, panda.limits, outer.options.horizon)
+    Q = rng.uniform(lo, hi, (200, 7))
+    X = np.vstack([TorqueSimulator(panda).positions(Q, f) for f in ("panda_link4",
+                                                                    "panda_link7")])
+    assert _outside(seg, X) <= 1e-9
+
+
+def test_model_option_is_run_time_selectable(panda):
+    comp = ReachableSpaceComputer(panda)
+    lin = comp.compute(Q_HOME, np.zeros(7))
+    out = comp.compute(Q_HOME, np.zeros(7), options=comp.options.replace(model="outer"))
+    assert lin.torques.shape[0] == len(lin.vertices) and out.torques.shape == (0, 7)
+    # the outer bound contains the linear polytope's vertices here (at rest, short horizon)
+    assert _outside(out, lin.vertices) <= 1e-9 and out.volume > lin.volume
+
+
+def test_non_revolute_joint_is_refused(panda):
+    model = pin.Model()
+    jid = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "slide")
+    model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+
+    class Slider:  # what OuterBound reads of a RobotModel
+        pass
+    robot = Slider()
+    robot.model, robot.n, robot.limits = model, 1, panda.limits
+    with pytest.raises(OuterError, match="not revolute"):
+        OuterBound(robot)
