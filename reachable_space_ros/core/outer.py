@@ -48,7 +48,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .errors import ReachableSpaceError
@@ -152,6 +151,8 @@ def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray) -> tuple[np
     slack = b - A @ guess
     if slack.min() > 1e-6:
         return guess, float(slack.min())
+    from scipy.optimize import linprog  # local: scipy.optimize costs ~0.3 s to import
+
     res = linprog(np.r_[0.0, 0.0, 0.0, -1.0], A_ub=np.hstack([A, np.ones((len(b), 1))]),
                   b_ub=b, bounds=[(None, None)] * 3 + [(None, 1.0)], method="highs")
     if res.status != 0:
