@@ -16,8 +16,8 @@ from reachable_space_ros.core import (EMPTY_LIMITS, EMPTY_PLANES, ReachableSpace
 from reachable_space_ros.core.outer import OuterBound, OuterError, joint_intervals
 from reachable_space_ros.core.rollout import simulate
 from reachable_space_ros.core.simulation import TorqueSimulator
+from support.any_trajectories import DT, bang_bang_targets, tracking_positions
 
-DT = 0.005
 Q_HOME = np.array([0, 0, 0, -np.pi / 2, 0, 3 * np.pi / 5, 0])
 
 
@@ -35,43 +35,6 @@ def _states(robot, rng) -> list[tuple[np.ndarray, np.ndarray]]:
     q = lim.q_min + span * rng.uniform(0.3, 0.7, robot.n)
     out.append((q, 0.9 * lim.dq_max * np.sign(rng.normal(size=robot.n))))
     return out
-
-
-def _tracking_trajectories(robot, q0, dq0, targets, horizon, switch=None) -> np.ndarray:
-    """End-effector positions of B velocity-tracking laws tau = clip(g + M K (v_cmd - dq)) in
-    the torque box (v_cmd: the target, slowed down near the position limits; after step
-    `switch[b]` the target's sign flips: bang-bang), simulated by eq. 18 and cut at the first
-    step that leaves the limits (the positions before it are `any` positions)."""
-    sim = TorqueSimulator(robot, dt=DT, limits="none")
-    lim, model = robot.limits, robot.model
-    data = model.createData()
-    B, n = targets.shape
-    steps = int(round(horizon / DT))
-    q, dq = np.tile(q0, (B, 1)), np.tile(dq0, (B, 1))
-    alive = np.ones(B, dtype=bool)
-    pts = [sim.positions(q)]
-    for k in range(steps):
-        tgt = targets if switch is None else np.where((k >= switch)[:, None], -targets, targets)
-        # the speed from which the joint still stops at 20 rad/s^2 before its limit
-        room_hi = np.sqrt(np.maximum(lim.q_max - q, 0.0) * 40.0)
-        room_lo = -np.sqrt(np.maximum(q - lim.q_min, 0.0) * 40.0)
-        v_cmd = np.clip(tgt, room_lo, room_hi)
-        tau = np.empty((B, n))
-        for b in range(B):
-            M = pin.crba(model, data, q[b])
-            M = np.triu(M) + np.triu(M, 1).T
-            g = pin.rnea(model, data, q[b], dq[b], np.zeros(n))
-            tau[b] = g + M @ (30.0 * (v_cmd[b] - dq[b]))
-        tau = np.clip(tau, lim.tau_min, lim.tau_max)
-        ddq = sim.aba_rows(q, dq, tau)
-        q, dq = sim.integrate(q, dq, ddq)
-        ok = ((q >= lim.q_min) & (q <= lim.q_max) & (dq >= lim.dq_min)
-              & (dq <= lim.dq_max)).all(axis=1)
-        alive &= ok
-        if not alive.any():
-            break
-        pts.append(sim.positions(q[alive]))
-    return np.vstack(pts)
 
 
 @pytest.fixture(scope="module")
@@ -101,18 +64,13 @@ def test_contains_tracking_and_bang_bang_trajectories(panda, outer, horizon):
         # random velocity targets within the limits
         targets = lim.dq_max * rng.uniform(-0.97, 0.97, (12, panda.n))
         # bang-bang: full speed along the sign of J^T d for random directions d, flipping once
-        pin.computeJointJacobians(panda.model, panda.data, q0)
-        pin.framesForwardKinematics(panda.model, panda.data, q0)
-        J = pin.getFrameJacobian(panda.model, panda.data, panda.model.getFrameId(panda.tip_frame),
-                                 pin.LOCAL_WORLD_ALIGNED)[:3]
-        D = rng.normal(size=(12, 3))
-        bang = 0.97 * np.where(D @ J > 0, lim.dq_max, lim.dq_min)
+        bang = bang_bang_targets(panda, q0, rng.normal(size=(12, 3)))
         steps = int(round(horizon / DT))
         X = np.vstack([
-            _tracking_trajectories(panda, q0, dq0, targets, horizon),
-            _tracking_trajectories(panda, q0, dq0, bang, horizon),
-            _tracking_trajectories(panda, q0, dq0, bang, horizon,
-                                   switch=rng.integers(1, steps + 1, 12))])
+            tracking_positions(panda, q0, dq0, targets, horizon),
+            tracking_positions(panda, q0, dq0, bang, horizon),
+            tracking_positions(panda, q0, dq0, bang, horizon,
+                               switch=rng.integers(1, steps + 1, 12))])
         assert len(X) > 24
         worst = max(worst, _outside(poly, X))
         assert np.ptp(X, axis=0).max() > 0.01   # the trajectories do move the end effector
