@@ -22,17 +22,24 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz")
-         + glob("config/*.json")),
+        (
+            f"share/{PACKAGE}/config",
+            glob("config/*.yaml") + glob("config/*.rviz") + glob("config/*.json"),
+        ),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         # The bundled recorded bags (the demo's input, test fixtures).
-        *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("bags/*")) if Path(d).is_dir()],
+        *[
+            (f"share/{PACKAGE}/{d}", glob(f"{d}/*"))
+            for d in sorted(glob("bags/*"))
+            if Path(d).is_dir()
+        ],
     ],
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="reachable_space_ros maintainers",
     maintainer_email="maintainers@reachable-space-ros.dev",
-    description="Live reachable-space polytopes of robot arms (Skuric et al. 2022) for ROS 2 Jazzy.",
+    description=("Live reachable-space polytopes of robot arms (Skuric et al. 2022) "
+                 "for ROS 2 Jazzy."),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -38,7 +38,7 @@ async def _client(port: int, stop: threading.Event, counts: dict) -> None:
         while not stop.is_set():
             try:
                 msg = await asyncio.wait_for(ws.recv(), 0.5)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             except websockets.ConnectionClosed:
                 return
@@ -69,8 +69,8 @@ def run_demo(duration: float, foxglove: bool, workdir: Path) -> dict:
         m = URL.search(line)
         if m and thread is None:
             port = int(m.group(1))
-            thread = threading.Thread(target=lambda: asyncio.run(_client(port, stop, counts)),
-                                      daemon=True)
+            thread = threading.Thread(
+                target=lambda port=port: asyncio.run(_client(port, stop, counts)), daemon=True)
             thread.start()
     proc.wait()
     stop.set()

@@ -228,7 +228,9 @@ def main() -> None:
                 run_backend(b, s, ref, args.slow_lps if slow else None, stats[b],
                             1 if slow else args.repeats)
 
-    glpk = np.median(stats["glpk"].batched) if stats.get("glpk") and stats["glpk"].batched else None
+    glpk = (
+        np.median(stats["glpk"].batched) if stats.get("glpk") and stats["glpk"].batched else None
+    )
     print("| backend | µs/LP single (median / p99) | µs/LP batched (median / p99) "
           "| max rel. error vs highs | speed vs glpk (batched) | build µs (median) "
           "| sets failed |")

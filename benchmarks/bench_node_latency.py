@@ -48,13 +48,13 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray  # noqa: E402
 from reachable_space_ros.app.config import NodeConfig  # noqa: E402
 from reachable_space_ros.app.engine import ReachableSpaceEngine  # noqa: E402
 from reachable_space_ros.ros.messages import joint_state_msg  # noqa: E402
-from rclpy.serialization import deserialize_message  # noqa: E402
 
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 Q_HOME = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])

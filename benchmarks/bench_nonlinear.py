@@ -20,8 +20,11 @@ import time
 import numpy as np
 
 from reachable_space_ros.core import ReachableSpaceOptions, RobotModel, StateEvaluator
-from reachable_space_ros.core.nonlinear import (NonlinearModel, NonlinearSettings,
-                                                fibonacci_directions)
+from reachable_space_ros.core.nonlinear import (
+    NonlinearModel,
+    NonlinearSettings,
+    fibonacci_directions,
+)
 
 GRID = [
     ("default", NonlinearSettings()),

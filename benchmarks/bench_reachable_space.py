@@ -41,8 +41,12 @@ import warnings
 
 import numpy as np
 
-from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
-                                      StateEvaluator)
+from reachable_space_ros.core import (
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+)
 
 HORIZONS = (0.05, 0.15, 0.25, 0.5, 1.0, 2.0)
 PLANE_COUNTS = (0, 10, 100, 500, 1000)
@@ -201,15 +205,19 @@ def bench_arm_planes(robot, configs, tol, table, h=0.15):
 
 
 def report(table, args) -> str:
-    out = [f"Command: `PYTHONPATH=. python benchmarks/bench_reachable_space.py "
-           f"{' '.join(sys.argv[1:])}`".replace(" `", "`"),
-           f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-           f"{args.configs} configurations, δ = {args.tolerance * 1e3:g} mm, LP backend "
-           f"{args.backend_used}",
-           "",
-           "| case | t_h (s) | planes | ours median / p99 / max (ms) | pycapacity median / p99 / max (ms) "
-           "| speed-up (median) | LPs (ours, mean) |",
-           "|---|---|---|---|---|---|---|"]
+    out = [
+        f"Command: `PYTHONPATH=. python benchmarks/bench_reachable_space.py "
+        f"{' '.join(sys.argv[1:])}`".replace(" `", "`"),
+        f"Machine: {platform.processor() or platform.machine()}, Python "
+        f"{platform.python_version()}, "
+        f"{args.configs} configurations, δ = {args.tolerance * 1e3:g} mm, LP backend "
+        f"{args.backend_used}",
+        "",
+        "| case | t_h (s) | planes | ours median / p99 / max (ms) | pycapacity median / "
+        "p99 / max (ms) "
+        "| speed-up (median) | LPs (ours, mean) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for row in table:
         kind, h, k, mine, theirs, lps = row[:6]
         m = f"{mine[0]:.2f} / {mine[1]:.2f} / {mine[2]:.2f}"

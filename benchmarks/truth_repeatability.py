@@ -19,7 +19,11 @@ import numpy as np
 
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.evaluation.truth import (
-    SEMANTICS, TruthSettings, TruthSolver, linear_start)
+    SEMANTICS,
+    TruthSettings,
+    TruthSolver,
+    linear_start,
+)
 
 Q_STAR = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
 
@@ -27,7 +31,7 @@ Q_STAR = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--horizon", type=float, default=0.15)
-    ap.add_argument("--semantics", default="all", help="one of %s or 'all'" % (SEMANTICS,))
+    ap.add_argument("--semantics", default="all", help=f"one of {SEMANTICS} or 'all'")
     ap.add_argument("--directions", type=int, default=200)
     ap.add_argument("--tolerance", type=float, default=0.02, help="relative target (0.02)")
     args = ap.parse_args()

@@ -29,7 +29,9 @@ def pytest_runtest_makereport(item, call):
     report = outcome.get_result()
     if _ci() and report.skipped and not hasattr(report, "wasxfail"):
         report.outcome = "failed"
-        report.longrepr = f"skipped under CI=true (a skip hides a broken install): {report.longrepr}"
+        report.longrepr = (
+            f"skipped under CI=true (a skip hides a broken install): {report.longrepr}"
+        )
 
 
 @pytest.fixture(scope="session")

@@ -5,8 +5,13 @@ import numpy as np
 import pytest
 import yaml
 
-from reachable_space_ros.app.config import (PARAMETERS, RUNTIME_PARAMETERS, ConfigError,
-                                            NodeConfig, parameter_table_markdown)
+from reachable_space_ros.app.config import (
+    PARAMETERS,
+    RUNTIME_PARAMETERS,
+    ConfigError,
+    NodeConfig,
+    parameter_table_markdown,
+)
 
 
 def test_panda_yaml_matches_the_declared_parameters(repo_root) -> None:

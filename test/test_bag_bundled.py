@@ -12,8 +12,12 @@ from rosbags.typesys import get_types_from_msg
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.bag.bagio import metadata, read_bag
-from reachable_space_ros.bag.typestore import (JOINT_STATE_TYPE, PLANES_TYPE, rosidl_type_hashes,
-                                               typestore)
+from reachable_space_ros.bag.typestore import (
+    JOINT_STATE_TYPE,
+    PLANES_TYPE,
+    rosidl_type_hashes,
+    typestore,
+)
 from reachable_space_ros.bag.verify import cross_read
 from reachable_space_ros.core.robot_model import RobotModel
 
@@ -50,7 +54,7 @@ def test_metadata_is_rosbag2_v9_jazzy(bag):
     assert meta["ros_distro"] == "jazzy"
     assert meta["storage_identifier"] == "mcap"
     generated = rosidl_type_hashes()
-    for name, entry in _topic_meta(bag).items():
+    for _name, entry in _topic_meta(bag).items():
         tm = entry["topic_metadata"]
         assert tm["serialization_format"] == "cdr"
         assert tm["type_description_hash"].startswith("RIHS01_")

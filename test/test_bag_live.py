@@ -25,7 +25,11 @@ from reachable_space_ros.bag.verify import cross_read
 REPO = Path(__file__).resolve().parents[1]
 # The console entry point (python -m ...cli.main would run main.py as __main__, a second copy
 # of the module whose CliError the subcommands do not raise).
-CLI = [sys.executable, "-c", "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())"]
+CLI = [
+    sys.executable,
+    "-c",
+    "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())",
+]
 BAGS = REPO / "bags"
 TOPICS = ["/joint_states", "/environment_planes", "/simulation/info"]
 
@@ -37,7 +41,9 @@ class Processes:
         self.procs: list[subprocess.Popen] = []
 
     def start(self, *args: str) -> subprocess.Popen:
-        env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        env = dict(
+            os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
+        )
         proc = subprocess.Popen([*CLI, *args],
                                 cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
@@ -92,8 +98,8 @@ def test_simulate_record_keeps_every_message_and_graph_metadata(procs, tmp_path)
     assert planes["offered_qos_profiles"][0]["reliability"] == "reliable"
     assert by_topic["/joint_states"]["offered_qos_profiles"][0]["durability"] == "volatile"
     # Deterministic for a seed: what was recorded is what the source generates for seed 7.
-    from reachable_space_ros.sim.simulated_panda import SimulatedPanda
     from reachable_space_ros.bag.typestore import JOINT_STATE_TYPE, typestore
+    from reachable_space_ros.sim.simulated_panda import SimulatedPanda
 
     store = typestore()
     expected = [s.joint_state["position"] for s in SimulatedPanda("planes", 7).samples(4.5)]

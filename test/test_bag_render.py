@@ -8,12 +8,16 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 
-from reachable_space_ros.viz.render import Layer, Scene, render, stick_points, view_box
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer
 from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.viz.render import Layer, Scene, render, stick_points, view_box
 
 REPO = Path(__file__).resolve().parents[1]
-CLI = [sys.executable, "-c", "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())"]
+CLI = [
+    sys.executable,
+    "-c",
+    "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())",
+]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:

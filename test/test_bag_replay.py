@@ -14,19 +14,35 @@ import pytest
 
 from reachable_space_ros.app.joint_input import PROBLEMS
 from reachable_space_ros.bag.bagio import metadata, read_bag, topics
+from reachable_space_ros.bag.replay import (
+    MARKERS_TOPIC,
+    POLYTOPE_TOPIC,
+    POLYTOPES_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    replay,
+)
+from reachable_space_ros.bag.typestore import (
+    MARKER_ARRAY_TYPE,
+    POLYTOPE_TYPE,
+    TF_TYPE,
+    rosidl_type_hashes,
+    typestore,
+)
+from reachable_space_ros.bag.verify import cross_read, read_with_mcap
+from reachable_space_ros.core.errors import ReachableSpaceError
+from reachable_space_ros.core.reachable_space import EMPTY_PLANES
 from support.foxglove import check_robot_topics, foxglove_decode
 from support.goldens import BUNDLED, GOLDEN, replay_bundled, summary_record
-from reachable_space_ros.bag.replay import (MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC,
-                                            TF_STATIC_TOPIC, TF_TOPIC, replay)
-from reachable_space_ros.bag.typestore import (MARKER_ARRAY_TYPE, POLYTOPE_TYPE, TF_TYPE,
-                                               rosidl_type_hashes, typestore)
-from reachable_space_ros.bag.verify import cross_read, read_with_mcap
-from reachable_space_ros.core.reachable_space import EMPTY_PLANES
 
 REPO = Path(__file__).resolve().parents[1]
 # The console entry point (python -m ...cli.main would run main.py as __main__, a second copy
 # of the module whose CliError the subcommands do not raise).
-CLI = [sys.executable, "-c", "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())"]
+CLI = [
+    sys.executable,
+    "-c",
+    "import sys; from reachable_space_ros.cli.main import main; sys.exit(main())",
+]
 GOLDENS = json.loads(GOLDEN.read_text())
 VOLUME_RTOL = 0.03  # ICHM tolerance 1 mm on a ~0.3 m polytope: a few % of volume at most
 VOLUME_ATOL = 1e-6  # [m^3]
@@ -115,7 +131,8 @@ def test_markers_polytopes_and_tf_share_one_tree(replayed):
 
 
 def test_payload_params_are_used(replayed, tmp_path):
-    """Without its params file the payload bag's polytopes are bigger (the mass is what shrinks them)."""
+    """Without its params file the payload bag's polytopes are bigger (the mass is what shrinks
+    them)."""
     loaded, _ = replayed["panda_payload"]
     bare = replay(REPO / "bags" / "panda_payload", tmp_path / "bare",
                   [REPO / BUNDLED["panda_free"][0]], progress=None)
@@ -160,9 +177,13 @@ def test_cli_replay_of_sqlite3_input_prints_summary(tmp_path):
         for conn, t, data in reader.messages():
             writer.write(conns[conn.id], t, data)
     out = tmp_path / "out"
-    proc = subprocess.run([*CLI, "replay",
-                           str(sqlite), str(out), "--params", str(REPO / BUNDLED["panda_free"][0])],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [*CLI, "replay", str(sqlite), str(out), "--params", str(REPO / BUNDLED["panda_free"][0])],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "polytopes out: 120" in proc.stdout and "rejected:" in proc.stdout
     assert "replay [" in proc.stderr  # the progress bar
@@ -177,7 +198,7 @@ def test_replay_with_a_bad_config_leaves_no_output(tmp_path) -> None:
     params = tmp_path / "bad.yaml"
     params.write_text("/**:\n  ros__parameters:\n    end_effector_frame: no_such_frame\n")
     out = tmp_path / "out"
-    with pytest.raises(Exception):
+    with pytest.raises(ReachableSpaceError):
         replay(REPO / "bags" / "panda_free", out, params=[params], progress=None)
     assert not out.exists()
 

@@ -23,5 +23,5 @@ def test_bad_arguments_give_one_line_and_exit_2(args, tmp_path) -> None:
     proc = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr, proc.stderr
-    lines = [l for l in proc.stderr.splitlines() if l.startswith("reachable-space ")]
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("reachable-space ")]
     assert len(lines) == 1 and "error:" in lines[0], proc.stderr

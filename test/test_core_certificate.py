@@ -8,8 +8,12 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from reachable_space_ros.core import (Payload, ReachableSpaceComputer, ReachableSpaceOptions,
-                                      RobotModel)
+from reachable_space_ros.core import (
+    Payload,
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+)
 from reachable_space_ros.core.hull import clean_mesh, convex_hull
 from reachable_space_ros.core.polytope import Status
 from support.fuzz import Case, Tally, Truth, check_result, fuzz, mesh_defects

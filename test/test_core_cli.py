@@ -13,8 +13,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run(*args, timeout=120):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-m", "reachable_space_ros.cli.main", "polytope", *args],
-                          capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "reachable_space_ros.cli.main", "polytope", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        cwd=ROOT,
+    )
 
 
 def test_json_output_is_a_valid_polytope():
@@ -22,7 +28,9 @@ def test_json_output_is_a_valid_polytope():
               "--json")
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
-    assert d["status"] == "OK" and d["frame"] == "panda_hand_tcp" and d["base_frame"] == "panda_link0"
+    assert (
+        d["status"] == "OK" and d["frame"] == "panda_hand_tcp" and d["base_frame"] == "panda_link0"
+    )
     assert d["horizon"] == 0.1 and d["volume"] > 0 and d["lp_count"] > 0 and d["compute_ms"] > 0
     V, N, o = np.array(d["vertices"]), np.array(d["normals"]), np.array(d["offsets"])
     assert (V @ N.T <= o + 1e-9).all() and np.array(d["triangles"]).max() < len(V)

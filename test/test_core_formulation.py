@@ -35,7 +35,6 @@ def test_y_constraints_equal_eq7(state, h):
     robot, dyn, pt = state
     cons = build_constraints(dyn, robot.limits, h)
     rng = np.random.default_rng(0)
-    L = robot.limits
     # sample around the box (uniform torques would almost never respect the velocity lines)
     mid, rad = (cons.upper + cons.lower) / 2, (cons.upper - cons.lower) / 2
     Y0 = mid + rng.uniform(-1.3, 1.3, size=(3000, 7)) * rad

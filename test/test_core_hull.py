@@ -29,7 +29,11 @@ def _check_geometry(g, points, tol=1e-9):
         on = np.abs(g.vertices @ g.normals.T - g.offsets) < tol
         assert (on.sum(axis=0) >= 3).all()
         # Euler: V - E + F = 2 for the triangulation
-        edges = {tuple(sorted(e)) for t in g.triangles for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+        edges = {
+            tuple(sorted(e))
+            for t in g.triangles
+            for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))
+        }
         assert len(g.vertices) - len(edges) + len(g.triangles) == 2
 
 

@@ -4,13 +4,22 @@ topology, envelopes, degenerate fallbacks, caps, determinism and bad input."""
 import numpy as np
 import pytest
 
-from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
-                                      Status, StateEvaluator)
-from reachable_space_ros.core import lp_backends
+from reachable_space_ros.core import (
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+    Status,
+    lp_backends,
+)
 from reachable_space_ros.core.formulation import build_constraints, plane_rows
-from reachable_space_ros.core.ichm import (NativeStatus, _closest_points_on_mesh,
-                                           iterative_convex_hull, native_iterative_convex_hull,
-                                           outer_vertices)
+from reachable_space_ros.core.ichm import (
+    NativeStatus,
+    _closest_points_on_mesh,
+    iterative_convex_hull,
+    native_iterative_convex_hull,
+    outer_vertices,
+)
 from reachable_space_ros.core.planes import Planes, prune_planes
 
 TOL = 1e-3
@@ -122,7 +131,9 @@ def _compare(nat, ref, tol=TOL):
     assert bound <= 4 * tol
     # volumes within the delta-induced tolerance (area * distance bound)
     tri = gr.vertices[gr.triangles]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    area = (
+        0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    )
     assert abs(gn.volume - gr.volume) <= area * max(bound, tol)
 
 
@@ -202,7 +213,9 @@ def test_computer_uses_native_and_python_fallbacks(panda):
     assert nat.status == ref.status == Status.OK and nat.backend == "native"
     assert nat.converged and nat.torques.shape == (len(nat.vertices), 7)
     tri = ref.vertices[ref.triangles]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    area = (
+        0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    )
     assert abs(nat.volume - ref.volume) <= area * np.sqrt(3) * TOL
     # degenerate (flat: two opposite planes through x_free): C reports it, Python handles it
     flat_planes = Planes(np.array([[0, 0, 1.0], [0, 0, -1.0]]),

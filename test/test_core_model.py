@@ -3,8 +3,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from reachable_space_ros.core import (JointLimits, ModelError, Payload, RobotModel, StateError,
-                                      StateEvaluator, x_star)
+from reachable_space_ros.core import (
+    JointLimits,
+    ModelError,
+    Payload,
+    RobotModel,
+    StateError,
+    StateEvaluator,
+    x_star,
+)
 
 TWO_LINK_URDF = """<?xml version="1.0"?>
 <robot name="two_link">
@@ -17,7 +24,8 @@ TWO_LINK_URDF = """<?xml version="1.0"?>
   <link name="l2">
     <inertial><origin xyz="0 0 0.2"/><mass value="1.0"/>
       <inertia ixx="0.02" iyy="0.02" izz="0.005" ixy="0" ixz="0" iyz="0"/></inertial>
-    <collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.04" length="0.4"/></geometry></collision>
+    <collision><origin xyz="0 0 0.2"/>
+      <geometry><cylinder radius="0.04" length="0.4"/></geometry></collision>
   </link>
   <link name="slider"><inertial><mass value="0.5"/>
       <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
@@ -25,10 +33,13 @@ TWO_LINK_URDF = """<?xml version="1.0"?>
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="40" velocity="2"/></joint>
   <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
-    <origin xyz="0 0 0.5"/><axis xyz="0 1 0"/><limit lower="-2.5" upper="2.5" effort="20" velocity="3"/></joint>
+    <origin xyz="0 0 0.5"/><axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="20" velocity="3"/></joint>
   <joint name="j3" type="prismatic"><parent link="l2"/><child link="slider"/>
-    <origin xyz="0 0 0.4"/><axis xyz="0 0 1"/><limit lower="0" upper="0.1" effort="50" velocity="0.5"/></joint>
-  <joint name="jtip" type="fixed"><parent link="slider"/><child link="tip"/><origin xyz="0 0 0.05"/></joint>
+    <origin xyz="0 0 0.4"/><axis xyz="0 0 1"/>
+    <limit lower="0" upper="0.1" effort="50" velocity="0.5"/></joint>
+  <joint name="jtip" type="fixed"><parent link="slider"/><child link="tip"/>
+    <origin xyz="0 0 0.05"/></joint>
 </robot>
 """
 
@@ -107,8 +118,9 @@ def test_payload_changes_dynamics(panda):
     # same result as adding the body by hand with pinocchio
     model = pin.Model(panda.model)
     f = model.frames[model.getFrameId("panda_hand_tcp")]
-    model.appendBodyToJoint(f.parentJoint, pin.Inertia(2.0, np.array([0, 0, 0.05]), np.zeros((3, 3))),
-                            f.placement)
+    model.appendBodyToJoint(
+        f.parentJoint, pin.Inertia(2.0, np.array([0, 0, 0.05]), np.zeros((3, 3))), f.placement
+    )
     data = model.createData()
     np.testing.assert_allclose(pin.rnea(model, data, q, dq, np.zeros(7)), loaded.tau_d, atol=1e-9)
     # replacing, not stacking; None removes it
@@ -146,8 +158,10 @@ def test_state_terms_match_pinocchio(panda):
             np.testing.assert_allclose(
                 pt.J, pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3], atol=1e-12)
             np.testing.assert_allclose(
-                pt.dJdq, pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear,
-                atol=1e-10)
+                pt.dJdq,
+                pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear,
+                atol=1e-10,
+            )
 
 
 def test_offset_point_terms_by_finite_differences(panda):
@@ -198,7 +212,9 @@ def test_link_boxes(panda):
     names = {b.name for b in boxes}
     assert {"panda_link1_0", "panda_hand_0", "panda_leftfinger_0"} <= names
     finger = next(b for b in boxes if b.name == "panda_leftfinger_0")
-    np.testing.assert_allclose(sorted(finger.half_extents), sorted([0.011, 0.0075, 0.01]), atol=1e-9)
+    np.testing.assert_allclose(
+        sorted(finger.half_extents), sorted([0.011, 0.0075, 0.01]), atol=1e-9
+    )
     for b in boxes:
         assert b.corners().shape == (8, 3) and (b.half_extents > 0).all()
     # the link-4 mesh box is ~ 0.19 x 0.18 x 0.17 m (its mesh AABB)

@@ -7,7 +7,11 @@ import pytest
 
 from reachable_space_ros.core import ReachableSpaceComputer, ReachableSpaceOptions, RobotModel
 from reachable_space_ros.core.nonlinear import (
-    EMPTY_ADMISSIBLE, NonlinearModel, NonlinearSettings, fibonacci_directions)
+    EMPTY_ADMISSIBLE,
+    NonlinearModel,
+    NonlinearSettings,
+    fibonacci_directions,
+)
 from reachable_space_ros.core.polytope import Status
 from reachable_space_ros.core.rollout import Rollout
 from reachable_space_ros.core.state_terms import StateEvaluator

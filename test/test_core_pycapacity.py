@@ -10,8 +10,13 @@ import numpy as np
 from pycapacity.robot import reachable_space_approximation
 from scipy.spatial import ConvexHull
 
-from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
-                                      Status, StateEvaluator)
+from reachable_space_ros.core import (
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+    Status,
+)
 
 
 def test_volumes_match_pycapacity():

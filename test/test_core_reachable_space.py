@@ -5,17 +5,33 @@ import pytest
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
-from reachable_space_ros.core import (EMPTY_LIMITS, EMPTY_PLANES, OptionsError, Payload,
-                                      ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
-                                      Segment, Status, StateEvaluator, cube_polytope)
+from reachable_space_ros.core import (
+    EMPTY_LIMITS,
+    EMPTY_PLANES,
+    OptionsError,
+    Payload,
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    Segment,
+    StateEvaluator,
+    Status,
+    cube_polytope,
+)
 from reachable_space_ros.core.formulation import build_constraints
 from reachable_space_ros.core.reachable_space import KNOWN_MODELS, MODELS
 
 Q_HOME = np.array([0, 0, 0, -np.pi / 2, 0, 3 * np.pi / 5, 0])
 STATES = [
     (Q_HOME, np.zeros(7)),
-    (np.array([0.5, -0.6, 0.3, -2.2, 0.4, 1.6, -0.5]), np.array([0.3, -0.2, 0.4, 0.3, -0.5, 0.2, 0.6])),
-    (np.array([-1.2, 0.7, -0.4, -1.2, -0.8, 2.6, 1.0]), np.array([-0.5, 0.4, 0.1, -0.3, 0.8, -0.4, 0.2])),
+    (
+        np.array([0.5, -0.6, 0.3, -2.2, 0.4, 1.6, -0.5]),
+        np.array([0.3, -0.2, 0.4, 0.3, -0.5, 0.2, 0.6]),
+    ),
+    (
+        np.array([-1.2, 0.7, -0.4, -1.2, -0.8, 2.6, 1.0]),
+        np.array([-0.5, 0.4, 0.1, -0.3, 0.8, -0.4, 0.2]),
+    ),
 ]
 _U = np.random.default_rng(99).normal(size=(3000, 3))
 _U /= np.linalg.norm(_U, axis=1, keepdims=True)
@@ -74,17 +90,29 @@ def test_brute_force_samples_inside_and_vertices_reachable(panda, computer, h):
         # every vertex is reachable: an independent LP finds y with |x_free + J y - v| <= t
         for v in poly.vertices[:: max(1, len(poly.vertices) // 8)]:
             c = np.r_[np.zeros(7), 1.0]
-            A = np.vstack([np.hstack([pt.J, -np.ones((3, 1))]), np.hstack([-pt.J, -np.ones((3, 1))]),
-                           np.hstack([cons.G, np.zeros((cons.G.shape[0], 1))])])
+            A = np.vstack(
+                [
+                    np.hstack([pt.J, -np.ones((3, 1))]),
+                    np.hstack([-pt.J, -np.ones((3, 1))]),
+                    np.hstack([cons.G, np.zeros((cons.G.shape[0], 1))]),
+                ]
+            )
             b = np.r_[v - xf, xf - v, cons.h]
-            res = linprog(c, A_ub=A, b_ub=b, bounds=list(zip(cons.lower, cons.upper)) + [(0, None)],
-                          method="highs")
+            res = linprog(
+                c,
+                A_ub=A,
+                b_ub=b,
+                bounds=list(zip(cons.lower, cons.upper)) + [(0, None)],
+                method="highs",
+            )
             assert res.status == 0 and res.fun <= 1e-6
         # and the torque reported for each vertex reaches it within the limits (eq. 7)
         Y = (h * h / 2) * np.linalg.solve(dyn.M, (poly.torques - dyn.tau_d).T).T
         np.testing.assert_allclose(xf + Y @ pt.J.T, poly.vertices, atol=1e-9)
         L = panda.limits
-        assert (poly.torques <= L.tau_max + 1e-6).all() and (poly.torques >= L.tau_min - 1e-6).all()
+        assert (poly.torques <= L.tau_max + 1e-6).all() and (
+            poly.torques >= L.tau_min - 1e-6
+        ).all()
 
 
 @pytest.mark.parametrize("active", ["torque", "box"])

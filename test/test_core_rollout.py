@@ -8,7 +8,12 @@ import pytest
 
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.rollout import (
-    DIVERGENCE_SPEED, SEMANTICS, Rollout, segment_of_step, simulate)
+    DIVERGENCE_SPEED,
+    SEMANTICS,
+    Rollout,
+    segment_of_step,
+    simulate,
+)
 from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator
 
 Q0 = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 3 * np.pi / 5, 0.0])
@@ -34,7 +39,9 @@ def finite_difference(ro: Rollout, q0, dq0, tau, horizon, semantics, eps=1e-6):
         minus[j] -= eps
         tp = ro.simulate(q0, dq0, plus.reshape((1,) + tau.shape), horizon, semantics)
         tm = ro.simulate(q0, dq0, minus.reshape((1,) + tau.shape), horizon, semantics)
-        cols.append([(a - b)[0] / (2 * eps) for a, b in ((tp.x, tm.x), (tp.q, tm.q), (tp.dq, tm.dq))])
+        cols.append(
+            [(a - b)[0] / (2 * eps) for a, b in ((tp.x, tm.x), (tp.q, tm.q), (tp.dq, tm.dq))]
+        )
     return [np.stack([c[i] for c in cols], axis=-1) for i in range(3)]
 
 

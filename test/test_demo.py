@@ -1,4 +1,6 @@
-"""The README's first command: node + bundled bag over DDS, live line, an MCAP bag of the outputs."""
+"""The README's first command: node + bundled bag over DDS, live line, an MCAP bag of the
+outputs."""
+
 from __future__ import annotations
 
 import re
@@ -6,6 +8,7 @@ import subprocess
 from pathlib import Path
 
 from mcap.reader import make_reader
+
 from support.foxglove import check_robot_topics, foxglove_decode
 
 REPO = Path(__file__).resolve().parents[1]
@@ -16,11 +19,12 @@ def test_run_demo_end_to_end(tmp_path: Path) -> None:
     proc = subprocess.run([str(REPO / "tools" / "run_demo.sh"), "--duration", "5", "-o", str(out)],
                           capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    lines = [l for l in proc.stdout.splitlines() if "ticks/s" in l]
+    lines = [line for line in proc.stdout.splitlines() if "ticks/s" in line]
     assert lines, proc.stdout
-    rates = [float(m.group(1)) for l in lines if (m := re.search(r"\|\s*([\d.]+) ticks/s", l))]
+    rates = [float(m.group(1)) for line in lines
+             if (m := re.search(r"\|\s*([\d.]+) ticks/s", line))]
     assert max(rates) >= 50.0, lines  # the bag is 100 Hz and the node keeps up
-    assert any("status OK" in l for l in lines), lines
+    assert any("status OK" in line for line in lines), lines
     assert "nan" not in lines[-1].split("|")[3], lines[-1]  # a volume was received
     assert f"wrote {out.resolve()}" in proc.stdout
 

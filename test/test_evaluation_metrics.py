@@ -13,31 +13,44 @@ from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import TorqueSimulator
 from reachable_space_ros.evaluation.evaluate import ConfigurationEvaluator, EvaluationSettings
 from reachable_space_ros.evaluation.metrics import (
-    MetricsError, hull_volume, set_metrics, simulated_points)
+    MetricsError,
+    hull_volume,
+    set_metrics,
+    simulated_points,
+)
 
 
 def _link(name: str, mass: float) -> str:
-    return (f'<link name="{name}"><inertial><mass value="{mass}"/>'
-            '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
+    return (
+        f'<link name="{name}"><inertial><mass value="{mass}"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+    )
 
 
 def _prismatic(name, parent, child, axis, lower, upper, velocity, effort) -> str:
-    return (f'<joint name="{name}" type="prismatic"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="0 0 0.1"/><axis xyz="{axis}"/>'
-            f'<limit lower="{lower}" upper="{upper}" velocity="{velocity}" effort="{effort}"/></joint>')
+    return (
+        f'<joint name="{name}" type="prismatic"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="0 0 0.1"/><axis xyz="{axis}"/>'
+        f'<limit lower="{lower}" upper="{upper}" velocity="{velocity}" effort="{effort}"/></joint>'
+    )
 
 
 # A redundant Cartesian robot: x, y, z and a diagonal (1 1 0) slide. Prismatic joints only, so M is
 # constant, C = 0 and gravity is constant: the linear model of eq. 6 is exact.
 CARTESIAN_URDF = (
     '<?xml version="1.0"?><robot name="cartesian"><link name="base"/>'
-    + _link("l1", 3.0) + _link("l2", 2.0) + _link("l3", 1.5) + _link("l4", 1.0) + '<link name="tip"/>'
+    + _link("l1", 3.0)
+    + _link("l2", 2.0)
+    + _link("l3", 1.5)
+    + _link("l4", 1.0)
+    + '<link name="tip"/>'
     + _prismatic("px", "base", "l1", "1 0 0", -1.0, 0.32, 1.0, 60.0)
     + _prismatic("py", "l1", "l2", "0 1 0", -1.0, 1.0, 0.4, 40.0)
     + _prismatic("pz", "l2", "l3", "0 0 1", -1.0, 1.0, 1.0, 40.0)
     + _prismatic("pd", "l3", "l4", "1 1 0", -1.0, 1.0, 1.0, 10.0)
     + '<joint name="tip_joint" type="fixed"><parent link="l4"/><child link="tip"/>'
-      '<origin xyz="0 0 0.05"/></joint></robot>')
+    '<origin xyz="0 0 0.05"/></joint></robot>'
+)
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +67,13 @@ def test_linear_robot_scores_perfectly(cartesian):
     assert poly.status == Status.OK, poly.status_message
     # the position limit of px (0.32) and the velocity limit of py bind (not just the torques)
     relaxed = ReachableSpaceComputer(cartesian.with_limits(q_max=5.0, dq_min=-5.0, dq_max=5.0))
-    loose = relaxed.compute(q0, dq0, options=ReachableSpaceOptions(horizon=horizon, warm_start=False,
-                                                                   time_limit=None))
+    loose = relaxed.compute(
+        q0, dq0, options=ReachableSpaceOptions(horizon=horizon, warm_start=False, time_limit=None)
+    )
     assert loose.volume > 1.5 * poly.volume
-    positions = TorqueSimulator(cartesian, dt, "clamp").rollout_batch(q0, dq0, poly.torques, horizon)
+    positions = TorqueSimulator(cartesian, dt, "clamp").rollout_batch(
+        q0, dq0, poly.torques, horizon
+    )
     np.testing.assert_allclose(positions[:, -1], poly.vertices, atol=1e-9)
     X = simulated_points(positions)
     assert X.shape == (poly.vertices.shape[0] * 40, 3)
@@ -96,7 +112,9 @@ def test_metrics_known_answer():
 
 def test_degenerate_sets_give_zero_volume_and_no_nan():
     assert hull_volume(np.zeros((3, 3))) == 0.0
-    assert hull_volume(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.2, 0]])) == 0.0
+    assert (
+        hull_volume(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.2, 0]])) == 0.0
+    )
     assert hull_volume(np.array(list(itertools.product((0, 2), repeat=3)))) == pytest.approx(8.0)
     flat = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)
     m = set_metrics(flat, np.array([True, False, True, True]), 1.0)

@@ -13,12 +13,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from reachable_space_ros.app.progress import ProgressBar
 from reachable_space_ros.core.polytope import Status
 from reachable_space_ros.core.simulation import steps_for
 from reachable_space_ros.evaluation.evaluate import (
-    ConfigurationEvaluator, EvaluationError, EvaluationSettings, accuracy_records, random_planes,
-    run_evaluation, sample_state)
-from reachable_space_ros.app.progress import ProgressBar
+    ConfigurationEvaluator,
+    EvaluationError,
+    EvaluationSettings,
+    accuracy_records,
+    random_planes,
+    run_evaluation,
+    sample_state,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = dict(configs=3, horizons=(0.05, 0.25), plane_counts=(0, 10), seed=7)
@@ -112,7 +118,9 @@ def test_cli_reduced_evaluation_writes_consistent_outputs(tmp_path):
     # CSV files agree with the JSON
     rows = list(csv.DictReader((out / "samples.csv").open()))
     assert len(rows) == 6
-    assert [float(r["polytope_m1"]) for r in rows] == [s["polytope"]["m1"] for s in data["samples"]]
+    assert [float(r["polytope_m1"]) for r in rows] == [
+        s["polytope"]["m1"] for s in data["samples"]
+    ]
     summary = list(csv.DictReader((out / "summary.csv").open()))
     for row, horizon in zip(summary, (0.05, 0.25)):
         values = [s["polytope"]["m2"] for s in data["samples"] if s["horizon"] == horizon]
@@ -127,7 +135,9 @@ def test_cli_reduced_evaluation_writes_consistent_outputs(tmp_path):
 
 
 def test_cli_rejects_bad_arguments(tmp_path):
-    proc = _cli("--configs", "1", "--horizons", "0.0123", "--out", str(tmp_path / "x"), cwd=tmp_path)
+    proc = _cli(
+        "--configs", "1", "--horizons", "0.0123", "--out", str(tmp_path / "x"), cwd=tmp_path
+    )
     assert proc.returncode == 2
     assert "whole number" in proc.stderr
     (tmp_path / "file").write_text("")

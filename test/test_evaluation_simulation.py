@@ -1,4 +1,6 @@
-"""The torque-driven simulation of eq. 18-19 (core/simulation.py), checked against hand formulas."""
+"""The torque-driven simulation of eq. 18-19 (core/simulation.py), checked against hand
+formulas."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +8,12 @@ import pytest
 
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import (
-    SimulationError, TorqueSimulator, rollout, rollout_batch, steps_for)
+    SimulationError,
+    TorqueSimulator,
+    rollout,
+    rollout_batch,
+    steps_for,
+)
 
 L1, L2, M1, M2, G = 0.7, 0.5, 2.0, 1.5, 9.81
 
@@ -46,7 +53,9 @@ def hand_acceleration(q, dq, tau):
     m11 = M1 * L1**2 + M2 * (L1**2 + L2**2 + 2 * L1 * L2 * c2)
     m12 = M2 * (L2**2 + L1 * L2 * c2)
     m22 = M2 * L2**2
-    h = np.array([-M2 * L1 * L2 * s2 * (2 * dq[0] * dq[1] + dq[1] ** 2), M2 * L1 * L2 * s2 * dq[0] ** 2])
+    h = np.array(
+        [-M2 * L1 * L2 * s2 * (2 * dq[0] * dq[1] + dq[1] ** 2), M2 * L1 * L2 * s2 * dq[0] ** 2]
+    )
     g = np.array([(M1 + M2) * G * L1 * c1 + M2 * G * L2 * c12, M2 * G * L2 * c12])
     return np.linalg.solve(np.array([[m11, m12], [m12, m22]]), tau - h - g)
 

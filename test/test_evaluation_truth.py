@@ -18,7 +18,13 @@ from reachable_space_ros.core.rollout import Rollout
 from reachable_space_ros.evaluation.evaluate import EvaluationError
 from reachable_space_ros.evaluation.metrics import distance_to_set, truth_metrics
 from reachable_space_ros.evaluation.truth import (
-    SEMANTICS, TruthError, TruthSettings, TruthSolver, fibonacci_directions, linear_start)
+    SEMANTICS,
+    TruthError,
+    TruthSettings,
+    TruthSolver,
+    fibonacci_directions,
+    linear_start,
+)
 from reachable_space_ros.evaluation.truth_run import TruthRunSettings, check_models, truth_summary
 
 Q_STAR = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
@@ -193,8 +199,9 @@ def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
     run = subprocess.run(cmd[:-1] + [str(again)], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     col = lines[0].split(",").index("truth_volume")
-    assert ([r.split(",")[col] for r in lines[1:]]
-            == [r.split(",")[col] for r in (again / "truth_samples.csv").read_text().splitlines()[1:]])
+    assert [r.split(",")[col] for r in lines[1:]] == [
+        r.split(",")[col] for r in (again / "truth_samples.csv").read_text().splitlines()[1:]
+    ]
     bad = subprocess.run(cmd[:-2] + ["--semantics", "maybe", "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "semantics" in bad.stderr and "Traceback" not in bad.stderr

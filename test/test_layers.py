@@ -1,4 +1,6 @@
-"""Imports point one way: core <- app/evaluation <- ros <- bag/sim <- viz/viewer <- cli (docs/DESIGN.md)."""
+"""Imports point one way: core <- app/evaluation <- ros <- bag/sim <- viz/viewer <- cli
+(docs/DESIGN.md)."""
+
 from __future__ import annotations
 
 import ast

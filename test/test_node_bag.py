@@ -13,14 +13,21 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.serialization import deserialize_message
-from reachable_space_msgs.msg import ReachablePolytope
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from reachable_space_msgs.msg import ReachablePolytope
 from reachable_space_ros.bag.bagio import read_bag
 from reachable_space_ros.ros.messages import joint_state_fields, stamp_to_ns
-from support.node_harness import (REPO, NodeProcess, RosSide, marker_problems, offline_engine,
-                               polytope_arrays, polytope_problems)
+from support.node_harness import (
+    REPO,
+    NodeProcess,
+    RosSide,
+    marker_problems,
+    offline_engine,
+    polytope_arrays,
+    polytope_problems,
+)
 
 WAIT = 20.0
 

@@ -11,18 +11,25 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
-                                      ReachablePolytopeArray)
 from sensor_msgs.msg import JointState
 from shape_msgs.msg import Plane
 from visualization_msgs.msg import Marker, MarkerArray
 
+from reachable_space_msgs.msg import EnvironmentPlanes, ReachablePolytope, ReachablePolytopeArray
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.messages import joint_state_msg, stamp_to_ns
-from support.node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
-                               offline_engine, polytope_arrays, polytope_problems)
+from support.node_harness import (
+    PANDA_JOINTS,
+    Q_HOME,
+    NodeProcess,
+    RosSide,
+    marker_problems,
+    offline_engine,
+    polytope_arrays,
+    polytope_problems,
+)
 
 PARAMS = {"envelope_links": ["panda_link5"], "cube.publish": True,
           "markers.show_vertices": True, "diagnostics_period": 0.5, "warning_throttle": 0.0}
@@ -144,7 +151,7 @@ def test_one_result_per_state_equal_to_the_offline_engine(live) -> None:
         stamp = live.send(q, dq)
         msg = live.result(stamp)
         arr_ok = live.polys.wait_for(
-            lambda ms: any(stamp_to_ns(m.header.stamp) == stamp for m in ms), WAIT)
+            lambda ms, stamp=stamp: any(stamp_to_ns(m.header.stamp) == stamp for m in ms), WAIT)
         assert arr_ok
         arr = next(m for m in live.polys.messages if stamp_to_ns(m.header.stamp) == stamp)
         expected = engine.process(PANDA_JOINTS, q, dq, stamp)
@@ -216,7 +223,7 @@ def test_bad_joint_states_never_crash_or_output(live) -> None:
         "out_of_limits": dict(q=[3.5] + Q_HOME[1:]),
     }
     sent_bad = []
-    for case, kw in bad_cases.items():
+    for _case, kw in bad_cases.items():
         sent_bad.append(live.send(**kw))
         time.sleep(0.02)  # sensor-data QoS keeps the last 5: do not burst
     # mismatched lengths (built by hand: joint_state_msg keeps them consistent)

@@ -9,17 +9,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from reachable_space_msgs.msg import EnvironmentPlanes, ReachablePolytope
 from sensor_msgs.msg import JointState
 from shape_msgs.msg import Plane
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
+from reachable_space_msgs.msg import EnvironmentPlanes, ReachablePolytope
 from reachable_space_ros.core.robot_model import panda_urdf_path
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.messages import joint_state_msg
-from support.node_harness import (PANDA_JOINTS, Q_HOME, NodeProcess, RosSide, marker_problems,
-                               polytope_arrays, polytope_problems)
+from support.node_harness import (
+    PANDA_JOINTS,
+    Q_HOME,
+    NodeProcess,
+    RosSide,
+    marker_problems,
+    polytope_arrays,
+    polytope_problems,
+)
 
 WAIT = 20.0
 Z_TABLE = 0.5  # plane z <= 0.5: cuts the polytope (z in [0.34, 0.77] at Q_HOME, tcp z = 0.56)

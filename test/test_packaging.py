@@ -47,7 +47,8 @@ ROS_PACKAGES = {
 DATA_ONLY_KEYS = {"example-robot-data"}
 # Keys the public rosdistro defines; the -pip ones are defined by rosdep/reachable_space.yaml.
 ROSDISTRO_KEYS = {
-    "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib", "python3-cvxopt",
+    "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib",
+    "python3-cvxopt",
     "python3-pytest", "pinocchio", "example-robot-data", "python3-websockets",
 }
 ROSDEP_BLOCKS = ("rosidl_", "ament_", "rpyutils", "rcutils")  # runtime pieces of the ROS wheels
@@ -95,14 +96,21 @@ def test_package_xml_matches_imports() -> None:
     for k in run_keys | test_keys:
         if k in ROS_PACKAGES or k in ROSDISTRO_KEYS:
             continue
-        assert f"{k}:" in custom, f"rosdep key {k} is neither public nor in rosdep/reachable_space.yaml"
+        assert f"{k}:" in custom, (
+            f"rosdep key {k} is neither public nor in rosdep/reachable_space.yaml"
+        )
 
 
 def test_messages_round_trip_through_rclpy_serialization() -> None:
     from geometry_msgs.msg import Point, Vector3
     from rclpy.serialization import deserialize_message, serialize_message
-    from reachable_space_msgs.msg import EnvironmentPlanes, ReachablePolytope, ReachablePolytopeArray
     from shape_msgs.msg import Plane
+
+    from reachable_space_msgs.msg import (
+        EnvironmentPlanes,
+        ReachablePolytope,
+        ReachablePolytopeArray,
+    )
 
     poly = ReachablePolytope()
     poly.header.frame_id = "panda_link0"
@@ -139,7 +147,9 @@ def colcon_install(tmp_path_factory) -> Path:
            str(src / "reachable_space_msgs"), "--cmake-args", "-DBUILD_TESTING=OFF",
            f"-DPython3_EXECUTABLE={PREFIX / 'bin' / 'python'}"]
     proc = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True, timeout=900)
-    assert proc.returncode == 0, f"colcon build failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    assert proc.returncode == 0, (
+        f"colcon build failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    )
     return ws / "install"
 
 
@@ -181,8 +191,14 @@ def test_colcon_built_messages_import_and_round_trip(colcon_install: Path) -> No
         "print(reachable_space_msgs.__file__); print(reachable_space_ros.__file__)\n"
     )
     # cwd outside the source tree: `python -c` puts the cwd first on sys.path.
-    proc = subprocess.run([str(PREFIX / "bin" / "python"), "-c", code], env=env, cwd=colcon_install,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [str(PREFIX / "bin" / "python"), "-c", code],
+        env=env,
+        cwd=colcon_install,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     msgs_file, pkg_file = proc.stdout.split()
     assert msgs_file.startswith(str(colcon_install)), msgs_file
@@ -207,8 +223,16 @@ def _wait_for_node(name: str, proc: subprocess.Popen, timeout: float) -> bool:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_installed_node_starts_and_stops_cleanly(colcon_install: Path, sig: signal.Signals) -> None:
-    exe = colcon_install / "reachable_space_ros" / "lib" / "reachable_space_ros" / "reachable_space_node"
+def test_installed_node_starts_and_stops_cleanly(
+    colcon_install: Path, sig: signal.Signals
+) -> None:
+    exe = (
+        colcon_install
+        / "reachable_space_ros"
+        / "lib"
+        / "reachable_space_ros"
+        / "reachable_space_node"
+    )
     env = _sourced_env(colcon_install)
     proc = subprocess.Popen([str(exe)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
@@ -230,7 +254,9 @@ def test_venv_is_a_ros_prefix_for_ros2_run() -> None:
     lib = PREFIX / "lib" / "reachable_space_ros"
     for exe in EXECUTABLES:
         assert (lib / exe).is_file() and os.access(lib / exe, os.X_OK), lib / exe
-    assert (PREFIX / "share" / "ament_index" / "resource_index" / "packages" / "reachable_space_ros").is_file()
+    assert (
+        PREFIX / "share" / "ament_index" / "resource_index" / "packages" / "reachable_space_ros"
+    ).is_file()
     proc = subprocess.run([str(lib / "reachable-space"), "--help"], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0 and "polytope" in proc.stdout, proc.stderr

@@ -12,14 +12,17 @@ import math
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray
 
+from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray
 from reachable_space_ros.bag.typestore import typestore
 from reachable_space_ros.core.hull import convex_hull
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.ros.cdr import CdrWriter
-from reachable_space_ros.ros.messages import (polytope_from_msg, polytope_to_cdr,
-                                              polytopes_to_array_cdr)
+from reachable_space_ros.ros.messages import (
+    polytope_from_msg,
+    polytope_to_cdr,
+    polytopes_to_array_cdr,
+)
 
 
 def _polytope(status: Status = Status.OK, frame: str = "panda_hand_tcp", kind: str = "frame",
@@ -111,7 +114,9 @@ def test_writer_aligns_relative_to_the_encapsulation_header() -> None:
     w.u32(3)
     data = w.data()
     assert data[:4] == b"\x00\x01\x00\x00"
-    assert data[4:] == bytes([7]) + bytes(7) + np.float64(1.5).tobytes() + (3).to_bytes(4, "little")
+    assert data[4:] == bytes([7]) + bytes(7) + np.float64(1.5).tobytes() + (3).to_bytes(
+        4, "little"
+    )
 
 
 def test_marker_array_equals_rclpy_and_keeps_the_marker_rules() -> None:

@@ -95,7 +95,9 @@ def test_demo_launch_declares_its_arguments_and_starts_the_picture() -> None:
     executables = {_kw(c, "executable", names) for c in _calls(tree, "Node")}
     assert "reachable_space_node" in executables, executables
     text = LAUNCH.read_text()
-    assert '"reachable_space.rviz"' in text and (REPO / "config" / "reachable_space.rviz").is_file()
+    assert (
+        '"reachable_space.rviz"' in text and (REPO / "config" / "reachable_space.rviz").is_file()
+    )
     compile(text, str(LAUNCH), "exec")
 
 

@@ -38,7 +38,7 @@ fi
 if [ "${1:-}" = "--relock" ]; then
   log "re-resolving tools/requirements-py312.in (versions of tools/requirements.lock where shared)"
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/tools/requirements-py312.in" \
-    -c <(grep -v '^#' "$ROOT/tools/requirements.lock")
+    -c <(grep -v '^#' "$ROOT/tools/requirements.lock" | grep -v '^setuptools==')
   { echo "# Pinned closure of tools/requirements-py312.in, written by tools/setup_env_py312.sh --relock. Python 3.12."
     "$VENV/bin/python" -m pip freeze --exclude-editable | grep -iv '^reachable.space' ; } > "$LOCK"
 fi

@@ -6,7 +6,8 @@ API (pure Python, no rclpy; used by the node and by the offline replay tool):
   The node declares exactly these (``ros/node.py`` turns them into ParameterDescriptors).
 - ``NodeConfig``: frozen dataclass, one field per parameter (dots in the ROS name become ``_``:
   ``payload.mass`` -> ``payload_mass``), made from ``PARAMETERS``: adding a parameter is one
-  ``ParamSpec`` line there (its field, default, ROS descriptor and docs/NODE.md row follow). Construct with ``NodeConfig()`` (defaults),
+  ``ParamSpec`` line there (its field, default, ROS descriptor and docs/NODE.md row follow).
+  Construct with ``NodeConfig()`` (defaults),
   ``NodeConfig.from_params({"horizon": 0.1, ...})`` (ROS names), ``NodeConfig.from_yaml(path)``
   (a ROS 2 params file such as ``config/panda.yaml``), or ``config.with_params({...})`` for a
   run-time change. All of them validate and raise ``ConfigError`` with the reason.
@@ -21,16 +22,22 @@ from __future__ import annotations
 
 import array
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.planes import PlaneError, Planes
-from reachable_space_ros.core.reachable_space import (KNOWN_BACKENDS, KNOWN_MODELS, MODELS,
-                                                      OptionsError, check_model)
+from reachable_space_ros.core.reachable_space import (
+    KNOWN_BACKENDS,
+    KNOWN_MODELS,
+    MODELS,
+    OptionsError,
+    check_model,
+)
 from reachable_space_ros.core.robot_model import Payload
 
 
@@ -70,7 +77,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "robots/ur_description/urdf/ur5_robot.urdf). Empty: use robot_description if "
               "robot.use_robot_description, else the built-in Franka Panda model."),
     ParamSpec("robot.use_robot_description", False, BOOL,
-              "Build the model from the robot_description topic (std_msgs/String, transient local, "
+              "Build the model from the robot_description topic (std_msgs/String, "
+              "transient local, "
               "as robot_state_publisher publishes it); no output until it arrives."),
     ParamSpec("robot.locked_joints", [], STRING_ARRAY,
               "Joints of the URDF held fixed, as 'name' (at its neutral value) or 'name:value'. "
@@ -104,13 +112,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "origins to the end effector, eq. 11; fast)."),
     # --- computation (run-time) ---
     ParamSpec("horizon", 0.15, DOUBLE,
-              "Horizon t_h [s] over which a constant torque is held (eq. 4-7). The linear model is "
+              "Horizon t_h [s] over which a constant torque is held (eq. 4-7). The linear "
+              "model is "
               "accurate up to about 0.25 s.", range=(0.001, 2.0), runtime=True),
     ParamSpec("model", "linear", STRING,
               "Reachable-space model (docs/CORE.md, Models), one of: "
               + "; ".join(f"'{k}': {MODELS[k]}" for k in KNOWN_MODELS) + ".", runtime=True),
     ParamSpec("tolerance", 1e-3, DOUBLE,
-              "ICHM accuracy delta [m]: stop when every facet is within this of the true polytope.",
+              "ICHM accuracy delta [m]: stop when every facet is within this of the true "
+              "polytope.",
               range=(1e-6, 0.1), runtime=True),
     ParamSpec("backend", "native", STRING,
               f"LP backend of the ICHM support queries: {', '.join(KNOWN_BACKENDS[:-1])} or "
@@ -124,7 +134,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "arriving while computing are dropped and counted).", range=(0.0, 1000.0),
               runtime=True),
     ParamSpec("joint_limit_margin", 0.02, DOUBLE,
-              "Positions [rad] / velocities [rad/s] beyond their limit by at most this are clamped "
+              "Positions [rad] / velocities [rad/s] beyond their limit by at most this "
+              "are clamped "
               "(warning, noted in status_message); beyond it the state is rejected.",
               range=(0.0, 1.0), runtime=True),
     # --- payload (run-time; eq. 1 with the object's mass and inertia, section 2.1) ---
@@ -138,7 +149,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "iyz, izz; must be positive semi-definite.", runtime=True, length=6),
     # --- environment (run-time) ---
     ParamSpec("planes", [], DOUBLE_ARRAY,
-              "Static environment planes in the base frame, 4 numbers per plane a, b, c, d meaning "
+              "Static environment planes in the base frame, 4 numbers per plane a, b, c, "
+              "d meaning "
               "a*x + b*y + c*z <= d (eq. 8). Combined with the latest environment_planes message.",
               runtime=True, multiple_of=4),
     # --- cube baseline C_x (paper section 4) ---
@@ -274,6 +286,9 @@ def default(name: str) -> Any:
 class _NodeConfigMethods:
     """The behaviour of NodeConfig; its fields come from PARAMETERS (below the class)."""
 
+    if TYPE_CHECKING:  # the fields (made from PARAMETERS at import), for type checkers
+        def __getattr__(self, name: str) -> Any: ...
+
     def __post_init__(self) -> None:
         # Every construction path validates: coerce each field through its spec, then cross-check.
         for spec in PARAMETERS:
@@ -283,8 +298,8 @@ class _NodeConfigMethods:
 
     # ---------------------------------------------------------------- construction
     @classmethod
-    def from_params(cls, params: Mapping[str, Any], base: "NodeConfig | None" = None
-                    ) -> "NodeConfig":
+    def from_params(cls, params: Mapping[str, Any], base: NodeConfig | None = None
+                    ) -> NodeConfig:
         """Config from ROS parameter names -> values (unknown names raise ConfigError).
 
         ``None`` values (declared but unset parameters) keep the base/default value.
@@ -296,16 +311,16 @@ class _NodeConfigMethods:
                 raise ConfigError(f"unknown parameter {name!r}")
             if value is not None:
                 values[spec.field_name] = _coerce(spec, value)
-        return cls(**values)
+        return cast("NodeConfig", cls(**values))
 
     @classmethod
-    def from_yaml(cls, path: str | Path, node_name: str = "reachable_space_node") -> "NodeConfig":
+    def from_yaml(cls, path: str | Path, node_name: str = "reachable_space_node") -> NodeConfig:
         """Config from a ROS 2 params file (``/**`` and ``node_name`` sections are merged)."""
         return cls.from_yaml_files([path], node_name)
 
     @classmethod
     def from_yaml_files(cls, paths: Sequence[str | Path],
-                        node_name: str = "reachable_space_node") -> "NodeConfig":
+                        node_name: str = "reachable_space_node") -> NodeConfig:
         """Config from several params files, later ones overriding earlier ones parameter by
         parameter, as several ``--params-file`` arguments do for the node."""
         merged: dict[str, Any] = {}
@@ -313,9 +328,9 @@ class _NodeConfigMethods:
             merged.update(_read_params_file(Path(path), node_name))
         return cls.from_params(merged)
 
-    def with_params(self, params: Mapping[str, Any]) -> "NodeConfig":
+    def with_params(self, params: Mapping[str, Any]) -> NodeConfig:
         """A copy with some parameters (ROS names) changed; validated as a whole."""
-        return NodeConfig.from_params(params, base=self)
+        return NodeConfig.from_params(params, base=cast("NodeConfig", self))
 
     # ---------------------------------------------------------------- views
     def to_fields(self) -> dict[str, Any]:
@@ -382,7 +397,7 @@ class _NodeConfigMethods:
         """``frame`` with ``frame_prefix`` applied (as robot_state_publisher does)."""
         return f"{self.frame_prefix}{frame}"
 
-    def changed(self, other: "NodeConfig") -> set[str]:
+    def changed(self, other: NodeConfig) -> set[str]:
         """ROS names of the parameters whose value differs in ``other``."""
         return {s.name for s in PARAMETERS
                 if getattr(self, s.field_name) != getattr(other, s.field_name)}
@@ -418,8 +433,8 @@ class _NodeConfigMethods:
 
 _FIELD_TYPES: dict[str, Any] = {BOOL: bool, INTEGER: int, DOUBLE: float, STRING: str,
                                DOUBLE_ARRAY: tuple[float, ...], STRING_ARRAY: tuple[str, ...]}
-_NODE_CONFIG_DOC = """All node parameters, one field per ParamSpec of ``PARAMETERS`` (see there for units,
-ranges and meaning); every construction validates (``ConfigError``)."""
+_NODE_CONFIG_DOC = """All node parameters, one field per ParamSpec of ``PARAMETERS`` (see there
+for units, ranges and meaning); every construction validates (``ConfigError``)."""
 
 if TYPE_CHECKING:
     class NodeConfig(_NodeConfigMethods):  # the fields, for type checkers

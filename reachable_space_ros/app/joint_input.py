@@ -13,7 +13,8 @@ Decisions (documented in docs/NODE.md):
 - joints of the message that the model does not control are ignored (e.g. gripper fingers);
 - a controlled joint missing from the message, a duplicate name, a position/velocity array whose
   length differs from ``name``, or a NaN/inf in a controlled joint's value rejects the state;
-- an empty ``velocity`` array means "not measured": dq = 0, accepted with a note (many position-only
+- an empty ``velocity`` array means "not measured": dq = 0, accepted with a note (many
+position-only
   publishers, e.g. joint_state_publisher, do this; the polytope is then the one at rest);
 - a position (velocity) beyond its limit by at most ``margin`` rad (rad/s) is clamped onto the
   limit with a note (encoders read slightly past the URDF limits near the stops); beyond that the
@@ -21,8 +22,8 @@ Decisions (documented in docs/NODE.md):
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -113,7 +114,7 @@ def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: 
     else:
         dq = np.zeros(len(rows))
         notes[NO_VELOCITY] = "no velocities in the joint state: dq = 0"
-    bad = [joint_names[i] for i in np.flatnonzero(~(np.isfinite(q) & np.isfinite(dq)))]
+    bad = [joint_names[i] for i in np.flatnonzero(~(np.isfinite(q) & np.isfinite(dq))).tolist()]
     if bad:
         return _reject(NON_FINITE, f"non-finite position or velocity of {bad}")
     q, err, note_q = _clamp(q, limits.q_min, limits.q_max, margin, joint_names, "position")

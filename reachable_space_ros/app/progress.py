@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Optional, TextIO
+from typing import TextIO
 
 
 def _clock(seconds: float) -> str:
@@ -22,7 +22,7 @@ def _clock(seconds: float) -> str:
 class ProgressBar:
     """``bar = ProgressBar(total, "configurations"); bar.update(); ...; bar.close()``."""
 
-    def __init__(self, total: int, unit: str = "items", stream: Optional[TextIO] = None,
+    def __init__(self, total: int, unit: str = "items", stream: TextIO | None = None,
                  width: int = 30, label: str = "evaluate", min_interval: float = 0.2) -> None:
         self.total = max(0, int(total))
         self.unit = unit

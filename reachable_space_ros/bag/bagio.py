@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import importlib
 import io
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
 
 from rosbags.interfaces import (
     Connection,

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence, TextIO
+from typing import TextIO
+
+from reachable_space_ros.ros.session import StopFlag, ros_session
 
 from .bagio import BagError, message_class, playback_qos, read_bag, topics
-from reachable_space_ros.ros.session import StopFlag, ros_session
 
 
 @dataclass
@@ -65,7 +67,9 @@ def play(bag: Path | str, rate: float = 1.0, loop: bool = False,
     wanted = list(summaries) if not topic_names else list(topic_names)
     unknown = [t for t in wanted if t not in summaries]
     if unknown:
-        raise BagError(f"topics not in {bag}: {', '.join(unknown)} (it has {', '.join(summaries)})")
+        raise BagError(
+            f"topics not in {bag}: {', '.join(unknown)} (it has {', '.join(summaries)})"
+        )
     result = PlayResult()
     with ros_session("reachable_space_player") as session:
         node, executor, flag = session.node, session.executor, session.flag

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence, TextIO
+from typing import TextIO
 
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.ros.robot_tf import JOINT_STATES_TOPIC
@@ -101,8 +102,12 @@ class Recorder:
             if any(i.topic_type != msgtype for i in infos):
                 raise BagError(f"publishers of {topic} disagree on its type")
             cls = message_class(msgtype)
-            conn = self.writer.add_topic(topic, msgtype, [qos_from_rclpy(i.qos_profile) for i in infos],
-                                         rihs01=rihs01 if rihs01.startswith("RIHS01_") else None)
+            conn = self.writer.add_topic(
+                topic,
+                msgtype,
+                [qos_from_rclpy(i.qos_profile) for i in infos],
+                rihs01=rihs01 if rihs01.startswith("RIHS01_") else None,
+            )
         except ReachableSpaceError as exc:  # BagError, TypestoreError
             self._failed.add(topic)
             self.errors.append(f"{topic}: {exc}")

@@ -15,7 +15,8 @@ zero or non-finite normal rejected, sets in another frame than the base frame ig
 
 The output bag holds the input topics byte for byte (same QoS and type hashes), then
 `/reachable_space/polytope`, `/reachable_space/polytopes`, `/reachable_space/markers`, and the
-robot as robot_state_publisher would publish it (bag/robot_topics.py): `/robot_description` (the URDF,
+robot as robot_state_publisher would publish it (bag/robot_topics.py): `/robot_description` (the
+URDF,
 latched QoS), `/tf_static` (fixed links) and `/tf` (every movable link, at every valid joint
 state) from Pinocchio forward kinematics, rooted at the URDF root link, with the node's
 frame_prefix, so Foxglove and rviz2 draw the arm under its polytope (`/joint_states` is copied
@@ -27,9 +28,10 @@ from __future__ import annotations
 import sys
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence, TextIO
+from typing import TextIO
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine, TickResult
@@ -82,14 +84,17 @@ class ReplaySummary:
             self.reports.append(text)
 
     def lines(self) -> list[str]:
-        out = ["messages in: " + ", ".join(f"{t} {n}" for t, n in sorted(self.input_counts.items())),
-               f"polytopes out: {self.polytopes} (ticks dropped by the tick policy: {self.dropped})",
-               "statuses: " + (", ".join(f"{k} {v}" for k, v in sorted(self.statuses.items()))
-                               or "none"),
-               "rejected: " + (", ".join(f"{k} {v}" for k, v in sorted(self.rejected.items()))
-                               or "none"),
-               "messages out: " + ", ".join(f"{t} {n}" for t, n in sorted(self.output_counts.items())),
-               f"time: {self.seconds:.2f} s"]
+        out = [
+            "messages in: " + ", ".join(f"{t} {n}" for t, n in sorted(self.input_counts.items())),
+            f"polytopes out: {self.polytopes} (ticks dropped by the tick policy: {self.dropped})",
+            "statuses: "
+            + (", ".join(f"{k} {v}" for k, v in sorted(self.statuses.items())) or "none"),
+            "rejected: "
+            + (", ".join(f"{k} {v}" for k, v in sorted(self.rejected.items())) or "none"),
+            "messages out: "
+            + ", ".join(f"{t} {n}" for t, n in sorted(self.output_counts.items())),
+            f"time: {self.seconds:.2f} s",
+        ]
         return out
 
 
@@ -143,7 +148,9 @@ class _Replayer:
         self.summary.statuses[result.ee.status.name] += 1
         self.summary.volumes.append(float(result.ee.volume))
         if cfg.publish_polytope:
-            self._write(POLYTOPE_TOPIC, timestamp, self._tick.end_effector(result.ee, stamp_ns, fid))
+            self._write(
+                POLYTOPE_TOPIC, timestamp, self._tick.end_effector(result.ee, stamp_ns, fid)
+            )
         for topic, data in self._tick.rest(result, fid, cfg):
             self._write(ros_topics.absolute(topic), timestamp, data)
 
@@ -202,8 +209,11 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
     return summary
 
 
-def _check_counts(output_bag: Path | str, summary: ReplaySummary, expected: dict[str, int]) -> None:
-    """No message lost: input counts = the bag's metadata, output = what was written (2 readers)."""
+def _check_counts(
+    output_bag: Path | str, summary: ReplaySummary, expected: dict[str, int]
+) -> None:
+    """No message lost: input counts = the bag's metadata, output = what was written (2
+    readers)."""
     for topic, count in expected.items():
         if summary.input_counts[topic] != count:
             raise BagError(f"read {summary.input_counts[topic]} messages on {topic}, "

@@ -10,7 +10,7 @@ so Foxglove and ``ros2 bag play`` + rviz2 show the arm under its polytope.
 from __future__ import annotations
 
 from collections import Counter
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -18,8 +18,14 @@ from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.joint_input import read_joint_state
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros import qos
-from reachable_space_ros.ros.robot_tf import (ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC,
-                                              RobotTf, robot_description_cdr, urdf_text)
+from reachable_space_ros.ros.robot_tf import (
+    ROBOT_DESCRIPTION_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    RobotTf,
+    robot_description_cdr,
+    urdf_text,
+)
 
 from .bagio import BagWriter, qos_from_rclpy
 from .typestore import ROBOT_DESCRIPTION_TYPE, TF_TYPE

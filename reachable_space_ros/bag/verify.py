@@ -58,7 +58,8 @@ def read_with_mcap(path: Path | str) -> CrossRead:
 
 
 def cross_read(path: Path | str) -> CrossRead:
-    """Read `path` with mcap and rosbags; raise BagVerifyError unless they and the metadata agree."""
+    """Read `path` with mcap and rosbags; raise BagVerifyError unless they and the metadata
+    agree."""
     path = Path(path)
     via_mcap = read_with_mcap(path)
     via_rosbags: dict[str, list[tuple[int, bytes]]] = defaultdict(list)

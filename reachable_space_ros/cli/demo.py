@@ -26,7 +26,9 @@ HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live l
 
 NODE_NAME = "reachable_space_node"
 IGNORED_TOPICS = {"/rosout", "/parameter_events"}
-INPUT_TOPICS = tuple(topics.absolute(t) for t in topics.INPUT_TOPICS)  # what the node subscribes to
+INPUT_TOPICS = tuple(
+    topics.absolute(t) for t in topics.INPUT_TOPICS
+)  # what the node subscribes to
 STARTUP_TIMEOUT_S = 60.0
 
 
@@ -116,8 +118,9 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
     from rclpy.qos import qos_profile_sensor_data
-    from reachable_space_msgs.msg import ReachablePolytope
     from sensor_msgs.msg import JointState
+
+    from reachable_space_msgs.msg import ReachablePolytope
 
     from ..ros.session import ros_session
     from ..viewer.live import LiveStats
@@ -171,7 +174,11 @@ def run(args: argparse.Namespace) -> int:
         except DemoError as exc:
             failure = str(exc)
         finally:
-            for name in ("play", "node", "record"):  # the recorder last: it keeps the final messages
+            for name in (
+                "play",
+                "node",
+                "record",
+            ):  # the recorder last: it keeps the final messages
                 _stop(procs.get(name))
             if view is not None:
                 view.close(node)

@@ -34,7 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="evaluation", help="output directory (./evaluation)")
     parser.add_argument("--workers", type=int, default=0, help="worker processes (0: one per CPU)")
     parser.add_argument("--dt", type=float, default=0.005, help="simulation step in s (0.005)")
-    parser.add_argument("--tolerance", type=float, default=1e-3, help="ICHM tolerance in m (0.001)")
+    parser.add_argument(
+        "--tolerance", type=float, default=1e-3, help="ICHM tolerance in m (0.001)"
+    )
     parser.add_argument("--limits", choices=("clamp", "none"), default="clamp",
                         help="simulation joint limits: clamp = hardware limits (default), none")
     parser.add_argument("--velocity-scale", type=float, default=0.0,
@@ -69,7 +71,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _settings(args: argparse.Namespace):
     from reachable_space_ros.evaluation.evaluate import (
-        EvaluationError, EvaluationSettings, counts_from_text, horizons_from_text)
+        EvaluationError,
+        EvaluationSettings,
+        counts_from_text,
+        horizons_from_text,
+    )
 
     try:
         return EvaluationSettings(
@@ -87,7 +93,10 @@ def _truth_settings(args: argparse.Namespace):
     from reachable_space_ros.evaluation.evaluate import EvaluationError, horizons_from_text
     from reachable_space_ros.evaluation.truth import TruthError, TruthSettings
     from reachable_space_ros.evaluation.truth_run import (
-        TruthRunSettings, known_models, models_from_text)
+        TruthRunSettings,
+        known_models,
+        models_from_text,
+    )
 
     try:
         models = models_from_text(args.models) if args.models is not None else known_models()
@@ -137,9 +146,9 @@ def run(args: argparse.Namespace) -> int:
     from reachable_space_ros.core.reachable_space import KNOWN_BACKENDS
     if settings.backend not in KNOWN_BACKENDS:
         raise CliError(f"unknown backend {settings.backend!r}; known: {', '.join(KNOWN_BACKENDS)}")
+    from reachable_space_ros.app.progress import ProgressBar
     from reachable_space_ros.evaluation import report
     from reachable_space_ros.evaluation.evaluate import run_evaluation, settings_summary
-    from reachable_space_ros.app.progress import ProgressBar
 
     for line in settings_summary(settings):
         print(line, file=sys.stderr)

@@ -10,7 +10,9 @@ HELP = "Play a rosbag2 bag (MCAP or sqlite3) over DDS at the recorded timing, Qo
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="rosbag2 bag directory")
-    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    parser.add_argument(
+        "--rate", type=float, default=1.0, help="playback speed factor (default 1)"
+    )
     parser.add_argument("--loop", action="store_true", help="play again and again until SIGINT")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     parser.add_argument("--delay", type=float, default=0.0,

@@ -49,7 +49,9 @@ def run(args: argparse.Namespace) -> int:
     planes = None
     try:
         if args.planes:
-            planes = Planes.from_rows([args.planes[i:i + 4] for i in range(0, len(args.planes), 4)])
+            planes = Planes.from_rows(
+                [args.planes[i : i + 4] for i in range(0, len(args.planes), 4)]
+            )
         if args.bag:
             if not math.isfinite(args.time):
                 raise CliError(f"--time must be finite, got {args.time}")
@@ -74,7 +76,10 @@ def run(args: argparse.Namespace) -> int:
     except ReachableSpaceError as exc:
         raise CliError(str(exc)) from exc
     for label, p in polytopes:
-        print(f"{label}: {p.status.name} volume {p.volume * 1e3:.3f} dm^3, {len(p.vertices)} vertices"
-              + (f" ({p.status_message})" if p.status_message else ""))
+        print(
+            f"{label}: {p.status.name} volume {p.volume * 1e3:.3f} dm^3, "
+            f"{len(p.vertices)} vertices"
+            + (f" ({p.status_message})" if p.status_message else "")
+        )
     print(f"wrote {path}")
     return 0

@@ -8,8 +8,11 @@ from pathlib import Path
 from reachable_space_ros.cli.errors import CliError
 from reachable_space_ros.ros.topics import ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC, absolute
 
-HELP = ("Replay a rosbag2 bag (MCAP or sqlite3) through the node's computation offline and write "
-        "an MCAP bag with the inputs, reachable_space/{polytope,polytopes,markers}, /tf and /tf_static.")
+HELP = (
+    "Replay a rosbag2 bag (MCAP or sqlite3) through the node's computation offline and write "
+    "an MCAP bag with the inputs, reachable_space/{polytope,polytopes,markers}, /tf and "
+    "/tf_static."
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

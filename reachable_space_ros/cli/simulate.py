@@ -19,14 +19,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds of motion (default: 30, malformed 6)")
     parser.add_argument("--payload-mass", type=float, default=None,
                         help="carried mass [kg] at the tool frame (default 0; payload scenario 2)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed of the motion (default 0)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="random seed of the motion (default 0)"
+    )
     parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="TIMEOUT",
                         help="wait up to TIMEOUT s for a /joint_states subscriber before starting")
     parser.add_argument("--quiet", action="store_true", help="do not print scenario events")
 
 
 def run(args: argparse.Namespace) -> int:
-    from reachable_space_ros.sim.simulated_panda import SimSourceError, SimulatedPanda, run_over_dds
+    from reachable_space_ros.sim.simulated_panda import (
+        SimSourceError,
+        SimulatedPanda,
+        run_over_dds,
+    )
 
     duration = _DURATIONS[args.scenario] if args.duration is None else args.duration
     if not duration > 0:

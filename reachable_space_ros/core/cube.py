@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -38,10 +39,15 @@ class CartesianLimits:
     a_min: float | tuple | None = None   # default -a_max
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(v_min, v_max, a_min, a_max) as (3,) arrays, the minima -max by default."""
         v_max = np.broadcast_to(np.asarray(self.v_max, float), (3,))
         a_max = np.broadcast_to(np.asarray(self.a_max, float), (3,))
-        v_min = -v_max if self.v_min is None else np.broadcast_to(np.asarray(self.v_min, float), (3,))
-        a_min = -a_max if self.a_min is None else np.broadcast_to(np.asarray(self.a_min, float), (3,))
+        v_min = (
+            -v_max if self.v_min is None else np.broadcast_to(np.asarray(self.v_min, float), (3,))
+        )
+        a_min = (
+            -a_max if self.a_min is None else np.broadcast_to(np.asarray(self.a_min, float), (3,))
+        )
         for name, arr in (("v_max", v_max), ("a_max", a_max), ("v_min", v_min), ("a_min", a_min)):
             if not np.isfinite(arr).all():
                 raise ValueError(f"Cartesian limit {name} must be finite")
@@ -92,10 +98,11 @@ def cube_bounds(x, dx, horizon: float, limits: CartesianLimits = FRANKA_PANDA_CA
 def cube_polytope(x, dx, horizon: float, limits: CartesianLimits = FRANKA_PANDA_CARTESIAN,
                   *, frame: str = "", base_frame: str = "") -> Polytope:
     """C_x as a Polytope (kind "cube"); EMPTY when the velocity cannot be brought back within
-    limits by the end of the horizon, FAILED on non-finite input."""
+    limits by the end of the horizon, FAILED on non-finite input.
+    """
     t0 = time.perf_counter()
-    common = dict(frame=frame, base_frame=base_frame, kind="cube", horizon=float(horizon),
-                  torques=np.zeros((0, 0)))
+    common: dict[str, Any] = dict(frame=frame, base_frame=base_frame, kind="cube",
+                                  horizon=float(horizon), torques=np.zeros((0, 0)))
     x_arr, dx_arr = np.asarray(x, float).reshape(-1), np.asarray(dx, float).reshape(-1)
     if x_arr.shape != (3,) or dx_arr.shape != (3,) or not (
             np.isfinite(x_arr).all() and np.isfinite(dx_arr).all()) or not (

@@ -47,6 +47,7 @@ class YConstraints:
 
     @property
     def n(self) -> int:
+        """Number of variables (joints)."""
         return int(self.lower.size)
 
     @cached_property
@@ -56,7 +57,8 @@ class YConstraints:
     @cached_property
     def y_torque_center(self) -> np.ndarray:
         """Centre s M^-1 (tau_mid - tau_d) of the torque-box image in y (built on first use:
-        only unions and plane pruning need it)."""
+        only unions and plane pruning need it).
+        """
         return self._s_Minv @ (self.tau_mid - self.tau_d)
 
     @cached_property
@@ -65,7 +67,7 @@ class YConstraints:
         return self._s_Minv * self.tau_rad[None, :]
 
     def torques(self, Y: np.ndarray) -> np.ndarray:
-        """tau = tau_d + (2 / t_h^2) M y for each row of Y (K, n)."""
+        """Tau = tau_d + (2 / t_h^2) M y for each row of Y (K, n)."""
         return self.tau_d + (2.0 / (self.horizon * self.horizon)) * (Y @ self.M)
 
     def support_bound(self, C: np.ndarray) -> np.ndarray:
@@ -105,8 +107,10 @@ def _box_conflict(lo_p, hi_p, lo_v, hi_v, names) -> str | None:
         return None
     i = int(bad[0])
     name = names[i] if names is not None else f"#{i}"
-    return (f"joint {name} must move by [{lo_p[i]:.4g}, {hi_p[i]:.4g}] rad to respect its position "
-            f"limits but its velocity limits allow only [{lo_v[i]:.4g}, {hi_v[i]:.4g}] rad")
+    return (
+        f"joint {name} must move by [{lo_p[i]:.4g}, {hi_p[i]:.4g}] rad to respect its position "
+        f"limits but its velocity limits allow only [{lo_v[i]:.4g}, {hi_v[i]:.4g}] rad"
+    )
 
 
 def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
@@ -199,7 +203,8 @@ def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
 def plane_rows_many(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`plane_rows` of P points at once (J (P, 3, n), x_free (P, 3)): G (P, k, n), h (P, k)
-    unit-scaled, and usable (P, k): False for the rows plane_rows drops."""
+    unit-scaled, and usable (P, k): False for the rows plane_rows drops.
+    """
     G = np.einsum("kd,pdn->pkn", A, J)
     h = b - x_free @ A.T
     norms = np.linalg.norm(G, axis=2)

@@ -17,6 +17,7 @@ that re-hull often; `FacetSet.geometry()` completes it into a HullGeometry witho
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -58,7 +59,7 @@ class _Triangulation:
         self.simplices = simplices      # (F, 3) point indices
         self.neighbors = neighbors      # (F, 3) triangle opposite each vertex
         self.equations = equations      # (F, 4) unit outward normal, offset: n.x + e <= 0
-        self._vertices = None
+        self._vertices: np.ndarray | None = None
 
     @property
     def vertices(self) -> np.ndarray:
@@ -113,7 +114,7 @@ class FacetSet:
     def vertex_indices(self) -> np.ndarray:
         """(N,) hull vertices, as indices into the points."""
         if self._vertex_indices is None:
-            self._vertex_indices = self._qhull.vertices
+            self._vertex_indices = cast(_Triangulation, self._qhull).vertices
         return self._vertex_indices
 
     def geometry(self) -> HullGeometry:
@@ -197,7 +198,7 @@ def _facets3(points: np.ndarray, merge_tolerance: float, flat_tolerance: float,
 
 
 def _mesh3(fs: FacetSet) -> HullGeometry:
-    hull, points = fs._qhull, fs.points
+    hull, points = cast(_Triangulation, fs._qhull), fs.points  # 3-D sets come from qhull
     simplices = hull.simplices
     eq = hull.equations
     flip = np.einsum("ij,ij->i", _triangle_normals(points, simplices), eq[:, :3]) < 0
@@ -287,7 +288,8 @@ def _as_facets(g: HullGeometry, points: np.ndarray) -> FacetSet:
 def hull_facets(points, *, flat_tolerance: float = 1e-9, merge_tolerance: float = 1e-9,
                 joggle: bool = False) -> FacetSet:
     """H-rep and vertex indices of CH(points) (module docstring); see `convex_hull`.
-    `joggle`: qhull option QJ (faster, planes exact to ~1e-11 m; see _facets3)."""
+    `joggle`: qhull option QJ (faster, planes exact to ~1e-11 m; see _facets3).
+    """
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] == 0:
         raise HullError(f"need an (N, 3) array with N >= 1, got shape {pts.shape}")
@@ -304,7 +306,7 @@ def hull_facets(points, *, flat_tolerance: float = 1e-9, merge_tolerance: float 
     center, axes, extent = _principal_axes(pts)
     dim = int(np.count_nonzero(extent > flat_tolerance))
     if dim == 3 and qhull_ok:  # thin but not flat: the qhull result stands
-        return _facets3(pts, merge_tolerance, flat_tolerance, joggle, force=True)
+        return cast(FacetSet, _facets3(pts, merge_tolerance, flat_tolerance, joggle, force=True))
     dim = min(dim, 2)
     if dim == 2:
         try:

@@ -19,8 +19,8 @@ ub_i(d), stopping when none can beat the best solved one, or when all are <= off
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -44,7 +44,9 @@ LinkSpec = Segment | LinkBox
 
 @dataclass(frozen=True)
 class PointSpec:
-    """The points of some links: point i is at offsets[i] in frames[i], part of links[labels[i]]."""
+    """The points of some links: point i is at offsets[i] in frames[i], part of
+    links[labels[i]].
+    """
 
     frames: tuple[str, ...]
     offsets: np.ndarray
@@ -72,12 +74,14 @@ def envelope_points(links: Sequence[LinkSpec]) -> PointSpec:
     if not frames:
         raise ModelError("no link geometry given")
     return PointSpec(tuple(frames), np.asarray(offsets, float).reshape(-1, 3),
-                     np.asarray(labels, dtype=int), tuple(getattr(l, "name", "") for l in links))
+                     np.asarray(labels, dtype=int),
+                     tuple(getattr(link, "name", "") for link in links))
 
 
 def arm_links(robot: RobotModel, moving_only: bool = True) -> tuple[LinkBox, ...]:
     """The robot's collision boxes (robot.link_boxes()); `moving_only` drops base-fixed ones
-    (their polytope is the box itself and they move nothing)."""
+    (their polytope is the box itself and they move nothing).
+    """
     boxes = robot.link_boxes()
     if not moving_only:
         return boxes
@@ -120,6 +124,7 @@ class UnionSupport:
         self._known_w = np.hstack([np.zeros((idx.size, self.n)), idx[:, None].astype(float)])
 
     def __call__(self, D: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ICHM support query over the union: (points, values, witnesses) of directions D."""
         K, P, n = D.shape[0], self.J.shape[0], self.n
         rows = np.arange(K)
         if self._known.shape[0]:

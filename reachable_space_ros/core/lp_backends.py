@@ -36,9 +36,10 @@ from __future__ import annotations
 import importlib
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Callable, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -100,10 +101,12 @@ class LpData:
 
     @property
     def n(self) -> int:
+        """Number of variables."""
         return int(self.lower.shape[0])
 
     @property
     def m(self) -> int:
+        """Number of dense rows of G y <= h."""
         return int(self.G.shape[0])
 
 
@@ -227,7 +230,8 @@ class SupportSolver(ABC):
         if single:
             Cm = Cm.reshape(1, -1)
         if Cm.ndim != 2 or Cm.shape[1] != self.n:
-            raise ValueError(f"objectives must have shape (K, {self.n}), got {np.shape(C)}")
+            raise ValueError(
+                f"objectives must have shape (K, {self.n}), got {np.shape(cast(Any, C))}")
         if not Cm.flags.c_contiguous:
             Cm = np.ascontiguousarray(Cm)
         if self._check_finite and not np.isfinite(Cm).all():
@@ -349,7 +353,8 @@ class NativeSolver(SupportSolver):
 
     def __init__(self, data: LpData, fallback: str | None = "highs", max_iter: int = 0) -> None:
         """``fallback``: backend re-solving the LPs the C walks cannot certify (None: raise);
-        ``max_iter``: pivot cap of one warm walk (0: 20 (m + 2n) + 200)."""
+        ``max_iter``: pivot cap of one warm walk (0: 20 (m + 2n) + 200).
+        """
         if fallback is not None and fallback not in _BACKENDS:
             raise ValueError(f"unknown fallback backend {fallback!r}")
         self._fallback_name = fallback
@@ -377,13 +382,14 @@ class NativeSolver(SupportSolver):
 
     def _get_backup(self) -> SupportSolver:
         if self._backup is None:
-            self._backup = _BACKENDS[self._fallback_name](self.data)
+            self._backup = _BACKENDS[cast(str, self._fallback_name)](self.data)
         return self._backup
 
     @property
     def c_solver(self):
         """The C ``_simplex.Solver`` (for the C ICHM of core/ichm.py), or None when every LP
-        is delegated to the fallback backend."""
+        is delegated to the fallback backend.
+        """
         s = getattr(self, "_s", None)
         return None if self._delegate or s is None or not self.feasible else s
 
@@ -670,7 +676,8 @@ def make_solver(name: str, lower: object, upper: object, G: object, h: object, *
     except KeyError:
         raise ValueError(f"unknown LP backend {name!r}; known: {sorted(_BACKENDS)}") from None
     if trusted and normalized:
-        data = LpData(lower, upper, G, h, "")
+        data = LpData(cast(np.ndarray, lower), cast(np.ndarray, upper), cast(np.ndarray, G),
+                      cast(np.ndarray, h), "")
     else:
         data = prepare_lp(lower, upper, G, h, normalized=normalized)
     return factory(data, **options)

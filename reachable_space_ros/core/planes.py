@@ -19,7 +19,8 @@ import numpy as np
 
 from .errors import ReachableSpaceError
 
-__all__ = ["PlaneError", "Planes", "PrunedPlanes", "prune_planes", "prune_planes_many", "pruned_for"]
+__all__ = ["PlaneError", "Planes", "PrunedPlanes", "prune_planes", "prune_planes_many",
+           "pruned_for"]
 
 _MIN_NORMAL = 1e-12
 
@@ -60,7 +61,7 @@ class Planes:
         return int(self.b.size)
 
     @classmethod
-    def from_rows(cls, rows) -> "Planes":
+    def from_rows(cls, rows) -> Planes:
         """From (k, 4) rows [a, b, c, d] meaning a x + b y + c z <= d."""
         arr = np.asarray(rows, dtype=float)
         if arr.size == 0:
@@ -71,7 +72,7 @@ class Planes:
         return cls(arr[:, :3], arr[:, 3])
 
     @classmethod
-    def coerce(cls, value) -> "Planes | None":
+    def coerce(cls, value) -> Planes | None:
         """None, a Planes, an (A, b) pair or (k, 4) rows -> Planes (None/empty -> None)."""
         if value is None:
             return None
@@ -84,6 +85,7 @@ class Planes:
         return planes if len(planes) else None
 
     def as_rows(self) -> np.ndarray:
+        """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
         return np.hstack([self.A, self.b[:, None]])
 
 
@@ -133,7 +135,8 @@ def prune_planes_many(planes: Planes, J: np.ndarray, x_free: np.ndarray, support
                       ) -> tuple[np.ndarray, np.ndarray]:
     """`prune_planes` of P points at once (one support_bound call: the whole arm's 128
     points cost one batch instead of 128): J (P, 3, n), x_free (P, 3). Returns keep (P, k)
-    bool and excluded (P,) (index of a plane excluding point p's polytope, -1: none)."""
+    bool and excluded (P,) (index of a plane excluding point p's polytope, -1: none).
+    """
     A, b = planes.A, planes.b
     k, P, n = b.size, J.shape[0], J.shape[2]
     C = np.einsum("kd,pdn->pkn", A, J).reshape(P * k, n)

@@ -70,7 +70,8 @@ class Polytope:
 
     def is_finite(self) -> bool:
         """Every number a consumer sees (geometry, positions, volume, certificate, horizon and
-        tolerance) is finite; an OK/DEGENERATE result that is not must not be published."""
+        tolerance) is finite; an OK/DEGENERATE result that is not must not be published.
+        """
         arrays = (self.vertices, self.normals, self.offsets, self.current_position,
                   self.free_position)
         scalars = (self.volume, self.max_gap, self.horizon, self.tolerance)

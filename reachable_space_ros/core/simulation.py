@@ -26,13 +26,17 @@ in numpy, and only forward kinematics loops over rows in Python (one ~1.5 us Pin
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ReachableSpaceError
 from .frames import frame_index
+
+if TYPE_CHECKING:
+    from .rollout import Semantics
 
 DEFAULT_DT = 0.005  # [s] the paper's simulation sample time (section 4)
 LimitMode = Literal["clamp", "none"]
@@ -46,7 +50,9 @@ class SimulationError(ReachableSpaceError, ValueError):
 def steps_for(horizon: float, dt: float) -> int:
     """Number of steps N = t_h / dt of a rollout; t_h must be a whole number of steps."""
     if not (math.isfinite(horizon) and horizon > 0.0):
-        raise SimulationError(f"horizon must be a positive finite number of seconds, got {horizon!r}")
+        raise SimulationError(
+            f"horizon must be a positive finite number of seconds, got {horizon!r}"
+        )
     steps = int(round(horizon / dt))
     if steps < 1 or abs(steps * dt - horizon) > 1e-9 * max(1.0, horizon):
         raise SimulationError(f"horizon {horizon} s is not a whole number of {dt} s steps")
@@ -70,7 +76,7 @@ class TorqueSimulator:
         self.limit_mode: str = limits
         self._model: pin.Model = robot.model
         self._data = self._model.createData()
-        self._pool: Optional[pin.ModelPool] = None  # built on the first batched step
+        self._pool: pin.ModelPool | None = None  # built on the first batched step
         self.n: int = int(self._model.nv)
         lim = robot.limits
         self._q_lo, self._q_hi = np.asarray(lim.q_min, float), np.asarray(lim.q_max, float)
@@ -80,18 +86,20 @@ class TorqueSimulator:
         self._rollouts: dict = {}  # frame -> core.rollout.Rollout, built on first use
 
     # ------------------------------------------------------------------ helpers
-    def _state(self, name: str, value, batch: Optional[int] = None) -> np.ndarray:
+    def _state(self, name: str, value, batch: int | None = None) -> np.ndarray:
         """Validated float array of shape (n,) or (B, n)."""
         arr = np.asarray(value, dtype=float)
         if arr.ndim not in (1, 2) or arr.shape[-1] != self.n:
-            raise SimulationError(f"{name} must have shape ({self.n},) or (B, {self.n}), got {arr.shape}")
+            raise SimulationError(
+                f"{name} must have shape ({self.n},) or (B, {self.n}), got {arr.shape}"
+            )
         if batch is not None and arr.ndim == 2 and arr.shape[0] != batch:
             raise SimulationError(f"{name} has {arr.shape[0]} rows, expected {batch}")
         if not np.all(np.isfinite(arr)):
             raise SimulationError(f"{name} contains non-finite values")
         return arr
 
-    def frame_id(self, frame: Optional[str] = None) -> int:
+    def frame_id(self, frame: str | None = None) -> int:
         """Pinocchio frame index of ``frame`` (default: the robot's tip frame)."""
         name = self.robot.tip_frame if frame is None else frame
         if name not in self._frame_ids:
@@ -115,7 +123,8 @@ class TorqueSimulator:
 
     def aba_rows(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """``acceleration`` of (B, n) float arrays, without validation (the rollout loop's
-        path): one ``pin.abaInParallel`` call (one ``pin.aba`` for B = 1)."""
+        path): one ``pin.abaInParallel`` call (one ``pin.aba`` for B = 1).
+        """
         if q.shape[0] == 1:
             return np.array(pin.aba(self._model, self._data, q[0], dq[0], tau[0]),
                             dtype=float)[None, :]
@@ -161,7 +170,7 @@ class TorqueSimulator:
         return q_next, dq_next
 
     # ------------------------------------------------------------------ kinematics
-    def positions(self, q, frame: Optional[str] = None) -> np.ndarray:
+    def positions(self, q, frame: str | None = None) -> np.ndarray:
         """Forward kinematics x = f_DK(q) (eq. 19) of ``frame``: (n,) -> (3,), (B, n) -> (B, 3)."""
         q = self._state("q", q)
         fid = self.frame_id(frame)
@@ -174,7 +183,7 @@ class TorqueSimulator:
         return out[0] if q.ndim == 1 else out
 
     # ------------------------------------------------------------------ rollouts
-    def rollout_batch(self, q0, dq0, taus, horizon: float, frame: Optional[str] = None) -> np.ndarray:
+    def rollout_batch(self, q0, dq0, taus, horizon: float, frame: str | None = None) -> np.ndarray:
         """Simulate every torque row of ``taus`` (B, n), each held constant, from (q0, dq0).
 
         Returns the frame positions at every step, shape (B, N + 1, 3) with N = horizon / dt;
@@ -188,13 +197,14 @@ class TorqueSimulator:
         engine = self._rollouts.get(key)
         if engine is None:
             engine = self._rollouts[key] = Rollout(self.robot, self.dt, key)
-        semantics = "clamp" if self.limit_mode == "clamp" else "admissible"  # "none": eq. 18 as is
+        semantics: Semantics = (  # "none": eq. 18 as is
+            "clamp" if self.limit_mode == "clamp" else "admissible")
         traj = engine.simulate(q0, dq0, taus, horizon, semantics)
         if traj.diverged.any():
             raise SimulationError("the simulated dynamics diverged (non-finite state)")
         return traj.x
 
-    def rollout(self, q0, dq0, tau, horizon: float, frame: Optional[str] = None) -> np.ndarray:
+    def rollout(self, q0, dq0, tau, horizon: float, frame: str | None = None) -> np.ndarray:
         """Simulate one held torque (n,) from (q0, dq0); positions (N + 1, 3), start included."""
         tau = self._state("tau", tau)
         if tau.ndim != 1:
@@ -203,14 +213,16 @@ class TorqueSimulator:
 
 
 def rollout(robot, q0: Sequence[float], dq0: Sequence[float], tau: Sequence[float], horizon: float,
-            dt: float = DEFAULT_DT, frame: Optional[str] = None,
+            dt: float = DEFAULT_DT, frame: str | None = None,
             limits: LimitMode = "clamp") -> np.ndarray:
-    """Positions (N + 1, 3) of ``frame`` under the torque ``tau`` held for ``horizon`` (eq. 18-19)."""
+    """Positions (N + 1, 3) of ``frame`` under the torque ``tau`` held for ``horizon`` (eq.
+    18-19).
+    """
     return TorqueSimulator(robot, dt, limits).rollout(q0, dq0, tau, horizon, frame)
 
 
 def rollout_batch(robot, q0: Sequence[float], dq0: Sequence[float], taus, horizon: float,
-                  dt: float = DEFAULT_DT, frame: Optional[str] = None,
+                  dt: float = DEFAULT_DT, frame: str | None = None,
                   limits: LimitMode = "clamp") -> np.ndarray:
     """Positions (B, N + 1, 3) of ``frame`` for each held torque row of ``taus`` (eq. 18-19)."""
     return TorqueSimulator(robot, dt, limits).rollout_batch(q0, dq0, taus, horizon, frame)

@@ -25,8 +25,8 @@ import multiprocessing
 import os
 import platform
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -37,7 +37,12 @@ from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import (
-    DEFAULT_DT, LIMIT_MODES, SimulationError, TorqueSimulator, steps_for)
+    DEFAULT_DT,
+    LIMIT_MODES,
+    SimulationError,
+    TorqueSimulator,
+    steps_for,
+)
 from reachable_space_ros.evaluation.metrics import SetMetrics, set_metrics, simulated_points
 
 PAPER_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
@@ -70,7 +75,7 @@ class EvaluationSettings:
     velocity_scale: float = 0.0
     inside_tolerance: float = 1e-6
     plane_counts: tuple[int, ...] = PAPER_PLANE_COUNTS
-    timing_configs: Optional[int] = None
+    timing_configs: int | None = None
     backend: str = "native"
     workers: int = 0
     cartesian_limits: CartesianLimits = FRANKA_PANDA_CARTESIAN
@@ -118,7 +123,9 @@ class EvaluationSettings:
         """Number of configurations that get the plane-timing sweep."""
         if not self.plane_counts:
             return 0
-        return self.configs if self.timing_configs is None else min(self.configs, self.timing_configs)
+        return (
+            self.configs if self.timing_configs is None else min(self.configs, self.timing_configs)
+        )
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)  # cartesian_limits becomes a nested dict
@@ -136,8 +143,8 @@ class Sample:
     status: str                         # P_x status name (or SIMULATION_FAILED); metrics when "OK"
     reason: str
     n_vertices: int
-    polytope: Optional[SetMetrics]
-    cube: Optional[SetMetrics]
+    polytope: SetMetrics | None
+    cube: SetMetrics | None
     polytope_ms: float                  # P_x computation (ICHM), from Polytope.compute_ms
     cube_ms: float                      # C_x computation
     simulation_s: float                 # rollouts of all vertex torques (eq. 18-19)
@@ -220,7 +227,7 @@ def random_planes(rng: np.random.Generator, polytope: Polytope, count: int) -> P
 class ConfigurationEvaluator:
     """Evaluates configurations with one robot, computer and simulator (one per process)."""
 
-    def __init__(self, settings: EvaluationSettings, robot: Optional[RobotModel] = None) -> None:
+    def __init__(self, settings: EvaluationSettings, robot: RobotModel | None = None) -> None:
         self.settings = settings
         self.robot = robot or RobotModel.panda()
         # Cold starts and no time budget: results must not depend on history or machine load.
@@ -310,7 +317,7 @@ def _run_index(index: int) -> tuple[int, object]:
 
 
 def map_configurations(factory: Callable, settings, total: int, workers: int,
-                       progress: Optional[Callable[[int, int], None]] = None) -> dict[int, object]:
+                       progress: Callable[[int, int], None] | None = None) -> dict[int, object]:
     """{i: factory(settings).evaluate(i)} for i < total: in this process when ``workers`` is 1,
     else over a spawn pool (each worker builds its evaluator once, in its initializer);
     ``progress(done, total)`` after each configuration."""
@@ -332,7 +339,7 @@ def map_configurations(factory: Callable, settings, total: int, workers: int,
 
 
 def run_evaluation(settings: EvaluationSettings,
-                   progress: Optional[Callable[[int, int], None]] = None) -> EvaluationResult:
+                   progress: Callable[[int, int], None] | None = None) -> EvaluationResult:
     """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each one."""
     t0 = time.perf_counter()
     workers = settings.worker_count
@@ -368,13 +375,17 @@ def counts_from_text(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError as exc:
-        raise EvaluationError(f"plane counts must be comma-separated integers, got {text!r}") from exc
+        raise EvaluationError(
+            f"plane counts must be comma-separated integers, got {text!r}"
+        ) from exc
 
 
 def settings_summary(settings: EvaluationSettings) -> Sequence[str]:
     """Human-readable lines describing a run (for the CLI)."""
-    return (f"{settings.configs} configurations x {len(settings.horizons)} horizons "
-            f"{list(settings.horizons)} s, seed {settings.seed}, dt {settings.dt} s, "
-            f"limits {settings.limits}, tolerance {settings.tolerance} m",
-            f"plane sweep {list(settings.plane_counts)} on {settings.timed_configs} configurations, "
-            f"{settings.worker_count} worker(s)")
+    return (
+        f"{settings.configs} configurations x {len(settings.horizons)} horizons "
+        f"{list(settings.horizons)} s, seed {settings.seed}, dt {settings.dt} s, "
+        f"limits {settings.limits}, tolerance {settings.tolerance} m",
+        f"plane sweep {list(settings.plane_counts)} on {settings.timed_configs} configurations, "
+        f"{settings.worker_count} worker(s)",
+    )

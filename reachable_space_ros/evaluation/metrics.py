@@ -14,7 +14,7 @@ denominator is 0 is undefined: it is reported as ``None`` with a reason, never a
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Optional, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -30,9 +30,9 @@ class MetricsError(ReachableSpaceError, ValueError):
 class SetMetrics:
     """m1-m3 of one convex set S for one simulated point set X."""
 
-    m1: Optional[float]
-    m2: Optional[float]
-    m3: Optional[float]
+    m1: float | None
+    m2: float | None
+    m3: float | None
     n_points: int          # |X|
     n_inside: int          # |X ∩ S|
     volume: float          # Vol(S)                [m^3]
@@ -70,10 +70,11 @@ def hull_volume(points) -> float:
     return float(hull.volume) if hull.dimension == 3 else 0.0
 
 
-def set_metrics(points, inside, volume: float, volume_r2: Optional[float] = None) -> SetMetrics:
+def set_metrics(points, inside, volume: float, volume_r2: float | None = None) -> SetMetrics:
     """m1 (eq. 20), m2 (eq. 21), m3 (eq. 22) of a set S of volume ``volume``.
 
-    ``points`` is X (K, 3); ``inside`` is the (K,) mask of X ∩ S (``Polytope.contains``, the H-rep);
+    ``points`` is X (K, 3); ``inside`` is the (K,) mask of X ∩ S (``Polytope.contains``, the
+    H-rep);
     ``volume_r2``: Vol(CH(X)) when already known (it is the same for every set S compared
     against one X), computed here otherwise.
     """
@@ -130,10 +131,10 @@ class TruthMetrics:
     the directed Hausdorff distance from S to CH(T)). Undefined values are None with a reason.
     """
 
-    coverage: Optional[float]
-    volume_ratio: Optional[float]
-    hausdorff_out_mm: Optional[float]
-    hausdorff_in_mm: Optional[float]
+    coverage: float | None
+    volume_ratio: float | None
+    hausdorff_out_mm: float | None
+    hausdorff_in_mm: float | None
     n_truth: int
     volume: float           # Vol(S)      [m^3]
     truth_volume: float     # Vol(CH(T))  [m^3]
@@ -190,7 +191,7 @@ def distance_to_set(points, convex: ConvexSet, chunk: int = 256) -> np.ndarray:
     return out
 
 
-def truth_metrics(convex: Optional[ConvexSet], truth_points, truth_hull: ConvexSet,
+def truth_metrics(convex: ConvexSet | None, truth_points, truth_hull: ConvexSet,
                   slack: float = COVERAGE_SLACK) -> TruthMetrics:
     """coverage, volume_ratio, hausdorff_out_mm, hausdorff_in_mm of ``convex`` (S) against the
     truth points T (K, 3) and their hull CH(T) (``truth_hull``, e.g. core.hull.convex_hull(T)).

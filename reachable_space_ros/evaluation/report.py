@@ -11,8 +11,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
@@ -21,7 +21,7 @@ METRICS = ("m1", "m2", "m3")
 SET_LABELS = {"polytope": "P_x (polytope)", "cube": "C_x (cube)"}
 TIMINGS = ("polytope_ms", "cube_ms", "simulation_s", "metrics_s")
 
-def _stats(values: Iterable[Optional[float]]) -> tuple[Optional[float], Optional[float], int]:
+def _stats(values: Iterable[float | None]) -> tuple[float | None, float | None, int]:
     """(mean, std, count) of the defined values; (None, None, 0) when none is defined."""
     arr = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if arr.size == 0:
@@ -29,7 +29,7 @@ def _stats(values: Iterable[Optional[float]]) -> tuple[Optional[float], Optional
     return float(arr.mean()), float(arr.std()), int(arr.size)
 
 
-def _median(values: Iterable[Optional[float]]) -> Optional[float]:
+def _median(values: Iterable[float | None]) -> float | None:
     arr = [v for v in values if v is not None and math.isfinite(v)]
     return float(np.median(arr)) if arr else None
 
@@ -220,7 +220,9 @@ def plot_time_planes(plane_rows: Sequence[dict], path: Path) -> Path:
     horizons = sorted({r["horizon"] for r in plane_rows if r["horizon"] != "all"})
     cmap = plt.get_cmap("viridis")
     for i, horizon in enumerate(horizons):
-        sel = [r for r in plane_rows if r["horizon"] == horizon and r["compute_ms_mean"] is not None]
+        sel = [
+            r for r in plane_rows if r["horizon"] == horizon and r["compute_ms_mean"] is not None
+        ]
         if sel:
             ax.plot([r["planes"] for r in sel], [r["compute_ms_mean"] for r in sel], ".-", lw=0.8,
                     color=cmap(i / max(1, len(horizons) - 1)), label=f"t_h={horizon:g} s")
@@ -240,7 +242,9 @@ def plot_time_planes(plane_rows: Sequence[dict], path: Path) -> Path:
     return Path(path)
 
 
-def write_plots(summary: Sequence[dict], plane_rows: Sequence[dict], out_dir: Path) -> dict[str, Path]:
+def write_plots(
+    summary: Sequence[dict], plane_rows: Sequence[dict], out_dir: Path
+) -> dict[str, Path]:
     out = Path(out_dir)
     files = {"plot_metrics": plot_metrics(summary, out / "metrics.png"),
              "plot_time_horizon": plot_time_horizon(summary, out / "time_horizon.png")}
@@ -250,7 +254,7 @@ def write_plots(summary: Sequence[dict], plane_rows: Sequence[dict], out_dir: Pa
 
 
 # ---------------------------------------------------------------------------- markdown
-def _fmt(mean: Optional[float], std: Optional[float], pct: bool) -> str:
+def _fmt(mean: float | None, std: float | None, pct: bool) -> str:
     if mean is None:
         return "n/a"
     if pct:
@@ -260,8 +264,10 @@ def _fmt(mean: Optional[float], std: Optional[float], pct: bool) -> str:
 
 def markdown_table(summary: Sequence[dict]) -> str:
     """Metrics per horizon as a Markdown table (mean ± std over the configurations)."""
-    head = ("| t_h [s] | m1 P_x | m1 C_x | m2 P_x | m2 C_x | m3 P_x | m3 C_x | P_x ms | vertices |\n"
-            "|---|---|---|---|---|---|---|---|---|")
+    head = (
+        "| t_h [s] | m1 P_x | m1 C_x | m2 P_x | m2 C_x | m3 P_x | m3 C_x | P_x ms | vertices |\n"
+        "|---|---|---|---|---|---|---|---|---|"
+    )
     lines = [head]
     for r in summary:
         cells = [f"{r['horizon']:g}"]
@@ -276,14 +282,14 @@ def markdown_table(summary: Sequence[dict]) -> str:
 
 
 # ---------------------------------------------------------------------------- the paper's claims
-def _mean(summary: Sequence[dict], horizon: float, key: str) -> Optional[float]:
+def _mean(summary: Sequence[dict], horizon: float, key: str) -> float | None:
     for r in summary:
         if math.isclose(r["horizon"], horizon):
             return r.get(f"{key}_mean")
     return None
 
 
-def _claim(text: str, values: dict, test) -> Optional[dict]:
+def _claim(text: str, values: dict, test) -> dict | None:
     """A checked claim, or None when the run lacks a value it needs."""
     if not values or any(v is None for v in values.values()):
         return None
@@ -321,7 +327,8 @@ def paper_claims(summary: Sequence[dict], plane_rows: Sequence[dict] = ()) -> li
                lambda v: all(x < 0.1 for x in v.values())),
         _claim("C_x m2 < 50% at every t_h", {fmt(h): m(h, "cube_m2") for h in hs},
                lambda v: all(x < 0.5 for x in v.values())),
-        _claim("P_x m3 ≈ 1 (0.8..1.25) for t_h <= 0.25 s", {fmt(h): m(h, "polytope_m3") for h in short},
+        _claim("P_x m3 ≈ 1 (0.8..1.25) for t_h <= 0.25 s",
+               {fmt(h): m(h, "polytope_m3") for h in short},
                lambda v: all(0.8 <= x <= 1.25 for x in v.values())),
         _claim("P_x m3 ≈ 12 (8..18) at t_h = 2 s", {"2s": m(2.0, "polytope_m3")} if t2 else {},
                lambda v: 8.0 <= v["2s"] <= 18.0),
@@ -357,13 +364,19 @@ def paper_claims(summary: Sequence[dict], plane_rows: Sequence[dict] = ()) -> li
                           {"10/0": (by_planes[10] or 0) / by_planes[0] if by_planes[0] else None},
                           lambda v: v["10/0"] < 1.2))
     if 0 in by_planes and 1000 in by_planes:
-        out.append(_claim("1000 planes more than double the time (medians)",
-                          {"1000/0": (by_planes[1000] or 0) / by_planes[0] if by_planes[0] else None},
-                          lambda v: v["1000/0"] > 2.0))
+        out.append(
+            _claim(
+                "1000 planes more than double the time (medians)",
+                {"1000/0": (by_planes[1000] or 0) / by_planes[0] if by_planes[0] else None},
+                lambda v: v["1000/0"] > 2.0,
+            )
+        )
     return [c for c in out if c is not None and c["claim"]]
 
 
 def claims_markdown(claims: Sequence[dict]) -> str:
     lines = ["| paper (section 4) | this run | holds |", "|---|---|---|"]
-    lines += [f"| {c['claim']} | {c['ours']} | {'yes' if c['holds'] else '**no**'} |" for c in claims]
+    lines += [
+        f"| {c['claim']} | {c['ours']} | {'yes' if c['holds'] else '**no**'} |" for c in claims
+    ]
     return "\n".join(lines)

@@ -7,14 +7,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
 
 from reachable_space_ros.evaluation.report import _pyplot, write_csv
 
 #: The summary metrics, their labels, and how they are aggregated over the configurations.
-SUMMARY_METRICS = (("coverage", "coverage (mean)"), ("volume_ratio", "Vol(S)/Vol(CH(truth)) (median)"),
-                   ("hausdorff_out_mm", "truth outside S [mm] (median)"),
-                   ("hausdorff_in_mm", "S beyond the truth [mm] (median)"))
+SUMMARY_METRICS = (
+    ("coverage", "coverage (mean)"),
+    ("volume_ratio", "Vol(S)/Vol(CH(truth)) (median)"),
+    ("hausdorff_out_mm", "truth outside S [mm] (median)"),
+    ("hausdorff_in_mm", "S beyond the truth [mm] (median)"),
+)
 CSV_COLUMNS = ("config", "horizon", "semantics", "model", "status", "truth_status", "coverage",
                "volume_ratio", "hausdorff_out_mm", "hausdorff_in_mm", "volume", "truth_volume",
                "compute_ms", "n_vertices", "m1", "m2", "m3", "reason", "metrics_reason")
@@ -37,7 +39,7 @@ def write_truth_outputs(result: dict, out_dir: Path, plots: bool = True) -> dict
     return files
 
 
-def _fmt(value: Optional[float], key: str) -> str:
+def _fmt(value: float | None, key: str) -> str:
     if value is None:
         return "–"
     if key == "coverage":

@@ -23,23 +23,42 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
 from reachable_space_ros.core.polytope import Polytope
 from reachable_space_ros.core.reachable_space import (
-    KNOWN_MODELS, MODELS, OptionsError, ReachableSpaceComputer, ReachableSpaceOptions, check_model)
+    KNOWN_MODELS,
+    MODELS,
+    OptionsError,
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    check_model,
+)
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator, steps_for
 from reachable_space_ros.evaluation.evaluate import (
-    EvaluationError, map_configurations, sample_state)
+    EvaluationError,
+    map_configurations,
+    sample_state,
+)
 from reachable_space_ros.evaluation.metrics import (
-    COVERAGE_SLACK, simulated_points, set_metrics, truth_metrics)
+    COVERAGE_SLACK,
+    set_metrics,
+    simulated_points,
+    truth_metrics,
+)
 from reachable_space_ros.evaluation.truth import (
-    DEFAULT_SEMANTICS, SEMANTICS, GroundTruth, TruthError, TruthSettings, TruthSolver)
+    DEFAULT_SEMANTICS,
+    SEMANTICS,
+    GroundTruth,
+    TruthError,
+    TruthSettings,
+    TruthSolver,
+)
 
 #: The horizons of the truth evaluation (s) and the README table.
 TRUTH_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 1.0)
@@ -83,7 +102,7 @@ class TruthRunSettings:
     slack: float = COVERAGE_SLACK
     workers: int = 0
     truth: TruthSettings = field(default_factory=TruthSettings)
-    truth_cache: Optional[str] = None   # directory of computed truths (reused when identical)
+    truth_cache: str | None = None   # directory of computed truths (reused when identical)
 
     def __post_init__(self) -> None:
         if self.semantics not in SEMANTICS:
@@ -119,14 +138,14 @@ class TruthRunSettings:
         return d
 
 
-def _num(value) -> Optional[float]:
+def _num(value) -> float | None:
     return None if value is None or not math.isfinite(float(value)) else float(value)
 
 
 class TruthConfigurationEvaluator:
     """One configuration at every horizon: truth and models (one instance per process)."""
 
-    def __init__(self, settings: TruthRunSettings, robot: Optional[RobotModel] = None) -> None:
+    def __init__(self, settings: TruthRunSettings, robot: RobotModel | None = None) -> None:
         self.settings = settings
         self.robot = robot or RobotModel.panda()
         self.options = ReachableSpaceOptions(tolerance=settings.tolerance, warm_start=False,
@@ -145,7 +164,7 @@ class TruthConfigurationEvaluator:
         return self.computer.compute(q, dq, options=opts.replace(model=model))
 
     def _m123(self, poly: Polytope, q, dq, horizon: float,
-              fallback: Optional[np.ndarray]) -> tuple[Optional[dict], Optional[np.ndarray]]:
+              fallback: np.ndarray | None) -> tuple[dict | None, np.ndarray | None]:
         """m1-m3 of ``poly`` against the clamp simulation of its vertex torques (or of
         ``fallback``'s X when it has none): (metrics dict, X)."""
         X = fallback
@@ -272,7 +291,7 @@ def truth_summary(semantics: str, models, horizons, samples: list[dict]) -> dict
 
 
 def run_truth_evaluation(settings: TruthRunSettings,
-                         progress: Optional[Callable[[int, int], None]] = None) -> TruthRunResult:
+                         progress: Callable[[int, int], None] | None = None) -> TruthRunResult:
     """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each."""
     t0 = time.perf_counter()
     workers = settings.worker_count

@@ -13,7 +13,8 @@ count followed by its elements; a struct is its members in order, without paddin
 
 API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f32s(values) / f64s(values) / string /
 u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles),
-``time(ns)`` (builtin_interfaces/Time or Duration; ``sec_nanosec(ns)`` its fields), ``header(stamp_ns, frame_id)``,
+``time(ns)`` (builtin_interfaces/Time or Duration; ``sec_nanosec(ns)`` its fields),
+``header(stamp_ns, frame_id)``,
 ``block(bytes)`` (constant members encoded once with ``encoded(write)``); ``tell()`` (bytes so
 far); ``data()`` -> bytes.
 """

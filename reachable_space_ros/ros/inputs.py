@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from rclpy.serialization import deserialize_message
-from reachable_space_msgs.msg import EnvironmentPlanes
 from sensor_msgs.msg import JointState
 
+from reachable_space_msgs.msg import EnvironmentPlanes
 from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.core.planes import Planes
 

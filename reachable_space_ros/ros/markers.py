@@ -27,8 +27,8 @@ hundreds of points, which as message objects cost ~0.6 ms per tick.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 from visualization_msgs.msg import Marker
@@ -57,7 +57,7 @@ class MarkerStyle:
     text_size: float = default("markers.text_size")
 
     @classmethod
-    def from_config(cls, config, role: str = "ee") -> "MarkerStyle":
+    def from_config(cls, config, role: str = "ee") -> MarkerStyle:
         """Style of ``role`` ("ee", "envelope" or "cube") from an app.config.NodeConfig."""
         mesh = {"ee": config.markers_mesh_color, "envelope": config.markers_envelope_color,
                 "cube": config.markers_cube_color}[role]

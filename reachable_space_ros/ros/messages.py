@@ -17,17 +17,16 @@ API (used by the node and by bag/replay.py):
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message
-from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
-                                      ReachablePolytopeArray)
 from sensor_msgs.msg import JointState
 from shape_msgs.msg import Plane
 
+from reachable_space_msgs.msg import EnvironmentPlanes, ReachablePolytope, ReachablePolytopeArray
 from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 

@@ -34,8 +34,9 @@ if ((__name__ == "__main__" or sys.argv and sys.argv[0].endswith(NODE_NAME))
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
 
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -44,12 +45,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from reachable_space_msgs.msg import (EnvironmentPlanes, ReachablePolytope,
-                                      ReachablePolytopeArray)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
+from reachable_space_msgs.msg import EnvironmentPlanes, ReachablePolytope, ReachablePolytopeArray
 from reachable_space_ros.app.config import PARAMETERS, SPECS, ConfigError, NodeConfig
 from reachable_space_ros.app.engine import EngineCounters, ReachableSpaceEngine
 from reachable_space_ros.app.stats import EventWindow
@@ -61,8 +61,15 @@ from .diagnostics import DiagnosticsSnapshot, diagnostic_array
 from .inputs import JointInput, apply_planes, read_joint_state, read_planes
 from .messages import PlanesReading
 from .tick_outputs import TickOutputs
-from .topics import (DIAGNOSTICS_TOPIC, ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC,
-                     MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC, ROBOT_DESCRIPTION_TOPIC)
+from .topics import (
+    DIAGNOSTICS_TOPIC,
+    ENVIRONMENT_PLANES_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    POLYTOPE_TOPIC,
+    POLYTOPES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+)
 
 
 class NodeSetupError(ReachableSpaceError, RuntimeError):
@@ -188,7 +195,8 @@ class ReachableSpaceNode(Node):
         for spec in PARAMETERS:
             empty_list = isinstance(spec.default, list) and not spec.default
             # dynamic typing: `-p rate:=100` (an integer) or `[0, 0, 1, 0]` are accepted and
-            # validated by NodeConfig; an empty-list default is declared unset (ROS cannot type []).
+            # validated by NodeConfig; an empty-list default is declared unset (ROS cannot type
+            # []).
             param = self.declare_parameter(spec.name, None if empty_list else spec.default,
                                            _descriptor(spec))
             values[spec.name] = param.value

@@ -8,7 +8,7 @@
 | reachable_space/polytope(s)    | reliable    | volatile        | 5     | every consumer gets every result; no stale replay on join |
 | reachable_space/markers        | reliable    | volatile        | 5     | rviz2's default marker subscription QoS |
 | /diagnostics                   | reliable    | volatile        | 10    | as diagnostic_updater         |
-"""
+"""  # noqa: E501  (a table)
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -150,8 +150,13 @@ class RobotTf:
             inverse = inverse.reshape(-1, 2)
             self._joint_idx[static] = (inverse[:, 0], inverse[:, 1])
             self._placements[static] = (
-                np.array([model.frames[p].placement.homogeneous for p, _ in pairs]).reshape(-1, 4, 4),
-                np.array([model.frames[c].placement.homogeneous for _, c in pairs]).reshape(-1, 4, 4))
+                np.array([model.frames[p].placement.homogeneous for p, _ in pairs]).reshape(
+                    -1, 4, 4
+                ),
+                np.array([model.frames[c].placement.homogeneous for _, c in pairs]).reshape(
+                    -1, 4, 4
+                ),
+            )
 
     def child_frames(self) -> list[str]:
         """Every frame the TF tree names as a child (links and the tool frame), with prefix."""
@@ -163,7 +168,6 @@ class RobotTf:
         """(N, 7) translation + quaternion (x, y, z, w) of each parent_T_child at ``q``."""
         model, data = self.robot.model, self._data
         pin.forwardKinematics(model, data, np.asarray(q, float))
-        joints = self._joints[static]
         oMi = np.array([data.oMi[j].homogeneous for j in self._unique[static]])
         Fp, Fc = self._placements[static]
         parent_idx, child_idx = self._joint_idx[static]

@@ -7,9 +7,10 @@ before exiting — flush and close a bag, wait for acknowledgements — instead 
 from __future__ import annotations
 
 import signal
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Iterator
+from typing import Any
 
 
 @dataclass

@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Callable, Iterator
 
 import numpy as np
 
@@ -54,7 +54,8 @@ class SimSourceError(ReachableSpaceError, ValueError):
 # ----------------------------------------------------------------------------- reference motion
 @dataclass
 class MinimumJerkPath:
-    """Quintic segments q(s) = a + (b - a)(10 s^3 - 15 s^4 + 6 s^5), s = t / T, between waypoints."""
+    """Quintic segments q(s) = a + (b - a)(10 s^3 - 15 s^4 + 6 s^5), s = t / T, between
+    waypoints."""
 
     robot: RobotModel
     rng: np.random.Generator
@@ -71,7 +72,9 @@ class MinimumJerkPath:
     def _extend(self, t0: float, a: np.ndarray) -> None:
         b = self._mid + self._half * self.rng.uniform(-1.0, 1.0, a.size)
         # The quintic's peak speed is 1.875 |b - a| / T.
-        duration = max(float(self.rng.uniform(1.5, 3.5)), float(np.max(1.875 * np.abs(b - a) / self._vmax)))
+        duration = max(
+            float(self.rng.uniform(1.5, 3.5)), float(np.max(1.875 * np.abs(b - a) / self._vmax))
+        )
         self._segments.append((t0, duration, a, b))
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -116,25 +119,49 @@ def _malformed_cases(names: list[str]) -> list[tuple[str, Callable[[dict], dict]
     """(label, transform of a good joint-state dict) for the robustness bag."""
     n = len(names)
 
-    def nan_pos(m): m["position"][2] = math.nan; return m
-    def inf_pos(m): m["position"][0] = math.inf; return m
-    def nan_vel(m): m["velocity"][4] = math.nan; return m
-    def inf_vel(m): m["velocity"][1] = -math.inf; return m
+    def nan_pos(m):
+        m["position"][2] = math.nan
+        return m
+    def inf_pos(m):
+        m["position"][0] = math.inf
+        return m
+    def nan_vel(m):
+        m["velocity"][4] = math.nan
+        return m
+    def inf_vel(m):
+        m["velocity"][1] = -math.inf
+        return m
     def missing(m): return {k: (v[:-1] if isinstance(v, list) else v) for k, v in m.items()}
     def extra(m):
         m["name"] = m["name"] + ["panda_finger_joint1"]
         for k in ("position", "velocity", "effort"):
             m[k] = m[k] + [0.02]
         return m
-    def duplicate(m): m["name"][3] = m["name"][2]; return m
-    def short_pos(m): m["position"] = m["position"][: n - 2]; return m
-    def long_vel(m): m["velocity"] = m["velocity"] + [0.0]; return m
-    def outside(m): m["position"][3] = 0.5; return m  # panda_joint4 range is [-3.07, -0.07]
-    def far_outside(m): m["position"][0] = 10.0; return m
-    def backwards(m): m["stamp_offset"] = -1.0; return m
+    def duplicate(m):
+        m["name"][3] = m["name"][2]
+        return m
+    def short_pos(m):
+        m["position"] = m["position"][: n - 2]
+        return m
+    def long_vel(m):
+        m["velocity"] = m["velocity"] + [0.0]
+        return m
+    def outside(m):
+        m["position"][3] = 0.5
+        return m  # panda_joint4 range is [-3.07, -0.07]
+    def far_outside(m):
+        m["position"][0] = 10.0
+        return m
+    def backwards(m):
+        m["stamp_offset"] = -1.0
+        return m
     def empty(m): return {"name": [], "position": [], "velocity": [], "effort": []}
-    def no_velocity(m): m["velocity"] = []; return m
-    def unknown_names(m): m["name"] = [f"joint_{i}" for i in range(n)]; return m
+    def no_velocity(m):
+        m["velocity"] = []
+        return m
+    def unknown_names(m):
+        m["name"] = [f"joint_{i}" for i in range(n)]
+        return m
     def shuffled(m):  # valid: a permutation of the names with their values
         order = list(reversed(range(n)))
         return {k: ([v[i] for i in order] if isinstance(v, list) else v) for k, v in m.items()}
@@ -170,7 +197,8 @@ class SimSample:
 
 
 class SimulatedPanda:
-    """Deterministic (for a seed) Panda motion and scenario events, independent of any transport."""
+    """Deterministic (for a seed) Panda motion and scenario events, independent of any
+    transport."""
 
     def __init__(self, scenario: str = "free", seed: int = 0, payload_mass: float | None = None,
                  robot: RobotModel | None = None) -> None:
@@ -184,7 +212,9 @@ class SimulatedPanda:
         self.seed = int(seed)
         self.payload_mass = float(payload_mass)
         base = robot or RobotModel.panda()
-        self.robot = base.with_payload(Payload(self.payload_mass) if self.payload_mass > 0 else None)
+        self.robot = base.with_payload(
+            Payload(self.payload_mass) if self.payload_mass > 0 else None
+        )
         self.sim = TorqueSimulator(self.robot, dt=SIM_DT, limits="clamp")
         self.rng = np.random.default_rng(self.seed)
         self.names = list(self.robot.joint_names)
@@ -244,7 +274,8 @@ class SimulatedPanda:
             self._advance(t, period)
 
     def _corrupt(self, k: int, sample: SimSample) -> None:
-        """Odd ticks carry a corrupted joint state; every 25th tick a (mostly bad) planes message."""
+        """Odd ticks carry a corrupted joint state; every 25th tick a (mostly bad) planes
+        message."""
         if k % 2 == 1:
             label, transform = self._cases[(k // 2) % len(self._cases)]
             sample.joint_state = transform(sample.joint_state)
@@ -276,8 +307,9 @@ def _joint_state_msg(js: dict, stamp_ns: int):
 
 
 def _planes_msg(planes: PlaneSet, frame_id: str, stamp_ns: int):
-    from reachable_space_msgs.msg import EnvironmentPlanes
     from shape_msgs.msg import Plane
+
+    from reachable_space_msgs.msg import EnvironmentPlanes
 
     msg = EnvironmentPlanes()
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec_nanosec(stamp_ns)
@@ -297,10 +329,10 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
 
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
     from sensor_msgs.msg import JointState
-    from reachable_space_msgs.msg import EnvironmentPlanes
+    from std_msgs.msg import String
 
+    from reachable_space_msgs.msg import EnvironmentPlanes
     from reachable_space_ros.ros.session import ros_session
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -313,7 +345,9 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
         planes_pub = node.create_publisher(EnvironmentPlanes, PLANES_TOPIC, latched)
         info_pub = node.create_publisher(String, INFO_TOPIC, latched)
         end_wait = time.monotonic() + wait_for_subscribers
-        while time.monotonic() < end_wait and js_pub.get_subscription_count() == 0 and not flag.stop:
+        while (
+            time.monotonic() < end_wait and js_pub.get_subscription_count() == 0 and not flag.stop
+        ):
             time.sleep(0.02)
         info_pub.publish(String(data=json.dumps(source.info(), sort_keys=True)))
         start_ns = node.get_clock().now().nanoseconds

@@ -5,7 +5,8 @@ the schemas are the typestore's, bag/typestore.py):
 
 | channel | type | source |
 | --- | --- | --- |
-| /robot_description | std_msgs/String | the configured robot's URDF; sent again to each new subscriber |
+| /robot_description | std_msgs/String | the configured robot's URDF; sent again to each new
+subscriber |
 | /tf_static | tf2_msgs/TFMessage | fixed links + tool frame; sent again to each new subscriber |
 | /tf | tf2_msgs/TFMessage | Pinocchio forward kinematics at every valid joint state |
 | /joint_states | sensor_msgs/JointState | the graph (raw bytes) |
@@ -30,17 +31,33 @@ from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import build_robot
 from reachable_space_ros.app.joint_input import read_joint_state
 from reachable_space_ros.bag.bagio import message_class
-from reachable_space_ros.bag.typestore import (DIAGNOSTICS_TYPE, JOINT_STATE_TYPE,
-                                               MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE,
-                                               POLYTOPE_TYPE, ROBOT_DESCRIPTION_TYPE, TF_TYPE,
-                                               type_info)
+from reachable_space_ros.bag.typestore import (
+    DIAGNOSTICS_TYPE,
+    JOINT_STATE_TYPE,
+    MARKER_ARRAY_TYPE,
+    POLYTOPE_ARRAY_TYPE,
+    POLYTOPE_TYPE,
+    ROBOT_DESCRIPTION_TYPE,
+    TF_TYPE,
+    type_info,
+)
 from reachable_space_ros.core.robot_model import _package_dirs, panda_urdf_path
 from reachable_space_ros.ros import qos
-from reachable_space_ros.ros.robot_tf import (JOINT_STATES_TOPIC, ROBOT_DESCRIPTION_TOPIC,
-                                              TF_STATIC_TOPIC, TF_TOPIC, RobotTf,
-                                              robot_description_cdr, urdf_text)
-from reachable_space_ros.ros.topics import (DIAGNOSTICS_TOPIC, MARKERS_TOPIC, POLYTOPE_TOPIC,
-                                           POLYTOPES_TOPIC)
+from reachable_space_ros.ros.robot_tf import (
+    JOINT_STATES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    RobotTf,
+    robot_description_cdr,
+    urdf_text,
+)
+from reachable_space_ros.ros.topics import (
+    DIAGNOSTICS_TOPIC,
+    MARKERS_TOPIC,
+    POLYTOPE_TOPIC,
+    POLYTOPES_TOPIC,
+)
 
 from .live import LiveStats
 from .server import DEFAULT_HOST, DEFAULT_PORT, start_server

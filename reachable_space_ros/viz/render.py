@@ -8,9 +8,9 @@ shapes and sizes are true. Matplotlib runs headless (Agg).
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 
@@ -25,8 +25,7 @@ from reachable_space_ros.core.planes import Planes  # noqa: E402
 from reachable_space_ros.core.polytope import Polytope  # noqa: E402
 from reachable_space_ros.core.robot_model import RobotModel  # noqa: E402
 from reachable_space_ros.ros.markers import facet_edges, mesh_triangles  # noqa: E402
-from reachable_space_ros.ros.topics import (ENVIRONMENT_PLANES_TOPIC,  # noqa: E402
-                                            JOINT_STATES_TOPIC, absolute)
+from reachable_space_ros.ros.topics import ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC, absolute  # noqa: E402
 
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
@@ -93,7 +92,9 @@ def view_box(scene: Scene, margin: float = 0.25) -> tuple[np.ndarray, float]:
 
 def _plane_patch(a: np.ndarray, b: float, centre: np.ndarray, half: float) -> np.ndarray | None:
     """Polygon of {a.x = b} inside the cube centre +- half (None when they do not meet)."""
-    corners = centre + half * np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+    corners = centre + half * np.array(
+        [[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]
+    )
     pts = []
     for i in range(8):
         for j in range(i + 1, 8):
@@ -214,8 +215,13 @@ def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
     from reachable_space_ros.app.config import NodeConfig
     from reachable_space_ros.app.engine import ReachableSpaceEngine
     from reachable_space_ros.bag.bagio import read_bag
-    from reachable_space_ros.ros.inputs import (InputReport, apply_planes, decode_planes,
-                                                read_joint_state, read_planes)
+    from reachable_space_ros.ros.inputs import (
+        InputReport,
+        apply_planes,
+        decode_planes,
+        read_joint_state,
+        read_planes,
+    )
 
     engine = ReachableSpaceEngine(NodeConfig(), robot=robot, warm_up=False)
     start = None
@@ -238,14 +244,17 @@ def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
     return found
 
 
-def render_state(robot: RobotModel, q, dq, path: Path | str, *, horizons: Sequence[float] = (0.15,),
+def render_state(robot: RobotModel, q, dq, path: Path | str, *,
+                 horizons: Sequence[float] = (0.15,),
                  masses: Sequence[float] = (0.0,), planes: Planes | None = None,
                  links: bool = False, whole_robot: bool = False, title: str = ""
                  ) -> tuple[Path, list[tuple[str, Polytope]]]:
     """One panel: a polytope per (horizon, payload mass), optionally the link envelopes."""
     from reachable_space_ros.core.link_envelope import arm_links
-    from reachable_space_ros.core.reachable_space import (ReachableSpaceComputer,
-                                                          ReachableSpaceOptions)
+    from reachable_space_ros.core.reachable_space import (
+        ReachableSpaceComputer,
+        ReachableSpaceOptions,
+    )
     from reachable_space_ros.core.robot_model import Payload
 
     q, dq = np.asarray(q, float), np.asarray(dq, float)

@@ -26,8 +26,13 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
-from reachable_space_ros.core import (Payload, ReachableSpaceComputer, ReachableSpaceOptions,
-                                      RobotModel, StateEvaluator)
+from reachable_space_ros.core import (
+    Payload,
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+)
 from reachable_space_ros.core.polytope import Status
 
 #: absolute slack of the LP comparisons (m): a probe compares two LP answers (the ground
@@ -121,7 +126,7 @@ class Truth:
         L = robot.limits
         t = horizon
         Minv = np.linalg.inv(dyn.M)
-        self.n = n = robot.n
+        self.n = robot.n
         # q_next = q + dq t + (t^2/2) Minv (tau - tau_d); dq_next = dq + t Minv (tau - tau_d)
         A_rows, b_rows = [], []
         for S, lo, hi in ((t * Minv, L.dq_min - dq, L.dq_max - dq),
@@ -393,7 +398,7 @@ def run_case(case: Case, tally: Tally, rng, probes: int = 24) -> None:
         else:
             frames, offsets = (robot.tip_frame,), np.zeros((1, 3))
             states = [(case.q, case.dq)]
-            for k in range(case.warm_repeats):
+            for _k in range(case.warm_repeats):
                 states.append((np.clip(case.q + rng.normal(size=robot.n) * 1e-3,
                                        robot.limits.q_min, robot.limits.q_max),
                                case.dq + rng.normal(size=robot.n) * 1e-3))

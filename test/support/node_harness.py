@@ -19,18 +19,18 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
-import pytest
 import rclpy
 from geometry_msgs.msg import Point
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from reachable_space_msgs.msg import ReachablePolytope
 from visualization_msgs.msg import Marker
 
+from reachable_space_msgs.msg import ReachablePolytope
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine
 
