@@ -8,7 +8,8 @@ frame, δ = 1 mm. For each knob setting (``NonlinearSettings``: directions m, SQ
 linearisation step) the median ms per polytope (cold: no warm start), and its accuracy against
 a reference computed with much more effort in the same run (m = 50, 25 iterations, 150 extra
 directions): the median volume ratio Vol(P) / Vol(P_ref) and the median over 100 Fibonacci
-directions of the support deficit max(0, h_ref(d) - h_P(d)) in mm. A warm-started stream (the node's case: 20 states 10 ms apart on a smooth trajectory) is timed
+directions of the support deficit max(0, h_ref(d) - h_P(d)) in mm. A warm-started stream (the
+node's case: 20 states 10 ms apart on a smooth trajectory) is timed
 for the default setting. Accuracy against the method-independent ground truth:
 ``reachable-space evaluate --truth --models nonlinear`` (docs/EVALUATION.md).
 """

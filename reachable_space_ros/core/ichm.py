@@ -29,15 +29,14 @@ Two implementations of the same loop and certificate:
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .hull import HullGeometry, clean_mesh, hull_facets
-
 
 __all__ = ["IchmResult", "iterative_convex_hull", "default_directions", "outer_vertices",
            "SupportOracle", "NativeStatus", "native_iterative_convex_hull", "native_available",
@@ -119,7 +118,8 @@ def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False
 
 def initial_directions_for(warm: np.ndarray | None) -> np.ndarray:
     """The first query batch: the ± axes (always first: they bound P exactly) and either the
-    8 diagonals or the deduplicated unit rows of `warm` (a previous polytope's facet normals)."""
+    8 diagonals or the deduplicated unit rows of `warm` (a previous polytope's facet normals).
+    """
     if warm is None:
         return _DEFAULT_DIRECTIONS
     return np.concatenate([_AXES, _dedupe_directions(_unit_rows(warm))])
@@ -221,7 +221,8 @@ class _LoopState:
     def add(self, Q: np.ndarray, O: np.ndarray, pts: np.ndarray, vals: np.ndarray,
             wit: np.ndarray, tolerance: float) -> bool:
         """Record the answers to the queries Q (facet offsets O); True when a point lies more
-        than `tolerance` beyond its facet (the hull grows)."""
+        than `tolerance` beyond its facet (the hull grows).
+        """
         self.lp_count += int(Q.shape[0])
         self.dirs = np.vstack([self.dirs, Q])
         self.dvals = np.concatenate([self.dvals, vals])
@@ -236,7 +237,8 @@ class _LoopState:
 def _bounding_ball(vals: np.ndarray, bounding_ball: tuple[np.ndarray, float] | None
                    ) -> tuple[np.ndarray, float]:
     """A ball ⊇ P: around P's exact bounding box (the first queries are the ± axes, whose
-    support values bound it), or `bounding_ball` when smaller (see _certify_known)."""
+    support values bound it), or `bounding_ball` when smaller (see _certify_known).
+    """
     hi, lo = vals[:3], -vals[3:6]
     ball = (0.5 * (hi + lo), float(np.linalg.norm(0.5 * (hi - lo))))
     if bounding_ball is not None and bounding_ball[1] < ball[1]:
@@ -248,7 +250,8 @@ def _open_queries(hull, state: _LoopState, ball: tuple[np.ndarray, float], toler
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None]:
     """The next queries (directions Q, the hull's offsets O along them), the facet gaps, and the
     Hausdorff bound once every facet is certified (3-D hulls: the outer polytope's vertices
-    farther than `tolerance` are queried next; None otherwise)."""
+    farther than `tolerance` are queried next; None otherwise).
+    """
     normals, offsets = hull.normals, hull.offsets
     gaps = _certify_known(normals, offsets, state.dirs, state.dvals, ball)
     todo = gaps > tolerance
@@ -326,7 +329,8 @@ def _closest_points_on_mesh(W: np.ndarray, V: np.ndarray, T: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray]:
     """Exact Euclidean distance from each point of W (K, 3) to the triangle mesh (V, T), and the
     closest mesh points: the minimum over triangle interiors and edges (which include the
-    vertices)."""
+    vertices).
+    """
     A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
     e0, e1 = B - A, C - A
     n = np.cross(e0, e1)
@@ -364,7 +368,8 @@ def _closest_points_on_mesh(W: np.ndarray, V: np.ndarray, T: np.ndarray
 def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
                    ) -> tuple[np.ndarray, np.ndarray, float]:
     """Directions towards the outer polytope's vertices farther than `tolerance` from the hull
-    (with the hull's support along them), and the Hausdorff bound (inf if unknown)."""
+    (with the hull's support along them), and the Hausdorff bound (inf if unknown).
+    """
     g = hull.geometry()
     W = outer_vertices(dirs, vals, g.vertices.mean(axis=0))
     if W is None:
@@ -388,7 +393,8 @@ def native_available() -> bool:
 
 class NativeStatus(IntEnum):
     """Outcome codes of the C ICHM (core/_ichm.h; the module's ICHM_* constants, checked equal by
-    test/test_core_ichm_native.py)."""
+    test/test_core_ichm_native.py).
+    """
 
     CONVERGED = 0
     ROUND_CAP = 1

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import cast
 
 import numpy as np
 
@@ -77,7 +77,7 @@ EMPTY_ADMISSIBLE = "no admissible constant torque keeps the joints within their 
 
 
 def fibonacci_directions(m: int) -> np.ndarray:
-    """m unit vectors (m, 3) spread over the sphere (Fibonacci lattice), deterministic."""
+    """M unit vectors (m, 3) spread over the sphere (Fibonacci lattice), deterministic."""
     i = np.arange(m) + 0.5
     z = 1.0 - 2.0 * i / m
     r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
@@ -87,7 +87,8 @@ def fibonacci_directions(m: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class NonlinearSettings:
-    """Knobs of ``model: nonlinear`` (module docstring; cost/accuracy: benchmarks/bench_nonlinear.py).
+    """Knobs of ``model: nonlinear`` (module docstring; cost/accuracy:
+    benchmarks/bench_nonlinear.py).
 
     dt : reference step (s) of the simulation that produces the vertices (the evaluator's).
     linearisation_dt : step of the SQP's sensitivity rollouts (None: dt); t_h must be a whole
@@ -102,7 +103,7 @@ class NonlinearSettings:
     """
 
     dt: float = DEFAULT_DT
-    linearisation_dt: Optional[float] = None
+    linearisation_dt: float | None = None
     directions: int = 26
     iterations: int = 10
     extra_directions: int = 60
@@ -140,21 +141,25 @@ class NonlinearModel:
 
     def _rows(self, traj: Trajectory, ks: np.ndarray, planes: Planes | None):
         """Residuals g (B, R) <= 0 and their Jacobians G (B, R, n) of every trajectory at steps
-        ks: the joint limits and the environment planes A x_k <= b."""
+        ks: the joint limits and the environment planes A x_k <= b.
+        """
         B = traj.x.shape[0]
         g = traj.residuals()[:, ks].reshape(B, -1)
-        sq, sv = traj.sens_q[:, ks], traj.sens_dq[:, ks]
+        sens_q, sens_dq = cast(np.ndarray, traj.sens_q), cast(np.ndarray, traj.sens_dq)
+        sq, sv = sens_q[:, ks], sens_dq[:, ks]  # rollouts with sensitivities
         G = np.concatenate([sq, -sq, sv, -sv], axis=-2).reshape(B, g.shape[1], -1)
         if planes is not None and len(planes) > 0:
             gp = (traj.x[:, ks] @ planes.A.T - planes.b).reshape(B, -1)
-            Gp = np.einsum("pd,bsdn->bspn", planes.A, traj.sens_x[:, ks]).reshape(
+            sens_x = cast(np.ndarray, traj.sens_x)
+            Gp = np.einsum("pd,bsdn->bspn", planes.A, sens_x[:, ks]).reshape(
                 B, gp.shape[1], -1)
             g, G = np.concatenate([g, gp], axis=1), np.concatenate([G, Gp], axis=1)
         return g, G
 
     def _lp_step(self, g, G, c, lo, hi, backend: str):
-        """argmax c.u over {lo <= u <= hi, g + G u <= 0} (rows that cannot bind in the box
-        dropped), or None when that set is empty or the LP fails."""
+        """Argmax c.u over {lo <= u <= hi, g + G u <= 0} (rows that cannot bind in the box
+        dropped), or None when that set is empty or the LP fails.
+        """
         keep = np.isfinite(g)
         g, G = g[keep], G[keep]
         mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -218,7 +223,8 @@ class NonlinearModel:
         ``warm`` (m, n) (the previous call's torques; rows not admissible here restart from
         tau0) or from tau0.
 
-        Returns (best (m, n), history list of accepted (m, n) iterates, LPs solved, steps)."""
+        Returns (best (m, n), history list of accepted (m, n) iterates, LPs solved, steps).
+        """
         s = self.settings
         D = self._dirs
         m, n = D.shape[0], tau0.size
@@ -251,7 +257,7 @@ class NonlinearModel:
                 g, G = g_all[b], G_all[b]
                 lo = np.maximum(self._tau_lo - cur[j], -rho[j])
                 hi = np.minimum(self._tau_hi - cur[j], rho[j])
-                c = D[j] @ tr.sens_x[b, -1]
+                c = D[j] @ cast(np.ndarray, tr.sens_x)[b, -1]
                 u = self._lp_step(g + margin[j], G, c, lo, hi, backend)
                 lps += 1
                 if u is None and margin[j] > 0.0:   # the back-off cannot be met: drop it
@@ -275,7 +281,7 @@ class NonlinearModel:
             good = okt & (val > cur_val[moved][None] + 1e-12)
             first = np.where(good.any(axis=0), good.argmax(axis=0), -1)
             viol_full = trial.violation().reshape(alphas.size, moved.size)[0]
-            for i, j in enumerate(moved):
+            for i, j in enumerate(moved.tolist()):
                 a = first[i]
                 if a >= 0:
                     cur[j] = cand[a, i]
@@ -296,7 +302,8 @@ class NonlinearModel:
         SQP step each, on the linearisations of the converged torques of step 2: direction e
         starts from the anchor best in e and takes one trust-region LP step with a line search.
 
-        Returns (admissible torques (E', n) at the linearisation step, LPs solved)."""
+        Returns (admissible torques (E', n) at the linearisation step, LPs solved).
+        """
         s = self.settings
         E = fibonacci_directions(int(s.extra_directions))
         rho, margin = self._last
@@ -320,8 +327,8 @@ class NonlinearModel:
             j = owner[b]
             lo = np.maximum(self._tau_lo - uniq[b], -rho[j])
             hi = np.minimum(self._tau_hi - uniq[b], rho[j])
-            u = self._lp_step(g_all[b] + margin[j], G_all[b], E[e] @ tr.sens_x[b, -1], lo, hi,
-                              backend)
+            tip_sens = cast(np.ndarray, tr.sens_x)[b, -1]
+            u = self._lp_step(g_all[b] + margin[j], G_all[b], E[e] @ tip_sens, lo, hi, backend)
             if u is not None and np.abs(u).max() > 1e-9:
                 cand.append((e, uniq[b], u))
                 base_val.append(vals[e, b])
@@ -346,8 +353,8 @@ class NonlinearModel:
         """Forget the previous calls' support torques (the next call starts cold)."""
         self._warm.clear()
 
-    def compute(self, q, dq, tau_d, frame: str, opts, label: Optional[str] = None,
-                t0: Optional[float] = None, warm_start: bool = False) -> Polytope:
+    def compute(self, q, dq, tau_d, frame: str, opts, label: str | None = None,
+                t0: float | None = None, warm_start: bool = False) -> Polytope:
         """The nonlinear polytope of ``frame`` at (q, dq) (``opts``: ReachableSpaceOptions for
         horizon, tolerance, backend and planes; ``tau_d`` = C(q, dq) dq + g(q) at the state).
 
@@ -419,7 +426,8 @@ class NonlinearModel:
 
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
         """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts
-        (the extra directions' torques are dropped when not admissible at the reference)."""
+        (the extra directions' torques are dropped when not admissible at the reference).
+        """
         taus = np.vstack([tau0[None], np.unique(best, axis=0), extra])
         tr = ref.simulate(q, dq, taus, opts.horizon)
         ok = self._ok(tr, opts.planes)

@@ -34,7 +34,8 @@ Sensitivities
 With ``sensitivities=True`` the rollout also propagates, for the parameter vector
 p = vec(tau_1, ..., tau_K) (K n entries, segment-major),
 
-    S^q_k = d q_k / d p,   S^v_k = d dq_k / d p   (n x Kn),   S^x_k = d x_k / d p = J_k S^q_k (3 x Kn)
+    S^q_k = d q_k / d p,   S^v_k = d dq_k / d p   (n x Kn),   S^x_k = d x_k / d p = J_k S^q_k (3 x
+    Kn)
 
 by the forward (variational) equations of the same discrete scheme (exact derivatives of the
 computed trajectory, not of the continuous one):
@@ -72,7 +73,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Optional
+from typing import Literal, cast
 
 import numpy as np
 import pinocchio as pin
@@ -89,6 +90,7 @@ __all__ = [
 ]
 
 Semantics = Literal["admissible", "clamp", "any"]
+_Limits = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 #: The three semantics of the reachable positions (docs/EVALUATION.md), in this order.
 SEMANTICS: tuple[str, ...] = ("admissible", "clamp", "any")
 #: A joint speed above this (rad/s or m/s) counts as a diverged simulation.
@@ -135,13 +137,14 @@ class Trajectory:
     semantics: str
     diverged: np.ndarray
     limits: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-    sens_q: Optional[np.ndarray] = None
-    sens_dq: Optional[np.ndarray] = None
-    sens_x: Optional[np.ndarray] = None
-    x_steps: Optional[np.ndarray] = None
+    sens_q: np.ndarray | None = None
+    sens_dq: np.ndarray | None = None
+    sens_x: np.ndarray | None = None
+    x_steps: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
+        """Number of integration steps (samples - 1)."""
         return int(self.t.size - 1)
 
     def residuals(self) -> np.ndarray:
@@ -153,7 +156,7 @@ class Trajectory:
                               axis=-1)
 
     def residual_jacobians(self) -> np.ndarray:
-        """d g_k / d p: (B, N+1, 4n, K n) (needs ``sensitivities=True``)."""
+        """D g_k / d p: (B, N+1, 4n, K n) (needs ``sensitivities=True``)."""
         if self.sens_q is None or self.sens_dq is None:
             raise SimulationError("residual_jacobians needs a rollout with sensitivities=True")
         return np.concatenate([self.sens_q, -self.sens_q, self.sens_dq, -self.sens_dq], axis=-2)
@@ -197,7 +200,7 @@ class Rollout:
     Not thread-safe (one Pinocchio data per instance).
     """
 
-    def __init__(self, robot, dt: float = DEFAULT_DT, frame: Optional[str] = None) -> None:
+    def __init__(self, robot, dt: float = DEFAULT_DT, frame: str | None = None) -> None:
         self._clamped = TorqueSimulator(robot, dt, "clamp")
         self._free = TorqueSimulator(robot, dt, "none")
         self.robot = robot
@@ -208,11 +211,11 @@ class Rollout:
         self._model = robot.model
         self._data = self._model.createData()
         lim = robot.limits
-        self._limits = tuple(np.asarray(a, float) for a in (
-            lim.q_min, lim.q_max, lim.dq_min, lim.dq_max, lim.tau_min, lim.tau_max))
+        self._limits = cast(_Limits, tuple(np.asarray(a, float) for a in (
+            lim.q_min, lim.q_max, lim.dq_min, lim.dq_max, lim.tau_min, lim.tau_max)))
 
     @classmethod
-    def from_simulator(cls, sim: TorqueSimulator, frame: Optional[str] = None) -> "Rollout":
+    def from_simulator(cls, sim: TorqueSimulator, frame: str | None = None) -> Rollout:
         """The rollout of a TorqueSimulator's robot and step."""
         return cls(sim.robot, sim.dt, frame)
 
@@ -229,8 +232,10 @@ class Rollout:
         elif arr.ndim == 2:
             arr = arr[:, None, :]
         if arr.ndim != 3 or arr.shape[-1] != self.n or arr.shape[0] < 1:
-            raise SimulationError(f"tau must have shape (n,), (B, n) or (B, K, n) with n={self.n}, "
-                                  f"got {np.shape(tau)}")
+            raise SimulationError(
+                f"tau must have shape (n,), (B, n) or (B, K, n) with n={self.n}, "
+                f"got {np.shape(tau)}"
+            )
         if not np.isfinite(arr).all():
             raise SimulationError("tau contains non-finite values")
         if semantics != "any" and arr.shape[1] != 1:
@@ -303,7 +308,7 @@ class Rollout:
                           x_steps=x_steps)
 
     def positions(self, Q: np.ndarray) -> np.ndarray:
-        """x = f_DK(q) of the frame for every row of Q (..., n) -> (..., 3)."""
+        """X = f_DK(q) of the frame for every row of Q (..., n) -> (..., 3)."""
         flat = Q.reshape(-1, self.n)
         out = np.empty((flat.shape[0], 3))
         model, data, fid = self._model, self._data, self._fid
@@ -394,7 +399,7 @@ class Rollout:
 
 
 def simulate(robot, q0, dq0, tau, horizon: float, semantics: Semantics = "admissible",
-             dt: float = DEFAULT_DT, frame: Optional[str] = None,
+             dt: float = DEFAULT_DT, frame: str | None = None,
              sensitivities: bool = False) -> Trajectory:
     """One-shot ``Rollout(robot, dt, frame).simulate(...)`` (build a Rollout to reuse it)."""
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):

@@ -38,7 +38,6 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 from scipy.optimize import linprog, minimize
@@ -68,7 +67,8 @@ class TruthSettings:
     (they stop once a round adds less than 0.1 mm to every support value); restart_every /
     restarts: every restart_every-th direction is also solved from ``restarts`` random admissible
     starts (the spread statistic); interior: interior samples, the positions at t_h/4, t_h/2,
-    3t_h/4 and t_h of interior/4 random admissible torques (profiles); maxiter: SLSQP iterations per solve; rows: limit rows per joint and bound
+    3t_h/4 and t_h of interior/4 random admissible torques (profiles); maxiter: SLSQP iterations
+    per solve; rows: limit rows per joint and bound
     (its smallest margins over the trajectory, see _Problem._margins); feasibility_tol: limit
     violation (rad, rad/s) still counted admissible; neighbours: directions whose solutions seed
     a direction.
@@ -98,7 +98,7 @@ class TruthSettings:
         if int(self.restart_every) < 1 or int(self.maxiter) < 1 or int(self.neighbours) < 1:
             raise TruthError("restart_every, maxiter and neighbours must be >= 1")
 
-    def replace(self, **changes) -> "TruthSettings":
+    def replace(self, **changes) -> TruthSettings:
         return dataclasses.replace(self, **changes)
 
 
@@ -122,7 +122,7 @@ class GroundTruth:
     profiles: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (D, K, n) [Nm]
     interior_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    hull: Optional[HullGeometry] = None
+    hull: HullGeometry | None = None
     last_round_gain_mm: float = 0.0          # max over directions, gain of the last round
     last_round_gain_median_mm: float = 0.0
     restart_spread_mm: float = 0.0           # median over restarted directions
@@ -150,7 +150,7 @@ class GroundTruth:
                             **{k: getattr(self, k) for k in self._ARRAYS})
 
     @classmethod
-    def load(cls, path) -> "GroundTruth":
+    def load(cls, path) -> GroundTruth:
         """Read what ``save`` wrote (TruthError when the file is unreadable)."""
         import json
         try:
@@ -216,7 +216,7 @@ class _Problem:
     """One (state, horizon, semantics): the rollouts, the limit margins and the pool of
     admissible positions found so far."""
 
-    def __init__(self, solver: "TruthSolver", q0: np.ndarray, dq0: np.ndarray, horizon: float,
+    def __init__(self, solver: TruthSolver, q0: np.ndarray, dq0: np.ndarray, horizon: float,
                  semantics: str) -> None:
         s = solver.settings
         self.solver, self.settings = solver, s
@@ -239,8 +239,8 @@ class _Problem:
         self.rollouts = 0
         self.solves = 0
         self.pool_points: list[np.ndarray] = [self.x0[None, :]]
-        self._cache_key: Optional[bytes] = None
-        self._cache: Optional[tuple] = None
+        self._cache_key: bytes | None = None
+        self._cache: tuple | None = None
 
     # -- torque profile <-> u --------------------------------------------------------------
     def taus(self, u: np.ndarray) -> np.ndarray:
@@ -251,7 +251,7 @@ class _Problem:
         return np.clip((t - self.tau_c) / self.tau_h, -1.0, 1.0).reshape(-1)
 
     # -- one rollout with sensitivities ------------------------------------------------------
-    def evaluate(self, u: np.ndarray) -> Optional[tuple]:
+    def evaluate(self, u: np.ndarray) -> tuple | None:
         """(x (N+1, 3), dx_N/du (3, P), margins (M,), dmargins/du (M, P), violation), or None
         when the simulation diverged. Cached on u (SLSQP asks fun, jac, cons separately)."""
         key = np.asarray(u, float).tobytes()
@@ -264,7 +264,7 @@ class _Problem:
         self._cache_key, self._cache = key, result
         return result
 
-    def _margins(self, traj: Trajectory) -> Optional[tuple]:
+    def _margins(self, traj: Trajectory) -> tuple | None:
         gain = np.tile(self.tau_h, self.K)[None, :]                 # d tau / d u
         x = traj.x[0]
         dx = traj.sens_x[0, -1] * gain
@@ -300,7 +300,7 @@ class _Problem:
 
     # -- one SLSQP solve in direction d from u0 ------------------------------------------------
     def solve(self, d: np.ndarray, u0: np.ndarray) -> tuple[float, np.ndarray,
-                                                            Optional[np.ndarray]]:
+                                                            np.ndarray | None]:
         """(best admissible d.x_N visited [m], its u, its x_N); -inf when none was admissible.
 
         Every admissible rollout SLSQP asks for goes into the pool (each u once)."""
@@ -363,8 +363,8 @@ class _Problem:
 class TruthSolver:
     """Computes ground truths for one robot (one instance per process; see the module doc)."""
 
-    def __init__(self, robot: Optional[RobotModel] = None,
-                 settings: Optional[TruthSettings] = None) -> None:
+    def __init__(self, robot: RobotModel | None = None,
+                 settings: TruthSettings | None = None) -> None:
         self.robot = robot or RobotModel.panda()
         self.settings = settings or TruthSettings()
         self.n = self.robot.n
@@ -379,7 +379,7 @@ class TruthSolver:
         import pinocchio as pin
         return np.array(pin.rnea(self._model, self._data, q, dq, np.zeros(self.n)), float)
 
-    def _first_step_feasible(self, prob: _Problem) -> Optional[str]:
+    def _first_step_feasible(self, prob: _Problem) -> str | None:
         """None when some torque in the box keeps step 1 within the limits, else why not.
 
         Step 1 is affine in tau (w = M^-1 (tau - tau_d), q_1 = q + dq dt + w dt^2/2,
@@ -427,7 +427,7 @@ class TruthSolver:
         _, ends = self._trajectory_points(prob, prof)
         return np.stack([prob.u_of(p) for p in prof]), ends
 
-    def repair(self, prob: _Problem, u: np.ndarray) -> Optional[np.ndarray]:
+    def repair(self, prob: _Problem, u: np.ndarray) -> np.ndarray | None:
         """The admissible profile nearest to u along the way back to the holding torque."""
         tau_d = self._holding_torque(prob.q0, prob.dq0)
         alphas = np.array([1.0, 0.995, 0.99, 0.98, 0.96, 0.93, 0.9, 0.85, 0.8, 0.7, 0.5, 0.3])
@@ -456,14 +456,15 @@ class TruthSolver:
 
     # -- the ground truth ------------------------------------------------------------------------
     def solve(self, q, dq, horizon: float, semantics: str = DEFAULT_SEMANTICS,
-              linear: Optional[Polytope] = None, seed: int = 0,
+              linear: Polytope | None = None, seed: int = 0,
               rotate: bool = False) -> GroundTruth:
         """The ground truth at (q, dq) for ``horizon`` under ``semantics``.
 
         ``linear``: the linear model's polytope at the same state and horizon (its vertex torques
         are the LP starts; without it the starts are the neighbours' and random ones).
         ``seed``: the random starts and interior samples; ``rotate``: turn the direction set by a
-        random rotation of that seed (an independent set of directions). Raises TruthError on bad input;
+        random rotation of that seed (an independent set of directions). Raises TruthError on bad
+        input;
         numeric trouble gives a GroundTruth with status EMPTY or FAILED, never NaN.
         """
         t0 = time.perf_counter(), time.process_time()
@@ -496,7 +497,7 @@ class TruthSolver:
         self._search(prob, out, linear, rng, D)
         return self._finish(out, prob, t0)
 
-    def _search(self, prob: _Problem, out: GroundTruth, linear: Optional[Polytope],
+    def _search(self, prob: _Problem, out: GroundTruth, linear: Polytope | None,
                 rng: np.random.Generator, D: np.ndarray) -> None:
         s = self.settings
         tau_d = self._holding_torque(prob.q0, prob.dq0)
@@ -634,7 +635,9 @@ class TruthSolver:
 def linear_start(robot: RobotModel, q, dq, horizon: float) -> Polytope:
     """The linear model's polytope (the LP starts of the truth), cold and without time budget."""
     from reachable_space_ros.core.reachable_space import (
-        ReachableSpaceComputer, ReachableSpaceOptions)
+        ReachableSpaceComputer,
+        ReachableSpaceOptions,
+    )
     opts = ReachableSpaceOptions(horizon=horizon, warm_start=False, time_limit=None)
     return ReachableSpaceComputer(robot, opts).compute(q, dq)
 
