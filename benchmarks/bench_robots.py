@@ -38,16 +38,19 @@ def main(argv: list[str] | None = None) -> int:
         first = computer.compute(q, np.zeros(robot.n))  # warm-up, and the volume
         arms.append((entry, robot, computer, q, first, []))
     for _ in range(args.reps):
-        for entry, robot, computer, q, first, times in arms:
+        for _entry, robot, computer, q, _first, times in arms:
             t0 = time.thread_time()
             computer.compute(q, np.zeros(robot.n))
             times.append((time.thread_time() - t0) * 1e3)
     panda = next(a for a in arms if a[0].label == "Panda")
     panda_ms = statistics.median(panda[5])
     panda_lp = panda_ms / panda[4].lp_count
-    rows = ["| robot | chain | joints | tip | volume [L] | median compute [ms] | x Panda | "
-            "LPs | ms per LP, x Panda |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for entry, robot, computer, q, first, times in arms:
+    rows = [
+        "| robot | chain | joints | tip | volume [L] | median compute [ms] | x Panda | "
+        "LPs | ms per LP, x Panda |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for entry, robot, _computer, _q, first, times in arms:
         ms = statistics.median(times)
         rows.append(f"| {entry.label} | {entry.chain} | {robot.n} | `{robot.tip_frame}` | "
                     f"{first.volume * 1e3:.3f} | {ms:.2f} | {ms / panda_ms:.2f} | "

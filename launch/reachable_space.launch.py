@@ -12,11 +12,12 @@ Arguments:
                environment_planes, robot_description, reachable_space/*); default: none.
   params_file  ROS 2 parameter file; default: the package's config/<robot>.yaml.
 """
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
 
 PACKAGE = "reachable_space_ros"
 EXECUTABLE = "reachable_space_node"

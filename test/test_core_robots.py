@@ -5,8 +5,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from reachable_space_ros.core import (ModelError, ReachableSpaceComputer, RobotModel, Status,
-                                      StateEvaluator)
+from reachable_space_ros.core import (
+    ModelError,
+    ReachableSpaceComputer,
+    RobotModel,
+    StateEvaluator,
+    Status,
+)
 from reachable_space_ros.core.frames import find_frame
 from reachable_space_ros.core.robot_catalog import EXAMPLE_ROBOT_DATA
 
@@ -90,7 +95,9 @@ def test_continuous_wrist_is_an_unbounded_revolute_joint_with_the_same_dynamics(
 
 
 def test_prismatic_joint_in_the_chain() -> None:
-    xml = arm_xml().replace('<joint name="j3" type="revolute"', '<joint name="j3" type="prismatic"')
+    xml = arm_xml().replace(
+        '<joint name="j3" type="revolute"', '<joint name="j3" type="prismatic"'
+    )
     robot = RobotModel.from_urdf(urdf_xml=xml)
     assert robot.n == 5 and robot.model.joints[3].shortname().startswith("JointModelP")
     poly = ReachableSpaceComputer(robot).compute(robot.working_configuration(), np.zeros(5))

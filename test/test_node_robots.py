@@ -10,10 +10,10 @@ import time
 
 import numpy as np
 import pytest
-from reachable_space_msgs.msg import ReachablePolytope
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from reachable_space_msgs.msg import ReachablePolytope
 from reachable_space_ros.core import ReachableSpaceComputer, RobotModel
 from reachable_space_ros.core.robot_catalog import EXAMPLE_ROBOT_DATA, resolve_urdf_path
 from reachable_space_ros.core.urdf_source import read_urdf

@@ -17,8 +17,11 @@ from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine
 from reachable_space_ros.cli.main import main
 from reachable_space_ros.core import RobotModel, Status
-from reachable_space_ros.core.robot_catalog import (EXAMPLE_ROBOT_DATA, ROBOT_MATRIX,
-                                                    resolve_urdf_path)
+from reachable_space_ros.core.robot_catalog import (
+    EXAMPLE_ROBOT_DATA,
+    ROBOT_MATRIX,
+    resolve_urdf_path,
+)
 from reachable_space_ros.core.urdf_source import read_urdf
 
 ROBOTS_DIR = os.path.dirname(os.path.dirname(os.path.dirname(resolve_urdf_path(

@@ -16,7 +16,8 @@ and ``update``):
 - ``engine.process(names, position, velocity, stamp_ns) -> TickResult | None``: read + compute.
 - ``engine.set_environment_planes(planes | None)``: the latest EnvironmentPlanes (replaces the
   previous set); combined with the static ``planes`` parameter (eq. 8-10).
-- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time limit,
+- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time
+limit,
   payload, planes, limit margin, cube limits); raises ``EngineError`` if a read-only one changed.
 
 ``envelope_links`` entries: ``"link"`` is the envelope of that link's collision boxes (eq. 12-13;
@@ -37,8 +38,9 @@ import dataclasses
 import math
 import time
 from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -47,13 +49,15 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.link_envelope import LinkSpec, Segment
 from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
-from reachable_space_ros.core.reachable_space import (OptionsError, ReachableSpaceComputer,
-                                                      ReachableSpaceOptions)
+from reachable_space_ros.core.reachable_space import (
+    OptionsError,
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+)
 from reachable_space_ros.core.robot_model import ModelError, RobotModel
 
 from .config import RUNTIME_PARAMETERS, ConfigError, NodeConfig
 from .joint_input import STAMP_BACKWARDS, JointReading, StampMonitor, read_joint_state
-
 
 LOCKED_JOINT_TOLERANCE = 1e-3  # [rad or m] a locked joint moving less keeps the model
 
@@ -74,7 +78,7 @@ class EngineCounters:
     relocked: int = 0   # model rebuilt: a locked joint (torso) moved in the joint states
     relock_failed: int = 0  # ... and its value could not be used (the model kept)
 
-    def copy(self) -> "EngineCounters":
+    def copy(self) -> EngineCounters:
         return EngineCounters(self.read, self.computed, Counter(self.rejected),
                               Counter(self.corrected), Counter(self.statuses), self.relocked,
                               self.relock_failed)
@@ -139,11 +143,11 @@ class _RigidTransform:
 
 def build_robot(config: NodeConfig, urdf_xml: str | None = None) -> RobotModel:
     """The robot model the configuration asks for (ModelError when unusable)."""
-    kw = dict(tip_frame=config.end_effector_frame or None,
-              locked_joints=config.locked_joints() or None,
-              effort_limits=config.effort_limits() or None,
-              velocity_limits=config.velocity_limits() or None,
-              payload=config.payload())
+    kw: dict[str, Any] = dict(tip_frame=config.end_effector_frame or None,
+                              locked_joints=config.locked_joints() or None,
+                              effort_limits=config.effort_limits() or None,
+                              velocity_limits=config.velocity_limits() or None,
+                              payload=config.payload())
     if urdf_xml is not None:
         return RobotModel.from_urdf(urdf_xml=urdf_xml, **kw)
     if config.robot_urdf_path:
@@ -236,16 +240,19 @@ class ReachableSpaceEngine:
         except (OptionsError, ValueError) as exc:
             raise ConfigError(str(exc)) from exc
         static_planes = config.static_planes()
-        robot, computer = self.robot, getattr(self, "_computer", None)
+        robot = self.robot
+        computer: ReachableSpaceComputer | None = getattr(self, "_computer", None)
         payload_key = (config.payload_mass, config.payload_com, config.payload_inertia)
         if payload_key != getattr(self, "_payload_key", None):
             if hasattr(self, "_payload_key"):  # at construction build_robot set it already
                 robot = robot.with_payload(config.payload())
             computer = ReachableSpaceComputer(robot, options)
+        assert computer is not None  # built at construction, kept while the payload is the same
         self._options, self._cube_limits, self._static_planes = options, cube_limits, static_planes
         self.robot, self._computer, self._payload_key = robot, computer, payload_key
         self.config = config
-        self._tick_options = None  # rebuilt with the planes at the next tick
+        # rebuilt with the planes at the next tick
+        self._tick_options: ReachableSpaceOptions | None = None
 
     def update(self, config: NodeConfig) -> None:
         """Apply a run-time parameter change (validated NodeConfig)."""
@@ -374,6 +381,7 @@ class ReachableSpaceEngine:
         reading = self.read(names, position, velocity, stamp_ns)
         if not reading.ok:
             return None
+        assert reading.q is not None and reading.dq is not None  # an ok reading has both
         return self.compute(reading.q, reading.dq, stamp_ns, reading.note_text)
 
     def _finish(self, p: Polytope, notes: str) -> Polytope:

@@ -85,7 +85,9 @@ def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.nd
         except OSError as exc:
             raise CliError(f"cannot read {args.configs}: {exc.strerror}") from None
         except json.JSONDecodeError as exc:
-            raise CliError(f"{args.configs} is not valid JSON: {exc.msg} (line {exc.lineno})") from None
+            raise CliError(
+                f"{args.configs} is not valid JSON: {exc.msg} (line {exc.lineno})"
+            ) from None
         if not isinstance(items, list) or not items:
             raise CliError(f"{args.configs} must hold a non-empty JSON list of states")
         states = []
@@ -96,7 +98,9 @@ def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.nd
                 q = np.asarray(item["q"], dtype=float).reshape(-1)
                 dq = np.asarray(item.get("dq", np.zeros(n)), dtype=float).reshape(-1)
             except (TypeError, ValueError):
-                raise CliError(f"state {i} in {args.configs}: q/dq must be lists of numbers") from None
+                raise CliError(
+                    f"state {i} in {args.configs}: q/dq must be lists of numbers"
+                ) from None
             if q.size != n or dq.size != n:
                 raise CliError(f"state {i} in {args.configs}: q and dq need {n} values")
             states.append((q, dq))
@@ -107,8 +111,14 @@ def _states(args, n: int, default_q: np.ndarray) -> list[tuple[np.ndarray, np.nd
 
 
 def _build(args):
-    from reachable_space_ros.core import (Payload, Planes, ReachableSpaceComputer,
-                                          ReachableSpaceError, ReachableSpaceOptions, RobotModel)
+    from reachable_space_ros.core import (
+        Payload,
+        Planes,
+        ReachableSpaceComputer,
+        ReachableSpaceError,
+        ReachableSpaceOptions,
+        RobotModel,
+    )
     from reachable_space_ros.core.frames import find_frame
     try:
         payload = None
@@ -152,7 +162,8 @@ def _text(poly) -> str:
         f"frame: {poly.frame}",
         f"base_frame: {poly.base_frame}",
         f"horizon: {poly.horizon:g} s",
-        f"status: {poly.status.name}" + (f" ({poly.status_message})" if poly.status_message else ""),
+        f"status: {poly.status.name}"
+        + (f" ({poly.status_message})" if poly.status_message else ""),
         f"volume: {poly.volume:.6g} m^3",
         f"lp_count: {poly.lp_count}",
         f"compute_ms: {poly.compute_ms:.3f}",
@@ -161,8 +172,11 @@ def _text(poly) -> str:
         f"triangles ({len(poly.triangles)}): vertex indices, counter-clockwise from outside",
         *_fmt_rows(poly.triangles),
         f"normals / offsets ({len(poly.normals)}): nx ny nz offset, meaning n.x <= offset",
-        *_fmt_rows(np.hstack([poly.normals, poly.offsets[:, None]]) if len(poly.normals)
-                   else np.zeros((0, 4))),
+        *_fmt_rows(
+            np.hstack([poly.normals, poly.offsets[:, None]])
+            if len(poly.normals)
+            else np.zeros((0, 4))
+        ),
     ]
     return "\n".join(lines)
 

@@ -27,7 +27,8 @@ def _model_error(message: str) -> Exception:
 
 def share_directories() -> list[str]:
     """Directories holding ``<package>/`` folders: the environment's cmeel prefix, then the ROS
-    ones (AMENT_PREFIX_PATH/share, ROS_PACKAGE_PATH)."""
+    ones (AMENT_PREFIX_PATH/share, ROS_PACKAGE_PATH).
+    """
     roots = list(site.getsitepackages()) + [site.getusersitepackages()]
     dirs = [os.path.join(r, "cmeel.prefix", "share") for r in roots]
     dirs += [os.path.join(p, "share") for p in os.environ.get("AMENT_PREFIX_PATH", "").split(

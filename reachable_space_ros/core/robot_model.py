@@ -1,6 +1,7 @@
 """Robot model: a URDF reduced to its controlled joints, with limits, payload and link boxes.
 
-The model is a Pinocchio model whose configuration is exactly the controlled joints (nq == nv == n):
+The model is a Pinocchio model whose configuration is exactly the controlled joints (nq == nv ==
+n):
 every other joint (the Panda's fingers, or any joint the user locks) is frozen with
 `pin.buildReducedModel`. The payload of §2.1 is added to the inertia of the joint that carries its
 frame, so it changes M, C and g consistently (eq. 1).
@@ -11,8 +12,8 @@ import dataclasses
 import os
 import re
 from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -62,7 +63,7 @@ class Payload:
     """
 
     mass: float
-    com: Sequence[float] = (0.0, 0.0, 0.0)
+    com: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     frame: str | None = None
 
@@ -113,9 +114,10 @@ class JointLimits:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return int(self.q_min.size)
 
-    def replace(self, **overrides) -> "JointLimits":
+    def replace(self, **overrides) -> JointLimits:
         """A copy with some fields overridden (scalars broadcast to every joint)."""
         unknown = set(overrides) - {f.name for f in dataclasses.fields(self)}
         if unknown:
@@ -129,7 +131,8 @@ class JointLimits:
 @dataclass(frozen=True)
 class LinkBox:
     """A box attached to a frame: `center` and `half_extents` in the box's own axes, which are
-    rotated by `rotation` (3x3) from the frame's axes. Used as the link geometry L_i of eq. 12."""
+    rotated by `rotation` (3x3) from the frame's axes. Used as the link geometry L_i of eq. 12.
+    """
 
     name: str
     frame: str
@@ -151,7 +154,9 @@ class LinkBox:
 
     def corners(self) -> np.ndarray:
         """The 8 vertices (8, 3) in the frame's coordinates."""
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        signs = np.array(
+            [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float
+        )
         return self.center + (signs * self.half_extents) @ self.rotation.T
 
 
@@ -236,7 +241,8 @@ def _children(model: pin.Model) -> dict[int, list[int]]:
 
 def _gripper_joints(model: pin.Model, mimic: Iterable[str]) -> set[int]:
     """Mimic joints, and the joints of a gripper hanging off the arm: named like a
-    finger/jaw/gripper/hand, with a subtree of such joints only and a movable arm joint above."""
+    finger/jaw/gripper/hand, with a subtree of such joints only and a movable arm joint above.
+    """
     kids = _children(model)
     named = {j for j in range(1, model.njoints) if _words(model.names[j]) & _GRIPPER_WORDS}
 
@@ -280,7 +286,8 @@ def _tip_of(model: pin.Model, jid: int) -> str:
 def _default_chain(model: pin.Model, excluded: set[int], grippers: set[int]) -> _Chain:
     """The URDF's one serial chain of free 1-dof joints, tipped by its preferred tip frame.
 
-    ModelError listing one candidate tip per branch when the free joints form a tree."""
+    ModelError listing one candidate tip per branch when the free joints form a tree.
+    """
     free = [j for j in range(1, model.njoints)
             if _is_one_dof(model, j) and j not in excluded and j not in grippers]
     if not free:
@@ -306,7 +313,9 @@ def _default_chain(model: pin.Model, excluded: set[int], grippers: set[int]) -> 
     tip = _tip_of(model, leaf)
     notes = [f"end effector: {tip!r} (the tip of the URDF's chain)"]
     if grippers:
-        notes.append("locked gripper joints: " + ", ".join(model.names[j] for j in sorted(grippers)))
+        notes.append(
+            "locked gripper joints: " + ", ".join(model.names[j] for j in sorted(grippers))
+        )
     return _Chain(tip, joints, tuple(notes))
 
 
@@ -360,7 +369,8 @@ def _select_chain(source: UrdfSource, tip_frame: str | None,
 
     Locked joints, mimic joints and joints of more than one dof (floating, planar, spherical
     roots) are never chosen; with no tip frame, gripper joints are locked too and the URDF
-    must hold one serial chain."""
+    must hold one serial chain.
+    """
     model = source.model
     excluded = {model.getJointId(n) for n in locked}
     excluded |= {model.getJointId(n) for n in source.mimic if model.existJointName(n)}
@@ -388,7 +398,8 @@ def _locked_values(model: pin.Model, locked_joints) -> dict[str, object]:
 
 def _reference_configuration(model: pin.Model, locked: Mapping[str, object]) -> np.ndarray:
     """Step 3: the configuration locked joints are frozen at (neutral unless a value is given;
-    a floating/planar root takes its nq numbers, e.g. x y z qx qy qz qw)."""
+    a floating/planar root takes its nq numbers, e.g. x y z qx qy qz qw).
+    """
     q_ref = pin.neutral(model)
     for name, value in locked.items():
         if value is None:
@@ -406,7 +417,8 @@ def _reduce(model: pin.Model, joints: Sequence[int], q_ref: np.ndarray) -> pin.M
 
     Pinocchio looks frames up by name there and fails when two share one (SO-100's ``gripper``
     link and joint, Z1's ``gripperStator``): all but the joint frame of such a name are renamed for
-    the call and given their name back afterwards."""
+    the call and given their name back afterwards.
+    """
     to_lock = [j for j in range(1, model.njoints) if j not in joints]
     if not to_lock:
         return pin.Model(model)
@@ -443,7 +455,8 @@ def _named_values(values: Mapping[str, float] | None, names: Sequence[str],
 def _joint_limits(reduced: pin.Model, names: Sequence[str], limits, effort_limits,
                   velocity_limits) -> JointLimits:
     """Step 5: the URDF's limits (continuous joints unbounded), with per-joint effort/velocity
-    overrides; ModelError naming the controlled joints that still have none."""
+    overrides; ModelError naming the controlled joints that still have none.
+    """
     effort = np.array(reduced.effortLimit, dtype=float)
     velocity = np.array(reduced.velocityLimit, dtype=float)
     for k, v in _named_values(effort_limits, names, "effort_limits").items():
@@ -452,7 +465,7 @@ def _joint_limits(reduced: pin.Model, names: Sequence[str], limits, effort_limit
         velocity[k] = v
     for arr, label, key in ((effort, "effort", "effort_limits"),
                             (velocity, "velocity", "velocity_limits")):
-        missing = [names[k] for k in np.flatnonzero(~(arr > 0.0))]
+        missing = [names[k] for k in np.flatnonzero(~(arr > 0.0)).tolist()]
         if missing and not isinstance(limits, JointLimits):
             raise ModelError(
                 f"no {label} limit in the URDF for joint(s) {', '.join(missing)}: give them in "
@@ -495,7 +508,7 @@ class RobotModel:
         bare_model: pin.Model,
         geometry_source: tuple[str | None, str | None, pin.Model] | None = None,
         name: str = "robot",
-        build: "_Build | None" = None,
+        build: _Build | None = None,
         notes: tuple[str, ...] = (),
     ) -> None:
         self.model = model
@@ -526,7 +539,7 @@ class RobotModel:
         effort_limits: Mapping[str, float] | None = None,
         velocity_limits: Mapping[str, float] | None = None,
         payload: Payload | None = None,
-    ) -> "RobotModel":
+    ) -> RobotModel:
         """Load a URDF (file or XML string) as the serial chain that reaches `tip_frame`.
 
         Steps (each a function of this module): read the URDF (`urdf_source.read_urdf`:
@@ -555,7 +568,7 @@ class RobotModel:
         return robot.with_payload(payload) if payload is not None else robot
 
     @classmethod
-    def _from_build(cls, build: "_Build") -> "RobotModel":
+    def _from_build(cls, build: _Build) -> RobotModel:
         full = build.source.model
         reduced = _reduce(full, build.chain.joints, _reference_configuration(full, build.locked))
         names = tuple(reduced.names[j] for j in range(1, reduced.njoints))
@@ -578,7 +591,7 @@ class RobotModel:
         )
 
     @classmethod
-    def panda(cls, **kwargs) -> "RobotModel":
+    def panda(cls, **kwargs) -> RobotModel:
         """The Franka Panda of example-robot-data, fingers locked, tip `panda_hand_tcp`."""
         if kwargs.get("tip_frame") is None:
             kwargs["tip_frame"] = PANDA_TIP_FRAME
@@ -589,7 +602,8 @@ class RobotModel:
         """The locked 1-dof joints between the root and the tip (a torso, a lift, a joint the
         caller locked): their values place the chain, so a joint state naming them may set them
         with `with_locked_values`. Joints off that path (another arm, the head, fingers) do not
-        move the chain."""
+        move the chain.
+        """
         if self._build is None:
             return ()
         full = self._build.source.model
@@ -611,9 +625,10 @@ class RobotModel:
         return {n: float(q_ref[full.joints[full.getJointId(n)].idx_q])
                 for n in self.locked_joint_names()}
 
-    def with_locked_values(self, values: Mapping[str, float]) -> "RobotModel":
+    def with_locked_values(self, values: Mapping[str, float]) -> RobotModel:
         """The same chain with some locked joints frozen at new values (same payload, limits
-        overrides and tip); ModelError for a joint that is not locked."""
+        overrides and tip); ModelError for a joint that is not locked.
+        """
         if self._build is None:
             raise ModelError("this model was not built from a URDF")
         allowed = set(self.locked_joint_names())
@@ -637,7 +652,7 @@ class RobotModel:
                                  "override it with limits=")
 
     # -- derived models ---------------------------------------------------------------------
-    def _copy(self, model: pin.Model, **changes) -> "RobotModel":
+    def _copy(self, model: pin.Model, **changes) -> RobotModel:
         kw = dict(joint_names=self.joint_names, base_frame=self.base_frame,
                   tip_frame=self.tip_frame, limits=self.limits, payload=self.payload,
                   bare_model=self._bare_model, geometry_source=self._geometry_source,
@@ -647,7 +662,7 @@ class RobotModel:
         robot._boxes = self._boxes
         return robot
 
-    def with_payload(self, payload: Payload | None) -> "RobotModel":
+    def with_payload(self, payload: Payload | None) -> RobotModel:
         """The same robot carrying `payload` (replacing any previous payload; None removes it).
 
         The payload's spatial inertia is expressed in its parent joint's frame and added to that
@@ -659,12 +674,14 @@ class RobotModel:
             frame = model.frames[frame_index(model, frame_name, "payload frame")]
             if frame.parentJoint == 0:
                 raise ModelError(f"payload frame {frame_name!r} is fixed to the base")
-            inertia = pin.Inertia(payload.mass, np.asarray(payload.com), np.asarray(payload.inertia))
+            inertia = pin.Inertia(
+                payload.mass, np.asarray(payload.com), np.asarray(payload.inertia)
+            )
             jid = frame.parentJoint
             model.inertias[jid] = model.inertias[jid] + frame.placement.act(inertia)
         return self._copy(model, payload=payload)
 
-    def with_limits(self, **overrides) -> "RobotModel":
+    def with_limits(self, **overrides) -> RobotModel:
         """The same robot with some limits overridden, e.g. `with_limits(tau_max=50.0)`."""
         limits = self.limits.replace(**overrides)
         self._check_limits(limits, self.joint_names)
@@ -673,6 +690,7 @@ class RobotModel:
     # -- queries -----------------------------------------------------------------------------
     @property
     def n(self) -> int:
+        """Number of controlled joints (nq == nv == n)."""
         return int(self.model.nv)
 
     def frame_names(self) -> tuple[str, ...]:
@@ -680,8 +698,10 @@ class RobotModel:
         return tuple(f.name for f in self.model.frames)
 
     def frame_id(self, name: str) -> int:
+        """Pinocchio index of frame ``name`` (ModelError if the model has none)."""
         """Index of frame `name` in the reduced model (`frames.find_frame`: a link frame first
-        when several frames share the name; ModelError with close matches when unknown)."""
+        when several frames share the name; ModelError with close matches when unknown).
+        """
         return frame_index(self.model, name)
 
     def neutral(self) -> np.ndarray:
@@ -696,7 +716,8 @@ class RobotModel:
         position Jacobian J (3 x n) there has sigma_min(J) >= min_ratio sigma_max(J), else the
         first such pose of neutral + k * 0.1 * span * (+1, -1, +1, ...) for k = 1, -1, 2, -2, ...
         (span: the joint range, 2 pi without limits), clipped inside the limits. Many URDFs
-        (Kinova, Talos' arm) are stretched straight, a singular pose, at mid-range."""
+        (Kinova, Talos' arm) are stretched straight, a singular pose, at mid-range.
+        """
         q0 = self.neutral()
         lo, hi = self.limits.q_min, self.limits.q_max
         finite = np.isfinite(lo) & np.isfinite(hi)
@@ -715,7 +736,8 @@ class RobotModel:
 
     def link_boxes(self) -> tuple[LinkBox, ...]:
         """One box per collision geometry: its local AABB (for meshes, the AABB of the mesh
-        vertices computed by coal) placed in the geometry's parent link frame."""
+        vertices computed by coal) placed in the geometry's parent link frame.
+        """
         if self._boxes is None:
             self._boxes = self._load_boxes()
         return self._boxes
@@ -729,7 +751,9 @@ class RobotModel:
             if urdf_path is not None:
                 geom = pin.buildGeomFromUrdf(full, urdf_path, pin.COLLISION, package_dirs=dirs)
             else:
-                geom = pin.buildGeomFromUrdfString(full, urdf_xml, pin.COLLISION, package_dirs=dirs)
+                geom = pin.buildGeomFromUrdfString(
+                    full, urdf_xml, pin.COLLISION, package_dirs=dirs
+                )
         except Exception as exc:
             raise ModelError(f"cannot load the collision geometry: {exc}") from exc
         boxes = []

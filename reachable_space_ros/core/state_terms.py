@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .errors import ReachableSpaceError
 from .frames import frame_by_name
-from .robot_model import ModelError, RobotModel
+from .robot_model import RobotModel
 
 __all__ = ["DynamicsTerms", "PointTerms", "PointSet", "StateEvaluator", "StateError", "x_star"]
 
@@ -47,7 +47,8 @@ class PointTerms:
 
     def free_position(self, horizon: float) -> np.ndarray:
         """x_free = x + J dq t_h + J̇q̇ t_h²/2: the position reached with tau = tau_d (eq. 6
-        without the torque term; x_free = x* + J M^-1 t_h²/2 tau_d)."""
+        without the torque term; x_free = x* + J M^-1 t_h²/2 tau_d).
+        """
         return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
 
     def x_star(self, horizon: float, dyn: DynamicsTerms) -> np.ndarray:
@@ -131,13 +132,15 @@ class StateEvaluator:
 
     @property
     def dynamics(self) -> DynamicsTerms:
+        """The terms of the last ``evaluate(q, dq)`` (StateError before any)."""
         if self._dyn is None:
             raise StateError("evaluate(q, dq) first")
         return self._dyn
 
     def _joint(self, jid: int) -> tuple:
         """Per-joint quantities in base axes: R, t, Jv, Jw, [omega]x, [alpha]x, classical
-        acceleration of the joint origin."""
+        acceleration of the joint origin.
+        """
         cached = self._joint_cache.get(jid)
         if cached is not None:
             return cached

@@ -57,7 +57,10 @@ def _positive(text: str | None) -> bool:
 
 
 def _rewrite(root: ET.Element) -> tuple[set[str], set[str], set[str], set[str]]:
-    continuous, mimic, no_effort, no_velocity = set(), set(), set(), set()
+    continuous: set[str] = set()
+    mimic: set[str] = set()
+    no_effort: set[str] = set()
+    no_velocity: set[str] = set()
     for joint in root.iter("joint"):
         name, kind = joint.get("name", ""), joint.get("type", "")
         if joint.find("mimic") is not None:
@@ -81,7 +84,8 @@ def _rewrite(root: ET.Element) -> tuple[set[str], set[str], set[str], set[str]]:
 
 def read_urdf(urdf_path: str | None = None, urdf_xml: str | None = None) -> UrdfSource:
     """Read and parse a URDF file (a path or a package:// URI) or XML string (exactly one);
-    ModelError when unusable."""
+    ModelError when unusable.
+    """
     if (urdf_path is None) == (urdf_xml is None):
         raise _model_error("give exactly one of urdf_path or urdf_xml")
     if urdf_path is not None:

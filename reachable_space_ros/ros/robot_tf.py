@@ -195,7 +195,17 @@ def urdf_text(config: NodeConfig, urdf_xml: str | None = None) -> str:
     """The URDF the configuration's robot comes from (robot.urdf_path, else the Panda's)."""
     if urdf_xml is not None:
         return urdf_xml
-    return Path(config.robot_urdf_path or panda_urdf_path()).read_text()
+    return Path(urdf_path(config)).read_text()
+
+
+def urdf_path(config: NodeConfig) -> str:
+    """The URDF file of the configuration's robot (robot.urdf_path, a package:// URI resolved;
+    else the Panda's)."""
+    from reachable_space_ros.core.robot_catalog import resolve_urdf_path
+
+    if config.robot_urdf_path:
+        return resolve_urdf_path(config.robot_urdf_path)
+    return panda_urdf_path()
 
 
 def robot_description_cdr(urdf: str) -> bytes:

@@ -41,7 +41,7 @@ from reachable_space_ros.bag.typestore import (
     TF_TYPE,
     type_info,
 )
-from reachable_space_ros.core.robot_model import _package_dirs, panda_urdf_path
+from reachable_space_ros.core.robot_model import _package_dirs
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.robot_tf import (
     JOINT_STATES_TOPIC,
@@ -50,6 +50,7 @@ from reachable_space_ros.ros.robot_tf import (
     TF_TOPIC,
     RobotTf,
     robot_description_cdr,
+    urdf_path,
     urdf_text,
 )
 from reachable_space_ros.ros.topics import (
@@ -130,9 +131,9 @@ class LiveView:
                 schema=foxglove.Schema(name=msgtype, encoding="ros2msg",
                                        data=info.msgdef.encode()))
         self.channels[LIVE_TOPIC] = foxglove.Channel(LIVE_TOPIC, schema=LIVE_SCHEMA)
-        urdf_path = config.robot_urdf_path or panda_urdf_path()
+        urdf_file = urdf_path(config)
         self.server = start_server(host, port, listener=_Listener(self),
-                                   asset_roots=[Path(d) for d in _package_dirs(urdf_path)])
+                                   asset_roots=[Path(d) for d in _package_dirs(urdf_file)])
         self.port = int(self.server.port)
         self.send_latched(ROBOT_DESCRIPTION_TOPIC)
         self.send_latched(TF_STATIC_TOPIC)
