@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """`model: outer`: cost per end-effector polytope and tightness against sampled `any` trajectories.
 
-    PYTHONPATH=.:test python benchmarks/bench_outer.py [--configs 20] [--horizons 0.05,0.15,0.25,0.5,1.0]
+    PYTHONPATH=.:test python benchmarks/bench_outer.py [--configs 20] [--horizons
+    0.05,0.15,0.25,0.5,1.0]
 
 Per horizon over random Panda states (positions in the middle 70 % of the ranges, velocities up
 to half the limits): the median compute time of the outer polytope and, as the reference

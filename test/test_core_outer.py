@@ -11,8 +11,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from reachable_space_ros.core import (EMPTY_LIMITS, EMPTY_PLANES, ReachableSpaceComputer,
-                                      ReachableSpaceOptions, RobotModel, Segment, Status)
+from reachable_space_ros.core import (
+    EMPTY_LIMITS,
+    EMPTY_PLANES,
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    Segment,
+    Status,
+)
 from reachable_space_ros.core.outer import OuterBound, OuterError, joint_intervals
 from reachable_space_ros.core.rollout import simulate
 from reachable_space_ros.core.simulation import TorqueSimulator
@@ -25,7 +32,7 @@ def _states(robot, rng) -> list[tuple[np.ndarray, np.ndarray]]:
     lim = robot.limits
     span = lim.q_max - lim.q_min
     out = [(Q_HOME, np.zeros(robot.n))]
-    for k in range(5):
+    for _k in range(5):
         q = lim.q_min + span * rng.uniform(0.1, 0.9, robot.n)
         dq = lim.dq_max * rng.uniform(-0.6, 0.6, robot.n)
         out.append((q, dq))
@@ -106,7 +113,7 @@ def test_joint_intervals_and_box_corners(panda):
     rng = np.random.default_rng(3)
     bound = OuterBound(panda)
     sim = TorqueSimulator(panda, dt=DT)
-    for q0, dq0 in _states(panda, rng)[:4]:
+    for q0, _dq0 in _states(panda, rng)[:4]:
         lo, hi = joint_intervals(q0, panda.limits, 0.3)
         assert (lo <= q0).all() and (q0 <= hi).all()
         assert (lo >= panda.limits.q_min).all() and (hi <= panda.limits.q_max).all()

@@ -42,6 +42,7 @@ class CartesianLimits:
         """(v_min, v_max, a_min, a_max) as (3,) arrays, the minima -max by default."""
         """(v_min, v_max, a_min, a_max) as (3,) arrays, the minima -max by default."""
         """(v_min, v_max, a_min, a_max) as (3,) arrays, the minima -max by default."""
+        """(v_min, v_max, a_min, a_max) as (3,) arrays, the minima -max by default."""
         v_max = np.broadcast_to(np.asarray(self.v_max, float), (3,))
         a_max = np.broadcast_to(np.asarray(self.a_max, float), (3,))
         v_min = (

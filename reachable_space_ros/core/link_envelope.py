@@ -127,6 +127,7 @@ class UnionSupport:
         """The ICHM support query over the union: (points, values, witnesses) of directions D."""
         """The ICHM support query over the union: (points, values, witnesses) of directions D."""
         """The ICHM support query over the union: (points, values, witnesses) of directions D."""
+        """The ICHM support query over the union: (points, values, witnesses) of directions D."""
         K, P, n = D.shape[0], self.J.shape[0], self.n
         rows = np.arange(K)
         if self._known.shape[0]:

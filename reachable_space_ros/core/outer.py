@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -74,7 +75,8 @@ class OuterError(ReachableSpaceError, ValueError):
 def joint_intervals(q: np.ndarray, limits: JointLimits,
                     horizon: float) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi): every q(t), t ∈ [0, t_h], of a trajectory keeping the velocity limits at every
-    step lies in [lo, hi] (fact 1 of the module docstring), within the position limits."""
+    step lies in [lo, hi] (fact 1 of the module docstring), within the position limits.
+    """
     lo = np.maximum(limits.q_min, q + limits.dq_min * horizon)
     hi = np.minimum(limits.q_max, q + limits.dq_max * horizon)
     return np.minimum(lo, q), np.maximum(hi, q)
@@ -83,7 +85,8 @@ def joint_intervals(q: np.ndarray, limits: JointLimits,
 def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
                step: float) -> np.ndarray:
     """Points whose hull contains every Rot(axis, θ) s, θ ∈ [lo, hi], s ∈ conv(S): the end
-    points of ``m`` equal pieces of the interval and each piece's tangent crossing point."""
+    points of ``m`` equal pieces of the interval and each piece's tangent crossing point.
+    """
     width = hi - lo
     if width <= 0.0:
         angles, scale = np.array([lo]), np.array([1.0])
@@ -102,10 +105,12 @@ def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
     return (par[None] + c * perp[None] + s * cross[None]).reshape(-1, 3)
 
 
-def _support_vertices(S: np.ndarray, directions: np.ndarray,
-                      planes: Planes | None = None) -> tuple[HalfspaceIntersection | None, np.ndarray]:
+def _support_vertices(
+    S: np.ndarray, directions: np.ndarray, planes: Planes | None = None
+) -> tuple[HalfspaceIntersection | None, np.ndarray]:
     """The outer polytope {x | u·x <= max_S u·x, u ∈ directions} ⊇ conv(S), cut by the planes:
-    (qhull's intersection or None when it is empty / flat, the (K, 4) halfspaces [u, -b])."""
+    (qhull's intersection or None when it is empty / flat, the (K, 4) halfspaces [u, -b]).
+    """
     b = (S @ directions.T).max(axis=0)
     A = directions
     if planes is not None and planes.b.size:
@@ -123,7 +128,8 @@ def _support_vertices(S: np.ndarray, directions: np.ndarray,
 def _reduce(S: np.ndarray, directions: np.ndarray, cap: int) -> np.ndarray:
     """Few points whose hull contains conv(S): S when small, else the vertices of conv(S)
     (qhull), and when those are more than ``cap`` the vertices of the support polytope of S in
-    ``directions``. S itself when qhull cannot hull it (flat or tiny)."""
+    ``directions``. S itself when qhull cannot hull it (flat or tiny).
+    """
     if len(S) <= _REDUCE_ABOVE:
         return S
     try:
@@ -137,7 +143,7 @@ def _reduce(S: np.ndarray, directions: np.ndarray, cap: int) -> np.ndarray:
 
 
 def fibonacci_directions(k: int) -> np.ndarray:
-    """k unit vectors spread evenly on the sphere (Fibonacci lattice)."""
+    """K unit vectors spread evenly on the sphere (Fibonacci lattice)."""
     i = np.arange(k) + 0.5
     z = 1.0 - 2.0 * i / k
     phi = np.pi * (1.0 + 5.0 ** 0.5) * i
@@ -147,7 +153,8 @@ def fibonacci_directions(k: int) -> np.ndarray:
 
 def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
     """A point inside {A x <= b} (unit rows) and its depth (Chebyshev radius; < 0: empty).
-    The guess is taken when it is inside by a margin."""
+    The guess is taken when it is inside by a margin.
+    """
     slack = b - A @ guess
     if slack.min() > 1e-6:
         return guess, float(slack.min())
@@ -186,7 +193,8 @@ class OuterBound:
     @staticmethod
     def _joint_axes(model: pin.Model) -> list[np.ndarray | None]:
         """The unit rotation axis of every joint in its own frame (None: the universe), read from
-        its motion subspace; OuterError if a joint is not a 1-dof revolute joint."""
+        its motion subspace; OuterError if a joint is not a 1-dof revolute joint.
+        """
         data = model.createData()
         axes: list[np.ndarray | None] = [None]
         for j in range(1, model.njoints):
@@ -216,7 +224,8 @@ class OuterBound:
 
     def vertices(self, q: np.ndarray, horizon: float, frames, offsets) -> np.ndarray:
         """Points (base frame) whose convex hull contains every position of the points
-        (frames[i], offsets[i]) over t ∈ [0, t_h] (module docstring)."""
+        (frames[i], offsets[i]) over t ∈ [0, t_h] (module docstring).
+        """
         lo, hi = joint_intervals(np.asarray(q, float), self.robot.limits, horizon)
         sets: dict[int, list[np.ndarray]] = {}
         for name, off in zip(frames, offsets):
@@ -226,7 +235,8 @@ class OuterBound:
         for j in joints:   # children have larger indices than their parents
             S = self._reduce(np.vstack(sets.pop(j)))
             i = self._idx_q[j]
-            swept = _arc_cover(S, self._axes[j], lo[i], hi[i], self.step)
+            axis = cast(np.ndarray, self._axes[j])  # a moving joint: revolute, so an axis
+            swept = _arc_cover(S, axis, lo[i], hi[i], self.step)
             placed = swept @ self._place[j].rotation.T + self._place[j].translation
             sets.setdefault(self._parents[j], []).append(placed)
         return np.vstack(sets[0])
@@ -237,7 +247,8 @@ class OuterBound:
     def polytope(self, q: np.ndarray, horizon: float, frames, offsets,
                  planes: Planes | None) -> OuterResult | None:
         """The outer polytope: the hull of ``vertices``, cut by the planes. None: the planes
-        exclude every reachable position."""
+        exclude every reachable position.
+        """
         S = self._reduce(self.vertices(q, horizon, frames, offsets))
         try:
             hull = ConvexHull(S)
@@ -281,16 +292,18 @@ class OuterResult:
     dimension: int
 
     @classmethod
-    def from_hull(cls, hull: ConvexHull) -> "OuterResult":
+    def from_hull(cls, hull: ConvexHull) -> OuterResult:
         """From qhull's hull: its vertices, triangles wound outward, and one row per facet
-        (qhull's triangles of one plane merged)."""
+        (qhull's triangles of one plane merged).
+        """
         V = hull.points[hull.vertices]
         remap = np.full(len(hull.points), -1)
         remap[hull.vertices] = np.arange(len(hull.vertices))
         tri = remap[hull.simplices]
         n = hull.equations[:, :3]
-        e = np.einsum("fd,fd->f", np.cross(V[tri[:, 1]] - V[tri[:, 0]], V[tri[:, 2]] - V[tri[:, 0]]),
-                      n)
+        e = np.einsum(
+            "fd,fd->f", np.cross(V[tri[:, 1]] - V[tri[:, 0]], V[tri[:, 2]] - V[tri[:, 0]]), n
+        )
         tri[e < 0] = tri[e < 0][:, ::-1]
         _, first = np.unique(np.round(hull.equations, 9), axis=0, return_index=True)
         first.sort()

@@ -88,6 +88,7 @@ class Planes:
         """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
         """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
         """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
+        """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
         return np.hstack([self.A, self.b[:, None]])
 
 

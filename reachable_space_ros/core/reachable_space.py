@@ -9,8 +9,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,11 @@ from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links
 from .planes import PlaneError, Planes, prune_planes_many
 from .polytope import Polytope, Status
 from .robot_model import ModelError, RobotModel
+
+if TYPE_CHECKING:
+    from .nonlinear import NonlinearModel
+    from .outer import OuterBound
+
 from .state_terms import DynamicsTerms, PointSet, StateError, StateEvaluator
 
 __all__ = [
@@ -124,7 +130,8 @@ class ReachableSpaceOptions:
         except PlaneError as exc:
             raise OptionsError(f"bad planes: {exc}") from exc
 
-    def replace(self, **changes) -> "ReachableSpaceOptions":
+    def replace(self, **changes) -> ReachableSpaceOptions:
+        """A copy with some options changed."""
         return dataclasses.replace(self, **changes)
 
 
@@ -152,14 +159,15 @@ class ReachableSpaceComputer:
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
-        self._nonlinear = None  # core.nonlinear.NonlinearModel, built on first use
-        self._outer = None  # core.outer.OuterBound, built on the first `model: outer` call
+        self._nonlinear: NonlinearModel | None = None  # built on first use
+        self._outer: OuterBound | None = None  # built on the first `model: outer` call
 
     # -- public entry points ----------------------------------------------------------------
     def compute(self, q, dq, frame: str | None = None,
                 options: ReachableSpaceOptions | None = None, *, offset=None) -> Polytope:
         """P_x of `frame` (default: the robot's tip frame) at (q, dq), or of the point at
-        `offset` (frame coordinates, m) in that frame."""
+        `offset` (frame coordinates, m) in that frame.
+        """
         frame = frame or self.robot.tip_frame
         off = None if offset is None else np.asarray(offset, dtype=float).reshape(-1)
         label = frame if off is None else f"{frame}+{np.round(off, 6).tolist()}"
@@ -195,7 +203,8 @@ class ReachableSpaceComputer:
     def compute_arm(self, q, dq, links: Sequence[LinkSpec] | None = None,
                     options: ReachableSpaceOptions | None = None, name: str = "arm") -> Polytope:
         """Envelope of the whole arm: CH of every link's points' polytopes, one ICHM.
-        Default links: the robot's collision boxes on moving links."""
+        Default links: the robot's collision boxes on moving links.
+        """
         return self._run("arm", name, q, dq, options,
                          lambda: envelope_points(list(links)) if links else self._arm_points())
 
@@ -265,7 +274,8 @@ class ReachableSpaceComputer:
     def _make_solver(self, name: str, lower, upper, G, h, trusted: bool = False):
         """(solver, backend used): "native" falls back to "highs" when it is not built.
         The rows of G come unit-norm from formulation.py (torque rows, plane_rows); `trusted`:
-        fresh finite arrays built here (lp_backends.make_solver)."""
+        fresh finite arrays built here (lp_backends.make_solver).
+        """
         if name == "native" and self._native_missing:
             name = "highs"
         try:
@@ -273,7 +283,8 @@ class ReachableSpaceComputer:
                                            trusted=trusted), name
         except ImportError as exc:
             if name != "native":
-                raise _Failure(Status.FAILED, f"LP backend {name!r} is not available: {exc}")
+                raise _Failure(Status.FAILED,
+                               f"LP backend {name!r} is not available: {exc}") from exc
             self._native_missing = True
             _LOG.warning("LP backend 'native' is not built (%s); using 'highs' "
                          "(build it: python setup.py build_ext --inplace)", exc)
@@ -281,7 +292,8 @@ class ReachableSpaceComputer:
 
     def warmup(self) -> None:
         """One computation at the mid-range state, so the first real call does not pay for
-        lazy imports and first-use initialisation (call it at start-up)."""
+        lazy imports and first-use initialisation (call it at start-up).
+        """
         self.compute(self.robot.neutral(), np.zeros(self.robot.n),
                      options=self.options.replace(warm_start=False))
         try:  # the default whole-arm points (collision boxes: mesh AABBs) and one envelope
@@ -310,7 +322,8 @@ class ReachableSpaceComputer:
 
     def _points(self, kind: str, spec: PointSpec, horizon: float):
         """(PointSet, current position, free position, free positions of every point): the
-        frame's own, or the mean of an envelope's points."""
+        frame's own, or the mean of an envelope's points.
+        """
         ps = self.evaluator.points(spec.frames, spec.offsets)
         x_free_all = ps.free_positions(horizon)
         if kind == "frame":
@@ -351,7 +364,8 @@ class ReachableSpaceComputer:
         except _Failure as f:
             return self._failed(kind, label, opts, f, t0, x, x_free)
         except ModelError as exc:
-            return self._failed(kind, label, opts, _Failure(Status.FAILED, str(exc)), t0, x, x_free)
+            failure = _Failure(Status.FAILED, str(exc))
+            return self._failed(kind, label, opts, failure, t0, x, x_free)
         except lp_backends.LpError as exc:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"LP solver failed: {exc}"), t0, x, x_free)
@@ -366,7 +380,8 @@ class ReachableSpaceComputer:
     def _solve_outer(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
                      opts: ReachableSpaceOptions, t0: float) -> Polytope:
         """`model: outer` (core/outer.py): the guaranteed outer bound of every position of the
-        points over [0, t_h] under any torque profile within the limits; no torques."""
+        points over [0, t_h] under any torque profile within the limits; no torques.
+        """
         from .outer import OuterBound, OuterError  # on first use: linear never pays the import
         x = x_free = None
         try:
@@ -408,11 +423,12 @@ class ReachableSpaceComputer:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
 
-    def _ichm(self, sources: "_Sources", opts: ReachableSpaceOptions,
+    def _ichm(self, sources: _Sources, opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
         """ICHM on the support of CH(∪ P_i): in C (core/_ichm.c) when every source's LPs run on
         the native simplex; else (other backends, certify_hausdorff, and the C path's
-        DEGENERATE / LP / hull failures) the Python loop of core/ichm.py."""
+        DEGENERATE / LP / hull failures) the Python loop of core/ichm.py.
+        """
         native = None
         if not opts.certify_hausdorff and self._native_ichm:
             native = sources.native_solvers()
@@ -430,7 +446,7 @@ class ReachableSpaceComputer:
             certify_hausdorff=opts.certify_hausdorff)
 
     def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
-                 opts: ReachableSpaceOptions, relax: float = 0.0) -> tuple["_Sources", str]:
+                 opts: ReachableSpaceOptions, relax: float = 0.0) -> tuple[_Sources, str]:
         """The LP sources of CH(∪ P_i) with planes (one per reachable point) and the backend.
 
         `relax` > 0: every dense row (torque and plane) a.y <= b is loosened to
@@ -450,7 +466,9 @@ class ReachableSpaceComputer:
                 base, backend = self._make_solver(backend, cons.lower, cons.upper, cons.G, cons.h)
             return base
 
-        zero_box = bool((cons.lower <= 0).all() and (cons.upper >= 0).all() and (cons.h >= 0).all())
+        zero_box = bool(
+            (cons.lower <= 0).all() and (cons.upper >= 0).all() and (cons.h >= 0).all()
+        )
         planes = opts.planes
         if planes is None or planes.b.size == 0:   # every point shares the plane-free set
             solver = base_solver()
@@ -463,7 +481,7 @@ class ReachableSpaceComputer:
             # one batch for every point (the whole arm: 128), then a solver only for the points
             # some plane can cut; the others share the plane-free one
             kept, excluded = prune_planes_many(planes, ps.J, x_free, cons.support_bound)
-            cut = kept.any(axis=1)
+            cut = np.asarray(kept.any(axis=1))
             if cut.any():   # eq. 9 rows of every point at once (formulation.plane_rows)
                 G_all, h_all, rows = plane_rows_many(planes.A, planes.b, ps.J, x_free)
                 rows &= kept
@@ -505,7 +523,9 @@ class ReachableSpaceComputer:
         # ~1e-7 rad (HiGHS) is N m of torque ((2 / t_h^2) M y); the torque reported is the
         # nearest one within the limits (it moves the vertex by J (t_h^2 / 2) M^-1 of the
         # difference: far below the tolerance)
-        torques = np.clip(cons.torques(Y), cons.tau_mid - cons.tau_rad, cons.tau_mid + cons.tau_rad)
+        torques = np.clip(
+            cons.torques(Y), cons.tau_mid - cons.tau_rad, cons.tau_mid + cons.tau_rad
+        )
         # one NaN/inf anywhere makes the sum non-finite (the values are far from overflow)
         total = (hull.vertices.sum() + hull.normals.sum() + hull.offsets.sum() + torques.sum())
         if not np.isfinite(total):
@@ -545,7 +565,8 @@ assert set(_MODEL_SOLVERS) == set(KNOWN_MODELS) <= set(MODELS)
 class _Sources:
     """The support sources of CH(∪_i P_i) (eq. 10-13): point i is x_free[i] + J[i] y over the
     set of solvers[i] (points without planes share one solver). The Python oracles, the
-    bounding ball and the C path's inputs are built only when used."""
+    bounding ball and the C path's inputs are built only when used.
+    """
 
     __slots__ = ("solvers", "J", "x_free", "zero_ok", "cons")
 
@@ -561,7 +582,8 @@ class _Sources:
 
     def native_bound(self):
         """(mid, rad, zc, zg) of YConstraints.support_bound for the C union (None: one point,
-        nothing to skip)."""
+        nothing to skip).
+        """
         if len(self.solvers) == 1:
             return None
         c = self.cons
@@ -578,7 +600,8 @@ class _Sources:
 
     def ball(self) -> tuple[np.ndarray, float] | None:
         """A ball containing the union, from every point's zonotope bound along the ± axes
-        (None for one point: ICHM bounds it exactly from its ± axis queries)."""
+        (None for one point: ICHM bounds it exactly from its ± axis queries).
+        """
         if len(self.solvers) == 1:
             return None
         axes = np.vstack([np.eye(3), -np.eye(3)])

@@ -699,6 +699,7 @@ class RobotModel:
 
     def frame_id(self, name: str) -> int:
         """Pinocchio index of frame ``name`` (ModelError if the model has none)."""
+        """Pinocchio index of frame ``name`` (ModelError if the model has none)."""
         """Index of frame `name` in the reduced model (`frames.find_frame`: a link frame first
         when several frames share the name; ModelError with close matches when unknown).
         """
