@@ -65,6 +65,7 @@ def test_yaml_node_section_overrides_wildcard(tmp_path) -> None:
     ({"robot.velocity_limits": ["j1:-2.0"]}, "> 0"),
     ({"robot.effort_limits": ["j1:2.0", "j1:3.0"]}, "twice"),
     ({"robot.locked_joints": ["j1:x"]}, "joint:number"),
+    ({"robot.effort_limits": ["j1:1.0,2.0"]}, "joint:number"),
     ({"robot.urdf_path": "/x.urdf", "robot.use_robot_description": True}, "exclusive"),
     ({"envelope_links": ["a", "a"]}, "duplicate"),
     ({"publish.markers": 1}, "bool"),

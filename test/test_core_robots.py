@@ -194,3 +194,23 @@ def test_working_configuration_leaves_a_singular_mid_range_pose() -> None:
         assert (s[-1] < 0.05 * s[0]) == singular
     panda = RobotModel.panda()  # well conditioned at mid-range: unchanged
     assert np.array_equal(panda.working_configuration(), panda.neutral())
+
+
+def test_node_config_locks_a_floating_root_at_the_given_pose(tmp_path) -> None:
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.app.engine import ReachableSpaceEngine
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(arm_xml(root="floating"))
+    config = NodeConfig().with_params({
+        "robot.urdf_path": str(urdf), "end_effector_frame": "tool0",
+        "robot.locked_joints": ["root:0.0,0.0,1.0,0.0,0.0,0.0,1.0", "j2:0.5"]})
+    assert config.locked_joints() == {"root": (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), "j2": 0.5}
+    engine = ReachableSpaceEngine(config, warm_up=False)
+    direct = RobotModel.from_urdf(str(urdf), tip_frame="tool0", locked_joints={
+        "root": [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "j2": 0.5})
+    assert engine.robot.joint_names == direct.joint_names == ("j1", "j3", "j4", "j5")
+    q = np.array([0.1, 0.2, 0.3, 0.4])
+    got = engine.compute(q, np.zeros(4), 0).ee
+    want = ReachableSpaceComputer(direct).compute(q, np.zeros(4))
+    np.testing.assert_allclose(got.current_position, want.current_position, atol=1e-12)
+    assert got.current_position[2] > 1.0  # the root raised by 1 m

@@ -81,7 +81,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "transient local, "
               "as robot_state_publisher publishes it); no output until it arrives."),
     ParamSpec("robot.locked_joints", [], STRING_ARRAY,
-              "Joints of the URDF held fixed, as 'name' (at its neutral value) or 'name:value'. "
+              "Joints of the URDF held fixed, as 'name' (at its neutral value) or 'name:value' "
+              "('name:x,y,z,qx,qy,qz,qw' for a floating root, 'name:x,y,cos,sin' planar). "
               "One between the root and the end effector (a torso, a lift) follows its value in "
               "joint_states when they carry it. Mimic joints, multi-dof roots and the joints off "
               "the chain are locked anyway, gripper joints too when end_effector_frame is empty."),
@@ -351,21 +352,25 @@ class _NodeConfigMethods:
         return Payload(mass=self.payload_mass, com=np.array(self.payload_com),
                        inertia=inertia_matrix(self.payload_inertia))
 
-    def _joint_values(self, name: str) -> dict[str, float | None]:
-        """A 'joint' / 'joint:value' list parameter as joint -> value (None: no value)."""
+    def _joint_values(self, name: str) -> dict[str, Any]:
+        """A 'joint' / 'joint:value' list parameter as joint -> value (None: no value; for
+        robot.locked_joints, 'joint:v1,v2,...' gives a multi-dof joint's values as a tuple)."""
         spec = SPECS[name]
-        out: dict[str, float | None] = {}
+        out: dict[str, Any] = {}
         for item in getattr(self, spec.field_name):
             joint, sep, text = item.rpartition(":") if ":" in item else (item, "", "")
             joint = joint.strip()
-            value: float | None = None
+            value: Any = None
             if sep:
                 try:
-                    value = float(text)
+                    values = tuple(float(v) for v in text.split(","))
                 except ValueError:
                     raise ConfigError(f"{name}: {item!r} is not 'joint:number'") from None
-                if not math.isfinite(value):
+                if not all(math.isfinite(v) for v in values):
                     raise ConfigError(f"{name}: {item!r} has a non-finite value")
+                if len(values) > 1 and name != "robot.locked_joints":
+                    raise ConfigError(f"{name}: {item!r} is not 'joint:number'")
+                value = values[0] if len(values) == 1 else values
             if not joint:
                 raise ConfigError(f"{name}: {item!r} has no joint name")
             if joint in out:
@@ -375,8 +380,9 @@ class _NodeConfigMethods:
             out[joint] = value
         return out
 
-    def locked_joints(self) -> dict[str, float | None]:
-        """``robot.locked_joints`` as joint -> value (None: neutral / from joint_states)."""
+    def locked_joints(self) -> dict[str, Any]:
+        """``robot.locked_joints`` as joint -> value (None: neutral; a tuple for a multi-dof
+        joint such as a floating root, x y z qx qy qz qw)."""
         return self._joint_values("robot.locked_joints")
 
     def effort_limits(self) -> dict[str, float]:
