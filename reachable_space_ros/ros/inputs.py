@@ -16,8 +16,8 @@ the same everywhere; only the node's log and the replay's report add their conte
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Protocol
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
 
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -50,14 +50,16 @@ class InputReport:
     text: str
 
 
-@dataclass(frozen=True)
-class JointInput:
-    """A joint state through the input path: the reading (None: undecodable) and its stamp."""
+class JointInput(NamedTuple):
+    """A joint state through the input path: the reading (None: undecodable) and its stamp.
+
+    A named tuple: built once per computed state on the node's latency path (cheaper than a
+    dataclass)."""
 
     reading: JointReading | None
     stamp_ns: int = 0
     problem: InputReport | None = None  # why the state is not used (None: it is)
-    corrections: list[InputReport] = field(default_factory=list)  # used, with these notes
+    corrections: tuple[InputReport, ...] = ()  # used, with these notes
 
     @property
     def ok(self) -> bool:
@@ -76,9 +78,11 @@ def read_joint_state(target: InputTarget, data: bytes) -> JointInput:
     if not reading.ok:
         return JointInput(reading, stamp_ns, InputReport(str(reading.problem),
                                                          f"joint state ignored: {reading.reason}"))
-    return JointInput(reading, stamp_ns, corrections=[
+    if not reading.notes:
+        return JointInput(reading, stamp_ns)
+    return JointInput(reading, stamp_ns, corrections=tuple(
         InputReport(note, f"joint state used with a correction: {text}")
-        for note, text in reading.notes.items()])
+        for note, text in reading.notes.items()))
 
 
 def decode_planes(data: bytes) -> EnvironmentPlanes | InputReport:
