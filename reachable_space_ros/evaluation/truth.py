@@ -303,7 +303,21 @@ class _Problem:
                                                             np.ndarray | None]:
         """(best admissible d.x_N visited [m], its u, its x_N); -inf when none was admissible.
 
-        Every admissible rollout SLSQP asks for goes into the pool (each u once)."""
+        Profiles (K > 1) are first optimised as constant torques (7 variables: the admissible
+        problem, whose optimum is a feasible profile), then segment by segment from there, so
+        the `any` truth is never below the constant-torque one."""
+        if self.K == 1:
+            return self._solve(d, u0, tied=False)
+        tied = self._solve(d, u0, tied=True)
+        free = self._solve(d, tied[1], tied=False)
+        return free if free[0] >= tied[0] else tied
+
+    def _solve(self, d: np.ndarray, u0: np.ndarray, tied: bool) -> tuple[
+            float, np.ndarray, Optional[np.ndarray]]:
+        """One SLSQP run; ``tied``: the K segments share one torque (u = T v)."""
+        T = np.tile(np.eye(self.n), (self.K, 1)) if tied else np.eye(self.P)
+        if tied:
+            u0 = np.tile(np.asarray(u0, float).reshape(self.K, self.n).mean(axis=0), self.K)
         best: list = [-math.inf, np.asarray(u0, float), None]
         seen: set = set()
         self.solves += 1
@@ -319,13 +333,13 @@ class _Problem:
                         best[0], best[1], best[2] = val, np.array(u, float), res[0][-1].copy()
             return res
 
-        def fun(u):
-            res = visit(u)
+        def fun(v):
+            res = visit(T @ v)
             return 1e6 if res is None else -1e3 * float(d @ (res[0][-1] - self.x0))   # [mm]
 
-        def jac(u):
-            res = visit(u)
-            return np.zeros(self.P) if res is None else -1e3 * (d @ res[1])
+        def jac(v):
+            res = visit(T @ v)
+            return np.zeros(T.shape[1]) if res is None else -1e3 * (d @ res[1]) @ T
 
         cons = []
         if self.constrained:
@@ -334,18 +348,19 @@ class _Problem:
             rows = self.rows * 4 * self.n
             tight = 1e3 * self.settings.feasibility_tol
 
-            def cfun(u):
-                res = visit(u)
+            def cfun(v):
+                res = visit(T @ v)
                 return -np.ones(rows) if res is None else 1e3 * res[2] - tight
 
-            def cjac(u):
-                res = visit(u)
-                return np.zeros((rows, self.P)) if res is None else 1e3 * res[3]
+            def cjac(v):
+                res = visit(T @ v)
+                return np.zeros((rows, T.shape[1])) if res is None else 1e3 * res[3] @ T
             cons = [{"type": "ineq", "fun": cfun, "jac": cjac}]
+        v0 = best[1][:self.n] if tied else best[1]
         try:
-            u_end = minimize(fun, best[1], jac=jac, bounds=[(-1.0, 1.0)] * self.P,
-                             constraints=cons, method="SLSQP",
-                             options={"maxiter": self.settings.maxiter, "ftol": 1e-3}).x
+            u_end = T @ minimize(fun, v0, jac=jac, bounds=[(-1.0, 1.0)] * T.shape[1],
+                                 constraints=cons, method="SLSQP",
+                                 options={"maxiter": self.settings.maxiter, "ftol": 1e-3}).x
         except (ValueError, ArithmeticError):  # an optimiser failure: keep what was visited
             u_end = None
         if u_end is not None and self.constrained:
