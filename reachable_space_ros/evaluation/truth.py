@@ -313,7 +313,7 @@ class _Problem:
         return free if free[0] >= tied[0] else tied
 
     def _solve(self, d: np.ndarray, u0: np.ndarray, tied: bool) -> tuple[
-            float, np.ndarray, Optional[np.ndarray]]:
+            float, np.ndarray, np.ndarray | None]:
         """One SLSQP run; ``tied``: the K segments share one torque (u = T v)."""
         T = np.tile(np.eye(self.n), (self.K, 1)) if tied else np.eye(self.P)
         if tied:
