@@ -17,6 +17,7 @@
   <depend>std_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>shape_msgs</depend>
+  <depend>geometry_msgs</depend>
   <depend>visualization_msgs</depend>
   <depend>diagnostic_msgs</depend>
   <depend>builtin_interfaces</depend>
@@ -24,6 +25,7 @@
   <depend>reachable_space_msgs</depend>
 
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>coal</exec_depend>
   <exec_depend>example-robot-data</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -37,7 +39,6 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
-  <test_depend>geometry_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pycapacity-pip</test_depend>
   <test_depend>python3-websockets</test_depend>

@@ -70,6 +70,7 @@ class Scenario:
     topic: str = "reachable_space/polytope"
     msg_type: type = ReachablePolytope
     target: str = ""
+    planes: tuple[float, float] | None = None  # 10,000 planes each second at these distances [m]
 
 
 # The reference of the ROS path: a minimal rclpy relay (joint state in -> empty polytope with the
@@ -104,7 +105,30 @@ SCENARIOS = {
     "armbox": Scenario("armbox", 100.0, {"rate": 0.0, "arm_envelope": True,
                                          "arm_geometry": "boxes", "publish.polytope": False},
                        "reachable_space/polytopes", ReachablePolytopeArray, "(reported)"),
+    "planes10k_far": Scenario("planes10k_far", 100.0, {"rate": 0.0},
+                              target="100 Hz, max gap <= 20 ms", planes=(0.3, 1.0)),
+    "planes10k_cut": Scenario("planes10k_cut", 100.0, {"rate": 0.0},
+                              target="100 Hz, max gap <= 20 ms", planes=(0.12, 0.12)),
 }
+
+
+def plane_messages(dist: tuple[float, float], count: int = 10000, variants: int = 3) -> list:
+    """EnvironmentPlanes with `count` random unit normals at U(dist) from the tool's position
+    at Q_HOME (a new set each second, cycling through `variants`)."""
+    from reachable_space_ros.core import RobotModel, StateEvaluator
+    from reachable_space_ros.ros.messages import planes_to_msg
+
+    robot = RobotModel.panda()
+    ev = StateEvaluator(robot)
+    ev.evaluate(Q_HOME, np.zeros(7))
+    centre = ev.point(robot.tip_frame).x
+    rng = np.random.default_rng(14)
+    out = []
+    for _ in range(variants):
+        A = rng.normal(size=(count, 3))
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+        out.append(planes_to_msg(A, A @ centre + rng.uniform(*dist, count), 0, "panda_link0"))
+    return out
 
 
 def state_at(t: float) -> tuple[list[float], list[float]]:
@@ -179,6 +203,14 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
                              raw=True)
     pub = node.create_publisher(JointState, "joint_states",
                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    planes_pub, plane_msgs = None, []
+    if sc.planes is not None:
+        from reachable_space_msgs.msg import EnvironmentPlanes
+
+        from reachable_space_ros.ros import qos
+        planes_pub = node.create_publisher(EnvironmentPlanes, "environment_planes",
+                                           qos.ENVIRONMENT_PLANES)
+        plane_msgs = plane_messages(sc.planes)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
@@ -209,6 +241,8 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
             with lock:
                 sent[stamp] = time.monotonic_ns()
             pub.publish(msg)
+            if planes_pub is not None and k % int(sc.input_hz) == 0:   # every second
+                planes_pub.publish(plane_msgs[(k // int(sc.input_hz)) % len(plane_msgs)])
             if measuring.is_set():
                 m.published += 1
             k += 1
@@ -230,6 +264,9 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
         rclpy.try_shutdown(context=context)
     # reference in the same run: the offline engine on the same kind of states
     engine = ReachableSpaceEngine(NodeConfig.from_params(sc.params))
+    if plane_msgs:
+        from reachable_space_ros.ros.messages import planes_from_msg
+        engine.set_environment_planes(planes_from_msg(plane_msgs[0]).planes)
     for i in range(60 if sc.name != "relay" else 0):
         q, dq = state_at(i * 0.01)
         t = time.perf_counter()
@@ -252,7 +289,8 @@ def report(sc: Scenario, m: Measurement, relay_p99: float) -> str:
     return (f"| {sc.name} | {sc.input_hz:g} | {sc.params.get('rate', 0.0):g} | "
             f"{m.published / m.duration:.0f} | {out_hz:.1f} | {lat50:.2f} | {lat99:.2f} | "
             f"{pct(m.decoded_ms, 50):.2f} / {pct(m.decoded_ms, 99):.2f} | "
-            f"{pct(gaps, 50):.1f} / {pct(gaps, 99):.1f} | {m.cpu_percent:.0f} | "
+            f"{pct(gaps, 50):.1f} / {pct(gaps, 99):.1f} / {pct(gaps, 100):.1f} | "
+            f"{m.cpu_percent:.0f} | "
             f"{off50:.2f} / {off99:.2f} | {ratio:.2f} | {lat99 / relay_p99:.2f} | {sc.target} |")
 
 
@@ -282,7 +320,7 @@ def main() -> int:
           f"{args.duration:g} --only {','.join(names)} --model {args.model}")
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print("| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
-          "| decoded p50 / p99 ms | gap p50 / p99 ms | node CPU % | offline compute p50 / p99 ms "
+          "| decoded p50 / p99 ms | gap p50 / p99 / max ms | node CPU % | offline compute p50 / p99 ms "
           "| p99 ratio node/offline | p99 ratio node/relay | target |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:

@@ -69,8 +69,9 @@ def stats(ms) -> tuple[float, float, float]:
     return float(np.median(a)), float(np.percentile(a, 99)), float(a.max())
 
 
-def run_pycapacity(rsa, robot, ev, q, dq, h, tol, planes=None):
-    """pycapacity on the same problem (dq folded into the bias, limits and reference)."""
+def run_pycapacity(rsa, robot, ev, q, dq, h, tol, planes=None, return_poly=False):
+    """pycapacity on the same problem (dq folded into the bias, limits and reference): its ms
+    (and its polytope with `return_poly`)."""
     L = robot.limits
     dyn = ev.evaluate(q, dq)
     pt = ev.point(robot.tip_frame)
@@ -79,10 +80,11 @@ def run_pycapacity(rsa, robot, ev, q, dq, h, tol, planes=None):
     if planes is not None:
         kw = dict(A_x=planes[0], b_x=planes[1])
     t0 = time.perf_counter()
-    rsa(M=dyn.M, J=pt.J, q0=q + dq * h, horizon=h, t_max=L.tau_max, t_min=L.tau_min,
-        t_bias=dyn.tau_d, q_max=L.q_max, q_min=L.q_min, dq_max=L.dq_max - dq,
-        dq_min=L.dq_min - dq, x0=x0, options={"tolerance": tol}, **kw)
-    return (time.perf_counter() - t0) * 1e3
+    poly = rsa(M=dyn.M, J=pt.J, q0=q + dq * h, horizon=h, t_max=L.tau_max, t_min=L.tau_min,
+               t_bias=dyn.tau_d, q_max=L.q_max, q_min=L.q_min, dq_max=L.dq_max - dq,
+               dq_min=L.dq_min - dq, x0=x0, options={"tolerance": tol}, **kw)
+    ms = (time.perf_counter() - t0) * 1e3
+    return (ms, poly) if return_poly else ms
 
 
 def run_ours(computer, q, dq, options):

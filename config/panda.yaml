@@ -32,6 +32,11 @@
     # 4 numbers per plane a, b, c, d:  a*x + b*y + c*z <= d  (base frame)
     # e.g. "stay above a table at z = 0.05":  [0.0, 0.0, -1.0, -0.05]
     planes: []
+    # obstacles, one string each (base frame): "box cx cy cz sx sy sz [qx qy qz qw]",
+    # "sphere cx cy cz r", "cylinder cx cy cz r length [qx qy qz qw]", "points x y z ..."
+    obstacles: []
+    obstacle_margin: 0.0             # [m] the obstacle planes keep from the obstacles
+    plane_method: auto               # clip | lp | auto (clip above 200 planes)
 
     cube:
       publish: false                 # the constant-limit baseline C_x as a marker

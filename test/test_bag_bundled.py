@@ -22,9 +22,9 @@ from reachable_space_ros.bag.verify import cross_read
 from reachable_space_ros.core.robot_model import RobotModel
 
 REPO = Path(__file__).resolve().parents[1]
-BAGS = ["panda_free", "panda_planes", "panda_payload", "panda_malformed"]
+BAGS = ["panda_free", "panda_planes", "panda_payload", "panda_malformed", "panda_scene"]
 SCENARIO = {"panda_free": "free", "panda_planes": "planes", "panda_payload": "payload",
-            "panda_malformed": "malformed"}
+            "panda_malformed": "malformed", "panda_scene": "scene"}
 
 
 def _topic_meta(bag: str) -> dict[str, dict]:
@@ -108,7 +108,7 @@ def test_payload_is_recorded_and_matches_its_params_file():
     assert info["scenario"] == "payload" and info["payload_mass"] == 2.0
     config = NodeConfig.from_yaml(REPO / "bags" / "panda_payload.params.yaml")
     assert config.payload_mass == info["payload_mass"]
-    for bag in ("panda_free", "panda_planes", "panda_malformed"):
+    for bag in ("panda_free", "panda_planes", "panda_malformed", "panda_scene"):
         assert _info(bag)["payload_mass"] == 0.0 and _info(bag)["scenario"] == SCENARIO[bag]
 
 
@@ -136,3 +136,23 @@ def test_malformed_bag_contains_every_kind_of_bad_input():
     coefs = [np.array(p.coef) for msg in planes for p in msg.planes]
     assert any(np.all(c[:3] == 0) for c in coefs)
     assert any(not np.all(np.isfinite(c)) for c in coefs)
+
+
+def test_scene_bag_has_a_table_a_moving_box_and_a_cluster():
+    """bags/panda_scene: obstacles at 5 Hz (one MarkerArray = the whole set, latched), the box
+    moving, the Panda moving at 100 Hz; small enough to bundle."""
+    store = typestore()
+    sets = [store.deserialize_cdr(m.data, "visualization_msgs/msg/MarkerArray").markers
+            for m in read_bag(REPO / "bags" / "panda_scene", ["/environment_obstacles"])]
+    assert 70 <= len(sets) <= 90                                    # 16 s at 5 Hz
+    assert all([mk.type for mk in s] == [1, 1, 8] for s in sets)    # CUBE, CUBE, POINTS
+    assert all(mk.header.frame_id == "panda_link0" for s in sets for mk in s)
+    box_y = [s[1].pose.position.y for s in sets]
+    assert np.ptp(box_y) > 0.5                                      # the box moves
+    assert len(sets[0][2].points) == 60
+    meta = _topic_meta("panda_scene")
+    assert meta["/environment_obstacles"]["topic_metadata"]["offered_qos_profiles"][0][
+        "durability"] == "transient_local"
+    assert meta["/joint_states"]["message_count"] == 1600
+    size = sum(f.stat().st_size for f in (REPO / "bags" / "panda_scene").iterdir())
+    assert size < 1_000_000

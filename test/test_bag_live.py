@@ -83,7 +83,7 @@ def test_simulate_record_keeps_every_message_and_graph_metadata(procs, tmp_path)
     sim_out = _finish(sim, 60)
     time.sleep(0.5)
     _stop(rec)
-    assert "published 450 joint states and 2 plane sets" in sim_out
+    assert "published 450 joint states, 2 plane sets and 0 obstacle sets" in sim_out
     read = cross_read(out)
     assert read.count("/joint_states") == 450
     assert read.count("/environment_planes") == 2

@@ -48,6 +48,8 @@ class Live:
         self.js = self.ros.publisher(JointState, "joint_states")
         self.planes = self.ros.publisher(EnvironmentPlanes, "environment_planes",
                                          qos.ENVIRONMENT_PLANES)
+        self.obstacles = self.ros.publisher(MarkerArray, "environment_obstacles",
+                                            qos.ENVIRONMENT_OBSTACLES)
         self.node = NodeProcess(PARAMS)
         self.ros.wait_matched(self.js, WAIT, self.node)
         self.stamp = time.time_ns()
@@ -309,6 +311,51 @@ def test_environment_planes_cut_empty_reject_and_clear(live) -> None:
     back = live.result(live.send())
     assert back.status == ReachablePolytope.STATUS_OK
     assert back.volume == pytest.approx(free.volume, rel=0.05)
+
+
+def test_environment_obstacles_cut_every_polytope_and_clear(live) -> None:
+    """A box and a point cluster beside the tool and a sphere beside link 5: no polytope of
+    the tick (end effector, link envelope) contains an obstacle point; an empty array clears
+    them; a marker in another frame is rejected with a warning."""
+    from reachable_space_ros.core.obstacles import Obstacle
+    from reachable_space_ros.ros.obstacle_markers import obstacle_markers
+
+    stamp = live.send()
+    free = live.result(stamp)
+    (free_link5,) = [p for p in _array_for(live, stamp).polytopes if p.frame == "panda_link5"]
+    x = np.array([free.current_position.x, free.current_position.y, free.current_position.z])
+    link5 = polytope_arrays(free_link5)[0].mean(axis=0)
+    obs = [Obstacle.box("box", (0.1, 0.3, 0.3), x + [0.12, 0, 0]),
+           Obstacle.convex("cloud", x + [0, 0, 0.1] + np.random.default_rng(1).normal(
+               size=(40, 3)) * 0.01),
+           Obstacle.sphere("ball", 0.03, link5 + [0, 0.15, 0])]
+    msg = obstacle_markers(obs, "panda_link0")
+    wrong = obstacle_markers([Obstacle.sphere("elsewhere", 0.1, x)], "world")
+    msg.markers += wrong.markers
+    live.obstacles.publish(msg)
+    time.sleep(0.3)
+    stamp = live.send()
+    cut = live.result(stamp)
+    arr = _array_for(live, stamp)
+    assert cut.status == ReachablePolytope.STATUS_OK and cut.volume < free.volume
+    for p in [cut] + list(arr.polytopes):
+        _, _, n, d = polytope_arrays(p)
+        assert polytope_problems(p) == []
+        for ob in obs:
+            inside = (ob.surface_points(200) @ n.T <= d - 1e-9).all(axis=1)
+            assert not inside.any(), (p.frame, ob.name)
+    assert "obstacle elsewhere/0 in frame 'world' ignored" in live.node.output()
+    live.obstacles.publish(MarkerArray())
+    time.sleep(0.3)
+    back = live.result(live.send())
+    assert back.volume == pytest.approx(free.volume, rel=0.05)
+
+
+def _array_for(live, stamp: int) -> ReachablePolytopeArray:
+    def found(ms):
+        return any(stamp_to_ns(m.header.stamp) == stamp for m in ms)
+    assert live.polys.wait_for(found, WAIT), live.node.output()[-3000:]
+    return next(m for m in live.polys.messages if stamp_to_ns(m.header.stamp) == stamp)
 
 
 def _set(live, client, **params):

@@ -27,6 +27,7 @@ MODULE_KEYS = {
     "matplotlib": "python3-matplotlib",
     "mpl_toolkits": "python3-matplotlib",
     "pinocchio": "pinocchio",
+    "coal": "coal",
     "osqp": "python3-osqp-pip",
     "highspy": "python3-highspy-pip",
     "cvxopt": "python3-cvxopt",
@@ -49,7 +50,7 @@ DATA_ONLY_KEYS = {"example-robot-data"}
 ROSDISTRO_KEYS = {
     "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib",
     "python3-cvxopt",
-    "python3-pytest", "pinocchio", "example-robot-data", "python3-websockets",
+    "python3-pytest", "pinocchio", "coal", "example-robot-data", "python3-websockets",
 }
 ROSDEP_BLOCKS = ("rosidl_", "ament_", "rpyutils", "rcutils")  # runtime pieces of the ROS wheels
 

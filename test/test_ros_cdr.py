@@ -173,3 +173,28 @@ def test_marker_style_defaults_are_the_node_parameters() -> None:
     red = NodeConfig(markers_mesh_color=(1.0, 0.0, 0.0, 1.0), markers_edge_width=0.01)
     assert MarkerStyle.from_config(red, "ee") == MarkerStyle(mesh_color=(1.0, 0.0, 0.0, 1.0),
                                                              edge_width=0.01)
+
+
+def test_environment_planes_read_from_bytes_like_rclpy_decodes_them() -> None:
+    """The node reads EnvironmentPlanes from the bytes (ros/cdr.py): same frame and coefficients
+    as rclpy's decoder, for several frame-name lengths (alignment) and plane counts."""
+    import numpy as np
+    from rclpy.serialization import serialize_message
+
+    from reachable_space_ros.ros.cdr import read_environment_planes
+    from reachable_space_ros.ros.messages import planes_from_msg, planes_from_rows, planes_to_msg
+
+    rng = np.random.default_rng(3)
+    for frame, k in (("", 0), ("a", 1), ("panda_link0", 7), ("abc", 1000)):
+        A, b = rng.normal(size=(k, 3)), rng.normal(size=k)
+        msg = planes_to_msg(A, b, 123_456_789, frame)
+        got_frame, rows = read_environment_planes(serialize_message(msg))
+        assert got_frame == frame
+        np.testing.assert_array_equal(rows, np.array([p.coef for p in msg.planes]).reshape(-1, 4))
+        a, c = planes_from_rows(rows, got_frame), planes_from_msg(msg)
+        assert len(a) == len(c) and a.rejected == c.rejected
+    bad = planes_to_msg(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), np.zeros(2))
+    reading = planes_from_rows(read_environment_planes(serialize_message(bad))[1])
+    assert len(reading) == 1 and "zero normal" in reading.rejected[0]
+    with pytest.raises(ValueError):
+        read_environment_planes(serialize_message(msg)[:40])

@@ -2,7 +2,8 @@
 # Re-records every bundled bag in bags/ from a live ROS 2 graph: simulate -> DDS -> record.
 #
 #   tools/record_bags.sh            all bags (about 2 minutes: the simulator runs in real time)
-#   tools/record_bags.sh NAME...    only these (panda_free panda_planes panda_payload panda_malformed)
+#   tools/record_bags.sh NAME...    only these (panda_free panda_planes panda_payload panda_malformed
+#                                   panda_scene)
 #
 # Each bag: `reachable-space record` is started first; `reachable-space simulate` waits for its
 # /joint_states subscription, runs the scenario in real time and waits until every message is
@@ -18,7 +19,7 @@ export PYTHONPATH=$ROOT${PYTHONPATH:+:$PYTHONPATH}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((RANDOM % 100 + 1))}
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 CLI=("$PY" -m reachable_space_ros.cli.main)
-TOPICS=(/joint_states /environment_planes /simulation/info)
+TOPICS=(/joint_states /environment_planes /environment_obstacles /simulation/info)
 
 # name | simulate arguments
 declare -A BAGS=(
@@ -26,8 +27,9 @@ declare -A BAGS=(
   [panda_planes]="--scenario planes --seed 2 --duration 30"
   [panda_payload]="--scenario payload --seed 3 --duration 30 --payload-mass 2.0"
   [panda_malformed]="--scenario malformed --seed 4 --duration 6"
+  [panda_scene]="--scenario scene --seed 5 --duration 16"
 )
-ORDER=(panda_free panda_planes panda_payload panda_malformed)
+ORDER=(panda_free panda_planes panda_payload panda_malformed panda_scene)
 [ $# -gt 0 ] && ORDER=("$@")
 
 rec_pid=""

@@ -30,14 +30,10 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from reachable_space_ros.core.errors import ReachableSpaceError
+from reachable_space_ros.core.obstacles import Obstacle, ObstacleError, parse_obstacle
 from reachable_space_ros.core.planes import PlaneError, Planes
-from reachable_space_ros.core.reachable_space import (
-    KNOWN_BACKENDS,
-    KNOWN_MODELS,
-    MODELS,
-    OptionsError,
-    check_model,
-)
+from reachable_space_ros.core.reachable_space import (KNOWN_BACKENDS, KNOWN_MODELS, MODELS,
+                                                      PLANE_METHODS, OptionsError, check_model)
 from reachable_space_ros.core.robot_model import Payload
 
 
@@ -154,6 +150,20 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "d meaning "
               "a*x + b*y + c*z <= d (eq. 8). Combined with the latest environment_planes message.",
               runtime=True, multiple_of=4),
+    ParamSpec("obstacles", [], STRING_ARRAY,
+              "Static obstacles in the base frame, one per entry: 'box cx cy cz sx sy sz "
+              "[qx qy qz qw]', 'sphere cx cy cz r', 'cylinder cx cy cz r length [qx qy qz qw]' "
+              "(axis z), 'points x1 y1 z1 x2 y2 z2 ...' (their convex hull). Each computation "
+              "turns every obstacle (these and the latest environment_obstacles message) into "
+              "one plane separating it from the current geometry (conservative: docs/NODE.md).",
+              runtime=True),
+    ParamSpec("obstacle_margin", 0.0, DOUBLE,
+              "Distance [m] the obstacle planes keep from the obstacles (towards the robot).",
+              range=(0.0, 1.0), runtime=True),
+    ParamSpec("plane_method", "auto", STRING,
+              "How planes cut the end-effector polytope: 'clip' (exact intersection of the "
+              "plane-free polytope with the planes), 'lp' (every plane in every ICHM LP) or "
+              "'auto' (clip above 200 planes). Envelopes always use 'lp'.", runtime=True),
     # --- cube baseline C_x (paper section 4) ---
     ParamSpec("cube.publish", False, BOOL,
               "Publish the cube baseline C_x (constant Cartesian limits) as a marker.",
@@ -399,6 +409,16 @@ class _NodeConfigMethods:
         """The ``planes`` parameter as unit-normal ``A_e x <= b_e`` (eq. 8); None when empty."""
         return planes_from_flat(self.planes, "planes")
 
+    def static_obstacles(self) -> list[Obstacle]:
+        """The ``obstacles`` parameter as core Obstacles (ConfigError when malformed)."""
+        out = []
+        for i, text in enumerate(self.obstacles):
+            try:
+                out.append(parse_obstacle(text, name=f"obstacles[{i}]"))
+            except ObstacleError as exc:
+                raise ConfigError(f"obstacles[{i}]: {exc}") from exc
+        return out
+
     def frame_id(self, frame: str) -> str:
         """``frame`` with ``frame_prefix`` applied (as robot_state_publisher does)."""
         return f"{self.frame_prefix}{frame}"
@@ -420,6 +440,10 @@ class _NodeConfigMethods:
             raise ConfigError(f"payload.inertia: not positive semi-definite "
                               f"(eigenvalues {np.round(eig, 9).tolist()})")
         planes_from_flat(self.planes, "planes")
+        self.static_obstacles()
+        if self.plane_method not in PLANE_METHODS:
+            raise ConfigError(f"plane_method: {self.plane_method!r} is not one of "
+                              f"{', '.join(PLANE_METHODS)}")
         if self.robot_urdf_path and self.robot_use_robot_description:
             raise ConfigError("robot.urdf_path and robot.use_robot_description are exclusive")
         for name in ("robot.locked_joints", "robot.effort_limits", "robot.velocity_limits"):

@@ -16,8 +16,11 @@ and ``update``):
 - ``engine.process(names, position, velocity, stamp_ns) -> TickResult | None``: read + compute.
 - ``engine.set_environment_planes(planes | None)``: the latest EnvironmentPlanes (replaces the
   previous set); combined with the static ``planes`` parameter (eq. 8-10).
-- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time
-limit,
+- ``engine.set_environment_obstacles(obstacles | None)``: the latest environment_obstacles set
+  (core Obstacles in the output base frame; replaces the previous set); combined with the static
+  ``obstacles`` parameter. Every computation adds one plane per obstacle separating it from the
+  current geometry (core/obstacles.py). ``engine.input_frames``: the frame names inputs may use.
+- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time limit,
   payload, planes, limit margin, cube limits); raises ``EngineError`` if a read-only one changed.
 
 ``envelope_links`` entries: ``"link"`` is the envelope of that link's collision boxes (eq. 12-13;
@@ -47,6 +50,7 @@ import numpy as np
 from reachable_space_ros.core.cube import CartesianLimits
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.link_envelope import LinkSpec, Segment
+from reachable_space_ros.core.obstacles import Obstacle, ObstacleSet
 from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import (
@@ -135,6 +139,10 @@ class _RigidTransform:
             current_position=pts(poly.current_position)[0],
             free_position=pts(poly.free_position)[0], base_frame=base_frame)
 
+    def obstacles_to_root(self, obstacles: ObstacleSet) -> ObstacleSet:
+        """Obstacles given in the output base frame -> the model root frame (x = R x' + p)."""
+        return obstacles.transformed(self.R, self.p)
+
     def planes_to_root(self, planes: Planes) -> Planes:
         """a'.x' <= b' with x' = R^T (x - p)  ->  (R a').x <= b' + (R a').p."""
         A = planes.A @ self.R.T
@@ -167,6 +175,7 @@ class ReachableSpaceEngine:
         self._envelopes = self._resolve_envelopes(config.envelope_links)
         self._arm_links = self._resolve_arm(config)
         self.dynamic_planes: Planes | None = None
+        self.dynamic_obstacles: list[Obstacle] = []
         self.stamps = StampMonitor()
         self.counters = EngineCounters()
         self._apply(config)
@@ -234,12 +243,14 @@ class ReachableSpaceEngine:
         try:
             options = ReachableSpaceOptions(
                 horizon=config.horizon, tolerance=config.tolerance, backend=config.backend,
-                planes=None, time_limit=config.time_limit or None, model=config.model)
+                planes=None, time_limit=config.time_limit or None, model=config.model,
+                plane_method=config.plane_method, obstacle_margin=config.obstacle_margin)
             cube_limits = CartesianLimits(v_max=config.cube_max_velocity,
                                           a_max=config.cube_max_acceleration)
         except (OptionsError, ValueError) as exc:
             raise ConfigError(str(exc)) from exc
         static_planes = config.static_planes()
+        static_obstacles = config.static_obstacles()
         robot = self.robot
         computer: ReachableSpaceComputer | None = getattr(self, "_computer", None)
         payload_key = (config.payload_mass, config.payload_com, config.payload_inertia)
@@ -249,6 +260,7 @@ class ReachableSpaceEngine:
             computer = ReachableSpaceComputer(robot, options)
         assert computer is not None  # built at construction, kept while the payload is the same
         self._options, self._cube_limits, self._static_planes = options, cube_limits, static_planes
+        self._static_obstacles = static_obstacles
         self.robot, self._computer, self._payload_key = robot, computer, payload_key
         self.config = config
         # rebuilt with the planes at the next tick
@@ -268,13 +280,33 @@ class ReachableSpaceEngine:
         self.dynamic_planes = planes if planes is not None and len(planes) else None
         self._tick_options = None
 
+    @property
+    def input_frames(self) -> tuple[str, ...]:
+        """Frame names an input (planes, obstacles) may be expressed in: the base frame with or
+        without ``frame_prefix``, or empty (the prefixed name last)."""
+        return ("", self.base_frame, self.config.frame_id(self.base_frame))
+
+    def set_environment_obstacles(self, obstacles: Sequence[Obstacle] | None) -> None:
+        """The latest environment_obstacles set, in the output base frame (None/empty clears
+        it)."""
+        self.dynamic_obstacles = list(obstacles or ())
+        self._tick_options = None
+
+    def obstacles(self) -> ObstacleSet | None:
+        """Static + dynamic obstacles in the model root frame (None when there are none)."""
+        obs = [*self._static_obstacles, *self.dynamic_obstacles]
+        if not obs:
+            return None
+        oset = ObstacleSet(obs)
+        return self._transform.obstacles_to_root(oset) if self._transform is not None else oset
+
     def apply_environment_planes(self, frame_id: str, planes: Planes | None) -> str | None:
         """Take the planes of one environment_planes message expressed in ``frame_id``.
 
         They must be in the base frame (its name with or without ``frame_prefix``, or empty);
         otherwise they are ignored and the reason is returned (the previous set stays).
         """
-        allowed = ("", self.base_frame, self.config.frame_id(self.base_frame))
+        allowed = self.input_frames
         if frame_id not in allowed:
             return (f"environment_planes in frame {frame_id!r} ignored: they must be in the base "
                     f"frame {allowed[2]!r}")
@@ -294,6 +326,10 @@ class ReachableSpaceEngine:
     def active_plane_count(self) -> int:
         p = self.planes()
         return 0 if p is None else len(p)
+
+    @property
+    def active_obstacle_count(self) -> int:
+        return len(self._static_obstacles) + len(self.dynamic_obstacles)
 
     # ------------------------------------------------------------------ ticks
     def read(self, names: Sequence[str], position: Sequence[float],
@@ -349,7 +385,8 @@ class ReachableSpaceEngine:
         """
         t0 = time.perf_counter()
         if self._tick_options is None:  # planes or options changed since the last tick
-            self._tick_options = self._options.replace(planes=self.planes())
+            self._tick_options = self._options.replace(planes=self.planes(),
+                                                       obstacles=self.obstacles())
         opts, comp = self._tick_options, self._computer
         ee = self._finish(comp.compute(q, dq, options=opts), notes)
         if on_end_effector is not None:

@@ -54,6 +54,7 @@ TF_STATIC_TOPIC = ros_topics.TF_STATIC_TOPIC
 ROBOT_DESCRIPTION_TOPIC = ros_topics.absolute(ros_topics.ROBOT_DESCRIPTION_TOPIC)
 JOINT_STATES_TOPIC = ros_topics.absolute(ros_topics.JOINT_STATES_TOPIC)
 PLANES_TOPIC = ros_topics.absolute(ros_topics.ENVIRONMENT_PLANES_TOPIC)
+OBSTACLES_TOPIC = ros_topics.absolute(ros_topics.ENVIRONMENT_OBSTACLES_TOPIC)
 
 
 def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
@@ -154,6 +155,16 @@ class _Replayer:
         for topic, data in self._tick.rest(result, fid, cfg):
             self._write(ros_topics.absolute(topic), timestamp, data)
 
+    def obstacles(self, timestamp: int, data: bytes) -> None:
+        msg = self.inputs.decode_obstacles(data)
+        if isinstance(msg, self.inputs.InputReport):
+            self.summary.report(msg.cause, f"t={timestamp}: {msg.text}")
+            return
+        reading, rejected = self.inputs.read_obstacles(msg, self.engine.input_frames)
+        for report in rejected:
+            self.summary.report(report.cause, f"t={timestamp}: {report.text}")
+        self.inputs.apply_obstacles(self.engine, reading)
+
     def planes(self, timestamp: int, data: bytes) -> None:
         msg = self.inputs.decode_planes(data)
         if isinstance(msg, self.inputs.InputReport):
@@ -169,6 +180,7 @@ class _Replayer:
 
 def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path | str] = (),
            joint_topic: str = JOINT_STATES_TOPIC, planes_topic: str = PLANES_TOPIC,
+           obstacles_topic: str = OBSTACLES_TOPIC,
            progress: TextIO | None = sys.stderr) -> ReplaySummary:
     """Replay `input_bag` through the node's computation into the new MCAP bag `output_bag`."""
     t0 = time.perf_counter()
@@ -197,6 +209,8 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
                 replayer.joint_state(msg.timestamp, msg.data)
             elif msg.topic == planes_topic:
                 replayer.planes(msg.timestamp, msg.data)
+            elif msg.topic == obstacles_topic:
+                replayer.obstacles(msg.timestamp, msg.data)
             done += 1
             if bar:
                 bar.update()

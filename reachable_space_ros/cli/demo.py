@@ -122,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
 
     from reachable_space_msgs.msg import ReachablePolytope
 
+    from ..bag.bagio import topics as bag_topics
     from ..ros.session import ros_session
     from ..viewer.live import LiveStats
 
@@ -152,8 +153,11 @@ def run(args: argparse.Namespace) -> int:
             _wait_for_recorder(node, executor, procs["record"], topics)
             _spin_for(executor, 0.5)
             print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
+            # the node's inputs the bag has (panda_free has no obstacles, panda_scene no planes)
+            present = {t.topic for t in bag_topics(args.bag)}
             procs["play"] = subprocess.Popen(
-                _cli("play", str(args.bag), "--rate", str(args.rate), "--topics", *INPUT_TOPICS,
+                _cli("play", str(args.bag), "--rate", str(args.rate), "--topics",
+                     *[t for t in INPUT_TOPICS if t in present],
                      "--wait-for-subscribers", "10"), stdout=subprocess.DEVNULL)
             stats.started = time.monotonic()
             next_line = stats.started + 1.0

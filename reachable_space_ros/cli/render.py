@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planes", nargs="+", type=float, metavar="A B C D",
                         help="planes a x + b y + c z <= d, 4 numbers each (base frame); "
                              "with --bag the bag's planes at --time are used unless given")
+    parser.add_argument("--obstacle-margin", type=float, default=0.0, metavar="M",
+                        help="with --bag: distance the obstacle planes keep from the bag's "
+                             "environment_obstacles [m] (default 0)")
     parser.add_argument("--links", action="store_true",
                         help="also draw the envelopes of the links (collision boxes, eq. 13)")
     parser.add_argument("--whole-robot", action="store_true",
@@ -46,7 +49,9 @@ def run(args: argparse.Namespace) -> int:
     if args.planes is not None and len(args.planes) % 4:
         raise CliError(f"--planes takes 4 numbers per plane, got {len(args.planes)}")
     robot = RobotModel.panda()
-    planes = None
+    planes, obstacles = None, []
+    if not (math.isfinite(args.obstacle_margin) and args.obstacle_margin >= 0):
+        raise CliError(f"--obstacle-margin must be >= 0, got {args.obstacle_margin}")
     try:
         if args.planes:
             planes = Planes.from_rows(
@@ -58,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
             state = state_from_bag(args.bag, args.time, robot)
             q, dq = state.q, state.dq
             planes = planes if args.planes else state.planes
+            obstacles = state.obstacles
             title = args.title if args.title is not None else f"{args.bag} at t = {args.time:g} s"
         else:
             if args.time:
@@ -72,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
             title = args.title if args.title is not None else ""
         path, polytopes = render_state(robot, q, dq, args.output, horizons=args.horizon,
                                        masses=args.payload_mass, planes=planes, links=args.links,
-                                       whole_robot=args.whole_robot, title=title)
+                                       whole_robot=args.whole_robot, title=title,
+                                       obstacles=obstacles,
+                                       obstacle_margin=args.obstacle_margin)
     except ReachableSpaceError as exc:
         raise CliError(str(exc)) from exc
     for label, p in polytopes:

@@ -7,13 +7,13 @@ import sys
 from reachable_space_ros.cli.errors import CliError
 
 HELP = ("Simulate a torque-driven Panda (Pinocchio) and publish /joint_states at 100 Hz, plus "
-        "/environment_planes following a scenario script.")
+        "/environment_planes or /environment_obstacles following a scenario script.")
 
-_DURATIONS = {"free": 30.0, "planes": 30.0, "payload": 30.0, "malformed": 6.0}
+_DURATIONS = {"free": 30.0, "planes": 30.0, "payload": 30.0, "malformed": 6.0, "scene": 16.0}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", choices=("free", "planes", "payload", "malformed"),
+    parser.add_argument("--scenario", choices=("free", "planes", "payload", "malformed", "scene"),
                         default="free", help="what to publish besides the motion (default free)")
     parser.add_argument("--duration", type=float, default=None,
                         help="seconds of motion (default: 30, malformed 6)")
@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from exc
     log = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     result = run_over_dds(source, duration, args.wait_for_subscribers, log)
-    print(f"published {result.joint_states} joint states and {result.planes} plane sets "
+    print(f"published {result.joint_states} joint states, {result.planes} plane sets and "
+          f"{result.obstacles} obstacle sets "
           f"(scenario {args.scenario}, seed {args.seed}, payload {source.payload_mass} kg)"
           + (", interrupted" if result.interrupted else ""))
     return 0

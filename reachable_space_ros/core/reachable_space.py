@@ -16,12 +16,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import lp_backends
+from .clipping import clip_hull, violating_planes
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .errors import ReachableSpaceError
 from .formulation import YConstraints, build_constraints, plane_rows_many
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
-from .planes import PlaneError, Planes, prune_planes_many
+from .obstacles import ObstacleSet
+from .planes import PlaneError, Planes, prune_planes, prune_planes_many
 from .polytope import Polytope, Status
 from .robot_model import ModelError, RobotModel
 
@@ -41,6 +43,9 @@ __all__ = [
     "KNOWN_BACKENDS",
     "MODELS",
     "KNOWN_MODELS",
+    "PLANE_METHODS",
+    "CLIP_MIN_PLANES",
+    "CLIP_TOLERANCE",
 ]
 
 _LOG = logging.getLogger(__name__)
@@ -58,6 +63,18 @@ MODELS: dict[str, str] = {
 }
 #: The models this version computes (the others of MODELS are planned: an OptionsError says so).
 KNOWN_MODELS: tuple[str, ...] = ("linear", "nonlinear", "outer")
+#: How planes enter a single-frame polytope: "clip" (ICHM on the plane-free set, then its exact
+#: intersection with the planes, core/clipping.py), "lp" (every plane a row of every ICHM LP) or
+#: "auto": clip when more than CLIP_MIN_PLANES planes can cut the polytope, else lp.
+PLANE_METHODS = ("auto", "clip", "lp")
+#: "auto" clips above this many planes that can cut the polytope (benchmarks/bench_planes.py:
+#: the in-LP path is faster up to ~100 planes, the clipping from ~1,000)
+CLIP_MIN_PLANES = 200
+#: The plane-free ICHM of a clipped polytope runs at this fraction of the tolerance, so that the
+#: clipped polytope is at least as accurate as the in-LP one (its facets kept from the
+#: plane-free hull carry their gap over the whole plane-free set; bench_planes.py measures both
+#: against a fine reference and pycapacity)
+CLIP_TOLERANCE = 0.5
 #: The two reasons an EMPTY polytope can have (the start of status_message).
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
@@ -98,6 +115,16 @@ class ReachableSpaceOptions:
     iterative_convex_hull) instead of the C vertex cones. Either way max_gap bounds the
     Hausdorff distance to the exact polytope; this one is tighter and slower.
     model: which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
+    plane_method: "clip" computes a single frame's polytope without the planes (warm started;
+    refined to CLIP_TOLERANCE·δ when a plane cuts it) and intersects it exactly with them (core/clipping.py: plane
+    facets exact, the others keep their ICHM gap); "lp" puts every plane in every ICHM LP
+    (eq. 10 as written); "auto" (default) clips when more than CLIP_MIN_PLANES planes can cut
+    the polytope. Envelopes
+    (segments, boxes, arm) always use "lp": the hull of the clipped points' polytopes is not
+    the clipped hull of their union.
+    obstacles: convex obstacles in the base frame (core/obstacles.py); each computation adds one
+    plane per obstacle separating it from the current geometry (the frame's origin, the link's
+    points), moved towards the geometry by obstacle_margin (m).
     """
 
     horizon: float = 0.15
@@ -110,6 +137,9 @@ class ReachableSpaceOptions:
     warm_start: bool = True
     certify_hausdorff: bool = False
     model: str = "linear"
+    plane_method: str = "auto"
+    obstacles: ObstacleSet | None = None
+    obstacle_margin: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("horizon", "tolerance"):
@@ -121,6 +151,14 @@ class ReachableSpaceOptions:
         if self.backend not in KNOWN_BACKENDS:
             raise OptionsError(f"unknown backend {self.backend!r}; known: {KNOWN_BACKENDS}")
         check_model(self.model)
+        if not (np.isfinite(self.obstacle_margin) and self.obstacle_margin >= 0):
+            raise OptionsError(f"obstacle_margin must be a finite number >= 0, got "
+                               f"{self.obstacle_margin!r}")
+        if self.obstacles is not None and not isinstance(self.obstacles, ObstacleSet):
+            raise OptionsError("obstacles must be an ObstacleSet")
+        if self.plane_method not in PLANE_METHODS:
+            raise OptionsError(f"unknown plane_method {self.plane_method!r}; known: "
+                               f"{PLANE_METHODS}")
         if int(self.max_iterations) < 1 or int(self.max_lps) < 1:
             raise OptionsError("max_iterations and max_lps must be >= 1")
         if self.time_limit is not None and not (self.time_limit > 0):
@@ -333,15 +371,28 @@ class ReachableSpaceComputer:
     def _solve_linear(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
                       opts: ReachableSpaceOptions, t0: float) -> Polytope:
         x = x_free = None
+        remark = ""   # notes on the obstacles (core/obstacles.py)
         try:
             ps, x, x_free, x_free_all = self._points(kind, spec, opts.horizon)
             cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names)
-            sources, backend = self._support(ps, x_free_all, cons, opts)
             key = (kind, label)
             # warm start for single-frame polytopes only: for envelopes the previous normals
             # cost more support evaluations than they save (benchmarks/bench_reachable_space.py)
             use_warm = opts.warm_start and kind == "frame"
             warm = self._warm.get(key) if use_warm else None
+            planes, remark = self._planes(opts, ps)
+            if kind == "frame" and planes is not None and opts.plane_method != "lp":
+                try:
+                    clipped = self._clipped(ps, x_free_all, cons, opts, planes, warm)
+                except lp_backends.LpError:
+                    clipped = None   # a sliver: the in-LP path below decides, as without planes
+                if clipped is not None:
+                    free, result, backend = clipped
+                    if use_warm and free.hull.dimension == 3:  # the plane-free normals
+                        self._warm[key] = free.hull.normals
+                    return self._assemble(kind, label, opts, backend, result, cons, ps, x,
+                                          x_free, t0, remark=remark)
+            sources, backend = self._support(ps, x_free_all, cons, opts, planes)
             note = ""
             try:
                 result = self._ichm(sources, opts, warm)
@@ -349,19 +400,21 @@ class ReachableSpaceComputer:
                 # the LPs of a set that phase 1 called non-empty within the feasibility
                 # tolerance failed: the set is (at most) a sliver of that thickness. Decide on
                 # the rows relaxed by EMPTY_TOLERANCE: empty -> EMPTY, else its (flat) polytope
-                sources, backend = self._support(ps, x_free_all, cons, opts,
+                sources, backend = self._support(ps, x_free_all, cons, opts, planes,
                                                  relax=EMPTY_TOLERANCE)
                 result = self._ichm(sources, opts, None)
                 note = (f"the set is thinner than the emptiness tolerance (rows relaxed by "
                         f"{EMPTY_TOLERANCE:g} relative; exact LPs: {exc})")
             poly = self._assemble(kind, label, opts, backend, result, cons, ps, x, x_free, t0,
-                                  note)
+                                  note, remark=remark)
             if poly.status == Status.OK and use_warm:
                 # facet normals only: adding one direction per vertex cone halves the rounds
                 # but doubles the LPs (measured)
                 self._warm[key] = result.hull.normals
             return poly
         except _Failure as f:
+            if remark:
+                f.message = f"{f.message}; {remark}"
             return self._failed(kind, label, opts, f, t0, x, x_free)
         except ModelError as exc:
             failure = _Failure(Status.FAILED, str(exc))
@@ -423,6 +476,62 @@ class ReachableSpaceComputer:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"numerical failure: {exc}"), t0, x, x_free)
 
+    @staticmethod
+    def _planes(opts: ReachableSpaceOptions, ps: PointSet) -> tuple[Planes | None, str]:
+        """The planes of one computation: the options' planes and one separating plane per
+        obstacle between it and the current geometry CH(ps.x) (core/obstacles.py), with the
+        note on obstacles within the margin."""
+        if opts.obstacles is None or len(opts.obstacles) == 0:
+            return opts.planes, ""
+        sep = opts.obstacles.planes_for(ps.x, opts.obstacle_margin)
+        sets = [p for p in (opts.planes, sep.planes) if p is not None]
+        if not sets:
+            return None, sep.note()
+        if len(sets) == 1:
+            return sets[0], sep.note()
+        return Planes(np.vstack([p.A for p in sets]),
+                      np.concatenate([p.b for p in sets])), sep.note()
+
+    def _clipped(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
+                 opts: ReachableSpaceOptions, planes: Planes, warm: np.ndarray | None
+                 ) -> tuple[IchmResult, IchmResult, str] | None:
+        """(plane-free result, clipped result, backend) of one frame with planes (module
+        core/clipping.py: P_x(planes) = P_x ∩ {A_e x <= b_e}), or None when the clipped inner
+        polytope is empty or not full-dimensional: the in-LP path then decides (EMPTY or
+        DEGENERATE from the constrained set itself, as without clipping) or when "auto" finds
+        too few planes to clip.
+
+        Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
+        """
+        sources, backend = self._support(ps, x_free, cons, opts, None)
+        pruned = prune_planes(planes, ps.J[0], x_free[0], cons.support_bound)
+        if pruned.excluded_by is not None:
+            raise _Failure(Status.EMPTY, EMPTY_PLANES)
+        if pruned.b.size == 0:
+            free = self._ichm(sources, opts, warm)
+            return free, free, backend
+        if opts.plane_method == "auto" and pruned.b.size <= CLIP_MIN_PLANES:
+            return None
+        free = self._ichm(sources, opts, warm)
+        if free.hull.dimension != 3:
+            return None
+        if violating_planes(free.hull.vertices, pruned.A, pruned.b).size == 0:
+            # no plane cuts the inner hull: H ⊆ P ∩ Π ⊆ P ⊆ H + max_gap, certified as it is
+            return free, free, backend
+        # some plane cuts it: the kept facets carry their gap over the whole plane-free set, so
+        # refine to CLIP_TOLERANCE·δ (warm started from this hull) before clipping
+        free = self._ichm(sources, opts.replace(tolerance=opts.tolerance * CLIP_TOLERANCE),
+                          free.hull.normals)
+        if free.hull.dimension != 3:
+            return None
+        clip = clip_hull(free.hull, free.witnesses, pruned.A, pruned.b)
+        if clip is None:
+            return None
+        # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
+        gap = free.max_gap if not clip.plane_facets.all() else 0.0
+        return free, dataclasses.replace(free, hull=clip.hull, witnesses=clip.witnesses,
+                                         max_gap=gap), backend
+
     def _ichm(self, sources: _Sources, opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
         """ICHM on the support of CH(∪ P_i): in C (core/_ichm.c) when every source's LPs run on
@@ -446,8 +555,10 @@ class ReachableSpaceComputer:
             certify_hausdorff=opts.certify_hausdorff)
 
     def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
-                 opts: ReachableSpaceOptions, relax: float = 0.0) -> tuple[_Sources, str]:
-        """The LP sources of CH(∪ P_i) with planes (one per reachable point) and the backend.
+                 opts: ReachableSpaceOptions, planes: Planes | None, relax: float = 0.0
+                 ) -> tuple[_Sources, str]:
+        """The LP sources of CH(∪ P_i) with `planes` in every LP (one per reachable point) and
+        the backend.
 
         `relax` > 0: every dense row (torque and plane) a.y <= b is loosened to
         a.y <= b + relax max(1, |b|) (the emptiness decision, see EMPTY_TOLERANCE).
@@ -469,7 +580,6 @@ class ReachableSpaceComputer:
         zero_box = bool(
             (cons.lower <= 0).all() and (cons.upper >= 0).all() and (cons.h >= 0).all()
         )
-        planes = opts.planes
         if planes is None or planes.b.size == 0:   # every point shares the plane-free set
             solver = base_solver()
             P = len(ps)
@@ -516,7 +626,9 @@ class ReachableSpaceComputer:
         return _Sources(solvers, J, xf, np.asarray(zero_ok, dtype=bool), cons), backend
 
     def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
-                  ps: PointSet, x, x_free, t0, note: str = "") -> Polytope:
+                  ps: PointSet, x, x_free, t0, note: str = "", remark: str = "") -> Polytope:
+        """The Polytope of an ICHM result; `note`: the set is a sliver within the emptiness
+        tolerance (DEGENERATE, said why); `remark`: appended to the message (obstacles)."""
         hull = result.hull
         Y = result.witnesses[:, :cons.n]
         # y meets the torque rows to the LP's tolerance only: at tiny horizons an absolute
@@ -542,9 +654,11 @@ class ReachableSpaceComputer:
             status = Status.DEGENERATE  # a sliver within the emptiness tolerance
             msg = f"{msg}; {note}" if msg else note
         if not result.converged:
-            note = (f"not certified ({result.stop_reason}): max_gap {result.max_gap:.3g} m > "
-                    f"tolerance {opts.tolerance:.3g} m")
-            msg = f"{msg}; {note}" if msg else note
+            uncert = (f"not certified ({result.stop_reason}): max_gap {result.max_gap:.3g} m > "
+                      f"tolerance {opts.tolerance:.3g} m")
+            msg = f"{msg}; {uncert}" if msg else uncert
+        if remark:
+            msg = f"{msg}; {remark}" if msg else remark
         return Polytope(
             vertices=hull.vertices, triangles=hull.triangles, normals=hull.normals,
             offsets=hull.offsets, volume=float(hull.volume), status=status, status_message=msg,

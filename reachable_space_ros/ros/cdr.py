@@ -17,6 +17,8 @@ u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: 
 ``header(stamp_ns, frame_id)``,
 ``block(bytes)`` (constant members encoded once with ``encoded(write)``); ``tell()`` (bytes so
 far); ``data()`` -> bytes.
+``read_environment_planes(data) -> (frame_id, rows (k, 4))``: the one message the node reads
+from bytes (a 10,000-plane message decodes in ~0.1 ms instead of ~30 ms of Plane objects).
 """
 from __future__ import annotations
 
@@ -130,3 +132,29 @@ def encoded(write) -> bytes:
     w = CdrWriter()
     write(w)
     return w.data()[len(_HEADER):]
+
+
+def read_environment_planes(data: bytes) -> tuple[str, np.ndarray]:
+    """(header.frame_id, (k, 4) coefficients) of a serialized EnvironmentPlanes
+    (Header{Time stamp, string frame_id}, shape_msgs/Plane[] planes with float64[4] coef).
+    Raises ValueError on truncated or non-little-endian data."""
+    if len(data) < 16 or bytes(data[:2]) != b"\x00\x01":
+        raise ValueError("not little-endian CDR")
+    body = memoryview(data)[4:]
+    pos = 8                                                  # stamp: int32 sec, uint32 nanosec
+    (length,) = _U32.unpack_from(body, pos)
+    pos += 4
+    if length < 1 or pos + length > len(body):
+        raise ValueError("truncated frame_id")
+    frame_id = bytes(body[pos:pos + length - 1]).decode("utf-8", "replace")
+    pos += length
+    pos += -pos % 4
+    (count,) = _U32.unpack_from(body, pos)
+    if count == 0:
+        return frame_id, np.zeros((0, 4))
+    pos += 4
+    pos += -pos % 8
+    if pos + 32 * count > len(body):
+        raise ValueError(f"truncated planes: {count} announced")
+    rows = np.frombuffer(body, dtype="<f8", count=4 * count, offset=pos).reshape(count, 4)
+    return frame_id, rows.astype(float)

@@ -3,6 +3,7 @@
 Subscribes (relative names, so a namespace puts several robots side by side):
   joint_states        sensor_msgs/JointState                 sensor-data QoS
   environment_planes  reachable_space_msgs/EnvironmentPlanes reliable, transient local
+  environment_obstacles visualization_msgs/MarkerArray    reliable, transient local
   robot_description   std_msgs/String                        reliable, transient local (only with
                                                              robot.use_robot_description)
 Publishes:
@@ -58,18 +59,13 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
-from .inputs import JointInput, apply_planes, read_joint_state, read_planes
+from .inputs import (InputReport, JointInput, apply_obstacles, apply_planes, decode_planes,
+                     read_joint_state, read_obstacles, read_planes)
 from .messages import PlanesReading
 from .tick_outputs import TickOutputs
-from .topics import (
-    DIAGNOSTICS_TOPIC,
-    ENVIRONMENT_PLANES_TOPIC,
-    JOINT_STATES_TOPIC,
-    MARKERS_TOPIC,
-    POLYTOPE_TOPIC,
-    POLYTOPES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-)
+from .topics import (DIAGNOSTICS_TOPIC, ENVIRONMENT_OBSTACLES_TOPIC, ENVIRONMENT_PLANES_TOPIC,
+                     JOINT_STATES_TOPIC, MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC,
+                     ROBOT_DESCRIPTION_TOPIC)
 
 
 class NodeSetupError(ReachableSpaceError, RuntimeError):
@@ -81,14 +77,16 @@ class _NodeCounters:
     """What the node counts itself (the engine counts the states it reads and computes)."""
 
     no_model: int = 0         # joint states received before the robot model
-    undecodable: int = 0      # joint states whose bytes do not decode
+    undecodable: int = 0      # joint states (or planes) whose bytes do not decode
     planes_rejected: int = 0  # environment planes rejected (malformed or in another frame)
+    obstacles_rejected: int = 0  # environment obstacle markers rejected (malformed, other frame)
     tick_errors: int = 0      # ticks that raised (reported, the node goes on)
     published: int = 0        # ticks published
 
     def totals(self) -> dict[str, int]:
         """The counters counted at least once, by their /diagnostics name (``total <name>``)."""
-        names = {"planes_rejected": "planes rejected", "tick_errors": "tick errors"}
+        names = {"planes_rejected": "planes rejected", "tick_errors": "tick errors",
+                 "obstacles_rejected": "obstacles rejected"}
         return {names.get(k, k): v for k, v in asdict(self).items() if v}
 
 
@@ -161,6 +159,7 @@ class ReachableSpaceNode(Node):
         self._last_status: tuple[int, str] | None = None
         self._tick_outputs = TickOutputs()
         self._env_planes: PlanesReading | None = None
+        self._env_obstacles: MarkerArray | None = None
 
         self._pub_polytope = self.create_publisher(ReachablePolytope, POLYTOPE_TOPIC, qos.OUTPUT)
         self._tick_publishers = {  # the outputs after the end effector, by TickOutputs topic
@@ -185,7 +184,9 @@ class ReachableSpaceNode(Node):
         self._tick_timer = None
         self._set_tick_rate(self.config.rate)
         self.create_subscription(EnvironmentPlanes, ENVIRONMENT_PLANES_TOPIC, self._on_planes,
-                                 qos.ENVIRONMENT_PLANES)
+                                 qos.ENVIRONMENT_PLANES, raw=True)
+        self.create_subscription(MarkerArray, ENVIRONMENT_OBSTACLES_TOPIC, self._on_obstacles,
+                                 qos.ENVIRONMENT_OBSTACLES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(self.config.diagnostics_period, self._publish_diagnostics)
 
@@ -229,6 +230,8 @@ class ReachableSpaceNode(Node):
     def _set_engine(self, engine: ReachableSpaceEngine) -> None:
         if self._env_planes is not None:
             self._apply_planes(engine, self._env_planes)
+        if self._env_obstacles is not None:
+            self._apply_obstacles(engine, self._env_obstacles)
         self._engine = engine
         self._model_state = "ready"
         r = engine.robot
@@ -274,8 +277,15 @@ class ReachableSpaceNode(Node):
             self._throttle.warn(note.cause, note.text)
         return got
 
-    def _on_planes(self, msg: EnvironmentPlanes) -> None:
-        reading, rejected = read_planes(msg)
+    def _on_planes(self, data: bytes) -> None:
+        # Raw: the coefficients are read from the bytes as one array (ros/inputs.py), so a
+        # 10,000-plane message costs ~0.1 ms, not ~30 ms of Plane objects, on the tick thread.
+        decoded = decode_planes(data)
+        if isinstance(decoded, InputReport):
+            self._counts.undecodable += 1
+            self._throttle.warn(decoded.cause, decoded.text)
+            return
+        reading, rejected = read_planes(decoded)
         for report in rejected:
             self._counts.planes_rejected += 1
             self._throttle.warn(report.cause, report.text)
@@ -294,6 +304,25 @@ class ReachableSpaceNode(Node):
             self._throttle.warn(report.cause, report.text)
             return
         self.get_logger().info(f"environment planes: {len(reading)} active")
+
+    def _on_obstacles(self, msg: MarkerArray) -> None:
+        self._env_obstacles = msg  # applied again if the model is (re)built later
+        if self._engine is None:
+            self.get_logger().info("environment_obstacles received before the robot model: "
+                                   "they apply once it is loaded")
+            return
+        self._apply_obstacles(self._engine, msg)
+
+    def _apply_obstacles(self, engine: ReachableSpaceEngine, msg: MarkerArray) -> None:
+        """One environment_obstacles message through the input path (ros/inputs.py)."""
+        reading, rejected = read_obstacles(msg, engine.input_frames)
+        for report in rejected:
+            self._counts.obstacles_rejected += 1
+            self._throttle.warn(report.cause, report.text)
+        before = len(engine.dynamic_obstacles)
+        apply_obstacles(engine, reading)
+        if len(reading) != before:  # a moving obstacle streams: log changes of the set only
+            self.get_logger().info(f"environment obstacles: {len(reading)} active")
 
     # ------------------------------------------------------------------ tick
     def _drain_joint_states(self) -> None:
@@ -379,6 +408,7 @@ class ReachableSpaceNode(Node):
             corrected=_window(counts.corrected, before.corrected),
             planes_rejected=window.get("planes rejected", 0), totals=totals,
             active_planes=engine.active_plane_count if engine else 0,
+            active_obstacles=engine.active_obstacle_count if engine else 0,
             last_status=status, last_status_message=message,
             horizon=config.horizon, rate=config.rate)
         name = f"{self.get_fully_qualified_name().lstrip('/')}: reachable space"

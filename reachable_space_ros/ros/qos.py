@@ -4,6 +4,7 @@
 | ------------------------------ | ----------- | --------------- | ----- | ---------------------------- |
 | joint_states (sub)             | best effort | volatile        | 50    | sensor data: matches reliable and best-effort publishers; 50 ms of a 1 kHz stream, so states arriving during a computation are counted (dropped), not lost unseen |
 | environment_planes (sub)       | reliable    | transient local | 1     | planes published before the node started still apply |
+| environment_obstacles (sub)    | reliable    | transient local | 1     | the same for obstacles (one MarkerArray is the whole set) |
 | robot_description (sub)        | reliable    | transient local | 1     | as robot_state_publisher publishes it |
 | reachable_space/polytope(s)    | reliable    | volatile        | 5     | every consumer gets every result; no stale replay on join |
 | reachable_space/markers        | reliable    | volatile        | 5     | rviz2's default marker subscription QoS |
@@ -22,6 +23,7 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 ENVIRONMENT_PLANES = LATCHED
+ENVIRONMENT_OBSTACLES = LATCHED
 ROBOT_DESCRIPTION = LATCHED
 
 OUTPUT = QoSProfile(

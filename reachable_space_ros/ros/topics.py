@@ -10,6 +10,7 @@ from __future__ import annotations
 # inputs
 JOINT_STATES_TOPIC = "joint_states"
 ENVIRONMENT_PLANES_TOPIC = "environment_planes"
+ENVIRONMENT_OBSTACLES_TOPIC = "environment_obstacles"
 ROBOT_DESCRIPTION_TOPIC = "robot_description"
 # outputs
 POLYTOPE_TOPIC = "reachable_space/polytope"
@@ -20,7 +21,8 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 TF_TOPIC = "/tf"
 TF_STATIC_TOPIC = "/tf_static"
 
-INPUT_TOPICS = (JOINT_STATES_TOPIC, ENVIRONMENT_PLANES_TOPIC)  # what a bag feeds the node
+# what a bag feeds the node
+INPUT_TOPICS = (JOINT_STATES_TOPIC, ENVIRONMENT_PLANES_TOPIC, ENVIRONMENT_OBSTACLES_TOPIC)
 OUTPUT_TOPICS = (POLYTOPE_TOPIC, POLYTOPES_TOPIC, MARKERS_TOPIC)
 
 
@@ -29,6 +31,6 @@ def absolute(topic: str) -> str:
     return topic if topic.startswith("/") else f"/{topic}"
 
 
-__all__ = ["DIAGNOSTICS_TOPIC", "ENVIRONMENT_PLANES_TOPIC", "INPUT_TOPICS", "JOINT_STATES_TOPIC",
+__all__ = ["DIAGNOSTICS_TOPIC", "ENVIRONMENT_OBSTACLES_TOPIC", "ENVIRONMENT_PLANES_TOPIC", "INPUT_TOPICS", "JOINT_STATES_TOPIC",
            "MARKERS_TOPIC", "OUTPUT_TOPICS", "POLYTOPES_TOPIC", "POLYTOPE_TOPIC",
            "ROBOT_DESCRIPTION_TOPIC", "TF_STATIC_TOPIC", "TF_TOPIC", "absolute"]

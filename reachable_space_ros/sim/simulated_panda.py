@@ -16,7 +16,9 @@ start + k * period, so a seed gives the same bag content up to the start time.
 
 Scenarios: `free` (motion only), `planes` (a script of EnvironmentPlanes, including an episode
 where the planes exclude every reachable point), `payload` (motion carrying a payload, default
-2 kg), `malformed` (every other message corrupted, for the robustness tests).
+2 kg), `malformed` (every other message corrupted, for the robustness tests), `scene` (obstacles
+on /environment_obstacles at SCENE_RATE: a table, a box moving back and forth beside the arm
+and a point cluster; `scene_obstacles(t)`).
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ from reachable_space_ros.core.simulation import TorqueSimulator
 from reachable_space_ros.ros import topics
 from reachable_space_ros.ros.cdr import sec_nanosec
 
-SCENARIOS = ("free", "planes", "payload", "malformed")
+SCENARIOS = ("free", "planes", "payload", "malformed", "scene")
 PUBLISH_RATE = 100.0  # [Hz] joint_states
 SIM_DT = 0.001  # [s] controller and integration step (1 kHz, like the Panda's FCI)
 DEFAULT_PAYLOAD = 2.0  # [kg] of the `payload` scenario when no mass is given
@@ -44,6 +46,8 @@ KD = 20.0  # [1/s]
 
 JOINT_STATES_TOPIC = topics.absolute(topics.JOINT_STATES_TOPIC)
 PLANES_TOPIC = topics.absolute(topics.ENVIRONMENT_PLANES_TOPIC)
+OBSTACLES_TOPIC = topics.absolute(topics.ENVIRONMENT_OBSTACLES_TOPIC)
+SCENE_RATE = 5.0  # [Hz] obstacle messages of the `scene` scenario (the box moves)
 INFO_TOPIC = "/simulation/info"
 
 
@@ -187,6 +191,19 @@ MALFORMED_PLANES: list[tuple[str, PlaneSet, str]] = [
 
 
 # ----------------------------------------------------------------------------- the source
+def scene_obstacles(t: float) -> list:
+    """The obstacles of the `scene` scenario at time t [s] (base frame, metres): a table top
+    (z = -0.06 m) under the arm, a box sliding along y in front of it (period 8 s) and a
+    cluster of 60 points (a seeded cloud) beside it."""
+    from reachable_space_ros.core.obstacles import Obstacle
+
+    cloud = np.random.default_rng(14).normal(size=(60, 3)) * 0.03 + [0.42, -0.42, 0.38]
+    y = 0.3 * math.sin(2.0 * math.pi * t / 8.0)
+    return [Obstacle.box("table", (1.2, 1.2, 0.04), (0.45, 0.0, -0.08)),
+            Obstacle.box("box", (0.14, 0.14, 0.25), (0.72, y, 0.45)),
+            Obstacle.convex("cluster", cloud)]
+
+
 @dataclass
 class SimSample:
     """One published tick: time since start [s] and what to publish (dicts, transport-free)."""
@@ -194,6 +211,7 @@ class SimSample:
     t: float
     joint_state: dict | None = None
     planes: tuple[PlaneSet, str, str] | None = None  # (planes, frame_id, label)
+    obstacles: list | None = None  # core Obstacles in the base frame (the whole set)
 
 
 class SimulatedPanda:
@@ -270,6 +288,8 @@ class SimulatedPanda:
                 sample.planes = (planes, self.robot.base_frame, label)
             if self.scenario == "malformed":
                 self._corrupt(k, sample)
+            if self.scenario == "scene" and k % int(round(PUBLISH_RATE / SCENE_RATE)) == 0:
+                sample.obstacles = scene_obstacles(t)
             yield sample
             self._advance(t, period)
 
@@ -290,6 +310,7 @@ class SimulatedPanda:
 class SimulationResult:
     joint_states: int = 0
     planes: int = 0
+    obstacles: int = 0
     interrupted: bool = False
 
 
@@ -333,6 +354,9 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
     from std_msgs.msg import String
 
     from reachable_space_msgs.msg import EnvironmentPlanes
+    from visualization_msgs.msg import MarkerArray
+
+    from reachable_space_ros.ros.obstacle_markers import obstacle_markers
     from reachable_space_ros.ros.session import ros_session
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -343,6 +367,7 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
         js_pub = node.create_publisher(JointState, JOINT_STATES_TOPIC, QoSProfile(
             depth=100, reliability=ReliabilityPolicy.RELIABLE))
         planes_pub = node.create_publisher(EnvironmentPlanes, PLANES_TOPIC, latched)
+        obstacles_pub = node.create_publisher(MarkerArray, OBSTACLES_TOPIC, latched)
         info_pub = node.create_publisher(String, INFO_TOPIC, latched)
         end_wait = time.monotonic() + wait_for_subscribers
         while (
@@ -364,10 +389,14 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
                 planes_pub.publish(_planes_msg(planes, frame, stamp))
                 result.planes += 1
                 log(f"t={sample.t:5.2f} s planes: {label}")
+            if sample.obstacles is not None:
+                obstacles_pub.publish(obstacle_markers(sample.obstacles,
+                                                       source.robot.base_frame, stamp))
+                result.obstacles += 1
             js = sample.joint_state
             offset = int(js.get("stamp_offset", 0.0) * 1e9)
             js_pub.publish(_joint_state_msg(js, stamp + offset))
             result.joint_states += 1
-        for pub in (js_pub, planes_pub, info_pub):
+        for pub in (js_pub, planes_pub, obstacles_pub, info_pub):
             pub.wait_for_all_acked(Duration(seconds=2.0))
     return result

@@ -3,7 +3,9 @@
     python -m reachable_space_ros.viz.figures docs/img
 
 writes fig1_horizons.png, fig1_joint_limits.png, fig2_velocities.png, fig2_payloads.png,
-fig3_planes.png and fig4_link_envelopes.png. Configurations are the paper's: the initial
+fig3_planes.png, fig4_link_envelopes.png and scene_obstacles.png (the offline replay of the
+bundled bag bags/panda_scene: the end-effector polytopes the node publishes, cut by the table,
+the moving box and the point cluster, beside the plane-free polytope of the same state). Configurations are the paper's: the initial
 q0 = [0, 0, 0, -pi/2, 0, 3 pi/5, 0] and, for the joint limits, q with joints 2 and 4 at their
 limits and q with joints 1 and 3 at their limits (1-based joint numbers).
 """
@@ -133,6 +135,46 @@ def fig4_link_envelopes(robot: RobotModel) -> list[Scene]:
     ]
 
 
+SCENE_BAG = Path(__file__).resolve().parents[2] / "bags" / "panda_scene"
+SCENE_TIMES = (5.0, 9.5, 13.8)  # [s] the table, the box, the cluster cut the polytope
+
+
+def scene_obstacles(robot: RobotModel, bag: Path = SCENE_BAG) -> list[Scene]:
+    """The replay output of the scene bag at SCENE_TIMES: what the node publishes (read back
+    from the replayed MCAP bag) with the obstacles of that time, and the plane-free polytope."""
+    import tempfile
+
+    from rclpy.serialization import deserialize_message
+    from reachable_space_msgs.msg import ReachablePolytope
+
+    from reachable_space_ros.bag.bagio import read_bag
+    from reachable_space_ros.bag.replay import POLYTOPE_TOPIC, replay
+    from reachable_space_ros.ros.messages import polytope_from_msg
+
+    from .render import state_from_bag
+
+    comp = _computer(robot, horizon=HORIZON)
+    scenes = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "replay"
+        replay(bag, out, progress=None)
+        start, published = None, []
+        for msg in read_bag(out, [POLYTOPE_TOPIC]):
+            start = msg.timestamp if start is None else start
+            published.append(((msg.timestamp - start) * 1e-9, msg.data))
+        for t in SCENE_TIMES:
+            state = state_from_bag(bag, t, robot)
+            _, data = min(published, key=lambda item: abs(item[0] - t))
+            cut = polytope_from_msg(deserialize_message(data, ReachablePolytope))
+            free = comp.compute(state.q, state.dq)
+            scenes.append(Scene(
+                robot, state.q, [Layer(free, "0.6", "without obstacles", alpha=0.08),
+                                 Layer(cut, COLORS[0], "published")],
+                obstacles=state.obstacles, focus="robot",
+                title=f"t = {t:g} s: {_volume(cut)} (free {_volume(free)})"))
+    return scenes
+
+
 FIGURES = {
     "fig1_horizons": (fig1_horizons, dict(shared_box=True)),
     "fig1_joint_limits": (fig1_joint_limits, dict(shared_box=True)),
@@ -140,6 +182,7 @@ FIGURES = {
     "fig2_payloads": (fig2_payloads, dict(shared_box=True)),
     "fig3_planes": (fig3_planes, dict(shared_box=True)),
     "fig4_link_envelopes": (fig4_link_envelopes, dict(ncols=4)),
+    "scene_obstacles": (scene_obstacles, dict(ncols=3, panel_size=4.0)),
 }
 
 

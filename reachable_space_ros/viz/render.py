@@ -21,11 +21,14 @@ import pinocchio as pin  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
 
 from reachable_space_ros.core.errors import ReachableSpaceError  # noqa: E402
+from reachable_space_ros.core.hull import convex_hull  # noqa: E402
 from reachable_space_ros.core.planes import Planes  # noqa: E402
 from reachable_space_ros.core.polytope import Polytope  # noqa: E402
 from reachable_space_ros.core.robot_model import RobotModel  # noqa: E402
 from reachable_space_ros.ros.markers import facet_edges, mesh_triangles  # noqa: E402
-from reachable_space_ros.ros.topics import ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC, absolute  # noqa: E402
+from reachable_space_ros.ros.topics import (ENVIRONMENT_OBSTACLES_TOPIC,  # noqa: E402
+                                            ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC,
+                                            absolute)
 
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
@@ -56,6 +59,7 @@ class Scene:
     planes: Planes | None = None
     points: list[tuple[np.ndarray, str]] = field(default_factory=list)  # ((K,3), colour)
     segments: list[tuple[np.ndarray, np.ndarray, str]] = field(default_factory=list)
+    obstacles: list = field(default_factory=list)  # core Obstacles, drawn as grey solids
     focus: str = "polytopes"  # "polytopes": zoom on the layers; "robot": the whole arm
     view: tuple[float, float] = (22.0, -60.0)  # (elevation, azimuth) [deg]
 
@@ -75,6 +79,7 @@ def _layer_points(scene: Scene) -> np.ndarray:
     pts = [layer.polytope.vertices for layer in scene.layers if layer.polytope.ok]
     pts += [p for p, _ in scene.points]
     pts += [np.vstack([a, b]) for a, b, _ in scene.segments]
+    pts += [ob.surface_points(24) for ob in scene.obstacles]
     return np.vstack(pts) if pts else np.zeros((0, 3))
 
 
@@ -140,6 +145,14 @@ def draw_scene(ax, scene: Scene, box: tuple[np.ndarray, float] | None = None,
         ax.scatter(*np.asarray(pts).T, color=color, s=10, depthshade=False, axlim_clip=True)
     for a, b, color in scene.segments:
         ax.plot(*np.vstack([a, b]).T, "-", color=color, lw=2.5, axlim_clip=True)
+    for ob in scene.obstacles:
+        pts = ob.surface_points()
+        if ob.kind == "convex":
+            ax.scatter(*pts.T, color="0.3", s=2, depthshade=False, axlim_clip=True)
+            continue
+        hull = convex_hull(pts)
+        ax.add_collection3d(Poly3DCollection(hull.vertices[hull.triangles], facecolor="0.45",
+                                             alpha=0.35, edgecolor="none", axlim_clip=True))
     if scene.planes is not None:
         for a, b in zip(scene.planes.A, scene.planes.b):
             patch = _plane_patch(np.asarray(a), float(b), centre, half)
@@ -204,29 +217,28 @@ class BagState:
     dq: np.ndarray
     stamp_ns: int
     planes: Planes | None
+    obstacles: list = field(default_factory=list)  # the environment_obstacles then
 
 
 def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
                    joint_topic: str = absolute(JOINT_STATES_TOPIC),
-                   planes_topic: str = absolute(ENVIRONMENT_PLANES_TOPIC)) -> BagState:
+                   planes_topic: str = absolute(ENVIRONMENT_PLANES_TOPIC),
+                   obstacles_topic: str = absolute(ENVIRONMENT_OBSTACLES_TOPIC)) -> BagState:
     """The last joint state valid for the node at `t` s after the bag's start, and the planes
-    then: the node's own input path (ros/inputs.py: undecodable messages, rejected states, planes
-    in another frame than the base frame are skipped as the node skips them)."""
+    and obstacles then: the node's own input path (ros/inputs.py: undecodable messages,
+    rejected states, planes or obstacles in another frame than the base frame are skipped as the
+    node skips them)."""
     from reachable_space_ros.app.config import NodeConfig
     from reachable_space_ros.app.engine import ReachableSpaceEngine
     from reachable_space_ros.bag.bagio import read_bag
-    from reachable_space_ros.ros.inputs import (
-        InputReport,
-        apply_planes,
-        decode_planes,
-        read_joint_state,
-        read_planes,
-    )
+    from reachable_space_ros.ros.inputs import (InputReport, apply_obstacles, apply_planes,
+                                                decode_obstacles, decode_planes,
+                                                read_joint_state, read_obstacles, read_planes)
 
     engine = ReachableSpaceEngine(NodeConfig(), robot=robot, warm_up=False)
     start = None
     found: BagState | None = None
-    for msg in read_bag(bag, [joint_topic, planes_topic]):
+    for msg in read_bag(bag, [joint_topic, planes_topic, obstacles_topic]):
         start = msg.timestamp if start is None else start
         if msg.timestamp - start > t * 1e9:
             break
@@ -235,21 +247,30 @@ def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
             if not isinstance(planes_msg, InputReport):
                 apply_planes(engine, read_planes(planes_msg)[0])
             continue
+        if msg.topic == obstacles_topic:
+            markers = decode_obstacles(msg.data)
+            if not isinstance(markers, InputReport):
+                apply_obstacles(engine, read_obstacles(markers, engine.input_frames)[0])
+            continue
         got = read_joint_state(engine, msg.data)
         if got.ok and got.reading is not None:
             found = BagState(got.reading.q, got.reading.dq, got.stamp_ns, None)
     if found is None:
         raise RenderError(f"no valid {joint_topic} message in {bag} up to t = {t} s")
     found.planes = engine.dynamic_planes
+    found.obstacles = list(engine.dynamic_obstacles)
     return found
 
 
 def render_state(robot: RobotModel, q, dq, path: Path | str, *,
                  horizons: Sequence[float] = (0.15,),
                  masses: Sequence[float] = (0.0,), planes: Planes | None = None,
-                 links: bool = False, whole_robot: bool = False, title: str = ""
+                 links: bool = False, whole_robot: bool = False, title: str = "",
+                 obstacles: Sequence = (), obstacle_margin: float = 0.0
                  ) -> tuple[Path, list[tuple[str, Polytope]]]:
-    """One panel: a polytope per (horizon, payload mass), optionally the link envelopes."""
+    """One panel: a polytope per (horizon, payload mass), optionally the link envelopes; the
+    obstacles (core Obstacles) cut every polytope by their separating planes and are drawn."""
+    from reachable_space_ros.core.obstacles import ObstacleSet
     from reachable_space_ros.core.link_envelope import arm_links
     from reachable_space_ros.core.reachable_space import (
         ReachableSpaceComputer,
@@ -258,18 +279,21 @@ def render_state(robot: RobotModel, q, dq, path: Path | str, *,
     from reachable_space_ros.core.robot_model import Payload
 
     q, dq = np.asarray(q, float), np.asarray(dq, float)
+    oset = ObstacleSet(list(obstacles)) if len(obstacles) else None
     layers, out = [], []
     combos = [(h, m) for h in sorted(horizons, reverse=True) for m in sorted(masses)]
     for i, (h, m) in enumerate(combos):
         loaded = robot.with_payload(Payload(m) if m > 0 else None)
-        comp = ReachableSpaceComputer(loaded, ReachableSpaceOptions(horizon=h, planes=planes))
+        comp = ReachableSpaceComputer(loaded, ReachableSpaceOptions(
+            horizon=h, planes=planes, obstacles=oset, obstacle_margin=obstacle_margin))
         p = comp.compute(q, dq)
         label = f"$t_h$={h:g} s" + (f", {m:g} kg" if len(masses) > 1 or m > 0 else "")
         layers.append(Layer(p, COLORS[i % len(COLORS)], label if len(combos) > 1 else ""))
         out.append((label.replace("$", ""), p))
     if links:
-        comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(horizon=max(horizons),
-                                                                   planes=planes))
+        comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(
+            horizon=max(horizons), planes=planes, obstacles=oset,
+            obstacle_margin=obstacle_margin))
         largest: dict[str, object] = {}  # one box per link frame: its largest
         for box in arm_links(robot):
             best = largest.get(box.frame)
@@ -281,6 +305,6 @@ def render_state(robot: RobotModel, q, dq, path: Path | str, *,
             out.append((f"envelope {box.name}", p))
     if not any(layer.polytope.ok for layer in layers):
         whole_robot = True  # nothing to zoom on (e.g. EMPTY): show the arm
-    scene = Scene(robot, q, layers, title=title, planes=planes,
+    scene = Scene(robot, q, layers, title=title, planes=planes, obstacles=list(obstacles),
                   focus="robot" if whole_robot or links else "polytopes")
     return render([scene], path, panel_size=4.5), out

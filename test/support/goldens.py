@@ -26,6 +26,7 @@ BUNDLED: dict[str, list[str]] = {
     "panda_planes": [TEST_PARAMS],
     "panda_payload": [TEST_PARAMS, "bags/panda_payload.params.yaml"],
     "panda_malformed": [TEST_PARAMS],
+    "panda_scene": [TEST_PARAMS],
 }
 
 

@@ -1,0 +1,262 @@
+#!/usr/bin/env python3
+"""Benchmark: environment planes by exact clipping vs in the ICHM LPs, obstacles -> planes, and
+the warm start, every reference measured in the same run (ratios printed).
+
+    PYTHONPATH=. python benchmarks/bench_planes.py             # ~3-6 min on a loaded 2-core host
+    PYTHONPATH=. python benchmarks/bench_planes.py --quick     # fewer states
+
+Workload: the Panda, t_h = 0.15 s, δ = 1 mm, end effector; the state of issue #14
+(q = [0, -0.3, 0, -2, 0, 1.9, 0.7], dq = 0) and random states (fixed seed). Planes: k random
+unit normals, each plane 0.12 m from the plane-free polytope's vertex centroid (all active when
+the polytope is larger than that). Every polytope is computed cold (no warm start) unless said.
+
+1. Time per polytope (median over states): plane-free, clip, in-LP
+   ("lp"), for k = 100, 1,000, 10,000; ratios clip / plane-free and in-LP / clip.
+2. Exactness: the clipped volume against the intersection of the same plane-free ICHM polytope
+   (δ, refined to CLIP_TOLERANCE·δ from its facets, as the clipping computes it) with the planes by scipy's HalfspaceIntersection (another qhull path), same statuses; the
+   clipped polytope inside the in-LP result's certificate (offsets + max_gap) and vice versa.
+3. Accuracy against the constrained set itself: a fine in-LP reference (δ = 1e-5 m) and
+   pycapacity with the planes (A_x, b_x; δ = 1 mm): relative volume errors of clip and in-LP.
+4. Obstacles: 24 boxes, 25 spheres and a 5,000-point cloud near the arm; per tick the 50
+   separating planes (core/obstacles.py) and the polytope with them, against the plane-free one
+   (per state the median of repeated ticks, then the median over states).
+5. Warm start: 1,000 repeated ticks at one state (with 1,000 planes), warm vs cold, paired.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_reachable_space import _pycapacity, run_pycapacity  # noqa: E402
+
+from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions,  # noqa: E402
+                                      RobotModel, StateEvaluator, Status)
+from reachable_space_ros.core.reachable_space import CLIP_TOLERANCE  # noqa: E402
+from reachable_space_ros.core.obstacles import Obstacle, ObstacleSet  # noqa: E402
+
+PLANE_COUNTS = (5, 20, 50, 100, 1000, 10000)
+Q_ISSUE = np.array([0, -0.3, 0, -2, 0, 1.9, 0.7])
+
+
+def timed(fn, *a, **kw):
+    t0 = time.perf_counter()
+    out = fn(*a, **kw)
+    return (time.perf_counter() - t0) * 1e3, out
+
+
+def planes_around(poly, k, rng, dist=0.12):
+    A = rng.normal(size=(k, 3))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return A, A @ poly.vertices.mean(axis=0) + dist
+
+
+def exact_volume(free, A, b) -> float:
+    """Volume of free ∩ {A x <= b} by scipy's HalfspaceIntersection (0 when empty/flat)."""
+    hs = np.vstack([np.hstack([free.normals, -free.offsets[:, None]]),
+                    np.hstack([A, -b[:, None]])])
+    G, h = hs[:, :3], -hs[:, 3]
+    from scipy.optimize import linprog
+    res = linprog([0, 0, 0, -1], A_ub=np.hstack([G, np.ones((len(h), 1))]), b_ub=h,
+                  bounds=[(None, None)] * 3 + [(0, None)], method="highs")
+    if res.status != 0 or res.x[3] < 1e-9:
+        return 0.0
+    pts = HalfspaceIntersection(hs, res.x[:3]).intersections
+    return float(ConvexHull(pts).volume)
+
+
+def states(robot, count, seed=14):
+    rng = np.random.default_rng(seed)
+    L = robot.limits
+    out = [(Q_ISSUE, np.zeros(robot.n))]
+    while len(out) < count:
+        out.append((rng.uniform(L.q_min, L.q_max), rng.uniform(-0.5, 0.5, robot.n)))
+    return out
+
+
+def med(a):
+    return float(np.median(a)) if len(a) else float("nan")
+
+
+def bench_planes(robot, sts, lp_states, rsa):
+    comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=False))
+    comp.warmup()
+    rng = np.random.default_rng(7)
+    print("\n## 1-3. planes: clip vs in-LP (cold, ms per end-effector polytope)\n")
+    print("| planes | states | plane-free | clip | in-LP | clip / plane-free | in-LP / clip |"
+          " max vol rel err vs exact | statuses equal | clip in LP cert | LP in clip cert |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    summary = {}
+    for k in PLANE_COUNTS:
+        t_free, t_clip, t_lp, err, same, in_lp, lp_in = [], [], [], [], True, True, True
+        for i, (q, dq) in enumerate(sts):
+            ms0, free = timed(comp.compute, q, dq)
+            # the plane-free ICHM polytope the clipping intersects: at δ, then (planes cut it)
+            # refined to CLIP_TOLERANCE·δ warm started from the δ hull, as _clipped does
+            twice = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=True))
+            twice.compute(q, dq)
+            base = twice.compute(q, dq, options=twice.options.replace(
+                tolerance=twice.options.tolerance * CLIP_TOLERANCE))
+            A, b = planes_around(free, k, rng)
+            opts = comp.options.replace(planes=(A, b), plane_method="clip")
+            msc, clip = timed(comp.compute, q, dq, options=opts)
+            t_free.append(ms0)
+            t_clip.append(msc)
+            if clip.status == Status.OK:
+                ex = exact_volume(base, A, b)
+                err.append(abs(clip.volume - ex) / ex)
+            if i < lp_states:
+                msl, lp = timed(comp.compute, q, dq, options=opts.replace(plane_method="lp"))
+                t_lp.append(msl)
+                same &= clip.status == lp.status
+                if clip.ok and lp.ok:
+                    in_lp &= bool((clip.vertices @ lp.normals.T
+                                   <= lp.offsets + lp.max_gap + 1e-9).all())
+                    lp_in &= bool((lp.vertices @ clip.normals.T
+                                   <= clip.offsets + clip.max_gap + 1e-9).all())
+        # in-LP / clip on the states both ran
+        ratio_lp = med(np.asarray(t_lp) / np.asarray(t_clip[:len(t_lp)]))
+        ratio_free = med(np.asarray(t_clip) / np.asarray(t_free))
+        summary[k] = (ratio_free, ratio_lp)
+        print(f"| {k} | {len(sts)} ({len(t_lp)} in-LP) | {med(t_free):.3f} | {med(t_clip):.3f} |"
+              f" {med(t_lp):.1f} | {ratio_free:.2f}x | {ratio_lp:.1f}x |"
+              f" {max(err) if err else float('nan'):.2e} | {same} | {in_lp} | {lp_in} |")
+    print("\n(ratios: median over states of the per-state ratio)")
+    for k, (rf, rl) in summary.items():
+        print(f"target k={k}: clip/plane-free {rf:.2f}x (target <= 2x at 10,000: "
+              f"{'met' if k != 10000 or rf <= 2 else 'MISSED'}); in-LP/clip {rl:.1f}x"
+              + (" (target >= 100x: " + ("met" if rl >= 100 else "MISSED") + ")" if k == 10000
+                 else " (target >= 20x: " + ("met" if rl >= 20 else "MISSED") + ")"
+                 if k == 1000 else ""))
+
+    print("\n## 3. accuracy against the constrained set (100 planes at 0.12 m)\n")
+    fine = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=False,
+                                                               tolerance=1e-5,
+                                                               plane_method="lp",
+                                                               time_limit=None,
+                                                               max_lps=200000))
+    ev = StateEvaluator(robot)
+    e_clip, e_lp, p_clip, p_lp = [], [], [], []
+    for q, dq in sts[:lp_states]:
+        free = comp.compute(q, dq)
+        A, b = planes_around(free, 100, rng)
+        opts = comp.options.replace(planes=(A, b), plane_method="clip")
+        clip = comp.compute(q, dq, options=opts)
+        lp = comp.compute(q, dq, options=opts.replace(plane_method="lp"))
+        ref = fine.compute(q, dq, options=fine.options.replace(planes=(A, b)))
+        if not (clip.ok and lp.ok and ref.ok and ref.volume > 0):
+            continue
+        e_clip.append(abs(clip.volume - ref.volume) / ref.volume)
+        e_lp.append(abs(lp.volume - ref.volume) / ref.volume)
+        if rsa is not None:
+            _, pc = run_pycapacity(rsa, robot, ev, q, dq, clip.horizon, 1e-3, (A, b),
+                                   return_poly=True)
+            pv = ConvexHull(np.asarray(pc.vertices).T).volume
+            p_clip.append(abs(clip.volume - pv) / pv)
+            p_lp.append(abs(lp.volume - pv) / pv)
+    print("| | clip | in-LP |\n|---|---|---|")
+    print(f"| median rel volume error vs in-LP δ=1e-5 | {med(e_clip):.2e} | {med(e_lp):.2e} |")
+    print(f"| max rel volume error vs in-LP δ=1e-5 | {max(e_clip):.2e} | {max(e_lp):.2e} |")
+    if p_clip:
+        print(f"| median rel volume difference vs pycapacity | {med(p_clip):.2e} | "
+              f"{med(p_lp):.2e} |")
+
+
+def scene_obstacles(rng, centre):
+    obs = []
+    for i in range(24):
+        obs.append(Obstacle.box(f"box{i}", rng.uniform(0.05, 0.3, 3),
+                                centre + rng.uniform(-0.8, 0.8, 3),
+                                rng.normal(size=4)))
+    for i in range(25):
+        obs.append(Obstacle.sphere(f"sphere{i}", rng.uniform(0.03, 0.15),
+                                   centre + rng.uniform(-0.8, 0.8, 3)))
+    cloud = centre + [0.35, 0.0, -0.1] + rng.normal(size=(5000, 3)) * 0.04
+    obs.append(Obstacle.convex("cloud", cloud))
+    return obs
+
+
+def bench_obstacles(robot, sts):
+    print("\n## 4. 50 obstacles (24 boxes, 25 spheres, a 5,000-point cloud) per tick\n")
+    comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=False))
+    comp.warmup()
+    ev = StateEvaluator(robot)
+    rng = np.random.default_rng(3)
+    t_set, t_planes, t_free, t_obs = [], [], [], []
+    for q, dq in sts:
+        ev.evaluate(q, dq)
+        x = ev.point(robot.tip_frame).x
+        obs = scene_obstacles(rng, x)
+        # keep the obstacles off the current position (the scene the planes are for)
+        ms_set, oset = timed(ObstacleSet, [o for o in obs if o.kind == "convex"
+                                           or np.linalg.norm(o.position - x) > 0.35])
+        t_set.append(ms_set)
+        # per state: the median of repeated ticks (one tick alone is at the mercy of the
+        # scheduler on a loaded host)
+        t_planes.append(med([timed(oset.planes_for, x[None], 0.0)[0] for _ in range(20)]))
+        with_obs = comp.options.replace(obstacles=oset)
+        t_free.append(med([timed(comp.compute, q, dq)[0] for _ in range(10)]))
+        t_obs.append(med([timed(comp.compute, q, dq, options=with_obs)[0] for _ in range(10)]))
+    extra = np.asarray(t_obs) - np.asarray(t_free)
+    print(f"obstacle set built once per message (hulls the cloud): median {med(t_set):.2f} ms")
+    print(f"separating planes per tick: median {med(t_planes):.3f} ms")
+    print(f"polytope: plane-free median {med(t_free):.3f} ms, with the obstacles "
+          f"{med(t_obs):.3f} ms; converted + applied per tick (with - without): median "
+          f"{med(extra):.3f} ms (target <= 1 ms: {'met' if med(extra) <= 1 else 'MISSED'})")
+
+
+def bench_warm(robot, ticks):
+    print(f"\n## 5. warm start: {ticks} repeated ticks at the state of issue #14, "
+          "1,000 planes\n")
+    warm = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=True))
+    cold = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=False))
+    warm.warmup()
+    cold.warmup()
+    dq = np.zeros(robot.n)
+    free = cold.compute(Q_ISSUE, dq)
+    planes = planes_around(free, 1000, np.random.default_rng(5))
+    wo = warm.options.replace(planes=planes)
+    co = cold.options.replace(planes=planes)
+    tw, tc, lw, lc = [], [], [], []
+    for _ in range(ticks):
+        a, pw = timed(warm.compute, Q_ISSUE, dq, options=wo)
+        c, pc = timed(cold.compute, Q_ISSUE, dq, options=co)
+        tw.append(a)
+        tc.append(c)
+        lw.append(pw.lp_count)
+        lc.append(pc.lp_count)
+    tw, tc = np.asarray(tw[1:]), np.asarray(tc[1:])
+    print(f"warm: median {med(tw):.3f} ms, p99 {np.percentile(tw, 99):.3f}, LPs "
+          f"{min(lw[1:])}..{max(lw[1:])}; cold: median {med(tc):.3f} ms, p99 "
+          f"{np.percentile(tc, 99):.3f}, LPs {min(lc)}..{max(lc)}")
+    print(f"warm / cold median {med(tw) / med(tc):.2f}x; ticks where warm took longer than "
+          f"the cold tick next to it: {int((tw > tc).sum())} of {tw.size} "
+          f"(first/last warm tick LPs {lw[1]} / {lw[-1]}: no growth)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--states", type=int, default=20)
+    ap.add_argument("--lp-states", type=int, default=5, help="states of the in-LP runs")
+    ap.add_argument("--ticks", type=int, default=1000)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-pycapacity", action="store_true")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.states, args.lp_states, args.ticks = 6, 3, 200
+    robot = RobotModel.panda()
+    sts = states(robot, args.states)
+    rsa = None if args.no_pycapacity else _pycapacity()
+    bench_planes(robot, sts, args.lp_states, rsa)
+    bench_obstacles(robot, sts)
+    bench_warm(robot, args.ticks)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,238 @@
+"""Exact clipping of a convex polytope by environment half-spaces (eq. 10 projected).
+
+Environment planes constrain x only, so the constrained reachable space is the plane-free one
+cut by the half-spaces:  P_x(planes) = P_x ∩ {A_e x <= b_e}.  ICHM computes an inner polytope
+H ⊆ P_x with facets (n_k, d_k) certified by  P_x ⊆ {n_k . x <= d_k + δ_k}.  Then
+
+    H ∩ Π  ⊆  P_x ∩ Π  ⊆  ∩_k {n_k . x <= d_k + δ_k} ∩ Π,        Π = {A_e x <= b_e}
+
+so H ∩ Π is an inner polytope of the constrained set with the same certificate: its plane
+facets have gap 0, the facets it keeps from H keep their ICHM gap (max_gap still bounds the
+true set). Its vertices are reachable too: x = Σ λ_j v_j (a convex combination of H's vertices)
+is reached by y = Σ λ_j y_j, because x = x_free + J y is affine and the feasible set of y is
+convex; the torque is affine in y (tau = tau_d + (2/t_h^2) M y), so the vertex witnesses are
+combined with the same weights (`clip_hull` returns them).
+
+Algorithm (`clip_hull`): drop the planes no vertex of H violates (they cut nothing); take a
+point c strictly inside H ∩ Π (the vertex centroid, else the Chebyshev centre of an LP); by
+polar duality about c, the half-spaces a.x <= b become the points a / (b - a.c), whose convex
+hull (one qhull call) has one vertex per facet of H ∩ Π and one triangle per vertex (facet
+plane n.p + e = 0 -> vertex c - n / e). The mesh is built from the dual triangulation without a
+second hull: each primal facet (a dual vertex) is fanned from one of its vertices across the
+primal edges (the dual edges around it).
+
+The clipping is exact up to rounding: nothing is approximated beyond H itself.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import QhullError
+
+from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, _triangle_normals
+
+__all__ = ["ClipResult", "clip_hull", "violating_planes", "chebyshev_center"]
+
+# a plane must cut H deeper than this (relative to H's size) to be applied
+_CUT_TOL = 1e-12
+# the interior point must be at least this far (relative to H's size) inside every half-space
+_INTERIOR_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ClipResult:
+    """H ∩ Π (module docstring) and where its facets come from."""
+
+    hull: HullGeometry          # the clipped polytope, both representations
+    witnesses: np.ndarray       # (N, w) witness (LP solution y) of each vertex, combined from H's
+    plane_facets: np.ndarray    # (K,) bool: facet k lies on an environment plane (gap 0)
+    planes_applied: int         # planes that cut H (the others were dropped)
+
+
+def violating_planes(vertices: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Indices of the planes a_i . x <= b_i that some vertex violates (the ones that cut CH)."""
+    scale = _CUT_TOL * (1.0 + np.abs(b))
+    return np.flatnonzero((A @ vertices.T).max(axis=1) > b + scale)
+
+
+def chebyshev_center(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """Centre and radius of the largest ball in {A x <= b} (unit rows): the LP
+    max r  s.t.  a_i . c + r <= b_i  (None when infeasible or unbounded)."""
+    from scipy.optimize import linprog
+
+    k = A.shape[0]
+    G = np.hstack([A, np.ones((k, 1))])
+    res = linprog(np.array([0.0, 0.0, 0.0, -1.0]), A_ub=G, b_ub=b,
+                  bounds=[(None, None)] * 3 + [(0.0, None)], method="highs")
+    if res.status != 0:
+        return None
+    return np.asarray(res.x[:3]), float(res.x[3])
+
+
+def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.ndarray
+              ) -> ClipResult | None:
+    """H ∩ {A x <= b} for a full-dimensional hull H (module docstring).
+
+    Parameters
+    ----------
+    hull : HullGeometry of H (dimension 3), with unit normals and its vertices' witnesses
+        `witnesses` (N, w) (row j reaches hull.vertices[j]).
+    A, b : (k, 3) unit normals and (k,) offsets of the planes a_i . x <= b_i.
+
+    Returns
+    -------
+    ClipResult, or None when H ∩ Π is empty or lower-dimensional (the caller decides: those
+    cases need the constrained set itself, not its inner approximation).
+    """
+    V = hull.vertices
+    A = np.asarray(A, dtype=float).reshape(-1, 3)
+    b = np.asarray(b, dtype=float).reshape(-1)
+    cut = violating_planes(V, A, b)
+    if cut.size == 0:
+        return ClipResult(hull, witnesses, np.zeros(hull.normals.shape[0], dtype=bool), 0)
+    A, b = A[cut], b[cut]
+    HA = np.vstack([hull.normals, A])
+    Hb = np.concatenate([hull.offsets, b])
+    size = float(np.ptp(V, axis=0).max())
+    c = V.mean(axis=0)
+    slack = Hb - HA @ c
+    if slack.min() <= _INTERIOR_TOL * size:
+        cheb = chebyshev_center(HA, Hb)
+        if cheb is None or cheb[1] <= _INTERIOR_TOL * size:
+            return None   # empty, or flat: no interior point
+        c = cheb[0]
+        slack = Hb - HA @ c
+    dual = HA / slack[:, None]
+    try:
+        tri = _qhull(dual, joggle=False)
+    except QhullError:
+        return None
+    S = tri.simplices
+    N = tri.neighbors
+    eq = tri.equations
+    # orient every dual triangle outward (qhull's are not consistently wound); its neighbour
+    # columns follow the vertex columns
+    flip = np.einsum("ij,ij->i", _triangle_normals(dual, S), eq[:, :3]) < 0
+    if flip.any():
+        S, N = S.copy(), N.copy()
+        S[flip, 1], S[flip, 2] = S[flip, 2], S[flip, 1].copy()
+        N[flip, 1], N[flip, 2] = N[flip, 2], N[flip, 1].copy()
+    if (eq[:, 3] >= 0).any():   # c on the boundary of a half-space: no proper dual
+        return None
+    # primal vertex of each dual triangle; triangles of one merged dual facet share a vertex
+    P = c - eq[:, :3] / eq[:, 3:4]
+    # identical rows have identical keys (np.unique on rows costs ~10x more)
+    _, first_t, vid = np.unique(P @ _KEY_WEIGHTS[:3], return_index=True, return_inverse=True)
+    verts, vid = P[first_t], vid.reshape(-1)
+    # primal facet f = S[t, s]; around it, triangle t's neighbour across the edge
+    # (S[t, s], S[t, s+2]) is N[t, s+1]: each edge of facet f appears once, oriented. Fan
+    # from the facet's first vertex (anchor) across every edge not touching it.
+    T = S.shape[0]
+    t_idx = np.repeat(np.arange(T), 3)
+    facet = S.reshape(-1)
+    nxt = N[:, [1, 2, 0]].reshape(-1)
+    a_v, b_v = vid[t_idx], vid[nxt]
+    anchor_t = np.empty(dual.shape[0], dtype=np.intp)
+    anchor_t[facet[::-1]] = t_idx[::-1]          # the last write wins: the first triangle
+    anc = vid[anchor_t[facet]]
+    keep = (a_v != b_v) & (a_v != anc) & (b_v != anc)
+    tris = np.stack([anc[keep], a_v[keep], b_v[keep]], axis=1)
+    tri_facet = facet[keep]
+    # outward winding: the fan follows the dual orientation, which may be the mirror of the
+    # primal one; one global check decides, then each triangle is checked against its plane
+    cross = _triangle_normals(verts, tris)
+    wrong = np.einsum("ij,ij->i", cross, HA[tri_facet]) < 0
+    if wrong.any():
+        tris[wrong, 1], tris[wrong, 2] = tris[wrong, 2], tris[wrong, 1].copy()
+        cross[wrong] *= -1.0
+    area2 = np.linalg.norm(cross, axis=1)
+    good = area2 > 1e-15 * size * size
+    tris, tri_facet, cross = tris[good], tri_facet[good], cross[good]
+    used = np.unique(tri_facet)
+    remap = np.full(dual.shape[0], -1, dtype=np.intp)
+    remap[used] = np.arange(used.size)
+    # every vertex in use (a vertex only on degenerate triangles is a duplicate by rounding)
+    in_use = np.zeros(verts.shape[0], dtype=bool)
+    in_use[tris.reshape(-1)] = True
+    if not in_use.all():
+        vmap = np.cumsum(in_use) - 1
+        verts, tris = verts[in_use], vmap[tris]
+    volume = float(np.einsum("ij,ij->i", verts[tris[:, 0]], cross).sum() / 6.0)
+    if not volume > 0:
+        return None
+    normals, offsets = HA[used], Hb[used]
+    plane_facets = used >= hull.normals.shape[0]
+    out = HullGeometry(
+        vertices=verts, triangles=tris, normals=normals, offsets=offsets, volume=volume,
+        dimension=3, source_indices=np.arange(verts.shape[0]), triangle_facets=remap[tri_facet])
+    return ClipResult(out, _witnesses(hull, witnesses, verts), plane_facets, int(cut.size))
+
+
+def _witnesses(hull: HullGeometry, W: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Witness of each point X[i] ∈ H as the same convex combination of H's vertex witnesses:
+    the ray from the vertex centroid g through X[i] leaves H at z on a triangle (v0, v1, v2);
+    z = Σ β_j v_j (barycentric) and X[i] = g + s (z - g), so w = (1 - s) w_g + s Σ β_j w_j."""
+    V = hull.vertices
+    if W.shape[1] == 0:
+        return np.zeros((X.shape[0], 0))
+    g = V.mean(axis=0)
+    wg = W.mean(axis=0)
+    U = X - g
+    # the triangles' own planes (the mesh's facet labels are not relied on), zero-area ones out;
+    # triangles in one plane form a group
+    tri = hull.triangles
+    cross = _triangle_normals(V, tri)
+    area2 = np.linalg.norm(cross, axis=1)
+    solid = area2 > 1e-300
+    tri, cross = tri[solid], cross[solid] / area2[solid, None]
+    off = np.einsum("fd,fd->f", cross, V[tri[:, 0]])
+    keys = np.round(np.hstack([cross, off[:, None]]) * 1e9) @ _KEY_WEIGHTS
+    _, first, group = np.unique(keys, return_index=True, return_inverse=True)
+    group = group.reshape(-1)
+    n, d = cross[first], off[first]
+    nu = U @ n.T                                   # (R, K)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(nu > 1e-300, (d - n @ g) / nu, np.inf)
+    k_exit = np.argmin(t, axis=1)
+    t_exit = t[np.arange(X.shape[0]), k_exit]
+    s = np.where(np.isfinite(t_exit) & (t_exit > 0), 1.0 / np.maximum(t_exit, 1.0), 0.0)
+    Z = g + U * np.where(np.isfinite(t_exit), t_exit, 0.0)[:, None]
+    # candidate triangles of each point: those of its exit plane (a padded table, one pass)
+    order = np.argsort(group, kind="stable")
+    counts = np.bincount(group, minlength=n.shape[0])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    table = np.full((n.shape[0], int(counts.max())), -1, dtype=np.intp)
+    table[group[order], np.arange(order.size) - starts[group[order]]] = order
+    cand = table[k_exit]                                        # (R, m)
+    w_rest, worst = _combine(V, W, tri, cand, Z)
+    for j in np.flatnonzero(worst < -1e-7):                     # a plane split by rounding
+        w_rest[j], _ = _combine(V, W, tri, np.arange(tri.shape[0])[None], Z[j:j + 1])
+    return (1.0 - s)[:, None] * wg + s[:, None] * w_rest
+
+
+def _combine(V: np.ndarray, W: np.ndarray, tri: np.ndarray, cand: np.ndarray, Z: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Witnesses of points Z (R, 3) from the triangle holding each one among its candidates
+    cand (R, m) (indices into tri, -1 = none): the one whose smallest barycentric coordinate is
+    largest; and that coordinate."""
+    valid = cand >= 0
+    T = tri[np.where(valid, cand, 0)]                           # (R, m, 3)
+    a, b, c = V[T[..., 0]], V[T[..., 1]], V[T[..., 2]]          # (R, m, 3)
+    e1, e2, r = b - a, c - a, Z[:, None, :] - a
+    d11 = (e1 * e1).sum(axis=2)
+    d12 = (e1 * e2).sum(axis=2)
+    d22 = (e2 * e2).sum(axis=2)
+    r1 = (r * e1).sum(axis=2)
+    r2 = (r * e2).sum(axis=2)
+    den = d11 * d22 - d12 * d12
+    den = np.where(np.abs(den) > 1e-300, den, 1e-300)
+    u = (d22 * r1 - d12 * r2) / den
+    v = (d11 * r2 - d12 * r1) / den
+    beta = np.stack([1.0 - u - v, u, v], axis=2)                 # (R, m, 3)
+    lowest = np.where(valid, beta.min(axis=2), -np.inf)
+    best = np.argmax(lowest, axis=1)
+    rows = np.arange(Z.shape[0])
+    bsel = np.clip(beta[rows, best], 0.0, None)
+    bsel /= bsel.sum(axis=1, keepdims=True)
+    return np.einsum("pj,pjw->pw", bsel, W[T[rows, best]]), lowest[rows, best]

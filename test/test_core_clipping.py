@@ -1,0 +1,147 @@
+"""Exact clipping (core/clipping.py) against an independent half-space intersection, and the
+clipped reachable space against the in-LP one (same statuses, each inside the other's
+certificate)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
+                                      StateEvaluator, Status)
+from reachable_space_ros.core.clipping import clip_hull
+from reachable_space_ros.core.hull import convex_hull
+
+
+def _random_planes(rng, centre, k, dist):
+    A = rng.normal(size=(k, 3))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    return A, A @ centre + dist
+
+
+def _exact_volume(hull, A, b, interior):
+    """Volume of H ∩ {A x <= b} by scipy's HalfspaceIntersection (qhull, another code path)."""
+    hs = np.vstack([np.hstack([hull.normals, -hull.offsets[:, None]]),
+                    np.hstack([A, -b[:, None]])])
+    pts = HalfspaceIntersection(hs, interior).intersections
+    return ConvexHull(pts).volume
+
+
+@pytest.mark.parametrize("seed,k", [(0, 1), (1, 5), (2, 50), (3, 400)])
+def test_clip_equals_exact_intersection(seed, k):
+    rng = np.random.default_rng(seed)
+    hull = convex_hull(rng.normal(size=(60, 3)))
+    c = hull.vertices.mean(axis=0)
+    A, b = _random_planes(rng, c, k, rng.uniform(0.2, 1.0, k))
+    W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1))])   # witness = (x, 1)
+    res = clip_hull(hull, W, A, b)
+    assert res is not None
+    g = res.hull
+    assert g.dimension == 3
+    assert abs(g.volume - _exact_volume(hull, A, b, c)) <= 1e-9 * g.volume
+    # both representations agree: every vertex on or inside every facet and plane, the mesh
+    # closed with outward triangles (divergence volume == qhull volume of the vertices)
+    assert (g.vertices @ g.normals.T <= g.offsets + 1e-12).all()
+    assert (g.vertices @ A.T <= b + 1e-9).all()
+    assert (g.vertices @ hull.normals.T <= hull.offsets + 1e-9).all()
+    assert abs(ConvexHull(g.vertices).volume - g.volume) <= 1e-9 * g.volume
+    edges = np.sort(np.concatenate([g.triangles[:, [0, 1]], g.triangles[:, [1, 2]],
+                                    g.triangles[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert (counts == 2).all()
+    # the witnesses are the same convex combination of H's: here they reproduce (x, 1)
+    np.testing.assert_allclose(res.witnesses[:, :3], g.vertices, atol=1e-9)
+    np.testing.assert_allclose(res.witnesses[:, 3], 1.0, atol=1e-9)
+    # plane facets are exactly the planes' normals
+    on_plane = (np.abs(g.normals @ A.T - 1.0) < 1e-12).any(axis=1)
+    np.testing.assert_array_equal(on_plane, res.plane_facets)
+
+
+def test_clip_no_cut_empty_and_flat():
+    rng = np.random.default_rng(5)
+    hull = convex_hull(rng.normal(size=(40, 3)))
+    W = np.zeros((hull.vertices.shape[0], 2))
+    far = clip_hull(hull, W, np.array([[0.0, 0, 1]]), np.array([100.0]))
+    assert far.hull is hull and far.planes_applied == 0
+    # two planes leaving nothing (z <= -10 and, trivially, H): empty
+    assert clip_hull(hull, W, np.array([[0.0, 0, 1]]), np.array([-10.0])) is None
+    # z <= 0 and z >= 0: flat
+    assert clip_hull(hull, W, np.array([[0.0, 0, 1], [0, 0, -1]]), np.zeros(2)) is None
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return RobotModel.panda()
+
+
+Q0 = np.array([0, -0.3, 0, -2, 0, 1.9, 0.7])
+
+
+def test_clip_matches_in_lp_within_certificates(panda):
+    """Same statuses; the clipped polytope lies in the in-LP certificate and vice versa
+    (both are inner polytopes of P_x ∩ Π certified by their max_gap)."""
+    comp = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False))
+    rng = np.random.default_rng(11)
+    ev = StateEvaluator(panda)
+    L = panda.limits
+    for i in range(6):
+        q = Q0 if i == 0 else rng.uniform(L.q_min, L.q_max)
+        dq = rng.uniform(-0.5, 0.5, panda.n)
+        free = comp.compute(q, dq)
+        k = [1, 10, 100][i % 3]
+        A, b = _random_planes(rng, free.vertices.mean(axis=0), k, rng.uniform(0.0, 0.12, k))
+        clip = comp.compute(q, dq, options=comp.options.replace(planes=(A, b),
+                                                                plane_method="clip"))
+        lp = comp.compute(q, dq, options=comp.options.replace(planes=(A, b),
+                                                              plane_method="lp"))
+        assert clip.status == lp.status == Status.OK
+        assert clip.converged and lp.converged
+        assert (clip.vertices @ lp.normals.T <= lp.offsets + lp.max_gap + 1e-9).all()
+        assert (lp.vertices @ clip.normals.T <= clip.offsets + clip.max_gap + 1e-9).all()
+        assert (clip.vertices @ A.T <= b + 1e-9).all()
+        # the vertex torques reach the vertices under the linear model (eq. 6)
+        dyn = ev.evaluate(q, dq)
+        pt = ev.point(panda.tip_frame)
+        h = clip.horizon
+        Y = np.linalg.solve(dyn.M, (clip.torques - dyn.tau_d).T).T * (0.5 * h * h)
+        np.testing.assert_allclose(pt.free_position(h) + Y @ pt.J.T, clip.vertices, atol=1e-7)
+        assert (clip.torques <= L.tau_max + 1e-6).all() and (clip.torques >= L.tau_min - 1e-6).all()
+
+
+def test_clip_statuses_like_in_lp(panda):
+    """A plane excluding everything: EMPTY with the same reason; planes squeezing the polytope
+    flat: DEGENERATE, as on the in-LP path (which decides those cases)."""
+    comp = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False))
+    dq = np.zeros(panda.n)
+    free = comp.compute(Q0, dq)
+    z = free.vertices[:, 2]
+    cases = {
+        "empty": [[0, 0, 1, z.min() - 0.05]],
+        "flat": [[0, 0, 1, z.mean()], [0, 0, -1, -z.mean()]],
+    }
+    for rows in cases.values():
+        clip = comp.compute(Q0, dq, options=comp.options.replace(planes=rows,
+                                                                 plane_method="clip"))
+        lp = comp.compute(Q0, dq, options=comp.options.replace(planes=rows, plane_method="lp"))
+        assert clip.status == lp.status
+        assert clip.status_message == lp.status_message
+    assert clip.status == Status.DEGENERATE
+
+
+def test_clip_warm_start_keeps_plane_free_normals(panda):
+    """Repeated ticks at one state with 1,000 planes: the warm start is the plane-free
+    polytope's, so the work does not grow tick after tick (it did with the planes in the LPs)."""
+    comp = ReachableSpaceComputer(panda, ReachableSpaceOptions())
+    free = comp.compute(Q0, np.zeros(panda.n))
+    rng = np.random.default_rng(3)
+    planes = _random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12)
+    opts = comp.options.replace(planes=planes)
+    ticks = [comp.compute(Q0, np.zeros(panda.n), options=opts) for _ in range(12)]
+    cold = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False)).compute(
+        Q0, np.zeros(panda.n), options=opts.replace(warm_start=False))
+    assert len({p.lp_count for p in ticks[1:]}) == 1          # no growth
+    assert len({p.vertices.shape[0] for p in ticks[1:]}) == 1
+    # the previous plane-free facets (plus the 6 ± axes every start has) certify at once
+    assert ticks[-1].lp_count <= cold.lp_count + 6
+    assert abs(ticks[-1].volume - cold.volume) <= cold.max_gap * 1.0  # same set within δ
+    assert ticks[-1].status == cold.status == Status.OK
