@@ -89,6 +89,19 @@ def test_joint_at_its_limit_moving_out_is_empty(panda):
     assert poly.status == Status.EMPTY and "starts outside" in poly.status_message
 
 
+def test_braking_start_when_the_free_motion_leaves_the_limits(panda):
+    """Moving towards a position limit faster than the free motion allows: the start torque is
+    restored (it must brake) and the polytope stays admissible."""
+    q, dq = Q0.copy(), np.zeros(7)
+    q[0] = panda.limits.q_max[0] - 0.05
+    dq[0] = 0.5                               # the free motion would pass the limit by 0.05 rad
+    poly = compute(panda, q, dq, 0.2)
+    assert poly.status == Status.OK, poly.status_message
+    traj = Rollout(panda, FAST.dt).simulate(q, dq, poly.torques, 0.2)
+    assert traj.admissible().all()
+    assert np.all(traj.q[:, :, 0] <= panda.limits.q_max[0])
+
+
 def test_diverging_candidates_never_leak_nan(panda):
     """Torque limits so large that most SQP trials diverge: flagged and rejected, no NaN."""
     huge = panda.with_limits(tau_min=-1e12, tau_max=1e12)

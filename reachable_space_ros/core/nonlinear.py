@@ -70,6 +70,8 @@ __all__ = ["NonlinearSettings", "NonlinearModel", "EMPTY_ADMISSIBLE", "fibonacci
 #: Step lengths tried along each SQP step (one batch), longest first.
 LINE_SEARCH = (1.0, 0.5, 0.25)
 GROW = 1.5
+#: Feasibility-restoration steps when the free motion's torque is not admissible.
+RESTORATION_STEPS = 3
 #: Back-off of the linearised limits after a rejected full step: this share of its violation
 #: (rad, rad/s), at most MARGIN_CAP.
 MARGIN_GAIN, MARGIN_CAP = 0.5, 0.2
@@ -197,25 +199,37 @@ class NonlinearModel:
         return ok
 
     def _start(self, ref: Rollout, lin: Rollout, q, dq, tau_bar, horizon, planes, backend):
-        """An admissible start torque (module docstring, step 1), or None; and the LPs used."""
+        """An admissible start torque (module docstring, step 1), or None; and the LPs used.
+
+        tau_bar if admissible; else up to ``RESTORATION_STEPS`` feasibility steps: a torque of
+        the linearised set {box, g + G u <= -margin} (margins tried largest first), shortened
+        until the simulated trajectory is admissible, the linearisation renewed at the result.
+        """
         if self._ok(ref.simulate(q, dq, tau_bar, horizon), planes)[0]:
             return tau_bar, 0
-        nom = lin.simulate(q, dq, tau_bar, horizon, sensitivities=True)
-        ks = self._constraint_steps(nom.steps, max(1, int(self.settings.constraint_stride)))
-        g, G = self._rows(nom, ks, planes)
-        g, G = g[0], G[0]
-        lo, hi = self._tau_lo - tau_bar, self._tau_hi - tau_bar
-        # the most central feasible torque of the linearisation: its rows tightened by a margin
-        for margin in (0.2, 0.05, 0.0):
-            u = self._lp_step(g + margin * np.abs(g).max(initial=0.0) * 0.0 + margin, G,
-                              np.zeros(tau_bar.size), lo, hi, backend)
-            if u is None:
-                continue
-            for a in (1.0, 0.5, 0.25):
-                tau = np.clip(tau_bar + a * u, self._tau_lo, self._tau_hi)
-                if self._ok(ref.simulate(q, dq, tau, horizon), planes)[0]:
-                    return tau, 1
-        return None, 1
+        lps = 0
+        tau = tau_bar
+        stride = max(1, int(self.settings.constraint_stride))
+        for _ in range(RESTORATION_STEPS):
+            nom = lin.simulate(q, dq, tau, horizon, sensitivities=True)
+            g, G = self._rows(nom, self._constraint_steps(nom.steps, stride), planes)
+            g, G = g[0], G[0]
+            lo, hi = self._tau_lo - tau, self._tau_hi - tau
+            step = None
+            for margin in (0.2, 0.05, 0.0):
+                lps += 1
+                step = self._lp_step(g + margin, G, np.zeros(tau.size), lo, hi, backend)
+                if step is not None:
+                    break
+            if step is None:
+                return None, lps
+            trials = np.clip(tau + np.asarray(LINE_SEARCH)[:, None] * step[None, :],
+                             self._tau_lo, self._tau_hi)
+            ok = self._ok(ref.simulate(q, dq, trials, horizon), planes)
+            if ok.any():
+                return trials[int(np.argmax(ok))], lps
+            tau = trials[0]
+        return None, lps
 
     def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None,
              deadline: float = np.inf):
