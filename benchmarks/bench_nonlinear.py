@@ -6,7 +6,7 @@
 Workload (fixed seed): random Panda states q ~ U(0.8 [q_min, q_max]), dq = 0, end-effector
 frame, δ = 1 mm. For each knob setting (``NonlinearSettings``: directions m, SQP iterations,
 linearisation step) the median ms per polytope (cold: no warm start), and its accuracy against
-a reference computed with much more effort in the same run (m = 50, 25 iterations, 150 extra
+a reference computed with much more effort in the same run (m = 80, 25 iterations, 300 extra
 directions): the median volume ratio Vol(P) / Vol(P_ref) and the median over 100 Fibonacci
 directions of the support deficit max(0, h_ref(d) - h_P(d)) in mm. A warm-started stream (the
 node's case: 20 states 10 ms apart on a smooth trajectory) is timed
@@ -31,15 +31,15 @@ GRID = [
     ("default", NonlinearSettings()),
     ("m=14", NonlinearSettings(directions=14)),
     ("extra=0", NonlinearSettings(extra_directions=0)),
-    ("extra=150", NonlinearSettings(extra_directions=150)),
-    ("m=50", NonlinearSettings(directions=50)),
+    ("extra=300", NonlinearSettings(extra_directions=300)),
+    ("m=26 extra=60 it=10", NonlinearSettings(directions=26, extra_directions=60, iterations=10)),
     ("iterations=3", NonlinearSettings(iterations=3)),
     ("iterations=20", NonlinearSettings(iterations=20)),
     ("lin dt=10 ms", NonlinearSettings(linearisation_dt=0.01)),
     ("lin dt=25 ms", NonlinearSettings(linearisation_dt=0.025)),
     ("constraint stride 1", NonlinearSettings(constraint_stride=1)),
 ]
-REFERENCE = NonlinearSettings(directions=50, iterations=25, extra_directions=150)
+REFERENCE = NonlinearSettings(directions=80, iterations=25, extra_directions=300)
 
 
 def support(poly, D):
@@ -81,7 +81,7 @@ def main() -> None:
                 rows[name]["vol"].append(p.volume / ref.volume)
                 rows[name]["def"].append(1e3 * np.median(np.maximum(h_ref - support(p, D), 0)))
     print(f"model nonlinear, Panda, t_h = {args.horizon} s, {args.configs} states, cold")
-    print(f"reference (m=50, 25 iterations, 150 extra): median {np.median(ref_ms):.0f} ms")
+    print(f"reference (m=80, 25 iterations, 300 extra): median {np.median(ref_ms):.0f} ms")
     print(f"{'setting':22s} {'ms median':>10s} {'vol/ref':>8s} {'deficit mm':>11s}")
     for name, r in rows.items():
         print(f"{name:22s} {np.median(r['ms']):10.1f} {np.median(r['vol']):8.3f} "

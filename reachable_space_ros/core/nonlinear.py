@@ -106,9 +106,9 @@ class NonlinearSettings:
 
     dt: float = DEFAULT_DT
     linearisation_dt: float | None = None
-    directions: int = 26
-    iterations: int = 10
-    extra_directions: int = 60
+    directions: int = 50
+    iterations: int = 15
+    extra_directions: int = 150
     trust: float = 0.3
     constraint_stride: int = 2
     hull_stride: int = 1
