@@ -206,7 +206,6 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
     planes_pub, plane_msgs = None, []
     if sc.planes is not None:
         from reachable_space_msgs.msg import EnvironmentPlanes
-
         from reachable_space_ros.ros import qos
         planes_pub = node.create_publisher(EnvironmentPlanes, "environment_planes",
                                            qos.ENVIRONMENT_PLANES)
@@ -319,9 +318,12 @@ def main() -> int:
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
           f"{args.duration:g} --only {','.join(names)} --model {args.model}")
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
-    print("| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
-          "| decoded p50 / p99 ms | gap p50 / p99 / max ms | node CPU % | offline compute p50 / p99 ms "
-          "| p99 ratio node/offline | p99 ratio node/relay | target |")
+    print(
+        "| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
+        "| decoded p50 / p99 ms | gap p50 / p99 / max ms | node CPU % "
+        "| offline compute p50 / p99 ms "
+        "| p99 ratio node/offline | p99 ratio node/relay | target |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         print(row)

@@ -13,7 +13,8 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
 1. Time per polytope (median over states): plane-free, clip, in-LP
    ("lp"), for k = 100, 1,000, 10,000; ratios clip / plane-free and in-LP / clip.
 2. Exactness: the clipped volume against the intersection of the same plane-free ICHM polytope
-   (δ, refined to CLIP_TOLERANCE·δ from its facets, as the clipping computes it) with the planes by scipy's HalfspaceIntersection (another qhull path), same statuses; the
+   (δ, refined to CLIP_TOLERANCE·δ from its facets, as the clipping computes it) with the planes
+   by scipy's HalfspaceIntersection (another qhull path), same statuses; the
    clipped polytope inside the in-LP result's certificate (offsets + max_gap) and vice versa.
 3. Accuracy against the constrained set itself: a fine in-LP reference (δ = 1e-5 m) and
    pycapacity with the planes (A_x, b_x; δ = 1 mm): relative volume errors of clip and in-LP.
@@ -35,10 +36,15 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_reachable_space import _pycapacity, run_pycapacity  # noqa: E402
 
-from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions,  # noqa: E402
-                                      RobotModel, StateEvaluator, Status)
-from reachable_space_ros.core.reachable_space import CLIP_TOLERANCE  # noqa: E402
+from reachable_space_ros.core import (  # noqa: E402
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+    Status,
+)
 from reachable_space_ros.core.obstacles import Obstacle, ObstacleSet  # noqa: E402
+from reachable_space_ros.core.reachable_space import CLIP_TOLERANCE  # noqa: E402
 
 PLANE_COUNTS = (5, 20, 50, 100, 1000, 10000)
 Q_ISSUE = np.array([0, -0.3, 0, -2, 0, 1.9, 0.7])

@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
-                                      StateEvaluator, Status)
+from reachable_space_ros.core import (
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+    Status,
+)
 from reachable_space_ros.core.clipping import clip_hull
 from reachable_space_ros.core.hull import convex_hull
 
@@ -105,7 +110,9 @@ def test_clip_matches_in_lp_within_certificates(panda):
         h = clip.horizon
         Y = np.linalg.solve(dyn.M, (clip.torques - dyn.tau_d).T).T * (0.5 * h * h)
         np.testing.assert_allclose(pt.free_position(h) + Y @ pt.J.T, clip.vertices, atol=1e-7)
-        assert (clip.torques <= L.tau_max + 1e-6).all() and (clip.torques >= L.tau_min - 1e-6).all()
+        assert (clip.torques <= L.tau_max + 1e-6).all() and (
+            clip.torques >= L.tau_min - 1e-6
+        ).all()
 
 
 def test_clip_statuses_like_in_lp(panda):

@@ -4,11 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reachable_space_ros.core import (ReachableSpaceComputer, ReachableSpaceOptions, RobotModel,
-                                      StateEvaluator, Status)
+from reachable_space_ros.core import (
+    ReachableSpaceComputer,
+    ReachableSpaceOptions,
+    RobotModel,
+    StateEvaluator,
+    Status,
+)
 from reachable_space_ros.core.link_envelope import Segment
-from reachable_space_ros.core.obstacles import (Obstacle, ObstacleError, ObstacleSet,
-                                                parse_obstacle)
+from reachable_space_ros.core.obstacles import Obstacle, ObstacleError, ObstacleSet, parse_obstacle
 
 
 def _surface_samples(ob: Obstacle, rng, n=400) -> np.ndarray:

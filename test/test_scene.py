@@ -7,12 +7,11 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pytest
 from geometry_msgs.msg import Point
 from rclpy.serialization import deserialize_message
-from reachable_space_msgs.msg import ReachablePolytope
 from visualization_msgs.msg import Marker, MarkerArray
 
+from reachable_space_msgs.msg import ReachablePolytope
 from reachable_space_ros.bag.bagio import read_bag
 from reachable_space_ros.core.obstacles import Obstacle
 from reachable_space_ros.ros.messages import polytope_from_msg

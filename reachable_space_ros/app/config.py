@@ -32,8 +32,14 @@ import numpy as np
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.obstacles import Obstacle, ObstacleError, parse_obstacle
 from reachable_space_ros.core.planes import PlaneError, Planes
-from reachable_space_ros.core.reachable_space import (KNOWN_BACKENDS, KNOWN_MODELS, MODELS,
-                                                      PLANE_METHODS, OptionsError, check_model)
+from reachable_space_ros.core.reachable_space import (
+    KNOWN_BACKENDS,
+    KNOWN_MODELS,
+    MODELS,
+    PLANE_METHODS,
+    OptionsError,
+    check_model,
+)
 from reachable_space_ros.core.robot_model import Payload
 
 

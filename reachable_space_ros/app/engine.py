@@ -20,7 +20,8 @@ and ``update``):
   (core Obstacles in the output base frame; replaces the previous set); combined with the static
   ``obstacles`` parameter. Every computation adds one plane per obstacle separating it from the
   current geometry (core/obstacles.py). ``engine.input_frames``: the frame names inputs may use.
-- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time limit,
+- ``engine.update(new_config)``: applies the run-time parameters (horizon, model, tolerance, time
+limit,
   payload, planes, limit margin, cube limits); raises ``EngineError`` if a read-only one changed.
 
 ``envelope_links`` entries: ``"link"`` is the envelope of that link's collision boxes (eq. 12-13;

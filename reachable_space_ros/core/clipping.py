@@ -58,7 +58,8 @@ def violating_planes(vertices: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.n
 
 def chebyshev_center(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float] | None:
     """Centre and radius of the largest ball in {A x <= b} (unit rows): the LP
-    max r  s.t.  a_i . c + r <= b_i  (None when infeasible or unbounded)."""
+    max r  s.t.  a_i . c + r <= b_i  (None when infeasible or unbounded).
+    """
     from scipy.optimize import linprog
 
     k = A.shape[0]
@@ -172,7 +173,8 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
 def _witnesses(hull: HullGeometry, W: np.ndarray, X: np.ndarray) -> np.ndarray:
     """Witness of each point X[i] ∈ H as the same convex combination of H's vertex witnesses:
     the ray from the vertex centroid g through X[i] leaves H at z on a triangle (v0, v1, v2);
-    z = Σ β_j v_j (barycentric) and X[i] = g + s (z - g), so w = (1 - s) w_g + s Σ β_j w_j."""
+    z = Σ β_j v_j (barycentric) and X[i] = g + s (z - g), so w = (1 - s) w_g + s Σ β_j w_j.
+    """
     V = hull.vertices
     if W.shape[1] == 0:
         return np.zeros((X.shape[0], 0))
@@ -215,7 +217,8 @@ def _combine(V: np.ndarray, W: np.ndarray, tri: np.ndarray, cand: np.ndarray, Z:
              ) -> tuple[np.ndarray, np.ndarray]:
     """Witnesses of points Z (R, 3) from the triangle holding each one among its candidates
     cand (R, m) (indices into tri, -1 = none): the one whose smallest barycentric coordinate is
-    largest; and that coordinate."""
+    largest; and that coordinate.
+    """
     valid = cand >= 0
     T = tri[np.where(valid, cand, 0)]                           # (R, m, 3)
     a, b, c = V[T[..., 0]], V[T[..., 1]], V[T[..., 2]]          # (R, m, 3)

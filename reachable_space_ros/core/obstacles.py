@@ -26,8 +26,9 @@ already a dependency of Pinocchio): boxes, spheres, ellipsoids, cylinders and co
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import cast
 
 import numpy as np
 
@@ -64,7 +65,8 @@ class Obstacle:
     """One convex obstacle in the base frame: `kind` (OBSTACLE_KINDS), `size` (box: edge
     lengths; sphere: radius; ellipsoid: 3 radii; cylinder: radius, length along its z axis;
     convex: unused), pose (`rotation` 3x3, `position` 3) and, for "convex", the hull `points`
-    (base frame, pose ignored)."""
+    (base frame, pose ignored).
+    """
 
     name: str
     kind: str
@@ -96,34 +98,39 @@ class Obstacle:
             object.__setattr__(self, "points", pts)
 
     @classmethod
-    def box(cls, name: str, size, position, quaternion=(0, 0, 0, 1)) -> "Obstacle":
+    def box(cls, name: str, size, position, quaternion=(0, 0, 0, 1)) -> Obstacle:
+        """A box of full ``size`` (3,) at ``position``, rotated by ``quaternion`` (x, y, z, w)."""
         return cls(name, "box", tuple(size), np.asarray(position, float), _rotation(quaternion))
 
     @classmethod
-    def sphere(cls, name: str, radius: float, position) -> "Obstacle":
+    def sphere(cls, name: str, radius: float, position) -> Obstacle:
+        """A sphere of ``radius`` at ``position``."""
         return cls(name, "sphere", (radius,), np.asarray(position, float))
 
     @classmethod
-    def ellipsoid(cls, name: str, radii, position, quaternion=(0, 0, 0, 1)) -> "Obstacle":
+    def ellipsoid(cls, name: str, radii, position, quaternion=(0, 0, 0, 1)) -> Obstacle:
+        """An ellipsoid of ``radii`` (3,) at ``position``, rotated by ``quaternion``."""
         return cls(name, "ellipsoid", tuple(radii), np.asarray(position, float),
                    _rotation(quaternion))
 
     @classmethod
     def cylinder(cls, name: str, radius: float, length: float, position,
-                 quaternion=(0, 0, 0, 1)) -> "Obstacle":
+                 quaternion=(0, 0, 0, 1)) -> Obstacle:
+        """A cylinder of ``radius`` and ``length`` (along its z) at ``position``."""
         return cls(name, "cylinder", (radius, length), np.asarray(position, float),
                    _rotation(quaternion))
 
     @classmethod
-    def convex(cls, name: str, points) -> "Obstacle":
+    def convex(cls, name: str, points) -> Obstacle:
         """The convex hull of `points` (a point cloud, a mesh's vertices) in the base frame."""
         return cls(name, "convex", (), np.zeros(3), np.eye(3), np.asarray(points, float))
 
     def surface_points(self, count: int = 200) -> np.ndarray:
         """About `count` points on the obstacle's boundary whose convex hull approximates it
-        from inside (box: its 8 corners; convex: its points), base frame; for pictures."""
+        from inside (box: its 8 corners; convex: its points), base frame; for pictures.
+        """
         if self.kind == "convex":
-            return self.points
+            return cast(np.ndarray, self.points)
         if self.kind == "box":
             local = 0.5 * np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1)
                                     for k in (-1, 1)], float) * self.size
@@ -142,7 +149,7 @@ class Obstacle:
             local = unit * (np.asarray(self.size * 3 if self.kind == "sphere" else self.size))
         return local @ self.rotation.T + self.position
 
-    def transformed(self, R: np.ndarray, p: np.ndarray) -> "Obstacle":
+    def transformed(self, R: np.ndarray, p: np.ndarray) -> Obstacle:
         """The same obstacle after x -> R x + p."""
         pts = None if self.points is None else self.points @ R.T + p
         return Obstacle(self.name, self.kind, self.size, R @ self.position + p,
@@ -188,7 +195,8 @@ def parse_obstacle(text: str, name: str = "") -> Obstacle:
 class ObstaclePlanes:
     """The separating planes of one geometry: `planes` (None when there are none), the
     obstacles within the margin of the geometry (`touching`) and the ones intersecting it
-    (`skipped`: no separating plane exists)."""
+    (`skipped`: no separating plane exists).
+    """
 
     planes: Planes | None
     touching: tuple[str, ...] = ()
@@ -222,13 +230,14 @@ class ObstacleSet:
     def __len__(self) -> int:
         return len(self.obstacles)
 
-    def transformed(self, R: np.ndarray, p: np.ndarray) -> "ObstacleSet":
+    def transformed(self, R: np.ndarray, p: np.ndarray) -> ObstacleSet:
+        """The set moved by x -> R x + p."""
         return ObstacleSet([o.transformed(R, p) for o in self.obstacles])
 
     def _shape(self, o: Obstacle):
         coal = self._coal
         if o.kind == "convex":
-            return self._convex(o.name, o.points), self._identity
+            return self._convex(o.name, cast(np.ndarray, o.points)), self._identity
         tf = coal.Transform3s(o.rotation, o.position)
         if o.kind == "box":
             return coal.Box(*o.size), tf
@@ -240,7 +249,8 @@ class ObstacleSet:
 
     def _convex(self, name: str, points: np.ndarray):
         """A coal.Convex of CH(points) (a flat or tiny cloud is thickened by 1 µm so it stays a
-        solid the distance query accepts)."""
+        solid the distance query accepts).
+        """
         coal = self._coal
         pts = np.unique(np.asarray(points, float), axis=0)
         if pts.shape[0] < 4:
@@ -262,7 +272,8 @@ class ObstacleSet:
 
     def geometry_shape(self, points: np.ndarray):
         """The coal shape and pose of CH(points): a point, a segment (capsule of radius 0) or
-        a convex hull."""
+        a convex hull.
+        """
         coal = self._coal
         pts = np.asarray(points, float).reshape(-1, 3)
         if pts.shape[0] == 1:
@@ -283,7 +294,8 @@ class ObstacleSet:
     def planes_for(self, points: np.ndarray, margin: float = 0.0) -> ObstaclePlanes:
         """One separating plane per obstacle between it and CH(points) (module docstring):
         rows -n.x <= -(n.c_O + margin), n from the obstacle's closest point towards the
-        geometry's."""
+        geometry's.
+        """
         if not self.obstacles:
             return ObstaclePlanes(None)
         coal = self._coal

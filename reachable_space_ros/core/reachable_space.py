@@ -116,7 +116,8 @@ class ReachableSpaceOptions:
     Hausdorff distance to the exact polytope; this one is tighter and slower.
     model: which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
     plane_method: "clip" computes a single frame's polytope without the planes (warm started;
-    refined to CLIP_TOLERANCE·δ when a plane cuts it) and intersects it exactly with them (core/clipping.py: plane
+    refined to CLIP_TOLERANCE·δ when a plane cuts it) and intersects it exactly with them
+    (core/clipping.py: plane
     facets exact, the others keep their ICHM gap); "lp" puts every plane in every ICHM LP
     (eq. 10 as written); "auto" (default) clips when more than CLIP_MIN_PLANES planes can cut
     the polytope. Envelopes
@@ -480,7 +481,8 @@ class ReachableSpaceComputer:
     def _planes(opts: ReachableSpaceOptions, ps: PointSet) -> tuple[Planes | None, str]:
         """The planes of one computation: the options' planes and one separating plane per
         obstacle between it and the current geometry CH(ps.x) (core/obstacles.py), with the
-        note on obstacles within the margin."""
+        note on obstacles within the margin.
+        """
         if opts.obstacles is None or len(opts.obstacles) == 0:
             return opts.planes, ""
         sep = opts.obstacles.planes_for(ps.x, opts.obstacle_margin)
@@ -628,7 +630,8 @@ class ReachableSpaceComputer:
     def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
                   ps: PointSet, x, x_free, t0, note: str = "", remark: str = "") -> Polytope:
         """The Polytope of an ICHM result; `note`: the set is a sliver within the emptiness
-        tolerance (DEGENERATE, said why); `remark`: appended to the message (obstacles)."""
+        tolerance (DEGENERATE, said why); `remark`: appended to the message (obstacles).
+        """
         hull = result.hull
         Y = result.witnesses[:, :cons.n]
         # y meets the torque rows to the LP's tolerance only: at tiny horizons an absolute

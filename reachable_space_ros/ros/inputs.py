@@ -22,18 +22,16 @@ the same everywhere; only the node's log and the replay's report add their conte
 """
 from __future__ import annotations
 
+import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
-
-import struct
-from typing import Sequence
 
 import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from reachable_space_msgs.msg import EnvironmentPlanes
 from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.core.obstacles import Obstacle
 from reachable_space_ros.core.planes import Planes

@@ -59,13 +59,28 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
-from .inputs import (InputReport, JointInput, apply_obstacles, apply_planes, decode_planes,
-                     read_joint_state, read_obstacles, read_planes)
+from .inputs import (
+    InputReport,
+    JointInput,
+    apply_obstacles,
+    apply_planes,
+    decode_planes,
+    read_joint_state,
+    read_obstacles,
+    read_planes,
+)
 from .messages import PlanesReading
 from .tick_outputs import TickOutputs
-from .topics import (DIAGNOSTICS_TOPIC, ENVIRONMENT_OBSTACLES_TOPIC, ENVIRONMENT_PLANES_TOPIC,
-                     JOINT_STATES_TOPIC, MARKERS_TOPIC, POLYTOPE_TOPIC, POLYTOPES_TOPIC,
-                     ROBOT_DESCRIPTION_TOPIC)
+from .topics import (
+    DIAGNOSTICS_TOPIC,
+    ENVIRONMENT_OBSTACLES_TOPIC,
+    ENVIRONMENT_PLANES_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    POLYTOPE_TOPIC,
+    POLYTOPES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+)
 
 
 class NodeSetupError(ReachableSpaceError, RuntimeError):

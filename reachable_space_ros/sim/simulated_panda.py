@@ -352,10 +352,9 @@ def run_over_dds(source: SimulatedPanda, duration: float, wait_for_subscribers: 
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
-
-    from reachable_space_msgs.msg import EnvironmentPlanes
     from visualization_msgs.msg import MarkerArray
 
+    from reachable_space_msgs.msg import EnvironmentPlanes
     from reachable_space_ros.ros.obstacle_markers import obstacle_markers
     from reachable_space_ros.ros.session import ros_session
 

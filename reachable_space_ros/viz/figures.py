@@ -5,7 +5,8 @@
 writes fig1_horizons.png, fig1_joint_limits.png, fig2_velocities.png, fig2_payloads.png,
 fig3_planes.png, fig4_link_envelopes.png and scene_obstacles.png (the offline replay of the
 bundled bag bags/panda_scene: the end-effector polytopes the node publishes, cut by the table,
-the moving box and the point cluster, beside the plane-free polytope of the same state). Configurations are the paper's: the initial
+the moving box and the point cluster, beside the plane-free polytope of the same state).
+Configurations are the paper's: the initial
 q0 = [0, 0, 0, -pi/2, 0, 3 pi/5, 0] and, for the joint limits, q with joints 2 and 4 at their
 limits and q with joints 1 and 3 at their limits (1-based joint numbers).
 """
@@ -145,8 +146,8 @@ def scene_obstacles(robot: RobotModel, bag: Path = SCENE_BAG) -> list[Scene]:
     import tempfile
 
     from rclpy.serialization import deserialize_message
-    from reachable_space_msgs.msg import ReachablePolytope
 
+    from reachable_space_msgs.msg import ReachablePolytope
     from reachable_space_ros.bag.bagio import read_bag
     from reachable_space_ros.bag.replay import POLYTOPE_TOPIC, replay
     from reachable_space_ros.ros.messages import polytope_from_msg

@@ -26,9 +26,12 @@ from reachable_space_ros.core.planes import Planes  # noqa: E402
 from reachable_space_ros.core.polytope import Polytope  # noqa: E402
 from reachable_space_ros.core.robot_model import RobotModel  # noqa: E402
 from reachable_space_ros.ros.markers import facet_edges, mesh_triangles  # noqa: E402
-from reachable_space_ros.ros.topics import (ENVIRONMENT_OBSTACLES_TOPIC,  # noqa: E402
-                                            ENVIRONMENT_PLANES_TOPIC, JOINT_STATES_TOPIC,
-                                            absolute)
+from reachable_space_ros.ros.topics import (  # noqa: E402
+    ENVIRONMENT_OBSTACLES_TOPIC,
+    ENVIRONMENT_PLANES_TOPIC,
+    JOINT_STATES_TOPIC,
+    absolute,
+)
 
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
@@ -231,9 +234,16 @@ def state_from_bag(bag: Path | str, t: float, robot: RobotModel,
     from reachable_space_ros.app.config import NodeConfig
     from reachable_space_ros.app.engine import ReachableSpaceEngine
     from reachable_space_ros.bag.bagio import read_bag
-    from reachable_space_ros.ros.inputs import (InputReport, apply_obstacles, apply_planes,
-                                                decode_obstacles, decode_planes,
-                                                read_joint_state, read_obstacles, read_planes)
+    from reachable_space_ros.ros.inputs import (
+        InputReport,
+        apply_obstacles,
+        apply_planes,
+        decode_obstacles,
+        decode_planes,
+        read_joint_state,
+        read_obstacles,
+        read_planes,
+    )
 
     engine = ReachableSpaceEngine(NodeConfig(), robot=robot, warm_up=False)
     start = None
@@ -270,8 +280,8 @@ def render_state(robot: RobotModel, q, dq, path: Path | str, *,
                  ) -> tuple[Path, list[tuple[str, Polytope]]]:
     """One panel: a polytope per (horizon, payload mass), optionally the link envelopes; the
     obstacles (core Obstacles) cut every polytope by their separating planes and are drawn."""
-    from reachable_space_ros.core.obstacles import ObstacleSet
     from reachable_space_ros.core.link_envelope import arm_links
+    from reachable_space_ros.core.obstacles import ObstacleSet
     from reachable_space_ros.core.reachable_space import (
         ReachableSpaceComputer,
         ReachableSpaceOptions,
