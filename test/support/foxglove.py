@@ -3,8 +3,8 @@
 ``foxglove_decode(paths)`` runs tools/foxglove_decode/decode_mcap.mjs (@mcap/core,
 @foxglove/rosmsg, @foxglove/rosmsg2-serialization, fzstd) and returns its JSON summary per file.
 The npm packages are installed from the registry on first use (``npm ci``, pinned by
-package-lock.json); without node/npm the caller's test is skipped locally, failed under CI=true
-(conftest.py), and .ci/run installs them.
+package-lock.json); without node/npm the caller's test fails with how to install them (.ci/run
+installs them).
 """
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ DECODER = Path(__file__).resolve().parents[2] / "tools" / "foxglove_decode"
 def ensure_node_packages() -> None:
     """node, npm and the pinned packages of tools/foxglove_decode (npm ci when missing)."""
     if shutil.which("node") is None or shutil.which("npm") is None:
-        pytest.skip("node and npm are needed to decode with Foxglove's libraries")
+        pytest.fail("node and npm are needed to decode with Foxglove's libraries: "
+                    "apt-get install nodejs npm (.ci/run does)")
     if not (DECODER / "node_modules" / "@foxglove" / "rosmsg2-serialization").is_dir():
         proc = subprocess.run(["npm", "ci", "--no-audit", "--no-fund"], cwd=DECODER,
                               capture_output=True, text=True, timeout=600)
