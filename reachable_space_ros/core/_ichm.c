@@ -724,220 +724,370 @@ static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first,
     return top;
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* ichm_run in named steps, sharing one Run (the working state of one call):                 */
+/*   run_directions -> run_initial_supports -> run_initial_hull -> run_rounds -> run_finish    */
+/* A round is run_open_facets, then run_facet_round (query every open facet) or, once every   */
+/* facet is certified, run_vertex_round (the Hausdorff certificate; refine_vertex for each    */
+/* vertex above the tolerance).  Each step returns STEP_GO, STEP_STOP (the loop ends with     */
+/* R->status: the mesh is still exported) or STEP_ABORT (R->status is an error: no mesh).     */
+/* ---------------------------------------------------------------------------------------- */
+
+enum { STEP_GO = 0, STEP_STOP = 1, STEP_ABORT = 2 };
+
+typedef struct {
+    const IchmParams *prm;
+    IchmOutput *out;
+    double t0;            /* start (for prm->time_limit) */
+    int status;
+    int K;                /* initial directions kept */
+    const double *D;      /* the K unit initial directions (= Dn) */
+    Hull H;
+    History hist;         /* every queried direction and its support value */
+    double *X, *Wt;       /* initial support points and their witnesses */
+    double *Dn, *vals0;
+    int *ord;             /* the order the initial directions are solved in */
+    Query *qs;            /* the open facets of one round */
+    int cap_q;
+    double *qw;           /* witnesses of one round, cap_qw x wdim */
+    int cap_qw;
+    double *vrho, *vdir;  /* vertex-cone bounds (the Hausdorff certificate) and directions */
+    int *vfirst, cap_vr, cap_vd, cap_vf;
+    int vb_valid;         /* vb_max is the bound of the final hull */
+    double vb_max;
+    double bc[3], br;     /* a ball B(bc, br) containing P (from the ± axes) */
+    double last[3];       /* the last direction queried (the query order starts there) */
+} Run;
+
+static int step_stop(Run *R, int status) { R->status = status; return STEP_STOP; }
+static int step_abort(Run *R, int status) { R->status = status; return STEP_ABORT; }
+
+static inline int face_has_vertex(const Face *f, int v)
+{
+    return f->v[0] == v || f->v[1] == v || f->v[2] == v;
+}
+
+/* The exact support h(n) (the oracle may not stop early): its point x, witness w and value. */
+static int exact_support(Run *R, const double n[3], double x[3], double *w, double *val)
+{
+    int ex;
+    if (R->prm->support(R->prm->ctx, n, -INFINITY, -INFINITY, x, w, val, &ex) != 0 || !ex ||
+        !isfinite(*val)) return step_abort(R, ICHM_LP_FAILURE);
+    R->out->lp_count++;
+    return STEP_GO;
+}
+
+/* Adds the point x (witness w) to H from face f (-1: found by search); *added: 1 if it was
+ * beyond H, 0 if dropped (inside H within eps_add). */
+static int insert_point(Run *R, const double *x, const double *w, int f, int *added)
+{
+    int st = hull_insert(&R->H, x, w, f);
+    if (st == -1) return step_abort(R, ICHM_NO_MEMORY);
+    if (st < 0) return step_abort(R, ICHM_HULL_FAILURE);
+    *added = st;
+    return STEP_GO;
+}
+
+/* Stops the loop when one more round (of n LPs) would pass a budget; else counts the round. */
+static int run_budget(Run *R, long n)
+{
+    const IchmParams *prm = R->prm;
+    IchmOutput *out = R->out;
+    if (out->rounds + 1 > prm->max_rounds) return step_stop(R, ICHM_ROUND_CAP);
+    if (out->lp_count + n > prm->max_lps) return step_stop(R, ICHM_LP_CAP);
+    if (prm->time_limit > 0 && now_s() - R->t0 > prm->time_limit)
+        return step_stop(R, ICHM_TIME_CAP);
+    out->rounds++;
+    return STEP_GO;
+}
+
+/* The vertex-cone bound of the live hull into *top (vrho, vdir per vertex). */
+static int run_vertex_bounds(Run *R, double *top)
+{
+    const int nv = R->H.nv;
+    if (grow((void **)&R->vrho, &R->cap_vr, nv, sizeof(double)) ||
+        grow((void **)&R->vdir, &R->cap_vd, nv, 3 * sizeof(double)) ||
+        grow((void **)&R->vfirst, &R->cap_vf, nv, sizeof(int))) return step_abort(R, ICHM_NO_MEMORY);
+    *top = vertex_bounds(&R->H, R->vrho, R->vdir, R->vfirst, R->prm->tolerance);
+    return STEP_GO;
+}
+
+/* Step 1: the unit initial directions; zero or non-finite rows are dropped (warm starts pass
+ * raw normals).  Fewer than 6 left: ICHM_DEGENERATE. */
+static int run_directions(Run *R, const double *D0, int K)
+{
+    const int wd = R->prm->wdim;
+    R->X = malloc(sizeof(double) * 3 * (size_t)K);
+    R->Wt = malloc(sizeof(double) * (size_t)(wd ? wd : 1) * K);
+    if (!R->X || !R->Wt || K < 6) return step_abort(R, K < 6 ? ICHM_DEGENERATE : ICHM_NO_MEMORY);
+    R->Dn = malloc(sizeof(double) * 3 * (size_t)K);
+    if (!R->Dn) return step_abort(R, ICHM_NO_MEMORY);
+    int k = 0;
+    for (int i = 0; i < K; ++i) {
+        const double *d = D0 + 3 * (size_t)i;
+        double len = sqrt(dot3(d, d));
+        if (!(len > 1e-12) || !isfinite(len)) continue;
+        for (int j = 0; j < 3; ++j) R->Dn[3 * k + j] = d[j] / len;
+        ++k;
+    }
+    if (k < 6) return step_abort(R, ICHM_DEGENERATE);
+    R->K = k;
+    R->D = R->Dn;
+    return STEP_GO;
+}
+
+/* Step 2: the exact supports of the initial directions, solved in nearest-neighbour order
+ * (warm starts), kept in input order (the ± axes first: the bounding box of run_initial_hull). */
+static int run_initial_supports(Run *R)
+{
+    const int K = R->K, wd = R->prm->wdim;
+    const double *D = R->D;
+    R->ord = malloc(sizeof(int) * (size_t)K);
+    R->vals0 = malloc(sizeof(double) * (size_t)K);
+    if (!R->ord || !R->vals0) return step_abort(R, ICHM_NO_MEMORY);
+    order_directions(D, K, R->ord);
+    for (int r = 0; r < K; ++r) {
+        const int i = R->ord[r];
+        int ex;
+        if (R->prm->support(R->prm->ctx, D + 3 * i, -INFINITY, -INFINITY, R->X + 3 * i,
+                            R->Wt + (size_t)wd * i, R->vals0 + i, &ex) != 0 || !ex ||
+            !isfinite(R->vals0[i])) return step_abort(R, ICHM_LP_FAILURE);
+    }
+    for (int i = 0; i < K; ++i)
+        if (history_add(&R->hist, D + 3 * i, R->vals0[i])) return step_abort(R, ICHM_NO_MEMORY);
+    memcpy(R->last, D + 3 * R->ord[K - 1], sizeof(R->last));
+    R->out->lp_count = K;
+    return STEP_GO;
+}
+
+/* Step 3: P's bounding ball from the ± axes (it bounds uncertified gaps), the hull's
+ * tolerances at that scale, and the initial hull of the support points. */
+static int run_initial_hull(Run *R)
+{
+    const History *h = &R->hist;
+    double hi[3] = {h->Qv[0], h->Qv[1], h->Qv[2]};
+    double lo[3] = {-h->Qv[3], -h->Qv[4], -h->Qv[5]};
+    double br = 0.0, scale = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        R->bc[k] = 0.5 * (hi[k] + lo[k]);
+        br += 0.25 * (hi[k] - lo[k]) * (hi[k] - lo[k]);
+        scale += R->bc[k] * R->bc[k];
+    }
+    R->br = br = sqrt(br);
+    /* visibility threshold: well above rounding of n.p - off at these coordinates */
+    R->H.eps = 1e-12 * (sqrt(scale) + br) + 1e-15;
+    /* (~1e-9 of the scale; kept below delta so a point delta beyond its face is never dropped) */
+    R->H.eps_add = fmax(R->H.eps, fmin(1e3 * R->H.eps, 0.5 * R->prm->tolerance));
+    int st = hull_init(&R->H, R->X, R->Wt, R->K, R->prm->flat_tolerance);
+    if (st == -3) return step_abort(R, ICHM_DEGENERATE);
+    if (st == -1) return step_abort(R, ICHM_NO_MEMORY);
+    if (st < 0) return step_abort(R, ICHM_HULL_FAILURE);
+    return STEP_GO;
+}
+
+/* The live facets not yet certified (certify_known first certifies those a queried direction
+ * already bounds) into R->qs[0 .. *nq). */
+static int run_open_facets(Run *R, int *nq)
+{
+    Hull *H = &R->H;
+    *nq = 0;
+    for (int i = 0; i < H->nf; ++i) {
+        if (!H->F[i].alive || H->F[i].cert) continue;
+        certify_known(H->F + i, &R->hist, R->bc, R->br, R->prm->tolerance);
+        if (H->F[i].cert) continue;
+        if (grow((void **)&R->qs, &R->cap_q, *nq + 1, sizeof(Query)))
+            return step_abort(R, ICHM_NO_MEMORY);
+        R->qs[(*nq)++].face = i;
+    }
+    return STEP_GO;
+}
+
+/* One facet round (§2.4): the support along the normal of each open facet; h(n) <= off + delta
+ * (or an early-stopped bound) certifies it, a farther point is added to H. */
+static int run_facet_round(Run *R, int nq)
+{
+    const int wd = R->prm->wdim;
+    const double tol = R->prm->tolerance;
+    Hull *H = &R->H;
+    int s = run_budget(R, nq);
+    if (s != STEP_GO) return s;
+    order_queries(R->qs, nq, H, R->last);
+    if (R->cap_qw < R->cap_q) { /* witnesses follow the query buffer's (amortised) capacity */
+        double *nw = realloc(R->qw, sizeof(double) * (size_t)(wd ? wd : 1) * R->cap_q);
+        if (!nw) return step_abort(R, ICHM_NO_MEMORY);
+        R->qw = nw;
+        R->cap_qw = R->cap_q;
+    }
+    for (int q = 0; q < nq; ++q) {
+        Query *Qy = R->qs + q;
+        const Face *f = H->F + Qy->face;
+        if (R->prm->support(R->prm->ctx, f->n, f->off, f->off + tol, Qy->x, R->qw + (size_t)wd * q,
+                            &Qy->value, &Qy->exact) != 0 || !isfinite(Qy->value))
+            return step_abort(R, ICHM_LP_FAILURE);
+        if (history_add(&R->hist, f->n, Qy->value)) return step_abort(R, ICHM_NO_MEMORY);
+    }
+    R->out->lp_count += nq;
+    for (int q = 0; q < nq; ++q) {
+        const Query *Qy = R->qs + q;
+        Face *f = H->F + Qy->face;
+        double g = Qy->value - f->off;
+        if (g <= tol || !Qy->exact) {
+            if (f->alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; f->gex = Qy->exact; }
+            continue;
+        }
+        int added;
+        s = insert_point(R, Qy->x, R->qw + (size_t)wd * q, f->alive ? Qy->face : -1, &added);
+        if (s != STEP_GO) return s;
+    }
+    return STEP_GO;
+}
+
+/* refine_vertex, 1: the gaps at v that are bounds (certify_known, early-stopped unions): an
+ * exact LP either finds a point beyond the face or tightens the gap.  *progress: either. */
+static int tighten_vertex_gaps(Run *R, int v, int *progress)
+{
+    Hull *H = &R->H;
+    double x[3], val, n[3];
+    for (int i = 0; i < H->nf; ++i) {
+        Face *f = H->F + i;
+        if (!f->alive || f->gex || !(f->gap > H->eps_add) || !face_has_vertex(f, v)) continue;
+        memcpy(n, f->n, sizeof(n));
+        int s = exact_support(R, n, x, R->qw, &val), added;
+        if (s != STEP_GO) return s;
+        if (history_add(&R->hist, n, val)) return step_abort(R, ICHM_NO_MEMORY);
+        if ((s = insert_point(R, x, R->qw, i, &added)) != STEP_GO) return s;
+        *progress = 1;
+        if (added) return STEP_GO;
+        f = H->F + i;
+        double g = val - f->off;
+        f->gap = g > 0.0 ? (g < f->gap ? g : f->gap) : 0.0;
+        f->gex = 1;
+    }
+    return STEP_GO;
+}
+
+/* refine_vertex, 3: the hull reaches P along v's worst direction: add the support points of
+ * the faces at v whose (exact) gaps are not zero (the slack the bound multiplies). */
+static int add_vertex_face_supports(Run *R, int v, int *added)
+{
+    Hull *H = &R->H;
+    double x[3], val, n[3];
+    for (int i = 0; i < H->nf; ++i) {
+        const Face *f = H->F + i;
+        if (!f->alive || !(f->gap > H->eps_add) || !face_has_vertex(f, v)) continue;
+        memcpy(n, f->n, sizeof(n));
+        int s = exact_support(R, n, x, R->qw, &val), st;
+        if (s != STEP_GO) return s;
+        if ((s = insert_point(R, x, R->qw, i, &st)) != STEP_GO) return s;
+        *added += st;
+        if (st == 1) break; /* the faces at v changed */
+    }
+    return STEP_GO;
+}
+
+/* Refines vertex v, whose cone bound exceeds the tolerance: tighten its bounded gaps, else
+ * probe its worst direction (2: a point found beyond H refines the mesh), else add its faces'
+ * support points.  *added counts the vertices that changed something. */
+static int refine_vertex(Run *R, int v, int *added)
+{
+    int progress = 0, st, s = tighten_vertex_gaps(R, v, &progress);
+    if (s != STEP_GO) return s;
+    if (progress) { ++*added; return STEP_GO; }
+    double x[3], val;
+    const double *u = R->vdir + 3 * (size_t)v;
+    if ((s = exact_support(R, u, x, R->qw, &val)) != STEP_GO) return s;
+    if (history_add(&R->hist, u, val)) return step_abort(R, ICHM_NO_MEMORY);
+    if ((s = insert_point(R, x, R->qw, -1, &st)) != STEP_GO) return s;
+    if (st == 1) { ++*added; return STEP_GO; }
+    return add_vertex_face_supports(R, v, added);
+}
+
+/* Every facet certified: the vertex cones (the Hausdorff certificate, above).  Converged when
+ * every bound is within the tolerance; else one round refines each vertex above it, and a
+ * round that changes nothing ends as ICHM_UNCERTIFIED. */
+static int run_vertex_round(Run *R)
+{
+    const double tol = R->prm->tolerance;
+    const int wd = R->prm->wdim;
+    int s = run_vertex_bounds(R, &R->vb_max);
+    if (s != STEP_GO) return s;
+    if (R->vb_max <= tol) { R->vb_valid = 1; return step_stop(R, ICHM_CONVERGED); }
+    int nfail = 0;
+    for (int v = 0; v < R->H.nv; ++v) nfail += R->vrho[v] > tol;
+    if ((s = run_budget(R, nfail)) != STEP_GO) return s;
+    if (grow((void **)&R->qw, &R->cap_qw, 1, sizeof(double) * (size_t)(wd ? wd : 1)))
+        return step_abort(R, ICHM_NO_MEMORY);
+    int added = 0;
+    const int nv0 = R->H.nv;
+    for (int v = 0; v < nv0; ++v) {
+        if (!(R->vrho[v] > tol)) continue;
+        if ((s = refine_vertex(R, v, &added)) != STEP_GO) return s;
+    }
+    return added ? STEP_GO : step_stop(R, ICHM_UNCERTIFIED);
+}
+
+/* Step 4: the rounds, until converged or a budget or error stops them. */
+static int run_rounds(Run *R)
+{
+    for (;;) {
+        int nq, s = run_open_facets(R, &nq);
+        if (s == STEP_GO) s = nq ? run_facet_round(R, nq) : run_vertex_round(R);
+        if (s != STEP_GO) return s;
+    }
+}
+
+/* Step 5: the tightest known bound of each uncertified gap (a budget ran out), max_gap with
+ * the vertex-cone bound of d_H(H, P), the exported mesh, its safety net and the flat test. */
+static int run_finish(Run *R)
+{
+    Hull *H = &R->H;
+    IchmOutput *out = R->out;
+    for (int i = 0; i < H->nf; ++i)
+        if (H->F[i].alive && !H->F[i].cert) H->F[i].gap = known_gap_bound(H->F + i, &R->hist, R->bc, R->br);
+    double hausdorff = R->vb_max;
+    if (!R->vb_valid) {
+        int s = run_vertex_bounds(R, &hausdorff);
+        if (s != STEP_GO) return s;
+    }
+    if (export_hull(H, out, R->prm->merge_tolerance)) return step_abort(R, ICHM_NO_MEMORY);
+    if (hausdorff > out->max_gap) out->max_gap = hausdorff; /* bounds d_H(H, P) */
+    if (R->prm->check_mesh && !mesh_bounds_convex_body(out, H->eps_add + 1e-6 * R->prm->tolerance))
+        return step_abort(R, ICHM_HULL_FAILURE); /* a safety net, not a code path: Python runs */
+    /* as core/hull.py: a hull this thin along a facet normal may be flat; the Python path
+     * decides from the principal extents (so both paths give the same status) */
+    if (out->min_width <= R->prm->flat_tolerance) R->status = ICHM_DEGENERATE;
+    return STEP_GO;
+}
+
+/* Hands the query history to `out`, frees the rest, returns the status. */
+static int run_close(Run *R)
+{
+    IchmOutput *out = R->out;
+    out->status = R->status;
+    out->nq = R->hist.nq;
+    out->Q = R->hist.Q;
+    out->Qv = R->hist.Qv;
+    hull_free(&R->H);
+    free(R->X); free(R->Wt); free(R->qs); free(R->qw); free(R->ord); free(R->vals0); free(R->Dn);
+    free(R->vrho); free(R->vdir); free(R->vfirst);
+    return R->status;
+}
+
 int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
 {
     memset(out, 0, sizeof(*out));
-    const double t0 = now_s();
-    const double tol = prm->tolerance;
-    const int wd = prm->wdim;
-    Hull H;
-    memset(&H, 0, sizeof(H));
-    H.wdim = wd;
-    History hist = {0};
-    Query *qs = NULL;
-    int cap_q = 0, cap_qw = 0;
-    double *X = malloc(sizeof(double) * 3 * (size_t)K);
-    double *Wt = malloc(sizeof(double) * (size_t)(wd ? wd : 1) * K);
-    double *qw = NULL; /* witnesses of one round, cap_q x wd */
-    int *ord = NULL;
-    double *vals0 = NULL, *Dn = NULL;
-    double *vrho = NULL, *vdir = NULL; /* vertex-cone bounds (the Hausdorff certificate) */
-    int *vfirst = NULL, cap_vr = 0, cap_vd = 0, cap_vf = 0, vb_valid = 0;
-    double vb_max = INFINITY;
-    int status = ICHM_CONVERGED;
-    if (!X || !Wt || K < 6) { status = K < 6 ? ICHM_DEGENERATE : ICHM_NO_MEMORY; goto done; }
-    /* unit directions; zero or non-finite rows are dropped (warm starts pass raw normals) */
-    Dn = malloc(sizeof(double) * 3 * (size_t)K);
-    if (!Dn) { status = ICHM_NO_MEMORY; goto done; }
-    {
-        int k = 0;
-        for (int i = 0; i < K; ++i) {
-            const double *d = D0 + 3 * (size_t)i;
-            double len = sqrt(dot3(d, d));
-            if (!(len > 1e-12) || !isfinite(len)) continue;
-            for (int j = 0; j < 3; ++j) Dn[3 * k + j] = d[j] / len;
-            ++k;
-        }
-        if (k < 6) { status = ICHM_DEGENERATE; goto done; }
-        K = k;
-        D0 = Dn;
-    }
-    /* values in input order (the ± axes first: the bounding box below), solved in NN order */
-    ord = malloc(sizeof(int) * (size_t)K);
-    vals0 = malloc(sizeof(double) * (size_t)K);
-    if (!ord || !vals0) { status = ICHM_NO_MEMORY; goto done; }
-    order_directions(D0, K, ord);
-    for (int r = 0; r < K; ++r) {
-        const int i = ord[r];
-        int ex;
-        if (prm->support(prm->ctx, D0 + 3 * i, -INFINITY, -INFINITY, X + 3 * i,
-                         Wt + (size_t)wd * i, vals0 + i, &ex) != 0 || !ex || !isfinite(vals0[i])) {
-            status = ICHM_LP_FAILURE;
-            goto done;
-        }
-    }
-    for (int i = 0; i < K; ++i)
-        if (history_add(&hist, D0 + 3 * i, vals0[i])) { status = ICHM_NO_MEMORY; goto done; }
-    double last[3];
-    memcpy(last, D0 + 3 * ord[K - 1], sizeof(last));
-    out->lp_count = K;
-    /* the ± axes give P's bounding box: its ball bounds uncertified gaps */
-    double hi[3] = {hist.Qv[0], hist.Qv[1], hist.Qv[2]};
-    double lo[3] = {-hist.Qv[3], -hist.Qv[4], -hist.Qv[5]};
-    double bc[3], br = 0.0, scale = 0.0;
-    for (int k = 0; k < 3; ++k) {
-        bc[k] = 0.5 * (hi[k] + lo[k]);
-        br += 0.25 * (hi[k] - lo[k]) * (hi[k] - lo[k]);
-        scale += bc[k] * bc[k];
-    }
-    br = sqrt(br);
-    /* visibility threshold: well above rounding of n.p - off at these coordinates */
-    H.eps = 1e-12 * (sqrt(scale) + br) + 1e-15;
-    /* (~1e-9 of the scale; kept below delta so a point delta beyond its face is never dropped) */
-    H.eps_add = fmax(H.eps, fmin(1e3 * H.eps, 0.5 * tol));
-    {
-        int st = hull_init(&H, X, Wt, K, prm->flat_tolerance);
-        if (st == -3) { status = ICHM_DEGENERATE; goto done; }
-        if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
-        if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
-    }
-    for (;;) {
-        int nq = 0;
-        for (int i = 0; i < H.nf; ++i) {
-            if (!H.F[i].alive || H.F[i].cert) continue;
-            certify_known(H.F + i, &hist, bc, br, tol);
-            if (H.F[i].cert) continue;
-            if (grow((void **)&qs, &cap_q, nq + 1, sizeof(Query))) { status = ICHM_NO_MEMORY; goto done; }
-            qs[nq++].face = i;
-        }
-        if (nq == 0) {
-            /* every facet certified: the vertex cones (the Hausdorff certificate, above) */
-            if (grow((void **)&vrho, &cap_vr, H.nv, sizeof(double)) ||
-                grow((void **)&vdir, &cap_vd, H.nv, 3 * sizeof(double)) ||
-                grow((void **)&vfirst, &cap_vf, H.nv, sizeof(int))) { status = ICHM_NO_MEMORY; goto done; }
-            vb_max = vertex_bounds(&H, vrho, vdir, vfirst, tol);
-            if (vb_max <= tol) { vb_valid = 1; break; }
-            int nfail = 0;
-            for (int v = 0; v < H.nv; ++v) nfail += vrho[v] > tol;
-            if (out->rounds + 1 > prm->max_rounds) { status = ICHM_ROUND_CAP; break; }
-            if (out->lp_count + nfail > prm->max_lps) { status = ICHM_LP_CAP; break; }
-            if (prm->time_limit > 0 && now_s() - t0 > prm->time_limit) { status = ICHM_TIME_CAP; break; }
-            out->rounds++;
-            int added = 0;
-            const int nv0 = H.nv;
-            if (grow((void **)&qw, &cap_qw, 1, sizeof(double) * (size_t)(wd ? wd : 1))) { status = ICHM_NO_MEMORY; goto done; }
-            for (int v = 0; v < nv0; ++v) {
-                if (!(vrho[v] > tol)) continue;
-                double x[3], val, n[3];
-                int ex, st, tightened = 0, changed = 0;
-                /* 1. the gaps at v that are bounds (certify_known, early-stopped unions): an
-                 * exact LP either finds a point beyond the face or tightens the gap */
-                for (int i = 0; i < H.nf && !changed; ++i) {
-                    Face *f = H.F + i;
-                    if (!f->alive || f->gex || !(f->gap > H.eps_add) ||
-                        (f->v[0] != v && f->v[1] != v && f->v[2] != v)) continue;
-                    memcpy(n, f->n, sizeof(n));
-                    if (prm->support(prm->ctx, n, -INFINITY, -INFINITY, x, qw, &val, &ex) != 0 ||
-                        !ex || !isfinite(val)) { status = ICHM_LP_FAILURE; goto done; }
-                    out->lp_count++;
-                    if (history_add(&hist, n, val)) { status = ICHM_NO_MEMORY; goto done; }
-                    st = hull_insert(&H, x, qw, i);
-                    if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
-                    if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
-                    if (st == 1) { changed = 1; break; }
-                    f = H.F + i;
-                    double g = val - f->off;
-                    f->gap = g > 0.0 ? (g < f->gap ? g : f->gap) : 0.0;
-                    f->gex = 1;
-                    tightened = 1;
-                }
-                if (changed || tightened) { ++added; continue; }
-                /* 2. the worst direction of v's cone: a point found beyond H refines the mesh */
-                if (prm->support(prm->ctx, vdir + 3 * (size_t)v, -INFINITY, -INFINITY, x, qw, &val,
-                                 &ex) != 0 || !ex || !isfinite(val)) { status = ICHM_LP_FAILURE; goto done; }
-                out->lp_count++;
-                if (history_add(&hist, vdir + 3 * (size_t)v, val)) { status = ICHM_NO_MEMORY; goto done; }
-                st = hull_insert(&H, x, qw, -1);
-                if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
-                if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
-                if (st == 1) { ++added; continue; }
-                /* 3. the hull reaches P along it: add the support points of the faces at v
-                 * whose (exact) gaps are not zero (the slack the bound multiplies) */
-                for (int i = 0; i < H.nf; ++i) {
-                    Face *f = H.F + i;
-                    if (!f->alive || !(f->gap > H.eps_add) ||
-                        (f->v[0] != v && f->v[1] != v && f->v[2] != v)) continue;
-                    memcpy(n, f->n, sizeof(n));
-                    if (prm->support(prm->ctx, n, -INFINITY, -INFINITY, x, qw, &val, &ex) != 0 ||
-                        !ex || !isfinite(val)) { status = ICHM_LP_FAILURE; goto done; }
-                    out->lp_count++;
-                    st = hull_insert(&H, x, qw, i);
-                    if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
-                    if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
-                    added += st;
-                    if (st == 1) break; /* the faces at v changed */
-                }
-            }
-            if (!added) { status = ICHM_UNCERTIFIED; break; }
-            continue;
-        }
-        if (out->rounds + 1 > prm->max_rounds) { status = ICHM_ROUND_CAP; break; }
-        if (out->lp_count + nq > prm->max_lps) { status = ICHM_LP_CAP; break; }
-        if (prm->time_limit > 0 && now_s() - t0 > prm->time_limit) { status = ICHM_TIME_CAP; break; }
-        out->rounds++;
-        order_queries(qs, nq, &H, last);
-        if (cap_qw < cap_q) { /* witnesses follow the query buffer's (amortised) capacity */
-            double *nw = realloc(qw, sizeof(double) * (size_t)(wd ? wd : 1) * cap_q);
-            if (!nw) { status = ICHM_NO_MEMORY; goto done; }
-            qw = nw;
-            cap_qw = cap_q;
-        }
-        for (int q = 0; q < nq; ++q) {
-            const Face *f = H.F + qs[q].face;
-            if (prm->support(prm->ctx, f->n, f->off, f->off + tol, qs[q].x, qw + (size_t)wd * q,
-                             &qs[q].value, &qs[q].exact) != 0 || !isfinite(qs[q].value)) {
-                status = ICHM_LP_FAILURE;
-                goto done;
-            }
-            if (history_add(&hist, f->n, qs[q].value)) { status = ICHM_NO_MEMORY; goto done; }
-        }
-        out->lp_count += nq;
-        for (int q = 0; q < nq; ++q) {
-            Face *f = H.F + qs[q].face;
-            double g = qs[q].value - f->off;
-            if (g <= tol || !qs[q].exact) {
-                if (f->alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; f->gex = qs[q].exact; }
-                continue;
-            }
-            int st = hull_insert(&H, qs[q].x, qw + (size_t)wd * q, f->alive ? qs[q].face : -1);
-            if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
-            if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
-        }
-    }
-    for (int i = 0; i < H.nf; ++i) /* budget ran out: the tightest known bound of each gap */
-        if (H.F[i].alive && !H.F[i].cert) H.F[i].gap = known_gap_bound(H.F + i, &hist, bc, br);
-    if (grow((void **)&vrho, &cap_vr, H.nv, sizeof(double)) ||
-        grow((void **)&vdir, &cap_vd, H.nv, 3 * sizeof(double)) ||
-        grow((void **)&vfirst, &cap_vf, H.nv, sizeof(int))) { status = ICHM_NO_MEMORY; goto done; }
-    double hausdorff = vb_valid ? vb_max : vertex_bounds(&H, vrho, vdir, vfirst, tol);
-    if (export_hull(&H, out, prm->merge_tolerance)) { status = ICHM_NO_MEMORY; goto done; }
-    if (hausdorff > out->max_gap) out->max_gap = hausdorff; /* bounds d_H(H, P) */
-    if (prm->check_mesh && !mesh_bounds_convex_body(out, H.eps_add + 1e-6 * tol)) {
-        status = ICHM_HULL_FAILURE; /* a safety net, not a code path: the Python path runs */
-        goto done;
-    }
-    /* as core/hull.py: a hull this thin along a facet normal may be flat; the Python path
-     * decides from the principal extents (so both paths give the same status) */
-    if (out->min_width <= prm->flat_tolerance) status = ICHM_DEGENERATE;
-done:
-    out->status = status;
-    out->nq = hist.nq;
-    out->Q = hist.Q;
-    out->Qv = hist.Qv;
-    hull_free(&H);
-    free(X); free(Wt); free(qs); free(qw); free(ord); free(vals0); free(Dn);
-    free(vrho); free(vdir); free(vfirst);
-    return status;
+    Run R;
+    memset(&R, 0, sizeof(R));
+    R.prm = prm;
+    R.out = out;
+    R.t0 = now_s();
+    R.status = ICHM_CONVERGED;
+    R.vb_max = INFINITY;
+    R.H.wdim = prm->wdim;
+    if (run_directions(&R, D0, K) == STEP_GO && run_initial_supports(&R) == STEP_GO &&
+        run_initial_hull(&R) == STEP_GO && run_rounds(&R) != STEP_ABORT)
+        run_finish(&R);
+    return run_close(&R);
 }
 
 int ichm_hull_mesh(const double *X, int K, double flat_tol, double merge_tol, IchmOutput *out)
