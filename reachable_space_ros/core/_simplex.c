@@ -1327,6 +1327,21 @@ static PyStructSequence_Desc ichm_result_desc = {
 
 static PyTypeObject *IchmResultType = NULL;
 
+/* A struct sequence of `type` from n new references (stolen, also on failure). */
+static PyObject *struct_sequence(PyTypeObject *type, PyObject **items, int n)
+{
+    PyObject *r = PyStructSequence_New(type);
+    int ok = r != NULL;
+    for (int k = 0; k < n; ++k) ok = ok && items[k] != NULL;
+    if (!ok) {
+        for (int k = 0; k < n; ++k) Py_XDECREF(items[k]);
+        Py_XDECREF(r);
+        return NULL;
+    }
+    for (int k = 0; k < n; ++k) PyStructSequence_SetItem(r, k, items[k]);
+    return r;
+}
+
 /* res as an IchmResult (n: the dimension of y, for the witnesses). */
 static PyObject *ichm_result(const IchmOutput *res, int n)
 {
@@ -1342,16 +1357,7 @@ static PyObject *ichm_result(const IchmOutput *res, int n)
         bytes_of(res->Fn, sizeof(double) * 3 * res->nk), bytes_of(res->Fo, sizeof(double) * res->nk),
         bytes_of(res->TF, sizeof(int) * res->nf),
     };
-    PyObject *r = PyStructSequence_New(IchmResultType);
-    int ok = r != NULL;
-    for (int k = 0; k < ICHM_RESULT_FIELDS; ++k) ok = ok && items[k] != NULL;
-    if (!ok) {
-        for (int k = 0; k < ICHM_RESULT_FIELDS; ++k) Py_XDECREF(items[k]);
-        Py_XDECREF(r);
-        return NULL;
-    }
-    for (int k = 0; k < ICHM_RESULT_FIELDS; ++k) PyStructSequence_SetItem(r, k, items[k]);
-    return r;
+    return struct_sequence(IchmResultType, items, ICHM_RESULT_FIELDS);
 }
 
 PyDoc_STRVAR(ichm_doc,
@@ -1518,12 +1524,35 @@ out:
 }
 
 PyDoc_STRVAR(hull_mesh_doc,
-"hull_mesh(points, flat_tolerance, merge_tolerance) -> tuple\n\n"
+"hull_mesh(points, flat_tolerance, merge_tolerance) -> HullMeshResult\n\n"
 "The closed outward mesh of CH(points) ((K, 3) float64) by ICHM's incremental hull, export and\n"
-"safety net (_ichm.c ichm_hull_mesh: the one mesh clean-up).  Returns (status, nv, nf, nk,\n"
-"volume, V, src, T, N, Fn, Fo, TF): status 0 ok, 4 flat, 6 hull failure; V (nv,3), src (nv,)\n"
-"float64 index of each vertex in points, T (nf,3) int32, N (nf,3) int32, Fn (nk,3), Fo (nk,),\n"
-"TF (nf,) int32, as bytearrays.  Releases the GIL.");
+"safety net (_ichm.c ichm_hull_mesh: the one mesh clean-up).  Returns a HullMeshResult (status,\n"
+"nv, nf, nk, volume and the arrays V, src, T, N, Fn, Fo, TF as bytearrays: see its fields).\n"
+"Releases the GIL.");
+
+/* The result of hull_mesh(): a named tuple type (_simplex.HullMeshResult), read by field name
+ * in core/hull.py; arrays as bytearrays. */
+static PyStructSequence_Field hull_mesh_result_fields[] = {
+    {"status", "ICHM_CONVERGED (a mesh), ICHM_DEGENERATE (flat) or ICHM_HULL_FAILURE"},
+    {"nv", "vertices"}, {"nf", "triangles"}, {"nk", "merged facets"},
+    {"volume", "volume of the hull [m^3]"},
+    {"V", "(nv, 3) float64 vertices"},
+    {"src", "(nv,) float64 index of each vertex in points"},
+    {"T", "(nf, 3) int32 outward triangles"},
+    {"N", "(nf, 3) int32 triangle opposite each vertex"},
+    {"Fn", "(nk, 3) float64 merged facet normals"},
+    {"Fo", "(nk,) float64 merged facet offsets"},
+    {"TF", "(nf,) int32 merged facet of each triangle"},
+    {NULL, NULL},
+};
+#define HULL_MESH_RESULT_FIELDS 12
+
+static PyStructSequence_Desc hull_mesh_result_desc = {
+    "_simplex.HullMeshResult", "The result of _simplex.hull_mesh (fields by name).",
+    hull_mesh_result_fields, HULL_MESH_RESULT_FIELDS,
+};
+
+static PyTypeObject *HullMeshResultType = NULL;
 
 static PyObject *py_hull_mesh(PyObject *mod, PyObject *args)
 {
@@ -1548,12 +1577,15 @@ static PyObject *py_hull_mesh(PyObject *mod, PyObject *args)
         ichm_output_free(&res);
         return PyErr_NoMemory();
     }
-    PyObject *result = Py_BuildValue(
-        "iiiidNNNNNNN", res.status, res.nv, res.nf, res.nk, res.volume,
+    PyObject *items[HULL_MESH_RESULT_FIELDS] = {
+        PyLong_FromLong(res.status), PyLong_FromLong(res.nv), PyLong_FromLong(res.nf),
+        PyLong_FromLong(res.nk), PyFloat_FromDouble(res.volume),
         bytes_of(res.V, sizeof(double) * 3 * res.nv), bytes_of(res.W, sizeof(double) * res.nv),
         bytes_of(res.T, sizeof(int) * 3 * res.nf), bytes_of(res.N, sizeof(int) * 3 * res.nf),
         bytes_of(res.Fn, sizeof(double) * 3 * res.nk), bytes_of(res.Fo, sizeof(double) * res.nk),
-        bytes_of(res.TF, sizeof(int) * res.nf));
+        bytes_of(res.TF, sizeof(int) * res.nf),
+    };
+    PyObject *result = struct_sequence(HullMeshResultType, items, HULL_MESH_RESULT_FIELDS);
     ichm_output_free(&res);
     return result;
 }
@@ -1605,6 +1637,14 @@ PyMODINIT_FUNC PyInit__simplex(void)
         return NULL;
     }
     Py_INCREF(IchmResultType); /* the module's reference was stolen: keep ours for ichm_result */
+    HullMeshResultType = PyStructSequence_NewType(&hull_mesh_result_desc);
+    if (!HullMeshResultType ||
+        PyModule_AddObject(m, "HullMeshResult", (PyObject *)HullMeshResultType) < 0) {
+        Py_XDECREF(HullMeshResultType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    Py_INCREF(HullMeshResultType); /* as IchmResultType: ours for py_hull_mesh */
     PyModule_AddObject(m, "FEASIBILITY_TOLERANCE", PyFloat_FromDouble(FEAS_REL));
     return m;
 }

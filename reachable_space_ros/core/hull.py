@@ -351,14 +351,15 @@ def clean_mesh(g: HullGeometry, *, flat_tolerance: float = 1e-9,
     # g is 3-D already: the C hull only has to mesh it, however thin (its flat test would
     # otherwise decline a hull thinner than flat_tolerance, leaving qhull's mesh)
     scale = float(np.abs(g.vertices).max()) + float(np.ptp(g.vertices, axis=0).max())
-    status, nv, nf, nk, volume, V, src, T, _N, Fn, Fo, TF = hull_mesh(
-        np.ascontiguousarray(g.vertices, dtype=float), 1e-13 * scale, float(merge_tolerance))
-    if status not in (0, 4) or nv < 4 or nf < 4:   # 4: thin, but the mesh is complete
+    r = hull_mesh(np.ascontiguousarray(g.vertices, dtype=float), 1e-13 * scale,
+                  float(merge_tolerance))
+    # DEGENERATE: thin, but the mesh is complete
+    if r.status not in (_simplex.ICHM_CONVERGED, _simplex.ICHM_DEGENERATE) or r.nv < 4 or r.nf < 4:
         return g
-    idx = np.frombuffer(src).astype(np.intp)
+    idx = np.frombuffer(r.src).astype(np.intp)
     return HullGeometry(
-        vertices=np.frombuffer(V).reshape(nv, 3).copy(),
-        triangles=np.frombuffer(T, dtype=np.int32).reshape(nf, 3).astype(np.intp),
-        normals=np.frombuffer(Fn).reshape(nk, 3).copy(), offsets=np.frombuffer(Fo).copy(),
-        volume=float(volume), dimension=3, source_indices=g.source_indices[idx],
-        triangle_facets=np.frombuffer(TF, dtype=np.int32).astype(np.intp))
+        vertices=np.frombuffer(r.V).reshape(r.nv, 3).copy(),
+        triangles=np.frombuffer(r.T, dtype=np.int32).reshape(r.nf, 3).astype(np.intp),
+        normals=np.frombuffer(r.Fn).reshape(r.nk, 3).copy(), offsets=np.frombuffer(r.Fo).copy(),
+        volume=float(r.volume), dimension=3, source_indices=g.source_indices[idx],
+        triangle_facets=np.frombuffer(r.TF, dtype=np.int32).astype(np.intp))
