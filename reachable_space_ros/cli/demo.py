@@ -100,6 +100,35 @@ def _stop(proc: subprocess.Popen | None, timeout: float = 15.0) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    output = _check_arguments(args)
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+    from ..ros.session import ros_session
+    from ..viewer.live import LiveStats
+
+    stats = LiveStats()
+    view = _start_view(args, stats) if args.foxglove else None
+    procs: dict[str, subprocess.Popen] = {}
+    failure: str | None = None
+    with ros_session("reachable_space_demo") as session:
+        _subscribe_stats(session.node, stats)
+        if view is not None:
+            view.attach(session.node)
+        try:
+            _start_node_and_recorder(args, session, procs, output)
+            _play_and_report(args, session, procs, stats)
+        except DemoError as exc:
+            failure = str(exc)
+        finally:
+            _stop_all(procs)
+            if view is not None:
+                view.close(session.node)
+    return _report(output, failure, session.stop, stats.count)
+
+
+def _check_arguments(args: argparse.Namespace) -> Path:
+    """The output bag directory, once every argument is valid (a CliError otherwise)."""
     from .errors import CliError
 
     if not (args.bag / "metadata.yaml").is_file():
@@ -110,83 +139,85 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--rate must be a positive number, got {args.rate}")
     if args.duration is not None and not (args.duration > 0):
         raise CliError(f"--duration must be > 0, got {args.duration}")
-    output = args.output or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
+    output: Path = args.output or Path("out") / time.strftime("demo-%Y%m%d-%H%M%S")
     if output.exists():
         raise CliError(f"{output} exists; choose another --output")
     output.parent.mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return output
 
+
+def _subscribe_stats(node, stats) -> None:
+    """The live line's inputs: the joint states played and the polytopes the node publishes."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
     from reachable_space_msgs.msg import ReachablePolytope
 
+    node.create_subscription(JointState, JOINT_STATES_TOPIC, stats.on_joint_state,
+                             qos_profile_sensor_data)
+    node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, stats.on_polytope, 10)
+
+
+def _start_node_and_recorder(args: argparse.Namespace, session, procs: dict, output: Path
+                             ) -> None:
+    """The node, then the recorder of its output topics once it has advertised them; both
+    subscribed before anything plays."""
+    node, executor = session.node, session.executor
+    print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)
+    procs["node"] = subprocess.Popen(_node_command(args.params))
+    topics = _wait_for_publishers(node, executor, procs["node"])
+    print(f"[demo] recording {len(topics)} topics, the joint states and the robot's TF "
+          f"to {output}", flush=True)
+    # The bag shows the robot: the input joint states and, from them, what
+    # robot_state_publisher would publish (/robot_description, /tf_static, /tf).
+    procs["record"] = subprocess.Popen(
+        _cli("record", "-o", str(output), "--topics", *topics, INPUT_TOPICS[0],
+             "--robot-tf", str(args.params)), stdout=subprocess.DEVNULL)
+    # Data flows once the recorder has subscribed (it starts slowly on a loaded host).
+    _wait_for_recorder(node, executor, procs["record"], topics)
+    _spin_for(executor, 0.5)
+
+
+def _play_and_report(args: argparse.Namespace, session, procs: dict, stats) -> None:
+    """Plays the bag (the node's inputs it has), printing the live line once a second, until
+    it ends, --duration passes or the user stops; DemoError if the node exits."""
     from ..bag.bagio import topics as bag_topics
-    from ..ros.session import ros_session
-    from ..viewer.live import LiveStats
 
-    stats = LiveStats()
-    view = _start_view(args, stats) if args.foxglove else None
-
-    procs: dict[str, subprocess.Popen] = {}
-    failure: str | None = None
-    with ros_session("reachable_space_demo") as session:
-        node, executor = session.node, session.executor
-        node.create_subscription(JointState, JOINT_STATES_TOPIC, stats.on_joint_state,
-                                 qos_profile_sensor_data)
-        node.create_subscription(ReachablePolytope, POLYTOPE_TOPIC, stats.on_polytope, 10)
-        if view is not None:
-            view.attach(node)
-        try:
-            print(f"[demo] starting {NODE_NAME} with {args.params}", flush=True)
-            procs["node"] = subprocess.Popen(_node_command(args.params))
-            topics = _wait_for_publishers(node, executor, procs["node"])
-            print(f"[demo] recording {len(topics)} topics, the joint states and the robot's TF "
-                  f"to {output}", flush=True)
-            # The bag shows the robot: the input joint states and, from them, what
-            # robot_state_publisher would publish (/robot_description, /tf_static, /tf).
-            procs["record"] = subprocess.Popen(
-                _cli("record", "-o", str(output), "--topics", *topics, INPUT_TOPICS[0],
-                     "--robot-tf", str(args.params)), stdout=subprocess.DEVNULL)
-            # Data flows once the recorder has subscribed (it starts slowly on a loaded host).
-            _wait_for_recorder(node, executor, procs["record"], topics)
-            _spin_for(executor, 0.5)
-            print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
-            # the node's inputs the bag has (panda_free has no obstacles, panda_scene no planes)
-            present = {t.topic for t in bag_topics(args.bag)}
-            procs["play"] = subprocess.Popen(
-                _cli("play", str(args.bag), "--rate", str(args.rate), "--topics",
-                     *[t for t in INPUT_TOPICS if t in present],
-                     "--wait-for-subscribers", "10"), stdout=subprocess.DEVNULL)
-            stats.started = time.monotonic()
-            next_line = stats.started + 1.0
-            while procs["play"].poll() is None and not session.stop:
-                executor.spin_once(timeout_sec=0.05)
-                if time.monotonic() >= next_line:
-                    print(stats.line(), flush=True)
-                    next_line += 1.0
-                # --duration counts from the first joint state: a player that starts slowly on
-                # a loaded host still plays that long.
-                if (args.duration is not None and stats.first_input is not None
-                        and time.monotonic() - stats.first_input > args.duration):
-                    _stop(procs["play"])
-                if procs["node"].poll() is not None:
-                    raise DemoError(f"{NODE_NAME} exited with code {procs['node'].returncode}")
-            _spin_for(executor, 1.0)  # the last ticks
+    executor = session.executor
+    print(f"[demo] playing {args.bag} at rate {args.rate}", flush=True)
+    # the node's inputs the bag has (panda_free has no obstacles, panda_scene no planes)
+    present = {t.topic for t in bag_topics(args.bag)}
+    procs["play"] = subprocess.Popen(
+        _cli("play", str(args.bag), "--rate", str(args.rate), "--topics",
+             *[t for t in INPUT_TOPICS if t in present],
+             "--wait-for-subscribers", "10"), stdout=subprocess.DEVNULL)
+    stats.started = time.monotonic()
+    next_line = stats.started + 1.0
+    while procs["play"].poll() is None and not session.stop:
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() >= next_line:
             print(stats.line(), flush=True)
-        except DemoError as exc:
-            failure = str(exc)
-        finally:
-            for name in (
-                "play",
-                "node",
-                "record",
-            ):  # the recorder last: it keeps the final messages
-                _stop(procs.get(name))
-            if view is not None:
-                view.close(node)
+            next_line += 1.0
+        # --duration counts from the first joint state: a player that starts slowly on
+        # a loaded host still plays that long.
+        if (args.duration is not None and stats.first_input is not None
+                and time.monotonic() - stats.first_input > args.duration):
+            _stop(procs["play"])
+        if procs["node"].poll() is not None:
+            raise DemoError(f"{NODE_NAME} exited with code {procs['node'].returncode}")
+    _spin_for(executor, 1.0)  # the last ticks
+    print(stats.line(), flush=True)
 
+
+def _stop_all(procs: dict) -> None:
+    """Stops the player, the node, then the recorder (last: it keeps the final messages)."""
+    for name in ("play", "node", "record"):
+        _stop(procs.get(name))
+
+
+def _report(output: Path, failure: str | None, interrupted: bool, polytopes: int) -> int:
+    """Names the bag written and its topics; the exit code (1: failed or no polytope, 130:
+    interrupted)."""
     from ..bag.bagio import topics as bag_topics
 
     if not (output / "metadata.yaml").is_file():
@@ -197,9 +228,9 @@ def run(args: argparse.Namespace) -> int:
     if failure is not None:
         print(f"[demo] error: {failure}", file=sys.stderr)
         return 1
-    if session.stop:
+    if interrupted:
         return 130
-    return 0 if stats.count > 0 else 1
+    return 0 if polytopes > 0 else 1
 
 
 def _start_view(args: argparse.Namespace, stats):
