@@ -6,8 +6,8 @@
         params_file:=/path/to/params.yaml
 
 Arguments:
-  robot        which of the package's config/<robot>.yaml to load: panda, ur5, xarm7, kinova;
-               default: panda.
+  robot        which of the package's config/<robot>.yaml to load: panda, ur5, xarm7, kinova
+               (core/robot_catalog.py CONFIGURED_ROBOTS); default: panda.
   namespace    namespace of the node and of its relative topics (joint_states,
                environment_planes, robot_description, reachable_space/*); default: none.
   params_file  ROS 2 parameter file; default: the package's config/<robot>.yaml.
@@ -18,17 +18,17 @@ from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
 from launch import LaunchDescription
+from reachable_space_ros.core.robot_catalog import CONFIGURED_ROBOTS
 
 PACKAGE = "reachable_space_ros"
 EXECUTABLE = "reachable_space_node"
-ROBOTS = ("panda", "ur5", "xarm7", "kinova")  # config/<robot>.yaml of the package
 
 
 def generate_launch_description() -> LaunchDescription:
     robot_params = PathJoinSubstitution(
         [FindPackageShare(PACKAGE), "config", [LaunchConfiguration("robot"), ".yaml"]])
     return LaunchDescription([
-        DeclareLaunchArgument("robot", default_value="panda", choices=list(ROBOTS),
+        DeclareLaunchArgument("robot", default_value="panda", choices=list(CONFIGURED_ROBOTS),
                               description="config/<robot>.yaml of the package to load"),
         DeclareLaunchArgument("namespace", default_value="",
                               description="Namespace of the node and its topics"),

@@ -56,11 +56,15 @@ def test_launch_file_is_valid_python_naming_package_and_executable() -> None:
     consts = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)}
     assert {"reachable_space_ros", "reachable_space_node", "namespace", "params_file",
             "robot", "panda", "config", ".yaml"} <= consts
-    # robot:=<name> loads config/<name>.yaml: every name it offers has its file
-    robots = next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                  and getattr(n.targets[0], "id", "") == "ROBOTS")
-    names = [e.value for e in robots.elts]
-    assert "ur5" in names and all((REPO / "config" / f"{r}.yaml").is_file() for r in names)
+    # robot:=<name> loads config/<name>.yaml, the names from the one list (robot_catalog)
+    assert ("reachable_space_ros.core.robot_catalog", "CONFIGURED_ROBOTS") in {
+        (n.module, a.name) for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+        for a in n.names}
+    choices = next(k.value for n in ast.walk(tree) if isinstance(n, ast.Call)
+                   and getattr(n.func, "id", "") == "DeclareLaunchArgument"
+                   and ast.literal_eval(n.args[0]) == "robot" for k in n.keywords
+                   if k.arg == "choices")
+    assert ast.unparse(choices) == "list(CONFIGURED_ROBOTS)"
     assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
                for n in tree.body)
     # the executable it names is the one setup.py installs

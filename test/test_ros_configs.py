@@ -85,8 +85,10 @@ def test_demo_launch_declares_its_arguments_and_starts_the_picture() -> None:
     names = _constants(tree)
     declared = {ast.literal_eval(c.args[0]): _kw(c, "default_value", names)
                 for c in _calls(tree, "DeclareLaunchArgument")}
-    assert {"robot", "params_file", "use_rviz"} <= set(declared), declared
-    assert declared["robot"] == "panda"
+    assert {"robot", "params_file", "use_rviz", "simulate"} <= set(declared), declared
+    assert declared["robot"] == "panda" and declared["params_file"] == ""
+    # robot:=<name> takes the names of reachable_space.launch.py, from the one list
+    assert ("reachable_space_ros.core.robot_catalog", "CONFIGURED_ROBOTS") in imported
     assert declared["use_rviz"] == "true"
     used = {ast.literal_eval(c.args[0]) for c in _calls(tree, "LaunchConfiguration")}
     assert set(declared) <= used, set(declared) - used  # every argument is used
@@ -99,6 +101,46 @@ def test_demo_launch_declares_its_arguments_and_starts_the_picture() -> None:
         '"reachable_space.rviz"' in text and (REPO / "config" / "reachable_space.rviz").is_file()
     )
     compile(text, str(LAUNCH), "exec")
+
+
+def test_every_configured_robot_has_its_config_naming_a_urdf() -> None:
+    """robot:=NAME of both launch files: config/<NAME>.yaml exists, and the URDF it names (the
+    one demo.launch.py gives robot_state_publisher) is a file of that robot."""
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.core.robot_catalog import CONFIGURED_ROBOTS, ROBOT_MATRIX
+    from reachable_space_ros.ros.robot_tf import urdf_path
+
+    assert {"panda", "ur5", "xarm7", "kinova"} <= set(CONFIGURED_ROBOTS)
+    for name in CONFIGURED_ROBOTS:
+        urdf = Path(urdf_path(NodeConfig.from_yaml(REPO / "config" / f"{name}.yaml")))
+        entry = next(e for e in ROBOT_MATRIX if e.config == name)
+        assert urdf.is_file() and urdf.name == Path(entry.urdf).name, (name, urdf)
+
+
+def test_demo_launch_resolves_names_and_urdf_paths(tmp_path: Path) -> None:
+    """_robot_files of demo.launch.py (compiled alone: `launch` is not installable here): a
+    config name takes its config/<name>.yaml and the URDF that file names; a URDF path is told
+    to the node."""
+    from reachable_space_ros.core.robot_catalog import CONFIGURED_ROBOTS
+
+    tree = _launch_tree()
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "_robot_files")
+    scope: dict = {"os": __import__("os"), "CONFIGURED_ROBOTS": CONFIGURED_ROBOTS,
+                   **_constants(tree)}
+    exec(compile(ast.Module([fn], []), str(LAUNCH), "exec"), scope)
+    share = str(REPO)
+    urdf, params, over = scope["_robot_files"]("ur5", "", share)
+    assert params == str(REPO / "config" / "ur5.yaml") and over == {}
+    assert urdf.endswith("ur5_robot.urdf") and Path(urdf).is_file()
+    urdf, params, over = scope["_robot_files"]("panda", "", share)
+    assert params == str(REPO / "config" / "panda.yaml") and Path(urdf).name == "panda.urdf"
+    mine = tmp_path / "mine.yaml"   # a params_file given names the URDF
+    mine.write_text((REPO / "config" / "xarm7.yaml").read_text())
+    urdf, params, over = scope["_robot_files"]("panda", str(mine), share)
+    assert params == str(mine) and Path(urdf).name == "xarm7.urdf" and over == {}
+    urdf, params, over = scope["_robot_files"]("~/arm.urdf", "", share)
+    assert urdf == str(Path("~/arm.urdf").expanduser()) and over == {"robot.urdf_path": urdf}
+    assert params == str(REPO / "config" / "panda.yaml")
 
 
 def _panel_ids(node) -> list[str]:

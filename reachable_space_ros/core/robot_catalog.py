@@ -4,6 +4,8 @@
   mesh names) looked up under the ``share`` directories of the Python environment (the cmeel
   prefix where the example-robot-data wheel installs its robots), of ``AMENT_PREFIX_PATH`` and
   of ``ROS_PACKAGE_PATH``; ModelError when it is not found.
+- `CONFIGURED_ROBOTS`: the names the launch files take (``robot:=ur5``): each is the package's
+  ``config/<name>.yaml``, which names the robot's URDF (the matrix entries with a config).
 - `ROBOT_MATRIX`: every arm of example-robot-data with a chain of >= 5 actuated joints, with the
   end-effector frame to name when its URDF branches (None: the default chain is found alone).
   The robot-matrix tests, the README table and ``benchmarks/bench_robots.py`` read it.
@@ -14,8 +16,8 @@ import os
 import site
 from dataclasses import dataclass
 
-__all__ = ["RobotEntry", "ROBOT_MATRIX", "resolve_urdf_path", "share_directories",
-           "EXAMPLE_ROBOT_DATA"]
+__all__ = ["RobotEntry", "ROBOT_MATRIX", "CONFIGURED_ROBOTS", "resolve_urdf_path",
+           "share_directories", "EXAMPLE_ROBOT_DATA"]
 
 EXAMPLE_ROBOT_DATA = "package://example-robot-data/robots"
 
@@ -121,3 +123,6 @@ ROBOT_MATRIX: tuple[RobotEntry, ...] = (
     RobotEntry("Human model, left", _erd("human_description/robots/human.urdf"), "left_hand",
                "spine + left arm"),
 )
+
+#: The names ``robot:=NAME`` of launch/*.launch.py take: config/<name>.yaml of the package.
+CONFIGURED_ROBOTS: tuple[str, ...] = tuple(e.config for e in ROBOT_MATRIX if e.config)
