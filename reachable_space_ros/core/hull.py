@@ -38,7 +38,30 @@ class HullError(ReachableSpaceError, ValueError):
 
 @dataclass(frozen=True)
 class HullGeometry:
-    """Both representations of a convex hull (see the module docstring)."""
+    """Both representations of a convex hull H = CH(points) (see the module docstring).
+
+    V-rep: the vertices and their outward triangles; H-rep: H = {x | normals @ x <= offsets}
+    (one row per merged facet; the polytope's H-representation of eq. 14's P_x).
+
+    Attributes
+    ----------
+    vertices : numpy.ndarray
+        (N, 3) hull vertices [m].
+    triangles : numpy.ndarray
+        (F, 3) indices into `vertices`, wound so that (v1 - v0) x (v2 - v0) points outward.
+    normals : numpy.ndarray
+        (K, 3) unit outward facet normals n_k.
+    offsets : numpy.ndarray
+        (K,) facet offsets d_k: n_k . x <= d_k on H, with equality on facet k.
+    volume : float
+        Volume of H [m^3]; 0 below dimension 3.
+    dimension : int
+        Affine dimension of H, 0 to 3.
+    source_indices : numpy.ndarray
+        (N,) index of each vertex in the input points.
+    triangle_facets : numpy.ndarray
+        (F,) the H-rep facet each triangle lies in.
+    """
 
     vertices: np.ndarray        # (N, 3)
     triangles: np.ndarray       # (F, 3) int indices into vertices, outward winding
@@ -91,6 +114,21 @@ class FacetSet:
     """H-rep of CH(points) plus what is needed to build the mesh later (`geometry()`).
 
     A plain slotted class (built once per ICHM round: a frozen dataclass costs ~7 us here).
+
+    Parameters
+    ----------
+    normals : numpy.ndarray
+        (K, 3) unit outward normals n_k, one per merged facet.
+    offsets : numpy.ndarray
+        (K,) offsets d_k: CH(points) = {x | n_k . x <= d_k for every k}.
+    dimension : int
+        Affine dimension of the hull, 0 to 3.
+    points : numpy.ndarray
+        (P, 3) the points hulled.
+    vertex_indices, qhull, rep, geometry, merge_tolerance
+        What `hull_facets` already knows (the hull vertices as indices into `points`, qhull's
+        triangulation and each triangle's representative, a finished geometry, the merge
+        tolerance), so that `geometry()` need not hull again.
     """
 
     __slots__ = ("normals", "offsets", "dimension", "points", "_qhull", "_rep", "_geometry",
@@ -112,13 +150,25 @@ class FacetSet:
 
     @property
     def vertex_indices(self) -> np.ndarray:
-        """(N,) hull vertices, as indices into the points."""
+        """The hull vertices as indices into `points`.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N,) int indices.
+        """
         if self._vertex_indices is None:
             self._vertex_indices = cast(_Triangulation, self._qhull).vertices
         return self._vertex_indices
 
     def geometry(self) -> HullGeometry:
-        """The full HullGeometry (outward triangles, facet of each triangle)."""
+        """The full HullGeometry (outward triangles, facet of each triangle), built once.
+
+        Returns
+        -------
+        HullGeometry
+            Both representations of CH(points), without hulling again.
+        """
         if self._geometry is None:
             self._geometry = _mesh3(self)
         return self._geometry
@@ -287,8 +337,32 @@ def _as_facets(g: HullGeometry, points: np.ndarray) -> FacetSet:
 
 def hull_facets(points, *, flat_tolerance: float = 1e-9, merge_tolerance: float = 1e-9,
                 joggle: bool = False) -> FacetSet:
-    """H-rep and vertex indices of CH(points) (module docstring); see `convex_hull`.
-    `joggle`: qhull option QJ (faster, planes exact to ~1e-11 m; see _facets3).
+    """H-rep and vertex indices of CH(points) (module docstring), without the mesh.
+
+    The cheap part of `convex_hull`, for loops that re-hull often (the Python ICHM hulls its
+    support points every round); `FacetSet.geometry()` completes it.
+
+    Parameters
+    ----------
+    points : array_like
+        (P, 3) finite points, P >= 1 [m].
+    flat_tolerance : float
+        A cloud whose extent along some principal axis is <= this [m] is treated as
+        lower-dimensional (dimension 2, 1 or 0, its H-rep exact in that subspace).
+    merge_tolerance : float
+        Adjacent triangles whose planes agree within this [m] form one facet.
+    joggle : bool
+        qhull option QJ (faster; planes exact to ~1e-11 m).
+
+    Returns
+    -------
+    FacetSet
+        CH(points) = {x | normals @ x <= offsets}, its dimension and vertex indices.
+
+    Raises
+    ------
+    HullError
+        Not an (P, 3) array with P >= 1, or NaN/inf in it.
     """
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] == 0:
@@ -320,8 +394,28 @@ def convex_hull(points, *, flat_tolerance: float = 1e-9, merge_tolerance: float 
                 joggle: bool = False) -> HullGeometry:
     """CH(points) with outward triangles and merged facets (module docstring).
 
-    A cloud whose extent across some direction is <= `flat_tolerance` (metres) is treated as
-    lower-dimensional; planes equal within `merge_tolerance` are one facet.
+    Parameters
+    ----------
+    points : array_like
+        (P, 3) finite points, P >= 1 [m].
+    flat_tolerance : float
+        A cloud whose extent across some direction is <= this [m] is treated as
+        lower-dimensional.
+    merge_tolerance : float
+        Planes equal within this [m] are one facet.
+    joggle : bool
+        qhull option QJ (faster; planes exact to ~1e-11 m).
+
+    Returns
+    -------
+    HullGeometry
+        The V-rep (vertices, outward triangles) and H-rep (normals @ x <= offsets) of
+        CH(points), its volume and affine dimension.
+
+    Raises
+    ------
+    HullError
+        Not an (P, 3) array with P >= 1, or NaN/inf in it.
     """
     return hull_facets(points, flat_tolerance=flat_tolerance, merge_tolerance=merge_tolerance,
                        joggle=joggle).geometry()
@@ -340,6 +434,22 @@ def clean_mesh(g: HullGeometry, *, flat_tolerance: float = 1e-9,
     `source_indices` still index the points `g` was built from. Returns `g` unchanged when it
     is not 3-D, when the C extension is not built, or when the C hull declines (flat at its
     precision, numerical trouble): qhull's mesh is then the best there is.
+
+    Parameters
+    ----------
+    g : HullGeometry
+        A hull (qhull's, or the Python ICHM's).
+    flat_tolerance : float
+        Kept for the callers' signature: `g` is 3-D already, so the C hull only meshes it,
+        however thin (its flat test is set at ~1e-13 of the hull's scale).
+    merge_tolerance : float
+        Adjacent triangles whose vertices lie within this of each other's plane [m] form one
+        facet.
+
+    Returns
+    -------
+    HullGeometry
+        The cleaned mesh of CH(g.vertices), or `g` itself (above).
     """
     if g.dimension != 3 or g.vertices.shape[0] < 4:
         return g

@@ -47,7 +47,30 @@ SupportOracle = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]
 
 @dataclass(frozen=True)
 class IchmResult:
-    """The certified inner hull and the bookkeeping of the run."""
+    """The certified inner hull H ⊆ P of an ICHM run and its bookkeeping.
+
+    Attributes
+    ----------
+    hull : HullGeometry
+        H = CH(support points found), V-rep and H-rep.
+    witnesses : numpy.ndarray
+        (N, w) the oracle's witness of each hull vertex (e.g. the LP's y and its source).
+    lp_count : int
+        Support directions queried (LPs solved).
+    iterations : int
+        Query rounds.
+    max_gap : float
+        Bounds the Hausdorff distance d_H(H, P) [m] (so also every facet's h_P(n) - d).
+    converged : bool
+        max_gap <= tolerance.
+    stop_reason : str
+        "converged", or which budget ran out.
+    directions, values : numpy.ndarray
+        (Q, 3) every queried unit direction d_j and (Q,) its support value h_P(d_j) (warm
+        starts, diagnostics; P ⊆ {x | d_j . x <= h_P(d_j)}).
+    hausdorff_bound : float
+        d_H(H, P) <= this [m] (nan: not computed).
+    """
 
     hull: HullGeometry
     witnesses: np.ndarray   # (N, w) oracle witness (e.g. the LP's y) of each hull vertex
@@ -62,7 +85,13 @@ class IchmResult:
 
 
 def default_directions() -> np.ndarray:
-    """The 6 ± axes and the 8 cube diagonals (unit vectors), the classic ICHM start."""
+    """The 6 ± axes and the 8 cube diagonals (unit vectors), the classic ICHM start.
+
+    Returns
+    -------
+    numpy.ndarray
+        (14, 3) +x +y +z -x -y -z, then the diagonals (±1, ±1, ±1)/√3.
+    """
     axes = np.vstack([np.eye(3), -np.eye(3)])
     diag = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     return np.vstack([axes, diag / np.sqrt(3.0)])
@@ -72,7 +101,21 @@ def outer_vertices(dirs: np.ndarray, vals: np.ndarray, center: np.ndarray) -> np
     """Vertices of the outer approximation O = ∩_j {x | d_j . x <= h_P(d_j)} ⊇ P.
 
     Polar duality around an interior point c: the facets of CH(d_j / (h_j - d_j . c)) are the
-    vertices of O - c. None when c is not strictly inside or O is unbounded.
+    vertices of O - c.
+
+    Parameters
+    ----------
+    dirs : numpy.ndarray
+        (Q, 3) queried unit directions d_j.
+    vals : numpy.ndarray
+        (Q,) their support values h_j = h_P(d_j) [m].
+    center : numpy.ndarray
+        (3,) a point c strictly inside O.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        (V, 3) the vertices of O [m]; None when c is not strictly inside or O is unbounded.
     """
     slack = vals - dirs @ center
     if slack.min() <= 1e-12:
@@ -117,8 +160,18 @@ def _dedupe_directions(D: np.ndarray, tol: float = 1e-9, keep_axes: bool = False
 
 
 def initial_directions_for(warm: np.ndarray | None) -> np.ndarray:
-    """The first query batch: the ± axes (always first: they bound P exactly) and either the
-    8 diagonals or the deduplicated unit rows of `warm` (a previous polytope's facet normals).
+    """The first query batch of ICHM.
+
+    Parameters
+    ----------
+    warm : numpy.ndarray or None
+        (K, 3) a previous polytope's facet normals (a temporal warm start), or None.
+
+    Returns
+    -------
+    numpy.ndarray
+        (6 + K', 3) unit directions: the ± axes (always first: they bound P exactly), then
+        either the 8 diagonals (`warm` None) or the deduplicated unit rows of `warm`.
     """
     if warm is None:
         return _DEFAULT_DIRECTIONS
@@ -176,7 +229,39 @@ def iterative_convex_hull(
     `max_gap` (= `hausdorff_bound`). Flat / lower-dimensional hulls: `_low_dimensional_bound`.
     `certify_hausdorff` is kept for the caller's API (the certificate is always on here).
     The final mesh goes through hull.clean_mesh (the C path's hull code).
-    Raises whatever the oracle raises (the caller maps it to a status).
+
+    Parameters
+    ----------
+    support : SupportOracle
+        support(D) -> (points, values, witnesses) for a batch D (Q, 3) of unit directions:
+        points[i] ∈ argmax_{x ∈ P} D[i] . x, values[i] = h_P(D[i]).
+    tolerance : float
+        δ > 0 [m]: the certified bound on d_H(H, P).
+    initial_directions : numpy.ndarray, optional
+        (K, 3) the first batch besides the ± axes (default: the 8 diagonals).
+    max_iterations, max_lps : int
+        Budgets of query rounds and of queried directions.
+    time_limit : float, optional
+        Budget of wall time [s] (None: none).
+    bounding_ball : tuple of (numpy.ndarray, float), optional
+        (centre, radius) of a ball ⊇ P, used when smaller than the bounding box's.
+    flat_tolerance : float, optional
+        Hulls thinner than this [m] are lower-dimensional (default tolerance·1e-3).
+    certify_hausdorff : bool
+        Kept for the callers' API (the certificate is always on).
+
+    Returns
+    -------
+    IchmResult
+        The inner hull H ⊆ P with max_gap >= d_H(H, P), converged when max_gap <= δ.
+
+    Raises
+    ------
+    ValueError
+        `tolerance` not finite and > 0.
+    FloatingPointError
+        The oracle returned NaN or inf; anything else the oracle raises (the caller maps it
+        to a status).
     """
     if not (tolerance > 0 and np.isfinite(tolerance)):
         raise ValueError(f"tolerance must be > 0, got {tolerance}")
@@ -383,7 +468,13 @@ def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
 
 
 def native_available() -> bool:
-    """Whether the C extension (the simplex and the C ICHM, core/_simplex.c) is built."""
+    """Whether the C extension (the simplex and the C ICHM, core/_simplex.c) is built.
+
+    Returns
+    -------
+    bool
+        True when ``core._simplex`` imports.
+    """
     try:
         from . import _simplex  # noqa: F401
     except ImportError:
@@ -433,9 +524,44 @@ def native_iterative_convex_hull(
     plane, winding number 1 about the vertex centroid), else HULL_FAILURE; tests switch it off
     to check the raw C mesh themselves.
 
-    Returns (status, result); result is None for DEGENERATE / LP_FAILURE / HULL_FAILURE /
-    UNCERTIFIED (the
-    caller then runs the Python path, which handles those cases).
+    Parameters
+    ----------
+    solvers : sequence of _simplex.Solver
+        The feasible set Y_i of each source (eq. 10's constraints on y; may repeat).
+    P : numpy.ndarray
+        (S, 3, n) the affine maps' matrices (eq. 14's projection J M^-1 t_h²/2 per source).
+    o : numpy.ndarray
+        (S, 3) their offsets (x* of eq. 6 per source) [m].
+    tolerance : float
+        δ > 0 [m]: the certified bound on d_H(H, P).
+    initial_directions : numpy.ndarray, optional
+        (K, 3) the first batch besides the ± axes (default: the 8 diagonals).
+    max_iterations, max_lps : int
+        Budgets of query rounds and of queried directions.
+    time_limit : float, optional
+        Budget of wall time [s] (None: none).
+    bound : tuple of numpy.ndarray, optional
+        (mid, rad, zc, zg), the sources' common support bound (above).
+    flat_tolerance : float, optional
+        Hulls thinner than this [m] are DEGENERATE (default tolerance·1e-3).
+    merge_tolerance : float
+        Coplanarity tolerance of the facet merge [m].
+    check_mesh : bool
+        Run the final mesh's safety net (above).
+
+    Returns
+    -------
+    tuple of (NativeStatus, IchmResult or None)
+        The C outcome and the result; the result is None for DEGENERATE / LP_FAILURE /
+        HULL_FAILURE / UNCERTIFIED (the caller then runs the Python path, which handles
+        those cases).
+
+    Raises
+    ------
+    ValueError
+        `tolerance` not finite and > 0, or arrays of the wrong shapes.
+    MemoryError
+        The C side ran out of memory.
     """
     from . import _simplex
 

@@ -103,29 +103,51 @@ def check_model(model: object) -> str:
 
 @dataclass(frozen=True)
 class ReachableSpaceOptions:
-    """How a polytope is computed.
+    """How a polytope is computed (every option is validated here: OptionsError).
 
-    horizon t_h (s); tolerance δ of ICHM (m); backend: LP support solver ("native" falls back to
-    "highs" when the C extension is not built); planes: environment half-spaces A_e x <= b_e in
-    the base frame (Planes, (A, b) or (k, 4) rows); max_iterations / max_lps / time_limit (s):
-    ICHM budgets (a polytope that runs out is returned uncertified: converged False);
-    warm_start: start ICHM from the previous polytope's facet normals (same frame; single
-    frames only);
-    certify_hausdorff: certify with the Python outer-polytope certificate (core/ichm.py
-    iterative_convex_hull) instead of the C vertex cones. Either way max_gap bounds the
-    Hausdorff distance to the exact polytope; this one is tighter and slower.
-    model: which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
-    plane_method: "clip" computes a single frame's polytope without the planes (warm started;
-    refined to CLIP_TOLERANCE·δ when a plane cuts it) and intersects it exactly with them
-    (core/clipping.py: plane
-    facets exact, the others keep their ICHM gap); "lp" puts every plane in every ICHM LP
-    (eq. 10 as written); "auto" (default) clips when more than CLIP_MIN_PLANES planes can cut
-    the polytope. Envelopes
-    (segments, boxes, arm) always use "lp": the hull of the clipped points' polytopes is not
-    the clipped hull of their union.
-    obstacles: convex obstacles in the base frame (core/obstacles.py); each computation adds one
-    plane per obstacle separating it from the current geometry (the frame's origin, the link's
-    points), moved towards the geometry by obstacle_margin (m).
+    The polytope is eq. 10's P_x = {x_{k+1} = J M^-1 (t_h²/2) tau + x* | tau within the torque
+    limits, the velocity and position limits met at t_h (eq. 2, 4), A_e x_{k+1} <= b_e (eq. 9)},
+    approximated from inside by ICHM within δ (Hausdorff distance).
+
+    Parameters
+    ----------
+    horizon : float
+        t_h [s], > 0: the time the constant torque is held (eq. 4).
+    tolerance : float
+        δ of ICHM [m], > 0: max_gap, the certified bound on the Hausdorff distance.
+    backend : str
+        LP support solver (KNOWN_BACKENDS); "native" falls back to "highs" when the C
+        extension is not built.
+    planes : Planes, tuple of (A, b), array_like or None
+        Environment half-spaces A_e x <= b_e in the base frame (eq. 8), as Planes, (A, b) or
+        (k, 4) rows.
+    max_iterations, max_lps : int
+        ICHM budgets (>= 1): query rounds and LPs. A polytope that runs out is returned
+        uncertified (converged False).
+    time_limit : float or None
+        ICHM budget of wall time [s] (None: none).
+    warm_start : bool
+        Start ICHM from the previous polytope's facet normals (same frame; single frames only).
+    certify_hausdorff : bool
+        Certify with the Python outer-polytope certificate (core/ichm.py
+        iterative_convex_hull) instead of the C vertex cones. Either way max_gap bounds the
+        Hausdorff distance to the exact polytope; this one is tighter and slower.
+    model : str
+        Which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
+    plane_method : str
+        "clip" computes a single frame's polytope without the planes (warm started; refined to
+        CLIP_TOLERANCE·δ when a plane cuts it) and intersects it exactly with them
+        (core/clipping.py: plane facets exact, the others keep their ICHM gap); "lp" puts every
+        plane in every ICHM LP (eq. 10 as written); "auto" (default) clips when more than
+        CLIP_MIN_PLANES planes can cut the polytope. Envelopes (segments, boxes, arm) always
+        use "lp": the hull of the clipped points' polytopes is not the clipped hull of their
+        union.
+    obstacles : ObstacleSet or None
+        Convex obstacles in the base frame (core/obstacles.py); each computation adds one plane
+        per obstacle separating it from the current geometry (the frame's origin, the link's
+        points).
+    obstacle_margin : float
+        How far those planes move towards the geometry [m], >= 0.
     """
 
     horizon: float = 0.15
@@ -170,7 +192,18 @@ class ReachableSpaceOptions:
             raise OptionsError(f"bad planes: {exc}") from exc
 
     def replace(self, **changes) -> ReachableSpaceOptions:
-        """A copy with some options changed."""
+        """A copy with some options changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Option names and their new values.
+
+        Returns
+        -------
+        ReachableSpaceOptions
+            The changed copy.
+        """
         return dataclasses.replace(self, **changes)
 
 
@@ -187,7 +220,16 @@ class ReachableSpaceComputer:
     """Computes reachable-space polytopes of one robot (see the module docstring).
 
     One instance keeps the Pinocchio data and, per frame/link, the previous facet normals used
-    as the next warm start. Not thread-safe: use one instance per thread.
+    as the next warm start. Not thread-safe: use one instance per thread. No method raises on
+    numeric trouble or bad input: the Polytope's status (FAILED, EMPTY, DEGENERATE) and
+    status_message say what happened.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The chain (its limits are eq. 2's).
+    options : ReachableSpaceOptions, optional
+        The default options of every call (default: ReachableSpaceOptions()).
     """
 
     def __init__(self, robot: RobotModel, options: ReachableSpaceOptions | None = None) -> None:
@@ -204,8 +246,24 @@ class ReachableSpaceComputer:
     # -- public entry points ----------------------------------------------------------------
     def compute(self, q, dq, frame: str | None = None,
                 options: ReachableSpaceOptions | None = None, *, offset=None) -> Polytope:
-        """P_x of `frame` (default: the robot's tip frame) at (q, dq), or of the point at
-        `offset` (frame coordinates, m) in that frame.
+        """P_x of one point at (q, dq) (eq. 10).
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities.
+        frame : str, optional
+            The point's frame (default: the robot's tip frame).
+        options : ReachableSpaceOptions, optional
+            This call's options (default: the computer's).
+        offset : array_like, optional
+            (3,) the point in `frame` (frame coordinates) [m]; default: the frame origin.
+
+        Returns
+        -------
+        Polytope
+            The inner approximation of P_x in the base frame (V-rep, H-rep, max_gap), with
+            its status.
         """
         frame = frame or self.robot.tip_frame
         off = None if offset is None else np.asarray(offset, dtype=float).reshape(-1)
@@ -220,7 +278,22 @@ class ReachableSpaceComputer:
 
     def compute_frames(self, q, dq, frames: Sequence[str],
                        options: ReachableSpaceOptions | None = None) -> list[Polytope]:
-        """P_x of several frames at one state (one set of Pinocchio passes)."""
+        """P_x of several frame origins at one state (one set of Pinocchio passes).
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities.
+        frames : sequence of str
+            The frames.
+        options : ReachableSpaceOptions, optional
+            This call's options (default: the computer's).
+
+        Returns
+        -------
+        list of Polytope
+            One per frame, in order.
+        """
         opts = options or self.options
         t0 = time.perf_counter()
         try:
@@ -235,14 +308,48 @@ class ReachableSpaceComputer:
 
     def compute_link(self, q, dq, link: LinkSpec,
                      options: ReachableSpaceOptions | None = None) -> Polytope:
-        """Envelope of one link: a Segment (eq. 11) or a LinkBox (eq. 13)."""
+        """Envelope of one link: a Segment (eq. 11) or a LinkBox (eq. 13).
+
+        The convex hull of its points' polytopes, CH(P_x1, ..., P_xk), computed by one ICHM on
+        the union's support (the max of the points' supports).
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities.
+        link : LinkSpec
+            A Segment (two frames) or a LinkBox (8 corners in one frame).
+        options : ReachableSpaceOptions, optional
+            This call's options (default: the computer's).
+
+        Returns
+        -------
+        Polytope
+            The envelope (kind "segment" or "box").
+        """
         kind = "segment" if isinstance(link, Segment) else "box"
         return self._run(kind, link.name, q, dq, options, lambda: envelope_points([link]))
 
     def compute_arm(self, q, dq, links: Sequence[LinkSpec] | None = None,
                     options: ReachableSpaceOptions | None = None, name: str = "arm") -> Polytope:
-        """Envelope of the whole arm: CH of every link's points' polytopes, one ICHM.
-        Default links: the robot's collision boxes on moving links.
+        """Envelope of the whole arm: CH of every link's points' polytopes (eq. 11/13), one
+        ICHM.
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities.
+        links : sequence of LinkSpec, optional
+            The links (default: the robot's collision boxes on moving links).
+        options : ReachableSpaceOptions, optional
+            This call's options (default: the computer's).
+        name : str
+            The envelope's frame label.
+
+        Returns
+        -------
+        Polytope
+            The envelope (kind "arm").
         """
         return self._run("arm", name, q, dq, options,
                          lambda: envelope_points(list(links)) if links else self._arm_points())
@@ -256,7 +363,25 @@ class ReachableSpaceComputer:
     def compute_cube(self, q, dq, frame: str | None = None,
                      limits: CartesianLimits = FRANKA_PANDA_CARTESIAN,
                      options: ReachableSpaceOptions | None = None) -> Polytope:
-        """The Cartesian-limits baseline C_x of eq. 24 for `frame` (see core/cube.py)."""
+        """The Cartesian-limits baseline C_x of eq. 24 for `frame` (see core/cube.py).
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities.
+        frame : str, optional
+            The frame (default: the robot's tip frame).
+        limits : CartesianLimits
+            Per-axis Cartesian velocity and acceleration limits of eq. 23 (default: the Franka
+            Panda's).
+        options : ReachableSpaceOptions, optional
+            This call's options (its horizon; default: the computer's).
+
+        Returns
+        -------
+        Polytope
+            The box C_x (kind "cube").
+        """
         opts = options or self.options
         frame = frame or self.robot.tip_frame
         t0 = time.perf_counter()
@@ -273,7 +398,9 @@ class ReachableSpaceComputer:
         return poly
 
     def reset_warm_start(self) -> None:
-        """Forget the previous polytopes (next computations start cold)."""
+        """Forget the previous polytopes: the next computations start cold (the default
+        initial directions of ICHM).
+        """
         self._warm.clear()
         if self._nonlinear is not None:
             self._nonlinear.reset_warm_start()

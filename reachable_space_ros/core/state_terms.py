@@ -28,7 +28,17 @@ class StateError(ReachableSpaceError, ValueError):
 
 @dataclass(frozen=True)
 class DynamicsTerms:
-    """Joint-space terms of eq. 1 at (q, dq)."""
+    """Joint-space terms of eq. 1 at one state (q, dq).
+
+    Attributes
+    ----------
+    q, dq : numpy.ndarray
+        (n,) joint positions [rad or m] and velocities [rad/s or m/s].
+    M : numpy.ndarray
+        (n, n) symmetric positive definite mass matrix M(q) of eq. 1.
+    tau_d : numpy.ndarray
+        (n,) torque holding the state: tau_d = C(q, dq) dq + tau_g(q) (eq. 1) [N m or N].
+    """
 
     q: np.ndarray
     dq: np.ndarray
@@ -38,7 +48,19 @@ class DynamicsTerms:
 
 @dataclass(frozen=True)
 class PointTerms:
-    """Cartesian terms of one point: position x, Jacobian J (3, n) and drift J̇q̇ (3,)."""
+    """Cartesian terms of one point at one state (eq. 5).
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        (3,) position x_k in the base frame [m].
+    J : numpy.ndarray
+        (3, n) Jacobian J_k of the point (base axes): x_dot = J dq.
+    dJdq : numpy.ndarray
+        (3,) drift J̇_k q̇_k: the point's acceleration when ddq = 0 (eq. 5).
+    dq : numpy.ndarray
+        (n,) the state's joint velocities q̇_k.
+    """
 
     x: np.ndarray
     J: np.ndarray
@@ -46,19 +68,56 @@ class PointTerms:
     dq: np.ndarray
 
     def free_position(self, horizon: float) -> np.ndarray:
-        """x_free = x + J dq t_h + J̇q̇ t_h²/2: the position reached with tau = tau_d (eq. 6
-        without the torque term; x_free = x* + J M^-1 t_h²/2 tau_d).
+        """The position reached in `horizon` with tau = tau_d (eq. 6 without its torque term).
+
+        x_free = x + J q̇ t_h + J̇q̇ t_h²/2 (eq. 6: x_k + Δx_{k,vel}), so that
+        x_free = x* + J M^-1 (t_h²/2) tau_d.
+
+        Parameters
+        ----------
+        horizon : float
+            t_h [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) x_free [m].
         """
         return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
 
     def x_star(self, horizon: float, dyn: DynamicsTerms) -> np.ndarray:
-        """The paper's x*_{k+1} (eq. 6); see the module function `x_star`."""
+        """The paper's x*_{k+1} of eq. 6 (the module function `x_star`).
+
+        Parameters
+        ----------
+        horizon : float
+            t_h [s].
+        dyn : DynamicsTerms
+            M and tau_d of the same state.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) x* = x_free - J M^-1 (t_h²/2) tau_d [m].
+        """
         return x_star(self, horizon, dyn)
 
 
 @dataclass(frozen=True)
 class PointSet:
-    """Several points at once: x (P, 3), J (P, 3, n), dJdq (P, 3)."""
+    """The terms of P points at one state (`PointTerms` stacked).
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        (P, 3) positions [m].
+    J : numpy.ndarray
+        (P, 3, n) Jacobians (base axes).
+    dJdq : numpy.ndarray
+        (P, 3) drifts J̇q̇ (eq. 5).
+    dq : numpy.ndarray
+        (n,) the state's joint velocities.
+    """
 
     x: np.ndarray
     J: np.ndarray
@@ -66,7 +125,18 @@ class PointSet:
     dq: np.ndarray
 
     def free_positions(self, horizon: float) -> np.ndarray:
-        """x_free of every point (P, 3), see PointTerms.free_position."""
+        """x_free = x + J q̇ t_h + J̇q̇ t_h²/2 of every point (`PointTerms.free_position`).
+
+        Parameters
+        ----------
+        horizon : float
+            t_h [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, 3) positions reached with tau = tau_d [m].
+        """
         return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
 
     def __len__(self) -> int:
@@ -77,7 +147,25 @@ class PointSet:
 
 
 def x_star(point: PointTerms, horizon: float, dyn: DynamicsTerms) -> np.ndarray:
-    """The paper's x*_{k+1} of eq. 6: x_free - J M^-1 (t_h²/2) tau_d."""
+    """The paper's x*_{k+1} of eq. 6: where the point goes in t_h when tau = 0.
+
+    x* = x_k + Δx_{k,vel} + Δx_{k,dyn} = x_free - J M^-1 (t_h²/2) tau_d, so that eq. 6 reads
+    x_{k+1} = J M^-1 (t_h²/2) tau + x* (the projection P = J M^-1 t_h²/2 of eq. 14).
+
+    Parameters
+    ----------
+    point : PointTerms
+        x, J, J̇q̇ and q̇ of the point.
+    horizon : float
+        t_h [s].
+    dyn : DynamicsTerms
+        M and tau_d of the same state.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) x*_{k+1} [m].
+    """
     return point.free_position(horizon) - point.J @ np.linalg.solve(dyn.M, dyn.tau_d) * (
         0.5 * horizon * horizon)
 
@@ -98,7 +186,13 @@ def _skew_batch(r: np.ndarray) -> np.ndarray:
 
 
 class StateEvaluator:
-    """Evaluates the terms of one state; `point`/`points` reuse the passes of `evaluate`."""
+    """Evaluates the terms of one state; `point`/`points` reuse the passes of `evaluate`.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The chain (its Pinocchio model; a private Pinocchio data is made here).
+    """
 
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
@@ -111,7 +205,26 @@ class StateEvaluator:
         self._frames: dict[str, tuple[int, pin.SE3]] = {}
 
     def evaluate(self, q, dq) -> DynamicsTerms:
-        """Run the Pinocchio passes for (q, dq); later `point` calls refer to this state."""
+        """Run the Pinocchio passes for (q, dq); later `point` calls refer to this state.
+
+        M(q) from CRBA (symmetrised), tau_d = RNEA(q, dq, 0) = C(q, dq) dq + tau_g(q) (eq. 1),
+        forward kinematics with ddq = 0 (the drifts of eq. 5) and the joint Jacobians.
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities, finite.
+
+        Returns
+        -------
+        DynamicsTerms
+            M and tau_d at (q, dq).
+
+        Raises
+        ------
+        StateError
+            Wrong sizes, or a NaN or inf.
+        """
         n = self.robot.n
         q = np.array(q, dtype=float).reshape(-1)
         dq = np.array(dq, dtype=float).reshape(-1)
@@ -169,10 +282,29 @@ class StateEvaluator:
         return cached
 
     def points(self, frames, offsets=None) -> PointSet:
-        """Terms of P points: point i is at `offsets[i]` (frame coordinates) in `frames[i]`.
+        """Terms of P points of the last evaluated state (eq. 5).
 
-        For a point at r (base axes) from its joint's origin: x = t + r,
-        J = Jv - [r]x Jw, J̇q̇ = a_o + alpha x r + omega x (omega x r).
+        For a point at r (base axes) from its joint's origin t: x = t + r,
+        J = Jv - [r]x Jw, J̇q̇ = a_o + alpha x r + omega x (omega x r) (a_o, omega, alpha the
+        joint's classical acceleration, angular velocity and acceleration with ddq = 0).
+
+        Parameters
+        ----------
+        frames : str or sequence of str
+            The frame of each point (one name: one point).
+        offsets : array_like, optional
+            (P, 3) point i's offset in `frames[i]` (frame coordinates) [m]; default: the
+            frame origins.
+
+        Returns
+        -------
+        PointSet
+            x, J and J̇q̇ of every point.
+
+        Raises
+        ------
+        StateError
+            No state evaluated yet.
         """
         dyn = self.dynamics  # raises if no state
         frames = [frames] if isinstance(frames, str) else list(frames)
@@ -209,6 +341,19 @@ class StateEvaluator:
         return PointSet(x=x, J=J, dJdq=dJdq, dq=self.dynamics.dq)
 
     def point(self, frame: str, offset=None) -> PointTerms:
-        """Terms of one frame origin, or of a point at `offset` in that frame."""
+        """Terms of one point of the last evaluated state (`points` with one point).
+
+        Parameters
+        ----------
+        frame : str
+            The point's frame.
+        offset : array_like, optional
+            (3,) the point in `frame` (frame coordinates) [m]; default: the frame origin.
+
+        Returns
+        -------
+        PointTerms
+            x, J and J̇q̇ of the point (eq. 5).
+        """
         ps = self.points([frame], None if offset is None else [offset])
         return ps[0]
