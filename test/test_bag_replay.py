@@ -213,3 +213,12 @@ def test_output_bags_decode_in_foxglove_libraries_and_show_the_robot(replayed):
         assert counts == dict(replayed[bag][0].output_counts), bag
         check_robot_topics(summary)
         assert summary["urdfLinks"][0] == "panda_link0"
+
+
+def test_record_count_of_the_output_equals_both_readers(replayed) -> None:
+    from reachable_space_ros.bag.verify import count_messages
+
+    _, out = replayed["panda_scene"]
+    counted = count_messages(out)
+    read = cross_read(out)
+    assert dict(counted) == {t: len(m) for t, m in read.messages.items()}

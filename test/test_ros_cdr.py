@@ -8,6 +8,7 @@ in the padding bytes only: Fast CDR leaves them uninitialised; checked too.)
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -198,3 +199,35 @@ def test_environment_planes_read_from_bytes_like_rclpy_decodes_them() -> None:
     assert len(reading) == 1 and "zero normal" in reading.rejected[0]
     with pytest.raises(ValueError):
         read_environment_planes(serialize_message(msg)[:40])
+
+
+@pytest.mark.parametrize("frame", ["", "a", "ab", "abc", "base"])
+def test_joint_state_read_from_bytes_like_rclpy_decodes_it(frame: str) -> None:
+    from sensor_msgs.msg import JointState
+
+    from reachable_space_ros.ros.cdr import read_joint_state
+
+    rng = np.random.default_rng(len(frame))
+    for names, vel in ((["j1", "joint_22", "é"], True), (["j1", "joint_22", "é"], False),
+                       (["a"], True), ([], False), (["j1", "joint_22", "é"], True)):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_123, 999_999_999
+        msg.header.frame_id = frame
+        msg.name = names
+        msg.position = rng.normal(size=len(names)).tolist()
+        msg.velocity = rng.normal(size=len(names)).tolist() if vel else []
+        msg.effort = [1.0] * len(names)
+        data = serialize_message(msg)
+        got_names, position, velocity, stamp = read_joint_state(data)  # names cached on repeats
+        assert got_names == names
+        assert position.tolist() == list(msg.position)
+        assert velocity.tolist() == list(msg.velocity)
+        assert stamp == 1_700_000_123 * 10**9 + 999_999_999
+        for cut in range(len(data)):  # truncated anywhere: an error, never other values
+            try:
+                short = read_joint_state(data[:cut])
+            except (ValueError, struct.error):
+                continue
+            # only bytes after the message (rclpy's buffer keeps a few) may be missing
+            assert short[0] == names and short[1].tolist() == list(msg.position)
+            assert short[2].tolist() == list(msg.velocity)

@@ -51,3 +51,14 @@ def test_tf_tree_covers_every_urdf_link_and_robot_description_round_trips() -> N
     assert moving == {f"panda_link{i}" for i in range(1, 8)}
     decoded = typestore().deserialize_cdr(robot_description_cdr(urdf), ROBOT_DESCRIPTION_TYPE)
     assert decoded.data == urdf
+
+
+def test_quaternions_are_scipys_bit_for_bit() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from reachable_space_ros.ros.robot_tf import quaternions
+
+    R = Rotation.random(5000, rng=3).as_matrix()
+    R = np.concatenate([R, np.eye(3)[None], np.diag([1.0, -1, -1])[None],
+                        np.diag([-1.0, 1, -1])[None], np.diag([-1.0, -1, 1])[None]])
+    np.testing.assert_array_equal(quaternions(R), Rotation.from_matrix(R).as_quat())

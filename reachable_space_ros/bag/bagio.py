@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import importlib
 import io
+import re
+import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +30,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter
+import yaml as yaml_c
 from ruamel.yaml import YAML
 
 from reachable_space_ros.core.errors import ReachableSpaceError
@@ -47,8 +50,34 @@ class BagError(ReachableSpaceError, RuntimeError):
 
 
 # ----------------------------------------------------------------------------- writing
+_DISTRO_LINE = re.compile(r"^(\s*ros_distro:)[^\n]*$", re.MULTILINE)
+
+
+def _load_yaml(text: str):
+    """Parsed YAML (PyYAML's libyaml safe loader when built with it: ~10x ruamel's speed)."""
+    return yaml_c.load(text, Loader=getattr(yaml_c, "CSafeLoader", yaml_c.SafeLoader))
+
+
+_WRAPPED = re.compile(r": \n +(?=\S)")  # a long scalar ruamel wrapped onto the next line
+
+
 def _with_distro(yaml_text: str) -> str:
-    """`yaml_text` (a rosbag2_bagfile_information mapping) with ros_distro set to jazzy."""
+    """`yaml_text` (a rosbag2_bagfile_information mapping) with ros_distro set to jazzy and long
+    values (type hashes) each on its line, as the ruamel round trip of ``_redump_with_distro``
+    writes it: done on the text (its one line replaced, wrapped values joined), kept when it
+    parses to the same mapping, else the round trip."""
+    fast = _WRAPPED.sub(": ", _DISTRO_LINE.sub(rf"\1 {ROS_DISTRO}", yaml_text, count=1))
+    want = _load_yaml(yaml_text)
+    if isinstance(want, dict):
+        info = want.get("rosbag2_bagfile_information", want)
+        if isinstance(info, dict):
+            info["ros_distro"] = ROS_DISTRO
+            if _load_yaml(fast) == want:
+                return fast
+    return _redump_with_distro(yaml_text)
+
+
+def _redump_with_distro(yaml_text: str) -> str:
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False
     yaml.width = 4096  # keep a type hash on its line
@@ -60,8 +89,35 @@ def _with_distro(yaml_text: str) -> str:
     return out.getvalue() if yaml_text.endswith("\n") else out.getvalue().strip()
 
 
+# an MCAP Message record's opcode, length and fixed fields: channel id, sequence, log time,
+# publish time (the data follows)
+_MESSAGE_RECORD = struct.Struct("<BQHIQQ")
+CHUNK_BYTES = 4 << 20  # uncompressed MCAP chunk size (rosbags closes a chunk past 1 MiB)
+
+
 class _JazzyMcapWriter(McapWriter):
-    """rosbags' MCAP storage whose embedded rosbag2 metadata says ros_distro: jazzy."""
+    """rosbags' MCAP storage whose embedded rosbag2 metadata says ros_distro: jazzy, writing each
+    message record with one ``struct.pack`` (the bytes rosbags writes, without its per-field
+    buffers) into chunks of ``CHUNK_BYTES``."""
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        cid = connection.id
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        self.channel_stats[cid] += 1
+        chunk = self.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        bio = chunk.bio
+        chunk.msgs[cid].append((timestamp, bio.tell()))
+        bio.write(_MESSAGE_RECORD.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+        bio.write(data)
+        if bio.tell() > CHUNK_BYTES:
+            self.close_chunk()
 
     def close(self, version: int, metadata: str) -> None:
         super().close(version, _with_distro(metadata))
@@ -74,6 +130,7 @@ class BagWriter(Writer):
 
     def __init__(self, path: Path | str, *, compress: bool = True) -> None:
         super().__init__(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._own: dict[int, Connection] = {}  # connection id -> connection (``write``)
         if compress:
             # STORAGE mode = compressed MCAP chunks: readable by mcap, rosbags and rosbag2.
             self.compression_mode = CompressionMode.STORAGE
@@ -85,6 +142,22 @@ class BagWriter(Writer):
         info = type_info(msgtype)
         return self.add_connection(topic, msgtype, msgdef=info.msgdef,
                                    rihs01=rihs01 or info.rihs01, offered_qos_profiles=list(qos))
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        """``Writer.write`` without its linear search of the connection list (a connection of
+        this writer is recognised by identity; anything else takes rosbags' checks)."""
+        storage = self.storage
+        if (storage is None or self.compression_mode == CompressionMode.MESSAGE
+                or self._own.get(connection.id) is not connection):
+            self._own = {c.id: c for c in self.connections}
+            super().write(connection, timestamp, data)
+            return
+        storage.write(connection, timestamp, data)
+        self.counts[connection.id] += 1
+        if timestamp < self.min_timestamp:
+            self.min_timestamp = timestamp
+        if timestamp > self.max_timestamp:
+            self.max_timestamp = timestamp
 
     def close(self) -> None:
         super().close()
@@ -212,4 +285,4 @@ def metadata(path: Path | str) -> dict:
     meta = Path(path) / "metadata.yaml"
     if not meta.is_file():
         raise BagError(f"{path} is not a rosbag2 directory (no metadata.yaml)")
-    return YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]
+    return _load_yaml(meta.read_text())["rosbag2_bagfile_information"]

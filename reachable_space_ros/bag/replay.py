@@ -21,7 +21,7 @@ latched QoS), `/tf_static` (fixed links) and `/tf` (every movable link, at every
 state) from Pinocchio forward kinematics, rooted at the URDF root link, with the node's
 frame_prefix, so Foxglove and rviz2 draw the arm under its polytope (`/joint_states` is copied
 from the input). Malformed input is reported and skipped, never fatal; counts are
-verified by reading the output back with both rosbags and mcap.
+verified by counting the output's MCAP records back (bag/verify.py ``count_messages``).
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ from .bagio import BagError, BagWriter, metadata, qos_from_rclpy, read_bag, topi
 from .robot_topics import TOPICS as ROBOT_TOPICS
 from .robot_topics import RobotTopics
 from .typestore import MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE, POLYTOPE_TYPE
-from .verify import cross_read
+from .verify import count_messages
 
 # the topics as a bag names them (ros/topics.py)
 POLYTOPE_TOPIC = ros_topics.absolute(ros_topics.POLYTOPE_TOPIC)
@@ -232,9 +232,9 @@ def _check_counts(
         if summary.input_counts[topic] != count:
             raise BagError(f"read {summary.input_counts[topic]} messages on {topic}, "
                            f"the input bag's metadata says {count}")
-    read = cross_read(output_bag)
+    read = count_messages(output_bag)
     for topic, count in summary.output_counts.items():
-        if read.count(topic) != count:
-            raise BagError(f"wrote {count} messages on {topic}, read back {read.count(topic)}")
+        if read[topic] != count:
+            raise BagError(f"wrote {count} messages on {topic}, read back {read[topic]}")
     if metadata(output_bag)["message_count"] != sum(summary.output_counts.values()):
         raise BagError("output metadata.yaml message_count differs from the messages written")

@@ -1,12 +1,17 @@
 """Cross-check a rosbag2 MCAP bag with two independent readers: rosbags and the `mcap` library.
 
 `cross_read(path)` reads every message with both and raises `BagVerifyError` unless they agree
-message by message (topic, log time, bytes) and agree with metadata.yaml's counts. Replay runs it
-on its output; the tests run it on every bundled and produced bag.
+message by message (topic, log time, bytes) and agree with metadata.yaml's counts; the tests run
+it on every bundled and produced bag. `count_messages(path)` is the replay's cheap check of its
+own output: the MCAP's records are read with the `mcap` library's stream reader (chunks as they
+are), each chunk is decompressed and its message records counted per channel, and the counts
+must equal the MCAP's summary statistics and metadata.yaml (no message objects: ~1 µs per
+message instead of two full decodes).
 """
 from __future__ import annotations
 
-from collections import defaultdict
+import struct
+from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,3 +81,64 @@ def cross_read(path: Path | str) -> CrossRead:
             raise BagVerifyError(f"{path}: metadata.yaml says {count} messages on {topic}, "
                                  f"the MCAP holds {via_mcap.count(topic)}")
     return via_mcap
+
+
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
+_MESSAGE_CHANNEL = struct.Struct("<H")
+_MESSAGE_OPCODE = 0x05
+
+
+def _chunk_channel_counts(chunk) -> Counter[int]:
+    """Message records per channel id in one MCAP Chunk record (decompressed here)."""
+    from mcap.stream_reader import get_chunk_data_stream
+
+    stream, length = get_chunk_data_stream(chunk)
+    data = stream.read(length)
+    counts: Counter[int] = Counter()
+    pos, end = 0, len(data)
+    while pos < end:
+        opcode, size = _RECORD_HEAD.unpack_from(data, pos)
+        pos += 9
+        if opcode == _MESSAGE_OPCODE:
+            counts[_MESSAGE_CHANNEL.unpack_from(data, pos)[0]] += 1
+        pos += size
+    if pos != end:
+        raise BagVerifyError(f"a chunk's records overrun it ({pos} of {end} bytes)")
+    return counts
+
+
+def count_messages(path: Path | str) -> Counter[str]:
+    """Messages per topic of an MCAP rosbag2 bag, counted record by record (module docstring);
+    BagVerifyError unless the counts equal the MCAP's statistics and metadata.yaml."""
+    from mcap.records import Channel, Chunk, Message, Statistics
+    from mcap.stream_reader import StreamReader
+
+    path = Path(path)
+    topics: Counter[str] = Counter()
+    for file in _mcap_files(path):
+        by_channel: Counter[int] = Counter()
+        channels: dict[int, str] = {}
+        stats: dict[int, int] | None = None
+        with file.open("rb") as stream:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    by_channel.update(_chunk_channel_counts(record))
+                elif isinstance(record, Message):
+                    by_channel[record.channel_id] += 1
+                elif isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Statistics):
+                    stats = dict(record.channel_message_counts)
+        if stats is not None and {c: n for c, n in stats.items() if n} != dict(by_channel):
+            raise BagVerifyError(f"{file}: the MCAP statistics say {stats}, its records hold "
+                                 f"{dict(by_channel)} messages per channel")
+        for cid, count in by_channel.items():
+            if cid not in channels:
+                raise BagVerifyError(f"{file}: {count} messages on an unknown channel {cid}")
+            topics[channels[cid]] += count
+    for entry in metadata(path)["topics_with_message_count"]:
+        topic, count = entry["topic_metadata"]["name"], int(entry["message_count"])
+        if topics[topic] != count:
+            raise BagVerifyError(f"{path}: metadata.yaml says {count} messages on {topic}, "
+                                 f"the MCAP holds {topics[topic]}")
+    return topics

@@ -17,8 +17,11 @@ u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: 
 ``header(stamp_ns, frame_id)``,
 ``block(bytes)`` (constant members encoded once with ``encoded(write)``); ``tell()`` (bytes so
 far); ``data()`` -> bytes.
-``read_environment_planes(data) -> (frame_id, rows (k, 4))``: the one message the node reads
-from bytes (a 10,000-plane message decodes in ~0.1 ms instead of ~30 ms of Plane objects).
+``read_environment_planes(data) -> (frame_id, rows (k, 4))``: planes read from bytes (a
+10,000-plane message decodes in ~0.1 ms instead of ~30 ms of Plane objects);
+``read_joint_state(data) -> (names, position, velocity, stamp_ns)``: a sensor_msgs/JointState
+read from bytes (the node's and the replay's every joint state: no message object, the name
+list decoded once while the names stay the same).
 """
 from __future__ import annotations
 
@@ -158,3 +161,63 @@ def read_environment_planes(data: bytes) -> tuple[str, np.ndarray]:
         raise ValueError(f"truncated planes: {count} announced")
     rows = np.frombuffer(body, dtype="<f8", count=4 * count, offset=pos).reshape(count, 4)
     return frame_id, rows.astype(float)
+
+
+# the last decoded name[]: (its offset, its bytes, the names); bytes equal at the same offset
+# decode to the same names, so the parse is skipped
+_last_names: tuple[int, bytes, tuple[str, ...]] = (-1, b"", ())
+
+
+def _f64_seq(body: memoryview, pos: int) -> tuple[np.ndarray, int]:
+    """A float64[] at ``pos`` (4-aligned first): (values, position after it)."""
+    pos += -pos % 4
+    (count,) = _U32.unpack_from(body, pos)
+    pos += 4
+    if count == 0:
+        return np.zeros(0), pos
+    pos += -pos % 8
+    end = pos + 8 * count
+    if end > len(body):
+        raise ValueError(f"truncated float64[]: {count} announced")
+    return np.frombuffer(body, dtype="<f8", count=count, offset=pos), end
+
+
+def _remember_names(start: int, raw: bytes, names: tuple[str, ...]) -> None:
+    global _last_names
+    _last_names = (start, raw, names)
+
+
+def read_joint_state(data: bytes) -> tuple[list[str], np.ndarray, np.ndarray, int]:
+    """(name, position, velocity, stamp_ns) of a serialized sensor_msgs/JointState
+    (Header{Time stamp, string frame_id}, string[] name, float64[] position, velocity, effort;
+    effort is not read). Raises ValueError (or struct.error) on truncated, non-little-endian or
+    non-UTF-8 data. The arrays are read-only views of ``data``."""
+    if len(data) < 16 or bytes(data[:2]) != b"\x00\x01":
+        raise ValueError("not little-endian CDR")
+    body = memoryview(data)[4:]
+    sec, nanosec = _I32_U32.unpack_from(body, 0)
+    (length,) = _U32.unpack_from(body, 8)
+    pos = 12 + length
+    if length < 1 or pos > len(body):
+        raise ValueError("truncated frame_id")
+    pos += -pos % 4
+    start, (cached_at, raw, cached) = pos, _last_names
+    if cached_at == start and body[start:start + len(raw)] == raw:
+        names, pos = list(cached), start + len(raw)
+    else:
+        (count,) = _U32.unpack_from(body, pos)
+        pos += 4
+        names = []
+        for _ in range(count):
+            pos += -pos % 4
+            (length,) = _U32.unpack_from(body, pos)
+            pos += 4
+            if length < 1 or pos + length > len(body):
+                raise ValueError("truncated joint name")
+            names.append(bytes(body[pos:pos + length - 1]).decode("utf-8"))
+            pos += length
+        _remember_names(start, bytes(body[start:pos]), tuple(names))
+    position, pos = _f64_seq(body, pos)
+    velocity, pos = _f64_seq(body, pos)
+    _f64_seq(body, pos)  # effort: checked for truncation like the rest
+    return names, position, velocity, int(sec) * _NS + int(nanosec)

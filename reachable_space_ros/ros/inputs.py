@@ -1,7 +1,8 @@
 """The one input path of the node, the offline replay and render: decode -> validate -> engine.
 
 - Joint states: ``read_joint_state(target, data) -> JointInput``: a serialized
-  sensor_msgs/JointState (CDR, as a raw subscription or a bag hands it over) is decoded, then
+  sensor_msgs/JointState (CDR, as a raw subscription or a bag hands it over) is decoded
+  (``ros.cdr.read_joint_state`` straight from the bytes; rclpy for anything else), then
   validated by ``target.read`` (``app.engine.ReachableSpaceEngine.read``: app/joint_input.py plus
   the stamp order, counted by the engine). The node calls it in its tick on the one state it
   computes, so the bytes of a state replaced before its tick are never decoded.
@@ -36,6 +37,7 @@ from reachable_space_ros.app.joint_input import JointReading
 from reachable_space_ros.core.obstacles import Obstacle
 from reachable_space_ros.core.planes import Planes
 
+from . import cdr
 from .cdr import read_environment_planes
 from .messages import PlanesReading, joint_state_fields, planes_from_rows
 from .obstacle_markers import ObstaclesReading, obstacles_from_markers
@@ -84,11 +86,15 @@ class JointInput(NamedTuple):
 def read_joint_state(target: InputTarget, data: bytes) -> JointInput:
     """Decode the serialized JointState ``data`` and validate it with ``target.read``."""
     try:
-        msg = deserialize_message(data, JointState)
-    except Exception as exc:  # corrupt bytes from a foreign publisher or a damaged bag
-        return JointInput(None, problem=InputReport(UNDECODABLE,
-                                                    f"joint state not decodable: {exc}"))
-    names, position, velocity, stamp_ns = joint_state_fields(msg)
+        names, position, velocity, stamp_ns = cdr.read_joint_state(data)
+    except (ValueError, struct.error):
+        # not plain little-endian CDR (or damaged): rclpy decides, and says why
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception as exc:  # corrupt bytes from a foreign publisher or a damaged bag
+            return JointInput(None, problem=InputReport(UNDECODABLE,
+                                                        f"joint state not decodable: {exc}"))
+        names, position, velocity, stamp_ns = joint_state_fields(msg)
     reading = target.read(names, position, velocity, stamp_ns)
     if not reading.ok:
         return JointInput(reading, stamp_ns, InputReport(str(reading.problem),

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from visualization_msgs.msg import Marker
@@ -76,7 +77,6 @@ def marker_namespace(p: Polytope) -> str:
 
 _IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # position, quaternion x y z w
 _WHITE = (1.0, 1.0, 1.0, 1.0)
-_UNIT = np.ones(3)
 _NO_POINTS = np.zeros((0, 3))
 # the unused members around `text`, encoded once (4-byte types and strings only)
 _BEFORE_TEXT = encoded(lambda w: (
@@ -92,30 +92,57 @@ _AFTER_TEXT = encoded(lambda w: (
     w.u8(0)))            # mesh_use_embedded_materials
 
 
+@lru_cache(maxsize=256)
+def _marker_names(frame_id: str, ns: str, marker_id: int, marker_type: int,
+                  action: int) -> bytes:
+    """The members after the stamp up to the pose: header.frame_id, ns, id, type, action (4-byte
+    types and strings: the same bytes at any 4-aligned offset)."""
+    return encoded(lambda w: (w.string(frame_id), w.string(ns), w.i32(marker_id),
+                              w.i32(marker_type), w.i32(action)))
+
+
+@lru_cache(maxsize=64)
+def _marker_color(color: tuple[float, ...]) -> bytes:
+    """color (4 float32), lifetime 0 (forever: the next result replaces it in place) and
+    frame_locked false."""
+    return encoded(lambda w: (w.f32s(color), w.time(0), w.u8(0)))
+
+
+@lru_cache(maxsize=64)
+def _marker_text(text: str) -> bytes:
+    """The members from ``colors`` to the end, around ``text``."""
+    return encoded(lambda w: (w.block(_BEFORE_TEXT), w.string(text), w.block(_AFTER_TEXT)))
+
+
+def _pose_scale(pose: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
+    out = np.empty(10)
+    out[:7] = pose
+    out[7:] = scale
+    return out
+
+
+_DELETE_POSE_SCALE = _pose_scale(_IDENTITY_POSE, 1.0)
+
+
 def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, action: int,
-                  stamp_ns: int, frame_id: str, scale: np.ndarray, color: Sequence[float],
-                  points: np.ndarray = _NO_POINTS, pose: np.ndarray = _IDENTITY_POSE,
+                  stamp_ns: int, frame_id: str, pose_scale: np.ndarray,
+                  color: tuple[float, ...], points: np.ndarray = _NO_POINTS,
                   text: str = "") -> None:
-    """One visualization_msgs/Marker, its fields in the order of Marker.msg (Jazzy)."""
-    w.header(stamp_ns, frame_id)
-    w.string(ns)
-    w.i32(marker_id)
-    w.i32(marker_type)
-    w.i32(action)
-    w.f64s(pose)
-    w.f64s(scale)
-    w.f32s(color)
-    w.time(0)           # lifetime 0: forever, the next result replaces it in place
-    w.u8(0)             # frame_locked false
+    """One visualization_msgs/Marker, its fields in the order of Marker.msg (Jazzy):
+    header, ns, id, type, action, pose and scale (``pose_scale``: position, quaternion x y z w,
+    scale x y z), color, lifetime, frame_locked, points, then the unused members around text.
+    The constant runs are encoded once (cached) and appended as blocks."""
+    w.time(stamp_ns)
+    w.block(_marker_names(frame_id, ns, marker_id, marker_type, action))
+    w.f64s(pose_scale)
+    w.block(_marker_color(tuple(color)))
     w.xyz_seq(points)
-    w.block(_BEFORE_TEXT)
-    w.string(text)
-    w.block(_AFTER_TEXT)
+    w.block(_marker_text(text))
 
 
 def _write_delete(w: CdrWriter, ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> None:
     _write_marker(w, ns, marker_id, Marker.TRIANGLE_LIST, Marker.DELETE, stamp_ns, frame_id,
-                  _UNIT, _WHITE)
+                  _DELETE_POSE_SCALE, _WHITE)
 
 
 def _flat_polygon(vertices: np.ndarray) -> np.ndarray:
@@ -148,14 +175,21 @@ def facet_edges(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
         order = _flat_polygon(vertices)
         return np.stack([order, np.roll(order, -1)], axis=1)
     t = np.asarray(triangles, dtype=np.int64)
-    v = vertices[t]
-    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    v = np.asarray(vertices, float)[t]
+    d1, d2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    n = np.empty((len(t), 3))  # the cross product d1 x d2, as np.cross computes it
+    n[:, 0] = d1[:, 1] * d2[:, 2] - d1[:, 2] * d2[:, 1]
+    n[:, 1] = d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2]
+    n[:, 2] = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    e = np.sort(t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)   # (3F, 2), undirected
-    owner = np.repeat(np.arange(len(t)), 3)
-    order = np.lexsort((e[:, 1], e[:, 0]))
-    e, owner = e[order], owner[order]
-    first = np.flatnonzero(np.all(e[1:] == e[:-1], axis=1))        # e[i] == e[i + 1]
+    pairs = t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3F, 2), undirected
+    e = np.empty_like(pairs)
+    np.minimum(pairs[:, 0], pairs[:, 1], out=e[:, 0])
+    np.maximum(pairs[:, 0], pairs[:, 1], out=e[:, 1])
+    # one stable sort on one key: the order of a lexsort by (low, high) index
+    order = np.argsort(e[:, 0] * (int(e[:, 1].max()) + 1) + e[:, 1], kind="stable")
+    e, owner = e[order], order // 3
+    first = np.flatnonzero((e[1:, 0] == e[:-1, 0]) & (e[1:, 1] == e[:-1, 1]))  # e[i] == e[i+1]
     paired = np.zeros(len(e), dtype=bool)
     paired[first] = paired[first + 1] = True
     crease = np.einsum("ij,ij->i", n[owner[first]], n[owner[first + 1]]) < 1.0 - 1e-6
@@ -179,27 +213,29 @@ def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: s
     tris = mesh_triangles(verts, triangles)
     if len(tris):
         _write_marker(w, ns, MESH_ID, Marker.TRIANGLE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _UNIT, style.mesh_color, verts[tris].reshape(-1, 3))
+                      _pose_scale(_IDENTITY_POSE, 1.0), style.mesh_color,
+                      verts[tris].reshape(-1, 3))
     else:
         _write_delete(w, ns, MESH_ID, stamp_ns, frame_id)
     edges = facet_edges(verts, triangles)
     if len(edges):
         _write_marker(w, ns, EDGES_ID, Marker.LINE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      np.full(3, float(style.edge_width)), style.edge_color,
+                      _pose_scale(_IDENTITY_POSE, style.edge_width), style.edge_color,
                       verts[edges].reshape(-1, 3))
     else:
         _write_delete(w, ns, EDGES_ID, stamp_ns, frame_id)
     if style.show_vertices:
         _write_marker(w, ns, VERTICES_ID, Marker.SPHERE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      np.full(3, float(style.vertex_size)), style.edge_color, verts)
+                      _pose_scale(_IDENTITY_POSE, style.vertex_size), style.edge_color,
+                      verts)
     else:
         _write_delete(w, ns, VERTICES_ID, stamp_ns, frame_id)
     if style.show_volume:
-        pose = _IDENTITY_POSE.copy()
-        pose[:3] = verts.mean(axis=0)
-        pose[2] = verts[:, 2].max() + 1.5 * style.text_size
+        pose_scale = _pose_scale(_IDENTITY_POSE, style.text_size)
+        pose_scale[:3] = verts.mean(axis=0)
+        pose_scale[2] = verts[:, 2].max() + 1.5 * style.text_size
         _write_marker(w, ns, TEXT_ID, Marker.TEXT_VIEW_FACING, Marker.ADD, stamp_ns, frame_id,
-                      np.full(3, float(style.text_size)), style.text_color, pose=pose,
+                      pose_scale, style.text_color,
                       text=f"{p.frame}: {float(p.volume) * 1e3:.3g} L")
     else:
         _write_delete(w, ns, TEXT_ID, stamp_ns, frame_id)

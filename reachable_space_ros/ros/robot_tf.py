@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.core.robot_model import RobotModel, panda_urdf_path
@@ -69,6 +68,40 @@ def _parent_body(model: pin.Model, fid: int) -> int:
             return earlier[0] if earlier else 1
         seen.add(current)
         current = frame.parentFrame
+
+
+def quaternions(R: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (x, y, z, w) of the (N, 3, 3) rotation matrices ``R``.
+
+    Markley's method as scipy's ``Rotation.from_matrix(R).as_quat()`` computes it, operation
+    for operation (the same bits for rotation matrices, without scipy's per-call overhead):
+    the largest of (R_00, R_11, R_22, trace) picks the best-conditioned component; that
+    component is ``1 - trace + 2 R_ii`` (or ``1 + trace`` for w), the others sums/differences of
+    symmetric off-diagonal entries; then the quaternion is normalised.
+    """
+    R = np.asarray(R, float).reshape(-1, 3, 3)
+    n = len(R)
+    trace = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
+    choice = np.argmax(np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2], trace], axis=1), axis=1)
+    q = np.empty((n, 4))
+    w_rows = np.flatnonzero(choice == 3)
+    if len(w_rows):
+        m = R[w_rows]
+        q[w_rows, 0] = m[:, 2, 1] - m[:, 1, 2]
+        q[w_rows, 1] = m[:, 0, 2] - m[:, 2, 0]
+        q[w_rows, 2] = m[:, 1, 0] - m[:, 0, 1]
+        q[w_rows, 3] = 1 + trace[w_rows]
+    rows = np.flatnonzero(choice != 3)
+    if len(rows):
+        i = choice[rows]
+        j = (i + 1) % 3
+        k = (j + 1) % 3
+        q[rows, i] = 1 - trace[rows] + 2 * R[rows, i, i]
+        q[rows, j] = R[rows, j, i] + R[rows, i, j]
+        q[rows, k] = R[rows, k, i] + R[rows, i, k]
+        q[rows, 3] = R[rows, k, j] - R[rows, j, k]
+    norm = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2] + q[:, 3] * q[:, 3])
+    return q / norm[:, None]
 
 
 class _TfTemplate:
@@ -176,7 +209,10 @@ class RobotTf:
         Rp_T = np.transpose(Tp[:, :3, :3], (0, 2, 1))
         R = Rp_T @ Tc[:, :3, :3]
         t = np.einsum("nij,nj->ni", Rp_T, Tc[:, :3, 3] - Tp[:, :3, 3])
-        return np.hstack([t, Rotation.from_matrix(R).as_quat()])  # x, y, z, w
+        out = np.empty((len(R), 7))
+        out[:, :3] = t
+        out[:, 3:] = quaternions(R)
+        return out
 
     def message(self, q: np.ndarray, stamp_ns: int, static: bool) -> bytes:
         """tf2_msgs/TFMessage CDR of the static or the moving links at ``q``."""
