@@ -18,6 +18,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml as yaml_c
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -30,7 +31,6 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter
-import yaml as yaml_c
 from ruamel.yaml import YAML
 
 from reachable_space_ros.core.errors import ReachableSpaceError
