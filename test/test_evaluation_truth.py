@@ -117,6 +117,23 @@ def test_truth_support_dominates_random_samples(panda, semantics) -> None:
     assert truth.summary()["rollouts"] > 0
 
 
+def test_lockstep_batches_are_deterministic_and_match_one_at_a_time(panda) -> None:
+    """Solves run in lockstep threads whose rollouts are batched: the result must not depend
+    on the thread timing (two runs bit-identical), and batching (waves of 6 directions) must
+    find the same set as solving one direction at a time, within the optimiser's spread."""
+    horizon = 0.05
+    lin = linear_start(panda, Q_STAR, np.zeros(7), horizon)
+    base = TruthSettings(directions=12, restarts=1, restart_every=4, interior=16)
+    runs = [TruthSolver(panda, base.replace(batch=b)).solve(Q_STAR, np.zeros(7), horizon,
+                                                             "admissible", linear=lin, seed=5)
+            for b in (6, 6, 1)]
+    assert all(t.status == "OK" for t in runs)
+    assert np.array_equal(runs[0].support_values, runs[1].support_values)
+    assert np.array_equal(runs[0].points, runs[1].points)
+    assert np.abs(runs[0].support_values - runs[2].support_values).max() < 2e-3
+    assert runs[0].volume == pytest.approx(runs[2].volume, rel=0.02)
+
+
 def test_truth_equals_the_exact_linear_model_on_a_cartesian_robot() -> None:
     """Prismatic joints (constant M, no velocity terms): the linear model is exact, so the
     admissible truth's support must match P_x's in every direction (within ICHM's δ)."""

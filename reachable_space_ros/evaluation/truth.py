@@ -23,7 +23,10 @@ gradients in a few iterations, with no extra dependency) with the analytic sensi
 rollout (Pinocchio's ABA derivatives, ``core.nonlinear``). Starts: the linear model's LP optimum in
 that direction (the P_x vertex torque, scaled toward the holding torque until admissible), the
 best solution of the neighbouring directions already solved, and, for every ``restart_every``-th
-direction, random admissible torques. Refinement rounds restart every direction from its
+direction, random admissible torques. The solves run ``batch`` at a time in lockstep (one thread
+each, meeting at every rollout: the pending iterates are simulated in one batched
+``Rollout.simulate`` call, which costs less per trajectory than one call each); the first pass
+goes through the directions in waves of ``batch``, each wave started from the waves before. Refinement rounds restart every direction from its
 neighbours' solutions when one of them is better in its direction; the gain of the last round and
 the spread between restarts are the reported convergence. Interior samples: the positions of
 random admissible torques (profiles).
@@ -36,6 +39,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -71,7 +75,10 @@ class TruthSettings:
     per solve; rows: limit rows per joint and bound
     (its smallest margins over the trajectory, see _Problem._margins); feasibility_tol: limit
     violation (rad, rad/s) still counted admissible; neighbours: directions whose solutions seed
-    a direction.
+    a direction; batch: solves run in lockstep, their rollouts simulated as one batch (the
+    first pass and the refinement rounds go through the directions ``batch`` at a time, each
+    wave started from the solutions of the waves before); ftol_mm: SLSQP's stopping tolerance
+    on the support value (mm).
     """
 
     directions: int = 200
@@ -85,6 +92,8 @@ class TruthSettings:
     rows: int = 3
     feasibility_tol: float = 1e-6
     neighbours: int = 6
+    batch: int = 32
+    ftol_mm: float = 1e-3
 
     def __post_init__(self) -> None:
         if int(self.directions) < 4:
@@ -95,8 +104,11 @@ class TruthSettings:
             raise TruthError(f"dt must be a positive number of seconds, got {self.dt}")
         if min(int(self.rounds), int(self.restarts), int(self.interior)) < 0:
             raise TruthError("rounds, restarts and interior must be >= 0")
-        if int(self.restart_every) < 1 or int(self.maxiter) < 1 or int(self.neighbours) < 1:
-            raise TruthError("restart_every, maxiter and neighbours must be >= 1")
+        if min(int(self.restart_every), int(self.maxiter), int(self.neighbours),
+               int(self.batch)) < 1:
+            raise TruthError("restart_every, maxiter, neighbours and batch must be >= 1")
+        if not (math.isfinite(self.ftol_mm) and self.ftol_mm > 0):
+            raise TruthError(f"ftol_mm must be a positive number, got {self.ftol_mm}")
 
     def replace(self, **changes) -> TruthSettings:
         return dataclasses.replace(self, **changes)
@@ -239,8 +251,7 @@ class _Problem:
         self.rollouts = 0
         self.solves = 0
         self.pool_points: list[np.ndarray] = [self.x0[None, :]]
-        self._cache_key: bytes | None = None
-        self._cache: tuple | None = None
+        self.lock = threading.RLock()   # the rollout (one Pinocchio data) is not thread-safe
 
     # -- torque profile <-> u --------------------------------------------------------------
     def taus(self, u: np.ndarray) -> np.ndarray:
@@ -250,46 +261,52 @@ class _Problem:
         t = np.broadcast_to(np.asarray(taus, float), (self.K, self.n))
         return np.clip((t - self.tau_c) / self.tau_h, -1.0, 1.0).reshape(-1)
 
-    # -- one rollout with sensitivities ------------------------------------------------------
-    def evaluate(self, u: np.ndarray) -> tuple | None:
-        """(x (N+1, 3), dx_N/du (3, P), margins (M,), dmargins/du (M, P), violation), or None
-        when the simulation diverged. Cached on u (SLSQP asks fun, jac, cons separately)."""
-        key = np.asarray(u, float).tobytes()
-        if key == self._cache_key:
-            return self._cache
-        self.rollouts += 1
-        traj = self.solver.rollout.simulate(self.q0, self.dq0, self.taus(u)[None], self.horizon,
-                                            self.semantics, sensitivities=True)
-        result = None if traj.diverged[0] else self._margins(traj)
-        self._cache_key, self._cache = key, result
-        return result
+    # -- rollouts with sensitivities, batched over the solves in flight ----------------------
+    def evaluate_batch(self, U: np.ndarray) -> list[tuple | None]:
+        """One batched rollout of the rows of U (B, P): per row (x (N+1, 3), dx_N/du (3, P),
+        margins (M,), dmargins/du (M, P), violation), or None when that simulation diverged.
+        Admissible rows join the pool of truth positions (in row order: deterministic)."""
+        U = np.atleast_2d(np.asarray(U, float))
+        B = U.shape[0]
+        self.rollouts += B
+        with self.lock:
+            traj = self.solver.rollout.simulate(
+                self.q0, self.dq0, self.tau_c + self.tau_h * U.reshape(B, self.K, self.n),
+                self.horizon, self.semantics, sensitivities=True)
+        out = self._margins(traj)
+        for res in out:
+            self.admit(res)
+        return out
 
-    def _margins(self, traj: Trajectory) -> tuple | None:
-        gain = np.tile(self.tau_h, self.K)[None, :]                 # d tau / d u
-        x = traj.x[0]
-        dx = traj.sens_x[0, -1] * gain
-        if not (np.isfinite(x).all() and np.isfinite(dx).all()):
-            return None
+    def _margins(self, traj: Trajectory) -> list[tuple | None]:
+        gain = np.tile(self.tau_h, self.K)                            # d tau / d u
+        B = traj.x.shape[0]
+        x = traj.x
+        dx = traj.sens_x[:, -1] * gain
+        finite = ~traj.diverged & np.isfinite(x).all(axis=(1, 2)) & np.isfinite(dx).all(
+            axis=(1, 2))
         if not self.constrained:
-            return x, dx, np.zeros(0), np.zeros((0, self.P)), 0.0
-        # margins -g_k of steps 1..N (N, 4n): rad for positions, velocities as a share of the
+            none_m, none_g = np.zeros(0), np.zeros((0, self.P))
+            return [(x[b], dx[b], none_m, none_g, 0.0) if finite[b] else None
+                    for b in range(B)]
+        # margins -g_k of steps 1..N (B, N, 4n): rad for positions, velocities as a share of the
         # velocity limit; per joint and bound only the `rows` smallest over the trajectory
         # (the near-active steps, in margin order): few rows, and the steps next to the binding
         # one are in the QP, so a switch of the binding step is seen before it happens
-        m = -traj.residuals()[0, 1:] * self.row_scale
-        g = -traj.residual_jacobians()[0, 1:] * self.row_scale[:, None] * gain
-        if not (np.isfinite(m).all() and np.isfinite(g).all()):
-            return None
+        m = -traj.residuals()[:, 1:] * self.row_scale
+        g = -traj.residual_jacobians()[:, 1:] * (self.row_scale[:, None] * gain)
+        finite &= np.isfinite(m).all(axis=(1, 2)) & np.isfinite(g).all(axis=(1, 2, 3))
         r = self.rows
-        if r < m.shape[0]:
-            k = np.argpartition(m, r - 1, axis=0)[:r]                    # (r, 4n)
-            k = np.take_along_axis(k, np.argsort(np.take_along_axis(m, k, axis=0), axis=0), 0)
+        if r < m.shape[1]:
+            k = np.argpartition(m, r - 1, axis=1)[:, :r]                 # (B, r, 4n)
+            k = np.take_along_axis(k, np.argsort(np.take_along_axis(m, k, axis=1), axis=1), 1)
         else:
-            k = np.broadcast_to(np.arange(m.shape[0])[:, None], m.shape)
-        cols = np.arange(m.shape[1])[None, :]
-        margins = m[k, cols].reshape(-1)
-        grads = g[k, cols].reshape(-1, self.P)
-        return x, dx, margins, grads, float(max(0.0, -m.min()))
+            k = np.broadcast_to(np.arange(m.shape[1])[None, :, None], m.shape)
+        margins = np.take_along_axis(m, k, axis=1).reshape(B, -1)
+        grads = np.take_along_axis(g, k[..., None], axis=1).reshape(B, -1, self.P)
+        viol = np.maximum(0.0, -m.min(axis=(1, 2)))
+        return [(x[b], dx[b], margins[b], grads[b], float(viol[b])) if finite[b] else None
+                for b in range(B)]
 
     # -- the pool of admissible positions ---------------------------------------------------
     def admit(self, result) -> bool:
@@ -298,39 +315,61 @@ class _Problem:
         self.pool_points.append(result[0][1:])
         return True
 
+    # -- SLSQP solves in lockstep ----------------------------------------------------------------
+    def solve_many(self, tasks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple]:
+        """Solve every task (d, u0) (``solve``), ``settings.batch`` at a time in lockstep: each
+        solve runs in its own thread, and once every solve in flight waits for a rollout they
+        are all simulated in one batched call (``evaluate_batch``). Deterministic: a batch is
+        the same set of iterates whatever the thread timing, simulated in task order."""
+        out: list[tuple] = []
+        W = max(1, int(self.settings.batch))
+        for lo in range(0, len(tasks), W):
+            chunk = tasks[lo:lo + W]
+            if len(chunk) == 1:
+                out.append(self.solve(chunk[0][0], chunk[0][1], self._direct))
+                continue
+            out.extend(_Lockstep(self, chunk).run())
+        return out
+
+    def _direct(self, u: np.ndarray) -> tuple | None:
+        return self.evaluate_batch(u[None])[0]
+
     # -- one SLSQP solve in direction d from u0 ------------------------------------------------
-    def solve(self, d: np.ndarray, u0: np.ndarray) -> tuple[float, np.ndarray,
-                                                            np.ndarray | None]:
+    def solve(self, d: np.ndarray, u0: np.ndarray, evaluate) -> tuple[float, np.ndarray,
+                                                                       np.ndarray | None]:
         """(best admissible d.x_N visited [m], its u, its x_N); -inf when none was admissible.
+        ``evaluate(u)`` gives the rollout result of u (``evaluate_batch``'s row).
 
         Profiles (K > 1) are first optimised as constant torques (7 variables: the admissible
         problem, whose optimum is a feasible profile), then segment by segment from there, so
         the `any` truth is never below the constant-torque one."""
         if self.K == 1:
-            return self._solve(d, u0, tied=False)
-        tied = self._solve(d, u0, tied=True)
-        free = self._solve(d, tied[1], tied=False)
+            return self._solve(d, u0, False, evaluate)
+        tied = self._solve(d, u0, True, evaluate)
+        free = self._solve(d, tied[1], False, evaluate)
         return free if free[0] >= tied[0] else tied
 
-    def _solve(self, d: np.ndarray, u0: np.ndarray, tied: bool) -> tuple[
+    def _solve(self, d: np.ndarray, u0: np.ndarray, tied: bool, evaluate) -> tuple[
             float, np.ndarray, np.ndarray | None]:
         """One SLSQP run; ``tied``: the K segments share one torque (u = T v)."""
         T = np.tile(np.eye(self.n), (self.K, 1)) if tied else np.eye(self.P)
         if tied:
             u0 = np.tile(np.asarray(u0, float).reshape(self.K, self.n).mean(axis=0), self.K)
         best: list = [-math.inf, np.asarray(u0, float), None]
-        seen: set = set()
+        cache: list = [None, None]
         self.solves += 1
+        tol = self.settings.feasibility_tol
 
         def visit(u):
-            res = self.evaluate(u)
             key = np.asarray(u, float).tobytes()
-            if res is not None and key not in seen:
-                seen.add(key)
-                if self.admit(res):
-                    val = float(d @ res[0][-1])
-                    if val > best[0]:
-                        best[0], best[1], best[2] = val, np.array(u, float), res[0][-1].copy()
+            if key == cache[0]:
+                return cache[1]
+            res = evaluate(np.asarray(u, float))
+            cache[0], cache[1] = key, res
+            if res is not None and res[4] <= tol:
+                val = float(d @ res[0][-1])
+                if val > best[0]:
+                    best[0], best[1], best[2] = val, np.array(u, float), res[0][-1].copy()
             return res
 
         def fun(v):
@@ -346,7 +385,7 @@ class _Problem:
             # rows in 1e-3 units (mrad, per mille of the velocity limit), tightened by
             # feasibility_tol: SLSQP ends within ftol of its rows, so its end point is admissible
             rows = self.rows * 4 * self.n
-            tight = 1e3 * self.settings.feasibility_tol
+            tight = 1e3 * tol
 
             def cfun(v):
                 res = visit(T @ v)
@@ -360,19 +399,78 @@ class _Problem:
         try:
             u_end = T @ minimize(fun, v0, jac=jac, bounds=[(-1.0, 1.0)] * T.shape[1],
                                  constraints=cons, method="SLSQP",
-                                 options={"maxiter": self.settings.maxiter, "ftol": 1e-3}).x
+                                 options={"maxiter": self.settings.maxiter,
+                                          "ftol": self.settings.ftol_mm}).x
         except (ValueError, ArithmeticError):  # an optimiser failure: keep what was visited
             u_end = None
         if u_end is not None and self.constrained:
-            res = self.evaluate(u_end)
-            if res is not None and res[4] > self.settings.feasibility_tol and (
-                    float(d @ res[0][-1]) > best[0]):
+            res = visit(u_end)
+            if res is not None and res[4] > tol and float(d @ res[0][-1]) > best[0]:
                 # SLSQP may end just outside the limits: the admissible point on the way back
                 # to the holding torque (the largest admissible scaling, one batched rollout)
-                repaired = self.solver.repair(self, u_end)
+                with self.lock:
+                    repaired = self.solver.repair(self, u_end)
                 if repaired is not None:
                     visit(repaired)
         return best[0], best[1], best[2]
+
+
+class _Lockstep:
+    """Runs solves in threads that meet at every rollout: the last one to ask simulates all the
+    pending iterates in one batch (in task order) and wakes the others."""
+
+    def __init__(self, prob: _Problem, tasks: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self.prob, self.tasks = prob, tasks
+        self.cond = threading.Condition(prob.lock)
+        self.alive = len(tasks)
+        self.pending: dict[int, np.ndarray] = {}
+        self.results: dict[int, tuple | None] = {}
+        self.outputs: list = [None] * len(tasks)
+        self.errors: list[BaseException] = []
+
+    def _flush(self) -> None:
+        idx = sorted(self.pending)
+        try:
+            res = self.prob.evaluate_batch(np.stack([self.pending[i] for i in idx]))
+        except BaseException as exc:    # handed to every waiting solve, re-raised by run()
+            self.errors.append(exc)
+            res = [None] * len(idx)
+        self.pending.clear()
+        self.results.update(zip(idx, res))
+        self.cond.notify_all()
+
+    def evaluate(self, i: int, u: np.ndarray) -> tuple | None:
+        with self.cond:
+            self.pending[i] = u
+            if len(self.pending) == self.alive:
+                self._flush()
+            while i not in self.results:
+                self.cond.wait()
+            return self.results.pop(i)
+
+    def _worker(self, i: int) -> None:
+        d, u0 = self.tasks[i]
+        try:
+            self.outputs[i] = self.prob.solve(d, u0, lambda u: self.evaluate(i, u))
+        except BaseException as exc:
+            self.errors.append(exc)
+            self.outputs[i] = (-math.inf, np.asarray(u0, float), None)
+        finally:
+            with self.cond:
+                self.alive -= 1
+                if self.alive and len(self.pending) == self.alive:
+                    self._flush()
+
+    def run(self) -> list[tuple]:
+        threads = [threading.Thread(target=self._worker, args=(i,), daemon=True)
+                   for i in range(len(self.tasks))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        if self.errors:
+            raise self.errors[0]
+        return self.outputs
 
 
 class TruthSolver:
@@ -423,7 +521,8 @@ class TruthSolver:
                                                                                np.ndarray]:
         """Which profiles (B, K, n) are admissible, and their end positions (B, 3) (one batched
         rollout without sensitivities; diverged rows are flagged, never admissible)."""
-        traj = self.rollout.simulate(prob.q0, prob.dq0, profiles, prob.horizon, prob.semantics)
+        traj = self.rollout.simulate(prob.q0, prob.dq0, profiles, prob.horizon, prob.semantics,
+                                     positions="last")
         return traj.admissible(self.settings.feasibility_tol), traj.x[:, -1]
 
     def _corner_starts(self, prob: _Problem, tau_d: np.ndarray,
@@ -457,17 +556,21 @@ class TruthSolver:
                            keep_order: bool = False) -> np.ndarray:
         """Each profile (B, K, n) scaled toward the holding torque, tau_d + a (tau - tau_d), with
         the largest a of a fixed grid that is admissible; rows with none are NaN (dropped
-        unless ``keep_order``)."""
+        unless ``keep_order``). The grid is walked down one value at a time, simulating only
+        the rows still without an admissible scaling."""
         if not prob.constrained:
             return profiles
-        alphas = np.array([1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02, 0.0])
-        B = profiles.shape[0]
-        cand = tau_d + alphas[None, :, None, None] * (profiles[:, None] - tau_d)   # (B, A, K, n)
-        ok, _ = self._admissible_batch(prob, cand.reshape(-1, prob.K, self.n))
-        ok = ok.reshape(B, alphas.size)
-        out = cand[np.arange(B), ok.argmax(axis=1)]
-        out[~ok.any(axis=1)] = np.nan
-        return out if keep_order else out[ok.any(axis=1)]
+        out = np.full_like(np.asarray(profiles, float), np.nan)
+        left = np.arange(profiles.shape[0])
+        for a in (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02, 0.0):
+            if not left.size:
+                break
+            cand = tau_d + a * (profiles[left] - tau_d)
+            ok, _ = self._admissible_batch(prob, cand)
+            out[left[ok]] = cand[ok]
+            left = left[~ok]
+        found = np.isfinite(out).all(axis=(1, 2))
+        return out if keep_order else out[found]
 
     # -- the ground truth ------------------------------------------------------------------------
     def solve(self, q, dq, horizon: float, semantics: str = DEFAULT_SEMANTICS,
@@ -549,12 +652,14 @@ class TruthSolver:
         else:
             inner_pts, inner_ends = np.zeros((0, 3)), np.zeros((0, 3))
         hold = prob.u_of(np.broadcast_to(tau_d, (prob.K, self.n)))
-        # first pass, directions in spiral order, each solved once from its best start
+        # first pass, directions in spiral order, `batch` at a time (a wave), each from its best
+        # start among the ones above and the neighbours solved in the waves before
         nbr = np.argsort(-(D @ D.T), axis=1)[:, 1:s.neighbours + 1]
         val = np.full(n_dir, -math.inf)
         U = np.tile(hold, (n_dir, 1))
         ends = np.tile(prob.x0, (n_dir, 1))
-        for i in range(n_dir):
+
+        def first_start(i: int) -> np.ndarray:
             cands: list[tuple[float, np.ndarray]] = [(float(D[i] @ prob.x0), hold)]
             if np.isfinite(lp_u[i]).all():
                 cands.append((float(D[i] @ lp_end[i]), lp_u[i]))
@@ -565,36 +670,46 @@ class TruthSolver:
                 k = int((inner_ends @ D[i]).argmax())
                 cands.append((float(D[i] @ inner_ends[k]), prob.u_of(interior[k])))
             cands += [(float(D[i] @ ends[j]), U[j]) for j in nbr[i] if math.isfinite(val[j])]
-            u_start = max(cands, key=lambda c: c[0])[1]
-            v, u, e = prob.solve(D[i], u_start)
-            if v > val[i]:
-                val[i], U[i], ends[i] = v, u, e
+            return max(cands, key=lambda c: c[0])[1]
+
+        def take(idx, results) -> None:
+            for i, (v, u, e) in zip(idx, results):
+                if v > val[i]:
+                    val[i], U[i], ends[i] = v, u, e
+
+        W = max(1, int(s.batch))
+        for lo in range(0, n_dir, W):
+            idx = list(range(lo, min(n_dir, lo + W)))
+            take(idx, prob.solve_many([(D[i], first_start(i)) for i in idx]))
         # refinement rounds: restart a direction from a neighbour whose end point beats its own
         gains = np.zeros(n_dir)
         for _ in range(s.rounds):   # until a round adds less than 0.1 mm anywhere
             if _ and gains.max() < 1e-4:
                 break
             before = self._support(prob, D)
-            for i in range(n_dir):
-                j = max((j for j in nbr[i] if math.isfinite(val[j])),
-                        key=lambda j: float(D[i] @ ends[j]), default=None)
-                if j is None or not (float(D[i] @ ends[j]) > val[i] + 1e-6):
-                    continue
-                v, u, e = prob.solve(D[i], U[j])
-                if v > val[i]:
-                    val[i], U[i], ends[i] = v, u, e
+            todo = [i for i in range(n_dir) if any(
+                math.isfinite(val[j]) and float(D[i] @ ends[j]) > val[i] + 1e-6 for j in nbr[i])]
+            for lo in range(0, len(todo), W):
+                idx, tasks = [], []
+                for i in todo[lo:lo + W]:
+                    j = max((j for j in nbr[i] if math.isfinite(val[j])),
+                            key=lambda j: float(D[i] @ ends[j]), default=None)
+                    if j is not None and float(D[i] @ ends[j]) > val[i] + 1e-6:
+                        idx.append(i)
+                        tasks.append((D[i], U[j]))
+                take(idx, prob.solve_many(tasks))
             gains = np.maximum(self._support(prob, D) - before, 0.0)
         # restarts from random admissible starts: the spread between local optima
         spreads = []
         if s.restarts and interior.shape[0]:
-            for i in range(0, n_dir, s.restart_every):
-                vals = [val[i]]
-                for _ in range(s.restarts):
-                    r = interior[rng.integers(interior.shape[0])]
-                    v, u, e = prob.solve(D[i], prob.u_of(r))
-                    vals.append(v)
-                    if v > val[i]:
-                        val[i], U[i], ends[i] = v, u, e
+            idx = list(range(0, n_dir, s.restart_every))
+            tasks = [(D[i], prob.u_of(interior[rng.integers(interior.shape[0])]))
+                     for i in idx for _ in range(s.restarts)]
+            res = prob.solve_many(tasks)
+            for a, i in enumerate(idx):
+                mine = res[a * s.restarts:(a + 1) * s.restarts]
+                vals = [val[i]] + [v for v, _, _ in mine]
+                take([i] * len(mine), mine)
                 finite = [x for x in vals if math.isfinite(x)]
                 if len(finite) > 1:
                     spreads.append(max(finite) - min(finite))
