@@ -26,9 +26,10 @@ best solution of the neighbouring directions already solved, and, for every ``re
 direction, random admissible torques. The solves run ``batch`` at a time in lockstep (one thread
 each, meeting at every rollout: the pending iterates are simulated in one batched
 ``Rollout.simulate`` call, which costs less per trajectory than one call each); the first pass
-goes through the directions in waves of ``batch``, each wave started from the waves before. Refinement rounds restart every direction from its
-neighbours' solutions when one of them is better in its direction; the gain of the last round and
-the spread between restarts are the reported convergence. Interior samples: the positions of
+goes through the directions in waves of ``batch``, each wave started from the waves before.
+Refinement rounds restart every direction from its neighbours' solutions when one of them is
+better in its direction; the gain of the last round and the spread between restarts are the
+reported convergence. Interior samples: the positions of
 random admissible torques (profiles).
 
 Only admissible trajectories (violation <= ``feasibility_tol`` at every step) ever contribute a
