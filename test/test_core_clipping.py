@@ -3,6 +3,9 @@ clipped reachable space against the in-LP one (same statuses, each inside the ot
 certificate)."""
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, HalfspaceIntersection
@@ -72,6 +75,34 @@ def test_clip_no_cut_empty_and_flat():
     assert clip_hull(hull, W, np.array([[0.0, 0, 1]]), np.array([-10.0])) is None
     # z <= 0 and z >= 0: flat
     assert clip_hull(hull, W, np.array([[0.0, 0, 1], [0, 0, -1]]), np.zeros(2)) is None
+
+
+def test_clip_interior_point_off_the_centroid_without_scipy_optimize():
+    """Planes cutting away H's vertex centroid need the Chebyshev centre: it is solved on the
+    native simplex, exact as before, and the clipping never imports scipy.optimize (its import
+    was a 50-500 ms tail on the first such tick)."""
+    code = (
+        "import sys, numpy as np\n"
+        "from reachable_space_ros.core.clipping import clip_hull\n"
+        "from reachable_space_ros.core.hull import convex_hull\n"
+        "rng = np.random.default_rng(4)\n"
+        "h = convex_hull(rng.normal(size=(60, 3)))\n"
+        "c = h.vertices.mean(axis=0)\n"
+        "A = np.array([[-1.0, 0, 0], [0, -1.0, 0]]); b = -(c[:2] + 0.3)\n"
+        "r = clip_hull(h, np.zeros((h.vertices.shape[0], 1)), A, b)\n"
+        "assert (A @ c > b).any() and r is not None and r.planes_applied == 2\n"
+        "print('scipy.optimize' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False"]
+    rng = np.random.default_rng(4)
+    hull = convex_hull(rng.normal(size=(60, 3)))
+    c = hull.vertices.mean(axis=0)
+    A = np.array([[-1.0, 0, 0], [0, -1.0, 0]])
+    b = -(c[:2] + 0.3)
+    res = clip_hull(hull, np.zeros((hull.vertices.shape[0], 1)), A, b)
+    inside = np.array([c[0] + 0.6, c[1] + 0.6, c[2]])
+    assert (hull.normals @ inside < hull.offsets).all() and (A @ inside < b).all()
+    assert abs(res.hull.volume - _exact_volume(hull, A, b, inside)) <= 1e-9 * res.hull.volume
 
 
 @pytest.fixture(scope="module")

@@ -56,19 +56,34 @@ def violating_planes(vertices: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.n
     return np.flatnonzero((A @ vertices.T).max(axis=1) > b + scale)
 
 
-def chebyshev_center(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """Centre and radius of the largest ball in {A x <= b} (unit rows): the LP
-    max r  s.t.  a_i . c + r <= b_i  (None when infeasible or unbounded).
+def chebyshev_center(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
+                     ) -> tuple[np.ndarray, float] | None:
+    """Centre and radius of the largest ball in {A x <= b} (unit rows) within the box
+    [lower, upper] (which must hold the set): the LP
+
+        max r  s.t.  a_i . c + r <= b_i,   lower <= c <= upper,   0 <= r <= max(upper - lower)
+
+    on the native simplex (core/_simplex.c, HiGHS when it cannot certify a vertex), so the
+    clipping never pays scipy.optimize (its import alone is 50-500 ms: the 1,000-plane tail of
+    benchmarks/bench_reachable_space.py). None when infeasible.
     """
-    from scipy.optimize import linprog
+    from .lp_backends import LpError, make_solver
 
     k = A.shape[0]
     G = np.hstack([A, np.ones((k, 1))])
-    res = linprog(np.array([0.0, 0.0, 0.0, -1.0]), A_ub=G, b_ub=b,
-                  bounds=[(None, None)] * 3 + [(0.0, None)], method="highs")
-    if res.status != 0:
+    lo = np.append(np.asarray(lower, dtype=float), 0.0)
+    up = np.append(np.asarray(upper, dtype=float), float(np.max(upper - lower)))
+    try:
+        try:
+            solver = make_solver("native", lo, up, G, b)
+        except ImportError:   # the C extension not built
+            solver = make_solver("highs", lo, up, G, b)
+        if not solver.feasible:
+            return None
+        x, _ = solver.maximize(np.array([0.0, 0.0, 0.0, 1.0]))
+    except LpError:
         return None
-    return np.asarray(res.x[:3]), float(res.x[3])
+    return np.asarray(x[:3]), float(x[3])
 
 
 def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.ndarray
@@ -99,7 +114,7 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
     c = V.mean(axis=0)
     slack = Hb - HA @ c
     if slack.min() <= _INTERIOR_TOL * size:
-        cheb = chebyshev_center(HA, Hb)
+        cheb = chebyshev_center(HA, Hb, V.min(axis=0), V.max(axis=0))
         if cheb is None or cheb[1] <= _INTERIOR_TOL * size:
             return None   # empty, or flat: no interior point
         c = cheb[0]
