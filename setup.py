@@ -14,8 +14,9 @@ setup(
     ext_modules=[
         Extension(
             f"{PACKAGE}.core._simplex",
-            sources=[f"{PACKAGE}/core/_simplex.c", f"{PACKAGE}/core/_ichm.c"],
-            depends=[f"{PACKAGE}/core/_ichm.h"],
+            sources=[f"{PACKAGE}/core/_simplex.c", f"{PACKAGE}/core/_ichm.c",
+                     f"{PACKAGE}/core/_clip.c"],
+            depends=[f"{PACKAGE}/core/_ichm.h", f"{PACKAGE}/core/_clip.h"],
             extra_compile_args=["-std=c99"],
         )
     ],

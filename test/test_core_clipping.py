@@ -65,6 +65,56 @@ def test_clip_equals_exact_intersection(seed, k):
     np.testing.assert_array_equal(on_plane, res.plane_facets)
 
 
+@pytest.mark.parametrize("seed,k,dup", [(0, 8, False), (1, 300, True), (2, 3000, False),
+                                        (3, 2000, True)])
+def test_native_clip_matches_qhull_path(seed, k, dup):
+    """The C dual quickhull (core/_clip.c) gives the qhull path's polytope (same volume, same
+    vertex set, the same facets up to which of two duplicate planes is kept) and the C
+    witnesses the Python ones; planes tangent to one sphere (all extreme in the dual) too."""
+    from reachable_space_ros.core import clipping
+
+    assert clipping._native() is not None
+    rng = np.random.default_rng(seed)
+    hull = convex_hull(rng.normal(size=(80, 3)))
+    c = hull.vertices.mean(axis=0)
+    dist = 0.6 if seed % 2 == 0 else rng.uniform(0.2, 1.5, k)   # seed 0, 2: one sphere
+    A, b = _random_planes(rng, c, k, dist)
+    if dup:   # exact duplicates and near-duplicates
+        A = np.vstack([A, A[: k // 3], A[: k // 3] + 1e-13])
+        b = np.concatenate([b, b[: k // 3], b[: k // 3]])
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+    cut = clipping.violating_planes(hull.vertices, A, b)
+    HA = np.vstack([hull.normals, A[cut]])
+    Hb = np.concatenate([hull.offsets, b[cut]])
+    size = float(np.ptp(hull.vertices, axis=0).max())
+    mine = clipping._mesh_native(HA, Hb, c, size)
+    ref = clipping._mesh_qhull(HA, Hb, c, size)
+    assert mine is not None and ref is not None
+    V, T, TF, used, vol = mine
+    assert abs(vol - ref[4]) <= 1e-9 * ref[4]
+    assert abs(ConvexHull(V).volume - vol) <= 1e-9 * vol
+    # the same set as the exact intersection: its points (scipy, another qhull path) inside
+    # the mesh's H-rep, the mesh's vertices inside every half-space
+    exact = HalfspaceIntersection(np.hstack([HA, -Hb[:, None]]), c).intersections
+    assert (exact @ HA[used].T <= Hb[used] + 1e-9).all()
+    assert (V @ HA.T <= Hb + 1e-12).all()
+    if not dup:   # the same facets as qhull's (with near-duplicates either copy may be kept)
+        np.testing.assert_array_equal(used, ref[3])
+    # closed, outward, each triangle in its facet's plane
+    edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert (counts == 2).all()
+    np.testing.assert_allclose(np.einsum("ij,ij->i", V[T[:, 0]], HA[used][TF]), Hb[used][TF],
+                               atol=1e-9)
+    W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1)),
+                   rng.normal(size=(hull.vertices.shape[0], 3))])
+    wc = clipping._witnesses(hull, W, V)
+    np.testing.assert_allclose(wc[:, :3], V, atol=1e-9)
+    np.testing.assert_allclose(wc[:, 3], 1.0, atol=1e-9)
+    np.testing.assert_allclose(wc[:, :4], clipping._witnesses(hull, W, V, native=False)[:, :4],
+                               atol=1e-9)
+
+
 def test_clip_no_cut_empty_and_flat():
     rng = np.random.default_rng(5)
     hull = convex_hull(rng.normal(size=(40, 3)))

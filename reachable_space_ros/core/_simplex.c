@@ -46,6 +46,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "_clip.h"
 #include "_ichm.h"
 
 /* Status codes: keep equal to reachable_space_ros.core.lp_backends.LpStatus. */
@@ -867,8 +868,8 @@ static int ensure_capacity(SolverObject *self, Py_ssize_t K)
     return 0;
 }
 
-static int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_int,
-                      const char *name)
+int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_int,
+               const char *name)
 {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(obj, view, flags) != 0) return -1;
@@ -1646,5 +1647,9 @@ PyMODINIT_FUNC PyInit__simplex(void)
     }
     Py_INCREF(HullMeshResultType); /* as IchmResultType: ours for py_hull_mesh */
     PyModule_AddObject(m, "FEASIBILITY_TOLERANCE", PyFloat_FromDouble(FEAS_REL));
+    if (PyModule_AddFunctions(m, clip_methods) < 0) { /* _clip.c: the exact clipping */
+        Py_DECREF(m);
+        return NULL;
+    }
     return m;
 }

@@ -38,6 +38,9 @@ __all__ = ["ClipResult", "clip_hull", "violating_planes", "chebyshev_center"]
 _CUT_TOL = 1e-12
 # the interior point must be at least this far (relative to H's size) inside every half-space
 _INTERIOR_TOL = 1e-9
+# clipped vertices closer than this (relative to H's size) are one (several planes through one
+# vertex: their dual triangles are coplanar up to rounding)
+_MERGE_TOL = 1e-11
 
 
 @dataclass(frozen=True)
@@ -51,7 +54,17 @@ class ClipResult:
 
 
 def violating_planes(vertices: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Indices of the planes a_i . x <= b_i that some vertex violates (the ones that cut CH)."""
+    """Indices of the planes a_i . x <= b_i that some vertex violates by more than
+    _CUT_TOL (1 + |b_i|) (the ones that cut CH); in C (core/_clip.c) when built: a plane is
+    decided at its first violating vertex, without the (k, N) product.
+    """
+    lib = _native()
+    if lib is not None and vertices.shape[0] > 0:
+        idx = np.empty(b.size, dtype=np.int32)
+        n = lib.clip_cutting(np.ascontiguousarray(vertices, dtype=float),
+                             np.ascontiguousarray(A, dtype=float),
+                             np.ascontiguousarray(b, dtype=float), _CUT_TOL, idx)
+        return idx[:n].astype(np.intp)
     scale = _CUT_TOL * (1.0 + np.abs(b))
     return np.flatnonzero((A @ vertices.T).max(axis=1) > b + scale)
 
@@ -119,6 +132,57 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
             return None   # empty, or flat: no interior point
         c = cheb[0]
         slack = Hb - HA @ c
+    nH = hull.normals.shape[0]
+    mesh = _mesh_native(HA, Hb, c, size)
+    if mesh is None:
+        mesh = _mesh_qhull(HA, Hb, c, size)
+    if mesh is None:
+        return None
+    verts, tris, tri_facet, used, volume = mesh
+    out = HullGeometry(
+        vertices=verts, triangles=tris, normals=HA[used], offsets=Hb[used], volume=volume,
+        dimension=3, source_indices=np.arange(verts.shape[0]), triangle_facets=tri_facet)
+    return ClipResult(out, _witnesses(hull, witnesses, verts), used >= nH, int(cut.size))
+
+
+def _native():
+    """The C clipping (core/_clip.c), or None when the extension is not built."""
+    try:
+        from . import _simplex
+    except ImportError:
+        return None
+    return _simplex if hasattr(_simplex, "clip_mesh") else None
+
+
+def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """(vertices, triangles, facet of each triangle, rows that are facets, volume) of
+    {HA x <= Hb} by the C dual quickhull (core/_clip.c), or None (not built, or numerical
+    trouble: the qhull path decides).
+    """
+    native = _native()
+    if native is None:
+        return None
+    m = HA.shape[0]
+    V = np.empty((2 * m, 3))
+    T = np.empty((6 * m, 3), dtype=np.int32)
+    TF = np.empty(6 * m, dtype=np.int32)
+    K = np.empty(m, dtype=np.int32)
+    st, nv, nt, nk, volume = native.clip_mesh(
+        np.ascontiguousarray(HA, dtype=float), np.ascontiguousarray(Hb, dtype=float),
+        np.ascontiguousarray(c, dtype=float), _MERGE_TOL * size, V, T, TF, K)
+    if st != 0:
+        return None
+    return V[:nv], T[:nt].astype(np.intp), TF[:nt].astype(np.intp), K[:nk].astype(np.intp), \
+        float(volume)
+
+
+def _mesh_qhull(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """As _mesh_native, by qhull on the dual points (the reference path; None when H ∩ Π has
+    no proper dual about c or no volume).
+    """
+    slack = Hb - HA @ c
     dual = HA / slack[:, None]
     try:
         tri = _qhull(dual, joggle=False)
@@ -177,22 +241,30 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
     volume = float(np.einsum("ij,ij->i", verts[tris[:, 0]], cross).sum() / 6.0)
     if not volume > 0:
         return None
-    normals, offsets = HA[used], Hb[used]
-    plane_facets = used >= hull.normals.shape[0]
-    out = HullGeometry(
-        vertices=verts, triangles=tris, normals=normals, offsets=offsets, volume=volume,
-        dimension=3, source_indices=np.arange(verts.shape[0]), triangle_facets=remap[tri_facet])
-    return ClipResult(out, _witnesses(hull, witnesses, verts), plane_facets, int(cut.size))
+    return verts, tris, remap[tri_facet], used, volume
 
 
-def _witnesses(hull: HullGeometry, W: np.ndarray, X: np.ndarray) -> np.ndarray:
+def _witnesses(hull: HullGeometry, W: np.ndarray, X: np.ndarray, native: bool = True
+               ) -> np.ndarray:
     """Witness of each point X[i] ∈ H as the same convex combination of H's vertex witnesses:
     the ray from the vertex centroid g through X[i] leaves H at z on a triangle (v0, v1, v2);
     z = Σ β_j v_j (barycentric) and X[i] = g + s (z - g), so w = (1 - s) w_g + s Σ β_j w_j.
+    In C (core/_clip.c: exit facet from H's H-rep, then its triangles) when built and `native`.
     """
     V = hull.vertices
     if W.shape[1] == 0:
         return np.zeros((X.shape[0], 0))
+    lib = _native() if native else None
+    if lib is not None and V.shape[0] > 0:
+        out = np.empty((X.shape[0], W.shape[1]))
+        lib.clip_witnesses(np.ascontiguousarray(V, dtype=float),
+                           np.ascontiguousarray(W, dtype=float),
+                           np.ascontiguousarray(hull.normals, dtype=float),
+                           np.ascontiguousarray(hull.offsets, dtype=float),
+                           np.ascontiguousarray(hull.triangles, dtype=np.int32),
+                           np.ascontiguousarray(hull.triangle_facets, dtype=np.int32),
+                           np.ascontiguousarray(X, dtype=float), out)
+        return out
     g = V.mean(axis=0)
     wg = W.mean(axis=0)
     U = X - g

@@ -90,15 +90,33 @@ class YConstraints:
         ndarray, shape (K,)
             The bounds (inf along an unbounded box direction the zonotope does not cap).
         """
+        return self.support_bounds(C)[0]
+
+    def support_bounds(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`support_bound` of C and of -C in one pass: the two bounds share their spread terms
+        |c|.r and |c Z|_1, so a plane's both ends (core/planes.py) cost one product.
+
+        Parameters
+        ----------
+        C : ndarray, shape (K, n)
+            Directions in y.
+
+        Returns
+        -------
+        (ndarray, ndarray), each of shape (K,)
+            Upper bounds of max c.y and of max -c.y over the feasible set.
+        """
         mid = 0.5 * (self.lower + self.upper)
         rad = 0.5 * (self.upper - self.lower)
         absC = np.abs(C)
         finite = np.isfinite(rad)
-        box = C @ np.where(np.isfinite(mid), mid, 0.0) + absC @ np.where(finite, rad, 0.0)
+        centre = C @ np.where(np.isfinite(mid), mid, 0.0)
+        spread = absC @ np.where(finite, rad, 0.0)
         if not finite.all():
-            box = np.where((absC[:, ~finite] > 0).any(axis=1), np.inf, box)
-        zono = C @ self.y_torque_center + np.abs(C @ self.y_torque_gens).sum(axis=1)
-        return np.minimum(box, zono)
+            spread = np.where((absC[:, ~finite] > 0).any(axis=1), np.inf, spread)
+        zc = C @ self.y_torque_center
+        zs = np.abs(C @ self.y_torque_gens).sum(axis=1)
+        return np.minimum(centre + spread, zc + zs), np.minimum(spread - centre, zs - zc)
 
 
 def _box_conflict(lo_p, hi_p, lo_v, hi_v, names) -> str | None:

@@ -103,7 +103,7 @@ class PrunedPlanes:
 
 
 def prune_planes(planes: Planes | None, J: np.ndarray, x_free: np.ndarray,
-                 support_bound) -> PrunedPlanes:
+                 support_bound, support_bounds=None) -> PrunedPlanes:
     """The planes that can cut P = x_free + J(Y), and whether one excludes all of P.
 
     For a plane a.x <= b, the values a.x over P lie in [a.x_free - u(-a J), a.x_free + u(a J)]
@@ -121,6 +121,9 @@ def prune_planes(planes: Planes | None, J: np.ndarray, x_free: np.ndarray,
     support_bound : callable
         ``support_bound(C (K, n)) -> (K,)`` upper bounds of max c.y over the feasible set Y
         (``YConstraints.support_bound``).
+    support_bounds : callable, optional
+        ``support_bounds(C) -> (u(C), u(-C))`` in one pass (``YConstraints.support_bounds``:
+        half the work of ``support_bound`` on [C; -C]); used instead when given.
 
     Returns
     -------
@@ -130,12 +133,13 @@ def prune_planes(planes: Planes | None, J: np.ndarray, x_free: np.ndarray,
     """
     if planes is None or len(planes) == 0:
         return PrunedPlanes(np.zeros((0, 3)), np.zeros(0), None, 0)
-    keep, excluded = prune_planes_many(planes, J[None], x_free[None], support_bound)
+    keep, excluded = prune_planes_many(planes, J[None], x_free[None], support_bound,
+                                       support_bounds)
     return pruned_for(planes, keep[0], int(excluded[0]))
 
 
-def prune_planes_many(planes: Planes, J: np.ndarray, x_free: np.ndarray, support_bound
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def prune_planes_many(planes: Planes, J: np.ndarray, x_free: np.ndarray, support_bound,
+                      support_bounds=None) -> tuple[np.ndarray, np.ndarray]:
     """`prune_planes` of P points at once (one support_bound call: the whole arm's 128
     points cost one batch instead of 128): J (P, 3, n), x_free (P, 3). Returns keep (P, k)
     bool and excluded (P,) (index of a plane excluding point p's polytope, -1: none).
@@ -144,9 +148,13 @@ def prune_planes_many(planes: Planes, J: np.ndarray, x_free: np.ndarray, support
     k, P, n = b.size, J.shape[0], J.shape[2]
     C = np.einsum("kd,pdn->pkn", A, J).reshape(P * k, n)
     centre = x_free @ A.T                                          # (P, k)
-    bounds = support_bound(np.vstack([C, -C]))
-    ub = centre + bounds[:P * k].reshape(P, k)
-    lb = centre - bounds[P * k:].reshape(P, k)
+    if support_bounds is not None:
+        up, down = support_bounds(C)
+    else:
+        bounds = support_bound(np.vstack([C, -C]))
+        up, down = bounds[:P * k], bounds[P * k:]
+    ub = centre + up.reshape(P, k)
+    lb = centre - down.reshape(P, k)
     # a tiny margin so a plane through a vertex of the bounding zonotope is not kept for noise
     margin = 1e-12 * (1.0 + np.abs(b))
     out = lb > b + margin

@@ -633,7 +633,8 @@ class ReachableSpaceComputer:
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
         sources, backend = self._support(ps, x_free, cons, opts, None)
-        pruned = prune_planes(planes, ps.J[0], x_free[0], cons.support_bound)
+        pruned = prune_planes(planes, ps.J[0], x_free[0], cons.support_bound,
+                              cons.support_bounds)
         if pruned.excluded_by is not None:
             raise _Failure(Status.EMPTY, EMPTY_PLANES)
         if pruned.b.size == 0:
@@ -719,7 +720,8 @@ class ReachableSpaceComputer:
             solvers, keep, zero_ok = [], [], []   # zero_ok: y = 0 feasible, x_free reachable
             # one batch for every point (the whole arm: 128), then a solver only for the points
             # some plane can cut; the others share the plane-free one
-            kept, excluded = prune_planes_many(planes, ps.J, x_free, cons.support_bound)
+            kept, excluded = prune_planes_many(planes, ps.J, x_free, cons.support_bound,
+                                                   cons.support_bounds)
             cut = np.asarray(kept.any(axis=1))
             if cut.any():   # eq. 9 rows of every point at once (formulation.plane_rows)
                 G_all, h_all, rows = plane_rows_many(planes.A, planes.b, ps.J, x_free)

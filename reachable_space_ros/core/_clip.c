@@ -1,0 +1,716 @@
+/*
+ * _clip.c -- exact clipping of a convex polytope H by half-spaces in C (core/clipping.py).
+ *
+ * H ∩ Π = {x | HA x <= Hb} with c strictly inside.  By polar duality about c, the half-space
+ * a.x <= b is the point p = a / (b - a.c); the convex hull of these points has one vertex per
+ * facet of H ∩ Π and one triangle per vertex: the dual triangle plane n.p = e (e > 0) is the
+ * primal vertex x = c + n / e (p_i.(x - c) = 1 on the three planes, < 1 on the others).
+ *
+ * The dual hull is a quickhull (Barber et al. 1996): every point waits in the outside set of
+ * one triangle it lies beyond; the farthest point of a triangle's set is added (beneath-beyond:
+ * the visible triangles, found by a walk from that triangle, are replaced by a fan from their
+ * horizon) and the points of the removed triangles move to the new ones they lie beyond.  Most
+ * points are decided by a few distance tests, so the cost is about O(m log m), against qhull's
+ * general machinery (options, merging, facet lists) and the numpy around it.  A horizon that is
+ * not one simple cycle or a triangle of (relative) area < 1e-20 is reported CLIP_NUMERICAL: the
+ * caller then uses qhull.  A point joins an outside set only when it lies 1e-11 (relative)
+ * beyond a triangle, far above the 1e-13 visibility threshold, so a near-duplicate of a hull
+ * vertex is dropped rather than fanned into slivers.
+ *
+ * Mesh: the dual triangles around one dual vertex (one primal facet) are its vertices in cyclic
+ * order; it is fanned from one of them.  Dual triangles in one plane (several planes through
+ * one primal vertex) give the same primal vertex up to rounding: merged within merge_tol.
+ */
+#include "_clip.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+    int v[3], nb[3]; /* nb[k]: the triangle across edge v[k] -> v[k+1] */
+    double n[3], off;
+    int alive;
+    int head;        /* first point of the outside set (-1: none) */
+    int far;         /* its farthest point */
+    double fard;
+    unsigned mark;
+} QFace;
+
+typedef struct {
+    const double *P;
+    int np;
+    QFace *F;
+    int nf, cap;
+    int *next;           /* per point: the next one in its outside set */
+    int *stack, cap_s;
+    unsigned stamp;
+    unsigned *vstamp;    /* per point: horizon stamp */
+    int *vstart;         /* per point: the new triangle whose horizon edge starts there */
+    double eps;          /* visibility of a triangle from the point being added */
+    double eps_add;      /* a point joins an outside set only this far beyond (>> eps) */
+    double min_area;     /* a new triangle needs twice this area (else: numerical trouble) */
+} Qh;
+
+static inline double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static inline void cross3(const double *u, const double *w, double *n)
+{
+    n[0] = u[1] * w[2] - u[2] * w[1];
+    n[1] = u[2] * w[0] - u[0] * w[2];
+    n[2] = u[0] * w[1] - u[1] * w[0];
+}
+
+static int qh_grow(void **p, int *cap, int need, size_t size)
+{
+    if (need <= *cap) return 0;
+    int c = *cap ? *cap : 64;
+    while (c < need) c *= 2;
+    void *q = realloc(*p, (size_t)c * size);
+    if (!q) return -1;
+    *p = q;
+    *cap = c;
+    return 0;
+}
+
+/* New triangle (a, b, c): its index, -1 memory, -2 no area. */
+static int qh_face(Qh *Q, int a, int b, int c)
+{
+    if (qh_grow((void **)&Q->F, &Q->cap, Q->nf + 1, sizeof(QFace))) return -1;
+    QFace *f = Q->F + Q->nf;
+    const double *pa = Q->P + 3 * a, *pb = Q->P + 3 * b, *pc = Q->P + 3 * c;
+    double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+    double w[3] = {pc[0] - pa[0], pc[1] - pa[1], pc[2] - pa[2]};
+    double n[3];
+    cross3(u, w, n);
+    double len = sqrt(dot3(n, n));
+    if (!(len > Q->min_area) || !isfinite(len)) return -2;
+    for (int k = 0; k < 3; ++k) f->n[k] = n[k] / len;
+    f->off = (dot3(f->n, pa) + dot3(f->n, pb) + dot3(f->n, pc)) / 3.0;
+    f->v[0] = a; f->v[1] = b; f->v[2] = c;
+    f->nb[0] = f->nb[1] = f->nb[2] = -1;
+    f->alive = 1;
+    f->head = f->far = -1;
+    f->fard = -INFINITY;
+    f->mark = 0;
+    return Q->nf++;
+}
+
+static inline double qh_dist(const Qh *Q, const QFace *f, int p)
+{
+    return dot3(f->n, Q->P + 3 * p) - f->off;
+}
+
+static inline void qh_push(Qh *Q, int fi, int p, double d)
+{
+    QFace *f = Q->F + fi;
+    Q->next[p] = f->head;
+    f->head = p;
+    if (d > f->fard) { f->fard = d; f->far = p; }
+}
+
+/* Initial tetrahedron from the extreme points, every other point in an outside set. */
+static int qh_init(Qh *Q)
+{
+    const double *P = Q->P;
+    int np = Q->np, ext[6];
+    for (int k = 0; k < 3; ++k) {
+        int lo = 0, hi = 0;
+        for (int i = 1; i < np; ++i) {
+            if (P[3 * i + k] < P[3 * lo + k]) lo = i;
+            if (P[3 * i + k] > P[3 * hi + k]) hi = i;
+        }
+        ext[2 * k] = lo;
+        ext[2 * k + 1] = hi;
+    }
+    int i0 = ext[0], i1 = ext[1];
+    double best = -1.0;
+    for (int a = 0; a < 6; ++a)
+        for (int b = a + 1; b < 6; ++b) {
+            const double *x = P + 3 * ext[a], *y = P + 3 * ext[b];
+            double u[3] = {y[0] - x[0], y[1] - x[1], y[2] - x[2]};
+            double t = dot3(u, u);
+            if (t > best) { best = t; i0 = ext[a]; i1 = ext[b]; }
+        }
+    if (!(sqrt(best) > 1e3 * Q->eps)) return CLIP_FLAT;
+    const double *a = P + 3 * i0, *b = P + 3 * i1;
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double lu = sqrt(dot3(u, u));
+    for (int k = 0; k < 3; ++k) u[k] /= lu;
+    int i2 = -1;
+    best = -1.0;
+    for (int i = 0; i < np; ++i) {
+        const double *x = P + 3 * i;
+        double w[3] = {x[0] - a[0], x[1] - a[1], x[2] - a[2]};
+        double t = dot3(w, u);
+        double r[3] = {w[0] - t * u[0], w[1] - t * u[1], w[2] - t * u[2]};
+        double dd = dot3(r, r);
+        if (dd > best) { best = dd; i2 = i; }
+    }
+    if (i2 < 0 || !(sqrt(best) > 1e3 * Q->eps)) return CLIP_FLAT;
+    const double *cc = P + 3 * i2;
+    double w[3] = {cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]}, n[3];
+    cross3(u, w, n);
+    double ln = sqrt(dot3(n, n));
+    for (int k = 0; k < 3; ++k) n[k] /= ln;
+    int i3 = -1;
+    double bs = 0.0;
+    best = -1.0;
+    for (int i = 0; i < np; ++i) {
+        const double *e = P + 3 * i;
+        double t = n[0] * (e[0] - a[0]) + n[1] * (e[1] - a[1]) + n[2] * (e[2] - a[2]);
+        if (fabs(t) > best) { best = fabs(t); i3 = i; bs = t; }
+    }
+    if (i3 < 0 || !(best > 1e3 * Q->eps)) return CLIP_FLAT;
+    if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0, 1, 2) faces away from point 3 */
+    const int vid[4] = {i0, i1, i2, i3};
+    static const int tet[4][3] = {{0, 1, 2}, {1, 0, 3}, {2, 1, 3}, {0, 2, 3}};
+    for (int f = 0; f < 4; ++f) {
+        int st = qh_face(Q, vid[tet[f][0]], vid[tet[f][1]], vid[tet[f][2]]);
+        if (st == -1) return CLIP_NO_MEMORY;
+        if (st < 0) return CLIP_NUMERICAL;
+    }
+    for (int f = 0; f < 4; ++f)
+        for (int k = 0; k < 3; ++k) {
+            int a0 = Q->F[f].v[k], b0 = Q->F[f].v[(k + 1) % 3];
+            for (int g = 0; g < 4; ++g)
+                for (int j = 0; j < 3; ++j)
+                    if (Q->F[g].v[j] == b0 && Q->F[g].v[(j + 1) % 3] == a0) Q->F[f].nb[k] = g;
+        }
+    for (int f = 0; f < 4; ++f) {
+        int opp = vid[6 - tet[f][0] - tet[f][1] - tet[f][2]];
+        if (!(qh_dist(Q, Q->F + f, opp) < 0.0)) return CLIP_NUMERICAL;
+        for (int k = 0; k < 3; ++k)
+            if (Q->F[f].nb[k] < 0) return CLIP_NUMERICAL;
+    }
+    for (int i = 0; i < np; ++i) {
+        if (i == i0 || i == i1 || i == i2 || i == i3) continue;
+        int bf = -1;
+        double bd = Q->eps_add;
+        for (int f = 0; f < 4; ++f) {
+            double d = qh_dist(Q, Q->F + f, i);
+            if (d > bd) { bd = d; bf = f; }
+        }
+        if (bf >= 0) qh_push(Q, bf, i, bd);
+    }
+    return CLIP_OK;
+}
+
+/* Adds the farthest point of triangle f0's outside set (beneath-beyond, as core/_ichm.c's hull
+ * does for ICHM's points) and moves the removed triangles' points to the new ones. */
+static int qh_add(Qh *Q, int f0)
+{
+    int pi = Q->F[f0].far;
+    const double *p = Q->P + 3 * (size_t)pi;
+    unsigned s = ++Q->stamp;
+    const unsigned VIS = 2 * s, NOT = 2 * s + 1;
+    if (qh_grow((void **)&Q->stack, &Q->cap_s, Q->nf + 1, sizeof(int))) return CLIP_NO_MEMORY;
+    int top = 0;
+    Q->F[f0].mark = VIS;
+    Q->stack[top++] = f0;
+    for (int r = 0; r < top; ++r) {
+        QFace *f = Q->F + Q->stack[r];
+        for (int k = 0; k < 3; ++k) {
+            int g = f->nb[k];
+            QFace *G = Q->F + g;
+            if (G->mark == VIS || G->mark == NOT) continue;
+            if (dot3(G->n, p) - G->off > Q->eps) {
+                G->mark = VIS;
+                Q->stack[top++] = g;
+            } else {
+                G->mark = NOT;
+            }
+        }
+    }
+    int first_new = Q->nf, nnew = 0;
+    for (int r = 0; r < top; ++r) {
+        int fi = Q->stack[r];
+        for (int k = 0; k < 3; ++k) {
+            int g = Q->F[fi].nb[k];
+            if (Q->F[g].mark == VIS) continue;
+            int a = Q->F[fi].v[k], b = Q->F[fi].v[(k + 1) % 3];
+            if (Q->vstamp[a] == s) return CLIP_NUMERICAL; /* not a simple cycle */
+            int nf = qh_face(Q, a, b, pi);
+            if (nf == -1) return CLIP_NO_MEMORY;
+            if (nf < 0) return CLIP_NUMERICAL;
+            Q->F[nf].nb[0] = g;
+            QFace *G = Q->F + g;
+            for (int j = 0; j < 3; ++j)
+                if (G->nb[j] == fi) G->nb[j] = nf;
+            Q->vstamp[a] = s;
+            Q->vstart[a] = nf;
+            ++nnew;
+        }
+    }
+    if (nnew < 3) return CLIP_NUMERICAL;
+    for (int i = first_new; i < first_new + nnew; ++i) {
+        int b = Q->F[i].v[1];
+        if (Q->vstamp[b] != s) return CLIP_NUMERICAL;
+        int j = Q->vstart[b];
+        Q->F[i].nb[1] = j;
+        Q->F[j].nb[2] = i;
+    }
+    int cur = first_new, len = 0;
+    do {
+        cur = Q->F[cur].nb[1];
+        ++len;
+    } while (cur != first_new && len <= nnew);
+    if (len != nnew) return CLIP_NUMERICAL;
+    /* the removed triangles' points: to the new triangle they lie farthest beyond, or inside */
+    for (int r = 0; r < top; ++r) {
+        QFace *f = Q->F + Q->stack[r];
+        f->alive = 0;
+        int q = f->head;
+        f->head = -1;
+        while (q >= 0) {
+            int nq = Q->next[q];
+            if (q != pi) {
+                int bf = -1;
+                double bd = Q->eps_add;
+                for (int i = first_new; i < first_new + nnew; ++i) {
+                    double d = qh_dist(Q, Q->F + i, q);
+                    if (d > bd) { bd = d; bf = i; }
+                }
+                if (bf >= 0) qh_push(Q, bf, q, bd);
+            }
+            q = nq;
+        }
+    }
+    return CLIP_OK;
+}
+
+static int uf_root(int *up, int i)
+{
+    while (up[i] != i) {
+        up[i] = up[up[i]];
+        i = up[i];
+    }
+    return i;
+}
+
+int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
+              double *V, int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume)
+{
+    *nv = *nt = *nk = 0;
+    *volume = 0.0;
+    if (m < 4) return CLIP_FLAT;
+    Qh Q;
+    memset(&Q, 0, sizeof(Q));
+    int status = CLIP_NO_MEMORY;
+    double *P = malloc((size_t)m * 3 * sizeof(double));
+    Q.next = malloc((size_t)m * sizeof(int));
+    Q.vstamp = calloc((size_t)m, sizeof(unsigned));
+    Q.vstart = malloc((size_t)m * sizeof(int));
+    int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL;
+    if (!P || !Q.next || !Q.vstamp || !Q.vstart) goto done;
+    double scale = 0.0;
+    for (int i = 0; i < m; ++i) {
+        const double *a = HA + 3 * i;
+        double slack = Hb[i] - dot3(a, c);
+        if (!(slack > 0.0) || !isfinite(slack)) { status = CLIP_NUMERICAL; goto done; }
+        for (int k = 0; k < 3; ++k) {
+            P[3 * i + k] = a[k] / slack;
+            double t = fabs(P[3 * i + k]);
+            if (t > scale) scale = t;
+        }
+    }
+    Q.P = P;
+    Q.np = m;
+    /* a point within eps_add of the hull is dropped: the dual hull moves by at most eps_add,
+     * the primal polytope by ~1e-11 of its size (near-duplicate planes end here) */
+    Q.eps = 1e-13 * scale;
+    Q.eps_add = 1e-11 * scale;
+    Q.min_area = 1e-20 * scale * scale;
+    if ((status = qh_init(&Q)) != CLIP_OK) goto done;
+    for (int fi = 0; fi < Q.nf; ++fi) {
+        if (!Q.F[fi].alive || Q.F[fi].head < 0) continue;
+        if ((status = qh_add(&Q, fi)) != CLIP_OK) goto done;
+    }
+    /* primal vertices: one per live dual triangle, merged across near-identical neighbours */
+    status = CLIP_NO_MEMORY;
+    up = malloc((size_t)Q.nf * sizeof(int));
+    pid = malloc((size_t)Q.nf * sizeof(int));
+    anchor = malloc((size_t)m * sizeof(int));
+    kmap = malloc((size_t)m * sizeof(int));
+    if (!up || !pid || !anchor || !kmap) goto done;
+    status = CLIP_NUMERICAL;
+    double *X = malloc((size_t)Q.nf * 3 * sizeof(double));
+    if (!X) { status = CLIP_NO_MEMORY; goto done; }
+    for (int f = 0; f < Q.nf; ++f) {
+        up[f] = f;
+        if (!Q.F[f].alive) continue;
+        double e = Q.F[f].off;
+        if (!(e > Q.eps)) { free(X); goto done; } /* c not strictly inside */
+        for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + Q.F[f].n[k] / e;
+    }
+    const double mt2 = merge_tol * merge_tol;
+    for (int f = 0; f < Q.nf; ++f) {
+        if (!Q.F[f].alive) continue;
+        for (int k = 0; k < 3; ++k) {
+            int g = Q.F[f].nb[k];
+            if (g < f) continue;
+            const double *x = X + 3 * f, *y = X + 3 * g;
+            double d[3] = {x[0] - y[0], x[1] - y[1], x[2] - y[2]};
+            if (dot3(d, d) <= mt2) {
+                int rf = uf_root(up, f), rg = uf_root(up, g);
+                if (rf != rg) up[rg < rf ? rf : rg] = rg < rf ? rg : rf;
+            }
+        }
+    }
+    int nvert = 0;
+    for (int f = 0; f < Q.nf; ++f) {
+        if (!Q.F[f].alive) continue;
+        int r = uf_root(up, f);
+        if (r == f) {
+            pid[f] = nvert;
+            memcpy(V + 3 * (size_t)nvert, X + 3 * f, 3 * sizeof(double));
+            ++nvert;
+        }
+    }
+    for (int f = 0; f < Q.nf; ++f)
+        if (Q.F[f].alive) pid[f] = pid[uf_root(up, f)];
+    free(X);
+    /* facets: fan each dual vertex's ring of triangles from its anchor */
+    for (int i = 0; i < m; ++i) anchor[i] = -1;
+    for (int f = 0; f < Q.nf; ++f) {
+        if (!Q.F[f].alive) continue;
+        for (int k = 0; k < 3; ++k)
+            if (anchor[Q.F[f].v[k]] < 0) anchor[Q.F[f].v[k]] = pid[f];
+    }
+    double size = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        double lo = INFINITY, hi = -INFINITY;
+        for (int i = 0; i < nvert; ++i) {
+            double t = V[3 * i + k];
+            if (t < lo) lo = t;
+            if (t > hi) hi = t;
+        }
+        if (hi - lo > size) size = hi - lo;
+    }
+    const double min_area2 = 1e-15 * size * size;
+    int ntri = 0;
+    double vol = 0.0;
+    for (int f = 0; f < Q.nf; ++f) {
+        if (!Q.F[f].alive) continue;
+        for (int k = 0; k < 3; ++k) {
+            int facet = Q.F[f].v[k];
+            int a = pid[f], b = pid[Q.F[f].nb[k]], o = anchor[facet];
+            if (a == b || a == o || b == o) continue;
+            const double *po = V + 3 * o, *pa = V + 3 * a, *pb = V + 3 * b;
+            double u[3] = {pa[0] - po[0], pa[1] - po[1], pa[2] - po[2]};
+            double w[3] = {pb[0] - po[0], pb[1] - po[1], pb[2] - po[2]};
+            double n[3];
+            cross3(u, w, n);
+            if (dot3(n, n) <= min_area2 * min_area2) continue;
+            if (dot3(n, HA + 3 * facet) < 0) {
+                int t = a; a = b; b = t;
+                n[0] = -n[0]; n[1] = -n[1]; n[2] = -n[2];
+            }
+            T[3 * ntri] = o; T[3 * ntri + 1] = a; T[3 * ntri + 2] = b;
+            TF[ntri] = facet;
+            vol += dot3(po, n);
+            ++ntri;
+        }
+    }
+    vol /= 6.0;
+    if (!(vol > 0.0) || ntri < 4) goto done;
+    /* the rows in use, ascending; triangles point into them */
+    for (int i = 0; i < m; ++i) kmap[i] = -1;
+    for (int t = 0; t < ntri; ++t) kmap[TF[t]] = 1;
+    int nfac = 0;
+    for (int i = 0; i < m; ++i)
+        if (kmap[i] > 0) { kmap[i] = nfac; K[nfac++] = i; }
+    for (int t = 0; t < ntri; ++t) TF[t] = kmap[TF[t]];
+    /* vertices only on dropped (degenerate) triangles are rounding duplicates: out */
+    vmap = malloc((size_t)(nvert ? nvert : 1) * sizeof(int));
+    if (!vmap) { status = CLIP_NO_MEMORY; goto done; }
+    for (int i = 0; i < nvert; ++i) vmap[i] = -1;
+    for (int t = 0; t < 3 * ntri; ++t) vmap[T[t]] = 1;
+    int nused = 0;
+    for (int i = 0; i < nvert; ++i)
+        if (vmap[i] > 0) {
+            if (nused != i) memcpy(V + 3 * (size_t)nused, V + 3 * (size_t)i, 3 * sizeof(double));
+            vmap[i] = nused++;
+        }
+    for (int t = 0; t < 3 * ntri; ++t) T[t] = vmap[T[t]];
+    *nv = nused;
+    *nt = ntri;
+    *nk = nfac;
+    *volume = vol;
+    status = CLIP_OK;
+done:
+    free(P); free(Q.next); free(Q.vstamp); free(Q.vstart); free(Q.F); free(Q.stack);
+    free(up); free(pid); free(anchor); free(vmap); free(kmap);
+    return status;
+}
+
+/* Barycentric coordinates of z in triangle (a, b, c) (z in its plane); their minimum. */
+static double bary(const double *a, const double *b, const double *c, const double *z,
+                   double beta[3])
+{
+    double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double r[3] = {z[0] - a[0], z[1] - a[1], z[2] - a[2]};
+    double d11 = dot3(e1, e1), d12 = dot3(e1, e2), d22 = dot3(e2, e2);
+    double r1 = dot3(r, e1), r2 = dot3(r, e2);
+    double den = d11 * d22 - d12 * d12;
+    if (!(fabs(den) > 1e-300)) den = 1e-300;
+    double u = (d22 * r1 - d12 * r2) / den, v = (d11 * r2 - d12 * r1) / den;
+    beta[0] = 1.0 - u - v;
+    beta[1] = u;
+    beta[2] = v;
+    double lo = beta[0] < beta[1] ? beta[0] : beta[1];
+    return lo < beta[2] ? lo : beta[2];
+}
+
+void clip_witnesses(const double *Vh, const double *Wh, int N, int w, const double *Fn,
+                    const double *Fo, int F, const int *Th, const int *TFh, int T,
+                    const double *X, int R, double *out)
+{
+    double g[3] = {0.0, 0.0, 0.0};
+    double *wg = calloc((size_t)(w ? w : 1), sizeof(double));
+    double *gd = malloc((size_t)(F ? F : 1) * sizeof(double));
+    int *start = calloc((size_t)F + 1, sizeof(int)), *tri = malloc((size_t)(T ? T : 1) * sizeof(int));
+    if (!wg || !gd || !start || !tri) { /* no memory: the centroid's witness for every point */
+        for (int i = 0; i < R * w; ++i) out[i] = 0.0;
+        free(wg); free(gd); free(start); free(tri);
+        return;
+    }
+    for (int j = 0; j < N; ++j) {
+        for (int k = 0; k < 3; ++k) g[k] += Vh[3 * j + k];
+        for (int k = 0; k < w; ++k) wg[k] += Wh[(size_t)w * j + k];
+    }
+    for (int k = 0; k < 3; ++k) g[k] /= N;
+    for (int k = 0; k < w; ++k) wg[k] /= N;
+    for (int f = 0; f < F; ++f) gd[f] = Fo[f] - dot3(Fn + 3 * f, g);
+    /* the triangles of each facet (CSR) */
+    for (int t = 0; t < T; ++t)
+        if (TFh[t] >= 0 && TFh[t] < F) ++start[TFh[t] + 1];
+    for (int f = 0; f < F; ++f) start[f + 1] += start[f];
+    int *fill = malloc((size_t)(F ? F : 1) * sizeof(int));
+    if (fill) {
+        memcpy(fill, start, (size_t)F * sizeof(int));
+        for (int t = 0; t < T; ++t)
+            if (TFh[t] >= 0 && TFh[t] < F) tri[fill[TFh[t]]++] = t;
+        free(fill);
+    }
+    for (int i = 0; i < R; ++i) {
+        const double *x = X + 3 * i;
+        double u[3] = {x[0] - g[0], x[1] - g[1], x[2] - g[2]};
+        double *o = out + (size_t)w * i;
+        int kx = -1;
+        double tx = INFINITY;
+        for (int f = 0; f < F; ++f) {
+            double nu = dot3(Fn + 3 * f, u);
+            if (nu > 1e-300) {
+                double t = gd[f] / nu;
+                if (t < tx) { tx = t; kx = f; }
+            }
+        }
+        if (kx < 0 || !(tx > 0.0) || !isfinite(tx)) {
+            memcpy(o, wg, (size_t)w * sizeof(double));
+            continue;
+        }
+        double z[3] = {g[0] + tx * u[0], g[1] + tx * u[1], g[2] + tx * u[2]};
+        double beta[3], bb[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3}, lowest = -INFINITY;
+        int bt = -1;
+        for (int pass = 0; pass < 2 && !(lowest >= -1e-7); ++pass) {
+            /* the exit facet's triangles; then (a plane split by rounding) every triangle */
+            int lo = pass ? 0 : start[kx], hi = pass ? T : start[kx + 1];
+            for (int r = lo; r < hi; ++r) {
+                int t = pass ? r : tri[r];
+                const int *tv = Th + 3 * t;
+                double lb = bary(Vh + 3 * tv[0], Vh + 3 * tv[1], Vh + 3 * tv[2], z, beta);
+                if (pass) { /* only triangles whose plane holds z */
+                    const double *a = Vh + 3 * tv[0], *b = Vh + 3 * tv[1], *c = Vh + 3 * tv[2];
+                    double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+                    double e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+                    double n[3];
+                    cross3(e1, e2, n);
+                    double ln = sqrt(dot3(n, n));
+                    if (!(ln > 1e-300)) continue;
+                    double zr[3] = {z[0] - a[0], z[1] - a[1], z[2] - a[2]};
+                    if (fabs(dot3(n, zr)) / ln > 1e-7 * (1.0 + sqrt(dot3(u, u)) * tx)) continue;
+                }
+                if (lb > lowest) {
+                    lowest = lb;
+                    bt = t;
+                    memcpy(bb, beta, sizeof(bb));
+                }
+            }
+        }
+        double s = 1.0 / (tx > 1.0 ? tx : 1.0);
+        for (int k = 0; k < w; ++k) o[k] = (1.0 - s) * wg[k];
+        if (bt < 0) { /* no triangle: the centroid's witness (cannot happen on a closed mesh) */
+            for (int k = 0; k < w; ++k) o[k] = wg[k];
+            continue;
+        }
+        double sum = 0.0;
+        for (int j = 0; j < 3; ++j) {
+            if (bb[j] < 0.0) bb[j] = 0.0;
+            sum += bb[j];
+        }
+        for (int j = 0; j < 3; ++j) {
+            double c = s * bb[j] / sum;
+            const double *wj = Wh + (size_t)w * Th[3 * bt + j];
+            for (int k = 0; k < w; ++k) o[k] += c * wj[k];
+        }
+    }
+    free(wg); free(gd); free(start); free(tri);
+}
+
+int clip_cutting(const double *V, int N, const double *A, const double *b, int k, double tol,
+                 int *idx)
+{
+    int n = 0;
+    for (int i = 0; i < k; ++i) {
+        const double *a = A + 3 * i;
+        double thr = b[i] + tol * (1.0 + fabs(b[i]));
+        for (int j = 0; j < N; ++j)
+            if (dot3(a, V + 3 * j) > thr) {
+                idx[n++] = i;
+                break;
+            }
+    }
+    return n;
+}
+
+/* ---- Python bindings ------------------------------------------------------------------- */
+
+PyDoc_STRVAR(clip_cutting_doc,
+"clip_cutting(V, A, b, tol, idx) -> n\n\n"
+"Writes into idx (k,) int32 the n indices of the planes A x <= b ((k, 3), (k,)) that some point\n"
+"of V (N, 3) violates by more than tol (1 + |b|) (_clip.c).  Releases the GIL.");
+
+static PyObject *py_clip_cutting(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *o[4];
+    double tol;
+    if (!PyArg_ParseTuple(args, "OOOdO", &o[0], &o[1], &o[2], &tol, &o[3])) return NULL;
+    Py_buffer b[4];
+    static const int ndim[4] = {2, 2, 1, 1}, wr[4] = {0, 0, 0, 1}, isint[4] = {0, 0, 0, 1};
+    static const char *names[4] = {"V", "A", "b", "idx"};
+    PyObject *objs[4] = {o[0], o[1], o[2], o[3]};
+    int got = 0;
+    for (; got < 4; ++got)
+        if (get_buffer(objs[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    PyObject *result = NULL;
+    if (got == 4) {
+        Py_ssize_t N = b[0].shape[0], k = b[1].shape[0];
+        if (b[0].shape[1] != 3 || b[1].shape[1] != 3 || b[2].shape[0] != k ||
+            b[3].shape[0] < k) {
+            PyErr_SetString(PyExc_ValueError, "clip_cutting: inconsistent shapes");
+        } else {
+            int n;
+            Py_BEGIN_ALLOW_THREADS
+            n = clip_cutting(b[0].buf, (int)N, b[1].buf, b[2].buf, (int)k, tol, b[3].buf);
+            Py_END_ALLOW_THREADS
+            result = PyLong_FromLong(n);
+        }
+    }
+    for (int j = 0; j < got; ++j) PyBuffer_Release(&b[j]);
+    return result;
+}
+
+PyDoc_STRVAR(clip_mesh_doc,
+"clip_mesh(HA, Hb, c, merge_tol, V, T, TF, K) -> (status, nv, nt, nk, volume)\n\n"
+"The mesh of {x | HA x <= Hb} ((m, 3) unit rows, (m,)) with c (3,) strictly inside, by the dual\n"
+"quickhull (_clip.c).  Fills V (2m, 3) float64, T (6m, 3) int32, TF (6m,) int32 (facet of each\n"
+"triangle, an index into K) and K (m,) int32 (the rows that are facets).  status 0 ok, 1 no\n"
+"memory, 2 flat, 3 numerical trouble (use qhull).  Releases the GIL.");
+
+static PyObject *py_clip_mesh(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *oA, *ob, *oc, *oV, *oT, *oTF, *oK;
+    double merge_tol;
+    if (!PyArg_ParseTuple(args, "OOOdOOOO", &oA, &ob, &oc, &merge_tol, &oV, &oT, &oTF, &oK))
+        return NULL;
+    Py_buffer b[7];
+    PyObject *objs[7] = {oA, ob, oc, oV, oT, oTF, oK};
+    static const int ndim[7] = {2, 1, 1, 2, 2, 1, 1}, wr[7] = {0, 0, 0, 1, 1, 1, 1},
+                     isint[7] = {0, 0, 0, 0, 1, 1, 1};
+    static const char *names[7] = {"HA", "Hb", "c", "V", "T", "TF", "K"};
+    int got = 0;
+    for (; got < 7; ++got)
+        if (get_buffer(objs[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    PyObject *result = NULL;
+    if (got == 7) {
+        Py_ssize_t m = b[0].shape[0];
+        if (b[0].shape[1] != 3 || b[1].shape[0] != m || b[2].shape[0] != 3 ||
+            b[3].shape[0] < 2 * m || b[3].shape[1] != 3 || b[4].shape[0] < 6 * m ||
+            b[4].shape[1] != 3 || b[5].shape[0] < 6 * m || b[6].shape[0] < m || m > 10000000) {
+            PyErr_SetString(PyExc_ValueError, "clip_mesh: inconsistent shapes");
+        } else {
+            int st, nv, nt, nk;
+            double vol;
+            Py_BEGIN_ALLOW_THREADS
+            st = clip_mesh(b[0].buf, b[1].buf, (int)m, b[2].buf, merge_tol, b[3].buf, b[4].buf,
+                           b[5].buf, b[6].buf, &nv, &nt, &nk, &vol);
+            Py_END_ALLOW_THREADS
+            result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
+        }
+    }
+    for (int k = 0; k < got; ++k) PyBuffer_Release(&b[k]);
+    return result;
+}
+
+PyDoc_STRVAR(clip_witnesses_doc,
+"clip_witnesses(Vh, Wh, Fn, Fo, Th, TFh, X, out) -> None\n\n"
+"Fills out (R, w) with the witnesses of the points X (R, 3) of the polytope H (vertices Vh\n"
+"(N, 3) with witnesses Wh (N, w), facets Fn (F, 3) / Fo (F,), triangles Th (T, 3) int32 in\n"
+"facets TFh (T,) int32) as convex combinations of Wh (_clip.c).  Releases the GIL.");
+
+static PyObject *py_clip_witnesses(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *o[8];
+    if (!PyArg_ParseTuple(args, "OOOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
+                          &o[7]))
+        return NULL;
+    Py_buffer b[8];
+    static const int ndim[8] = {2, 2, 2, 1, 2, 1, 2, 2}, wr[8] = {0, 0, 0, 0, 0, 0, 0, 1},
+                     isint[8] = {0, 0, 0, 0, 1, 1, 0, 0};
+    static const char *names[8] = {"Vh", "Wh", "Fn", "Fo", "Th", "TFh", "X", "out"};
+    int got = 0;
+    for (; got < 8; ++got)
+        if (get_buffer(o[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    PyObject *result = NULL;
+    if (got == 8) {
+        Py_ssize_t N = b[0].shape[0], w = b[1].shape[1], F = b[2].shape[0], T = b[4].shape[0],
+                   R = b[6].shape[0];
+        if (b[0].shape[1] != 3 || b[1].shape[0] != N || b[2].shape[1] != 3 ||
+            b[3].shape[0] != F || b[4].shape[1] != 3 || b[5].shape[0] != T ||
+            b[6].shape[1] != 3 || b[7].shape[0] != R || b[7].shape[1] != w || N < 1) {
+            PyErr_SetString(PyExc_ValueError, "clip_witnesses: inconsistent shapes");
+        } else {
+            const int *Th = b[4].buf;
+            int bad = 0;
+            for (Py_ssize_t i = 0; i < 3 * T; ++i)
+                if (Th[i] < 0 || Th[i] >= N) bad = 1;
+            if (bad) {
+                PyErr_SetString(PyExc_ValueError, "clip_witnesses: triangle index out of range");
+            } else {
+                Py_BEGIN_ALLOW_THREADS
+                clip_witnesses(b[0].buf, b[1].buf, (int)N, (int)w, b[2].buf, b[3].buf, (int)F,
+                               Th, b[5].buf, (int)T, b[6].buf, (int)R, b[7].buf);
+                Py_END_ALLOW_THREADS
+                Py_INCREF(Py_None);
+                result = Py_None;
+            }
+        }
+    }
+    for (int k = 0; k < got; ++k) PyBuffer_Release(&b[k]);
+    return result;
+}
+
+PyMethodDef clip_methods[] = {
+    {"clip_cutting", (PyCFunction)py_clip_cutting, METH_VARARGS, clip_cutting_doc},
+    {"clip_mesh", (PyCFunction)py_clip_mesh, METH_VARARGS, clip_mesh_doc},
+    {"clip_witnesses", (PyCFunction)py_clip_witnesses, METH_VARARGS, clip_witnesses_doc},
+    {NULL, NULL, 0, NULL},
+};

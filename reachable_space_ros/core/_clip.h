@@ -1,0 +1,43 @@
+/*
+ * _clip.h -- exact clipping of a convex polytope by half-spaces (core/clipping.py) in C: the
+ * dual convex hull (quickhull) whose triangles are the clipped polytope's vertices, its mesh,
+ * and the vertex witnesses as convex combinations of the unclipped polytope's.
+ */
+#ifndef RSR_CLIP_H
+#define RSR_CLIP_H
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+enum { CLIP_OK = 0, CLIP_NO_MEMORY = 1, CLIP_FLAT = 2, CLIP_NUMERICAL = 3 };
+
+/* The polytope {x | HA x <= Hb} (m unit rows) with c strictly inside it (slack_i = Hb_i -
+ * HA_i.c > 0): by polar duality about c its vertices are the triangles of the convex hull of
+ * the points HA_i / slack_i.  Writes the vertices V (<= 2m, 3), triangles T (<= 6m, 3, outward),
+ * the row of each triangle's facet TF (<= 6m) as an index into K, and the rows in use K (<= m,
+ * ascending).  merge_tol: vertices closer than this are one.  Returns CLIP_* (the caller falls
+ * back to the qhull path on anything but CLIP_OK). */
+int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
+              double *V, int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume);
+
+/* Witnesses (R, w) of the points X (R, 3) of the convex polytope H with vertices Vh (N, 3),
+ * vertex witnesses Wh (N, w), facets Fn (F, 3) / Fo (F,) and triangles Th (T, 3) lying in the
+ * facets TFh (T,): each X[i] as the same convex combination of Vh as its witness is of Wh
+ * (core/clipping.py _witnesses). */
+void clip_witnesses(const double *Vh, const double *Wh, int N, int w, const double *Fn,
+                    const double *Fo, int F, const int *Th, const int *TFh, int T,
+                    const double *X, int R, double *out);
+
+/* Writes into idx the n (returned) indices of the planes A x <= b (k unit rows) that some point
+ * of V (N, 3) violates by more than tol (1 + |b_i|): the planes that cut CH(V). */
+int clip_cutting(const double *V, int N, const double *A, const double *b, int k, double tol,
+                 int *idx);
+
+/* Python bindings (core/_simplex.c adds them to the module). */
+extern PyMethodDef clip_methods[];
+
+/* core/_simplex.c: a C-contiguous float64 (is_int 0) or int32 (1) buffer of ndim dimensions. */
+int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_int,
+               const char *name);
+
+#endif
