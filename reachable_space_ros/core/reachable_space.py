@@ -23,7 +23,7 @@ from .formulation import YConstraints, build_constraints, plane_rows_many
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
 from .obstacles import ObstacleSet
-from .planes import PlaneError, Planes, prune_planes, prune_planes_many
+from .planes import PlaneError, Planes, prune_planes_many, pruned_for
 from .polytope import Polytope, Status
 from .robot_model import ModelError, RobotModel
 
@@ -509,9 +509,14 @@ class ReachableSpaceComputer:
             use_warm = opts.warm_start and kind == "frame"
             warm = self._warm.get(key) if use_warm else None
             planes, remark = self._planes(opts, ps)
+            pruned = None   # the planes' pruning of a single frame, shared by both paths
             if kind == "frame" and planes is not None and opts.plane_method != "lp":
+                if cons.box_conflict is not None:   # as _support, before the planes
+                    raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
+                pruned = prune_planes_many(planes, ps.J[:1], x_free_all[:1], cons.support_bound,
+                                           cons.support_bounds)
                 try:
-                    clipped = self._clipped(ps, x_free_all, cons, opts, planes, warm)
+                    clipped = self._clipped(ps, x_free_all, cons, opts, planes, pruned, warm)
                 except lp_backends.LpError:
                     clipped = None   # a sliver: the in-LP path below decides, as without planes
                 if clipped is not None:
@@ -520,7 +525,7 @@ class ReachableSpaceComputer:
                         self._warm[key] = free.hull.normals
                     return self._assemble(kind, label, opts, backend, result, cons, ps, x,
                                           x_free, t0, remark=remark)
-            sources, backend = self._support(ps, x_free_all, cons, opts, planes)
+            sources, backend = self._support(ps, x_free_all, cons, opts, planes, pruned=pruned)
             note = ""
             try:
                 result = self._ichm(sources, opts, warm)
@@ -622,7 +627,8 @@ class ReachableSpaceComputer:
                       np.concatenate([p.b for p in sets])), sep.note()
 
     def _clipped(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
-                 opts: ReachableSpaceOptions, planes: Planes, warm: np.ndarray | None
+                 opts: ReachableSpaceOptions, planes: Planes,
+                 prune: tuple[np.ndarray, np.ndarray], warm: np.ndarray | None
                  ) -> tuple[IchmResult, IchmResult, str] | None:
         """(plane-free result, clipped result, backend) of one frame with planes (module
         core/clipping.py: P_x(planes) = P_x ∩ {A_e x <= b_e}), or None when the clipped inner
@@ -630,30 +636,38 @@ class ReachableSpaceComputer:
         DEGENERATE from the constrained set itself, as without clipping) or when "auto" finds
         too few planes to clip.
 
+        `prune`: prune_planes_many of the frame (kept (1, k), excluded (1,)).
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
-        sources, backend = self._support(ps, x_free, cons, opts, None)
-        pruned = prune_planes(planes, ps.J[0], x_free[0], cons.support_bound,
-                              cons.support_bounds)
+        pruned = pruned_for(planes, prune[0][0], int(prune[1][0]))
         if pruned.excluded_by is not None:
             raise _Failure(Status.EMPTY, EMPTY_PLANES)
+        if opts.plane_method == "auto" and 0 < pruned.b.size <= CLIP_MIN_PLANES:
+            return None   # before any LP set is built: the in-LP path reuses `prune`
+        sources, backend = self._support(ps, x_free, cons, opts, None)
         if pruned.b.size == 0:
             free = self._ichm(sources, opts, warm)
             return free, free, backend
-        if opts.plane_method == "auto" and pruned.b.size <= CLIP_MIN_PLANES:
-            return None
-        free = self._ichm(sources, opts, warm)
+        fine = opts.replace(tolerance=opts.tolerance * CLIP_TOLERANCE)
+        lps = 0
+        if warm is None:
+            free = self._ichm(sources, opts, None)
+            if free.hull.dimension != 3:
+                return None
+            if violating_planes(free.hull.vertices, pruned.A, pruned.b).size == 0:
+                # no plane cuts the inner hull: H ⊆ P ∩ Π ⊆ P ⊆ H + max_gap, certified as it is
+                return free, free, backend
+            # some plane cuts it: the kept facets carry their gap over the whole plane-free
+            # set, so refine to CLIP_TOLERANCE·δ (warm started from this hull) before clipping
+            lps, warm = free.lp_count, free.hull.normals
+        # warm started (the previous tick's refined plane-free facets): straight at
+        # CLIP_TOLERANCE·δ, one ICHM instead of two, so a warm tick never does a cold one's work
+        free = self._ichm(sources, fine, warm)
+        free = dataclasses.replace(free, lp_count=free.lp_count + lps)
         if free.hull.dimension != 3:
             return None
         if violating_planes(free.hull.vertices, pruned.A, pruned.b).size == 0:
-            # no plane cuts the inner hull: H ⊆ P ∩ Π ⊆ P ⊆ H + max_gap, certified as it is
             return free, free, backend
-        # some plane cuts it: the kept facets carry their gap over the whole plane-free set, so
-        # refine to CLIP_TOLERANCE·δ (warm started from this hull) before clipping
-        free = self._ichm(sources, opts.replace(tolerance=opts.tolerance * CLIP_TOLERANCE),
-                          free.hull.normals)
-        if free.hull.dimension != 3:
-            return None
         clip = clip_hull(free.hull, free.witnesses, pruned.A, pruned.b)
         if clip is None:
             return None
@@ -685,13 +699,15 @@ class ReachableSpaceComputer:
             certify_hausdorff=opts.certify_hausdorff)
 
     def _support(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
-                 opts: ReachableSpaceOptions, planes: Planes | None, relax: float = 0.0
+                 opts: ReachableSpaceOptions, planes: Planes | None, relax: float = 0.0,
+                 pruned: tuple[np.ndarray, np.ndarray] | None = None
                  ) -> tuple[_Sources, str]:
         """The LP sources of CH(∪ P_i) with `planes` in every LP (one per reachable point) and
         the backend.
 
         `relax` > 0: every dense row (torque and plane) a.y <= b is loosened to
         a.y <= b + relax max(1, |b|) (the emptiness decision, see EMPTY_TOLERANCE).
+        `pruned`: prune_planes_many(planes, ...) of these points when already computed.
         Raises _Failure(EMPTY, reason) when no point can be reached.
         """
         if cons.box_conflict is not None:
@@ -720,8 +736,8 @@ class ReachableSpaceComputer:
             solvers, keep, zero_ok = [], [], []   # zero_ok: y = 0 feasible, x_free reachable
             # one batch for every point (the whole arm: 128), then a solver only for the points
             # some plane can cut; the others share the plane-free one
-            kept, excluded = prune_planes_many(planes, ps.J, x_free, cons.support_bound,
-                                                   cons.support_bounds)
+            kept, excluded = pruned if pruned is not None else prune_planes_many(
+                planes, ps.J, x_free, cons.support_bound, cons.support_bounds)
             cut = np.asarray(kept.any(axis=1))
             if cut.any():   # eq. 9 rows of every point at once (formulation.plane_rows)
                 G_all, h_all, rows = plane_rows_many(planes.A, planes.b, ps.J, x_free)
