@@ -42,6 +42,7 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pycapacity-pip</test_depend>
   <test_depend>python3-websockets</test_depend>
+  <test_depend>python3-protobuf</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

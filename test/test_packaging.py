@@ -35,6 +35,7 @@ MODULE_KEYS = {
     "rosbags": "python3-rosbags-pip",
     "foxglove": "python3-foxglove-sdk-pip",
     "websockets": "python3-websockets",
+    "google": "python3-protobuf",
     "pytest": "python3-pytest",
     "pycapacity": "python3-pycapacity-pip",
     "example_robot_data": "example-robot-data",
@@ -51,6 +52,7 @@ ROSDISTRO_KEYS = {
     "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib",
     "python3-cvxopt",
     "python3-pytest", "pinocchio", "coal", "example-robot-data", "python3-websockets",
+    "python3-protobuf",
 }
 ROSDEP_BLOCKS = ("rosidl_", "ament_", "rpyutils", "rcutils")  # runtime pieces of the ROS wheels
 

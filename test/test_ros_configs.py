@@ -151,6 +151,7 @@ def _panel_ids(node) -> list[str]:
 
 def test_foxglove_layout_panels_and_topics_exist() -> None:
     from reachable_space_ros.viewer.bridge import LIVE_TOPIC
+    from reachable_space_ros.viewer.scene import SCENE_TOPIC
 
     layout = json.loads(LAYOUT.read_text())
     panels = _panel_ids(layout["layout"])
@@ -158,7 +159,7 @@ def test_foxglove_layout_panels_and_topics_exist() -> None:
     kinds = {p.split("!")[0] for p in panels}
     assert {"3D", "Plot", "DiagnosticSummary", "RawMessages"} <= kinds
     known = {"/" + MARKERS_TOPIC, "/" + POLYTOPE_TOPIC, "/reachable_space/polytopes",
-             ROBOT_DESCRIPTION_TOPIC, TF_TOPIC, "/diagnostics", LIVE_TOPIC}
+             ROBOT_DESCRIPTION_TOPIC, TF_TOPIC, "/diagnostics", LIVE_TOPIC, SCENE_TOPIC}
     paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]
     paths += [c["topicPath"] for c in layout["configById"].values() if "topicPath" in c]
     assert any(".volume" in p for p in paths) and any("latency" in p for p in paths)

@@ -4,11 +4,13 @@
 a client speaking the Foxglove WebSocket protocol connects to each, checks the server advertises
 no capability to publish, call services or set parameters, finds the robot, TF, markers,
 polytope and diagnostics channels, subscribes, and decodes the messages with the schemas the
-server advertised (a fresh rosbags typestore built from the schema text, nothing else).
+server advertised (a fresh rosbags typestore built from the ros2msg text; protobuf classes built
+from the FileDescriptorSet of the foxglove.SceneUpdate channel; nothing else).
 """
 from __future__ import annotations
 
 import asyncio
+import base64
 import json
 import os
 import queue
@@ -23,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import websockets
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from reachable_space_ros.core.robot_model import RobotModel, panda_urdf_path
@@ -31,9 +34,10 @@ from reachable_space_ros.ros.robot_tf import RobotTf
 SUBPROTOCOL = "foxglove.sdk.v1"
 WRITE_CAPABILITIES = {"clientPublish", "services", "parameters", "parametersSubscribe"}
 POLYTOPE = "/reachable_space/polytope"
+SCENE = "/reachable_space/scene"
 REQUIRED = {"/tf", "/tf_static", "/robot_description", "/joint_states", POLYTOPE,
             "/reachable_space/polytopes", "/reachable_space/markers", "/diagnostics",
-            "/reachable_space/live"}
+            "/reachable_space/live", SCENE}
 URL = re.compile(r"ws://[\d.]+:(\d+)")
 OP_MESSAGE_DATA = 1
 
@@ -78,17 +82,37 @@ class _Proc:
 
 def _decoder(channel: dict):
     """A deserializer of the channel's messages built only from its advertised schema."""
+    if channel["topic"] == SCENE:
+        return _protobuf_decoder(channel)
     assert channel["encoding"] == "cdr" and channel["schemaEncoding"] == "ros2msg", channel
     store = get_typestore(Stores.EMPTY)
     store.register(get_types_from_msg(channel["schema"], channel["schemaName"]))
     return lambda data: store.deserialize_cdr(data, channel["schemaName"])
 
 
+def _protobuf_decoder(channel: dict):
+    """The foxglove.SceneUpdate channel's protobuf class, from its FileDescriptorSet alone."""
+    assert channel["encoding"] == "protobuf" and channel["schemaEncoding"] == "protobuf"
+    assert channel["schemaName"] == "foxglove.SceneUpdate", channel["schemaName"]
+    files = list(descriptor_pb2.FileDescriptorSet.FromString(
+        base64.b64decode(channel["schema"])).file)
+    pool, added = descriptor_pool.DescriptorPool(), set()
+    while files:  # each file after its dependencies
+        ready = [f for f in files if set(f.dependency) <= added]
+        assert ready, [f.name for f in files]
+        for f in ready:
+            pool.Add(f)
+            added.add(f.name)
+            files.remove(f)
+    cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
+    return cls.FromString
+
+
 async def _watch(port: int, wanted: int, timeout: float) -> dict:
     """Connect, read the advertisements, subscribe, decode until ``wanted`` polytopes."""
     url = f"ws://127.0.0.1:{port}"
     out: dict = {"polytope_times": [], "tf": set(), "tf_static": set(), "urdf": "",
-                 "nonfinite": 0, "live": [], "markers": 0}
+                 "nonfinite": 0, "live": [], "markers": 0, "meshes": {}, "scenes": []}
     async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
         out["subprotocol"] = ws.subprotocol
         channels: dict[int, dict] = {}
@@ -106,7 +130,7 @@ async def _watch(port: int, wanted: int, timeout: float) -> dict:
         subs = {i + 1: by_topic[t] for i, t in enumerate(sorted(REQUIRED))}
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
             {"id": sid, "channelId": c["id"]} for sid, c in subs.items()]}))
-        decoded_topics = {POLYTOPE, "/tf", "/tf_static", "/robot_description"}
+        decoded_topics = {POLYTOPE, "/tf", "/tf_static", "/robot_description", SCENE}
         decoders = {sid: _decoder(c) for sid, c in subs.items() if c["topic"] in decoded_topics}
         # Until `wanted` polytopes and a /tf (a process that joined late discovers the player
         # a little later than the node under load).
@@ -134,6 +158,11 @@ async def _watch(port: int, wanted: int, timeout: float) -> dict:
                 values += [v for n in decoded.normals for v in (n.x, n.y, n.z)]
                 out["nonfinite"] += int(np.count_nonzero(~np.isfinite(values)))
                 out.setdefault("first", decoded)
+                stamp = (decoded.header.stamp.sec, decoded.header.stamp.nanosec)
+                out["meshes"][stamp] = (np.array([(p.x, p.y, p.z) for p in decoded.vertices]),
+                                        np.asarray(decoded.triangles).reshape(-1, 3))
+            elif topic == SCENE:
+                out["scenes"].append(decoded)
             elif topic in ("/tf", "/tf_static"):
                 out[topic.strip("/")].update(t.child_frame_id for t in decoded.transforms)
             elif topic == "/robot_description":
@@ -159,6 +188,35 @@ def _check(seen: dict, wanted: int) -> None:
     assert set(tree.child_frames()) - moving <= seen["tf_static"], seen["tf_static"]
     assert seen["urdf"] == Path(panda_urdf_path()).read_text()  # the URDF the node computes on
     assert seen["markers"] > 0
+    _check_scenes(seen)
+
+
+def _check_scenes(seen: dict) -> None:
+    """Each SceneUpdate: the polytope of its stamp as a triangle list, one colour per face."""
+    from reachable_space_ros.app.config import NodeConfig
+
+    params = Path(__file__).resolve().parents[1] / "config" / "panda.yaml"  # the view's default
+    alpha = NodeConfig.from_yaml(params).markers_mesh_color[3]
+    matched = 0
+    for update in seen["scenes"]:
+        (entity,) = update.entities
+        assert entity.frame_id == "panda_link0" and entity.id == "panda_hand_tcp"
+        mesh = seen["meshes"].get((entity.timestamp.seconds, entity.timestamp.nanos))
+        if mesh is None or not len(mesh[1]):   # its polytope not received (yet), or EMPTY
+            continue
+        (tri,) = entity.triangles
+        points = np.array([(p.x, p.y, p.z) for p in tri.points])
+        colours = np.array([(c.r, c.g, c.b, c.a) for c in tri.colors])
+        vertices, triangles = mesh
+        np.testing.assert_array_equal(points, vertices[triangles].reshape(-1, 3))
+        assert colours.shape == (len(points), 4) and np.isfinite(colours).all()
+        per_face = colours.reshape(-1, 3, 4)
+        assert (per_face == per_face[:, :1]).all()             # one colour per face
+        assert len(np.unique(per_face[:, 0], axis=0)) > 1      # faces apart
+        np.testing.assert_allclose(colours[:, 3], alpha)
+        assert tri.pose.orientation.w == 1.0
+        matched += 1
+    assert matched >= 50, (matched, len(seen["scenes"]))
 
 
 def test_demo_and_view_serve_foxglove_clients(tmp_path: Path) -> None:
@@ -205,3 +263,19 @@ def test_view_on_another_host_warns(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "warning" in proc.stderr and "0.0.0.0" in proc.stderr, proc.stderr
+
+
+def test_demo_port_in_use_is_a_clear_error(tmp_path: Path) -> None:
+    """`demo --foxglove` starts its view as its own process: that process's port error is the
+    demo's one-line error, before anything else starts."""
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        proc = subprocess.run(_cli("demo", "--foxglove", "--port", str(port), "--duration", "1",
+                                   "-o", str(tmp_path / "demo")),
+                              capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert f"port {port}" in proc.stderr and "--port" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr and "starting reachable_space_node" not in proc.stdout
+    assert not (tmp_path / "demo").exists()

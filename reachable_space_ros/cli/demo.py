@@ -3,22 +3,27 @@
 Starts `reachable_space_node` (the executable `ros2 run` would start) on the Panda, records every
 topic it publishes with `reachable-space record`, feeds it a bundled bag with `reachable-space
 play`, prints a live line once a second and, when the bag ends, stops everything and names the
-MCAP bag it wrote. All three are separate processes on a private DDS domain (localhost only).
+MCAP bag it wrote. All three are separate processes on a private DDS domain (localhost only);
+so is the Foxglove live view of `--foxglove` (`reachable-space view`, attached over DDS): its
+forwarding never holds this process's GIL, which measures the live line's latency.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
+import queue
 import random
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 from reachable_space_ros.core.errors import ReachableSpaceError
-from reachable_space_ros.ros import topics
+from reachable_space_ros.ros import topics as topics_table
 from reachable_space_ros.ros.topics import JOINT_STATES_TOPIC, POLYTOPE_TOPIC
 
 HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live line, "
@@ -27,9 +32,10 @@ HELP = ("run the node on the Panda fed by a bundled bag over DDS, print a live l
 NODE_NAME = "reachable_space_node"
 IGNORED_TOPICS = {"/rosout", "/parameter_events"}
 INPUT_TOPICS = tuple(
-    topics.absolute(t) for t in topics.INPUT_TOPICS
+    topics_table.absolute(t) for t in topics_table.INPUT_TOPICS
 )  # what the node subscribes to
 STARTUP_TIMEOUT_S = 60.0
+VIEW_URL = re.compile(r"ws://\S+:(\d+)")
 
 
 def _share_dir() -> Path:
@@ -108,13 +114,12 @@ def run(args: argparse.Namespace) -> int:
     from ..viewer.live import LiveStats
 
     stats = LiveStats()
-    view = _start_view(args, stats) if args.foxglove else None
     procs: dict[str, subprocess.Popen] = {}
+    if args.foxglove:
+        procs["view"] = _start_view(args)
     failure: str | None = None
     with ros_session("reachable_space_demo") as session:
         _subscribe_stats(session.node, stats)
-        if view is not None:
-            view.attach(session.node)
         try:
             _start_node_and_recorder(args, session, procs, output)
             _play_and_report(args, session, procs, stats)
@@ -122,8 +127,6 @@ def run(args: argparse.Namespace) -> int:
             failure = str(exc)
         finally:
             _stop_all(procs)
-            if view is not None:
-                view.close(session.node)
     return _report(output, failure, session.stop, stats.count)
 
 
@@ -173,8 +176,17 @@ def _start_node_and_recorder(args: argparse.Namespace, session, procs: dict, out
     procs["record"] = subprocess.Popen(
         _cli("record", "-o", str(output), "--topics", *topics, INPUT_TOPICS[0],
              "--robot-tf", str(args.params)), stdout=subprocess.DEVNULL)
-    # Data flows once the recorder has subscribed (it starts slowly on a loaded host).
-    _wait_for_recorder(node, executor, procs["record"], topics)
+    # Data flows once the recorder (and the live view) have subscribed (they start slowly on a
+    # loaded host).
+    from ..bag.recorder import RECORDER_NODE
+
+    _wait_for_subscribers(node, executor, procs["record"], RECORDER_NODE, topics, "the recorder")
+    if "view" in procs:
+        from ..viewer.bridge import VIEW_NODE_NAME
+
+        _wait_for_subscribers(node, executor, procs["view"], VIEW_NODE_NAME,
+                              [topics_table.absolute(POLYTOPE_TOPIC), INPUT_TOPICS[0]],
+                              "the live view")
     _spin_for(executor, 0.5)
 
 
@@ -205,13 +217,16 @@ def _play_and_report(args: argparse.Namespace, session, procs: dict, stats) -> N
             _stop(procs["play"])
         if procs["node"].poll() is not None:
             raise DemoError(f"{NODE_NAME} exited with code {procs['node'].returncode}")
+        if "view" in procs and procs["view"].poll() is not None:
+            raise DemoError(f"the live view exited with code {procs['view'].returncode}")
     _spin_for(executor, 1.0)  # the last ticks
     print(stats.line(), flush=True)
 
 
 def _stop_all(procs: dict) -> None:
-    """Stops the player, the node, then the recorder (last: it keeps the final messages)."""
-    for name in ("play", "node", "record"):
+    """Stops the player, the node, then the recorder and the live view (last: they keep the
+    final messages)."""
+    for name in ("play", "node", "record", "view"):
         _stop(procs.get(name))
 
 
@@ -233,22 +248,54 @@ def _report(output: Path, failure: str | None, interrupted: bool, polytopes: int
     return 0 if polytopes > 0 else 1
 
 
-def _start_view(args: argparse.Namespace, stats):
-    """The Foxglove live view of the demo's robot (a clear error if its port is taken)."""
-    from reachable_space_ros.app.config import NodeConfig
-    from reachable_space_ros.core.errors import ReachableSpaceError
-    from reachable_space_ros.viewer.bridge import LiveView
-
+def _start_view(args: argparse.Namespace) -> subprocess.Popen:
+    """The Foxglove live view of the demo's robot as its own process (`reachable-space view
+    --quiet`, attached over DDS), once it serves. Its stderr is held until then (a port taken:
+    its error line becomes a CliError), then passed on (warnings)."""
     from .errors import CliError
 
+    proc = subprocess.Popen(
+        _cli("view", "--params", str(args.params), "--host", args.host, "--port",
+             str(args.port), "--quiet"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
+    assert proc.stdout is not None and proc.stderr is not None
+    urls: queue.Queue[str | None] = queue.Queue()
+    held: list[str] = []
+    serving = threading.Event()
+    lock = threading.Lock()
+
+    def read_stdout(stream) -> None:
+        for line in stream:
+            if VIEW_URL.search(line):
+                urls.put(line)
+        urls.put(None)
+
+    def read_stderr(stream) -> None:
+        for line in stream:
+            with lock:
+                if serving.is_set():
+                    sys.stderr.write(line)
+                else:
+                    held.append(line)
+
+    threading.Thread(target=read_stdout, args=(proc.stdout,), daemon=True).start()
+    reader = threading.Thread(target=read_stderr, args=(proc.stderr,), daemon=True)
+    reader.start()
     try:
-        view = LiveView(NodeConfig.from_yaml_files([args.params]), host=args.host,
-                        port=args.port, stats=stats)
-    except ReachableSpaceError as exc:  # ViewerError, ConfigError, ModelError
-        raise CliError(str(exc)) from exc
-    print(f"[demo] Foxglove live view on ws://{args.host}:{view.port} "
-          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'})", flush=True)
-    return view
+        line = urls.get(timeout=STARTUP_TIMEOUT_S)
+    except queue.Empty:
+        line = None
+    if line is not None and (m := VIEW_URL.search(line)):
+        with lock:
+            sys.stderr.writelines(held)
+            serving.set()
+        print(f"[demo] Foxglove live view on ws://{args.host}:{m.group(1)} "
+              f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'})", flush=True)
+        return proc
+    _stop(proc)
+    reader.join(timeout=5.0)
+    reason = next((e.strip() for e in reversed(held) if e.strip()), "it printed nothing")
+    raise CliError(f"the Foxglove live view did not start: {reason.split(': error: ')[-1]}")
 
 
 def _spin_for(executor, seconds: float) -> None:
@@ -257,19 +304,19 @@ def _spin_for(executor, seconds: float) -> None:
         executor.spin_once(timeout_sec=0.05)
 
 
-def _wait_for_recorder(node, executor, proc: subprocess.Popen, topics: list[str]) -> None:
-    """Until the recorder subscribes to every topic of the node (it subscribes as they appear)."""
-    from ..bag.recorder import RECORDER_NODE
-
+def _wait_for_subscribers(node, executor, proc: subprocess.Popen, name: str,
+                          topics: list[str], what: str) -> None:
+    """Until the node `name` (the process `proc`) subscribes to every topic (it subscribes as
+    they appear)."""
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise DemoError(f"the recorder exited with code {proc.returncode} during start-up")
+            raise DemoError(f"{what} exited with code {proc.returncode} during start-up")
         executor.spin_once(timeout_sec=0.1)
-        if all(any(i.node_name == RECORDER_NODE for i in node.get_subscriptions_info_by_topic(t))
+        if all(any(i.node_name == name for i in node.get_subscriptions_info_by_topic(t))
                for t in topics):
             return
-    raise DemoError(f"the recorder did not subscribe within {STARTUP_TIMEOUT_S} s")
+    raise DemoError(f"{what} did not subscribe within {STARTUP_TIMEOUT_S} s")
 
 
 def _wait_for_publishers(node, executor, proc: subprocess.Popen) -> list[str]:

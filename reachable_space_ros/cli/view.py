@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="namespace of the node (its relative topics resolve in it)")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this many seconds (default: until Ctrl-C)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print only the ws:// line (no live line once a second)")
     add_view_arguments(parser)
 
 
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from reachable_space_ros.app.config import NodeConfig
     from reachable_space_ros.core.errors import ReachableSpaceError
     from reachable_space_ros.ros.session import ros_session
-    from reachable_space_ros.viewer.bridge import LiveView
+    from reachable_space_ros.viewer.bridge import VIEW_NODE_NAME, LiveView
 
     for path in args.params:
         if not path.is_file():
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"[view] Foxglove live view on ws://{args.host}:{view.port} "
           f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}); Ctrl-C stops",
           flush=True)
-    with ros_session("reachable_space_view") as session:
+    with ros_session(VIEW_NODE_NAME) as session:
         view.attach(session.node)
         try:
             start = time.monotonic()
@@ -58,11 +60,13 @@ def run(args: argparse.Namespace) -> int:
                 session.executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()
                 if now >= next_line and view.stats is not None:
-                    print(view.stats.line("[view]"), flush=True)
+                    if not args.quiet:
+                        print(view.stats.line("[view]"), flush=True)
                     next_line += 1.0
                 if args.duration is not None and now - start > args.duration:
                     break
         finally:
             view.close(session.node)
-    print("[view] stopped", file=sys.stderr)
+    if not args.quiet:
+        print("[view] stopped", file=sys.stderr)
     return 0

@@ -4,8 +4,10 @@ Every error raised on purpose by `reachable_space_ros` (a bad robot model, a bad
 unreadable bag, ...) derives from `ReachableSpaceError`, so a caller that wants "any error of
 ours" catches one class. Each concrete class keeps the built-in base it had (`ValueError` for bad
 input, `RuntimeError` for a failing resource) for callers that catch those. The concrete classes
-live next to the code that raises them (`ModelError` in core/robot_model.py, `ConfigError` in
-app/config.py, `BagError` in bag/bagio.py, ...).
+live next to the code that raises them (`ConfigError` in app/config.py, `BagError` in
+bag/bagio.py, ...), but `ModelError`, which the four robot-model modules raise
+(core/robot_model.py, urdf_source.py, frames.py, robot_catalog.py): it lives here so that they
+need not import one another for it (core/robot_model.py hands it on).
 """
 from __future__ import annotations
 
@@ -14,4 +16,8 @@ class ReachableSpaceError(Exception):
     """Base of every error the package raises on purpose: one line of text for the user."""
 
 
-__all__ = ["ReachableSpaceError"]
+class ModelError(ReachableSpaceError, ValueError):
+    """The robot description, the joint selection, the limits or the payload are unusable."""
+
+
+__all__ = ["ReachableSpaceError", "ModelError"]

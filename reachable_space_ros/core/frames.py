@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import pinocchio as pin
 
+from .errors import ModelError
+
 __all__ = ["FrameMatch", "find_frame", "frame_index", "frame_by_name", "close_names"]
 
 # Preference among frames that share a name: the link first (what users mean by a frame).
@@ -22,11 +24,6 @@ _TYPE_ORDER = (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT, pin.FrameType.JOIN
 _TYPE_LABEL = {pin.FrameType.BODY: "link (BODY)", pin.FrameType.FIXED_JOINT: "fixed joint",
                pin.FrameType.JOINT: "joint", pin.FrameType.OP_FRAME: "operational frame",
                pin.FrameType.SENSOR: "sensor"}
-
-
-def _model_error(message: str) -> Exception:
-    from .robot_model import ModelError  # local: robot_model imports this module
-    return ModelError(message)
 
 
 @dataclass(frozen=True)
@@ -56,7 +53,7 @@ def find_frame(model: pin.Model, name: str, what: str = "frame",
     if not matches:
         close = close_names(name, (f.name for f in model.frames))
         hint = f"; close matches: {', '.join(close)}" if close else ""
-        raise _model_error(f"{what} {name!r} not in {where}{hint}")
+        raise ModelError(f"{what} {name!r} not in {where}{hint}")
     if len(matches) == 1:
         return FrameMatch(matches[0])
     rank = {t: k for k, t in enumerate(_TYPE_ORDER)}

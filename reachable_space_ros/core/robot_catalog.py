@@ -16,15 +16,12 @@ import os
 import site
 from dataclasses import dataclass
 
+from .errors import ModelError
+
 __all__ = ["RobotEntry", "ROBOT_MATRIX", "CONFIGURED_ROBOTS", "resolve_urdf_path",
            "share_directories", "EXAMPLE_ROBOT_DATA"]
 
 EXAMPLE_ROBOT_DATA = "package://example-robot-data/robots"
-
-
-def _model_error(message: str) -> Exception:
-    from .robot_model import ModelError  # local: robot_model imports this module
-    return ModelError(message)
 
 
 def share_directories() -> list[str]:
@@ -48,9 +45,9 @@ def resolve_urdf_path(path: str) -> str:
         candidate = os.path.join(share, rest)
         if os.path.isfile(candidate):
             return candidate
-    raise _model_error(f"{path} not found under any share directory "
-                       "(the Python environment's cmeel prefix, AMENT_PREFIX_PATH, "
-                       "ROS_PACKAGE_PATH)")
+    raise ModelError(f"{path} not found under any share directory "
+                     "(the Python environment's cmeel prefix, AMENT_PREFIX_PATH, "
+                     "ROS_PACKAGE_PATH)")
 
 
 @dataclass(frozen=True)

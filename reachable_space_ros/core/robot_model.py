@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .errors import ReachableSpaceError
+from .errors import ModelError
 from .frames import close_names, find_frame, frame_index
 from .robot_catalog import EXAMPLE_ROBOT_DATA, resolve_urdf_path, share_directories
 from .urdf_source import UrdfSource, read_urdf
@@ -35,10 +35,6 @@ __all__ = [
 
 PANDA_TIP_FRAME = "panda_hand_tcp"
 _PANDA_RELATIVE = "panda_description/urdf/panda.urdf"
-
-
-class ModelError(ReachableSpaceError, ValueError):
-    """The robot description, the joint selection, the limits or the payload are unusable."""
 
 
 def _vec(value, n: int, name: str) -> np.ndarray:

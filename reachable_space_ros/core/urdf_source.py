@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .errors import ModelError
 from .robot_catalog import resolve_urdf_path
 
 __all__ = ["UrdfSource", "read_urdf", "CONTINUOUS_BOUND"]
@@ -29,11 +30,6 @@ __all__ = ["UrdfSource", "read_urdf", "CONTINUOUS_BOUND"]
 # Stand-in position bound given to continuous joints for the parser; replaced by +-inf.
 CONTINUOUS_BOUND = 1.0e4
 _LIMITED_TYPES = ("revolute", "prismatic", "continuous")
-
-
-def _model_error(message: str) -> Exception:
-    from .robot_model import ModelError  # local: robot_model imports this module
-    return ModelError(message)
 
 
 @dataclass(frozen=True)
@@ -87,23 +83,23 @@ def read_urdf(urdf_path: str | None = None, urdf_xml: str | None = None) -> Urdf
     ModelError when unusable.
     """
     if (urdf_path is None) == (urdf_xml is None):
-        raise _model_error("give exactly one of urdf_path or urdf_xml")
+        raise ModelError("give exactly one of urdf_path or urdf_xml")
     if urdf_path is not None:
         urdf_path = resolve_urdf_path(urdf_path)
         if not os.path.isfile(urdf_path):
-            raise _model_error(f"URDF file not found: {urdf_path}")
+            raise ModelError(f"URDF file not found: {urdf_path}")
         try:
             with open(urdf_path, encoding="utf-8") as fh:
                 urdf_xml = fh.read()
         except (OSError, UnicodeDecodeError) as exc:
-            raise _model_error(f"cannot read URDF {urdf_path}: {exc}") from exc
+            raise ModelError(f"cannot read URDF {urdf_path}: {exc}") from exc
     assert urdf_xml is not None
     try:
         root = ET.fromstring(urdf_xml)
     except ET.ParseError as exc:
-        raise _model_error(f"cannot parse URDF: {exc}") from exc
+        raise ModelError(f"cannot parse URDF: {exc}") from exc
     if root.tag != "robot":
-        raise _model_error(f"cannot parse URDF: the root element is <{root.tag}>, not <robot>")
+        raise ModelError(f"cannot parse URDF: the root element is <{root.tag}>, not <robot>")
     if not root.get("name"):
         root.set("name", "robot")  # urdfdom refuses a nameless robot
     continuous, mimic, no_effort, no_velocity = _rewrite(root)
@@ -112,7 +108,7 @@ def read_urdf(urdf_path: str | None = None, urdf_xml: str | None = None) -> Urdf
         model = pin.buildModelFromXML(xml)
     except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise _model_error(f"cannot parse URDF: {first}") from exc
+        raise ModelError(f"cannot parse URDF: {first}") from exc
     for name in continuous:
         if model.existJointName(name):
             jid = model.getJointId(name)

@@ -12,19 +12,26 @@ subscriber |
 | /joint_states | sensor_msgs/JointState | the graph (raw bytes) |
 | /reachable_space/polytope(s), /reachable_space/markers | the node's messages | the graph |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | the graph |
+| /reachable_space/scene | foxglove.SceneUpdate | the polytope's mesh, one colour per face
+(viewer/scene.py) |
 | /reachable_space/live | JSON | rate, latency p50/p99, volume, status (viewer/live.py), 10 Hz |
 
 Everything is received as serialized bytes (``raw=True``) and logged as it is: the view
-re-encodes nothing but the robot's own TF (ros/robot_tf.py). Topic names come from the node's
-topic table (ros/topics.py), resolved in ``namespace``.
+re-encodes nothing but the robot's own TF (ros/robot_tf.py) and the scene. Its live status
+reads the stamps, volume and status from those same bytes (no second subscription). Topic
+names come from the node's topic table (ros/topics.py), resolved in ``namespace``. Run it in
+its own process (`reachable-space view`; `demo --foxglove` starts one): the forwarding then
+takes nothing from the GIL of the process it watches.
 """
 from __future__ import annotations
 
+import struct
 import time
 from pathlib import Path
 from typing import Any
 
 import foxglove
+from foxglove.channels import SceneUpdateChannel
 from foxglove.websocket import ServerListener
 
 from reachable_space_ros.app.config import NodeConfig
@@ -61,8 +68,10 @@ from reachable_space_ros.ros.topics import (
 )
 
 from .live import LiveStats
+from .scene import SCENE_TOPIC, read_polytope_mesh, scene_update
 from .server import DEFAULT_HOST, DEFAULT_PORT, start_server
 
+VIEW_NODE_NAME = "reachable_space_view"  # the view's ROS node (`demo --foxglove` waits for it)
 LIVE_TOPIC = "/reachable_space/live"
 LIVE_PERIOD_S = 0.1
 LIVE_SCHEMA = {
@@ -99,13 +108,12 @@ class LiveView:
     """Foxglove channels for one robot and the DDS subscriptions feeding them."""
 
     def __init__(self, config: NodeConfig, namespace: str = "", host: str = DEFAULT_HOST,
-                 port: int = DEFAULT_PORT, stats: LiveStats | None = None) -> None:
+                 port: int = DEFAULT_PORT) -> None:
         self.config = config
         self.robot = build_robot(config)
         self.tree = RobotTf(self.robot, config.frame_prefix)
         self.namespace = namespace
-        self.stats = stats
-        self._own_stats = stats is None
+        self.stats: LiveStats | None = None
         self._urdf_cdr = robot_description_cdr(urdf_text(config))
         self._tf_static_cdr = self.tree.tf_static()
         self._last_live = 0.0
@@ -131,6 +139,8 @@ class LiveView:
                 schema=foxglove.Schema(name=msgtype, encoding="ros2msg",
                                        data=info.msgdef.encode()))
         self.channels[LIVE_TOPIC] = foxglove.Channel(LIVE_TOPIC, schema=LIVE_SCHEMA)
+        self.scene = SceneUpdateChannel(SCENE_TOPIC)
+        self._mesh_color = tuple(config.markers_mesh_color)
         urdf_file = urdf_path(config)
         self.server = start_server(host, port, listener=_Listener(self),
                                    asset_roots=[Path(d) for d in _package_dirs(urdf_file)])
@@ -147,17 +157,10 @@ class LiveView:
 
     def attach(self, node: Any) -> None:
         """Subscribe (raw) on ``node`` to every forwarded topic."""
+        self.stats = LiveStats()  # the view's own live status (/reachable_space/live)
         for topic, (msgtype, profile) in self.topics.items():
             self._subs.append(node.create_subscription(
                 message_class(msgtype), topic, self._forwarder(topic), profile, raw=True))
-        if self._own_stats:  # the view's own live status (the demo passes its own)
-            self.stats = LiveStats()
-            self._subs.append(node.create_subscription(
-                message_class(JOINT_STATE_TYPE), self.joint_topic, self.stats.on_joint_state,
-                qos.JOINT_STATES))
-            self._subs.append(node.create_subscription(
-                message_class(POLYTOPE_TYPE), self.polytope_topic, self.stats.on_polytope,
-                qos.OUTPUT))
 
     def _forwarder(self, topic: str):
         channel = self.channels[topic]
@@ -169,6 +172,7 @@ class LiveView:
         if topic == self.polytope_topic:
             def on_polytope(data: bytes) -> None:
                 channel.log(data, log_time=time.time_ns())
+                self._polytope(data)
                 self._live()
             return on_polytope
 
@@ -186,12 +190,25 @@ class LiveView:
             msg = deserialize_message(data, message_class(JOINT_STATE_TYPE))
         except Exception:  # noqa: BLE001  (corrupt bytes: forwarded as they are, no TF)
             return
+        if self.stats is not None:
+            self.stats.on_joint_state(msg)
         names, position, _, stamp_ns = joint_state_fields(msg)
         reading = read_joint_state(names, position, (), self.robot.joint_names,
                                    self.robot.limits, self.config.joint_limit_margin)
         if reading.ok:
             self.channels[TF_TOPIC].log(self.tree.tf(reading.q, stamp_ns),
                                         log_time=time.time_ns())
+
+    def _polytope(self, data: bytes) -> None:
+        """The live status and the SceneUpdate of a polytope (corrupt bytes: neither)."""
+        try:
+            mesh = read_polytope_mesh(data)
+        except (ValueError, struct.error):
+            return
+        if self.stats is not None:
+            self.stats.polytope_seen(divmod(mesh.stamp_ns, 1_000_000_000), mesh.volume,
+                                     mesh.status)
+        self.scene.log(scene_update(mesh, self._mesh_color), log_time=time.time_ns())
 
     def _live(self) -> None:
         now = time.monotonic()
@@ -209,3 +226,4 @@ class LiveView:
         self.server.stop()
         for channel in self.channels.values():
             channel.close()
+        self.scene.close()

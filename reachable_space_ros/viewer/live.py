@@ -34,23 +34,31 @@ class LiveStats:
 
     def on_joint_state(self, msg: Any) -> None:
         """A sensor_msgs/JointState arrived."""
-        now = time.monotonic()
-        if self.first_input is None:
-            self.first_input = now
-        self.sent[_stamp_key(msg.header)] = now
-        if len(self.sent) > MAX_PENDING:
-            self.sent.pop(next(iter(self.sent)))
+        self.joint_state_seen(_stamp_key(msg.header))
 
     def on_polytope(self, msg: Any) -> None:
         """A reachable_space_msgs/ReachablePolytope arrived."""
+        self.polytope_seen(_stamp_key(msg.header), msg.volume, msg.status)
+
+    def joint_state_seen(self, stamp: tuple[int, int]) -> None:
+        """A joint state stamped (sec, nanosec) arrived now."""
+        now = time.monotonic()
+        if self.first_input is None:
+            self.first_input = now
+        self.sent[stamp] = now
+        if len(self.sent) > MAX_PENDING:
+            self.sent.pop(next(iter(self.sent)))
+
+    def polytope_seen(self, stamp: tuple[int, int], volume: float, status: int) -> None:
+        """A polytope stamped (sec, nanosec), of this volume [m^3] and status, arrived now."""
         now = time.monotonic()
         self.count += 1
         self.arrivals.append(now)
-        sent = self.sent.get(_stamp_key(msg.header))
+        sent = self.sent.get(stamp)
         if sent is not None:
             self.latencies.append(now - sent)
-        self.volume = msg.volume
-        self.status = STATUS_NAMES.get(msg.status, "?")
+        self.volume = volume
+        self.status = STATUS_NAMES.get(status, "?")
 
     def rate(self, now: float) -> int:
         """Polytopes received within the last second."""

@@ -1,0 +1,161 @@
+"""The polytope as a ``foxglove.SceneUpdate``: Foxglove's own typed 3D scene message.
+
+The live view (viewer/bridge.py) logs one on ``SCENE_TOPIC`` for every end-effector polytope it
+forwards, next to the raw ROS messages: one entity per polytope frame (``id`` = its frame name,
+so each update replaces the last) holding one triangle list of the polytope's mesh, each face
+coloured on its own: the mesh colour of the markers (``markers.mesh_color``) shaded by the
+outward normal of the face's facet under a fixed light (coplanar triangles of one facet share a
+colour, so the facets read apart). A polytope without geometry (EMPTY, FAILED) clears its
+entity.
+
+``read_polytope_mesh(data)`` reads what the scene needs from a serialized ReachablePolytope
+(CDR, the field order of ReachablePolytope.msg) with numpy, without building a message object;
+``scene_update(mesh, rgba)`` builds the SceneUpdate.
+"""
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from foxglove.messages import (
+    Color,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    Timestamp,
+    TriangleListPrimitive,
+    Vector3,
+)
+
+SCENE_TOPIC = "/reachable_space/scene"
+LIGHT = np.array([0.3, -0.4, 0.866]) / np.linalg.norm([0.3, -0.4, 0.866])  # unit, from above
+SHADE_MIN = 0.35  # brightness of a face turned away from the light (1: facing it)
+
+_U32 = struct.Struct("<I")
+_I32_U32 = struct.Struct("<iI")
+_IDENTITY = Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
+                 orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+
+
+@dataclass(frozen=True)
+class PolytopeMesh:
+    """What the scene shows of one ReachablePolytope message."""
+
+    stamp_ns: int
+    frame_id: str           # header.frame_id: the (prefixed) base frame
+    frame: str              # the robot frame whose reachable space it is
+    vertices: np.ndarray    # (n, 3)
+    triangles: np.ndarray   # (m, 3) vertex indices, outward
+    normals: np.ndarray     # (k, 3) facet normals of the H-rep
+    volume: float           # [m^3]
+    status: int             # ReachablePolytope.STATUS_*
+
+
+class _Cdr:
+    """Sequential reading of little-endian CDR (alignment relative to the 4-byte header)."""
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 8 or bytes(data[:2]) != b"\x00\x01":
+            raise ValueError("not little-endian CDR")
+        self.body = memoryview(data)[4:]
+        self.pos = 0
+
+    def skip(self, size: int, alignment: int = 1) -> None:
+        self.pos += -self.pos % alignment + size
+        if self.pos > len(self.body):
+            raise ValueError("truncated message")
+
+    def u32(self) -> int:
+        self.pos += -self.pos % 4
+        (value,) = _U32.unpack_from(self.body, self.pos)
+        self.pos += 4
+        return int(value)
+
+    def string(self) -> str:
+        length = self.u32()
+        if length < 1 or self.pos + length > len(self.body):
+            raise ValueError("truncated string")
+        text = bytes(self.body[self.pos:self.pos + length - 1]).decode("utf-8", "replace")
+        self.pos += length
+        return text
+
+    def array(self, dtype: str, count: int, alignment: int) -> np.ndarray:
+        if count == 0:   # an empty sequence: no alignment (as Fast CDR)
+            return np.zeros(0, dtype=dtype)
+        self.pos += -self.pos % alignment
+        size = np.dtype(dtype).itemsize * count
+        if self.pos + size > len(self.body):
+            raise ValueError("truncated sequence")
+        values = np.frombuffer(self.body, dtype=dtype, count=count, offset=self.pos)
+        self.pos += size
+        return values
+
+
+def read_polytope_mesh(data: bytes) -> PolytopeMesh:
+    """The stamp, frames, vertices, triangles, facet normals, volume and status of a
+    serialized ReachablePolytope; ValueError on truncated or non-little-endian data."""
+    r = _Cdr(data)
+    r.skip(8)
+    sec, nanosec = _I32_U32.unpack_from(r.body, 0)
+    frame_id = r.string()
+    frame = r.string()
+    r.skip(1)                               # kind
+    r.skip(8 * 8, alignment=8)              # horizon, tolerance, current/free position
+    vertices = r.array("<f8", 3 * r.u32(), 8).reshape(-1, 3)
+    triangles = r.array("<u4", r.u32(), 4)
+    normals = r.array("<f8", 3 * r.u32(), 8).reshape(-1, 3)
+    r.array("<f8", r.u32(), 8)                   # offsets
+    volume = float(r.array("<f8", 1, 8)[0])
+    r.skip(8, alignment=8)                       # max_gap
+    r.skip(4, alignment=4)                       # lp_count
+    r.skip(8, alignment=8)                       # compute_time
+    status = int(r.array("u1", 1, 1)[0])
+    if triangles.size % 3 or (triangles.size and int(triangles.max()) >= len(vertices)):
+        raise ValueError("triangles do not index the vertices")
+    return PolytopeMesh(sec * 1_000_000_000 + nanosec, frame_id, frame, vertices.astype(float),
+                        triangles.reshape(-1, 3).astype(np.intp), normals.astype(float),
+                        volume, status)
+
+
+def face_colours(mesh: PolytopeMesh, rgba: Sequence[float]) -> np.ndarray:
+    """(m, 4) colour of each triangle: ``rgba`` with its red, green and blue scaled by
+    ``SHADE_MIN + (1 - SHADE_MIN) max(0, n.LIGHT)``, n the H-rep normal closest to the
+    triangle's own (its facet; the triangle's normal when there is none)."""
+    V, T = mesh.vertices, mesh.triangles
+    a, b = V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]
+    n = a[:, [1, 2, 0]] * b[:, [2, 0, 1]] - a[:, [2, 0, 1]] * b[:, [1, 2, 0]]  # a x b
+    if len(mesh.normals):    # the facet: the H-rep normal closest in direction
+        n = mesh.normals[np.argmax(n @ mesh.normals.T, axis=1)]
+    else:
+        n /= np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n))[:, None], 1e-300)
+    shade = SHADE_MIN + (1.0 - SHADE_MIN) * np.clip(n @ LIGHT, 0.0, 1.0)
+    colours = np.empty((len(T), 4))
+    colours[:, :3] = np.clip(np.asarray(rgba[:3], float) * shade[:, None], 0.0, 1.0)
+    colours[:, 3] = float(rgba[3])
+    return colours
+
+
+def scene_update(mesh: PolytopeMesh, rgba: Sequence[float]) -> SceneUpdate:
+    """One entity (id: the polytope's frame) with the mesh as a triangle list, one colour per
+    face (``face_colours``); no triangles when the polytope has no geometry."""
+    primitives = []
+    if len(mesh.triangles):
+        corners = mesh.vertices[mesh.triangles].reshape(-1, 3)   # 3 points per triangle
+        palette: dict[tuple[float, ...], Color] = {}
+        colours = []
+        for c in map(tuple, face_colours(mesh, rgba).tolist()):
+            colour = palette.get(c)
+            if colour is None:
+                colour = palette[c] = Color(r=c[0], g=c[1], b=c[2], a=c[3])
+            colours += (colour, colour, colour)
+        primitives.append(TriangleListPrimitive(
+            pose=_IDENTITY, points=[Point3(x=x, y=y, z=z) for x, y, z in corners.tolist()],
+            colors=colours))
+    sec, nsec = divmod(mesh.stamp_ns, 1_000_000_000)
+    return SceneUpdate(entities=[SceneEntity(
+        timestamp=Timestamp(sec, nsec), frame_id=mesh.frame_id, id=mesh.frame,
+        frame_locked=True, triangles=primitives)])
