@@ -20,23 +20,33 @@ shrink the set, so the bound holds whatever they are):
 
        {T_j(θ) s : θ ∈ I_j, s ∈ conv(S)} ⊂ conv(∪_{s ∈ S} P_j arc_j(s)),
 
-   with arc_j(s) the circular arc of s about a_j over I_j. An arc of angle Δ < π lies in the
-   triangle of its two end points and the crossing of its end tangents (the point at the mid
-   angle and radius ρ / cos(Δ/2)), so splitting I_j into pieces of at most ``max_arc_step`` rad
-   and keeping these points covers each arc exactly (no sampling: the cover contains the whole
-   arc). Sweeping from the tip to the base, joint by joint (points of several links are merged
-   at the joint they share; a large set is cut to its hull's vertices by qhull and, with more
-   than ``max_points`` of them, replaced by the vertices of its support polytope
-   {x | u·x <= max_S u·x} in ``directions`` fixed directions, which contains it), gives a finite
+   with arc_j(s) the circular arc of s about a_j over I_j. Split I_j into m equal pieces of
+   at most ``max_arc_step`` rad (< π); the tangents to the arc at the m + 1 piece ends bound a
+   polygon containing the arc (each tangent touches it between its crossings with the
+   neighbouring tangents), whose corners are the arc's two end points and the m crossings of
+   consecutive tangents (at each piece's mid angle, radius ρ / cos(half piece)): m + 2 points
+   per point of S cover its arc exactly (no sampling), and a point on the axis stays one point.
+   Sweeping from the tip to the base, joint by joint (points of several links are merged at
+   the joint they share; a set of more than 2000 points is cut to its hull's vertices by qhull
+   and, with more than ``MAX_VERTICES`` of them, replaced by the vertices of its support
+   polytope {x | u·x <= max_S u·x} in 200 fixed directions, which contains it), gives a finite
    set whose convex hull contains x(q) for every q in the box, hence every reachable position.
    Its excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a factor
    1/cos(max_arc_step/2) - 1 (1.5 % at 0.35 rad) of each arc's radius, and the support
-   polytopes' corners.
+   polytopes' corners (long horizons only).
 
-The polytope is that hull cut by the environment planes (the positions obeying them lie in both).
-What the bound does not use: the torque limits and the dynamics (an acceleration bound would
-shrink the joint intervals at short horizons; it needs a rigorous bound of M⁻¹(τ − C q̇ − g) over
-the joint box, not implemented). Only revolute joints are bounded (a prismatic joint changes the
+The polytope is that hull (one qhull call; above ``MAX_VERTICES`` vertices its support polytope)
+cut by the environment planes (the positions obeying them lie in both).
+
+What the bound does not use: the torque limits and the dynamics. A per-joint acceleration bound
+cannot help on arms like the Panda: the exact largest |q̈_i| = |(M⁻¹(τ − C q̇ − g))_i| over the
+torque box *at the start state alone* (so a lower bound of any valid bound over a box) is 300 to
+5000 rad/s² (the light directions of M: joints 1 and 3, say, counter-rotating), so each joint
+can reach its velocity limit within 0.5-8 ms and even that perfect bound narrows the joint
+intervals by at most 10 % (median 2-4 %) at 0.05 s and 3 % at 0.15 s (``benchmarks/
+bench_outer.py`` prints it). What the torque limits do bound is the *coupled* motion, which
+needs a joint set that is not a box (docs/CORE.md, "The outer bound": the momentum inequality
+and why it is not used yet). Only revolute joints are bounded (a prismatic joint changes the
 lengths): a model with another joint type gives FAILED.
 
 No torque reaches a vertex of this set (it is an outer bound): ``torques`` is empty.
@@ -53,6 +63,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .errors import ReachableSpaceError
 from .hull import _qhull, convex_hull
+from .nonlinear import fibonacci_directions
 from .planes import Planes
 from .robot_model import JointLimits, ModelError, RobotModel
 
@@ -60,12 +71,12 @@ __all__ = ["DEFAULT_ARC_STEP", "OuterBound", "OuterError", "OuterResult", "joint
 
 #: largest angle [rad] covered by one arc piece (its tangent point bulges 1/cos(step/2) - 1)
 DEFAULT_ARC_STEP = 0.35
-#: point sets larger than this are replaced, between two joints, by the vertices of their
-#: support polytope in DEFAULT_DIRECTIONS directions; the result is the support polytope in
-#: DEFAULT_FINAL_DIRECTIONS (more directions: tighter, slower)
-DEFAULT_MAX_POINTS = 300
-DEFAULT_DIRECTIONS = 120
-_REDUCE_ABOVE = 400
+#: point sets larger than this are cut to their hull's vertices (qhull) between two joints
+_REDUCE_ABOVE = 2000
+#: a hull with more vertices is replaced by its support polytope in _CAP_DIRECTIONS directions
+#: (which contains it), so that long horizons publish meshes of bounded size
+MAX_VERTICES = 1000
+_CAP_DIRECTIONS = fibonacci_directions(200)
 
 
 class OuterError(ReachableSpaceError, ValueError):
@@ -84,51 +95,33 @@ def joint_intervals(q: np.ndarray, limits: JointLimits,
 
 def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
                step: float) -> np.ndarray:
-    """Points whose hull contains every Rot(axis, θ) s, θ ∈ [lo, hi], s ∈ conv(S): the end
-    points of ``m`` equal pieces of the interval and each piece's tangent crossing point.
+    """Points whose hull contains every Rot(axis, θ) s, θ ∈ [lo, hi], s ∈ conv(S): for each s
+    off the axis, the arc's two end points and the crossings of the tangents at the ends of
+    ``m`` equal pieces (the polygon circumscribing the arc: each crossing at the piece's mid
+    angle and radius ρ / cos(half piece)); a point on the axis once (it does not move).
     """
     width = hi - lo
-    if width <= 0.0:
+    par = np.outer(S @ axis, axis)              # (P, 3) component along the axis
+    perp = S - par
+    moves = np.einsum("pd,pd->p", perp, perp) > 1e-24 * (1.0 + np.einsum("pd,pd->p", S, S))
+    if width <= 0.0 or not moves.any():
         angles, scale = np.array([lo]), np.array([1.0])
     else:
         m = max(1, math.ceil(width / step))
         half = 0.5 * width / m
-        ends = lo + 2.0 * half * np.arange(m + 1)
-        mids = ends[:-1] + half
-        angles = np.concatenate([ends, mids])
-        scale = np.concatenate([np.ones(m + 1), np.full(m, 1.0 / math.cos(half))])
-    par = np.outer(S @ axis, axis)              # (P, 3) component along the axis
-    perp = S - par
-    cross = np.cross(axis, S)
+        angles = np.concatenate([[lo, hi], lo + half * (2.0 * np.arange(m) + 1.0)])
+        scale = np.concatenate([[1.0, 1.0], np.full(m, 1.0 / math.cos(half))])
+    par, perp, S_m = par[moves], perp[moves], S[moves]
+    cross = np.cross(axis, S_m)
     c = (np.cos(angles) * scale)[:, None, None]
     s = (np.sin(angles) * scale)[:, None, None]
-    return (par[None] + c * perp[None] + s * cross[None]).reshape(-1, 3)
+    swept = (par[None] + c * perp[None] + s * cross[None]).reshape(-1, 3)
+    return np.vstack([S[~moves], swept]) if not moves.all() else swept
 
 
-def _support_vertices(
-    S: np.ndarray, directions: np.ndarray, planes: Planes | None = None
-) -> tuple[HalfspaceIntersection | None, np.ndarray]:
-    """The outer polytope {x | u·x <= max_S u·x, u ∈ directions} ⊇ conv(S), cut by the planes:
-    (qhull's intersection or None when it is empty / flat, the (K, 4) halfspaces [u, -b]).
-    """
-    b = (S @ directions.T).max(axis=0)
-    A = directions
-    if planes is not None and planes.b.size:
-        A, b = np.vstack([A, planes.A]), np.concatenate([b, planes.b])
-    point, depth = _interior_point(A, b, S.mean(axis=0))
-    halfspaces = np.hstack([A, -b[:, None]])
-    if depth < 1e-9:
-        return None, halfspaces
-    try:
-        return HalfspaceIntersection(halfspaces, point), halfspaces
-    except QhullError:   # pragma: no cover - qhull precision trouble
-        return None, halfspaces
-
-
-def _reduce(S: np.ndarray, directions: np.ndarray, cap: int) -> np.ndarray:
-    """Few points whose hull contains conv(S): S when small, else the vertices of conv(S)
-    (qhull), and when those are more than ``cap`` the vertices of the support polytope of S in
-    ``directions``. S itself when qhull cannot hull it (flat or tiny).
+def _reduce(S: np.ndarray) -> np.ndarray:
+    """The vertices of conv(S) (qhull) when S is large, else S (S itself when qhull cannot hull
+    it: flat or tiny).
     """
     if len(S) <= _REDUCE_ABOVE:
         return S
@@ -136,19 +129,42 @@ def _reduce(S: np.ndarray, directions: np.ndarray, cap: int) -> np.ndarray:
         V = S[_qhull(S, False).vertices]
     except (QhullError, ValueError):
         return S
-    if len(V) <= cap:
-        return V
-    hs, _ = _support_vertices(V, directions)
-    return V if hs is None else hs.intersections
+    return V if len(V) <= MAX_VERTICES else _support_polytope(V, _CAP_DIRECTIONS)
 
 
-def fibonacci_directions(k: int) -> np.ndarray:
-    """K unit vectors spread evenly on the sphere (Fibonacci lattice)."""
-    i = np.arange(k) + 0.5
-    z = 1.0 - 2.0 * i / k
-    phi = np.pi * (1.0 + 5.0 ** 0.5) * i
-    r = np.sqrt(1.0 - z * z)
-    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+@dataclass(frozen=True)
+class _Hull:
+    """qhull's triangulated hull of ``points`` (the fields of scipy's ConvexHull that
+    ``OuterResult.from_hull`` reads), from the lighter private binding of core/hull.py.
+    """
+
+    points: np.ndarray
+    vertices: np.ndarray
+    simplices: np.ndarray
+    equations: np.ndarray
+    volume: float
+
+
+def _hull(S: np.ndarray) -> _Hull | None:
+    """The hull of S, None when qhull cannot build it (flat or too few points)."""
+    try:
+        tri = _qhull(S, False)
+    except (QhullError, ValueError):
+        return None
+    V = S[tri.simplices]
+    c = S[tri.vertices].mean(axis=0)
+    volume = float(np.abs(np.einsum("fd,fd->f", np.cross(V[:, 1] - c, V[:, 2] - c),
+                                    V[:, 0] - c)).sum() / 6.0)
+    return _Hull(S, tri.vertices, tri.simplices, tri.equations, volume)
+
+
+def _support_polytope(V: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """The vertices of {x | u·x <= max_V u·x, u ∈ directions}, which contains conv(V) (V: the
+    vertices of a 3-D hull, so their mean is an interior point).
+    """
+    b = (V @ directions.T).max(axis=0)
+    return HalfspaceIntersection(np.hstack([directions, -b[:, None]]),
+                                 V.mean(axis=0)).intersections
 
 
 def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
@@ -173,16 +189,12 @@ class OuterBound:
     The chain (parents, placements, joint axes) is read once from the Pinocchio model.
     """
 
-    def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP,
-                 max_points: int = DEFAULT_MAX_POINTS,
-                 directions: int = DEFAULT_DIRECTIONS) -> None:
+    def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP) -> None:
         if not (0.0 < max_arc_step <= 1.0):
             raise OuterError(f"max_arc_step must be in (0, 1] rad, got {max_arc_step!r}")
         model = robot.model
         self.robot = robot
         self.step = float(max_arc_step)
-        self.max_points = int(max_points)
-        self.directions = fibonacci_directions(int(directions))
         self._parents = [int(p) for p in model.parents]
         self._place = [pin.SE3(model.jointPlacements[j]) for j in range(model.njoints)]
         self._idx_q = [int(model.joints[j].idx_q) if j else -1 for j in range(model.njoints)]
@@ -233,7 +245,7 @@ class OuterBound:
             sets.setdefault(jid, []).append(placement.act(np.asarray(off, float)).reshape(1, 3))
         joints = sorted({k for j in sets for k in self._supports[j]}, reverse=True)
         for j in joints:   # children have larger indices than their parents
-            S = self._reduce(np.vstack(sets.pop(j)))
+            S = _reduce(np.vstack(sets.pop(j)))
             i = self._idx_q[j]
             axis = cast(np.ndarray, self._axes[j])  # a moving joint: revolute, so an axis
             swept = _arc_cover(S, axis, lo[i], hi[i], self.step)
@@ -241,19 +253,15 @@ class OuterBound:
             sets.setdefault(self._parents[j], []).append(placed)
         return np.vstack(sets[0])
 
-    def _reduce(self, S: np.ndarray) -> np.ndarray:
-        return _reduce(S, self.directions, self.max_points)
-
     def polytope(self, q: np.ndarray, horizon: float, frames, offsets,
                  planes: Planes | None) -> OuterResult | None:
         """The outer polytope: the hull of ``vertices``, cut by the planes. None: the planes
         exclude every reachable position.
         """
-        S = self._reduce(self.vertices(q, horizon, frames, offsets))
-        try:
-            hull = ConvexHull(S)
-        except (QhullError, ValueError):
-            hull = None
+        S = self.vertices(q, horizon, frames, offsets)
+        hull = _hull(S)
+        if hull is not None and len(hull.vertices) > MAX_VERTICES:
+            hull = _hull(_support_polytope(S[hull.vertices], _CAP_DIRECTIONS))
         if hull is None or hull.volume <= 1e-15:   # flat: core/hull.py handles every dimension
             if planes is not None and planes.b.size:
                 S = S[(S @ planes.A.T <= planes.b).all(axis=1)]
@@ -274,7 +282,10 @@ class OuterBound:
             raise OuterError("the environment planes leave a flat piece of the outer bound")
         try:
             hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), point)
-            return OuterResult.from_hull(ConvexHull(hs.intersections))
+            cut = _hull(hs.intersections)
+            if cut is None:
+                raise QhullError("the cut polytope is flat")
+            return OuterResult.from_hull(cut)
         except QhullError as exc:  # pragma: no cover - qhull precision trouble
             raise OuterError(f"qhull failed cutting the outer bound: "
                              f"{str(exc).strip().splitlines()[0]}") from exc
@@ -292,7 +303,7 @@ class OuterResult:
     dimension: int
 
     @classmethod
-    def from_hull(cls, hull: ConvexHull) -> OuterResult:
+    def from_hull(cls, hull: ConvexHull | _Hull) -> OuterResult:
         """From qhull's hull: its vertices, triangles wound outward, and one row per facet
         (qhull's triangles of one plane merged).
         """
