@@ -185,3 +185,74 @@ def test_non_revolute_joint_is_refused(panda):
     robot.model, robot.n, robot.limits = model, 1, panda.limits
     with pytest.raises(OuterError, match="not revolute"):
         OuterBound(robot)
+
+
+def test_arc_cover_contains_the_whole_arcs_with_m_plus_2_points_each():
+    """The tangent polygon of every arc (its 2 end points and m tangent crossings) contains
+    the arc (densely sampled) and the old cover's intermediate arc points; a point on the
+    axis stays one point."""
+    from scipy.spatial import ConvexHull
+
+    from reachable_space_ros.core.outer import _arc_cover
+
+    rng = np.random.default_rng(11)
+    for lo, hi, step in [(-0.1, 0.05, 0.35), (0.3, 2.9, 0.35), (-1.0, 1.2, 0.2)]:
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        S = rng.normal(size=(6, 3))
+        S[0] = 0.7 * axis          # on the axis
+        m = int(np.ceil((hi - lo) / step))
+        C = _arc_cover(S, axis, lo, hi, step)
+        assert len(C) == 1 + 5 * (m + 2)
+        hull = ConvexHull(C)
+        th = np.linspace(lo, hi, 801)[:, None, None]
+        # Rodrigues: Rot(axis, t) s = s cos t + (axis x s) sin t + axis (axis.s)(1 - cos t)
+        X = (S[None] * np.cos(th) + np.cross(axis, S)[None] * np.sin(th)
+             + np.outer(S @ axis, axis)[None] * (1 - np.cos(th))).reshape(-1, 3)
+        assert (X @ hull.equations[:, :3].T + hull.equations[:, 3]).max() <= 1e-12
+        # tight: the farthest hull point is within the tangent bulge of the farthest arc
+        bulge = 1.0 / np.cos(0.5 * (hi - lo) / m) - 1.0
+        rad = np.linalg.norm(S - np.outer(S @ axis, axis), axis=1).max()
+        assert ConvexHull(np.vstack([X, C])).volume <= ConvexHull(X).volume * (1 + 3 * bulge
+                                                                               + 1e-9)
+        assert bulge * rad > 0
+
+
+def _truth_points(robot, q0, dq0, horizon, seed):
+    """Support points of optimised `any` trajectories (the ground truth's optimiser, small
+    settings: every point comes from an admissible trajectory)."""
+    from reachable_space_ros.evaluation.truth import TruthSettings, TruthSolver, linear_start
+
+    solver = TruthSolver(robot, TruthSettings(directions=6, segments=2, rounds=0, restarts=0,
+                                              interior=8, maxiter=6))
+    t = solver.solve(q0, dq0, horizon, "any", linear=linear_start(robot, q0, dq0, horizon),
+                     seed=seed)
+    assert t.ok, t.reason
+    return t
+
+
+def test_contains_optimised_any_trajectories_at_rest_speed_limits_and_with_payload(panda):
+    """Support points of `any` trajectories optimised direction by direction (SLSQP on the
+    rollout's sensitivities, evaluation/truth.py): at rest, at speed, near the joint limits,
+    and for the robot carrying a payload: none lies outside, and the bound's support value
+    in each optimised direction is above the optimum found."""
+    from reachable_space_ros.core import Payload
+
+    lim = panda.limits
+    heavy = panda.with_payload(Payload(mass=2.5, com=(0.0, 0.0, 0.05)))
+    near = np.where(np.arange(7) % 2 == 0, lim.q_min + 0.03, lim.q_max - 0.03)
+    cases = [(panda, Q_HOME, np.zeros(7)),
+             (panda, Q_HOME, 0.8 * lim.dq_max * np.array([1, -1, 1, -1, 1, -1, 1])),
+             (panda, near, 0.3 * np.where(near > 0, lim.dq_max, lim.dq_min)),
+             (heavy, Q_HOME + 0.3, np.zeros(7))]
+    horizon = 0.08
+    for k, (robot, q0, dq0) in enumerate(cases):
+        comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer",
+                                                                   horizon=horizon))
+        poly = comp.compute(q0, dq0)
+        assert poly.status == Status.OK
+        t = _truth_points(robot, q0, dq0, horizon, seed=k)
+        assert np.ptp(t.points, axis=0).max() > 1e-3
+        assert _outside(poly, t.points) <= 1e-9
+        bound = (poly.vertices @ t.directions.T).max(axis=0)
+        assert (t.support_values <= bound + 1e-9).all()

@@ -93,30 +93,45 @@ def joint_intervals(q: np.ndarray, limits: JointLimits,
     return np.minimum(lo, q), np.maximum(hi, q)
 
 
-def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
-               step: float) -> np.ndarray:
-    """Points whose hull contains every Rot(axis, θ) s, θ ∈ [lo, hi], s ∈ conv(S): for each s
-    off the axis, the arc's two end points and the crossings of the tangents at the ends of
-    ``m`` equal pieces (the polygon circumscribing the arc: each crossing at the piece's mid
-    angle and radius ρ / cos(half piece)); a point on the axis once (it does not move).
+def _arc_maps(axis: np.ndarray, lo: float, hi: float, step: float) -> np.ndarray:
+    """(A, 3, 3) linear maps L with {L s} the cover points of the arc of s (``_arc_cover``):
+    Rot(axis, lo), Rot(axis, hi) and, per piece, its mid-angle rotation scaled by 1/cos(half
+    piece) across the axis.
     """
     width = hi - lo
-    par = np.outer(S @ axis, axis)              # (P, 3) component along the axis
-    perp = S - par
-    moves = np.einsum("pd,pd->p", perp, perp) > 1e-24 * (1.0 + np.einsum("pd,pd->p", S, S))
-    if width <= 0.0 or not moves.any():
+    if width <= 0.0:
         angles, scale = np.array([lo]), np.array([1.0])
     else:
         m = max(1, math.ceil(width / step))
         half = 0.5 * width / m
         angles = np.concatenate([[lo, hi], lo + half * (2.0 * np.arange(m) + 1.0)])
         scale = np.concatenate([[1.0, 1.0], np.full(m, 1.0 / math.cos(half))])
-    par, perp, S_m = par[moves], perp[moves], S[moves]
-    cross = np.cross(axis, S_m)
+    aa = np.outer(axis, axis)
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
+                  [-axis[1], axis[0], 0.0]])
     c = (np.cos(angles) * scale)[:, None, None]
     s = (np.sin(angles) * scale)[:, None, None]
-    swept = (par[None] + c * perp[None] + s * cross[None]).reshape(-1, 3)
-    return np.vstack([S[~moves], swept]) if not moves.all() else swept
+    return aa[None] + c * (np.eye(3) - aa)[None] + s * K[None]
+
+
+def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
+               step: float, place: np.ndarray | None = None) -> np.ndarray:
+    """Points whose hull contains every Rot(axis, θ) s, θ ∈ [lo, hi], s ∈ conv(S): for each s
+    off the axis, the arc's two end points and the crossings of the tangents at the ends of
+    ``m`` equal pieces (the polygon circumscribing the arc: each crossing at the piece's mid
+    angle and radius ρ / cos(half piece)); a point on the axis once (it does not move).
+    ``place``: a rotation applied to the result (the joint's placement).
+    """
+    L = _arc_maps(axis, lo, hi, step)
+    if place is not None:
+        L = place @ L
+    perp = S - np.outer(S @ axis, axis)
+    moves = (perp * perp).sum(axis=1) > 1e-24 * (1.0 + (S * S).sum(axis=1))
+    if len(L) == 1 or moves.all():
+        return (S @ L.transpose(2, 0, 1).reshape(3, -1)).reshape(-1, 3)
+    fixed = S[~moves] @ L[0].T
+    swept = (S[moves] @ L.transpose(2, 0, 1).reshape(3, -1)).reshape(-1, 3)
+    return np.vstack([fixed, swept])
 
 
 def _reduce(S: np.ndarray) -> np.ndarray:
@@ -197,6 +212,7 @@ class OuterBound:
         self.step = float(max_arc_step)
         self._parents = [int(p) for p in model.parents]
         self._place = [pin.SE3(model.jointPlacements[j]) for j in range(model.njoints)]
+        self._rot = [np.array(p.rotation) for p in self._place]
         self._idx_q = [int(model.joints[j].idx_q) if j else -1 for j in range(model.njoints)]
         self._supports = [[int(k) for k in model.supports[j]][1:] for j in range(model.njoints)]
         self._axes = self._joint_axes(model)
@@ -248,8 +264,8 @@ class OuterBound:
             S = _reduce(np.vstack(sets.pop(j)))
             i = self._idx_q[j]
             axis = cast(np.ndarray, self._axes[j])  # a moving joint: revolute, so an axis
-            swept = _arc_cover(S, axis, lo[i], hi[i], self.step)
-            placed = swept @ self._place[j].rotation.T + self._place[j].translation
+            placed = (_arc_cover(S, axis, lo[i], hi[i], self.step, self._rot[j])
+                      + self._place[j].translation)
             sets.setdefault(self._parents[j], []).append(placed)
         return np.vstack(sets[0])
 
