@@ -97,13 +97,15 @@ def truth_table(robot, dirs, rng) -> None:
         print("no `any` truths found")
         return
     sim = TorqueSimulator(robot, dt=0.005)
-    print("| t_h [s] | coverage min | hausdorff_out_mm max | volume_ratio p50 | min | max | "
-          "box image / truth p50 | truth directions | n |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for th in sorted({t.horizon for *_, t in truths}):
+    print("| truths | t_h [s] | coverage min | hausdorff_out_mm max | volume_ratio p50 | min | "
+          "max | box image / truth p50 | truth directions | n |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    groups = sorted({(name.split("/")[0], t.horizon) for name, *_x, t in truths})
+    for source, th in groups:
         outer = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer", horizon=th))
         cov, out, ratio, box, dirs_n = [], [], [], [], []
-        for _name, q, dq, t in (x for x in truths if x[3].horizon == th):
+        for _name, q, dq, t in (x for x in truths
+                                if x[3].horizon == th and x[0].split("/")[0] == source):
             p = outer.compute(q, dq)
             m = truth_metrics(p, t.points, t.hull)
             cov.append(m.coverage)
@@ -114,7 +116,7 @@ def truth_table(robot, dirs, rng) -> None:
                            rng.uniform(lo, hi, (3000, robot.n))])
             box.append(ConvexHull(sim.positions(Q)).volume / t.volume)
             dirs_n.append(len(t.directions))
-        print(f"| {th:g} | {min(cov):.4f} | {max(out):.2f} | {np.median(ratio):.2f} | "
+        print(f"| {source} | {th:g} | {min(cov):.4f} | {max(out):.2f} | {np.median(ratio):.2f} | "
               f"{min(ratio):.2f} | {max(ratio):.2f} | {np.median(box):.2f} | "
               f"{min(dirs_n)}-{max(dirs_n)} | {len(cov)} |", flush=True)
 
