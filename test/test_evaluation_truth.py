@@ -134,6 +134,26 @@ def test_lockstep_batches_are_deterministic_and_match_one_at_a_time(panda) -> No
     assert runs[0].volume == pytest.approx(runs[2].volume, rel=0.02)
 
 
+def test_clamp_polish_only_gains_and_keeps_its_points_reachable(panda) -> None:
+    """The derivative-free polish of the clamp truth: no direction loses, some gain, and every
+    polished value is the simulated end point of its own torque."""
+    from reachable_space_ros.evaluation.truth import _Problem
+    solver = TruthSolver(panda, TruthSettings(directions=8, polish=6))
+    prob = _Problem(solver, Q_STAR, np.zeros(7), 0.1, "clamp")
+    D = fibonacci_directions(8)
+    U = np.zeros((8, 7))
+    ends = Rollout(panda).simulate(Q_STAR, np.zeros(7), prob.tau_c + prob.tau_h * U, 0.1,
+                                   "clamp").x[:, -1]
+    val = np.einsum("ik,ik->i", D, ends)
+    before = val.copy()
+    solver._polish(prob, D, val, U, ends)
+    assert np.all(val >= before) and np.all(val > before + 1e-3)
+    again = Rollout(panda).simulate(Q_STAR, np.zeros(7), prob.tau_c + prob.tau_h * U, 0.1,
+                                    "clamp").x[:, -1]
+    assert np.allclose(again, ends, atol=1e-12)
+    assert np.allclose(np.einsum("ik,ik->i", D, again), val, atol=1e-12)
+
+
 def test_truth_equals_the_exact_linear_model_on_a_cartesian_robot() -> None:
     """Prismatic joints (constant M, no velocity terms): the linear model is exact, so the
     admissible truth's support must match P_x's in every direction (within ICHM's δ)."""

@@ -79,7 +79,8 @@ class TruthSettings:
     a direction; batch: solves run in lockstep, their rollouts simulated as one batch (the
     first pass and the refinement rounds go through the directions ``batch`` at a time, each
     wave started from the solutions of the waves before); ftol_mm: SLSQP's stopping tolerance
-    on the support value (mm).
+    on the support value (mm); polish: at most this many compass-search steps polishing every
+    direction's solution after the first pass (``clamp`` only, ``_polish``).
     """
 
     directions: int = 200
@@ -95,6 +96,7 @@ class TruthSettings:
     neighbours: int = 6
     batch: int = 32
     ftol_mm: float = 1e-3
+    polish: int = 24
 
     def __post_init__(self) -> None:
         if int(self.directions) < 4:
@@ -108,6 +110,8 @@ class TruthSettings:
         if min(int(self.restart_every), int(self.maxiter), int(self.neighbours),
                int(self.batch)) < 1:
             raise TruthError("restart_every, maxiter, neighbours and batch must be >= 1")
+        if int(self.polish) < 0:
+            raise TruthError("polish must be >= 0")
         if not (math.isfinite(self.ftol_mm) and self.ftol_mm > 0):
             raise TruthError(f"ftol_mm must be a positive number, got {self.ftol_mm}")
 
@@ -682,6 +686,8 @@ class TruthSolver:
         for lo in range(0, n_dir, W):
             idx = list(range(lo, min(n_dir, lo + W)))
             take(idx, prob.solve_many([(D[i], first_start(i)) for i in idx]))
+        if prob.semantics == "clamp" and s.polish:
+            self._polish(prob, D, val, U, ends)
         # refinement rounds: restart a direction from a neighbour whose end point beats its own
         gains = np.zeros(n_dir)
         for _ in range(s.rounds):   # until a round adds less than 0.1 mm anywhere
@@ -739,6 +745,42 @@ class TruthSolver:
             out.reason = f"the truth points span dimension {hull.dimension} only"
         else:
             out.status, out.reason = "OK", ""
+
+    def _polish(self, prob: _Problem, D: np.ndarray, val: np.ndarray, U: np.ndarray,
+                ends: np.ndarray) -> None:
+        """Compass search from every direction's solution, all directions in one batch per step.
+
+        The clamp map is piecewise smooth: a saturated velocity or position has derivative 0,
+        so where a joint saturates SLSQP's gradient sees nothing of what its torque still does
+        through the coupling, and stalls on a flat piece. The polish needs no derivative: per
+        direction, the 2P points u +- h e_j (clipped to the box) are simulated (plain rollouts,
+        end positions only); the best one replaces u when it gains, else h halves, from 2 (a
+        flip of one torque to its opposite bound: which way a joint pushes is what a local
+        step cannot change) down to 1/64, or ``settings.polish`` steps. Every simulated end
+        point joins the pool (all are reachable under clamp), so the support never
+        decreases."""
+        P = prob.P
+        h = np.full(D.shape[0], 2.0)
+        E = np.concatenate([np.eye(P), -np.eye(P)])                    # (2P, P)
+        for _ in range(int(self.settings.polish)):
+            act = np.flatnonzero(h >= 1.0 / 64)
+            if not act.size:
+                break
+            cand = np.clip(U[act, None, :] + h[act, None, None] * E[None], -1.0, 1.0)
+            flat = cand.reshape(-1, P)
+            ok, xN = self._admissible_batch(
+                prob, prob.tau_c + prob.tau_h * flat.reshape(-1, prob.K, self.n))
+            prob.pool_points.append(xN[ok])
+            v = np.einsum("ak,ack->ac", D[act], xN.reshape(act.size, 2 * P, 3))
+            v[~ok.reshape(act.size, 2 * P)] = -math.inf
+            b = v.argmax(axis=1)
+            vb = v[np.arange(act.size), b]
+            better = vb > val[act] + 1e-7
+            moved = act[better]
+            U[moved] = cand[better, b[better]]
+            val[moved] = vb[better]
+            ends[moved] = xN.reshape(act.size, 2 * P, 3)[better, b[better]]
+            h[act[~better]] *= 0.5
 
     def _trajectory_points(self, prob: _Problem, profiles: np.ndarray) -> tuple[np.ndarray,
                                                                                 np.ndarray]:
