@@ -240,9 +240,18 @@ def bench_warm(robot, ticks):
     print(f"warm: median {med(tw):.3f} ms, p99 {np.percentile(tw, 99):.3f}, LPs "
           f"{min(lw[1:])}..{max(lw[1:])}; cold: median {med(tc):.3f} ms, p99 "
           f"{np.percentile(tc, 99):.3f}, LPs {min(lc)}..{max(lc)}")
+    lw_, lc_ = np.asarray(lw[1:]), np.asarray(lc[1:])
+    qs = (10, 25, 50, 75, 90, 99)
+    wq, cq = np.percentile(tw, qs), np.percentile(tc, qs)
     print(f"warm / cold median {med(tw) / med(tc):.2f}x; ticks where warm took longer than "
-          f"the cold tick next to it: {int((tw > tc).sum())} of {tw.size} "
-          f"(first/last warm tick LPs {lw[1]} / {lw[-1]}: no growth)")
+          f"the cold tick next to it: {int((tw > tc).sum())} of {tw.size} (paired timing noise)"
+          f" (first/last warm tick LPs {lw[1]} / {lw[-1]}: no growth)")
+    print(f"work: warm LPs <= cold LPs on every tick: {bool((lw_ <= lc_).all())} "
+          f"(warm {lw_.mean():.1f}, cold {lc_.mean():.1f} LPs per tick)")
+    print("time quantiles warm / cold: " + ", ".join(
+        f"p{q} {w / c:.2f}x" for q, w, c in zip(qs, wq, cq))
+        + f"; warm never slower (every quantile <= 1.05x): "
+        f"{'met' if (wq <= 1.05 * cq).all() else 'MISSED'}")
 
 
 def main(argv=None) -> int:

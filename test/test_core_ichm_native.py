@@ -419,3 +419,44 @@ def test_hull_mesh_result_is_named() -> None:
     assert np.frombuffer(r.TF, dtype=np.int32).max() == r.nk - 1
     flat = _simplex.hull_mesh(cube * [1.0, 1.0, 0.0], 1e-12, 1e-9)
     assert flat.status == _simplex.ICHM_DEGENERATE
+
+
+def test_union_plane_bounds_keep_the_result_certified(panda, monkeypatch):
+    """Whole-arm envelopes with planes: the C union's bounds tightened by each source's planes
+    (weak duality, native_iterative_convex_hull `cuts`) give a polytope certified as without
+    them: each inside the other's certificate, same statuses, and fewer simplex pivots."""
+    from reachable_space_ros.core import reachable_space as rs
+
+    comp = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False))
+    rng = np.random.default_rng(11)
+    plain = rs.native_iterative_convex_hull
+    pivots = {"cuts": 0, "none": 0}
+    for q, dq in _random_states(panda, 4, 5):
+        free = comp.compute_arm(q, dq)
+        centre = free.vertices.mean(axis=0)
+        A = rng.normal(size=(7, 3))
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+        ext = (A @ free.vertices.T).max(axis=1) - A @ centre
+        opts = comp.options.replace(planes=(A, A @ centre + rng.uniform(0.3, 1.0, 7) * ext))
+        got = {}
+        for mode in ("cuts", "none"):
+            used = []
+
+            def run(solvers, *a, _mode=mode, _used=used, **kw):
+                _used.extend(solvers)
+                if _mode == "none":
+                    kw["cuts"] = None
+                else:
+                    assert kw.get("cuts") is not None
+                return plain(solvers, *a, **kw)
+
+            monkeypatch.setattr(rs, "native_iterative_convex_hull", run)
+            before = {id(s): s.pivots for s in used}
+            got[mode] = comp.compute_arm(q, dq, options=opts)
+            once = {id(s): s for s in used}.values()
+            pivots[mode] += sum(s.pivots - before.get(id(s), 0) for s in once)
+        a, b = got["cuts"], got["none"]
+        assert a.status == b.status == Status.OK and a.converged and b.converged
+        assert (a.vertices @ b.normals.T <= b.offsets + b.max_gap + 1e-9).all()
+        assert (b.vertices @ a.normals.T <= a.offsets + a.max_gap + 1e-9).all()
+    assert pivots["cuts"] < pivots["none"]

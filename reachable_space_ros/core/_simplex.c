@@ -1227,6 +1227,11 @@ typedef struct {
     int *ord;          /* S */
     double *y0, *y1;   /* n */
     double *pre;       /* S x (3 + 3 + 3 n): P_i mid, P_i zc, P_i G (row-major 3 x n) */
+    int has_cuts;      /* source i's set also has the planes a.x <= b, rows cstart[i].. */
+    const int *cstart; /* S + 1 */
+    const double *cA, *cb; /* K x 3, K: the planes in x (unit a) */
+    unsigned char *refined; /* S: the bound of the current direction includes the planes */
+    double *cbuf;      /* n */
 } SourceSet;
 
 /* Upper bound of max_y c.y, c = P_i^T d, over the shared set (box and torque zonotope):
@@ -1243,6 +1248,27 @@ static double source_bound(const SourceSet *U, int i, const double *d, const dou
     for (int k = 0; k < n; ++k) zono += fabs(d[0] * pg[k] + d[1] * pg[n + k] + d[2] * pg[2 * n + k]);
     if (isnan(box)) box = INFINITY;
     return box < zono ? box : zono;
+}
+
+/* The bound of source i along d with its planes (a_j, b_j): by weak duality, for any s >= 0,
+ * max d.x over P_i ∩ {a.x <= b} <= max (d - s a).x over P_i + s b; with s = d.a (d' = d - s a
+ * normal to a) and the box/zonotope bound of P_i along d'.  The minimum over the planes and ub. */
+static double cut_bound(const SourceSet *U, int i, const double *d, double ub)
+{
+    const int n = U->n;
+    const double *Pi = U->P + (size_t)i * 3 * n, *oi = U->o + 3 * (size_t)i;
+    double best = ub, *c = U->cbuf;
+    for (int j = U->cstart[i]; j < U->cstart[i + 1]; ++j) {
+        const double *a = U->cA + 3 * (size_t)j;
+        double s = d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
+        if (!(s > 0.0)) continue;
+        double e[3] = {d[0] - s * a[0], d[1] - s * a[1], d[2] - s * a[2]};
+        for (int k = 0; k < n; ++k) c[k] = e[0] * Pi[k] + e[1] * Pi[n + k] + e[2] * Pi[2 * n + k];
+        double t = e[0] * oi[0] + e[1] * oi[1] + e[2] * oi[2] + source_bound(U, i, e, c) +
+                   s * U->cb[j];
+        if (t < best) best = t;
+    }
+    return best;
 }
 
 static int source_support(void *ctx, const double d[3], double known, double thr, double x[3],
@@ -1262,14 +1288,24 @@ static int source_support(void *ctx, const double d[3], double known, double thr
     }
     double best = -INFINITY, *yb = U->y0, *yt = U->y1;
     int bi = -1;
-    for (int r = 0; r < S; ++r) {
+    const int use_cuts = use_bound && U->has_cuts;
+    if (use_cuts) memset(U->refined, 0, (size_t)S);
+    for (;;) {
         /* the unsolved source with the largest bound (few are solved: selection, not a sort) */
         int i = -1;
         double top = -INFINITY;
         for (int k = 0; k < S; ++k)
             if (!U->ord[k] && (i < 0 || U->ub[k] > top)) { top = U->ub[k]; i = k; }
-        U->ord[i] = 1;
+        if (i < 0) break;
         if (U->ub[i] <= best) break;
+        if (use_cuts && !U->refined[i]) {
+            /* the candidate's bound with its planes, only now (most sources never get here):
+             * tighter, it may fall below another's */
+            U->refined[i] = 1;
+            double t = cut_bound(U, i, d, U->ub[i]);
+            if (t < U->ub[i]) { U->ub[i] = t; continue; }
+        }
+        U->ord[i] = 1;
         if (U->ub[i] <= thr && best <= thr) {
             *exact = 0;
             *value = best > U->ub[i] ? best : U->ub[i];
@@ -1404,14 +1440,14 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
     (void)mod;
     static char *kwlist[] = {"solvers", "P", "o", "D0", "tolerance", "flat_tolerance",
                              "merge_tolerance", "max_rounds", "max_lps", "time_limit", "bound",
-                             "check_mesh", NULL};
-    PyObject *osol, *oP, *oo, *oD, *obound = Py_None;
+                             "check_mesh", "cuts", NULL};
+    PyObject *osol, *oP, *oo, *oD, *obound = Py_None, *ocuts = Py_None;
     double tol, flat_tol, merge_tol, tlim;
     int max_rounds, check_mesh = 1;
     long max_lps;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOdddild|Op", kwlist, &osol, &oP, &oo, &oD,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOdddild|OpO", kwlist, &osol, &oP, &oo, &oD,
                                      &tol, &flat_tol, &merge_tol, &max_rounds, &max_lps, &tlim,
-                                     &obound, &check_mesh))
+                                     &obound, &check_mesh, &ocuts))
         return NULL;
     if (!(tol > 0.0) || !isfinite(tol)) {
         PyErr_SetString(PyExc_ValueError, "tolerance must be finite and > 0");
@@ -1419,8 +1455,8 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
     }
     PyObject *seq = PySequence_Fast(osol, "solvers must be a sequence of Solver");
     if (!seq) return NULL;
-    Py_buffer bP = {0}, bo = {0}, bD = {0}, bb[4] = {{0}};
-    int nbuf = 0, have_P = 0, have_o = 0, have_D = 0;
+    Py_buffer bP = {0}, bo = {0}, bD = {0}, bb[4] = {{0}}, bc[3] = {{0}};
+    int nbuf = 0, have_P = 0, have_o = 0, have_D = 0, ncut = 0;
     PyObject *result = NULL;
     SourceSet U;
     memset(&U, 0, sizeof(U));
@@ -1479,6 +1515,38 @@ static PyObject *py_ichm(PyObject *mod, PyObject *args, PyObject *kwds)
             }
         }
     }
+    if (ocuts != Py_None && U.has_bound) {
+        /* cuts = (start (S + 1,) int32, A (K, 3), b (K,)): source i's planes start[i]..start[i+1] */
+        PyObject *cs = PySequence_Fast(ocuts, "cuts must be (start, A, b)");
+        if (!cs) goto out;
+        int ok = PySequence_Fast_GET_SIZE(cs) == 3;
+        static const int cnd[3] = {1, 2, 1}, cint[3] = {1, 0, 0};
+        static const char *cnames[3] = {"cuts start", "cuts A", "cuts b"};
+        for (; ok && ncut < 3; ++ncut)
+            if (get_buffer(PySequence_Fast_GET_ITEM(cs, ncut), &bc[ncut], cnd[ncut], 0, cint[ncut],
+                           cnames[ncut])) { ok = 0; break; }
+        Py_DECREF(cs);
+        if (!ok) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "cuts must be (start, A, b)");
+            goto out;
+        }
+        const int *st = bc[0].buf;
+        const Py_ssize_t Kc = bc[1].shape[0];
+        int good = bc[0].shape[0] == S + 1 && bc[1].shape[1] == 3 && bc[2].shape[0] == Kc &&
+                   st[0] == 0 && st[S] == Kc;
+        for (Py_ssize_t i = 0; good && i < S; ++i) good = st[i] <= st[i + 1];
+        if (!good) {
+            PyErr_SetString(PyExc_ValueError, "cuts: start (S + 1,) ascending from 0 to K, A (K, 3), b (K,)");
+            goto out;
+        }
+        U.refined = (unsigned char *)PyMem_RawMalloc((size_t)S);
+        U.cbuf = (double *)PyMem_RawMalloc(sizeof(double) * (size_t)n);
+        if (!U.refined || !U.cbuf) { PyErr_NoMemory(); goto out; }
+        U.has_cuts = 1;
+        U.cstart = st;
+        U.cA = bc[1].buf;
+        U.cb = bc[2].buf;
+    }
     U.S = (int)S;
     U.n = n;
     U.P = bP.buf;
@@ -1516,6 +1584,9 @@ out:
     PyMem_RawFree(U.C);
     PyMem_RawFree(U.ord);
     PyMem_RawFree(U.pre);
+    PyMem_RawFree(U.refined);
+    PyMem_RawFree(U.cbuf);
+    for (int k = 0; k < ncut; ++k) PyBuffer_Release(&bc[k]);
     for (int k = 0; k < nbuf; ++k) PyBuffer_Release(&bb[k]);
     if (have_P) PyBuffer_Release(&bP);
     if (have_o) PyBuffer_Release(&bo);

@@ -99,8 +99,8 @@ def chebyshev_center(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.
     return np.asarray(x[:3]), float(x[3])
 
 
-def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.ndarray
-              ) -> ClipResult | None:
+def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.ndarray,
+              cutting: bool = False) -> ClipResult | None:
     """H ∩ {A x <= b} for a full-dimensional hull H (module docstring).
 
     Parameters
@@ -108,6 +108,7 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
     hull : HullGeometry of H (dimension 3), with unit normals and its vertices' witnesses
         `witnesses` (N, w) (row j reaches hull.vertices[j]).
     A, b : (k, 3) unit normals and (k,) offsets of the planes a_i . x <= b_i.
+    cutting : True when every plane is known to cut H (`violating_planes` already ran).
 
     Returns
     -------
@@ -117,10 +118,11 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
     V = hull.vertices
     A = np.asarray(A, dtype=float).reshape(-1, 3)
     b = np.asarray(b, dtype=float).reshape(-1)
-    cut = violating_planes(V, A, b)
+    cut = np.arange(b.size) if cutting else violating_planes(V, A, b)
     if cut.size == 0:
         return ClipResult(hull, witnesses, np.zeros(hull.normals.shape[0], dtype=bool), 0)
-    A, b = A[cut], b[cut]
+    if not cutting:
+        A, b = A[cut], b[cut]
     HA = np.vstack([hull.normals, A])
     Hb = np.concatenate([hull.offsets, b])
     size = float(np.ptp(V, axis=0).max())

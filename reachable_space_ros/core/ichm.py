@@ -509,6 +509,7 @@ def native_iterative_convex_hull(
     max_lps: int = 20000, time_limit: float | None = None, *,
     bound: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
     flat_tolerance: float | None = None, merge_tolerance: float = 1e-9, check_mesh: bool = True,
+    cuts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[NativeStatus, IchmResult | None]:
     """ICHM in C (core/_ichm.c) on the support of CH(∪_i {P[i] y + o[i] | y ∈ Y_i}) (eq. 10-13).
 
@@ -548,6 +549,12 @@ def native_iterative_convex_hull(
         Coplanarity tolerance of the facet merge [m].
     check_mesh : bool
         Run the final mesh's safety net (above).
+    cuts : tuple of numpy.ndarray, optional
+        (start (S + 1,) int32, A (K, 3), b (K,)): source i's set also has the environment planes
+        A[start[i]:start[i+1]] x <= b[...] (with `bound`): before a source is solved along d its
+        bound is tightened by weak duality, max d.x over P_i ∩ {a.x <= b} <= max (d - s a).x
+        over P_i + s b with s = d.a (one bound of P_i per plane; still an upper bound, so the
+        answer and the certificate are unchanged; fewer sources are solved).
 
     Returns
     -------
@@ -577,7 +584,7 @@ def native_iterative_convex_hull(
     out = _simplex.ichm(
         list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
         float(flat_tol), float(merge_tolerance), int(max_iterations), int(max_lps),
-        0.0 if time_limit is None else float(time_limit), bound, bool(check_mesh))
+        0.0 if time_limit is None else float(time_limit), bound, bool(check_mesh), cuts)
     status = NativeStatus(out.status)
     if status not in _STOP_REASONS:
         return status, None

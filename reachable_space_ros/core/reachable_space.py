@@ -666,9 +666,10 @@ class ReachableSpaceComputer:
         free = dataclasses.replace(free, lp_count=free.lp_count + lps)
         if free.hull.dimension != 3:
             return None
-        if violating_planes(free.hull.vertices, pruned.A, pruned.b).size == 0:
+        cut = violating_planes(free.hull.vertices, pruned.A, pruned.b)
+        if cut.size == 0:
             return free, free, backend
-        clip = clip_hull(free.hull, free.witnesses, pruned.A, pruned.b)
+        clip = clip_hull(free.hull, free.witnesses, pruned.A[cut], pruned.b[cut], cutting=True)
         if clip is None:
             return None
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
@@ -689,7 +690,8 @@ class ReachableSpaceComputer:
             _, result = native_iterative_convex_hull(
                 native, sources.J, sources.x_free, opts.tolerance, initial_directions=warm,
                 max_iterations=opts.max_iterations, max_lps=opts.max_lps,
-                time_limit=opts.time_limit, bound=sources.native_bound())
+                time_limit=opts.time_limit, bound=sources.native_bound(),
+                cuts=sources.cuts)
             if result is not None:
                 return result
         return iterative_convex_hull(
@@ -716,6 +718,7 @@ class ReachableSpaceComputer:
             cons = dataclasses.replace(cons, h=cons.h + relax * np.maximum(1.0, np.abs(cons.h)))
         backend = opts.backend
         base = None  # the set without planes: built only when some point needs it
+        cuts = None  # each source's planes in x, for the C union's bounds (_Sources.cuts)
 
         def base_solver():
             nonlocal base, backend
@@ -745,11 +748,13 @@ class ReachableSpaceComputer:
                 trusted = bool(np.isfinite(cons.h).all())
                 if relax > 0:
                     h_all = h_all + relax * np.maximum(1.0, np.abs(h_all))
+            cut_rows: list[np.ndarray] = []   # each kept source's plane rows (the C bounds)
             for i in range(len(ps)):
                 if excluded[i] >= 0:
                     continue
                 if not cut[i]:
                     solver, zero = base_solver(), zero_box
+                    r = None
                 else:
                     r = rows[i]
                     hp = h_all[i, r]
@@ -761,6 +766,13 @@ class ReachableSpaceComputer:
                     solvers.append(solver)
                     zero_ok.append(zero)
                     keep.append(i)
+                    cut_rows.append(np.flatnonzero(r) if r is not None else np.zeros(0, int))
+            if len(keep) > 1 and relax == 0.0 and any(c.size for c in cut_rows):
+                start = np.zeros(len(keep) + 1, dtype=np.int32)
+                start[1:] = np.cumsum([c.size for c in cut_rows])
+                allr = np.concatenate(cut_rows)
+                cuts = (start, np.ascontiguousarray(planes.A[allr]),
+                        np.ascontiguousarray(planes.b[allr]))
         if not keep:
             # which family is to blame: re-solve feasibility without the planes
             if not base_solver().feasible:
@@ -770,7 +782,7 @@ class ReachableSpaceComputer:
             raise _Failure(Status.EMPTY, EMPTY_PLANES)
         idx = np.asarray(keep)
         J, xf = (ps.J, x_free) if idx.size == len(ps) else (ps.J[idx], x_free[idx])
-        return _Sources(solvers, J, xf, np.asarray(zero_ok, dtype=bool), cons), backend
+        return _Sources(solvers, J, xf, np.asarray(zero_ok, dtype=bool), cons, cuts), backend
 
     def _assemble(self, kind, label, opts, backend, result: IchmResult, cons: YConstraints,
                   ps: PointSet, x, x_free, t0, note: str = "", remark: str = "") -> Polytope:
@@ -783,9 +795,10 @@ class ReachableSpaceComputer:
         # ~1e-7 rad (HiGHS) is N m of torque ((2 / t_h^2) M y); the torque reported is the
         # nearest one within the limits (it moves the vertex by J (t_h^2 / 2) M^-1 of the
         # difference: far below the tolerance)
-        torques = np.clip(
-            cons.torques(Y), cons.tau_mid - cons.tau_rad, cons.tau_mid + cons.tau_rad
-        )
+        # (np.minimum(np.maximum()) is np.clip without its ~5 us Python wrapper: this runs per
+        # polytope at 100 Hz)
+        torques = np.minimum(np.maximum(cons.torques(Y), cons.tau_mid - cons.tau_rad),
+                             cons.tau_mid + cons.tau_rad)
         # one NaN/inf anywhere makes the sum non-finite (the values are far from overflow)
         total = (hull.vertices.sum() + hull.normals.sum() + hull.offsets.sum() + torques.sum())
         if not np.isfinite(total):
@@ -830,12 +843,16 @@ class _Sources:
     bounding ball and the C path's inputs are built only when used.
     """
 
-    __slots__ = ("solvers", "J", "x_free", "zero_ok", "cons")
+    __slots__ = ("solvers", "J", "x_free", "zero_ok", "cons", "cuts")
 
     def __init__(self, solvers: list, J: np.ndarray, x_free: np.ndarray, zero_ok: np.ndarray,
-                 cons: YConstraints) -> None:
+                 cons: YConstraints,
+                 cuts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
         self.solvers, self.J, self.x_free, self.zero_ok, self.cons = (
             solvers, J, x_free, zero_ok, cons)
+        # each source's environment planes in x (start, A, b) for the C union's bounds
+        # (native_iterative_convex_hull `cuts`), None without planes
+        self.cuts = cuts
 
     def native_solvers(self) -> list | None:
         """The C solvers of every source, or None if some source is not native."""
