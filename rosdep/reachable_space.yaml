@@ -20,3 +20,9 @@ python3-foxglove-sdk-pip:
 python3-pycapacity-pip:
   debian: {pip: {packages: [pycapacity]}}
   ubuntu: {pip: {packages: [pycapacity]}}
+python3-pyarrow-pip:
+  debian: {pip: {packages: [pyarrow]}}
+  ubuntu: {pip: {packages: [pyarrow]}}
+python3-dask-distributed-pip:
+  debian: {pip: {packages: [dask, distributed]}}
+  ubuntu: {pip: {packages: [dask, distributed]}}

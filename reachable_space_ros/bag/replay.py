@@ -63,6 +63,38 @@ def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
     return NodeConfig.from_yaml_files(params)
 
 
+# ----------------------------------------------------------------------------- results
+#: the Parquet results of a replay, one row per computed state (its end-effector polytope, the
+#: /reachable_space/polytope message): column -> Arrow type (docs/BAGS.md)
+STATE_COLUMNS: dict[str, str] = {
+    "bag": "string",          # input bag directory name
+    "log_time_ns": "int64",   # bag log time of the joint state (= the output messages')
+    "stamp_ns": "int64",      # header stamp of the joint state (= the polytope's)
+    "kind": "string",         # frame | segment | box | arm
+    "frame": "string",        # the polytope's frame (the tip frame)
+    "status": "string",       # OK | DEGENERATE | EMPTY | FAILED
+    "volume": "float64",      # [m^3]
+    "vertices": "int64",
+    "facets": "int64",        # rows of the H-representation (coplanar triangles merged)
+    "max_gap": "float64",     # [m], the certificate (bounds the Hausdorff distance)
+    "lp_count": "int64",
+    "compute_ms": "float64",  # the polytope's computation time (varies run to run)
+}
+
+
+def results_path(output_bag: Path | str) -> Path:
+    """The Parquet results beside an output bag directory: ``OUTPUT.parquet``."""
+    out = Path(output_bag)
+    return out.with_name(out.name + ".parquet")
+
+
+def write_results(summary: ReplaySummary, path: Path | str) -> Path:
+    """The summary's state rows as a Parquet file (STATE_COLUMNS)."""
+    from reachable_space_ros.app.tables import write_parquet
+
+    return write_parquet(summary.states, path, STATE_COLUMNS)
+
+
 # ----------------------------------------------------------------------------- summary
 @dataclass
 class ReplaySummary:
@@ -76,6 +108,7 @@ class ReplaySummary:
     polytopes: int = 0
     dropped: int = 0
     volumes: list[float] = field(default_factory=list)   # end-effector volume per computed tick
+    states: dict[str, list] = field(default_factory=lambda: {c: [] for c in STATE_COLUMNS})
     seconds: float = 0.0
     max_reports: int = 50
 
@@ -104,7 +137,8 @@ class _Replayer:
     """Feeds one bag's messages to the engine the way the node does and writes the outputs."""
 
     def __init__(self, config: NodeConfig, engine: ReachableSpaceEngine, writer: BagWriter,
-                 joint_topic: str, planes_topic: str, summary: ReplaySummary) -> None:
+                 joint_topic: str, planes_topic: str, summary: ReplaySummary,
+                 bag_name: str = "") -> None:
         from reachable_space_ros.ros import inputs, qos
         from reachable_space_ros.ros.tick_outputs import TickOutputs
 
@@ -124,6 +158,8 @@ class _Replayer:
                                             [qos_from_rclpy(qos.MARKERS)]),
         }
         self._tick = TickOutputs()
+        self.bag_name = bag_name
+        self._columns = [summary.states[c] for c in STATE_COLUMNS]
 
     def _write(self, topic: str, timestamp: int, data: bytes) -> None:
         self.writer.write(self.conns[topic], timestamp, data)
@@ -147,7 +183,13 @@ class _Replayer:
         cfg, fid = self.config, self.frame_id
         self.summary.polytopes += 1
         self.summary.statuses[result.ee.status.name] += 1
-        self.summary.volumes.append(float(result.ee.volume))
+        ee = result.ee
+        self.summary.volumes.append(float(ee.volume))
+        for column, value in zip(self._columns, (
+                self.bag_name, timestamp, stamp_ns, ee.kind, ee.frame, ee.status.name,
+                float(ee.volume), len(ee.vertices), len(ee.normals), float(ee.max_gap),
+                int(ee.lp_count), float(ee.compute_ms))):
+            column.append(value)
         if cfg.publish_polytope:
             self._write(
                 POLYTOPE_TOPIC, timestamp, self._tick.end_effector(result.ee, stamp_ns, fid)
@@ -181,8 +223,11 @@ class _Replayer:
 def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path | str] = (),
            joint_topic: str = JOINT_STATES_TOPIC, planes_topic: str = PLANES_TOPIC,
            obstacles_topic: str = OBSTACLES_TOPIC,
-           progress: TextIO | None = sys.stderr) -> ReplaySummary:
-    """Replay `input_bag` through the node's computation into the new MCAP bag `output_bag`."""
+           progress: TextIO | None = sys.stderr,
+           results: Path | str | None | bool = True) -> ReplaySummary:
+    """Replay `input_bag` through the node's computation into the new MCAP bag `output_bag`;
+    the state rows go to the Parquet file `results` (True: ``results_path(output_bag)``;
+    None/False: none)."""
     t0 = time.perf_counter()
     config = load_config(params)
     in_topics = topics(input_bag)
@@ -199,7 +244,8 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
     with BagWriter(output_bag) as writer:
         in_conns = {t.topic: writer.add_topic(t.topic, t.msgtype, t.qos, rihs01=t.rihs01)
                     for t in copied}
-        replayer = _Replayer(config, engine, writer, joint_topic, planes_topic, summary)
+        replayer = _Replayer(config, engine, writer, joint_topic, planes_topic, summary,
+                             Path(input_bag).name)
         done = 0
         for msg in read_bag(input_bag, [t.topic for t in copied]):
             writer.write(in_conns[msg.topic], msg.timestamp, msg.data)
@@ -219,6 +265,8 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
         if bar:
             bar.close()
     _check_counts(output_bag, summary, {t.topic: t.count for t in copied})
+    if results:
+        write_results(summary, results_path(output_bag) if results is True else results)
     summary.seconds = time.perf_counter() - t0
     return summary
 
@@ -236,5 +284,10 @@ def _check_counts(
     for topic, count in summary.output_counts.items():
         if read[topic] != count:
             raise BagError(f"wrote {count} messages on {topic}, read back {read[topic]}")
+    if len(summary.states["bag"]) != summary.polytopes or (
+            summary.polytopes != summary.output_counts.get(POLYTOPE_TOPIC, 0)
+            and summary.output_counts.get(POLYTOPE_TOPIC, 0)):
+        raise BagError(f"{summary.polytopes} states computed, {len(summary.states['bag'])} "
+                       f"result rows, {summary.output_counts.get(POLYTOPE_TOPIC, 0)} polytopes")
     if metadata(output_bag)["message_count"] != sum(summary.output_counts.values()):
         raise BagError("output metadata.yaml message_count differs from the messages written")

@@ -13,6 +13,7 @@ truth_table.md and truth_metrics.png.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -33,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (0)")
     parser.add_argument("--out", default="evaluation", help="output directory (./evaluation)")
     parser.add_argument("--workers", type=int, default=0, help="worker processes (0: one per CPU)")
+    parser.add_argument("--scheduler", default=None,
+                        help="run chunks of configurations as tasks on a Dask cluster instead "
+                             "of the process pool: local, local:N (worker processes on "
+                             "loopback), or tcp://HOST:PORT / tls://HOST:PORT of a scheduler")
     parser.add_argument("--dt", type=float, default=0.005, help="simulation step in s (0.005)")
     parser.add_argument(
         "--tolerance", type=float, default=1e-3, help="ICHM tolerance in m (0.001)"
@@ -113,7 +118,12 @@ def _truth_settings(args: argparse.Namespace):
 
 def _run_truth(args: argparse.Namespace, out: Path) -> int:
     from reachable_space_ros.app.progress import ProgressBar
-    from reachable_space_ros.evaluation.truth_report import markdown_table, write_truth_outputs
+    from reachable_space_ros.app.tables import rows_to_columns, write_parquet
+    from reachable_space_ros.evaluation.truth_report import (
+        CSV_COLUMNS,
+        markdown_table,
+        write_truth_outputs,
+    )
     from reachable_space_ros.evaluation.truth_run import run_truth_evaluation
 
     settings = _truth_settings(args)
@@ -122,11 +132,17 @@ def _run_truth(args: argparse.Namespace, out: Path) -> int:
           f"{', '.join(settings.models)}, {settings.truth.directions} directions, seed "
           f"{settings.seed}, {settings.worker_count} worker(s)", file=sys.stderr)
     bar = None if args.quiet else ProgressBar(settings.configs, "configurations")
-    result = run_truth_evaluation(
-        settings, progress=(lambda done, total: bar.update()) if bar else None)
+    with _mapper(args) as mapper:
+        result = run_truth_evaluation(
+            settings, progress=(lambda done, total: bar.update()) if bar else None,
+            mapper=mapper)
     if bar:
         bar.close()
-    files = write_truth_outputs(result.to_dict(), out, plots=not args.no_plots)
+    data = result.to_dict()
+    files = write_truth_outputs(data, out, plots=not args.no_plots)
+    files["truth_samples_parquet"] = write_parquet(
+        rows_to_columns([{k: r.get(k) for k in CSV_COLUMNS} for r in data["samples"]]),
+        out / "truth_samples.parquet")
     print(markdown_table(result.summary()))
     bad = sum(1 for t in result.truths if t["status"] != "OK")
     print(f"\n{len(result.truths)} truths ({bad} not OK), wall time {result.wall_time_s:.1f} s "
@@ -134,6 +150,29 @@ def _run_truth(args: argparse.Namespace, out: Path) -> int:
     for kind, path in files.items():
         print(f"{kind}: {path}")
     return 0
+
+
+@contextlib.contextmanager
+def _mapper(args: argparse.Namespace):
+    """The evaluation's chunk mapper on --scheduler's cluster (None without --scheduler); a
+    cluster error as one CliError line."""
+    if args.scheduler is None:
+        yield None
+        return
+    from reachable_space_ros.app.cluster import (
+        ChunkRunner,
+        ClusterError,
+        open_cluster,
+        parse_scheduler,
+    )
+
+    try:
+        spec = parse_scheduler(args.scheduler)
+        print(f"running on {spec.describe()}", file=sys.stderr)
+        with open_cluster(spec) as session:
+            yield ChunkRunner(session)
+    except ClusterError as exc:
+        raise CliError(str(exc)) from exc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,17 +186,22 @@ def run(args: argparse.Namespace) -> int:
     if settings.backend not in KNOWN_BACKENDS:
         raise CliError(f"unknown backend {settings.backend!r}; known: {', '.join(KNOWN_BACKENDS)}")
     from reachable_space_ros.app.progress import ProgressBar
+    from reachable_space_ros.app.tables import rows_to_columns, write_parquet
     from reachable_space_ros.evaluation import report
     from reachable_space_ros.evaluation.evaluate import run_evaluation, settings_summary
 
     for line in settings_summary(settings):
         print(line, file=sys.stderr)
     bar = None if args.quiet else ProgressBar(settings.configs, "configurations")
-    result = run_evaluation(settings, progress=(lambda done, total: bar.update()) if bar else None)
+    with _mapper(args) as mapper:
+        result = run_evaluation(settings, progress=(lambda done, total: bar.update()) if bar
+                                else None, mapper=mapper)
     if bar:
         bar.close()
     data = result.to_dict()
     files = report.write_outputs(data, out, plots=not args.no_plots)
+    files["samples_parquet"] = write_parquet(rows_to_columns(report.sample_rows(data)),
+                                             out / "samples.parquet")
     print(report.markdown_table(report.summarize(data)))
     excluded = sum(1 for s in result.samples if s.status != "OK")
     print(f"\n{len(result.samples)} samples ({excluded} without metrics), wall time "

@@ -15,11 +15,15 @@ ICHM warm start) and has no wall-clock budget, so the accuracy results are bit-i
 the number of worker processes or the order in which they finish. Only the timings vary.
 
 Parallelism: configurations are spread over a ``multiprocessing`` pool (spawn context: each
-worker builds its own robot model, computer and simulator once, in its initializer).
+worker builds its own robot model, computer and simulator once, in its initializer), or, with a
+``ChunkMapper`` (``evaluate --scheduler``: app/cluster.py on a Dask cluster), in chunks of
+consecutive configurations, one task each (``evaluate_chunk``: one evaluator per worker
+process, kept for its later chunks).
 """
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import multiprocessing
 import os
@@ -27,6 +31,7 @@ import platform
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -316,12 +321,56 @@ def _run_index(index: int) -> tuple[int, object]:
     return index, _WORKER.evaluate(index)
 
 
+class ChunkMapper(Protocol):
+    """Runs ``task(chunk)`` (-> ``[(index, result), ...]``) for every chunk elsewhere, calling
+    ``on_chunk(pairs)`` as each chunk finishes; ``workers``: how many run at once."""
+
+    workers: int
+
+    def __call__(self, task: Callable[[list[int]], list], chunks: list[list[int]],
+                 on_chunk: Callable[[list], None]) -> None: ...
+
+
+_EVALUATORS: dict[tuple[str, str], object] = {}  # (factory, settings) -> evaluator, per process
+
+
+def evaluate_chunk(factory: Callable, settings,
+                   indices: Sequence[int]) -> list[tuple[int, object]]:
+    """``[(i, evaluator.evaluate(i)) for i in indices]`` with this process's evaluator of
+    ``(factory, settings)`` (built on its first chunk)."""
+    key = (f"{factory.__module__}.{factory.__qualname__}", repr(settings))
+    if key not in _EVALUATORS:
+        _EVALUATORS.clear()
+        _EVALUATORS[key] = factory(settings)
+    evaluator = _EVALUATORS[key]
+    return [(int(i), evaluator.evaluate(int(i))) for i in indices]  # type: ignore[attr-defined]
+
+
+def configuration_chunks(total: int, parts: int) -> list[list[int]]:
+    """``range(total)`` in at most ``parts`` runs of consecutive indices of near-equal size."""
+    parts = max(1, min(int(parts), int(total)))
+    bounds = np.linspace(0, total, parts + 1).round().astype(int)
+    return [list(range(a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
 def map_configurations(factory: Callable, settings, total: int, workers: int,
-                       progress: Callable[[int, int], None] | None = None) -> dict[int, object]:
+                       progress: Callable[[int, int], None] | None = None,
+                       mapper: ChunkMapper | None = None) -> dict[int, object]:
     """{i: factory(settings).evaluate(i)} for i < total: in this process when ``workers`` is 1,
-    else over a spawn pool (each worker builds its evaluator once, in its initializer);
-    ``progress(done, total)`` after each configuration."""
+    else over a spawn pool (each worker builds its evaluator once, in its initializer), or as
+    chunk tasks of ``mapper`` (4 chunks per worker); ``progress(done, total)`` after each
+    configuration."""
     results: dict[int, object] = {}
+    if mapper is not None:
+        def on_chunk(pairs: list) -> None:
+            for index, result in pairs:
+                results[index] = result
+                if progress:
+                    progress(len(results), total)
+
+        mapper(functools.partial(evaluate_chunk, factory, settings),
+               configuration_chunks(total, 4 * mapper.workers), on_chunk)
+        return results
     if workers == 1:
         evaluator = factory(settings)
         for index in range(total):
@@ -339,12 +388,14 @@ def map_configurations(factory: Callable, settings, total: int, workers: int,
 
 
 def run_evaluation(settings: EvaluationSettings,
-                   progress: Callable[[int, int], None] | None = None) -> EvaluationResult:
-    """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each one."""
+                   progress: Callable[[int, int], None] | None = None,
+                   mapper: ChunkMapper | None = None) -> EvaluationResult:
+    """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each one;
+    on ``mapper``'s workers when given (``map_configurations``)."""
     t0 = time.perf_counter()
-    workers = settings.worker_count
+    workers = mapper.workers if mapper is not None else settings.worker_count
     results = map_configurations(ConfigurationEvaluator, settings, settings.configs, workers,
-                                 progress)
+                                 progress, mapper)
     samples = [s for i in sorted(results) for s in results[i][0]]
     timings = [t for i in sorted(results) for t in results[i][1]]
     return EvaluationResult(settings=settings, samples=samples, plane_timings=timings,

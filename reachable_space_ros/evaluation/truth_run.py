@@ -41,6 +41,7 @@ from reachable_space_ros.core.reachable_space import (
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator, steps_for
 from reachable_space_ros.evaluation.evaluate import (
+    ChunkMapper,
     EvaluationError,
     map_configurations,
     sample_state,
@@ -291,12 +292,14 @@ def truth_summary(semantics: str, models, horizons, samples: list[dict]) -> dict
 
 
 def run_truth_evaluation(settings: TruthRunSettings,
-                         progress: Callable[[int, int], None] | None = None) -> TruthRunResult:
-    """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each."""
+                         progress: Callable[[int, int], None] | None = None,
+                         mapper: ChunkMapper | None = None) -> TruthRunResult:
+    """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each; on
+    ``mapper``'s workers when given (evaluation/evaluate.py ``map_configurations``)."""
     t0 = time.perf_counter()
-    workers = settings.worker_count
+    workers = mapper.workers if mapper is not None else settings.worker_count
     results = map_configurations(TruthConfigurationEvaluator, settings, settings.configs,
-                                 workers, progress)
+                                 workers, progress, mapper)
     samples = [r for i in sorted(results) for r in results[i][0]]
     truths = [t for i in sorted(results) for t in results[i][1]]
     return TruthRunResult(settings=settings, samples=samples, truths=truths,

@@ -15,6 +15,7 @@ and a /tf at every joint state stays cheap); test/test_robot_tf.py checks them a
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,34 +75,32 @@ def quaternions(R: np.ndarray) -> np.ndarray:
     """(N, 4) unit quaternions (x, y, z, w) of the (N, 3, 3) rotation matrices ``R``.
 
     Markley's method as scipy's ``Rotation.from_matrix(R).as_quat()`` computes it, operation
-    for operation (the same bits for rotation matrices, without scipy's per-call overhead):
-    the largest of (R_00, R_11, R_22, trace) picks the best-conditioned component; that
-    component is ``1 - trace + 2 R_ii`` (or ``1 + trace`` for w), the others sums/differences of
-    symmetric off-diagonal entries; then the quaternion is normalised.
+    for operation (the same bits for rotation matrices, without scipy's per-call overhead; in
+    plain Python floats, ~5x faster than numpy for the ~10 links of an arm): the largest of
+    (R_00, R_11, R_22, trace) picks the best-conditioned component; that component is
+    ``1 - trace + 2 R_ii`` (or ``1 + trace`` for w), the others sums/differences of symmetric
+    off-diagonal entries; then the quaternion is normalised.
     """
-    R = np.asarray(R, float).reshape(-1, 3, 3)
-    n = len(R)
-    trace = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
-    choice = np.argmax(np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2], trace], axis=1), axis=1)
-    q = np.empty((n, 4))
-    w_rows = np.flatnonzero(choice == 3)
-    if len(w_rows):
-        m = R[w_rows]
-        q[w_rows, 0] = m[:, 2, 1] - m[:, 1, 2]
-        q[w_rows, 1] = m[:, 0, 2] - m[:, 2, 0]
-        q[w_rows, 2] = m[:, 1, 0] - m[:, 0, 1]
-        q[w_rows, 3] = 1 + trace[w_rows]
-    rows = np.flatnonzero(choice != 3)
-    if len(rows):
-        i = choice[rows]
-        j = (i + 1) % 3
-        k = (j + 1) % 3
-        q[rows, i] = 1 - trace[rows] + 2 * R[rows, i, i]
-        q[rows, j] = R[rows, j, i] + R[rows, i, j]
-        q[rows, k] = R[rows, k, i] + R[rows, i, k]
-        q[rows, 3] = R[rows, k, j] - R[rows, j, k]
-    norm = np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1] + q[:, 2] * q[:, 2] + q[:, 3] * q[:, 3])
-    return q / norm[:, None]
+    out = []
+    for m in np.asarray(R, float).reshape(-1, 3, 3).tolist():
+        trace = m[0][0] + m[1][1] + m[2][2]
+        choice, best = 0, m[0][0]
+        for k, value in ((1, m[1][1]), (2, m[2][2]), (3, trace)):
+            if value > best:  # the first maximum, as numpy's argmax
+                choice, best = k, value
+        if choice == 3:
+            q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + trace]
+        else:
+            i = choice
+            j = (i + 1) % 3
+            k = (j + 1) % 3
+            q = [0.0, 0.0, 0.0, m[k][j] - m[j][k]]
+            q[i] = 1 - trace + 2 * m[i][i]
+            q[j] = m[j][i] + m[i][j]
+            q[k] = m[k][i] + m[i][k]
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        out.append([q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm])
+    return np.array(out, float).reshape(-1, 4)
 
 
 class _TfTemplate:

@@ -1,0 +1,86 @@
+#!/usr/bin/env python3
+"""Benchmark: many bags on a local Dask cluster, 2 worker processes against 1, in the same run.
+
+    PYTHONPATH=. python benchmarks/bench_batch.py              # 8 bags, ~1-2 min on 2 cores
+    PYTHONPATH=. python benchmarks/bench_batch.py --bags 4 --rate 10
+
+Workload: ``--bags`` bags (the four bundled clean bags, repeated under distinct names through
+symbolic links), replayed by ``bag.batch.replay_batch`` at the tick rate ``--rate`` (every other
+parameter the node's default: every output on) on a LocalCluster of 1 worker process, then of 2
+(``--rounds`` times each, alternating, best kept). Timed: the batch alone, on a started cluster
+whose workers have imported the package (a warm-up task), so the ratio is that of the work
+spread over the workers. Printed: wall time of each, the speed-up 1 -> 2 workers (target >= 1.8x
+on a 2-core machine), states computed (equal in both: no state lost), and the load average.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+CLEAN = ("panda_free", "panda_payload", "panda_planes", "panda_scene")
+
+
+def _warm(_: int) -> int:
+    import reachable_space_ros.bag.replay  # noqa: F401  (the imports every task needs)
+
+    return os.getpid()
+
+
+def _batch(workers: int, bags: list[Path], params: list[str], out: Path) -> tuple[float, int]:
+    from reachable_space_ros.app.cluster import SchedulerSpec, open_cluster
+    from reachable_space_ros.bag.batch import replay_batch
+
+    if out.exists():
+        shutil.rmtree(out)
+    with open_cluster(SchedulerSpec(workers=workers)) as session:
+        session.run(_warm, list(range(4 * workers)), name="warm")
+        t0 = time.perf_counter()
+        result = replay_batch(bags, out, session, params)
+        seconds = time.perf_counter() - t0
+    if result.errors:
+        raise SystemExit(f"bags failed: {result.errors}")
+    return seconds, result.states
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bags", type=int, default=8)
+    parser.add_argument("--rate", type=float, default=20.0, help="tick rate, Hz (20)")
+    parser.add_argument("--rounds", type=int, default=1)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        bags = []
+        for i in range(args.bags):
+            name = CLEAN[i % len(CLEAN)]
+            link = root / "in" / f"{name}_{i}"
+            link.parent.mkdir(exist_ok=True)
+            link.symlink_to(REPO / "bags" / name, target_is_directory=True)
+            bags.append(link)
+        params = root / "rate.yaml"
+        params.write_text(f"/**:\n  ros__parameters:\n    rate: {args.rate}\n")
+        times: dict[int, list[float]] = {1: [], 2: []}
+        states: dict[int, int] = {}
+        for _ in range(max(1, args.rounds)):
+            for workers in (1, 2):
+                seconds, states[workers] = _batch(workers, bags, [str(params)], root / "out")
+                times[workers].append(seconds)
+    one, two = min(times[1]), min(times[2])
+    load = os.getloadavg()
+    print(f"{args.bags} bags at {args.rate:g} Hz: {states[1]} states with 1 worker, "
+          f"{states[2]} with 2 (equal: {states[1] == states[2]})")
+    print(f"1 worker:  {one:.2f} s wall")
+    print(f"2 workers: {two:.2f} s wall")
+    print(f"speed-up:  {one / two:.2f}x (target >= 1.8x)")
+    print(f"load average: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
