@@ -24,6 +24,9 @@
   <depend>rcl_interfaces</depend>
   <depend>reachable_space_msgs</depend>
 
+  <!-- headers of the compiled rollout kernel (core/_rollout.cpp; setup.py finds them) -->
+  <build_depend>pinocchio</build_depend>
+  <build_depend>eigen</build_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>coal</exec_depend>
   <exec_depend>example-robot-data</exec_depend>

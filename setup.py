@@ -1,10 +1,54 @@
 """ament_python package reachable_space_ros (see package.xml for the ROS dependencies)."""
+import os
+import sys
 from glob import glob
 from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
 
 PACKAGE = "reachable_space_ros"
+
+
+def _rollout_extension() -> list[Extension]:
+    """The compiled rollout kernel (core/_rollout.cpp), header-only against Pinocchio.
+
+    Headers: the ``pin`` wheel's cmeel prefix (Pinocchio and boost) and ``cmeel-eigen`` (Eigen),
+    found on sys.path, or the include directories in RSR_PINOCCHIO_INCLUDE (os.pathsep-separated),
+    or a ROS install's (AMENT_PREFIX_PATH, /usr/include/eigen3). Without them the extension is
+    skipped with a warning and core/rollout.py runs its Python loop (test_core_rollout_kernel.py
+    then fails).
+    """
+    extra = [d for d in os.environ.get("RSR_PINOCCHIO_INCLUDE", "").split(os.pathsep) if d]
+    ament = [str(Path(p) / "include") for p in os.environ.get("AMENT_PREFIX_PATH", "").split(
+        os.pathsep) if p]
+    roots = (extra + [str(Path(p) / "cmeel.prefix" / "include") for p in sys.path if p]
+             + ament + ["/usr/include"])
+    incs: list[str] = []
+    for want in ("pinocchio/config.hpp", "boost/variant.hpp", "Eigen/Core"):
+        hit = next((r for r in roots for sub in ("", "eigen3")
+                    if (Path(r) / sub / want).is_file()), None)
+        if hit is None:
+            print(f"warning: {want} not found: the compiled rollout kernel is not built",
+                  file=sys.stderr)
+            return []
+        inc = str(Path(hit) / "eigen3") if (Path(hit) / "eigen3" / want).is_file() else hit
+        if inc not in incs:
+            incs.append(inc)
+    return [Extension(
+        f"{PACKAGE}.core._rollout",
+        sources=[f"{PACKAGE}/core/_rollout.cpp"],
+        include_dirs=incs,
+        language="c++",
+        # The definitions of Pinocchio's CMake target; no PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION:
+        # every template is instantiated here (no link against libpinocchio, hidden symbols).
+        define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+                       ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+                       ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"), ("NDEBUG", None)],
+        extra_compile_args=["-std=c++17", "-O2", "-g0", "-ffp-contract=off", "-fvisibility=hidden",
+                            "-fvisibility-inlines-hidden", "-Wno-deprecated-declarations"],
+        extra_link_args=["-Wl,-Bsymbolic"],
+    )]
+
 
 setup(
     name=PACKAGE,
@@ -18,7 +62,9 @@ setup(
                      f"{PACKAGE}/core/_clip.c"],
             depends=[f"{PACKAGE}/core/_ichm.h", f"{PACKAGE}/core/_clip.h"],
             extra_compile_args=["-std=c99"],
-        )
+        ),
+        # The batched rollout with sensitivities behind core/rollout.py (Pinocchio, C++).
+        *_rollout_extension(),
     ],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

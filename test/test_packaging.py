@@ -54,7 +54,7 @@ DATA_ONLY_KEYS = {"example-robot-data"}
 ROSDISTRO_KEYS = {
     "python3-numpy", "python3-scipy", "python3-yaml", "python3-ruamel.yaml", "python3-matplotlib",
     "python3-cvxopt",
-    "python3-pytest", "pinocchio", "coal", "example-robot-data", "python3-websockets",
+    "python3-pytest", "pinocchio", "eigen", "coal", "example-robot-data", "python3-websockets",
     "python3-protobuf",
 }
 ROSDEP_BLOCKS = ("rosidl_", "ament_", "rpyutils", "rcutils")  # runtime pieces of the ROS wheels

@@ -42,7 +42,7 @@ if [ "${1:-}" = "--relock" ]; then
   { echo "# Pinned closure of tools/requirements-py312.in, written by tools/setup_env_py312.sh --relock. Python 3.12."
     "$VENV/bin/python" -m pip freeze --exclude-editable | grep -iv '^reachable.space' ; } > "$LOCK"
 fi
-h=$({ cat "$LOCK" "$ROOT/setup.py" "$ROOT"/reachable_space_ros/core/*.c "$ROOT"/reachable_space_ros/core/*.h; } | sha256sum | cut -c1-16)
+h=$({ cat "$LOCK" "$ROOT/setup.py" "$ROOT"/reachable_space_ros/core/*.c "$ROOT"/reachable_space_ros/core/*.cpp "$ROOT"/reachable_space_ros/core/*.h; } | sha256sum | cut -c1-16)
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$h" ]; then
   log "installing tools/requirements-py312.lock and the package (editable)"
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$LOCK"

@@ -66,8 +66,17 @@ without sensitivities the accelerations of a batch come from one ``pin.abaInPara
 step. Trajectories that diverge are frozen at their last finite state and flagged (``diverged``,
 never admissible): no NaN ever comes out of a rollout.
 
-Cost (Panda, dt = 5 ms, t_h = 0.5 s, 100 steps; ``benchmarks/bench_rollout.py``): a few ms per
-trajectory with sensitivities, a fraction of that per row in batches without.
+Engines
+-------
+The loop runs in the compiled kernel (core/_rollout.cpp: the same scheme and operation order on
+Pinocchio's C++ ``aba`` / ``computeABADerivatives`` / frame Jacobian, batched over the rows,
+without the GIL) when it is built and the chain has only 1-dof revolute/prismatic joints, else
+in Python (``engine="python"``: the reference; test/test_core_rollout_kernel.py compares both
+to ~1e-10 on trajectories and sensitivities). ``Rollout.engine`` says which one runs.
+
+Cost (Panda, dt = 5 ms, t_h = 0.5 s, 100 steps; ``benchmarks/bench_rollout.py`` prints both
+engines): in Python ~1-2 ms per trajectory without sensitivities and ~2-5 ms with; the kernel is
+~10-40x faster.
 """
 from __future__ import annotations
 
@@ -81,6 +90,7 @@ import pinocchio as pin
 from .simulation import DEFAULT_DT, SimulationError, TorqueSimulator, steps_for
 
 __all__ = [
+    "ENGINES",
     "SEMANTICS",
     "Semantics",
     "Trajectory",
@@ -93,8 +103,68 @@ Semantics = Literal["admissible", "clamp", "any"]
 _Limits = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 #: The three semantics of the reachable positions (docs/EVALUATION.md), in this order.
 SEMANTICS: tuple[str, ...] = ("admissible", "clamp", "any")
-#: A joint speed above this (rad/s or m/s) counts as a diverged simulation.
+#: A joint speed above this (rad/s or m/s) counts as a diverged simulation (also in
+#: core/_rollout.cpp).
 DIVERGENCE_SPEED = 1e4
+#: ``Rollout(engine=...)``: "auto" (the compiled kernel when available), "kernel", "python".
+ENGINES: tuple[str, ...] = ("auto", "kernel", "python")
+#: Joint models the kernel rebuilds (core/_rollout.cpp codes 0..7).
+_JOINT_CODES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
+                "JointModelRevoluteUnaligned": 3, "JointModelPX": 4, "JointModelPY": 5,
+                "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
+
+
+def kernel_available() -> bool:
+    """Whether the compiled rollout kernel (core/_rollout.cpp) is built."""
+    try:
+        from . import _rollout  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _se3_row(M) -> np.ndarray:
+    return np.concatenate([np.asarray(M.rotation, float).reshape(9),
+                           np.asarray(M.translation, float).reshape(3)])
+
+
+def build_kernel(model, frame_id: int):
+    """The compiled kernel of a Pinocchio ``model`` and one frame, or None when it is not built
+    or the model has a joint it does not rebuild (anything but 1-dof revolute/prismatic).
+
+    The C++ model is rebuilt from the Python model's data (joint types and axes, placements,
+    inertias, armature, gravity, the frame's parent and placement), so no Python/C++ object
+    interop is involved.
+    """
+    try:
+        from . import _rollout
+    except ImportError:
+        return None
+    J = model.njoints - 1
+    if model.nq != J or model.nv != J:
+        return None
+    codes = np.empty(J, np.int64)
+    axes = np.zeros((J, 3))
+    for j in range(1, J + 1):
+        jm = model.joints[j]
+        code = _JOINT_CODES.get(jm.shortname())
+        if code is None:
+            return None
+        codes[j - 1] = code
+        if code in (3, 7):
+            axes[j - 1] = np.asarray(jm.extract().axis, float)
+    parents = np.array([model.parents[j] for j in range(1, J + 1)], np.int64)
+    placements = np.array([_se3_row(model.jointPlacements[j]) for j in range(1, J + 1)])
+    inertias = np.array([np.concatenate([[model.inertias[j].mass],
+                                         np.asarray(model.inertias[j].lever, float),
+                                         np.asarray(model.inertias[j].inertia, float).reshape(9)])
+                         for j in range(1, J + 1)])
+    gravity = np.concatenate([np.asarray(model.gravity.linear, float),
+                              np.asarray(model.gravity.angular, float)])
+    fr = model.frames[frame_id]
+    return _rollout.build(parents, codes, axes, placements, inertias,
+                          np.ascontiguousarray(model.armature, float), gravity,
+                          int(fr.parentJoint), _se3_row(fr.placement))
 
 
 def segment_of_step(steps: int, segments: int) -> np.ndarray:
@@ -196,11 +266,14 @@ class Rollout:
         Step (s), ``DEFAULT_DT`` (5 ms) by default.
     frame : str, optional
         The frame whose positions x_k are recorded (default: the robot's tip frame).
+    engine : ``"auto"`` (the compiled kernel if built and the chain is supported, else Python),
+        ``"kernel"`` (``SimulationError`` if unavailable) or ``"python"`` (the reference loop).
 
     Not thread-safe (one Pinocchio data per instance).
     """
 
-    def __init__(self, robot, dt: float = DEFAULT_DT, frame: str | None = None) -> None:
+    def __init__(self, robot, dt: float = DEFAULT_DT, frame: str | None = None,
+                 engine: str = "auto") -> None:
         self._clamped = TorqueSimulator(robot, dt, "clamp")
         self._free = TorqueSimulator(robot, dt, "none")
         self.robot = robot
@@ -213,6 +286,15 @@ class Rollout:
         lim = robot.limits
         self._limits = cast(_Limits, tuple(np.asarray(a, float) for a in (
             lim.q_min, lim.q_max, lim.dq_min, lim.dq_max, lim.tau_min, lim.tau_max)))
+        if engine not in ENGINES:
+            raise SimulationError(f"engine must be one of {ENGINES}, got {engine!r}")
+        self._kernel = None if engine == "python" else build_kernel(self._model, self._fid)
+        if engine == "kernel" and self._kernel is None:
+            raise SimulationError("the compiled rollout kernel is not built or does not support "
+                                  "this chain's joints (core/_rollout.cpp)")
+        #: "kernel" or "python": the loop that runs.
+        self.engine = "python" if self._kernel is None else "kernel"
+        self._limit_rows = np.ascontiguousarray(np.vstack(self._limits[:4] + self._limits[4:]))
 
     @classmethod
     def from_simulator(cls, sim: TorqueSimulator, frame: str | None = None) -> Rollout:
@@ -289,7 +371,12 @@ class Rollout:
         V = np.empty((B, N + 1, n))
         Q[:, 0], V[:, 0] = q0, dq0
         diverged = np.zeros(B, dtype=bool)
-        if sensitivities:
+        if positions not in ("all", "last"):
+            raise SimulationError(f"positions must be 'all' or 'last', got {positions!r}")
+        if self._kernel is not None:
+            X, sq, sv, sx = self._run_kernel(applied, profiles, seg, q0, dq0, Q, V, diverged,
+                                             clamp, sensitivities, positions)
+        elif sensitivities:
             sq, sv, sx = self._run_sensitive(applied, profiles, seg, Q, V, diverged, sim, clamp)
             X = self._x_cache
         else:
@@ -297,10 +384,8 @@ class Rollout:
             self._run_plain(applied, seg, Q, V, diverged, sim)
             if positions == "last":
                 X = self.positions(Q[:, N:])
-            elif positions == "all":
-                X = self.positions(Q)
             else:
-                raise SimulationError(f"positions must be 'all' or 'last', got {positions!r}")
+                X = self.positions(Q)
         x_steps = np.arange(N + 1) if X.shape[1] == N + 1 else np.array([N])
         return Trajectory(t=np.arange(N + 1) * self.dt, tau=profiles, q=Q, dq=V, x=X,
                           segment=seg, semantics=semantics, diverged=diverged,
@@ -316,6 +401,32 @@ class Rollout:
             pin.forwardKinematics(model, data, qi)
             out[i] = pin.updateFramePlacement(model, data, fid).translation
         return out.reshape(Q.shape[:-1] + (3,))
+
+    def _run_kernel(self, applied, profiles, seg, q0, dq0, Q, V, diverged, clamp: bool,
+                    sensitivities: bool, positions: str):
+        """The whole batch in core/_rollout.cpp (same scheme as the two Python loops below)."""
+        from . import _rollout
+
+        B, K, n = applied.shape
+        N = seg.size
+        X = np.empty((B, N + 1 if sensitivities or positions == "all" else 1, 3))
+        div = np.zeros(B, np.uint8)
+        sq = sv = sx = None
+        if sensitivities:
+            P = K * n
+            sq = np.empty((B, N + 1, n, P))
+            sv = np.empty((B, N + 1, n, P))
+            sx = np.empty((B, N + 1, 3, P))
+        gain = None
+        if clamp and sensitivities:
+            lo, hi = self._limits[4], self._limits[5]
+            gain = np.ascontiguousarray(((profiles >= lo) & (profiles <= hi)).astype(float))
+        _rollout.simulate(self._kernel, np.ascontiguousarray(q0, float),
+                          np.ascontiguousarray(dq0, float), np.ascontiguousarray(applied),
+                          gain, np.ascontiguousarray(seg, np.int64), float(self.dt), clamp,
+                          self._limit_rows, Q, V, X, div, sq, sv, sx)
+        diverged |= div.astype(bool)
+        return X, sq, sv, sx
 
     def _freeze(self, k: int, q1, v1, Q, V, diverged) -> tuple[np.ndarray, np.ndarray]:
         """Rows whose new state is non-finite or too fast: flagged, held at step k's state."""
