@@ -82,19 +82,26 @@ def test_clamp_sensitivities_match_finite_differences(panda):
     np.testing.assert_allclose(traj.sens_x[0], fx, atol=1e-5)
 
 
-def test_rollout_is_torque_simulator_step_by_step(panda):
-    """Both semantics' integration is TorqueSimulator.step, bit for bit, in a batch."""
+@pytest.mark.parametrize("engine", ["python", "kernel"])
+def test_rollout_is_torque_simulator_step_by_step(panda, engine):
+    """Both semantics' integration is TorqueSimulator.step, in a batch: bit for bit in the
+    Python loop (the same pin.aba); the compiled kernel (core/_rollout.cpp) runs the same
+    scheme on its own build of Pinocchio's ABA, equal to round-off."""
     rng = np.random.default_rng(4)
     taus = gravity(panda, Q0) + rng.normal(0, 20, (4, 7))
     for limits, semantics in (("clamp", "clamp"), ("none", "admissible")):
         sim = TorqueSimulator(panda, 0.005, limits)
-        traj = Rollout(panda, 0.005).simulate(Q0, np.zeros(7), taus, 0.05, semantics,
-                                             sensitivities=(semantics == "admissible"))
+        traj = Rollout(panda, 0.005, engine=engine).simulate(
+            Q0, np.zeros(7), taus, 0.05, semantics, sensitivities=(semantics == "admissible"))
         q, dq = np.tile(Q0, (4, 1)), np.zeros((4, 7))
         for k in range(10):
             q, dq = sim.step(q, dq, taus)
-            np.testing.assert_array_equal(traj.q[:, k + 1], q)
-            np.testing.assert_array_equal(traj.dq[:, k + 1], dq)
+            if engine == "python":
+                np.testing.assert_array_equal(traj.q[:, k + 1], q)
+                np.testing.assert_array_equal(traj.dq[:, k + 1], dq)
+            else:
+                np.testing.assert_allclose(traj.q[:, k + 1], q, rtol=1e-12, atol=1e-13)
+                np.testing.assert_allclose(traj.dq[:, k + 1], dq, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(traj.x, sim.rollout_batch(Q0, np.zeros(7), taus, 0.05),
                                    atol=1e-12)
         for b in range(4):  # a batch equals its rows simulated alone
