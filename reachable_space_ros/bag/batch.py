@@ -13,6 +13,7 @@ is replayed from its start by the same code, alone.
 """
 from __future__ import annotations
 
+import os
 import shutil
 import uuid
 from collections.abc import Callable, Sequence
@@ -71,8 +72,8 @@ def plan(bags: Sequence[Path | str], out_dir: Path | str,
          params: Sequence[Path | str] = ()) -> list[BagJob]:
     """The jobs of a batch (absolute paths: the workers may run elsewhere); BagError when two
     bags share a name or an output exists already."""
-    out = Path(out_dir).resolve()
-    names = [Path(b).resolve().name for b in bags]
+    out = Path(os.path.abspath(out_dir))
+    names = [Path(os.path.abspath(b)).name for b in bags]  # a symbolic link keeps its name
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise BagError(f"bags with the same directory name ({', '.join(twice)}) would write the "
@@ -83,8 +84,8 @@ def plan(bags: Sequence[Path | str], out_dir: Path | str,
         for existing in (target, results_path(target)):
             if existing.exists():
                 raise BagError(f"{existing} exists already; choose a new --out-dir")
-        jobs.append(BagJob(str(Path(bag).resolve()), str(target),
-                           tuple(str(Path(p).resolve()) for p in params)))
+        jobs.append(BagJob(os.path.abspath(bag), str(target),
+                           tuple(os.path.abspath(p) for p in params)))
     return jobs
 
 
