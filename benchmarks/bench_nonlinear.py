@@ -5,7 +5,7 @@
 
 Workload (fixed seed): random Panda states q ~ U(0.8 [q_min, q_max]), dq = 0, end-effector
 frame, δ = 1 mm. For each knob setting (``NonlinearSettings``: directions m, SQP iterations,
-linearisation step) the median ms per polytope (cold: no warm start), and its accuracy against
+model step dt_model) the median ms per polytope (cold: no warm start), and its accuracy against
 a reference computed with much more effort in the same run (m = 80, 25 iterations, 300 extra
 directions): the median volume ratio Vol(P) / Vol(P_ref) and the median over 100 Fibonacci
 directions of the support deficit max(0, h_ref(d) - h_P(d)) in mm. A warm-started stream (the
@@ -35,8 +35,9 @@ GRID = [
     ("m=26 extra=60 it=10", NonlinearSettings(directions=26, extra_directions=60, iterations=10)),
     ("iterations=3", NonlinearSettings(iterations=3)),
     ("iterations=20", NonlinearSettings(iterations=20)),
-    ("lin dt=10 ms", NonlinearSettings(linearisation_dt=0.01)),
-    ("lin dt=25 ms", NonlinearSettings(linearisation_dt=0.025)),
+    ("model dt=5 ms", NonlinearSettings(model_dt=0.005)),
+    ("model dt=10 ms", NonlinearSettings(model_dt=0.01)),
+    ("model dt=50 ms", NonlinearSettings(model_dt=0.05)),
     ("constraint stride 1", NonlinearSettings(constraint_stride=1)),
 ]
 REFERENCE = NonlinearSettings(directions=80, iterations=25, extra_directions=300)

@@ -132,3 +132,45 @@ def test_fibonacci_directions_are_unit_and_spread():
     D = fibonacci_directions(50)
     np.testing.assert_allclose(np.linalg.norm(D, axis=1), 1.0)
     assert np.abs(D.mean(axis=0)).max() < 0.05
+
+
+def test_model_step_divides_the_horizon(panda):
+    model = NonlinearModel(panda, NonlinearSettings(model_dt=0.025))
+    assert model.model_step(30) == pytest.approx(0.025)   # 0.15 s: 6 steps of 25 ms
+    assert model.model_step(14) == pytest.approx(0.010)   # 0.07 s: 25 ms does not divide it
+    assert model.model_step(7) == pytest.approx(0.005)    # prime: the reference step
+    assert NonlinearModel(panda).model_step(30) == pytest.approx(FAST.dt)  # default: off
+
+
+def test_coarse_model_step_still_publishes_reproducible_admissible_vertices(panda):
+    """With a coarser internal model step the vertices are still simulated at dt."""
+    settings = NonlinearSettings(directions=10, iterations=3, extra_directions=10,
+                                 model_dt=0.02)
+    poly = compute(panda, Q0, np.zeros(7), 0.2, settings)
+    assert poly.status == Status.OK, poly.status_message
+    traj = Rollout(panda, FAST.dt).simulate(Q0, np.zeros(7), poly.torques, 0.2, "admissible")
+    assert traj.admissible().all()
+    gaps = np.linalg.norm(traj.x - poly.vertices[:, None, :], axis=2).min(axis=1)
+    assert gaps.max() <= 1e-9
+
+
+def test_warm_start_from_the_previous_tick_stays_admissible(panda):
+    """The node's stream of nearby states: both direction sets start from the previous call's
+    torques (small trust radius; a torque not admissible at the new state restarts cold) and
+    every published torque is still admissible and reproduces its vertex."""
+    settings = NonlinearSettings(directions=10, iterations=6, extra_directions=20,
+                                 extra_iterations=3)
+    model = NonlinearModel(panda, settings)
+    ev = StateEvaluator(panda)
+    opts = ReachableSpaceOptions(horizon=0.1)
+    dq = np.zeros(7)
+    cold = model.compute(Q0, dq, ev.evaluate(Q0, dq).tau_d, panda.tip_frame, opts,
+                         warm_start=True)
+    q1 = Q0 + 1e-2
+    warm = model.compute(q1, dq, ev.evaluate(q1, dq).tau_d, panda.tip_frame, opts,
+                         warm_start=True)
+    assert cold.status == warm.status == Status.OK
+    traj = Rollout(panda, FAST.dt).simulate(q1, dq, warm.torques, 0.1, "admissible")
+    assert traj.admissible().all()
+    gaps = np.linalg.norm(traj.x - warm.vertices[:, None, :], axis=2).min(axis=1)
+    assert gaps.max() <= 1e-9

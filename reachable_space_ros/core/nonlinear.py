@@ -27,16 +27,25 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
               g_k + (d g_k / d tau) u <= 0   at every ``constraint_stride``-th step k
 
    with x_N, S^x_N, g_k and their Jacobians from one batched sensitivity rollout
-   (``Rollout.simulate(sensitivities=True)``, step ``linearisation_dt``). The step u is tried
-   at lengths a in ``LINE_SEARCH`` (one batch); the longest whose simulated trajectory is
-   admissible and improves d_j . x_N is accepted (the trust radius rho_j grows after a full
-   step, shrinks when none is accepted). A full step that breaks a limit backs the linearised
+   (``Rollout.simulate(sensitivities=True)``, the compiled kernel; step ``model_dt``). The
+   step u is tried at lengths a in ``LINE_SEARCH``, longest first (backtracking: the full
+   steps of all directions in one batch, the shorter ones only for the directions still
+   without an accepted step); the first whose simulated trajectory is admissible and improves
+   d_j . x_N is accepted (the trust radius rho_j grows after a full step, shrinks when none is
+   accepted). A direction stops (is no longer linearised) once its LP step vanishes, its
+   accepted step gains less than ``converge`` or its trust radius collapses. A full step
+   that breaks a limit backs the linearised
    limits of that direction off by ``MARGIN_GAIN`` times its violation (the curvature error),
    which is shrunk with the trust region and dropped when the LP cannot meet it. Rows that
    cannot bind in the trust box are dropped.
-2b. ``extra_directions`` more directions e, each one LP step (with the same line search) from
-   the converged torque best in e, on that torque's linearisation: more support points for
-   about a third of the cost of as many SQP directions.
+2b. ``extra_directions`` more directions e (another Fibonacci set; by default the 200 of the
+   ground truth, evaluation/truth.py), each warm-started from the step-2 torque best in e
+   (direction continuation: the neighbours' optimum is close) and refined by the same SQP for
+   at most ``extra_iterations`` steps from the smaller trust radius ``extra_trust``. Then up to
+   ``exchange_rounds`` neighbour exchanges: a direction for which another direction's torque
+   does better by ``EXCHANGE_GAIN`` (a worse local optimum) restarts from that torque. With
+   ``warm_start`` both sets start from the previous call's torques instead (the node's stream
+   of nearby states: most directions stop after a step or two).
 3. The best iterate of every direction is re-simulated at the reference step ``dt``; one that is
    not admissible there falls back to its last iterate that is (or to tau_0).
 4. The polytope is the hull of every ``hull_stride``-th position (and the last) of every
@@ -75,6 +84,13 @@ RESTORATION_STEPS = 3
 #: Back-off of the linearised limits after a rejected full step: this share of its violation
 #: (rad, rad/s), at most MARGIN_CAP.
 MARGIN_GAIN, MARGIN_CAP = 0.5, 0.2
+#: Neighbour exchange (step 2b): another torque must beat a direction's own by this (m).
+EXCHANGE_GAIN = 1e-4
+#: Trust radius (share of the torque half-range) of directions warm-started from the previous
+#: call's torque (a nearby state: the optimum moved little).
+WARM_TRUST = 0.02
+#: A direction whose trust radius falls below this share of the start radius has converged.
+TRUST_MIN = 1e-3
 EMPTY_ADMISSIBLE = "no admissible constant torque keeps the joints within their limits"
 
 
@@ -93,25 +109,37 @@ class NonlinearSettings:
     benchmarks/bench_nonlinear.py).
 
     dt : reference step (s) of the simulation that produces the vertices (the evaluator's).
-    linearisation_dt : step of the SQP's sensitivity rollouts (None: dt); t_h must be a whole
-        number of it.
-    directions : support directions m (Fibonacci sphere).
-    iterations : SQP steps per direction.
-    extra_directions : directions e refined by one step from the converged torques (step 2b).
+    model_dt : the SQP's internal model step (s) of its sensitivity rollouts and line-search
+        trials, coarser than ``dt`` for speed (None: dt; measured in docs/CORE.md: a coarser
+        model step loses most support points at the reference step, so it is off by default).
+        The step used is the largest whole
+        multiple r dt <= model_dt with r dividing N = t_h / dt (so any horizon of whole ``dt``
+        steps works); the vertices are still simulated at ``dt`` (step 3).
+    directions : support directions m (Fibonacci sphere) of step 2.
+    iterations : SQP steps per direction of step 2.
+    extra_directions : directions e of step 2b, warm-started from step 2's torques.
+    extra_iterations : SQP steps per direction of step 2b.
     trust : initial trust radius, as a fraction of each joint's torque half-range.
+    extra_trust : the same for step 2b (its starts are close to their optimum).
     constraint_stride : the linearised limits are imposed every this many linearisation steps
         (and at the last).
     hull_stride : every this many reference steps of each trajectory enter the hull (1: all).
+    converge : a direction stops once an accepted SQP step gains less than this (m).
+    exchange_rounds : neighbour exchanges after step 2b (0: none).
     """
 
     dt: float = DEFAULT_DT
-    linearisation_dt: float | None = None
-    directions: int = 50
-    iterations: int = 15
-    extra_directions: int = 150
+    model_dt: float | None = None
+    directions: int = 30
+    iterations: int = 30
+    extra_directions: int = 200
+    extra_iterations: int = 10
     trust: float = 0.3
+    extra_trust: float = 0.1
     constraint_stride: int = 2
     hull_stride: int = 1
+    converge: float = 5e-5
+    exchange_rounds: int = 2
 
 
 class NonlinearModel:
@@ -128,13 +156,25 @@ class NonlinearModel:
         self._tau_lo = np.asarray(lim.tau_min, float)
         self._tau_hi = np.asarray(lim.tau_max, float)
         self._dirs = fibonacci_directions(max(4, int(self.settings.directions)))
-        self._warm: dict[tuple[str, float], np.ndarray] = {}
+        self._extra_dirs = fibonacci_directions(max(0, int(self.settings.extra_directions)))
+        self._warm: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
 
     def _rollout(self, frame: str, dt: float) -> Rollout:
         key = (frame, float(dt))
         if key not in self._rollouts:
             self._rollouts[key] = Rollout(self.robot, dt, frame)
         return self._rollouts[key]
+
+    def model_step(self, steps: int) -> float:
+        """The SQP's model step r dt for a horizon of N = ``steps`` reference steps: the largest
+        divisor r of N with r dt <= ``model_dt`` (``NonlinearSettings``).
+        """
+        s = self.settings
+        if s.model_dt is None or s.model_dt <= s.dt:
+            return float(s.dt)
+        r_max = max(1, int(np.floor(s.model_dt / s.dt + 1e-9)))
+        r = max(d for d in range(1, min(r_max, steps) + 1) if steps % d == 0)
+        return float(s.dt) * r
 
     # ------------------------------------------------------------------ pieces
     @staticmethod
@@ -232,46 +272,66 @@ class NonlinearModel:
         return None, lps
 
     def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None,
-             deadline: float = np.inf):
+             deadline: float = np.inf, D: np.ndarray | None = None,
+             iterations: int | None = None, trust: float | None = None,
+             warm_trust: float | None = None):
         """The SQP support refinement of every direction (module docstring, step 2), from
         ``warm`` (m, n) (the previous call's torques; rows not admissible here restart from
-        tau0) or from tau0.
+        tau0) or from tau0. A direction stops once converged: its LP step vanishes, its accepted
+        step gains less than ``converge`` (m), or its trust radius shrinks below ``TRUST_MIN``
+        of the start radius; only the others are linearised again.
 
         Returns (best (m, n), history list of accepted (m, n) iterates, LPs solved, steps).
         """
         s = self.settings
-        D = self._dirs
+        D = self._dirs if D is None else D
+        iterations = int(s.iterations) if iterations is None else int(iterations)
+        trust = float(s.trust) if trust is None else float(trust)
         m, n = D.shape[0], tau0.size
         half = 0.5 * (self._tau_hi - self._tau_lo)
-        rho = np.full((m, 1), float(s.trust)) * half[None, :]
+        rho = np.full((m, 1), trust) * half[None, :]
+        if warm is not None and warm_trust is not None:  # starts close to their optimum
+            rho = np.full((m, 1), float(warm_trust)) * half[None, :]
+        rho_min = TRUST_MIN * trust * half
         cur = np.tile(tau0, (m, 1)) if warm is None else np.array(warm, float)
         cur_val = np.full(m, -np.inf)
         margin = np.zeros(m)        # rows tightened by the curvature seen at rejected steps
+        active = np.ones(m, dtype=bool)
         history = [cur.copy()]
         lps = steps = 0
         stride = max(1, int(s.constraint_stride))
         alphas = np.asarray(LINE_SEARCH)
-        for _ in range(int(s.iterations)):
+        for it in range(iterations):
             if time.perf_counter() > deadline:
                 break
+            rows = np.flatnonzero(active)
+            if rows.size == 0:
+                break
             # linearise at every distinct iterate (all rows share tau0 at the first step)
-            uniq, inv = np.unique(np.vstack([cur, tau0[None]]), axis=0, return_inverse=True)
+            uniq, inv = np.unique(np.vstack([cur[rows], tau0[None]]), axis=0,
+                                  return_inverse=True)
             inv = np.asarray(inv).reshape(-1)
             tr = lin.simulate(q, dq, uniq, horizon, sensitivities=True)
             ks = self._constraint_steps(tr.steps, stride)
             ok_here = self._ok(tr, planes)
-            restart = ~ok_here[inv[:m]]            # a warm torque not admissible at this state
-            cur[restart] = tau0
-            inv = np.where(restart, inv[m], inv[:m])
-            cur_val = np.where(ok_here[inv], np.einsum("md,md->m", D, tr.x[inv, -1]), -np.inf)
+            inv_r = inv[:-1]
+            if it == 0:                             # a warm torque not admissible at this state
+                restart = ~ok_here[inv_r]
+                cur[rows[restart]] = tau0
+                rho[rows[restart]] = trust * half     # a cold restart: the full trust radius
+                inv_r = np.where(restart, inv[-1], inv_r)
+            val_r = np.where(ok_here[inv_r], np.einsum("md,md->m", D[rows], tr.x[inv_r, -1]),
+                             -np.inf)
+            cur_val[rows] = val_r
             g_all, G_all = self._rows(tr, ks, planes)
-            step = np.zeros_like(cur)
-            for j in range(m):
-                b = inv[j]
+            sens_tip = cast(np.ndarray, tr.sens_x)[:, -1]
+            step = np.zeros((rows.size, n))
+            for i, j in enumerate(rows.tolist()):
+                b = inv_r[i]
                 g, G = g_all[b], G_all[b]
                 lo = np.maximum(self._tau_lo - cur[j], -rho[j])
                 hi = np.minimum(self._tau_hi - cur[j], rho[j])
-                c = D[j] @ cast(np.ndarray, tr.sens_x)[b, -1]
+                c = D[j] @ sens_tip[b]
                 u = self._lp_step(g + margin[j], G, c, lo, hi, backend)
                 lps += 1
                 if u is None and margin[j] > 0.0:   # the back-off cannot be met: drop it
@@ -279,31 +339,47 @@ class NonlinearModel:
                     u = self._lp_step(g, G, c, lo, hi, backend)
                     lps += 1
                 if u is not None:
-                    step[j] = u
+                    step[i] = u
             steps += 1
-            moved = np.flatnonzero(np.abs(step).max(axis=1) > 1e-9)
+            moving = np.abs(step).max(axis=1) > 1e-9
+            active[rows[~moving]] = False
+            moved, step = rows[moving], step[moving]
             if moved.size == 0:
                 break
-            # line search, all rows and step lengths in one batch
-            cand = np.clip(cur[moved][None] + alphas[:, None, None] * step[moved][None],
+            # backtracking line search: the full steps of all rows in one batch, then the
+            # shorter steps of the rows still without an accepted step
+            cand = np.clip(cur[moved][None] + alphas[:, None, None] * step[None],
                            self._tau_lo, self._tau_hi)                     # (A, M, n)
-            trial = lin.simulate(q, dq, cand.reshape(-1, n), horizon, "admissible",
-                                 positions=self._trial_positions(planes))
-            val = np.einsum("amd,amd->am", np.broadcast_to(D[moved], cand.shape[:2] + (3,)),
-                            trial.x[:, -1].reshape(alphas.size, moved.size, 3))
-            okt = self._ok(trial, planes).reshape(alphas.size, moved.size)
+            val = np.full((alphas.size, moved.size), -np.inf)
+            okt = np.zeros((alphas.size, moved.size), dtype=bool)
+            viol_full = np.zeros(moved.size)
+            todo = np.arange(moved.size)
+            for ai in range(alphas.size):
+                trial = lin.simulate(q, dq, cand[ai, todo], horizon, "admissible",
+                                     positions=self._trial_positions(planes))
+                val[ai, todo] = np.einsum("md,md->m", D[moved[todo]], trial.x[:, -1])
+                okt[ai, todo] = self._ok(trial, planes)
+                if ai == 0:
+                    viol_full = trial.violation()
+                todo = todo[~(okt[ai, todo] & (val[ai, todo] > cur_val[moved[todo]] + 1e-12))]
+                if todo.size == 0:
+                    break
             good = okt & (val > cur_val[moved][None] + 1e-12)
             first = np.where(good.any(axis=0), good.argmax(axis=0), -1)
-            viol_full = trial.violation().reshape(alphas.size, moved.size)[0]
             for i, j in enumerate(moved.tolist()):
                 a = first[i]
                 if a >= 0:
                     cur[j] = cand[a, i]
                     if a == 0:
                         rho[j] *= GROW
+                    if val[a, i] - cur_val[j] < float(s.converge):
+                        active[j] = False
+                    cur_val[j] = val[a, i]
                 else:
                     rho[j] *= 0.4
                     margin[j] *= 0.16  # the curvature error scales with the step squared
+                    if np.all(rho[j] < rho_min):
+                        active[j] = False
                 if not okt[0, i]:
                     # back off the linearised limits by the curvature error of the full step
                     margin[j] = max(margin[j], MARGIN_GAIN * float(min(viol_full[i], MARGIN_CAP)))
@@ -311,56 +387,46 @@ class NonlinearModel:
         self._last = (rho, margin)
         return cur, history, lps, steps
 
-    def _densify(self, lin: Rollout, q, dq, anchors, horizon, planes, backend):
-        """Step 2b: support points in ``extra_directions`` more directions for the cost of one
-        SQP step each, on the linearisations of the converged torques of step 2: direction e
-        starts from the anchor best in e and takes one trust-region LP step with a line search.
+    def _refine_extra(self, ref: Rollout, lin: Rollout, q, dq, tau0, anchors, horizon, planes,
+                      backend, warm, deadline):
+        """Step 2b: the ``extra_directions`` directions e (Fibonacci), each started from the
+        step-2 torque best in e (or from the previous call's torque of e, ``warm``) and refined
+        by at most ``extra_iterations`` SQP steps from a trust radius ``extra_trust``.
 
-        Returns (admissible torques (E', n) at the linearisation step, LPs solved).
+        Returns (best (E, n), history, LPs, steps).
         """
         s = self.settings
-        E = fibonacci_directions(int(s.extra_directions))
-        rho, margin = self._last
-        uniq, inv = np.unique(anchors, axis=0, return_inverse=True)
-        inv = np.asarray(inv).reshape(-1)
-        tr = lin.simulate(q, dq, uniq, horizon, sensitivities=True)
-        ok = self._ok(tr, planes)
-        ks = self._constraint_steps(tr.steps, max(1, int(s.constraint_stride)))
-        g_all, G_all = self._rows(tr, ks, planes)
-        vals = np.where(ok[None, :], E @ tr.x[:, -1].T, -np.inf)       # (E, U)
-        pick = vals.argmax(axis=1)
-        # the trust radius and back-off of the anchor direction that found that torque
-        owner = np.array([int(np.flatnonzero(inv == b)[0]) for b in range(uniq.shape[0])])
-        n = anchors.shape[1]
-        cand = []
-        base_val = []
-        for e in range(E.shape[0]):
-            b = pick[e]
-            if not ok[b]:
-                continue
-            j = owner[b]
-            lo = np.maximum(self._tau_lo - uniq[b], -rho[j])
-            hi = np.minimum(self._tau_hi - uniq[b], rho[j])
-            tip_sens = cast(np.ndarray, tr.sens_x)[b, -1]
-            u = self._lp_step(g_all[b] + margin[j], G_all[b], E[e] @ tip_sens, lo, hi, backend)
-            if u is not None and np.abs(u).max() > 1e-9:
-                cand.append((e, uniq[b], u))
-                base_val.append(vals[e, b])
-        lps = E.shape[0]
-        if not cand:
-            return np.zeros((0, n)), lps
-        alphas = np.asarray(LINE_SEARCH[:2])
-        T = np.array([[np.clip(t + a * u, self._tau_lo, self._tau_hi) for _, t, u in cand]
-                      for a in alphas])                                   # (A, C, n)
-        trial = lin.simulate(q, dq, T.reshape(-1, n), horizon, "admissible",
-                             positions=self._trial_positions(planes))
-        okt = self._ok(trial, planes).reshape(alphas.size, -1)
-        dirs = E[[e for e, _, _ in cand]]
-        val = np.einsum("cd,acd->ac", dirs, trial.x[:, -1].reshape(alphas.size, -1, 3))
-        good = okt & (val > np.asarray(base_val)[None, :])
-        first = np.where(good.any(axis=0), good.argmax(axis=0), -1)
-        keep = np.flatnonzero(first >= 0)
-        return T[first[keep], keep], lps
+        E = self._extra_dirs
+        warm_previous = warm is not None
+        if warm is None:
+            tr = lin.simulate(q, dq, anchors, horizon, positions="last")
+            ok = self._ok(tr, planes)
+            vals = np.where(ok[None, :], E @ tr.x[:, -1].T, -np.inf)       # (E, m)
+            warm = anchors[vals.argmax(axis=1)]
+        previous = WARM_TRUST if warm_previous else None
+        best, history, lps, steps = self._sqp(lin, q, dq, tau0, horizon, planes, backend, warm,
+                                              deadline, D=E, iterations=int(s.extra_iterations),
+                                              trust=float(s.extra_trust), warm_trust=previous)
+        for _ in range(int(s.exchange_rounds)):
+            # neighbour exchange: a direction stuck in a worse local optimum than another
+            # direction's torque restarts from that torque
+            pool = np.vstack([best, anchors])
+            tr = lin.simulate(q, dq, pool, horizon, positions="last")
+            vals = np.where(self._ok(tr, planes)[None, :], E @ tr.x[:, -1].T, -np.inf)
+            own = vals[np.arange(E.shape[0]), np.arange(E.shape[0])]
+            pick = vals.argmax(axis=1)
+            worse = np.flatnonzero(vals[np.arange(E.shape[0]), pick] > own + EXCHANGE_GAIN)
+            if worse.size == 0 or time.perf_counter() > deadline:
+                break
+            sub, hist_s, lps_s, steps_s = self._sqp(
+                lin, q, dq, tau0, horizon, planes, backend, pool[pick[worse]], deadline,
+                D=E[worse], iterations=int(s.extra_iterations), trust=float(s.extra_trust))
+            best = best.copy()
+            best[worse] = sub
+            lps += lps_s
+            steps += steps_s
+            history.append(best.copy())
+        return best, history, lps, steps
 
     # ------------------------------------------------------------------ the polytope
     def reset_warm_start(self) -> None:
@@ -392,8 +458,8 @@ class NonlinearModel:
                             compute_ms=(time.perf_counter() - t0) * 1e3, backend="", **base)
         try:
             ref = self._rollout(frame, s.dt)
-            lin = self._rollout(frame, s.linearisation_dt or s.dt)
-            steps_for(opts.horizon, ref.dt)
+            N = steps_for(opts.horizon, ref.dt)
+            lin = self._rollout(frame, self.model_step(N))
             steps_for(opts.horizon, lin.dt)
             q = np.asarray(q, float)
             dq = np.asarray(dq, float)
@@ -419,16 +485,24 @@ class NonlinearModel:
             key = (frame, float(opts.horizon))
             warm = self._warm.get(key) if warm_start else None
             deadline = np.inf if opts.time_limit is None else t0 + 0.8 * opts.time_limit
+            warm1, warm2 = warm if warm is not None else (None, None)
             best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon, opts.planes,
-                                                  opts.backend, warm, deadline)
-            if warm_start:
-                self._warm[key] = best
-            extra = np.zeros((0, n))
+                                                  opts.backend, warm1, deadline,
+                                                  warm_trust=WARM_TRUST)
+            best2 = np.zeros((0, n))
             if int(s.extra_directions) > 0 and time.perf_counter() <= deadline:
-                extra, lps_x = self._densify(lin, q, dq, best, opts.horizon, opts.planes,
-                                             opts.backend)
-                lps += lps_x
-            taus, X = self._verify(ref, q, dq, tau0, best, history, opts, extra)
+                best2, hist2, lps2, steps2 = self._refine_extra(
+                    ref, lin, q, dq, tau0, best, opts.horizon, opts.planes, opts.backend, warm2,
+                    deadline)
+                lps += lps2
+                steps += steps2
+                L = max(len(history), len(hist2))
+                history = [np.vstack([history[min(i, len(history) - 1)],
+                                      hist2[min(i, len(hist2) - 1)]]) for i in range(L)]
+            if warm_start:
+                self._warm[key] = (best, best2)
+            best = np.vstack([best, best2])
+            taus, X = self._verify(ref, q, dq, tau0, best, history, opts, np.zeros((0, n)))
         except SimulationError as exc:
             return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
         poly = self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)

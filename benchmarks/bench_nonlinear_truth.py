@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""Benchmark: ``model: nonlinear`` against cached ``admissible`` ground truths, per knob setting.
+
+    PYTHONPATH=. python benchmarks/bench_nonlinear_truth.py --truths DIR [--horizons 0.25 0.5]
+        [--configs 0 1 2] [--settings default fast ...]
+
+DIR holds truths written by ``reachable-space evaluate --truth --semantics admissible`` (or the
+same GroundTruth.save files, ``truth-admissible-c<i>-h<t_h>.npz``) and ``states.json``
+({"<i>": {"q": [...], "dq": [...]}}). For every truth found and every setting of ``SETTINGS``
+(NonlinearSettings: directions m, SQP iterations, extra directions and their steps, neighbour
+exchange, the convergence threshold, the model step dt_model) it
+prints coverage (share of truth points within 1 mm of the polytope), hausdorff_out_mm,
+volume_ratio and the cold compute time (CPU ms, time.process_time), then per setting and
+horizon the issue's summary: mean coverage, median hausdorff_out, median volume ratio,
+median ms. Metrics: evaluation.metrics.truth_metrics (the same as ``evaluate --truth``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from reachable_space_ros.core import ReachableSpaceOptions, RobotModel, StateEvaluator
+from reachable_space_ros.core.nonlinear import NonlinearModel, NonlinearSettings
+from reachable_space_ros.evaluation.metrics import truth_metrics
+from reachable_space_ros.evaluation.truth import GroundTruth
+
+SETTINGS = {
+    "default": NonlinearSettings(),
+    "no-exchange": NonlinearSettings(exchange_rounds=0),
+    "converge=0": NonlinearSettings(converge=0.0),
+    "extra-it=5": NonlinearSettings(extra_iterations=5),
+    "extra-it=20": NonlinearSettings(extra_iterations=20),
+    "m=20 it=20": NonlinearSettings(directions=20, iterations=20),
+    "extra=100": NonlinearSettings(extra_directions=100),
+    "dt_model=10ms": NonlinearSettings(model_dt=0.01),
+    "light": NonlinearSettings(directions=20, iterations=15, extra_directions=100,
+                               extra_iterations=4, exchange_rounds=1),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--truths", required=True, type=Path)
+    ap.add_argument("--horizons", type=float, nargs="+", default=[0.25, 0.5, 1.0])
+    ap.add_argument("--configs", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--settings", nargs="+", default=["default"], choices=sorted(SETTINGS))
+    args = ap.parse_args()
+    robot = RobotModel.panda()
+    ev = StateEvaluator(robot)
+    states = json.loads((args.truths / "states.json").read_text())
+    rows: dict[tuple[str, float], list[tuple[float, float, float, float]]] = {}
+    print(f"{'setting':10s} {'cfg':>3s} {'t_h':>5s} {'coverage':>9s} {'h_out mm':>9s} "
+          f"{'vol ratio':>9s} {'cpu ms':>9s}")
+    for h in args.horizons:
+        for c in args.configs:
+            path = args.truths / f"truth-admissible-c{c}-h{h:g}.npz"
+            if not path.is_file() or str(c) not in states:
+                continue
+            truth = GroundTruth.load(path)
+            q = np.asarray(states[str(c)]["q"], float)
+            dq = np.asarray(states[str(c)]["dq"], float)
+            tau_d = ev.evaluate(q, dq).tau_d
+            opts = ReachableSpaceOptions(horizon=h, time_limit=None)
+            for name in args.settings:
+                model = NonlinearModel(robot, SETTINGS[name])
+                t0 = time.process_time()
+                poly = model.compute(q, dq, tau_d, robot.tip_frame, opts)
+                ms = (time.process_time() - t0) * 1e3
+                m = truth_metrics(poly if poly.ok else None, truth.points, truth.hull)
+                hout = np.nan if m.hausdorff_out_mm is None else m.hausdorff_out_mm
+                vr = np.nan if m.volume_ratio is None else m.volume_ratio
+                rows.setdefault((name, h), []).append((m.coverage, hout, vr, ms))
+                print(f"{name:10s} {c:3d} {h:5.2f} {m.coverage:9.3f} {hout:9.1f} {vr:9.3f} "
+                      f"{ms:9.0f}", flush=True)
+    print("\nsummary (issue's targets: coverage >= 0.95, h_out <= 10 mm, volume ratio in "
+          "[0.85, 1], cost <= 25 ms at 0.5 s)")
+    print(f"{'setting':10s} {'t_h':>5s} {'n':>3s} {'coverage':>9s} {'h_out mm':>9s} "
+          f"{'vol ratio':>9s} {'cpu ms':>9s}")
+    for (name, h), r in sorted(rows.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        a = np.array(r)
+        print(f"{name:10s} {h:5.2f} {a.shape[0]:3d} {a[:, 0].mean():9.3f} "
+              f"{np.nanmedian(a[:, 1]):9.1f} {np.nanmedian(a[:, 2]):9.3f} "
+              f"{np.median(a[:, 3]):9.0f}")
+
+
+if __name__ == "__main__":
+    main()
