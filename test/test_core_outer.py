@@ -223,7 +223,7 @@ def _truth_points(robot, q0, dq0, horizon, seed):
     settings: every point comes from an admissible trajectory)."""
     from reachable_space_ros.evaluation.truth import TruthSettings, TruthSolver, linear_start
 
-    solver = TruthSolver(robot, TruthSettings(directions=6, segments=2, rounds=0, restarts=0,
+    solver = TruthSolver(robot, TruthSettings(directions=10, segments=2, rounds=0, restarts=0,
                                               interior=8, maxiter=6))
     t = solver.solve(q0, dq0, horizon, "any", linear=linear_start(robot, q0, dq0, horizon),
                      seed=seed)
