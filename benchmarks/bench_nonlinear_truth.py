@@ -57,7 +57,7 @@ def main() -> None:
           f"{'vol ratio':>9s} {'cpu ms':>9s}")
     for h in args.horizons:
         for c in args.configs:
-            path = args.truths / f"truth-admissible-c{c}-h{h:g}.npz"
+            path = args.truths / f"truth-admissible-c{c}-h{float(h)}.npz"
             if not path.is_file() or str(c) not in states:
                 continue
             truth = GroundTruth.load(path)
