@@ -10,6 +10,7 @@ from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.rollout import (
     DIVERGENCE_SPEED,
     SEMANTICS,
+    HeldTorques,
     Rollout,
     segment_of_step,
     simulate,
@@ -102,8 +103,8 @@ def test_rollout_is_torque_simulator_step_by_step(panda, engine):
             else:
                 np.testing.assert_allclose(traj.q[:, k + 1], q, rtol=1e-12, atol=1e-13)
                 np.testing.assert_allclose(traj.dq[:, k + 1], dq, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(traj.x, sim.rollout_batch(Q0, np.zeros(7), taus, 0.05),
-                                   atol=1e-12)
+        held = HeldTorques(sim).positions_batch(Q0, np.zeros(7), taus, 0.05)
+        np.testing.assert_allclose(traj.x, held, atol=1e-12)
         for b in range(4):  # a batch equals its rows simulated alone
             one = Rollout(panda, 0.005).simulate(Q0, np.zeros(7), taus[b], 0.05, semantics)
             np.testing.assert_allclose(one.x[0], traj.x[b], atol=1e-12)
@@ -159,6 +160,7 @@ def test_diverging_rollout_is_flagged_never_nan(panda):
         assert traj.admissible().tolist() == [False, True]
         assert np.isinf(traj.violation()[0])
     with pytest.raises(SimulationError, match="diverged"):
-        TorqueSimulator(light, 0.005, "none").rollout_batch(Q0, np.zeros(7), tau, 0.1)
+        HeldTorques(TorqueSimulator(light, 0.005, "none")).positions_batch(
+            Q0, np.zeros(7), tau, 0.1)
     one = simulate(light, Q0, np.zeros(7), tau[1], 0.1)
     assert one.admissible()[0]

@@ -10,6 +10,7 @@ from reachable_space_ros.core.cube import CartesianLimits, cube_polytope
 from reachable_space_ros.core.polytope import Status
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.rollout import HeldTorques
 from reachable_space_ros.core.simulation import TorqueSimulator
 from reachable_space_ros.evaluation.evaluate import ConfigurationEvaluator, EvaluationSettings
 from reachable_space_ros.evaluation.metrics import (
@@ -71,7 +72,7 @@ def test_linear_robot_scores_perfectly(cartesian):
         q0, dq0, options=ReachableSpaceOptions(horizon=horizon, warm_start=False, time_limit=None)
     )
     assert loose.volume > 1.5 * poly.volume
-    positions = TorqueSimulator(cartesian, dt, "clamp").rollout_batch(
+    positions = HeldTorques(TorqueSimulator(cartesian, dt, "clamp")).positions_batch(
         q0, dq0, poly.torques, horizon
     )
     np.testing.assert_allclose(positions[:, -1], poly.vertices, atol=1e-9)

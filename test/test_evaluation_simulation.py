@@ -7,13 +7,8 @@ import numpy as np
 import pytest
 
 from reachable_space_ros.core.robot_model import RobotModel
-from reachable_space_ros.core.simulation import (
-    SimulationError,
-    TorqueSimulator,
-    rollout,
-    rollout_batch,
-    steps_for,
-)
+from reachable_space_ros.core.rollout import HeldTorques, rollout, rollout_batch
+from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator, steps_for
 
 L1, L2, M1, M2, G = 0.7, 0.5, 2.0, 1.5, 9.81
 
@@ -133,9 +128,9 @@ def test_bad_inputs_raise_clear_errors(planar):
     with pytest.raises(SimulationError, match="non-finite"):
         sim.step(np.array([np.nan, 0.0]), np.zeros(2), np.zeros(2))
     with pytest.raises(SimulationError, match="whole number"):
-        sim.rollout(np.zeros(2), np.zeros(2), np.zeros(2), 0.0123)
+        HeldTorques(sim).positions(np.zeros(2), np.zeros(2), np.zeros(2), 0.0123)
     with pytest.raises(SimulationError, match="unknown frame"):
-        sim.rollout(np.zeros(2), np.zeros(2), np.zeros(2), 0.01, frame="nope")
+        HeldTorques(sim).positions(np.zeros(2), np.zeros(2), np.zeros(2), 0.01, frame="nope")
     with pytest.raises(SimulationError, match="dt"):
         TorqueSimulator(planar, dt=0.0)
     with pytest.raises(SimulationError, match="limits"):

@@ -2,7 +2,7 @@
 
 The one simulation of the package: ``core.simulation.TorqueSimulator`` (the evaluator, the
 simulated robot) and this module share the step of eq. 18 (``TorqueSimulator.integrate``), and
-``TorqueSimulator.rollout_batch`` runs on ``simulate`` below.
+``HeldTorques`` (the evaluator's constant-torque positions) runs on ``simulate`` below.
 
 What a rollout is
 -----------------
@@ -87,7 +87,7 @@ from typing import Literal, cast
 import numpy as np
 import pinocchio as pin
 
-from .simulation import DEFAULT_DT, SimulationError, TorqueSimulator, steps_for
+from .simulation import DEFAULT_DT, LimitMode, SimulationError, TorqueSimulator, steps_for
 
 __all__ = [
     "ENGINES",
@@ -516,3 +516,73 @@ def simulate(robot, q0, dq0, tau, horizon: float, semantics: Semantics = "admiss
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise SimulationError(f"dt must be a positive finite number of seconds, got {dt!r}")
     return Rollout(robot, dt, frame).simulate(q0, dq0, tau, horizon, semantics, sensitivities)
+
+
+class HeldTorques:
+    """Frame positions under held (constant) torques, with a simulator's limit mode (eq. 18-19).
+
+    The evaluator's rollout: ``sim.limit_mode`` chooses the semantics (``"clamp"``: the hardware
+    saturations; ``"none"``: eq. 18 verbatim, i.e. ``"admissible"``'s dynamics with the limits
+    only checked). One ``Rollout`` per frame is built on first use and kept.
+
+    Parameters
+    ----------
+    sim : TorqueSimulator
+        The simulator whose robot, step ``dt`` and limit mode are used.
+    """
+
+    def __init__(self, sim: TorqueSimulator) -> None:
+        self.sim = sim
+        self._engines: dict[str, Rollout] = {}
+
+    def positions_batch(self, q0, dq0, taus, horizon: float,
+                        frame: str | None = None) -> np.ndarray:
+        """Simulate every torque row of ``taus`` (B, n), each held constant, from (q0, dq0).
+
+        Returns
+        -------
+        numpy.ndarray
+            The frame positions at every step, shape (B, N + 1, 3) with N = horizon / dt;
+            index 0 is the start position (identical for all rows).
+
+        Raises
+        ------
+        SimulationError
+            Bad shapes or values, an unknown frame, a horizon that is not a whole number of
+            steps, or dynamics that diverged.
+        """
+        sim = self.sim
+        taus = np.atleast_2d(sim._state("taus", taus))
+        key = sim.robot.tip_frame if frame is None else frame
+        sim.frame_id(key)
+        engine = self._engines.get(key)
+        if engine is None:
+            engine = self._engines[key] = Rollout.from_simulator(sim, key)
+        semantics: Semantics = "clamp" if sim.limit_mode == "clamp" else "admissible"
+        traj = engine.simulate(q0, dq0, taus, horizon, semantics)
+        if traj.diverged.any():
+            raise SimulationError("the simulated dynamics diverged (non-finite state)")
+        return traj.x
+
+    def positions(self, q0, dq0, tau, horizon: float, frame: str | None = None) -> np.ndarray:
+        """Simulate one held torque (n,) from (q0, dq0); positions (N + 1, 3), start included."""
+        tau = self.sim._state("tau", tau)
+        if tau.ndim != 1:
+            raise SimulationError("positions takes one torque of shape (n,); use positions_batch")
+        return self.positions_batch(q0, dq0, tau[None, :], horizon, frame)[0]
+
+
+def rollout(robot, q0, dq0, tau, horizon: float, dt: float = DEFAULT_DT,
+            frame: str | None = None, limits: LimitMode = "clamp") -> np.ndarray:
+    """Positions (N + 1, 3) of ``frame`` under the torque ``tau`` held for ``horizon`` (eq.
+    18-19); ``limits`` is ``TorqueSimulator``'s limit mode.
+    """
+    return HeldTorques(TorqueSimulator(robot, dt, limits)).positions(
+        q0, dq0, tau, horizon, frame)
+
+
+def rollout_batch(robot, q0, dq0, taus, horizon: float, dt: float = DEFAULT_DT,
+                  frame: str | None = None, limits: LimitMode = "clamp") -> np.ndarray:
+    """Positions (B, N + 1, 3) of ``frame`` for each held torque row of ``taus`` (eq. 18-19)."""
+    return HeldTorques(TorqueSimulator(robot, dt, limits)).positions_batch(
+        q0, dq0, taus, horizon, frame)

@@ -26,17 +26,13 @@ in numpy, and only forward kinematics loops over rows in Python (one ~1.5 us Pin
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ReachableSpaceError
 from .frames import frame_index
-
-if TYPE_CHECKING:
-    from .rollout import Semantics
 
 DEFAULT_DT = 0.005  # [s] the paper's simulation sample time (section 4)
 LimitMode = Literal["clamp", "none"]
@@ -83,7 +79,6 @@ class TorqueSimulator:
         self._dq_lo, self._dq_hi = np.asarray(lim.dq_min, float), np.asarray(lim.dq_max, float)
         self._tau_lo, self._tau_hi = np.asarray(lim.tau_min, float), np.asarray(lim.tau_max, float)
         self._frame_ids: dict[str, int] = {}
-        self._rollouts: dict = {}  # frame -> core.rollout.Rollout, built on first use
 
     # ------------------------------------------------------------------ helpers
     def _state(self, name: str, value, batch: int | None = None) -> np.ndarray:
@@ -182,47 +177,3 @@ class TorqueSimulator:
             out[i] = pin.updateFramePlacement(model, data, fid).translation
         return out[0] if q.ndim == 1 else out
 
-    # ------------------------------------------------------------------ rollouts
-    def rollout_batch(self, q0, dq0, taus, horizon: float, frame: str | None = None) -> np.ndarray:
-        """Simulate every torque row of ``taus`` (B, n), each held constant, from (q0, dq0).
-
-        Returns the frame positions at every step, shape (B, N + 1, 3) with N = horizon / dt;
-        index 0 is the start position (identical for all rows).
-        """
-        from .rollout import Rollout  # the one rollout loop (core/rollout.py builds on this class)
-
-        taus = np.atleast_2d(self._state("taus", taus))
-        key = self.robot.tip_frame if frame is None else frame
-        self.frame_id(key)
-        engine = self._rollouts.get(key)
-        if engine is None:
-            engine = self._rollouts[key] = Rollout(self.robot, self.dt, key)
-        semantics: Semantics = (  # "none": eq. 18 as is
-            "clamp" if self.limit_mode == "clamp" else "admissible")
-        traj = engine.simulate(q0, dq0, taus, horizon, semantics)
-        if traj.diverged.any():
-            raise SimulationError("the simulated dynamics diverged (non-finite state)")
-        return traj.x
-
-    def rollout(self, q0, dq0, tau, horizon: float, frame: str | None = None) -> np.ndarray:
-        """Simulate one held torque (n,) from (q0, dq0); positions (N + 1, 3), start included."""
-        tau = self._state("tau", tau)
-        if tau.ndim != 1:
-            raise SimulationError("rollout takes one torque of shape (n,); use rollout_batch")
-        return self.rollout_batch(q0, dq0, tau[None, :], horizon, frame)[0]
-
-
-def rollout(robot, q0: Sequence[float], dq0: Sequence[float], tau: Sequence[float], horizon: float,
-            dt: float = DEFAULT_DT, frame: str | None = None,
-            limits: LimitMode = "clamp") -> np.ndarray:
-    """Positions (N + 1, 3) of ``frame`` under the torque ``tau`` held for ``horizon`` (eq.
-    18-19).
-    """
-    return TorqueSimulator(robot, dt, limits).rollout(q0, dq0, tau, horizon, frame)
-
-
-def rollout_batch(robot, q0: Sequence[float], dq0: Sequence[float], taus, horizon: float,
-                  dt: float = DEFAULT_DT, frame: str | None = None,
-                  limits: LimitMode = "clamp") -> np.ndarray:
-    """Positions (B, N + 1, 3) of ``frame`` for each held torque row of ``taus`` (eq. 18-19)."""
-    return TorqueSimulator(robot, dt, limits).rollout_batch(q0, dq0, taus, horizon, frame)

@@ -41,6 +41,7 @@ from reachable_space_ros.core.planes import Planes
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.rollout import HeldTorques
 from reachable_space_ros.core.simulation import (
     DEFAULT_DT,
     LIMIT_MODES,
@@ -240,7 +241,7 @@ class ConfigurationEvaluator:
             tolerance=settings.tolerance, backend=settings.backend, warm_start=False,
             time_limit=None)
         self.computer = ReachableSpaceComputer(self.robot, self.options)
-        self.simulator = TorqueSimulator(self.robot, settings.dt, settings.limits)
+        self.held = HeldTorques(TorqueSimulator(self.robot, settings.dt, settings.limits))
         # The first computation of a process pays one-off set-up costs; keep them out of timings.
         self.computer.compute(self.robot.neutral(), np.zeros(self.robot.n),
                               options=self.options.replace(horizon=settings.horizons[0]))
@@ -264,7 +265,7 @@ class ConfigurationEvaluator:
             return sample, poly
         t0 = time.perf_counter()
         try:
-            positions = self.simulator.rollout_batch(q, dq, poly.torques, horizon)
+            positions = self.held.positions_batch(q, dq, poly.torques, horizon)
         except SimulationError as exc:
             sample.status, sample.reason = "SIMULATION_FAILED", str(exc)
             return sample, poly

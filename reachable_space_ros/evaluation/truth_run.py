@@ -39,6 +39,7 @@ from reachable_space_ros.core.reachable_space import (
     check_model,
 )
 from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.core.rollout import HeldTorques
 from reachable_space_ros.core.simulation import SimulationError, TorqueSimulator, steps_for
 from reachable_space_ros.evaluation.evaluate import (
     ChunkMapper,
@@ -153,7 +154,7 @@ class TruthConfigurationEvaluator:
                                              time_limit=None)
         self.computer = ReachableSpaceComputer(self.robot, self.options)
         self.solver = TruthSolver(self.robot, settings.truth)
-        self.simulator = TorqueSimulator(self.robot, settings.truth.dt, "clamp")
+        self.held = HeldTorques(TorqueSimulator(self.robot, settings.truth.dt, "clamp"))
         # one-off set-up costs out of the timings
         warm = self.options.replace(horizon=settings.horizons[0])
         for m in settings.models:
@@ -171,7 +172,7 @@ class TruthConfigurationEvaluator:
         X = fallback
         if poly.torques.shape[0] and poly.torques.shape[0] == poly.vertices.shape[0]:
             try:
-                X = simulated_points(self.simulator.rollout_batch(q, dq, poly.torques, horizon))
+                X = simulated_points(self.held.positions_batch(q, dq, poly.torques, horizon))
             except SimulationError:
                 X = fallback
         if X is None or not poly.ok:
