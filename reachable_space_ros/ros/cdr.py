@@ -17,6 +17,8 @@ u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: 
 ``header(stamp_ns, frame_id)``,
 ``block(bytes)`` (constant members encoded once with ``encoded(write)``); ``tell()`` (bytes so
 far); ``data()`` -> bytes.
+``CdrReader(data)``: sequential reading (``skip``, ``u32``, ``string``, ``array``) of every
+message read from bytes but the joint states (kept hand-unrolled for their name cache);
 ``read_environment_planes(data) -> (frame_id, rows (k, 4))``: planes read from bytes (a
 10,000-plane message decodes in ~0.1 ms instead of ~30 ms of Plane objects);
 ``read_joint_state(data) -> (names, position, velocity, stamp_ns)``: a sensor_msgs/JointState
@@ -137,30 +139,57 @@ def encoded(write) -> bytes:
     return w.data()[len(_HEADER):]
 
 
+class CdrReader:
+    """Sequential reading of little-endian CDR (alignment relative to the 4-byte header);
+    ValueError (or struct.error) on truncated or non-little-endian data."""
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 8 or bytes(data[:2]) != b"\x00\x01":
+            raise ValueError("not little-endian CDR")
+        self.body = memoryview(data)[4:]
+        self.pos = 0
+
+    def skip(self, size: int, alignment: int = 1) -> None:
+        self.pos += -self.pos % alignment + size
+        if self.pos > len(self.body):
+            raise ValueError("truncated message")
+
+    def u32(self) -> int:
+        self.pos += -self.pos % 4
+        (value,) = _U32.unpack_from(self.body, self.pos)
+        self.pos += 4
+        return int(value)
+
+    def string(self) -> str:
+        length = self.u32()
+        if length < 1 or self.pos + length > len(self.body):
+            raise ValueError("truncated string")
+        text = bytes(self.body[self.pos:self.pos + length - 1]).decode("utf-8", "replace")
+        self.pos += length
+        return text
+
+    def array(self, dtype: str, count: int, alignment: int) -> np.ndarray:
+        if count == 0:   # an empty sequence: no alignment (as Fast CDR)
+            return np.zeros(0, dtype=dtype)
+        self.pos += -self.pos % alignment
+        size = np.dtype(dtype).itemsize * count
+        if self.pos + size > len(self.body):
+            raise ValueError("truncated sequence")
+        values = np.frombuffer(self.body, dtype=dtype, count=count, offset=self.pos)
+        self.pos += size
+        return values
+
+
+
 def read_environment_planes(data: bytes) -> tuple[str, np.ndarray]:
     """(header.frame_id, (k, 4) coefficients) of a serialized EnvironmentPlanes
     (Header{Time stamp, string frame_id}, shape_msgs/Plane[] planes with float64[4] coef).
-    Raises ValueError on truncated or non-little-endian data."""
-    if len(data) < 16 or bytes(data[:2]) != b"\x00\x01":
-        raise ValueError("not little-endian CDR")
-    body = memoryview(data)[4:]
-    pos = 8                                                  # stamp: int32 sec, uint32 nanosec
-    (length,) = _U32.unpack_from(body, pos)
-    pos += 4
-    if length < 1 or pos + length > len(body):
-        raise ValueError("truncated frame_id")
-    frame_id = bytes(body[pos:pos + length - 1]).decode("utf-8", "replace")
-    pos += length
-    pos += -pos % 4
-    (count,) = _U32.unpack_from(body, pos)
-    if count == 0:
-        return frame_id, np.zeros((0, 4))
-    pos += 4
-    pos += -pos % 8
-    if pos + 32 * count > len(body):
-        raise ValueError(f"truncated planes: {count} announced")
-    rows = np.frombuffer(body, dtype="<f8", count=4 * count, offset=pos).reshape(count, 4)
-    return frame_id, rows.astype(float)
+    Raises ValueError (or struct.error) on truncated or non-little-endian data."""
+    r = CdrReader(data)
+    r.skip(8)                                                # stamp: int32 sec, uint32 nanosec
+    frame_id = r.string()
+    count = r.u32()
+    return frame_id, r.array("<f8", 4 * count, 8).reshape(count, 4).astype(float)
 
 
 # the last decoded name[]: (its offset, its bytes, the names); bytes equal at the same offset

@@ -31,11 +31,12 @@ from foxglove.messages import (
     Vector3,
 )
 
+from reachable_space_ros.ros.cdr import CdrReader
+
 SCENE_TOPIC = "/reachable_space/scene"
 LIGHT = np.array([0.3, -0.4, 0.866]) / np.linalg.norm([0.3, -0.4, 0.866])  # unit, from above
 SHADE_MIN = 0.35  # brightness of a face turned away from the light (1: facing it)
 
-_U32 = struct.Struct("<I")
 _I32_U32 = struct.Struct("<iI")
 _IDENTITY = Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
                  orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
@@ -55,50 +56,10 @@ class PolytopeMesh:
     status: int             # ReachablePolytope.STATUS_*
 
 
-class _Cdr:
-    """Sequential reading of little-endian CDR (alignment relative to the 4-byte header)."""
-
-    def __init__(self, data: bytes) -> None:
-        if len(data) < 8 or bytes(data[:2]) != b"\x00\x01":
-            raise ValueError("not little-endian CDR")
-        self.body = memoryview(data)[4:]
-        self.pos = 0
-
-    def skip(self, size: int, alignment: int = 1) -> None:
-        self.pos += -self.pos % alignment + size
-        if self.pos > len(self.body):
-            raise ValueError("truncated message")
-
-    def u32(self) -> int:
-        self.pos += -self.pos % 4
-        (value,) = _U32.unpack_from(self.body, self.pos)
-        self.pos += 4
-        return int(value)
-
-    def string(self) -> str:
-        length = self.u32()
-        if length < 1 or self.pos + length > len(self.body):
-            raise ValueError("truncated string")
-        text = bytes(self.body[self.pos:self.pos + length - 1]).decode("utf-8", "replace")
-        self.pos += length
-        return text
-
-    def array(self, dtype: str, count: int, alignment: int) -> np.ndarray:
-        if count == 0:   # an empty sequence: no alignment (as Fast CDR)
-            return np.zeros(0, dtype=dtype)
-        self.pos += -self.pos % alignment
-        size = np.dtype(dtype).itemsize * count
-        if self.pos + size > len(self.body):
-            raise ValueError("truncated sequence")
-        values = np.frombuffer(self.body, dtype=dtype, count=count, offset=self.pos)
-        self.pos += size
-        return values
-
-
 def read_polytope_mesh(data: bytes) -> PolytopeMesh:
     """The stamp, frames, vertices, triangles, facet normals, volume and status of a
     serialized ReachablePolytope; ValueError on truncated or non-little-endian data."""
-    r = _Cdr(data)
+    r = CdrReader(data)
     r.skip(8)
     sec, nanosec = _I32_U32.unpack_from(r.body, 0)
     frame_id = r.string()
