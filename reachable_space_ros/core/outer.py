@@ -61,6 +61,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
+from .clipping import chebyshev_center
 from .errors import ReachableSpaceError
 from .hull import _qhull, convex_hull
 from .nonlinear import fibonacci_directions
@@ -182,20 +183,17 @@ def _support_polytope(V: np.ndarray, directions: np.ndarray) -> np.ndarray:
                                  V.mean(axis=0)).intersections
 
 
-def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
-    """A point inside {A x <= b} (unit rows) and its depth (Chebyshev radius; < 0: empty).
-    The guess is taken when it is inside by a margin.
+def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray, lower: np.ndarray,
+                    upper: np.ndarray) -> tuple[np.ndarray, float]:
+    """A point inside {A x <= b} (unit rows, within the box [lower, upper]) and its depth
+    (< 0: empty). The guess is taken when it is inside by a margin, else the Chebyshev centre
+    (``core.clipping.chebyshev_center``, the clipping's LP on the native simplex).
     """
     slack = b - A @ guess
     if slack.min() > 1e-6:
         return guess, float(slack.min())
-    from scipy.optimize import linprog  # local: scipy.optimize costs ~0.3 s to import
-
-    res = linprog(np.r_[0.0, 0.0, 0.0, -1.0], A_ub=np.hstack([A, np.ones((len(b), 1))]),
-                  b_ub=b, bounds=[(None, None)] * 3 + [(None, 1.0)], method="highs")
-    if res.status != 0:
-        return guess, -1.0
-    return res.x[:3], float(res.x[3])
+    found = chebyshev_center(A, b, lower, upper)
+    return (guess, -1.0) if found is None else found
 
 
 class OuterBound:
@@ -291,7 +289,8 @@ class OuterBound:
             return OuterResult.from_hull(hull)
         A = np.vstack([hull.equations[:, :3], planes.A])
         b = np.concatenate([-hull.equations[:, 3], planes.b])
-        point, depth = _interior_point(A, b, S[hull.vertices].mean(axis=0))
+        V = S[hull.vertices]   # the cut set lies in the hull, so in its vertices' box
+        point, depth = _interior_point(A, b, V.mean(axis=0), V.min(axis=0), V.max(axis=0))
         if depth < 0.0:
             return None
         if depth < 1e-9:
