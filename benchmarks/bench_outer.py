@@ -2,7 +2,7 @@
 """`model: outer`: cost per end-effector polytope, and tightness against the `any` ground truth.
 
     PYTHONPATH=.:test python benchmarks/bench_outer.py [--truths DIR ...] [--configs 20]
-        [--horizons 0.05,0.15,0.25,0.5,1.0]
+        [--horizons 0.05,0.15,0.25,0.5,1.0] [--tables cost,truth,acceleration,coupled]
 
 Three tables, one run:
 
@@ -22,6 +22,20 @@ Three tables, one run:
 3. What a per-joint acceleration bound could give at best: the exact largest |q̈_i| over the
    torque box at the start state (a lower bound of any valid bound over a box) and the width
    of the joint intervals it would leave, relative to the velocity-only intervals.
+4. What the coupled (momentum) bound of docs/CORE.md could give at best, on the states and
+   horizons of the ``--truths`` (needs them): its parallelotope L <= M_c (q - q_0) <= U over
+   the joint box, with every bound of M, ∂M/∂q and g over the box *sampled* (300 random points
+   and 100 corners; ∂M/∂q exact at 150 of them from Pinocchio's RNEA derivatives at v = 0,
+   a = e_j, gravity off). A rigorous bound of any of these is larger, so its parallelotope
+   contains the sampled one, and any bound built from the inequality (interval tightening,
+   cells, a Jacobian image) contains the image of box ∩ parallelotope: the hull of the
+   forward kinematics of that set's LP vertices (200 objectives) and of convex combinations
+   of them, an inner estimate of it, is a lower bound of what the inequality can give. Printed
+   against the truth's volume, with the same set without the velocity-product terms
+   (C(q, q̇) q̇, the step change of M, ∫(M(q) - M_c) q̇: not valid, only to show which terms
+   keep it open), the share of the joint box inside, and each term's half-width.
+
+    PYTHONPATH=.:test python benchmarks/bench_outer.py --tables coupled --truths DIR
 """
 from __future__ import annotations
 
@@ -35,6 +49,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 from reachable_space_ros.core import ReachableSpaceComputer, ReachableSpaceOptions, RobotModel
+from reachable_space_ros.core.nonlinear import fibonacci_directions
 from reachable_space_ros.core.outer import joint_intervals
 from reachable_space_ros.core.simulation import TorqueSimulator
 from reachable_space_ros.evaluation.metrics import truth_metrics
@@ -153,6 +168,108 @@ def acceleration_table(robot, states, horizons) -> None:
               f"{np.array2string(amax0, precision=0)} |", flush=True)
 
 
+def _mass(model, data, q: np.ndarray) -> np.ndarray:
+    M = pin.crba(model, data, q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def _mass_derivative(model0, data0, q: np.ndarray) -> np.ndarray:
+    """(n, n, n) with [a, b, l] = ∂M_ab/∂q_l (RNEA derivatives at v = 0, a = e_b, no gravity)."""
+    n = model0.nv
+    out = np.zeros((n, n, n))
+    for b in range(n):
+        e = np.zeros(n)
+        e[b] = 1.0
+        pin.computeRNEADerivatives(model0, data0, q, np.zeros(n), e)
+        out[:, b, :] = data0.dtau_dq
+    return out
+
+
+def _coupled_box(robot, model0, data0, q0, dq0, th, rng):
+    """The joint box (lo, hi) and the sampled momentum parallelotope L <= M_c (q - q_0) <= U
+    (table 4): (lo, hi, M_c, L, U, L0, U0, terms), (L0, U0) without the velocity terms.
+    """
+    model, data, lim = robot.model, robot.model.createData(), robot.limits
+    V = np.maximum(lim.dq_max, -lim.dq_min)
+    lo, hi = joint_intervals(q0, lim, th)
+    qc = 0.5 * (lo + hi)
+    Qs = np.vstack([rng.uniform(lo, hi, (300, robot.n)),
+                    np.where(rng.random((100, robot.n)) < 0.5, lo, hi)])
+    Mc = _mass(model, data, qc)
+    gc = pin.computeGeneralizedGravity(model, data, qc)
+    D = np.abs([_mass_derivative(model0, data0, q) for q in Qs[:150]]).max(axis=0)
+    dM = np.max([np.abs(_mass(model, data, q) - Mc) for q in Qs], axis=0)
+    G = np.max([np.abs(pin.computeGeneralizedGravity(model, data, q) - gc) for q in Qs], axis=0)
+    gamma = 0.5 * (D + D.transpose(0, 2, 1) + D.transpose(2, 1, 0))   # Christoffel symbols
+    t2 = 0.5 * th * th
+    C, E = t2 * np.einsum("iab,a,b->i", gamma, V, V), t2 * np.einsum("ibl,l,b->i", D, V, V)
+    p0 = th * (_mass(model, data, q0) @ dq0)
+    L0 = np.minimum(0.0, p0) + t2 * np.minimum(0.0, lim.tau_min - gc) - t2 * G
+    U0 = np.maximum(0.0, p0) + t2 * np.maximum(0.0, lim.tau_max - gc) + t2 * G
+    w = C + E + th * dM @ V
+    terms = [0.5 * (U0 - L0) - t2 * G, t2 * G, C, E, th * dM @ V]
+    return lo, hi, Mc, L0 - w, U0 + w, L0, U0, terms
+
+
+def _image_volume(sim, q0, lo, hi, Mc, L, U, rng) -> float:
+    """Volume of the hull of the forward kinematics of points of {box} ∩ {L <= M_c Δq <= U}:
+    its vertices maximising 200 objectives (100 of them J^T u, u Fibonacci) by LP, and 3000
+    random convex combinations of them (an inner estimate of the set's image).
+    """
+    from scipy.optimize import linprog  # benchmark only: the core never imports it
+    robot = sim.robot
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, q0)
+    pin.updateFramePlacements(robot.model, data)
+    J = pin.getFrameJacobian(robot.model, data, sim.frame_id(), pin.LOCAL_WORLD_ALIGNED)[:3]
+    A, b = np.vstack([Mc, -Mc]), np.concatenate([U, -L])
+    P = []
+    for c in np.vstack([fibonacci_directions(100) @ J, rng.normal(size=(100, robot.n))]):
+        r = linprog(-c, A_ub=A, b_ub=b, bounds=list(zip(lo - q0, hi - q0)), method="highs")
+        if r.status == 0:
+            P.append(q0 + r.x)
+    if len(P) < 4:
+        return 0.0
+    Pa = np.array(P)
+    X = sim.positions(np.vstack([Pa, rng.dirichlet(np.full(len(Pa), 0.3), 3000) @ Pa]))
+    return float(ConvexHull(X).volume)
+
+
+def coupled_table(robot, dirs, rng) -> None:
+    """Table 4 (module docstring) on the states and horizons of the cached `any` truths."""
+    truths = _truths(dirs)
+    if not truths:
+        print("coupled table: no `any` truths found (--truths DIR)")
+        return
+    model0 = pin.Model(robot.model)
+    model0.gravity.linear[:] = 0.0
+    data0 = model0.createData()
+    sim = TorqueSimulator(robot, dt=0.005)
+    print("| truth | t_h [s] | outer / truth | box image / truth | the same by the LP estimate "
+          "| box ∩ parallelotope image / truth (LP estimate) | same without velocity terms (not "
+          "valid) | box share inside | half-widths (joints 1-4 mean, N m s): torque, Ḡ, C̄, Ē, "
+          "ΔM̄ V t |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, q, dq, t in sorted(truths, key=lambda x: (x[3].horizon, x[0])):
+        th = t.horizon
+        lo, hi, Mc, L, U, L0, U0, terms = _coupled_box(robot, model0, data0, q, dq, th, rng)
+        outer = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer", horizon=th))
+        Qb = np.vstack([rng.uniform(lo, hi, (3000, robot.n)),
+                        np.where(rng.random((3000, robot.n)) < 0.5, lo, hi)])
+        Y = (rng.uniform(lo, hi, (20000, robot.n)) - q) @ Mc.T
+        share = ((Y >= L) & (Y <= U)).all(axis=1).mean()
+        half = ", ".join(f"{float(np.mean(x[:4])):.3f}" for x in terms)
+        print(f"| {name} | {th:g} | {outer.compute(q, dq).volume / t.volume:.2f} | "
+              f"{ConvexHull(sim.positions(Qb)).volume / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, Mc, L - 1e9, U + 1e9, rng) / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, Mc, L, U, rng) / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, Mc, L0, U0, rng) / t.volume:.2f} | "
+              f"{share:.3f} | {half} |", flush=True)
+
+
+TABLES = ("cost", "truth", "acceleration", "coupled")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", type=int, default=20)
@@ -160,7 +277,12 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--truths", nargs="*", default=[],
                     help="directories of cached `any` truths (states.json, truth-any-c*-h*.npz)")
+    ap.add_argument("--tables", default=",".join(TABLES),
+                    help=f"comma-separated subset of {','.join(TABLES)}")
     args = ap.parse_args()
+    tables = args.tables.split(",")
+    if not set(tables) <= set(TABLES):
+        ap.error(f"--tables: choose from {','.join(TABLES)}")
     robot = RobotModel.panda()
     lim = robot.limits
     rng = np.random.default_rng(args.seed)
@@ -168,13 +290,18 @@ def main() -> int:
                lim.dq_max * rng.uniform(-0.5, 0.5, robot.n)) for _ in range(args.configs)]
     horizons = [float(h) for h in args.horizons.split(",")]
     print(f"command: PYTHONPATH=.:test python benchmarks/bench_outer.py --configs {args.configs} "
-          f"--horizons {args.horizons} --seed {args.seed}"
+          f"--horizons {args.horizons} --seed {args.seed} --tables {args.tables}"
           + (f" --truths {' '.join(args.truths)}" if args.truths else ""))
-    cost_table(robot, states, horizons, rng)
-    print()
-    truth_table(robot, args.truths, rng)
-    print()
-    acceleration_table(robot, states, horizons)
+    for name in tables:
+        if name == "cost":
+            cost_table(robot, states, horizons, rng)
+        elif name == "truth":
+            truth_table(robot, args.truths, rng)
+        elif name == "acceleration":
+            acceleration_table(robot, states, horizons)
+        else:
+            coupled_table(robot, args.truths, rng)
+        print()
     return 0
 
 
