@@ -63,6 +63,13 @@ setup(
             depends=[f"{PACKAGE}/core/_ichm.h", f"{PACKAGE}/core/_clip.h"],
             extra_compile_args=["-std=c99"],
         ),
+        # The CDR writer of ros/cdr.py and the markers' and /tf's per-tick helpers (plain C;
+        # -ffp-contract=off: the same floating-point operations as the numpy code it replaces).
+        Extension(
+            f"{PACKAGE}.ros._cdr",
+            sources=[f"{PACKAGE}/ros/_cdr.c"],
+            extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],
+        ),
         # The batched rollout with sensitivities behind core/rollout.py (Pinocchio, C++).
         *_rollout_extension(),
     ],

@@ -7,10 +7,13 @@
 Workload: ``--bags`` bags (the four bundled clean bags, repeated under distinct names through
 symbolic links), replayed by ``bag.batch.replay_batch`` at the tick rate ``--rate`` (every other
 parameter the node's default: every output on) on a LocalCluster of 1 worker process, then of 2
-(``--rounds`` times each, alternating, best kept). Timed: the batch alone, on a started cluster
-whose workers have imported the package (a warm-up task), so the ratio is that of the work
-spread over the workers. Printed: wall time of each, the speed-up 1 -> 2 workers (target >= 1.8x
-on a 2-core machine), states computed (equal in both: no state lost), and the load average.
+(``--rounds`` times each, alternating, best kept). Timed: the batch alone, on a cluster opened as
+``reachable-space replay --out-dir`` opens it (``open_cluster(spec, bag.batch.PRELOAD)``: each
+worker imports the package as it joins, before the command submits a bag), so the ratio is that
+of the work spread over the workers; the cluster's start-up is printed beside it. Printed: wall
+time of each, the speed-up 1 -> 2 workers (target >= 1.8x on a 2-core machine), states computed
+(equal in both: no state lost), the CPU time of this process (the client and the local
+scheduler) during the batch, and the load average.
 """
 from __future__ import annotations
 
@@ -26,26 +29,21 @@ REPO = Path(__file__).resolve().parents[1]
 CLEAN = ("panda_free", "panda_payload", "panda_planes", "panda_scene")
 
 
-def _warm(_: int) -> int:
-    import reachable_space_ros.bag.replay  # noqa: F401  (the imports every task needs)
-
-    return os.getpid()
-
-
-def _batch(workers: int, bags: list[Path], params: list[str], out: Path) -> tuple[float, int]:
+def _batch(workers: int, bags: list[Path], params: list[str], out: Path
+           ) -> tuple[float, int, float, float]:
     from reachable_space_ros.app.cluster import SchedulerSpec, open_cluster
-    from reachable_space_ros.bag.batch import replay_batch
+    from reachable_space_ros.bag.batch import PRELOAD, replay_batch
 
     if out.exists():
         shutil.rmtree(out)
-    with open_cluster(SchedulerSpec(workers=workers)) as session:
-        session.run(_warm, list(range(4 * workers)), name="warm")
-        t0 = time.perf_counter()
+    start = time.perf_counter()
+    with open_cluster(SchedulerSpec(workers=workers), PRELOAD) as session:
+        t0, c0 = time.perf_counter(), time.process_time()
         result = replay_batch(bags, out, session, params)
-        seconds = time.perf_counter() - t0
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     if result.errors:
         raise SystemExit(f"bags failed: {result.errors}")
-    return seconds, result.states
+    return seconds, result.states, t0 - start, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,18 +63,21 @@ def main(argv: list[str] | None = None) -> int:
             bags.append(link)
         params = root / "rate.yaml"
         params.write_text(f"/**:\n  ros__parameters:\n    rate: {args.rate}\n")
-        times: dict[int, list[float]] = {1: [], 2: []}
+        times: dict[int, list[tuple[float, float, float]]] = {1: [], 2: []}
         states: dict[int, int] = {}
         for _ in range(max(1, args.rounds)):
             for workers in (1, 2):
-                seconds, states[workers] = _batch(workers, bags, [str(params)], root / "out")
-                times[workers].append(seconds)
-    one, two = min(times[1]), min(times[2])
+                seconds, states[workers], startup, cpu = _batch(workers, bags, [str(params)],
+                                                                root / "out")
+                times[workers].append((seconds, startup, cpu))
+    (one, start1, cpu1), (two, start2, cpu2) = min(times[1]), min(times[2])
     load = os.getloadavg()
     print(f"{args.bags} bags at {args.rate:g} Hz: {states[1]} states with 1 worker, "
           f"{states[2]} with 2 (equal: {states[1] == states[2]})")
-    print(f"1 worker:  {one:.2f} s wall")
-    print(f"2 workers: {two:.2f} s wall")
+    print(f"1 worker:  {one:.2f} s wall (cluster start-up {start1:.2f} s; this process "
+          f"{cpu1:.2f} s CPU during the batch)")
+    print(f"2 workers: {two:.2f} s wall (cluster start-up {start2:.2f} s; this process "
+          f"{cpu2:.2f} s CPU during the batch)")
     print(f"speed-up:  {one / two:.2f}x (target >= 1.8x)")
     print(f"load average: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     return 0

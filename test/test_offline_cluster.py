@@ -1,7 +1,8 @@
 """Many bags and evaluations on a real Dask engine: a LocalCluster of 2 worker processes, and a
 `dask scheduler` + 2 `dask worker` processes on loopback started here (free ports, always
-stopped). Each replays the bundled bags (panda_malformed with its bad messages, and a broken
-bag that is reported and skipped) and runs a `--configs 3` evaluation; the outputs equal the
+stopped). Each replays four bundled bags (free motion, planes, obstacles, and panda_malformed
+with its bad messages; plus a broken bag that is reported and skipped) and runs a `--configs 3`
+evaluation; the outputs equal the
 single-process run message for message and row for row (timings aside), also when a worker is
 killed in the middle of the batch, and no state is lost (Parquet rows = states computed =
 polytopes in the output bags)."""
@@ -38,7 +39,8 @@ from reachable_space_ros.evaluation.evaluate import (
 from reachable_space_ros.evaluation.report import sample_rows
 
 REPO = Path(__file__).resolve().parents[1]
-BAGS = ["panda_free", "panda_payload", "panda_planes", "panda_scene", "panda_malformed"]
+# every kind of input once (panda_payload is panda_free's kind of input with another trajectory)
+BAGS = ["panda_free", "panda_planes", "panda_scene", "panda_malformed"]
 PARAMS = [str(REPO / "test" / "data" / "batch.params.yaml")]
 EVAL = dict(configs=3, horizons=(0.15,), plane_counts=(), seed=3)
 TIMING_COLUMNS = {"compute_ms", "polytope_ms", "cube_ms", "simulation_s", "metrics_s"}

@@ -3,9 +3,12 @@
 - ``parse_scheduler(text) -> SchedulerSpec``: ``local`` (a LocalCluster, one worker process per
   core), ``local:N`` (N worker processes), ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` (an
   existing cluster's scheduler; TLS certificates from Dask's own settings, docs/BAGS.md).
-- ``open_cluster(spec) -> ClusterSession`` (a context manager): connects a ``distributed.Client``;
-  a local cluster is started on the loopback interface only (scheduler and workers on
-  127.0.0.1, no dashboard), one thread per worker process, and stopped on exit. Failures (an
+- ``open_cluster(spec, preload=()) -> ClusterSession`` (a context manager): connects a
+  ``distributed.Client``; a local cluster is started on the loopback interface only (scheduler
+  and workers on 127.0.0.1, no dashboard), one thread per worker process, and stopped on exit.
+  ``preload``: modules every worker imports when it joins (a ``WorkerPlugin``, also on workers
+  that join later, e.g. a restarted one), so no task pays the package's imports (seconds, and
+  once per worker: with more workers the batch would pay them more often). Failures (an
   unreachable scheduler, a cluster that cannot start) raise ``ClusterError`` with one line.
 - ``ClusterSession.run(fn, items, on_done)``: ``fn(item)`` for every item as one task each;
   ``on_done(index, outcome)`` in completion order, the outcome a ``TaskOutcome`` (the value, or
@@ -104,8 +107,9 @@ def _one_line(exc: BaseException) -> str:
 class ClusterSession:
     """A connected Dask client (and the local cluster it started); see the module docstring."""
 
-    def __init__(self, spec: SchedulerSpec) -> None:
+    def __init__(self, spec: SchedulerSpec, preload: Sequence[str] = ()) -> None:
         self.spec = spec
+        self.preload = tuple(preload)
         self._cluster: Any = None
         self.client: Any = None
 
@@ -123,6 +127,10 @@ class ClusterSession:
                 self.client = Client(self._cluster, timeout=CONNECT_TIMEOUT_S)
             else:
                 self.client = Client(self.spec.address, timeout=_connect_timeout())
+            if self.preload:
+                from .worker_preload import Preload
+
+                self.client.register_plugin(Preload(self.preload))
         except Exception as exc:
             self.__exit__(None, None, None)
             raise ClusterError(f"cannot use {self.spec.describe()}: {_one_line(exc)}") from exc
@@ -167,9 +175,10 @@ class ClusterSession:
         return [o if o is not None else TaskOutcome(error="no result") for o in outcomes]
 
 
-def open_cluster(spec: SchedulerSpec) -> ClusterSession:
-    """A ``ClusterSession`` for ``spec`` (use it with ``with``)."""
-    return ClusterSession(spec)
+def open_cluster(spec: SchedulerSpec, preload: Sequence[str] = ()) -> ClusterSession:
+    """A ``ClusterSession`` for ``spec`` (use it with ``with``), its workers importing
+    ``preload`` as they join."""
+    return ClusterSession(spec, preload)
 
 
 class ChunkRunner:

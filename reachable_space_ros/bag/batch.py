@@ -10,6 +10,11 @@ name (the batch removes what a lost worker left once every task is done). A bag 
 raises (unreadable, no joint states) is reported with its one-line reason and skipped; the
 others finish. Results are the same whatever the scheduler and the number of workers: each bag
 is replayed from its start by the same code, alone.
+
+Tasks are submitted longest first (by the input bag's size on disk), so the last task to finish
+is a short one and the workers end together (longest-processing-time-first scheduling); results
+are still reported and returned in the order given. ``PRELOAD``: what a batch's workers import as
+they join (``open_cluster(spec, PRELOAD)``), before any bag is timed or replayed.
 """
 from __future__ import annotations
 
@@ -26,6 +31,8 @@ from .bagio import BagError
 from .replay import STATE_COLUMNS, ReplaySummary, replay, results_path
 
 STATES_FILE = "states.parquet"  # the batch's rows, every bag
+#: the modules every task needs, imported by each worker as it joins (app/cluster.py)
+PRELOAD = ("reachable_space_ros.bag.replay", "reachable_space_ros.app.tables", "pyarrow.parquet")
 
 
 @dataclass(frozen=True)
@@ -89,6 +96,20 @@ def plan(bags: Sequence[Path | str], out_dir: Path | str,
     return jobs
 
 
+def _size(bag: str) -> int:
+    """Bytes of a bag directory's files (0 when unreadable: a broken bag goes last)."""
+    try:
+        return sum(f.stat().st_size for f in Path(bag).iterdir() if f.is_file())
+    except OSError:
+        return 0
+
+
+def longest_first(jobs: Sequence[BagJob]) -> list[int]:
+    """Indices of ``jobs`` by decreasing input size (ties in the order given)."""
+    sizes = [_size(j.bag) for j in jobs]
+    return sorted(range(len(jobs)), key=lambda i: -sizes[i])
+
+
 def replay_batch(bags: Sequence[Path | str], out_dir: Path | str, session: ClusterSession,
                  params: Sequence[Path | str] = (),
                  on_done: Callable[[int, TaskOutcome], None] | None = None) -> BatchResult:
@@ -98,7 +119,13 @@ def replay_batch(bags: Sequence[Path | str], out_dir: Path | str, session: Clust
     jobs = plan(bags, out_dir, params)
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     result = BatchResult([j.bag for j in jobs])
-    for i, outcome in enumerate(session.run(run_job, jobs, on_done, name="replay")):
+    order = longest_first(jobs)
+    done = None if on_done is None else (lambda k, outcome: on_done(order[k], outcome))
+    ran = session.run(run_job, [jobs[i] for i in order], done, name="replay")
+    outcomes: list[TaskOutcome] = [TaskOutcome()] * len(jobs)
+    for k, outcome in enumerate(ran):
+        outcomes[order[k]] = outcome
+    for i, outcome in enumerate(outcomes):
         if outcome.ok:
             result.summaries[i] = outcome.value
         else:

@@ -169,7 +169,9 @@ def _mapper(args: argparse.Namespace):
     try:
         spec = parse_scheduler(args.scheduler)
         print(f"running on {spec.describe()}", file=sys.stderr)
-        with open_cluster(spec) as session:
+        from reachable_space_ros.evaluation import evaluate
+
+        with open_cluster(spec, (evaluate.__name__,)) as session:  # imported as workers join
             yield ChunkRunner(session)
     except ClusterError as exc:
         raise CliError(str(exc)) from exc

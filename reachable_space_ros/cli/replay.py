@@ -79,7 +79,7 @@ def _run_one(args: argparse.Namespace) -> int:
 def _run_batch(args: argparse.Namespace) -> int:
     from reachable_space_ros.app.cluster import ClusterError, open_cluster, parse_scheduler
     from reachable_space_ros.app.progress import ProgressBar
-    from reachable_space_ros.bag.batch import plan, replay_batch
+    from reachable_space_ros.bag.batch import PRELOAD, plan, replay_batch
     from reachable_space_ros.core.errors import ReachableSpaceError
 
     if (args.joint_states_topic, args.planes_topic) != (
@@ -93,7 +93,7 @@ def _run_batch(args: argparse.Namespace) -> int:
     print(f"replaying {len(args.bags)} bag(s) on {spec.describe()}", file=sys.stderr)
     bar = None if args.quiet else ProgressBar(len(args.bags), "bags", label="replay")
     try:
-        with open_cluster(spec) as session:
+        with open_cluster(spec, PRELOAD) as session:
             result = replay_batch(args.bags, args.out_dir, session, args.params,
                                   on_done=(lambda i, outcome: bar.update()) if bar else None)
     except ClusterError as exc:

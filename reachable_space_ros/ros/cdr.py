@@ -11,7 +11,7 @@ primitive aligned to its size (at most 8) relative to the end of that header; a 
 uint32 length including the terminating NUL, its bytes and the NUL; a sequence is a uint32
 count followed by its elements; a struct is its members in order, without padding of its own.
 
-API: ``CdrWriter``: ``u8 / u32 / i32 / f64 / f32s(values) / f64s(values) / string /
+API: ``CdrWriter`` (C, ros/_cdr.c): ``u8 / u32 / i32 / f64 / f32s(values) / f64s(values) / string /
 u32_seq(arr) / f64_seq(arr)`` / ``xyz_seq(arr)`` (sequence of Point or Vector3: N x 3 doubles),
 ``time(ns)`` (builtin_interfaces/Time or Duration; ``sec_nanosec(ns)`` its fields),
 ``header(stamp_ns, frame_id)``,
@@ -31,11 +31,10 @@ import struct
 
 import numpy as np
 
-_HEADER = b"\x00\x01\x00\x00"  # CDR_LE
+from . import _cdr
+
 _U32 = struct.Struct("<I")
-_I32 = struct.Struct("<i")
 _I32_U32 = struct.Struct("<iI")
-_F64 = struct.Struct("<d")
 _NS = 1_000_000_000
 
 
@@ -45,90 +44,9 @@ def sec_nanosec(ns: int) -> tuple[int, int]:
     return divmod(max(int(ns), 0), _NS)
 
 
-class CdrWriter:
-    """Appends CDR-encoded values to one buffer (module docstring)."""
-
-    __slots__ = ("_buf",)
-
-    def __init__(self) -> None:
-        self._buf = bytearray(_HEADER)
-
-    def _align(self, size: int) -> None:
-        pad = -(len(self._buf) - 4) % size
-        if pad:
-            self._buf += bytes(pad)
-
-    def u8(self, value: int) -> None:
-        self._buf.append(value)
-
-    def u32(self, value: int) -> None:
-        self._align(4)
-        self._buf += _U32.pack(value)
-
-    def f64(self, value: float) -> None:
-        self._align(8)
-        self._buf += _F64.pack(value)
-
-    def i32(self, value: int) -> None:
-        self._align(4)
-        self._buf += _I32.pack(value)
-
-    def f32s(self, values) -> None:
-        """Consecutive float32 members (e.g. the r, g, b, a of one ColorRGBA)."""
-        self._align(4)
-        self._buf += np.ascontiguousarray(values, dtype="<f4").tobytes()
-
-    def f64s(self, values: np.ndarray) -> None:
-        """Consecutive float64 members (e.g. the x, y, z of one Point)."""
-        self._align(8)
-        self._buf += np.ascontiguousarray(values, dtype="<f8").tobytes()
-
-    def string(self, text: str) -> None:
-        raw = text.encode()
-        self.u32(len(raw) + 1)
-        self._buf += raw
-        self._buf.append(0)
-
-    def time(self, ns: int) -> None:
-        """builtin_interfaces/Time (int32 sec, uint32 nanosec) of ``ns`` >= 0."""
-        self._align(4)
-        self._buf += _I32_U32.pack(*sec_nanosec(ns))
-
-    def header(self, stamp_ns: int, frame_id: str) -> None:
-        """std_msgs/Header."""
-        self.time(stamp_ns)
-        self.string(frame_id)
-
-    def u32_seq(self, values: np.ndarray) -> None:
-        values = np.ascontiguousarray(values, dtype="<u4").reshape(-1)
-        self.u32(values.size)
-        self._buf += values.tobytes()
-
-    def f64_seq(self, values: np.ndarray) -> None:
-        values = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
-        self.u32(values.size)
-        if values.size:  # no alignment for an empty sequence (as Fast CDR)
-            self.f64s(values)
-
-    def xyz_seq(self, points: np.ndarray) -> None:
-        """A sequence of geometry_msgs/Point or Vector3 from an (N, 3) array."""
-        points = np.ascontiguousarray(points, dtype="<f8").reshape(-1, 3)
-        self.u32(len(points))
-        if len(points):
-            self.f64s(points)
-
-    def block(self, data: bytes, alignment: int = 4) -> None:
-        """Pre-encoded members (from ``encoded``) whose padding depends only on the start offset
-        modulo ``alignment``: aligned here, then appended as they are."""
-        self._align(alignment)
-        self._buf += data
-
-    def tell(self) -> int:
-        """Bytes written so far, the encapsulation header included."""
-        return len(self._buf)
-
-    def data(self) -> bytes:
-        return bytes(self._buf)
+# The writer is C (ros/_cdr.c: the same rules, one memcpy per array instead of numpy
+# conversions and bytearray appends per member): the node's and the replay's every message.
+CdrWriter = _cdr.CdrWriter
 
 
 def encoded(write) -> bytes:
@@ -136,7 +54,7 @@ def encoded(write) -> bytes:
     4-byte types, strings and bytes encode the same at any 4-aligned offset)."""
     w = CdrWriter()
     write(w)
-    return w.data()[len(_HEADER):]
+    return w.data()[4:]  # without the encapsulation header
 
 
 class CdrReader:

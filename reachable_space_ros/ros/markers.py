@@ -37,6 +37,7 @@ from visualization_msgs.msg import Marker
 from reachable_space_ros.app.config import default
 from reachable_space_ros.core.polytope import Polytope, Status
 
+from . import _cdr
 from .cdr import CdrWriter, encoded
 
 MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID = 0, 1, 2, 3
@@ -121,20 +122,30 @@ def _pose_scale(pose: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
     return out
 
 
-_DELETE_POSE_SCALE = _pose_scale(_IDENTITY_POSE, 1.0)
+@lru_cache(maxsize=64)
+def _identity_pose_scale(scale: float) -> bytes:
+    """The 10 float64 of an identity pose and a uniform scale (for ``CdrWriter.block(_, 8)``)."""
+    return _pose_scale(_IDENTITY_POSE, scale).astype("<f8").tobytes()
+
+
+_DELETE_POSE_SCALE = _identity_pose_scale(1.0)
 
 
 def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, action: int,
-                  stamp_ns: int, frame_id: str, pose_scale: np.ndarray,
+                  stamp_ns: int, frame_id: str, pose_scale: np.ndarray | bytes,
                   color: tuple[float, ...], points: np.ndarray = _NO_POINTS,
                   text: str = "") -> None:
     """One visualization_msgs/Marker, its fields in the order of Marker.msg (Jazzy):
     header, ns, id, type, action, pose and scale (``pose_scale``: position, quaternion x y z w,
-    scale x y z), color, lifetime, frame_locked, points, then the unused members around text.
-    The constant runs are encoded once (cached) and appended as blocks."""
+    scale x y z; an array, or its float64 bytes), color, lifetime, frame_locked, points, then the
+    unused members around text. The constant runs are encoded once (cached) and appended as
+    blocks."""
     w.time(stamp_ns)
     w.block(_marker_names(frame_id, ns, marker_id, marker_type, action))
-    w.f64s(pose_scale)
+    if isinstance(pose_scale, bytes):
+        w.block(pose_scale, 8)
+    else:
+        w.f64s(pose_scale)
     w.block(_marker_color(tuple(color)))
     w.xyz_seq(points)
     w.block(_marker_text(text))
@@ -182,29 +193,24 @@ def facet_edges(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     n[:, 1] = d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2]
     n[:, 2] = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    pairs = t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3F, 2), undirected
-    e = np.empty_like(pairs)
-    np.minimum(pairs[:, 0], pairs[:, 1], out=e[:, 0])
-    np.maximum(pairs[:, 0], pairs[:, 1], out=e[:, 1])
-    # one stable sort on one key: the order of a lexsort by (low, high) index
-    order = np.argsort(e[:, 0] * (int(e[:, 1].max()) + 1) + e[:, 1], kind="stable")
-    e, owner = e[order], order // 3
-    first = np.flatnonzero((e[1:, 0] == e[:-1, 0]) & (e[1:, 1] == e[:-1, 1]))  # e[i] == e[i+1]
-    paired = np.zeros(len(e), dtype=bool)
-    paired[first] = paired[first + 1] = True
-    crease = np.einsum("ij,ij->i", n[owner[first]], n[owner[first + 1]]) < 1.0 - 1e-6
-    return np.vstack([e[first[crease]], e[~paired]])
+    # ros/_cdr.c: the 3F undirected edges (low, high) sorted stably by (low, high); an edge equal
+    # to the next one is shared: kept when its two triangles' unit normals differ (dot < 1 -
+    # 1e-6, a crease), then the unshared (boundary) edges, each group in sorted order
+    return np.frombuffer(_cdr.facet_edges_raw(t, n), np.int64).reshape(-1, 2)
 
 
-def _drawable(p: Polytope) -> bool:
-    return p.status in (Status.OK, Status.DEGENERATE) and len(p.vertices) > 0 and p.is_finite()
+def _drawable(p: Polytope, finite: bool | None = None) -> bool:
+    return (p.status in (Status.OK, Status.DEGENERATE) and len(p.vertices) > 0
+            and (p.is_finite() if finite is None else finite))
 
 
 def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
-                           style: MarkerStyle, ns: str | None = None) -> None:
-    """The 4 markers (ids 0-3) of ``p`` in namespace ``ns`` (default ``marker_namespace(p)``)."""
+                           style: MarkerStyle, ns: str | None = None,
+                           finite: bool | None = None) -> None:
+    """The 4 markers (ids 0-3) of ``p`` in namespace ``ns`` (default ``marker_namespace(p)``);
+    ``finite``: ``p.is_finite()`` when the caller knows it already (None: checked here)."""
     ns = ns or marker_namespace(p)
-    if not _drawable(p):
+    if not _drawable(p, finite):
         for i in MARKER_IDS:
             _write_delete(w, ns, i, stamp_ns, frame_id)
         return
@@ -213,20 +219,20 @@ def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: s
     tris = mesh_triangles(verts, triangles)
     if len(tris):
         _write_marker(w, ns, MESH_ID, Marker.TRIANGLE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _pose_scale(_IDENTITY_POSE, 1.0), style.mesh_color,
+                      _identity_pose_scale(1.0), style.mesh_color,
                       verts[tris].reshape(-1, 3))
     else:
         _write_delete(w, ns, MESH_ID, stamp_ns, frame_id)
     edges = facet_edges(verts, triangles)
     if len(edges):
         _write_marker(w, ns, EDGES_ID, Marker.LINE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _pose_scale(_IDENTITY_POSE, style.edge_width), style.edge_color,
+                      _identity_pose_scale(style.edge_width), style.edge_color,
                       verts[edges].reshape(-1, 3))
     else:
         _write_delete(w, ns, EDGES_ID, stamp_ns, frame_id)
     if style.show_vertices:
         _write_marker(w, ns, VERTICES_ID, Marker.SPHERE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _pose_scale(_IDENTITY_POSE, style.vertex_size), style.edge_color,
+                      _identity_pose_scale(style.vertex_size), style.edge_color,
                       verts)
     else:
         _write_delete(w, ns, VERTICES_ID, stamp_ns, frame_id)
@@ -242,12 +248,15 @@ def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: s
 
 
 def marker_array_cdr(items: Sequence[tuple[Polytope, MarkerStyle]], stamp_ns: int,
-                     frame_id: str, clear: Sequence[str] = ()) -> bytes:
-    """One serialized MarkerArray for several polytopes; namespaces in ``clear`` are deleted."""
+                     frame_id: str, clear: Sequence[str] = (),
+                     finite: Sequence[bool | None] = ()) -> bytes:
+    """One serialized MarkerArray for several polytopes; namespaces in ``clear`` are deleted;
+    ``finite``: each item's ``is_finite()`` when known (missing: checked)."""
     w = CdrWriter()
     w.u32(len(MARKER_IDS) * (len(items) + len(clear)))
-    for p, style in items:
-        write_polytope_markers(w, p, stamp_ns, frame_id, style)
+    for i, (p, style) in enumerate(items):
+        write_polytope_markers(w, p, stamp_ns, frame_id, style,
+                               finite=finite[i] if i < len(finite) else None)
     for ns in clear:
         for i in MARKER_IDS:
             _write_delete(w, ns, i, stamp_ns, frame_id)
@@ -269,16 +278,18 @@ class TickMarkers:
                             for r in ("ee", "envelope", "cube")}
         return self._styles[role]
 
-    def tick(self, result, stamp_ns: int, frame_id: str, config) -> bytes:
+    def tick(self, result, stamp_ns: int, frame_id: str, config,
+             finite: Sequence[bool | None] = ()) -> bytes:
         """Serialized markers of an engine ``TickResult`` (polytopes in order, first = end
-        effector)."""
+        effector; ``finite``: their ``is_finite()`` when known)."""
         items = [(p, self._style(config, "ee" if i == 0 else "envelope"))
                  for i, p in enumerate(result.polytopes)]
         if result.cube is not None:
             items.append((result.cube, self._style(config, "cube")))
         shown = {marker_namespace(p) for p, _ in items}
-        stale, self._shown = sorted(self._shown - shown), shown
-        return marker_array_cdr(items, stamp_ns, frame_id, clear=stale)
+        stale = sorted(self._shown - shown) if self._shown != shown else []
+        self._shown = shown
+        return marker_array_cdr(items, stamp_ns, frame_id, clear=stale, finite=finite)
 
     def clear(self, stamp_ns: int, frame_id: str) -> bytes | None:
         """DELETE everything still shown (markers switched off); None when nothing is shown."""

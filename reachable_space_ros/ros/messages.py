@@ -63,16 +63,18 @@ _NO_POINTS = np.zeros((0, 3))
 _NO_VALUES = np.zeros(0)
 
 
-def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str) -> None:
+def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
+                   finite: bool | None = None) -> None:
     """The ReachablePolytope of ``p`` (stamped ``stamp_ns`` in ``frame_id``, the prefixed base
     frame) into ``w``, its fields in the order of ReachablePolytope.msg.
 
     Geometry is sent only for OK/DEGENERATE polytopes whose numbers are all finite; otherwise
     the status becomes FAILED (non-finite numbers) or stays EMPTY/FAILED with no geometry and
-    volume 0.
+    volume 0. ``finite``: ``p.is_finite()`` when the caller knows it (None: checked here).
     """
     status, message = int(p.status), p.status_message
-    if status in (Status.OK, Status.DEGENERATE) and not p.is_finite():
+    if status in (Status.OK, Status.DEGENERATE) and not (
+            p.is_finite() if finite is None else finite):
         status, message = int(Status.FAILED), "non-finite numbers in the result"
     geometry = status in (Status.OK, Status.DEGENERATE)
     w.header(stamp_ns, frame_id)
@@ -94,21 +96,24 @@ def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str) -> N
     w.string(message)
 
 
-def polytope_to_cdr(p: Polytope, stamp_ns: int, frame_id: str) -> bytes:
+def polytope_to_cdr(p: Polytope, stamp_ns: int, frame_id: str,
+                    finite: bool | None = None) -> bytes:
     """``p`` as a serialized ReachablePolytope (``write_polytope``), ready for
     ``Publisher.publish`` or a bag."""
     w = CdrWriter()
-    write_polytope(w, p, stamp_ns, frame_id)
+    write_polytope(w, p, stamp_ns, frame_id, finite)
     return w.data()
 
 
-def polytopes_to_array_cdr(polytopes: Sequence[Polytope], stamp_ns: int, frame_id: str) -> bytes:
-    """Several polytopes of one state as a serialized ReachablePolytopeArray."""
+def polytopes_to_array_cdr(polytopes: Sequence[Polytope], stamp_ns: int, frame_id: str,
+                           finite: Sequence[bool | None] = ()) -> bytes:
+    """Several polytopes of one state as a serialized ReachablePolytopeArray (``finite``: their
+    ``is_finite()`` when known)."""
     w = CdrWriter()
     w.header(stamp_ns, frame_id)
     w.u32(len(polytopes))
-    for p in polytopes:
-        write_polytope(w, p, stamp_ns, frame_id)
+    for i, p in enumerate(polytopes):
+        write_polytope(w, p, stamp_ns, frame_id, finite[i] if i < len(finite) else None)
     return w.data()
 
 

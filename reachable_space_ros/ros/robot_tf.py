@@ -15,7 +15,6 @@ and a /tf at every joint state stays cheap); test/test_robot_tf.py checks them a
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,8 +24,8 @@ import pinocchio as pin
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.core.robot_model import RobotModel, panda_urdf_path
 
-from . import topics
-from .cdr import CdrWriter, sec_nanosec
+from . import _cdr, topics
+from .cdr import CdrWriter
 
 # as a bag (the root namespace) names them (ros/topics.py)
 TF_TOPIC = topics.TF_TOPIC
@@ -76,31 +75,13 @@ def quaternions(R: np.ndarray) -> np.ndarray:
 
     Markley's method as scipy's ``Rotation.from_matrix(R).as_quat()`` computes it, operation
     for operation (the same bits for rotation matrices, without scipy's per-call overhead; in
-    plain Python floats, ~5x faster than numpy for the ~10 links of an arm): the largest of
+    C, ros/_cdr.c, built without contracted multiply-adds): the largest of
     (R_00, R_11, R_22, trace) picks the best-conditioned component; that component is
     ``1 - trace + 2 R_ii`` (or ``1 + trace`` for w), the others sums/differences of symmetric
     off-diagonal entries; then the quaternion is normalised.
     """
-    out = []
-    for m in np.asarray(R, float).reshape(-1, 3, 3).tolist():
-        trace = m[0][0] + m[1][1] + m[2][2]
-        choice, best = 0, m[0][0]
-        for k, value in ((1, m[1][1]), (2, m[2][2]), (3, trace)):
-            if value > best:  # the first maximum, as numpy's argmax
-                choice, best = k, value
-        if choice == 3:
-            q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + trace]
-        else:
-            i = choice
-            j = (i + 1) % 3
-            k = (j + 1) % 3
-            q = [0.0, 0.0, 0.0, m[k][j] - m[j][k]]
-            q[i] = 1 - trace + 2 * m[i][i]
-            q[j] = m[j][i] + m[i][j]
-            q[k] = m[k][i] + m[i][k]
-        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        out.append([q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm])
-    return np.array(out, float).reshape(-1, 4)
+    R = np.ascontiguousarray(R, "<f8").reshape(-1, 3, 3)
+    return np.frombuffer(_cdr.quaternions(R), "<f8").reshape(-1, 4)
 
 
 class _TfTemplate:
@@ -123,17 +104,13 @@ class _TfTemplate:
             w.string(child)
             w.f64s(np.zeros(7))
             poses.append(w.tell() - 56)
-        self._template = np.frombuffer(w.data(), np.uint8)
-        self._n = len(pairs)
-        self._stamp_idx = (np.array(stamps, int)[:, None] + np.arange(8)).ravel()
-        self._pose_idx = (np.array(poses, int)[:, None] + np.arange(56)).ravel()
+        self._template = w.data()
+        self._stamps = np.array(stamps, np.int64)
+        self._poses = np.array(poses, np.int64)
 
     def fill(self, stamp_ns: int, poses: np.ndarray) -> bytes:
-        buf = self._template.copy()
-        stamp = np.array(sec_nanosec(stamp_ns), "<u4").view(np.uint8)
-        buf[self._stamp_idx] = np.tile(stamp, self._n)
-        buf[self._pose_idx] = np.ascontiguousarray(poses, "<f8").view(np.uint8).ravel()
-        return buf.tobytes()
+        """The template with every stamp ``stamp_ns`` and the (N, 7) ``poses`` (ros/_cdr.c)."""
+        return _cdr.fill(self._template, self._stamps, self._poses, stamp_ns, poses)
 
 
 class RobotTf:

@@ -1,0 +1,25 @@
+"""The Dask worker plugin of app/cluster.py ``open_cluster(spec, preload)``: every worker imports
+the given modules as it joins the cluster (also a worker that joins or restarts later), so no
+task pays the package's imports. Its own module: importing it imports ``distributed``, which only
+a cluster run needs."""
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from typing import Any
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+
+class Preload(WorkerPlugin):
+    """Imports ``modules`` on each worker at its ``setup``."""
+
+    idempotent = True  # the same modules registered again (a second session) is a no-op
+
+    def __init__(self, modules: Sequence[str]) -> None:
+        self.modules = tuple(modules)
+        self.name = "reachable-space-preload:" + ",".join(self.modules)
+
+    def setup(self, worker: Any) -> None:
+        for module in self.modules:
+            importlib.import_module(module)
