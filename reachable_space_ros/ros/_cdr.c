@@ -401,31 +401,54 @@ static int edge_cmp(const void *a, const void *b) {
     return x->pos < y->pos ? -1 : (x->pos > y->pos);
 }
 
-/* facet_edges_raw(triangles int64 (F,3), normals float64 (F,3) unit) -> bytes of int64 (E,2):
- * every undirected triangle edge sorted by (low, high) index (stably), then the edges shared by
- * two triangles whose unit normals' dot product is < 1 - 1e-6 (creases) in that order, then the
- * unshared edges in that order: ros/markers.py facet_edges. */
+/* facet_edges_raw(vertices float64 (V,3), triangles int64 (F,3)) -> bytes of int64 (E,2):
+ * each triangle's unit normal (d1 x d2 / max(|d1 x d2|, 1e-300), d1 = v1 - v0, d2 = v2 - v0,
+ * |n| = sqrt((x^2 + y^2) + z^2) as numpy's norm sums), every undirected triangle edge sorted by
+ * (low, high) index (stably), then the edges shared by two triangles whose unit normals' dot
+ * product is < 1 - 1e-6 (creases) in that order, then the unshared edges in that order:
+ * ros/markers.py facet_edges. */
 static PyObject *facet_edges_raw(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "facet_edges_raw(triangles, normals)");
+        PyErr_SetString(PyExc_TypeError, "facet_edges_raw(vertices, triangles)");
         return NULL;
     }
     Py_buffer tv, nv;
     PyObject *th, *nh;
-    if (get_array(args[0], "lq", "<i8", &tv, &th) < 0) return NULL;
-    if (get_array(args[1], "d", "<f8", &nv, &nh) < 0) {
+    if (get_array(args[1], "lq", "<i8", &tv, &th) < 0) return NULL;
+    if (get_array(args[0], "d", "<f8", &nv, &nh) < 0) {
         release(&tv, th);
         return NULL;
     }
-    Py_ssize_t nt = tv.len / 24;
+    Py_ssize_t nt = tv.len / 24, nverts = nv.len / 24;
     PyObject *out = NULL;
-    if (nv.len / 24 != nt) {
-        PyErr_SetString(PyExc_ValueError, "one normal per triangle");
+    const int64_t *t = tv.buf;
+    const double *vx = nv.buf;
+    for (Py_ssize_t k = 0; k < 3 * nt; k++) {
+        if (t[k] < 0 || t[k] >= nverts) {
+            PyErr_SetString(PyExc_IndexError, "triangle index outside the vertices");
+            goto done;
+        }
+    }
+    Py_ssize_t m = 3 * nt;
+    double *n = PyMem_Malloc((size_t)(nt ? nt : 1) * 3 * sizeof(double));
+    if (!n) {
+        PyErr_NoMemory();
         goto done;
     }
-    const int64_t *t = tv.buf;
-    const double *n = nv.buf;
-    Py_ssize_t m = 3 * nt;
+    for (Py_ssize_t f = 0; f < nt; f++) {
+        const double *a = vx + 3 * t[3 * f], *b = vx + 3 * t[3 * f + 1], *c = vx + 3 * t[3 * f + 2];
+        double d1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        double d2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        double *o = n + 3 * f;
+        o[0] = d1[1] * d2[2] - d1[2] * d2[1];
+        o[1] = d1[2] * d2[0] - d1[0] * d2[2];
+        o[2] = d1[0] * d2[1] - d1[1] * d2[0];
+        double norm = sqrt((o[0] * o[0] + o[1] * o[1]) + o[2] * o[2]);
+        double den = (norm > 1e-300 || isnan(norm)) ? norm : 1e-300;
+        o[0] /= den;
+        o[1] /= den;
+        o[2] /= den;
+    }
     int64_t hi_max = 0;
     Edge *e = PyMem_Malloc((size_t)(m ? m : 1) * sizeof(Edge));
     int64_t *lo = PyMem_Malloc((size_t)(m ? m : 1) * 2 * sizeof(int64_t));
@@ -470,6 +493,7 @@ static PyObject *facet_edges_raw(PyObject *self, PyObject *const *args, Py_ssize
     }
     out = PyBytes_FromStringAndSize((const char *)res, (Py_ssize_t)(count * 2 * sizeof(int64_t)));
 freed:
+    PyMem_Free(n);
     PyMem_Free(e);
     PyMem_Free(lo);
     PyMem_Free(paired);
@@ -575,7 +599,7 @@ end:
 
 static PyMethodDef module_methods[] = {
     {"facet_edges_raw", (PyCFunction)(void (*)(void))facet_edges_raw, METH_FASTCALL,
-     "facet_edges_raw(triangles, unit_normals) -> int64 (E, 2) bytes (ros/markers.py)."},
+     "facet_edges_raw(vertices, triangles) -> int64 (E, 2) bytes (ros/markers.py)."},
     {"quaternions", (PyCFunction)quaternions, METH_O,
      "quaternions(R (N,3,3)) -> float64 (N, 4) bytes, x y z w (ros/robot_tf.py)."},
     {"fill", (PyCFunction)(void (*)(void))fill, METH_FASTCALL,

@@ -185,18 +185,13 @@ def facet_edges(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
             return np.zeros((0, 2), dtype=np.int64)
         order = _flat_polygon(vertices)
         return np.stack([order, np.roll(order, -1)], axis=1)
-    t = np.asarray(triangles, dtype=np.int64)
-    v = np.asarray(vertices, float)[t]
-    d1, d2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    n = np.empty((len(t), 3))  # the cross product d1 x d2, as np.cross computes it
-    n[:, 0] = d1[:, 1] * d2[:, 2] - d1[:, 2] * d2[:, 1]
-    n[:, 1] = d1[:, 2] * d2[:, 0] - d1[:, 0] * d2[:, 2]
-    n[:, 2] = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    # ros/_cdr.c: the 3F undirected edges (low, high) sorted stably by (low, high); an edge equal
-    # to the next one is shared: kept when its two triangles' unit normals differ (dot < 1 -
-    # 1e-6, a crease), then the unshared (boundary) edges, each group in sorted order
-    return np.frombuffer(_cdr.facet_edges_raw(t, n), np.int64).reshape(-1, 2)
+    # ros/_cdr.c: each triangle's unit normal (the cross product d1 x d2 as np.cross computes
+    # it, over its norm); the 3F undirected edges (low, high) sorted stably by (low, high); an
+    # edge equal to the next one is shared: kept when its two triangles' normals differ (dot <
+    # 1 - 1e-6, a crease), then the unshared (boundary) edges, each group in sorted order
+    t = np.ascontiguousarray(triangles, dtype=np.int64).reshape(-1, 3)
+    return np.frombuffer(_cdr.facet_edges_raw(np.ascontiguousarray(vertices, "<f8"), t),
+                         np.int64).reshape(-1, 2)
 
 
 def _drawable(p: Polytope, finite: bool | None = None) -> bool:
