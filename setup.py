@@ -59,8 +59,9 @@ setup(
         Extension(
             f"{PACKAGE}.core._simplex",
             sources=[f"{PACKAGE}/core/_simplex.c", f"{PACKAGE}/core/_ichm.c",
-                     f"{PACKAGE}/core/_clip.c"],
-            depends=[f"{PACKAGE}/core/_ichm.h", f"{PACKAGE}/core/_clip.h"],
+                     f"{PACKAGE}/core/_clip.c", f"{PACKAGE}/core/_hull3.c"],
+            depends=[f"{PACKAGE}/core/_ichm.h", f"{PACKAGE}/core/_clip.h",
+                     f"{PACKAGE}/core/_hull3.h"],
             extra_compile_args=["-std=c99"],
         ),
         # The CDR writer of ros/cdr.py and the markers' and /tf's per-tick helpers (plain C;

@@ -115,6 +115,25 @@ def test_native_clip_matches_qhull_path(seed, k, dup):
                                atol=1e-9)
 
 
+def test_clip_without_witnesses_is_the_same_hull():
+    """The witness-free variant (an outer bound has no torques): the same clipped hull, bit for
+    bit, and no witnesses; no cut and empty behave as with witnesses."""
+    rng = np.random.default_rng(8)
+    hull = convex_hull(rng.normal(size=(80, 3)))
+    A, b = _random_planes(rng, hull.vertices.mean(axis=0), 300, rng.uniform(0.2, 1.0, 300))
+    W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1))])
+    with_w, without = clip_hull(hull, W, A, b), clip_hull(hull, None, A, b)
+    assert without.witnesses is None and with_w.witnesses is not None
+    for name in ("vertices", "triangles", "normals", "offsets", "triangle_facets"):
+        np.testing.assert_array_equal(getattr(without.hull, name), getattr(with_w.hull, name))
+    assert without.hull.volume == with_w.hull.volume
+    np.testing.assert_array_equal(without.plane_facets, with_w.plane_facets)
+    assert without.planes_applied == with_w.planes_applied > 0
+    far = clip_hull(hull, None, np.array([[0.0, 0, 1]]), np.array([100.0]))
+    assert far.hull is hull and far.witnesses is None
+    assert clip_hull(hull, None, np.array([[0.0, 0, 1]]), np.array([-10.0])) is None
+
+
 def test_clip_no_cut_empty_and_flat():
     rng = np.random.default_rng(5)
     hull = convex_hull(rng.normal(size=(40, 3)))

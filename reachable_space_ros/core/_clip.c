@@ -9,7 +9,7 @@
  * The dual hull is a quickhull (Barber et al. 1996): every point waits in the outside set of
  * one triangle it lies beyond; the farthest point of a triangle's set is added (beneath-beyond:
  * the visible triangles, found by a walk from that triangle, are replaced by a fan from their
- * horizon) and the points of the removed triangles move to the new ones they lie beyond.  Most
+ * horizon: the step of _hull3.c, shared with ICHM's hull in _ichm.c) and the points of the removed triangles move to the new ones they lie beyond.  Most
  * points are decided by a few distance tests, so the cost is about O(m log m), against qhull's
  * general machinery (options, merging, facet lists) and the numpy around it.  A horizon that is
  * not one simple cycle or a triangle of (relative) area < 1e-20 is reported CLIP_NUMERICAL: the
@@ -22,35 +22,29 @@
  * one primal vertex) give the same primal vertex up to rounding: merged within merge_tol.
  */
 #include "_clip.h"
+#include "_hull3.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 typedef struct {
-    int v[3], nb[3]; /* nb[k]: the triangle across edge v[k] -> v[k+1] */
-    double n[3], off;
-    int alive;
+    Hull3Face h;     /* the mesh part (_hull3.h) */
     int head;        /* first point of the outside set (-1: none) */
     int far;         /* its farthest point */
     double fard;
-    unsigned mark;
 } QFace;
 
 typedef struct {
+    Hull3 c;             /* the dual hull (_hull3.h) over the points P, its faces QFace items */
     const double *P;
     int np;
-    QFace *F;
-    int nf, cap;
     int *next;           /* per point: the next one in its outside set */
-    int *stack, cap_s;
-    unsigned stamp;
-    unsigned *vstamp;    /* per point: horizon stamp */
-    int *vstart;         /* per point: the new triangle whose horizon edge starts there */
-    double eps;          /* visibility of a triangle from the point being added */
-    double eps_add;      /* a point joins an outside set only this far beyond (>> eps) */
-    double min_area;     /* a new triangle needs twice this area (else: numerical trouble) */
+    double eps_add;      /* a point joins an outside set only this far beyond (>> c.eps) */
 } Qh;
+
+/* Face i of the dual hull. */
+#define QF(Q, i) ((QFace *)(void *)(Q)->c.F + (i))
 
 static inline double dot3(const double *a, const double *b)
 {
@@ -64,49 +58,14 @@ static inline void cross3(const double *u, const double *w, double *n)
     n[2] = u[0] * w[1] - u[1] * w[0];
 }
 
-static int qh_grow(void **p, int *cap, int need, size_t size)
+static inline double qh_dist(const Qh *Q, int f, int p)
 {
-    if (need <= *cap) return 0;
-    int c = *cap ? *cap : 64;
-    while (c < need) c *= 2;
-    void *q = realloc(*p, (size_t)c * size);
-    if (!q) return -1;
-    *p = q;
-    *cap = c;
-    return 0;
-}
-
-/* New triangle (a, b, c): its index, -1 memory, -2 no area. */
-static int qh_face(Qh *Q, int a, int b, int c)
-{
-    if (qh_grow((void **)&Q->F, &Q->cap, Q->nf + 1, sizeof(QFace))) return -1;
-    QFace *f = Q->F + Q->nf;
-    const double *pa = Q->P + 3 * a, *pb = Q->P + 3 * b, *pc = Q->P + 3 * c;
-    double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
-    double w[3] = {pc[0] - pa[0], pc[1] - pa[1], pc[2] - pa[2]};
-    double n[3];
-    cross3(u, w, n);
-    double len = sqrt(dot3(n, n));
-    if (!(len > Q->min_area) || !isfinite(len)) return -2;
-    for (int k = 0; k < 3; ++k) f->n[k] = n[k] / len;
-    f->off = (dot3(f->n, pa) + dot3(f->n, pb) + dot3(f->n, pc)) / 3.0;
-    f->v[0] = a; f->v[1] = b; f->v[2] = c;
-    f->nb[0] = f->nb[1] = f->nb[2] = -1;
-    f->alive = 1;
-    f->head = f->far = -1;
-    f->fard = -INFINITY;
-    f->mark = 0;
-    return Q->nf++;
-}
-
-static inline double qh_dist(const Qh *Q, const QFace *f, int p)
-{
-    return dot3(f->n, Q->P + 3 * p) - f->off;
+    return hull3_dist(&QF(Q, f)->h, Q->P + 3 * (size_t)p);
 }
 
 static inline void qh_push(Qh *Q, int fi, int p, double d)
 {
-    QFace *f = Q->F + fi;
+    QFace *f = QF(Q, fi);
     Q->next[p] = f->head;
     f->head = p;
     if (d > f->fard) { f->fard = d; f->far = p; }
@@ -135,7 +94,7 @@ static int qh_init(Qh *Q)
             double t = dot3(u, u);
             if (t > best) { best = t; i0 = ext[a]; i1 = ext[b]; }
         }
-    if (!(sqrt(best) > 1e3 * Q->eps)) return CLIP_FLAT;
+    if (!(sqrt(best) > 1e3 * Q->c.eps)) return CLIP_FLAT;
     const double *a = P + 3 * i0, *b = P + 3 * i1;
     double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
     double lu = sqrt(dot3(u, u));
@@ -150,7 +109,7 @@ static int qh_init(Qh *Q)
         double dd = dot3(r, r);
         if (dd > best) { best = dd; i2 = i; }
     }
-    if (i2 < 0 || !(sqrt(best) > 1e3 * Q->eps)) return CLIP_FLAT;
+    if (i2 < 0 || !(sqrt(best) > 1e3 * Q->c.eps)) return CLIP_FLAT;
     const double *cc = P + 3 * i2;
     double w[3] = {cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]}, n[3];
     cross3(u, w, n);
@@ -164,34 +123,18 @@ static int qh_init(Qh *Q)
         double t = n[0] * (e[0] - a[0]) + n[1] * (e[1] - a[1]) + n[2] * (e[2] - a[2]);
         if (fabs(t) > best) { best = fabs(t); i3 = i; bs = t; }
     }
-    if (i3 < 0 || !(best > 1e3 * Q->eps)) return CLIP_FLAT;
+    if (i3 < 0 || !(best > 1e3 * Q->c.eps)) return CLIP_FLAT;
     if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0, 1, 2) faces away from point 3 */
     const int vid[4] = {i0, i1, i2, i3};
-    static const int tet[4][3] = {{0, 1, 2}, {1, 0, 3}, {2, 1, 3}, {0, 2, 3}};
-    for (int f = 0; f < 4; ++f) {
-        int st = qh_face(Q, vid[tet[f][0]], vid[tet[f][1]], vid[tet[f][2]]);
-        if (st == -1) return CLIP_NO_MEMORY;
-        if (st < 0) return CLIP_NUMERICAL;
-    }
-    for (int f = 0; f < 4; ++f)
-        for (int k = 0; k < 3; ++k) {
-            int a0 = Q->F[f].v[k], b0 = Q->F[f].v[(k + 1) % 3];
-            for (int g = 0; g < 4; ++g)
-                for (int j = 0; j < 3; ++j)
-                    if (Q->F[g].v[j] == b0 && Q->F[g].v[(j + 1) % 3] == a0) Q->F[f].nb[k] = g;
-        }
-    for (int f = 0; f < 4; ++f) {
-        int opp = vid[6 - tet[f][0] - tet[f][1] - tet[f][2]];
-        if (!(qh_dist(Q, Q->F + f, opp) < 0.0)) return CLIP_NUMERICAL;
-        for (int k = 0; k < 3; ++k)
-            if (Q->F[f].nb[k] < 0) return CLIP_NUMERICAL;
-    }
+    int st = hull3_tetrahedron(&Q->c, vid);
+    if (st == -1) return CLIP_NO_MEMORY;
+    if (st < 0) return CLIP_NUMERICAL;
     for (int i = 0; i < np; ++i) {
         if (i == i0 || i == i1 || i == i2 || i == i3) continue;
         int bf = -1;
         double bd = Q->eps_add;
         for (int f = 0; f < 4; ++f) {
-            double d = qh_dist(Q, Q->F + f, i);
+            double d = qh_dist(Q, f, i);
             if (d > bd) { bd = d; bf = f; }
         }
         if (bf >= 0) qh_push(Q, bf, i, bd);
@@ -199,70 +142,17 @@ static int qh_init(Qh *Q)
     return CLIP_OK;
 }
 
-/* Adds the farthest point of triangle f0's outside set (beneath-beyond, as core/_ichm.c's hull
- * does for ICHM's points) and moves the removed triangles' points to the new ones. */
+/* Adds the farthest point of face f0's outside set (the shared beneath-beyond step, _hull3.c)
+ * and moves the removed faces' points to the new ones they lie farthest beyond (or drops them:
+ * inside). */
 static int qh_add(Qh *Q, int f0)
 {
-    int pi = Q->F[f0].far;
-    const double *p = Q->P + 3 * (size_t)pi;
-    unsigned s = ++Q->stamp;
-    const unsigned VIS = 2 * s, NOT = 2 * s + 1;
-    if (qh_grow((void **)&Q->stack, &Q->cap_s, Q->nf + 1, sizeof(int))) return CLIP_NO_MEMORY;
-    int top = 0;
-    Q->F[f0].mark = VIS;
-    Q->stack[top++] = f0;
-    for (int r = 0; r < top; ++r) {
-        QFace *f = Q->F + Q->stack[r];
-        for (int k = 0; k < 3; ++k) {
-            int g = f->nb[k];
-            QFace *G = Q->F + g;
-            if (G->mark == VIS || G->mark == NOT) continue;
-            if (dot3(G->n, p) - G->off > Q->eps) {
-                G->mark = VIS;
-                Q->stack[top++] = g;
-            } else {
-                G->mark = NOT;
-            }
-        }
-    }
-    int first_new = Q->nf, nnew = 0;
-    for (int r = 0; r < top; ++r) {
-        int fi = Q->stack[r];
-        for (int k = 0; k < 3; ++k) {
-            int g = Q->F[fi].nb[k];
-            if (Q->F[g].mark == VIS) continue;
-            int a = Q->F[fi].v[k], b = Q->F[fi].v[(k + 1) % 3];
-            if (Q->vstamp[a] == s) return CLIP_NUMERICAL; /* not a simple cycle */
-            int nf = qh_face(Q, a, b, pi);
-            if (nf == -1) return CLIP_NO_MEMORY;
-            if (nf < 0) return CLIP_NUMERICAL;
-            Q->F[nf].nb[0] = g;
-            QFace *G = Q->F + g;
-            for (int j = 0; j < 3; ++j)
-                if (G->nb[j] == fi) G->nb[j] = nf;
-            Q->vstamp[a] = s;
-            Q->vstart[a] = nf;
-            ++nnew;
-        }
-    }
-    if (nnew < 3) return CLIP_NUMERICAL;
-    for (int i = first_new; i < first_new + nnew; ++i) {
-        int b = Q->F[i].v[1];
-        if (Q->vstamp[b] != s) return CLIP_NUMERICAL;
-        int j = Q->vstart[b];
-        Q->F[i].nb[1] = j;
-        Q->F[j].nb[2] = i;
-    }
-    int cur = first_new, len = 0;
-    do {
-        cur = Q->F[cur].nb[1];
-        ++len;
-    } while (cur != first_new && len <= nnew);
-    if (len != nnew) return CLIP_NUMERICAL;
-    /* the removed triangles' points: to the new triangle they lie farthest beyond, or inside */
-    for (int r = 0; r < top; ++r) {
-        QFace *f = Q->F + Q->stack[r];
-        f->alive = 0;
+    int pi = QF(Q, f0)->far, first_new, nnew, nremoved;
+    int st = hull3_add_point(&Q->c, f0, pi, &first_new, &nnew, &nremoved);
+    if (st == -1) return CLIP_NO_MEMORY;
+    if (st < 0) return CLIP_NUMERICAL;
+    for (int r = 0; r < nremoved; ++r) {
+        QFace *f = QF(Q, Q->c.stack[r]);
         int q = f->head;
         f->head = -1;
         while (q >= 0) {
@@ -271,7 +161,7 @@ static int qh_add(Qh *Q, int f0)
                 int bf = -1;
                 double bd = Q->eps_add;
                 for (int i = first_new; i < first_new + nnew; ++i) {
-                    double d = qh_dist(Q, Q->F + i, q);
+                    double d = qh_dist(Q, i, q);
                     if (d > bd) { bd = d; bf = i; }
                 }
                 if (bf >= 0) qh_push(Q, bf, q, bd);
@@ -297,15 +187,16 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     *nv = *nt = *nk = 0;
     *volume = 0.0;
     if (m < 4) return CLIP_FLAT;
+    static const QFace proto = {.head = -1, .far = -1, .fard = -INFINITY};
     Qh Q;
     memset(&Q, 0, sizeof(Q));
     int status = CLIP_NO_MEMORY;
     double *P = malloc((size_t)m * 3 * sizeof(double));
     Q.next = malloc((size_t)m * sizeof(int));
-    Q.vstamp = calloc((size_t)m, sizeof(unsigned));
-    Q.vstart = malloc((size_t)m * sizeof(int));
+    Q.c.vstamp = calloc((size_t)m, sizeof(unsigned));
+    Q.c.vstart = malloc((size_t)m * sizeof(int));
     int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL;
-    if (!P || !Q.next || !Q.vstamp || !Q.vstart) goto done;
+    if (!P || !Q.next || !Q.c.vstamp || !Q.c.vstart) goto done;
     double scale = 0.0;
     for (int i = 0; i < m; ++i) {
         const double *a = HA + 3 * i;
@@ -317,40 +208,42 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
             if (t > scale) scale = t;
         }
     }
-    Q.P = P;
+    Q.P = Q.c.V = P;
     Q.np = m;
+    Q.c.stride = sizeof(QFace);
+    Q.c.proto = &proto;
     /* a point within eps_add of the hull is dropped: the dual hull moves by at most eps_add,
      * the primal polytope by ~1e-11 of its size (near-duplicate planes end here) */
-    Q.eps = 1e-13 * scale;
+    Q.c.eps = 1e-13 * scale;
     Q.eps_add = 1e-11 * scale;
-    Q.min_area = 1e-20 * scale * scale;
+    Q.c.min_len = 1e-20 * scale * scale;
     if ((status = qh_init(&Q)) != CLIP_OK) goto done;
-    for (int fi = 0; fi < Q.nf; ++fi) {
-        if (!Q.F[fi].alive || Q.F[fi].head < 0) continue;
+    for (int fi = 0; fi < Q.c.nf; ++fi) {
+        if (!QF(&Q, fi)->h.alive || QF(&Q, fi)->head < 0) continue;
         if ((status = qh_add(&Q, fi)) != CLIP_OK) goto done;
     }
     /* primal vertices: one per live dual triangle, merged across near-identical neighbours */
     status = CLIP_NO_MEMORY;
-    up = malloc((size_t)Q.nf * sizeof(int));
-    pid = malloc((size_t)Q.nf * sizeof(int));
+    up = malloc((size_t)Q.c.nf * sizeof(int));
+    pid = malloc((size_t)Q.c.nf * sizeof(int));
     anchor = malloc((size_t)m * sizeof(int));
     kmap = malloc((size_t)m * sizeof(int));
     if (!up || !pid || !anchor || !kmap) goto done;
     status = CLIP_NUMERICAL;
-    double *X = malloc((size_t)Q.nf * 3 * sizeof(double));
+    double *X = malloc((size_t)Q.c.nf * 3 * sizeof(double));
     if (!X) { status = CLIP_NO_MEMORY; goto done; }
-    for (int f = 0; f < Q.nf; ++f) {
+    for (int f = 0; f < Q.c.nf; ++f) {
         up[f] = f;
-        if (!Q.F[f].alive) continue;
-        double e = Q.F[f].off;
-        if (!(e > Q.eps)) { free(X); goto done; } /* c not strictly inside */
-        for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + Q.F[f].n[k] / e;
+        if (!QF(&Q, f)->h.alive) continue;
+        double e = QF(&Q, f)->h.off;
+        if (!(e > Q.c.eps)) { free(X); goto done; } /* c not strictly inside */
+        for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + QF(&Q, f)->h.n[k] / e;
     }
     const double mt2 = merge_tol * merge_tol;
-    for (int f = 0; f < Q.nf; ++f) {
-        if (!Q.F[f].alive) continue;
+    for (int f = 0; f < Q.c.nf; ++f) {
+        if (!QF(&Q, f)->h.alive) continue;
         for (int k = 0; k < 3; ++k) {
-            int g = Q.F[f].nb[k];
+            int g = QF(&Q, f)->h.nb[k];
             if (g < f) continue;
             const double *x = X + 3 * f, *y = X + 3 * g;
             double d[3] = {x[0] - y[0], x[1] - y[1], x[2] - y[2]};
@@ -361,8 +254,8 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
         }
     }
     int nvert = 0;
-    for (int f = 0; f < Q.nf; ++f) {
-        if (!Q.F[f].alive) continue;
+    for (int f = 0; f < Q.c.nf; ++f) {
+        if (!QF(&Q, f)->h.alive) continue;
         int r = uf_root(up, f);
         if (r == f) {
             pid[f] = nvert;
@@ -370,15 +263,15 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
             ++nvert;
         }
     }
-    for (int f = 0; f < Q.nf; ++f)
-        if (Q.F[f].alive) pid[f] = pid[uf_root(up, f)];
+    for (int f = 0; f < Q.c.nf; ++f)
+        if (QF(&Q, f)->h.alive) pid[f] = pid[uf_root(up, f)];
     free(X);
     /* facets: fan each dual vertex's ring of triangles from its anchor */
     for (int i = 0; i < m; ++i) anchor[i] = -1;
-    for (int f = 0; f < Q.nf; ++f) {
-        if (!Q.F[f].alive) continue;
+    for (int f = 0; f < Q.c.nf; ++f) {
+        if (!QF(&Q, f)->h.alive) continue;
         for (int k = 0; k < 3; ++k)
-            if (anchor[Q.F[f].v[k]] < 0) anchor[Q.F[f].v[k]] = pid[f];
+            if (anchor[QF(&Q, f)->h.v[k]] < 0) anchor[QF(&Q, f)->h.v[k]] = pid[f];
     }
     double size = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -393,11 +286,11 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     const double min_area2 = 1e-15 * size * size;
     int ntri = 0;
     double vol = 0.0;
-    for (int f = 0; f < Q.nf; ++f) {
-        if (!Q.F[f].alive) continue;
+    for (int f = 0; f < Q.c.nf; ++f) {
+        if (!QF(&Q, f)->h.alive) continue;
         for (int k = 0; k < 3; ++k) {
-            int facet = Q.F[f].v[k];
-            int a = pid[f], b = pid[Q.F[f].nb[k]], o = anchor[facet];
+            int facet = QF(&Q, f)->h.v[k];
+            int a = pid[f], b = pid[QF(&Q, f)->h.nb[k]], o = anchor[facet];
             if (a == b || a == o || b == o) continue;
             const double *po = V + 3 * o, *pa = V + 3 * a, *pb = V + 3 * b;
             double u[3] = {pa[0] - po[0], pa[1] - po[1], pa[2] - po[2]};
@@ -442,7 +335,7 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     *volume = vol;
     status = CLIP_OK;
 done:
-    free(P); free(Q.next); free(Q.vstamp); free(Q.vstart); free(Q.F); free(Q.stack);
+    free(P); free(Q.next); free(Q.c.vstamp); free(Q.c.vstart); free(Q.c.F); free(Q.c.stack);
     free(up); free(pid); free(anchor); free(vmap); free(kmap);
     return status;
 }
@@ -497,26 +390,43 @@ void clip_witnesses(const double *Vh, const double *Wh, int N, int w, const doub
             if (TFh[t] >= 0 && TFh[t] < F) tri[fill[TFh[t]]++] = t;
         free(fill);
     }
+    int guess = -1; /* the previous point's exit facet: neighbouring points share it */
     for (int i = 0; i < R; ++i) {
         const double *x = X + 3 * i;
         double u[3] = {x[0] - g[0], x[1] - g[1], x[2] - g[2]};
         double *o = out + (size_t)w * i;
-        int kx = -1;
-        double tx = INFINITY;
-        for (int f = 0; f < F; ++f) {
-            double nu = dot3(Fn + 3 * f, u);
-            if (nu > 1e-300) {
-                double t = gd[f] / nu;
-                if (t < tx) { tx = t; kx = f; }
+        int kx = -1, bt = -1;
+        double tx = INFINITY, z[3], beta[3], bb[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3};
+        double lowest = -INFINITY;
+        if (guess >= 0) { /* the ray leaves H through the guessed facet if z lies on it */
+            double nu = dot3(Fn + 3 * guess, u);
+            double t = nu > 1e-300 ? gd[guess] / nu : -1.0;
+            if (t > 0.0 && isfinite(t)) {
+                for (int k = 0; k < 3; ++k) z[k] = g[k] + t * u[k];
+                for (int r = start[guess]; r < start[guess + 1]; ++r) {
+                    const int *tv = Th + 3 * tri[r];
+                    double lb = bary(Vh + 3 * tv[0], Vh + 3 * tv[1], Vh + 3 * tv[2], z, beta);
+                    if (lb > lowest) { lowest = lb; bt = tri[r]; memcpy(bb, beta, sizeof(bb)); }
+                }
+                if (lowest >= -1e-12) { kx = guess; tx = t; }
             }
+            if (kx < 0) { lowest = -INFINITY; bt = -1; }
         }
-        if (kx < 0 || !(tx > 0.0) || !isfinite(tx)) {
-            memcpy(o, wg, (size_t)w * sizeof(double));
-            continue;
+        if (kx < 0) { /* the exit facet among all: the first one the ray reaches */
+            for (int f = 0; f < F; ++f) {
+                double nu = dot3(Fn + 3 * f, u);
+                if (nu > 1e-300) {
+                    double t = gd[f] / nu;
+                    if (t < tx) { tx = t; kx = f; }
+                }
+            }
+            if (kx < 0 || !(tx > 0.0) || !isfinite(tx)) {
+                memcpy(o, wg, (size_t)w * sizeof(double));
+                continue;
+            }
+            for (int k = 0; k < 3; ++k) z[k] = g[k] + tx * u[k];
         }
-        double z[3] = {g[0] + tx * u[0], g[1] + tx * u[1], g[2] + tx * u[2]};
-        double beta[3], bb[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3}, lowest = -INFINITY;
-        int bt = -1;
+        guess = kx;
         for (int pass = 0; pass < 2 && !(lowest >= -1e-7); ++pass) {
             /* the exit facet's triangles; then (a plane split by rounding) every triangle */
             int lo = pass ? 0 : start[kx], hi = pass ? T : start[kx + 1];
@@ -565,10 +475,25 @@ void clip_witnesses(const double *Vh, const double *Wh, int N, int w, const doub
 int clip_cutting(const double *V, int N, const double *A, const double *b, int k, double tol,
                  int *idx)
 {
+    /* a ball B(g, r) around the points decides most planes in one dot product: a.v <= a.g + r
+     * for every point v (r padded by rounding), so a plane with a.g + r <= its threshold
+     * is violated by no point */
+    double g[3] = {0.0, 0.0, 0.0}, r2 = 0.0;
+    for (int j = 0; j < N; ++j)
+        for (int d = 0; d < 3; ++d) g[d] += V[3 * j + d];
+    for (int d = 0; d < 3; ++d) g[d] /= (N ? N : 1);
+    for (int j = 0; j < N; ++j) {
+        const double *v = V + 3 * j;
+        double e[3] = {v[0] - g[0], v[1] - g[1], v[2] - g[2]};
+        double t = dot3(e, e);
+        if (t > r2) r2 = t;
+    }
+    double r = sqrt(r2) * (1.0 + 1e-12) + 1e-12 * sqrt(dot3(g, g));
     int n = 0;
     for (int i = 0; i < k; ++i) {
         const double *a = A + 3 * i;
         double thr = b[i] + tol * (1.0 + fabs(b[i]));
+        if (dot3(a, g) + r <= thr) continue;
         for (int j = 0; j < N; ++j)
             if (dot3(a, V + 3 * j) > thr) {
                 idx[n++] = i;

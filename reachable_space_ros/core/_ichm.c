@@ -2,8 +2,8 @@
  * _ichm.c -- ICHM (Skuric et al. 2022 §2.4) end to end on an incremental 3-D convex hull.
  *
  * Inner hull H = CH(support points found so far), kept as a closed triangle mesh with
- * neighbour links (nb[i] = triangle across edge v[i] -> v[i+1]).  Points are added by the
- * classic beneath-beyond step: the triangles visible from p (p beyond their plane by > eps) are
+ * neighbour links (nb[i] = triangle across edge v[i] -> v[i+1]): the hull of _hull3.c, shared
+ * with the clipping's dual hull (_clip.c).  Points are added by the classic beneath-beyond step: the triangles visible from p (p beyond their plane by > eps) are
  * found by a BFS from a visible start triangle, their boundary (the horizon) must be one simple
  * cycle, and a fan of new triangles (a, b, p) replaces them.  The ICHM point added for a facet
  * lies >= delta beyond it by construction, so eps only decides near-coplanar neighbours: those
@@ -19,6 +19,7 @@
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
 #include "_ichm.h"
+#include "_hull3.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -26,32 +27,26 @@
 #include <time.h>
 
 typedef struct {
-    int v[3];
-    int nb[3];
-    double n[3];
-    double off;
+    Hull3Face h;   /* the mesh part (_hull3.h): vertices, neighbours, plane, alive, mark */
     double gap;
-    int alive, cert;
+    int cert;
     int gex;       /* gap measured by an exact LP along n (not a bound from other directions) */
     int hseen;     /* history entries already compared with this face (certify_known) */
     int hbest;     /* the nearest queried direction among them (-1: none) */
     double cbest;  /* its cosine with n */
-    unsigned mark; /* 2 s: visible from the point being added at stamp s, 2 s + 1: not */
 } Face;
 
 typedef struct {
+    Hull3 c;        /* the incremental hull (_hull3.h) over V, its faces Face items; c.eps: the
+                       visibility of a face from a point being added */
     int nv, cap_v, wdim;
     double *V, *W;
-    int nf, cap_f;
-    Face *F;
-    unsigned stamp;
-    unsigned *vstamp; /* per vertex: horizon stamp */
-    int *vstart;      /* per vertex: new face whose horizon edge starts here */
-    int *stack, cap_s;
     int *newf, cap_n;
-    double eps;     /* visibility of a face from a point being added */
     double eps_add; /* a point is added only this far beyond some face (>> eps, << delta) */
 } Hull;
+
+/* Face i of hull H. */
+#define HF(H, i) ((Face *)(void *)(H)->c.F + (i))
 
 static double now_s(void)
 {
@@ -78,15 +73,16 @@ static int hull_add_vertex(Hull *H, const double x[3], const double *w)
     if (grow((void **)&H->V, &H->cap_v, H->nv + 1, 3 * sizeof(double))) return -1;
     /* W, vstamp and vstart follow V's capacity */
     double *W = realloc(H->W, (size_t)H->cap_v * (H->wdim ? H->wdim : 1) * sizeof(double));
-    unsigned *vs = realloc(H->vstamp, (size_t)H->cap_v * sizeof(unsigned));
-    int *vst = vs ? realloc(H->vstart, (size_t)H->cap_v * sizeof(int)) : NULL;
+    unsigned *vs = realloc(H->c.vstamp, (size_t)H->cap_v * sizeof(unsigned));
+    int *vst = vs ? realloc(H->c.vstart, (size_t)H->cap_v * sizeof(int)) : NULL;
+    H->c.V = H->V;
     if (W) H->W = W;
-    if (vs) H->vstamp = vs;
-    if (vst) H->vstart = vst;
+    if (vs) H->c.vstamp = vs;
+    if (vst) H->c.vstart = vst;
     if (!W || !vs || !vst) return -1;
     memcpy(H->V + 3 * (size_t)H->nv, x, 3 * sizeof(double));
     if (H->wdim) memcpy(H->W + (size_t)H->wdim * H->nv, w, (size_t)H->wdim * sizeof(double));
-    H->vstamp[H->nv] = 0;
+    H->c.vstamp[H->nv] = 0;
     return H->nv++;
 }
 
@@ -95,113 +91,19 @@ static inline double dot3(const double *a, const double *b)
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-/* Plane of face f from its vertices; -1 when the triangle has no area. */
-static int face_plane(Hull *H, Face *f)
-{
-    const double *a = H->V + 3 * f->v[0], *b = H->V + 3 * f->v[1], *c = H->V + 3 * f->v[2];
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
-    double len = sqrt(dot3(n, n));
-    if (!(len > 1e-300) || !isfinite(len)) return -1;
-    for (int k = 0; k < 3; ++k) f->n[k] = n[k] / len;
-    /* offset from the three vertices (the max: every vertex satisfies n.x <= off) */
-    double o0 = dot3(f->n, a), o1 = dot3(f->n, b), o2 = dot3(f->n, c);
-    f->off = o0 > o1 ? (o0 > o2 ? o0 : o2) : (o1 > o2 ? o1 : o2);
-    return 0;
-}
-
-static int hull_new_face(Hull *H, int a, int b, int c)
-{
-    if (grow((void **)&H->F, &H->cap_f, H->nf + 1, sizeof(Face))) return -1;
-    Face *f = H->F + H->nf;
-    f->v[0] = a; f->v[1] = b; f->v[2] = c;
-    f->nb[0] = f->nb[1] = f->nb[2] = -1;
-    f->alive = 1;
-    f->cert = 0;
-    f->gex = 0;
-    f->gap = INFINITY;
-    f->mark = 0;
-    f->hseen = 0;
-    f->hbest = -1;
-    f->cbest = -2.0;
-    if (face_plane(H, f)) return -2;
-    return H->nf++;
-}
-
 static inline double face_dist(const Hull *H, const Face *f, const double *p)
 {
     (void)H;
-    return dot3(f->n, p) - f->off;
+    return hull3_dist(&f->h, p);
 }
 
-/* Adds vertex p (index pi) seen from the live face f0.  0 ok, -1 memory, -2 numerical trouble
- * (the visible region is not a disc or a new face is degenerate). */
+/* Adds vertex p (index pi) seen from the live face f0 (the shared beneath-beyond step,
+ * _hull3.c).  0 ok, -1 memory, -2 numerical trouble (the visible region is not a disc or a
+ * new face is degenerate). */
 static int hull_add_point(Hull *H, int f0, int pi)
 {
-    const double *p = H->V + 3 * (size_t)pi;
-    unsigned s = ++H->stamp;
-    const unsigned VIS = 2 * s, NOT = 2 * s + 1;
-    if (grow((void **)&H->stack, &H->cap_s, H->nf + 1, sizeof(int))) return -1;
-    int top = 0, nvis = 0;
-    H->F[f0].mark = VIS;
-    H->stack[top++] = f0;
-    /* BFS (as DFS) over visible faces; stack also keeps the list of visible faces */
-    for (int r = 0; r < top; ++r) {
-        Face *f = H->F + H->stack[r];
-        ++nvis;
-        for (int k = 0; k < 3; ++k) {
-            int g = f->nb[k];
-            Face *G = H->F + g;
-            if (G->mark == VIS || G->mark == NOT) continue;
-            if (face_dist(H, G, p) > H->eps) {
-                G->mark = VIS;
-                H->stack[top++] = g;
-            } else {
-                G->mark = NOT;
-            }
-        }
-    }
-    /* horizon edges -> new faces (a, b, p), same orientation as the visible face */
-    int first_new = H->nf, nnew = 0;
-    for (int r = 0; r < top; ++r) {
-        int fi = H->stack[r];
-        for (int k = 0; k < 3; ++k) {
-            int g = H->F[fi].nb[k];
-            if (H->F[g].mark == VIS) continue;
-            int a = H->F[fi].v[k], b = H->F[fi].v[(k + 1) % 3];
-            if (H->vstamp[a] == s) return -2; /* a starts two horizon edges: not a simple cycle */
-            int nf = hull_new_face(H, a, b, pi);
-            if (nf < 0) return nf;
-            Face *F = H->F + nf; /* (H->F may have moved: re-read through indices only) */
-            F->nb[0] = g;
-            Face *G = H->F + g;
-            for (int j = 0; j < 3; ++j)
-                if (G->nb[j] == fi) G->nb[j] = nf;
-            H->vstamp[a] = s;
-            H->vstart[a] = nf;
-            ++nnew;
-        }
-    }
-    if (nnew < 3) return -2;
-    /* link the fan: face (a, b, p) meets the face starting at b across edge (b, p) */
-    for (int i = first_new; i < first_new + nnew; ++i) {
-        Face *F = H->F + i;
-        int b = F->v[1];
-        if (H->vstamp[b] != s) return -2;
-        int j = H->vstart[b];
-        F->nb[1] = j;
-        H->F[j].nb[2] = i;
-    }
-    /* one cycle: walking nb[1] from the first new face visits every new face */
-    int cur = first_new, len = 0;
-    do {
-        cur = H->F[cur].nb[1];
-        ++len;
-    } while (cur != first_new && len <= nnew);
-    if (len != nnew) return -2;
-    for (int r = 0; r < top; ++r) H->F[H->stack[r]].alive = 0;
-    return 0;
+    int first_new, nnew, nremoved;
+    return hull3_add_point(&H->c, f0, pi, &first_new, &nnew, &nremoved);
 }
 
 /* The live face p is farthest beyond (distance in *d), -1 if none is alive. */
@@ -209,9 +111,9 @@ static int hull_farthest_face(const Hull *H, const double *p, double *d)
 {
     int best = -1;
     double bd = -INFINITY;
-    for (int i = 0; i < H->nf; ++i) {
-        if (!H->F[i].alive) continue;
-        double t = face_dist(H, H->F + i, p);
+    for (int i = 0; i < H->c.nf; ++i) {
+        if (!HF(H, i)->h.alive) continue;
+        double t = face_dist(H, HF(H, i), p);
         if (t > bd) { bd = t; best = i; }
     }
     *d = bd;
@@ -231,7 +133,7 @@ static int hull_farthest_face(const Hull *H, const double *p, double *d)
 static int hull_insert(Hull *H, const double *p, const double *w, int f)
 {
     double d;
-    if (f < 0 || !H->F[f].alive || face_dist(H, H->F + f, p) <= H->eps_add) {
+    if (f < 0 || !HF(H, f)->h.alive || face_dist(H, HF(H, f), p) <= H->eps_add) {
         f = hull_farthest_face(H, p, &d);
         if (f < 0 || !(d > H->eps_add)) return 0;
     }
@@ -292,37 +194,31 @@ static int hull_init(Hull *H, const double *X, const double *Wt, int K, double f
         vid[k] = hull_add_vertex(H, X + 3 * ids[k], Wt + (size_t)H->wdim * ids[k]);
         if (vid[k] < 0) return -1;
     }
-    static const int tet[4][3] = {{0, 1, 2}, {1, 0, 3}, {2, 1, 3}, {0, 2, 3}};
-    for (int f = 0; f < 4; ++f) {
-        int st = hull_new_face(H, vid[tet[f][0]], vid[tet[f][1]], vid[tet[f][2]]);
-        if (st < 0) return st;
-    }
-    /* neighbours by matching each directed edge with its reverse */
-    for (int f = 0; f < 4; ++f)
-        for (int k = 0; k < 3; ++k) {
-            int a0 = H->F[f].v[k], b0 = H->F[f].v[(k + 1) % 3];
-            for (int g = 0; g < 4; ++g)
-                for (int j = 0; j < 3; ++j)
-                    if (H->F[g].v[j] == b0 && H->F[g].v[(j + 1) % 3] == a0) H->F[f].nb[k] = g;
-        }
-    /* sanity: each face has the opposite vertex strictly below it */
-    for (int f = 0; f < 4; ++f) {
-        int opp = vid[6 - tet[f][0] - tet[f][1] - tet[f][2]];
-        if (!(face_dist(H, H->F + f, H->V + 3 * opp) < 0.0)) return -2;
-    }
+    int st = hull3_tetrahedron(&H->c, vid);
+    if (st < 0) return st;
     /* the other initial points */
     for (int i = 0; i < K; ++i) {
         if (i == i0 || i == i1 || i == i2 || i == i3) continue;
-        int st = hull_insert(H, X + 3 * i, Wt + (size_t)H->wdim * i, -1);
+        st = hull_insert(H, X + 3 * i, Wt + (size_t)H->wdim * i, -1);
         if (st < 0) return st;
     }
     return 0;
 }
 
+/* An empty hull (zeroed by the caller) of faces Face with witnesses of wdim doubles. */
+static void hull_setup(Hull *H, int wdim)
+{
+    static const Face proto = {.gap = INFINITY, .hbest = -1, .cbest = -2.0};
+    H->wdim = wdim;
+    H->c.stride = sizeof(Face);
+    H->c.proto = &proto;
+    H->c.min_len = 1e-300;
+}
+
 static void hull_free(Hull *H)
 {
-    free(H->V); free(H->W); free(H->F); free(H->vstamp); free(H->vstart);
-    free(H->stack); free(H->newf);
+    free(H->V); free(H->W); free(H->c.F); free(H->c.vstamp); free(H->c.vstart);
+    free(H->c.stack); free(H->newf);
 }
 
 void ichm_output_free(IchmOutput *out)
@@ -443,16 +339,16 @@ static int merge_facets(IchmOutput *o, double tol)
 static int export_hull(Hull *H, IchmOutput *out, double merge_tol)
 {
     int *remap = malloc(sizeof(int) * (size_t)(H->nv ? H->nv : 1));
-    int *fmap = malloc(sizeof(int) * (size_t)(H->nf ? H->nf : 1));
+    int *fmap = malloc(sizeof(int) * (size_t)(H->c.nf ? H->c.nf : 1));
     if (!remap || !fmap) { free(remap); free(fmap); return -1; }
     for (int i = 0; i < H->nv; ++i) remap[i] = -1;
     int nf = 0, nv = 0;
-    for (int i = 0; i < H->nf; ++i) {
+    for (int i = 0; i < H->c.nf; ++i) {
         fmap[i] = -1;
-        if (!H->F[i].alive) continue;
+        if (!HF(H, i)->h.alive) continue;
         fmap[i] = nf++;
         for (int k = 0; k < 3; ++k)
-            if (remap[H->F[i].v[k]] < 0) remap[H->F[i].v[k]] = nv++;
+            if (remap[HF(H, i)->h.v[k]] < 0) remap[HF(H, i)->h.v[k]] = nv++;
     }
     const int wd = H->wdim;
     out->V = malloc(sizeof(double) * 3 * (size_t)(nv ? nv : 1));
@@ -471,16 +367,16 @@ static int export_hull(Hull *H, IchmOutput *out, double merge_tol)
         if (wd) memcpy(out->W + (size_t)wd * remap[i], H->W + (size_t)wd * i, wd * sizeof(double));
     }
     double mg = 0.0;
-    for (int i = 0; i < H->nf; ++i) {
+    for (int i = 0; i < H->c.nf; ++i) {
         if (fmap[i] < 0) continue;
-        const Face *f = H->F + i;
+        const Face *f = HF(H, i);
         int o = fmap[i];
         for (int k = 0; k < 3; ++k) {
-            out->T[3 * o + k] = remap[f->v[k]];
-            out->N[3 * o + k] = fmap[f->nb[(k + 1) % 3]]; /* opposite v[k]: edge v[k+1] v[k+2] */
-            out->E[4 * o + k] = f->n[k];
+            out->T[3 * o + k] = remap[f->h.v[k]];
+            out->N[3 * o + k] = fmap[f->h.nb[(k + 1) % 3]]; /* opposite v[k]: edge v[k+1] v[k+2] */
+            out->E[4 * o + k] = f->h.n[k];
         }
-        out->E[4 * o + 3] = f->off;
+        out->E[4 * o + 3] = f->h.off;
         double g = f->gap; /* certified, or the bound set by the caller */
         out->gap[o] = g;
         if (g > mg) mg = g;
@@ -540,17 +436,17 @@ typedef struct {
 static double known_gap_bound(Face *f, const History *h, const double c[3], double R)
 {
     for (int j = f->hseen; j < h->nq; ++j) {
-        double cs = dot3(f->n, h->Q + 3 * (size_t)j);
+        double cs = dot3(f->h.n, h->Q + 3 * (size_t)j);
         if (cs > f->cbest) { f->cbest = cs; f->hbest = j; }
     }
     f->hseen = h->nq;
-    double ball = dot3(f->n, c) + R - f->off; /* h(n) <= n.c + R */
+    double ball = dot3(f->h.n, c) + R - f->h.off; /* h(n) <= n.c + R */
     if (f->hbest < 0) return ball;
     const double *d = h->Q + 3 * (size_t)f->hbest;
-    double g = h->Qv[f->hbest] - f->off;
+    double g = h->Qv[f->hbest] - f->h.off;
     if (!(f->cbest > 1.0 - 1e-14)) {
         double t = 2.0 - 2.0 * f->cbest;
-        g += dot3(f->n, c) - dot3(d, c) + sqrt(t > 0.0 ? t : 0.0) * R;
+        g += dot3(f->h.n, c) - dot3(d, c) + sqrt(t > 0.0 ? t : 0.0) * R;
     }
     return g < ball ? g : ball;
 }
@@ -569,11 +465,11 @@ static void order_queries(Query *qs, int nq, const Hull *H, double last[3])
         int bi = r;
         double bd = -INFINITY;
         for (int q = r; q < nq; ++q) {
-            double c = dot3(H->F[qs[q].face].n, last);
+            double c = dot3(HF(H, qs[q].face)->h.n, last);
             if (c > bd) { bd = c; bi = q; }
         }
         Query t = qs[r]; qs[r] = qs[bi]; qs[bi] = t;
-        memcpy(last, H->F[qs[r].face].n, 3 * sizeof(double));
+        memcpy(last, HF(H, qs[r].face)->h.n, 3 * sizeof(double));
     }
 }
 
@@ -661,7 +557,7 @@ static double cone_bound(const double *n0, double s0, const double *n1, double s
 
 static inline double face_slack(const Hull *H, const Face *f, int v)
 {
-    double s = f->off + f->gap - dot3(f->n, H->V + 3 * (size_t)v);
+    double s = f->h.off + f->gap - dot3(f->h.n, H->V + 3 * (size_t)v);
     return s > 0.0 ? s : 0.0;
 }
 
@@ -673,36 +569,36 @@ static inline double face_slack(const Hull *H, const Face *f, int v)
 static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first, double tol)
 {
     for (int v = 0; v < H->nv; ++v) { first[v] = -1; rho[v] = 0.0; }
-    for (int i = 0; i < H->nf; ++i) {
-        const Face *f = H->F + i;
-        if (!f->alive) continue;
+    for (int i = 0; i < H->c.nf; ++i) {
+        const Face *f = HF(H, i);
+        if (!f->h.alive) continue;
         for (int k = 0; k < 3; ++k)
-            if (first[f->v[k]] < 0) first[f->v[k]] = i;
+            if (first[f->h.v[k]] < 0) first[f->h.v[k]] = i;
     }
     double top = 0.0, u[3];
-    for (int i = 0; i < H->nf; ++i) {
-        const Face *f = H->F + i;
-        if (!f->alive) continue;
+    for (int i = 0; i < H->c.nf; ++i) {
+        const Face *f = HF(H, i);
+        if (!f->h.alive) continue;
         for (int k = 0; k < 3; ++k) {
-            int g = f->nb[k];
+            int g = f->h.nb[k];
             if (g < i) continue; /* each edge once (from its lower face) */
-            const Face *G = H->F + g;
-            int ends[2] = {f->v[k], f->v[(k + 1) % 3]};
+            const Face *G = HF(H, g);
+            int ends[2] = {f->h.v[k], f->h.v[(k + 1) % 3]};
             for (int e = 0; e < 2; ++e) {
                 int v = ends[e], r = first[v];
                 if (r == i || r == g) continue;
-                const Face *R = H->F + r;
+                const Face *R = HF(H, r);
                 double sr = face_slack(H, R, v), sf = face_slack(H, f, v), sg = face_slack(H, G, v);
                 double smax = fmax(sr, fmax(sf, sg));
                 if (!(smax > 0.0)) continue;
                 /* cheap screen: every candidate is <= smax / |N l| and |N l| >= min_i e.n_i for
                  * the unit mean e of the three normals */
                 double m3[3];
-                for (int j = 0; j < 3; ++j) m3[j] = R->n[j] + f->n[j] + G->n[j];
+                for (int j = 0; j < 3; ++j) m3[j] = R->h.n[j] + f->h.n[j] + G->h.n[j];
                 double lm = sqrt(dot3(m3, m3));
                 double r0 = INFINITY;
                 if (lm > 0.0) {
-                    double m = fmin(dot3(m3, R->n), fmin(dot3(m3, f->n), dot3(m3, G->n))) / lm;
+                    double m = fmin(dot3(m3, R->h.n), fmin(dot3(m3, f->h.n), dot3(m3, G->h.n))) / lm;
                     if (m > 0.0) r0 = smax / m;
                 }
                 if (r0 <= rho[v]) continue;
@@ -711,7 +607,7 @@ static double vertex_bounds(const Hull *H, double *rho, double *dir, int *first,
                     for (int j = 0; j < 3; ++j) dir[3 * (size_t)v + j] = m3[j] / lm;
                     continue;
                 }
-                r0 = fmin(r0, cone_bound(R->n, sr, f->n, sf, G->n, sg, u));
+                r0 = fmin(r0, cone_bound(R->h.n, sr, f->h.n, sf, G->h.n, sg, u));
                 if (r0 > rho[v]) {
                     rho[v] = r0;
                     memcpy(dir + 3 * (size_t)v, u, sizeof(u));
@@ -764,7 +660,7 @@ static int step_abort(Run *R, int status) { R->status = status; return STEP_ABOR
 
 static inline int face_has_vertex(const Face *f, int v)
 {
-    return f->v[0] == v || f->v[1] == v || f->v[2] == v;
+    return f->h.v[0] == v || f->h.v[1] == v || f->h.v[2] == v;
 }
 
 /* The exact support h(n) (the oracle may not stop early): its point x, witness w and value. */
@@ -875,9 +771,9 @@ static int run_initial_hull(Run *R)
     }
     R->br = br = sqrt(br);
     /* visibility threshold: well above rounding of n.p - off at these coordinates */
-    R->H.eps = 1e-12 * (sqrt(scale) + br) + 1e-15;
+    R->H.c.eps = 1e-12 * (sqrt(scale) + br) + 1e-15;
     /* (~1e-9 of the scale; kept below delta so a point delta beyond its face is never dropped) */
-    R->H.eps_add = fmax(R->H.eps, fmin(1e3 * R->H.eps, 0.5 * R->prm->tolerance));
+    R->H.eps_add = fmax(R->H.c.eps, fmin(1e3 * R->H.c.eps, 0.5 * R->prm->tolerance));
     int st = hull_init(&R->H, R->X, R->Wt, R->K, R->prm->flat_tolerance);
     if (st == -3) return step_abort(R, ICHM_DEGENERATE);
     if (st == -1) return step_abort(R, ICHM_NO_MEMORY);
@@ -891,10 +787,10 @@ static int run_open_facets(Run *R, int *nq)
 {
     Hull *H = &R->H;
     *nq = 0;
-    for (int i = 0; i < H->nf; ++i) {
-        if (!H->F[i].alive || H->F[i].cert) continue;
-        certify_known(H->F + i, &R->hist, R->bc, R->br, R->prm->tolerance);
-        if (H->F[i].cert) continue;
+    for (int i = 0; i < H->c.nf; ++i) {
+        if (!HF(H, i)->h.alive || HF(H, i)->cert) continue;
+        certify_known(HF(H, i), &R->hist, R->bc, R->br, R->prm->tolerance);
+        if (HF(H, i)->cert) continue;
         if (grow((void **)&R->qs, &R->cap_q, *nq + 1, sizeof(Query)))
             return step_abort(R, ICHM_NO_MEMORY);
         R->qs[(*nq)++].face = i;
@@ -920,23 +816,23 @@ static int run_facet_round(Run *R, int nq)
     }
     for (int q = 0; q < nq; ++q) {
         Query *Qy = R->qs + q;
-        const Face *f = H->F + Qy->face;
-        if (R->prm->support(R->prm->ctx, f->n, f->off, f->off + tol, Qy->x, R->qw + (size_t)wd * q,
+        const Face *f = HF(H, Qy->face);
+        if (R->prm->support(R->prm->ctx, f->h.n, f->h.off, f->h.off + tol, Qy->x, R->qw + (size_t)wd * q,
                             &Qy->value, &Qy->exact) != 0 || !isfinite(Qy->value))
             return step_abort(R, ICHM_LP_FAILURE);
-        if (history_add(&R->hist, f->n, Qy->value)) return step_abort(R, ICHM_NO_MEMORY);
+        if (history_add(&R->hist, f->h.n, Qy->value)) return step_abort(R, ICHM_NO_MEMORY);
     }
     R->out->lp_count += nq;
     for (int q = 0; q < nq; ++q) {
         const Query *Qy = R->qs + q;
-        Face *f = H->F + Qy->face;
-        double g = Qy->value - f->off;
+        Face *f = HF(H, Qy->face);
+        double g = Qy->value - f->h.off;
         if (g <= tol || !Qy->exact) {
-            if (f->alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; f->gex = Qy->exact; }
+            if (f->h.alive) { f->cert = 1; f->gap = g > 0.0 ? g : 0.0; f->gex = Qy->exact; }
             continue;
         }
         int added;
-        s = insert_point(R, Qy->x, R->qw + (size_t)wd * q, f->alive ? Qy->face : -1, &added);
+        s = insert_point(R, Qy->x, R->qw + (size_t)wd * q, f->h.alive ? Qy->face : -1, &added);
         if (s != STEP_GO) return s;
     }
     return STEP_GO;
@@ -948,18 +844,18 @@ static int tighten_vertex_gaps(Run *R, int v, int *progress)
 {
     Hull *H = &R->H;
     double x[3], val, n[3];
-    for (int i = 0; i < H->nf; ++i) {
-        Face *f = H->F + i;
-        if (!f->alive || f->gex || !(f->gap > H->eps_add) || !face_has_vertex(f, v)) continue;
-        memcpy(n, f->n, sizeof(n));
+    for (int i = 0; i < H->c.nf; ++i) {
+        Face *f = HF(H, i);
+        if (!f->h.alive || f->gex || !(f->gap > H->eps_add) || !face_has_vertex(f, v)) continue;
+        memcpy(n, f->h.n, sizeof(n));
         int s = exact_support(R, n, x, R->qw, &val), added;
         if (s != STEP_GO) return s;
         if (history_add(&R->hist, n, val)) return step_abort(R, ICHM_NO_MEMORY);
         if ((s = insert_point(R, x, R->qw, i, &added)) != STEP_GO) return s;
         *progress = 1;
         if (added) return STEP_GO;
-        f = H->F + i;
-        double g = val - f->off;
+        f = HF(H, i);
+        double g = val - f->h.off;
         f->gap = g > 0.0 ? (g < f->gap ? g : f->gap) : 0.0;
         f->gex = 1;
     }
@@ -972,10 +868,10 @@ static int add_vertex_face_supports(Run *R, int v, int *added)
 {
     Hull *H = &R->H;
     double x[3], val, n[3];
-    for (int i = 0; i < H->nf; ++i) {
-        const Face *f = H->F + i;
-        if (!f->alive || !(f->gap > H->eps_add) || !face_has_vertex(f, v)) continue;
-        memcpy(n, f->n, sizeof(n));
+    for (int i = 0; i < H->c.nf; ++i) {
+        const Face *f = HF(H, i);
+        if (!f->h.alive || !(f->gap > H->eps_add) || !face_has_vertex(f, v)) continue;
+        memcpy(n, f->h.n, sizeof(n));
         int s = exact_support(R, n, x, R->qw, &val), st;
         if (s != STEP_GO) return s;
         if ((s = insert_point(R, x, R->qw, i, &st)) != STEP_GO) return s;
@@ -1042,8 +938,8 @@ static int run_finish(Run *R)
 {
     Hull *H = &R->H;
     IchmOutput *out = R->out;
-    for (int i = 0; i < H->nf; ++i)
-        if (H->F[i].alive && !H->F[i].cert) H->F[i].gap = known_gap_bound(H->F + i, &R->hist, R->bc, R->br);
+    for (int i = 0; i < H->c.nf; ++i)
+        if (HF(H, i)->h.alive && !HF(H, i)->cert) HF(H, i)->gap = known_gap_bound(HF(H, i), &R->hist, R->bc, R->br);
     double hausdorff = R->vb_max;
     if (!R->vb_valid) {
         int s = run_vertex_bounds(R, &hausdorff);
@@ -1083,7 +979,7 @@ int ichm_run(const IchmParams *prm, const double *D0, int K, IchmOutput *out)
     R.t0 = now_s();
     R.status = ICHM_CONVERGED;
     R.vb_max = INFINITY;
-    R.H.wdim = prm->wdim;
+    hull_setup(&R.H, prm->wdim);
     if (run_directions(&R, D0, K) == STEP_GO && run_initial_supports(&R) == STEP_GO &&
         run_initial_hull(&R) == STEP_GO && run_rounds(&R) != STEP_ABORT)
         run_finish(&R);
@@ -1095,7 +991,7 @@ int ichm_hull_mesh(const double *X, int K, double flat_tol, double merge_tol, Ic
     memset(out, 0, sizeof(*out));
     Hull H;
     memset(&H, 0, sizeof(H));
-    H.wdim = 1;
+    hull_setup(&H, 1);
     int status = ICHM_CONVERGED;
     double *Wt = malloc(sizeof(double) * (size_t)(K ? K : 1));
     if (!Wt) { status = ICHM_NO_MEMORY; goto done; }
@@ -1118,13 +1014,13 @@ int ichm_hull_mesh(const double *X, int K, double flat_tol, double merge_tol, Ic
     }
     /* as ichm_run: visibility at rounding level; points within eps_add (~1e-9 of the scale) of
      * the hull, e.g. a repeat of a vertex, are merged into it (dropped) */
-    H.eps = 1e-12 * (sqrt(scale) + sqrt(br)) + 1e-15;
-    H.eps_add = 1e3 * H.eps;
+    H.c.eps = 1e-12 * (sqrt(scale) + sqrt(br)) + 1e-15;
+    H.eps_add = 1e3 * H.c.eps;
     int st = hull_init(&H, X, Wt, K, flat_tol);
     if (st == -3) { status = ICHM_DEGENERATE; goto done; }
     if (st == -1) { status = ICHM_NO_MEMORY; goto done; }
     if (st < 0) { status = ICHM_HULL_FAILURE; goto done; }
-    for (int i = 0; i < H.nf; ++i) H.F[i].gap = 0.0;
+    for (int i = 0; i < H.c.nf; ++i) HF(&H, i)->gap = 0.0;
     if (export_hull(&H, out, merge_tol)) { status = ICHM_NO_MEMORY; goto done; }
     if (!mesh_bounds_convex_body(out, H.eps_add)) { status = ICHM_HULL_FAILURE; goto done; }
     if (out->min_width <= flat_tol) status = ICHM_DEGENERATE;

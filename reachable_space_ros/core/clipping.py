@@ -48,7 +48,8 @@ class ClipResult:
     """H ∩ Π (module docstring) and where its facets come from."""
 
     hull: HullGeometry          # the clipped polytope, both representations
-    witnesses: np.ndarray       # (N, w) witness (LP solution y) of each vertex, combined from H's
+    witnesses: np.ndarray | None  # (N, w) witness (LP solution y) of each vertex, combined
+    #                             from H's; None when clip_hull was given none (no torques)
     plane_facets: np.ndarray    # (K,) bool: facet k lies on an environment plane (gap 0)
     planes_applied: int         # planes that cut H (the others were dropped)
 
@@ -99,14 +100,16 @@ def chebyshev_center(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.
     return np.asarray(x[:3]), float(x[3])
 
 
-def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.ndarray,
+def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b: np.ndarray,
               cutting: bool = False) -> ClipResult | None:
     """H ∩ {A x <= b} for a full-dimensional hull H (module docstring).
 
     Parameters
     ----------
     hull : HullGeometry of H (dimension 3), with unit normals and its vertices' witnesses
-        `witnesses` (N, w) (row j reaches hull.vertices[j]).
+        `witnesses` (N, w) (row j reaches hull.vertices[j]); None for a polytope without
+        witnesses (an outer bound: no torques), which skips their combination and returns
+        witnesses None (the same hull, bit for bit).
     A, b : (k, 3) unit normals and (k,) offsets of the planes a_i . x <= b_i.
     cutting : True when every plane is known to cut H (`violating_planes` already ran).
 
@@ -144,7 +147,8 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray, A: np.ndarray, b: np.nd
     out = HullGeometry(
         vertices=verts, triangles=tris, normals=HA[used], offsets=Hb[used], volume=volume,
         dimension=3, source_indices=np.arange(verts.shape[0]), triangle_facets=tri_facet)
-    return ClipResult(out, _witnesses(hull, witnesses, verts), used >= nH, int(cut.size))
+    wit = None if witnesses is None else _witnesses(hull, witnesses, verts)
+    return ClipResult(out, wit, used >= nH, int(cut.size))
 
 
 def _native():

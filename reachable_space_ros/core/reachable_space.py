@@ -672,6 +672,7 @@ class ReachableSpaceComputer:
         clip = clip_hull(free.hull, free.witnesses, pruned.A[cut], pruned.b[cut], cutting=True)
         if clip is None:
             return None
+        assert clip.witnesses is not None   # given free.witnesses, clip_hull combines them
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
         gap = free.max_gap if not clip.plane_facets.all() else 0.0
         return free, dataclasses.replace(free, hull=clip.hull, witnesses=clip.witnesses,
