@@ -27,14 +27,16 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
               g_k + (d g_k / d tau) u <= 0   at every ``constraint_stride``-th step k
 
    with x_N, S^x_N, g_k and their Jacobians from one batched sensitivity rollout
-   (``Rollout.simulate(sensitivities=True)``, the compiled kernel; step ``model_dt``). The
-   step u is tried at lengths a in ``LINE_SEARCH``, longest first (backtracking: the full
-   steps of all directions in one batch, the shorter ones only for the directions still
-   without an accepted step); the first whose simulated trajectory is admissible and improves
-   d_j . x_N is accepted (the trust radius rho_j grows after a full step, shrinks when none is
-   accepted). A direction stops (is no longer linearised) once its LP step vanishes, its
-   accepted step gains less than ``converge`` or its trust radius collapses. A full step
-   that breaks a limit backs the linearised
+   (``Rollout.simulate(sensitivities=True)``, the compiled kernel; step ``model_dt``), taken
+   only where the iterate moved (distinct iterates once; the rows that cannot bind in the
+   trust box screened out for all directions in one product). Each SQP step is one trial per
+   direction, all directions in one plain batched rollout: the full step u is accepted when
+   its simulated trajectory is admissible and improves d_j . x_N (rho_j grows by ``GROW``);
+   otherwise rho_j shrinks by ``SHRINK`` and the next step re-solves the LP on the *same*
+   linearisation in the smaller box (a trust-region step, which costs one LP and one plain
+   rollout, no new sensitivities). A direction stops (is no longer linearised) once its LP
+   step vanishes, its accepted step gains less than ``converge`` or its trust radius
+   collapses. A step that breaks a limit backs the linearised
    limits of that direction off by ``MARGIN_GAIN`` times its violation (the curvature error),
    which is shrunk with the trust region and dropped when the LP cannot meet it. Rows that
    cannot bind in the trust box are dropped.
@@ -77,13 +79,23 @@ __all__ = ["NonlinearSettings", "NonlinearModel", "EMPTY_ADMISSIBLE", "fibonacci
 
 #: Start of status_message when no admissible constant torque exists (or none was found).
 #: Step lengths tried along each SQP step (one batch), longest first.
+#: Step lengths tried along each feasibility-restoration step, longest first.
 LINE_SEARCH = (1.0, 0.5, 0.25)
+#: Step lengths tried along each SQP step (a rejected pair is followed by a new LP on the same
+#: linearisation in a smaller trust box, cheaper than a third trial).
+SQP_STEPS = (1.0, 0.5)
+#: Trust-radius factor after an accepted step.
 GROW = 1.5
+#: Trust-radius factor after a rejected step.
+SHRINK = 0.4
 #: Feasibility-restoration steps when the free motion's torque is not admissible.
 RESTORATION_STEPS = 3
 #: Back-off of the linearised limits after a rejected full step: this share of its violation
 #: (rad, rad/s), at most MARGIN_CAP.
 MARGIN_GAIN, MARGIN_CAP = 0.5, 0.2
+#: Back-off of every linearised limit (rad, rad/s): the LP's steps land on a linearised
+#: limit, which the simulation then breaks by rounding (1e-9) without it.
+BACKOFF = 1e-5
 #: Neighbour exchange (step 2b): another torque must beat a direction's own by this (m).
 EXCHANGE_GAIN = 1e-4
 #: Trust radius (share of the torque half-range) of directions warm-started from the previous
@@ -126,6 +138,8 @@ class NonlinearSettings:
     hull_stride : every this many reference steps of each trajectory enter the hull (1: all).
     converge : a direction stops once an accepted SQP step gains less than this (m).
     exchange_rounds : neighbour exchanges after step 2b (0: none).
+    polish_iterations : with a coarser ``model_dt``, SQP steps at the reference step ``dt``
+        (step 2c) for the directions whose torque breaks a limit there (0: none).
     """
 
     dt: float = DEFAULT_DT
@@ -140,6 +154,7 @@ class NonlinearSettings:
     hull_stride: int = 1
     converge: float = 5e-5
     exchange_rounds: int = 2
+    polish_iterations: int = 6
 
 
 class NonlinearModel:
@@ -208,14 +223,16 @@ class NonlinearModel:
         worst = g + G @ mid + np.abs(G) @ rad
         act = worst > 0
         g, G = g[act], G[act]
-        norms = np.linalg.norm(G, axis=1)
+        if not np.isfinite(G).all():
+            return None
+        norms = np.sqrt(np.einsum("rn,rn->r", G, G))
         zero = norms <= 1e-12
         if np.any(zero & (g > 0)):
             return None
         G, g, norms = G[~zero], g[~zero], norms[~zero]
-        try:
+        try:   # lo <= 0 <= hi, finite unit rows: trusted, no validation copies
             solver = lp_backends.make_solver(backend, lo, hi, G / norms[:, None], -g / norms,
-                                             normalized=True)
+                                             normalized=True, trusted=True)
             if not solver.feasible:
                 return None
             u, _ = solver.maximize(c)
@@ -271,10 +288,51 @@ class NonlinearModel:
             tau = trials[0]
         return None, lps
 
+    def _linearise(self, lin: Rollout, q, dq, tau0, horizon, planes, D, cur, cur_val, rho,
+                   rho_cold, relin: np.ndarray, first: bool, lin_rows: list,
+                   ks: np.ndarray | None) -> np.ndarray:
+        """One batched sensitivity rollout at the distinct iterates of the directions ``relin``
+        (every row sharing tau0 or a warm torque is linearised once); fills ``lin_rows[j]`` with
+        (g, G, c): the limit residuals and Jacobians of the rows that can bind in j's trust box
+        (screened for all directions at once) and the objective gradient c = d_j^T S^x_N, and
+        ``cur_val`` with d_j . x_N. On the ``first`` iteration a warm torque that is not
+        admissible restarts from tau0 with the cold trust radius ``rho_cold``. Returns the
+        constraint steps.
+        """
+        uniq, inv = np.unique(np.vstack([cur[relin], tau0[None]]), axis=0, return_inverse=True)
+        inv = np.asarray(inv).reshape(-1)
+        tr = lin.simulate(q, dq, uniq, horizon, sensitivities=True)
+        if ks is None:
+            ks = self._constraint_steps(tr.steps, max(1, int(self.settings.constraint_stride)))
+        ok_here = self._ok(tr, planes)
+        inv_r = inv[:-1]
+        if first:                                   # a warm torque not admissible at this state
+            restart = ~ok_here[inv_r]
+            cur[relin[restart]] = tau0
+            rho[relin[restart]] = rho_cold
+            inv_r = np.where(restart, inv[-1], inv_r)
+        cur_val[relin] = np.where(ok_here[inv_r],
+                                  np.einsum("md,md->m", D[relin], tr.x[inv_r, -1]), -np.inf)
+        g_all, G_all = self._rows(tr, ks, planes)
+        C = np.einsum("md,mdn->mn", D[relin], cast(np.ndarray, tr.sens_x)[inv_r, -1])
+        # rows that cannot bind anywhere in the trust box (even backed off by MARGIN_CAP) are
+        # dropped here, for every direction in one product
+        lo = np.maximum(self._tau_lo - cur[relin], -rho[relin])
+        hi = np.minimum(self._tau_hi - cur[relin], rho[relin])
+        mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        Gr, gr = G_all[inv_r], g_all[inv_r]
+        with np.errstate(invalid="ignore"):
+            worst = (gr + np.einsum("mrn,mn->mr", Gr, mid)
+                     + np.einsum("mrn,mn->mr", np.abs(Gr), rad))
+            keep = np.isfinite(worst) & (worst + MARGIN_CAP > 0.0)
+        for i, j in enumerate(relin.tolist()):
+            lin_rows[j] = (gr[i, keep[i]], Gr[i, keep[i]], C[i])
+        return ks
+
     def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None,
              deadline: float = np.inf, D: np.ndarray | None = None,
              iterations: int | None = None, trust: float | None = None,
-             warm_trust: float | None = None):
+             warm_trust: float | None = None, restart: bool = True):
         """The SQP support refinement of every direction (module docstring, step 2), from
         ``warm`` (m, n) (the previous call's torques; rows not admissible here restart from
         tau0) or from tau0. A direction stops once converged: its LP step vanishes, its accepted
@@ -299,40 +357,27 @@ class NonlinearModel:
         active = np.ones(m, dtype=bool)
         history = [cur.copy()]
         lps = steps = 0
-        stride = max(1, int(s.constraint_stride))
-        alphas = np.asarray(LINE_SEARCH)
+        ks: np.ndarray | None = None
+        # the linearisation of each direction at its current iterate: (g, G, c) with the rows
+        # that can bind in its trust box (None: stale, the iterate moved)
+        lin_rows: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * m
+        alphas = np.asarray(SQP_STEPS)
         for it in range(iterations):
             if time.perf_counter() > deadline:
                 break
             rows = np.flatnonzero(active)
             if rows.size == 0:
                 break
-            # linearise at every distinct iterate (all rows share tau0 at the first step)
-            uniq, inv = np.unique(np.vstack([cur[rows], tau0[None]]), axis=0,
-                                  return_inverse=True)
-            inv = np.asarray(inv).reshape(-1)
-            tr = lin.simulate(q, dq, uniq, horizon, sensitivities=True)
-            ks = self._constraint_steps(tr.steps, stride)
-            ok_here = self._ok(tr, planes)
-            inv_r = inv[:-1]
-            if it == 0:                             # a warm torque not admissible at this state
-                restart = ~ok_here[inv_r]
-                cur[rows[restart]] = tau0
-                rho[rows[restart]] = trust * half     # a cold restart: the full trust radius
-                inv_r = np.where(restart, inv[-1], inv_r)
-            val_r = np.where(ok_here[inv_r], np.einsum("md,md->m", D[rows], tr.x[inv_r, -1]),
-                             -np.inf)
-            cur_val[rows] = val_r
-            g_all, G_all = self._rows(tr, ks, planes)
-            sens_tip = cast(np.ndarray, tr.sens_x)[:, -1]
+            relin = np.array([j for j in rows.tolist() if lin_rows[j] is None], dtype=int)
+            if relin.size:
+                ks = self._linearise(lin, q, dq, tau0, horizon, planes, D, cur, cur_val, rho,
+                                     trust * half, relin, restart and it == 0, lin_rows, ks)
             step = np.zeros((rows.size, n))
             for i, j in enumerate(rows.tolist()):
-                b = inv_r[i]
-                g, G = g_all[b], G_all[b]
+                g, G, c = cast(tuple, lin_rows[j])
                 lo = np.maximum(self._tau_lo - cur[j], -rho[j])
                 hi = np.minimum(self._tau_hi - cur[j], rho[j])
-                c = D[j] @ sens_tip[b]
-                u = self._lp_step(g + margin[j], G, c, lo, hi, backend)
+                u = self._lp_step(g + (margin[j] + BACKOFF), G, c, lo, hi, backend)
                 lps += 1
                 if u is None and margin[j] > 0.0:   # the back-off cannot be met: drop it
                     margin[j] *= 0.25
@@ -369,22 +414,21 @@ class NonlinearModel:
             for i, j in enumerate(moved.tolist()):
                 a = first[i]
                 if a >= 0:
-                    cur[j] = cand[a, i]
-                    if a == 0:
-                        rho[j] *= GROW
                     if val[a, i] - cur_val[j] < float(s.converge):
                         active[j] = False
-                    cur_val[j] = val[a, i]
-                else:
-                    rho[j] *= 0.4
-                    margin[j] *= 0.16  # the curvature error scales with the step squared
+                    cur[j], cur_val[j] = cand[a, i], val[a, i]
+                    lin_rows[j] = None                  # linearised again at the new iterate
+                    if a == 0:
+                        rho[j] *= GROW
+                else:                                   # same linearisation, smaller box
+                    rho[j] *= SHRINK
+                    margin[j] *= SHRINK ** 2  # the curvature error scales with the step squared
                     if np.all(rho[j] < rho_min):
                         active[j] = False
                 if not okt[0, i]:
                     # back off the linearised limits by the curvature error of the full step
                     margin[j] = max(margin[j], MARGIN_GAIN * float(min(viol_full[i], MARGIN_CAP)))
             history.append(cur.copy())
-        self._last = (rho, margin)
         return cur, history, lps, steps
 
     def _refine_extra(self, ref: Rollout, lin: Rollout, q, dq, tau0, anchors, horizon, planes,
@@ -502,6 +546,11 @@ class NonlinearModel:
             if warm_start:
                 self._warm[key] = (best, best2)
             best = np.vstack([best, best2])
+            if lin.dt != ref.dt and int(s.polish_iterations) > 0:
+                best, history, lps_p, steps_p = self._polish(ref, q, dq, tau0, best, history,
+                                                             opts, deadline)
+                lps += lps_p
+                steps += steps_p
             taus, X = self._verify(ref, q, dq, tau0, best, history, opts, np.zeros((0, n)))
         except SimulationError as exc:
             return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
@@ -511,6 +560,34 @@ class NonlinearModel:
                     "(an inner set, less refined)")
             poly.status_message = f"{poly.status_message}; {note}" if poly.status_message else note
         return poly
+
+    def _polish(self, ref: Rollout, q, dq, tau0, best, history, opts, deadline):
+        """Step 2c (a coarser ``model_dt``): the torques that break a limit at the reference
+        step ``dt`` (they sit on a limit of the coarse model) are refined by at most
+        ``polish_iterations`` SQP steps on the reference rollout itself, started where they
+        are (an inadmissible start: its linearised limits pull it back, and any admissible
+        step is accepted), from the trust radius ``extra_trust``.
+
+        Returns (best, history, LPs, steps).
+        """
+        s = self.settings
+        D = np.vstack([self._dirs, self._extra_dirs])[:best.shape[0]]
+        tr = ref.simulate(q, dq, best, opts.horizon, positions=self._trial_positions(opts.planes))
+        bad = np.flatnonzero(~self._ok(tr, opts.planes))
+        if bad.size == 0:
+            return best, history, 0, 0
+        sub, hist, lps, steps = self._sqp(
+            ref, q, dq, tau0, opts.horizon, opts.planes, opts.backend, best[bad], deadline,
+            D=D[bad], iterations=int(s.polish_iterations), trust=float(s.extra_trust),
+            warm_trust=float(s.extra_trust), restart=False)
+        out = best.copy()
+        out[bad] = sub
+        history = list(history)
+        for h in hist[1:]:
+            step = out.copy()
+            step[bad] = h
+            history.append(step)
+        return out, history, lps, steps
 
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
         """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts
