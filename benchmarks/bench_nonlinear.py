@@ -52,6 +52,9 @@ def main() -> None:
     ap.add_argument("--configs", type=int, default=10)
     ap.add_argument("--horizon", type=float, default=0.5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--stream-only", action="store_true",
+                    help="only the warm-started stream, compared with cold calls")
+    ap.add_argument("--stream", type=int, default=20, help="states of the warm stream")
     args = ap.parse_args()
     robot = RobotModel.panda()
     ev = StateEvaluator(robot)
@@ -66,7 +69,7 @@ def main() -> None:
     rows: dict[str, dict[str, list[float]]] = {name: {"ms": [], "vol": [], "def": []}
                                                for name in models}
     ref_ms = []
-    for q in states:
+    for q in ([] if args.stream_only else states):
         dq = np.zeros(robot.n)
         tau_d = ev.evaluate(q, dq).tau_d
         ref = ref_model.compute(q, dq, tau_d, robot.tip_frame, opts)
@@ -81,24 +84,38 @@ def main() -> None:
             if p.ok:
                 rows[name]["vol"].append(p.volume / ref.volume)
                 rows[name]["def"].append(1e3 * np.median(np.maximum(h_ref - support(p, D), 0)))
-    print(f"model nonlinear, Panda, t_h = {args.horizon} s, {args.configs} states, cold")
-    print(f"reference (m=80, 25 iterations, 300 extra): median {np.median(ref_ms):.0f} ms")
-    print(f"{'setting':22s} {'ms median':>10s} {'vol/ref':>8s} {'deficit mm':>11s}")
-    for name, r in rows.items():
-        print(f"{name:22s} {np.median(r['ms']):10.1f} {np.median(r['vol']):8.3f} "
-              f"{np.median(r['def']):11.1f}")
-    # warm-started stream at 100 Hz (the node's use)
+    if not args.stream_only:
+        print(f"model nonlinear, Panda, t_h = {args.horizon} s, {args.configs} states, cold")
+        print(f"reference (m=80, 25 iterations, 300 extra): median {np.median(ref_ms):.0f} ms")
+        print(f"{'setting':22s} {'ms median':>10s} {'vol/ref':>8s} {'deficit mm':>11s}")
+        for name, r in rows.items():
+            print(f"{name:22s} {np.median(r['ms']):10.1f} {np.median(r['vol']):8.3f} "
+                  f"{np.median(r['def']):11.1f}")
+    # warm-started stream at 100 Hz (the node's use); every 5th state also computed cold (a
+    # fresh model) for the accuracy of the warm calls: volume ratio and support deficit (mm)
     model = NonlinearModel(robot)
     q0 = states[0]
-    ts = []
-    for k in range(20):
+    ts, cold_ms, vol, deficit = [], [], [], []
+    for k in range(args.stream):
         q = q0 + 0.2 * np.sin(np.arange(robot.n) + 2 * np.pi * 0.5 * k * 0.01)
         q = np.clip(q, lim.q_min, lim.q_max)
         dq = 0.2 * 2 * np.pi * 0.5 * np.cos(np.arange(robot.n) + 2 * np.pi * 0.5 * k * 0.01)
-        t0 = time.perf_counter()
-        model.compute(q, dq, ev.evaluate(q, dq).tau_d, robot.tip_frame, opts, warm_start=True)
-        ts.append((time.perf_counter() - t0) * 1e3)
-    print(f"warm-started stream (default): median {np.median(ts[1:]):.1f} ms per polytope")
+        tau_d = ev.evaluate(q, dq).tau_d
+        t0 = time.process_time()
+        p = model.compute(q, dq, tau_d, robot.tip_frame, opts, warm_start=True)
+        ts.append((time.process_time() - t0) * 1e3)
+        if k % 5 == 4 and p.ok:
+            t0 = time.process_time()
+            c = NonlinearModel(robot).compute(q, dq, tau_d, robot.tip_frame, opts)
+            cold_ms.append((time.process_time() - t0) * 1e3)
+            if c.ok and c.volume > 0:
+                vol.append(p.volume / c.volume)
+                deficit.append(1e3 * np.median(np.maximum(support(c, D) - support(p, D), 0)))
+    print(f"warm-started stream (default), t_h = {args.horizon} s, {args.stream} states 10 ms "
+          f"apart: median {np.median(ts[1:]):.1f} CPU ms per polytope (first, cold: "
+          f"{ts[0]:.0f}; cold calls at every 5th state: median {np.median(cold_ms):.0f}); "
+          f"warm vs cold at those states: volume ratio median {np.median(vol):.3f} "
+          f"(min {np.min(vol):.3f}), support deficit median {np.median(deficit):.2f} mm")
 
 
 if __name__ == "__main__":

@@ -154,23 +154,42 @@ def test_coarse_model_step_still_publishes_reproducible_admissible_vertices(pand
     assert gaps.max() <= 1e-9
 
 
-def test_warm_start_from_the_previous_tick_stays_admissible(panda):
-    """The node's stream of nearby states: both direction sets start from the previous call's
-    torques (small trust radius; a torque not admissible at the new state restarts cold) and
-    every published torque is still admissible and reproduces its vertex."""
+@pytest.mark.parametrize("window", [0, 7])
+def test_warm_start_from_the_previous_tick_stays_admissible(panda, window):
+    """The node's stream of nearby states: the previous call's torques (shrunk towards tau0
+    where they break a limit now), a rotating window of them refined (window 0: all), and
+    every published torque of every tick is still admissible and reproduces its vertex."""
     settings = NonlinearSettings(directions=10, iterations=6, extra_directions=20,
-                                 extra_iterations=3)
+                                 extra_iterations=3, warm_directions=window)
     model = NonlinearModel(panda, settings)
     ev = StateEvaluator(panda)
     opts = ReachableSpaceOptions(horizon=0.1)
     dq = np.zeros(7)
     cold = model.compute(Q0, dq, ev.evaluate(Q0, dq).tau_d, panda.tip_frame, opts,
                          warm_start=True)
-    q1 = Q0 + 1e-2
-    warm = model.compute(q1, dq, ev.evaluate(q1, dq).tau_d, panda.tip_frame, opts,
+    assert cold.status == Status.OK
+    for k in range(1, 4):
+        q1, dq1 = Q0 + 1e-2 * k, np.full(7, 0.05 * k)
+        warm = model.compute(q1, dq1, ev.evaluate(q1, dq1).tau_d, panda.tip_frame, opts,
+                             warm_start=True)
+        assert warm.status == Status.OK
+        traj = Rollout(panda, FAST.dt).simulate(q1, dq1, warm.torques, 0.1, "admissible")
+        assert traj.admissible().all()
+        gaps = np.linalg.norm(traj.x - warm.vertices[:, None, :], axis=2).min(axis=1)
+        assert gaps.max() <= 1e-9
+
+
+def test_warm_start_after_a_call_stopped_by_its_time_limit(panda):
+    """A previous call cut short by its time limit (no step-2b torques kept) does not break the
+    next warm call: it starts cold."""
+    model = NonlinearModel(panda, NonlinearSettings(directions=10, iterations=6,
+                                                    extra_directions=20, extra_iterations=3))
+    ev = StateEvaluator(panda)
+    dq = np.zeros(7)
+    tau_d = ev.evaluate(Q0, dq).tau_d
+    cut = model.compute(Q0, dq, tau_d, panda.tip_frame,
+                        ReachableSpaceOptions(horizon=0.1, time_limit=1e-9), warm_start=True)
+    assert cut.status in (Status.OK, Status.DEGENERATE)    # little or nothing refined
+    full = model.compute(Q0, dq, tau_d, panda.tip_frame, ReachableSpaceOptions(horizon=0.1),
                          warm_start=True)
-    assert cold.status == warm.status == Status.OK
-    traj = Rollout(panda, FAST.dt).simulate(q1, dq, warm.torques, 0.1, "admissible")
-    assert traj.admissible().all()
-    gaps = np.linalg.norm(traj.x - warm.vertices[:, None, :], axis=2).min(axis=1)
-    assert gaps.max() <= 1e-9
+    assert full.status == Status.OK and full.volume > cut.volume

@@ -46,8 +46,12 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
    at most ``extra_iterations`` steps from the smaller trust radius ``extra_trust``. Then up to
    ``exchange_rounds`` neighbour exchanges: a direction for which another direction's torque
    does better by ``EXCHANGE_GAIN`` (a worse local optimum) restarts from that torque. With
-   ``warm_start`` both sets start from the previous call's torques instead (the node's stream
-   of nearby states: most directions stop after a step or two).
+   ``warm_start`` and the previous call's torques (the node's stream of nearby states) steps
+   2-2b are replaced by a warm call: those torques are re-simulated here (one that breaks a
+   limit now is shrunk towards tau_0 until admissible), and only a window of
+   ``warm_directions`` directions that rotates from call to call (plus the torques still
+   breaking a limit) takes ``warm_iterations`` SQP steps; the support follows the state
+   over the calls at a fraction of a cold call's cost.
 3. The best iterate of every direction is re-simulated at the reference step ``dt``; one that is
    not admissible there falls back to its last iterate that is (or to tau_0).
 4. The polytope is the hull of every ``hull_stride``-th position (and the last) of every
@@ -101,6 +105,9 @@ EXCHANGE_GAIN = 1e-4
 #: Trust radius (share of the torque half-range) of directions warm-started from the previous
 #: call's torque (a nearby state: the optimum moved little).
 WARM_TRUST = 0.02
+#: Shrink factors towards tau0 tried for a previous call's torque that breaks a limit at the
+#: new state (warm calls), largest first.
+WARM_SHRINK = (0.98, 0.9, 0.7)
 #: A direction whose trust radius falls below this share of the start radius has converged.
 TRUST_MIN = 1e-3
 EMPTY_ADMISSIBLE = "no admissible constant torque keeps the joints within their limits"
@@ -140,6 +147,10 @@ class NonlinearSettings:
     exchange_rounds : neighbour exchanges after step 2b (0: none).
     polish_iterations : with a coarser ``model_dt``, SQP steps at the reference step ``dt``
         (step 2c) for the directions whose torque breaks a limit there (0: none).
+    warm_directions : with ``warm_start``, directions refined per call (a window rotating over
+        all m + e directions, plus those whose previous torque breaks a limit here;
+        0: all); the others keep their previous torque where it is still admissible.
+    warm_iterations : SQP steps per refined direction of such a warm call.
     """
 
     dt: float = DEFAULT_DT
@@ -155,6 +166,8 @@ class NonlinearSettings:
     converge: float = 5e-5
     exchange_rounds: int = 2
     polish_iterations: int = 6
+    warm_directions: int = 40
+    warm_iterations: int = 3
 
 
 class NonlinearModel:
@@ -173,6 +186,7 @@ class NonlinearModel:
         self._dirs = fibonacci_directions(max(4, int(self.settings.directions)))
         self._extra_dirs = fibonacci_directions(max(0, int(self.settings.extra_directions)))
         self._warm: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._ticks: dict[tuple[str, float], int] = {}
 
     def _rollout(self, frame: str, dt: float) -> Rollout:
         key = (frame, float(dt))
@@ -289,15 +303,15 @@ class NonlinearModel:
         return None, lps
 
     def _linearise(self, lin: Rollout, q, dq, tau0, horizon, planes, D, cur, cur_val, rho,
-                   rho_cold, relin: np.ndarray, first: bool, lin_rows: list,
-                   ks: np.ndarray | None) -> np.ndarray:
+                   rho_cold, relin: np.ndarray, first: bool, restart: bool,
+                   lin_rows: list, ks: np.ndarray | None) -> np.ndarray:
         """One batched sensitivity rollout at the distinct iterates of the directions ``relin``
         (every row sharing tau0 or a warm torque is linearised once); fills ``lin_rows[j]`` with
         (g, G, c): the limit residuals and Jacobians of the rows that can bind in j's trust box
         (screened for all directions at once) and the objective gradient c = d_j^T S^x_N, and
         ``cur_val`` with d_j . x_N. On the ``first`` iteration a warm torque that is not
-        admissible restarts from tau0 with the cold trust radius ``rho_cold``. Returns the
-        constraint steps.
+        admissible gets the cold trust radius ``rho_cold`` and, with ``restart``, restarts
+        from tau0 (else its linearised limits pull it back). Returns the constraint steps.
         """
         uniq, inv = np.unique(np.vstack([cur[relin], tau0[None]]), axis=0, return_inverse=True)
         inv = np.asarray(inv).reshape(-1)
@@ -307,10 +321,11 @@ class NonlinearModel:
         ok_here = self._ok(tr, planes)
         inv_r = inv[:-1]
         if first:                                   # a warm torque not admissible at this state
-            restart = ~ok_here[inv_r]
-            cur[relin[restart]] = tau0
-            rho[relin[restart]] = rho_cold
-            inv_r = np.where(restart, inv[-1], inv_r)
+            bad = ~ok_here[inv_r]
+            rho[relin[bad]] = rho_cold
+            if restart:                             # restarts from tau0, else is pulled back
+                cur[relin[bad]] = tau0
+                inv_r = np.where(bad, inv[-1], inv_r)
         cur_val[relin] = np.where(ok_here[inv_r],
                                   np.einsum("md,md->m", D[relin], tr.x[inv_r, -1]), -np.inf)
         g_all, G_all = self._rows(tr, ks, planes)
@@ -371,7 +386,7 @@ class NonlinearModel:
             relin = np.array([j for j in rows.tolist() if lin_rows[j] is None], dtype=int)
             if relin.size:
                 ks = self._linearise(lin, q, dq, tau0, horizon, planes, D, cur, cur_val, rho,
-                                     trust * half, relin, restart and it == 0, lin_rows, ks)
+                                     trust * half, relin, it == 0, restart, lin_rows, ks)
             step = np.zeros((rows.size, n))
             for i, j in enumerate(rows.tolist()):
                 g, G, c = cast(tuple, lin_rows[j])
@@ -476,6 +491,7 @@ class NonlinearModel:
     def reset_warm_start(self) -> None:
         """Forget the previous calls' support torques (the next call starts cold)."""
         self._warm.clear()
+        self._ticks.clear()
 
     def compute(self, q, dq, tau_d, frame: str, opts, label: str | None = None,
                 t0: float | None = None, warm_start: bool = False) -> Polytope:
@@ -529,12 +545,19 @@ class NonlinearModel:
             key = (frame, float(opts.horizon))
             warm = self._warm.get(key) if warm_start else None
             deadline = np.inf if opts.time_limit is None else t0 + 0.8 * opts.time_limit
+            if warm is not None and (warm[0].shape[0] != self._dirs.shape[0]
+                                     or warm[1].shape[0] != self._extra_dirs.shape[0]):
+                warm = None      # the previous call stopped early (time limit): cold call
             warm1, warm2 = warm if warm is not None else (None, None)
-            best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon, opts.planes,
-                                                  opts.backend, warm1, deadline,
-                                                  warm_trust=WARM_TRUST)
             best2 = np.zeros((0, n))
-            if int(s.extra_directions) > 0 and time.perf_counter() <= deadline:
+            if warm is not None and int(s.warm_iterations) > 0:
+                best, best2, history, lps, steps = self._warm_tick(lin, q, dq, tau0, key, warm,
+                                                                   opts, deadline)
+            else:
+                best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon,
+                                                      opts.planes, opts.backend, warm1, deadline,
+                                                      warm_trust=WARM_TRUST)
+            if warm is None and int(s.extra_directions) > 0 and time.perf_counter() <= deadline:
                 best2, hist2, lps2, steps2 = self._refine_extra(
                     ref, lin, q, dq, tau0, best, opts.horizon, opts.planes, opts.backend, warm2,
                     deadline)
@@ -560,6 +583,53 @@ class NonlinearModel:
                     "(an inner set, less refined)")
             poly.status_message = f"{poly.status_message}; {note}" if poly.status_message else note
         return poly
+
+    def _warm_tick(self, lin: Rollout, q, dq, tau0, key, warm, opts, deadline):
+        """A warm call (``warm_start`` with the previous call's torques of this frame and
+        horizon; module docstring, step 2 with ``warm_start``): the previous torques W are
+        simulated at this state; one that breaks a limit here is first shrunk towards tau0,
+        tau0 + a (W_j - tau0) for a in ``WARM_SHRINK`` (the first admissible), then refined
+        with the ``warm_directions`` of a window that rotates over the directions from call to
+        call, by at most ``warm_iterations`` SQP steps from the small radius ``WARM_TRUST`` (a
+        torque still breaking a limit: pulled back by its linearised limits from
+        ``extra_trust``). No neighbour exchange. The other directions keep their torque.
+
+        Returns (best (m, n), best2 (e, n), history, LPs, steps).
+        """
+        s = self.settings
+        w1, w2 = warm
+        W = np.vstack([w1, w2])
+        M = W.shape[0]
+        D = np.vstack([self._dirs, self._extra_dirs])[:M]
+        pos = self._trial_positions(opts.planes)
+        bad = np.flatnonzero(~self._ok(lin.simulate(q, dq, W, opts.horizon, positions=pos),
+                                       opts.planes))
+        for a in WARM_SHRINK:
+            if bad.size == 0:
+                break
+            cand = tau0 + a * (W[bad] - tau0)
+            ok = self._ok(lin.simulate(q, dq, cand, opts.horizon, positions=pos), opts.planes)
+            W[bad[ok]] = cand[ok]
+            bad = bad[~ok]
+        k = int(s.warm_directions)
+        tick = self._ticks.get(key, 0)
+        self._ticks[key] = tick + 1
+        if k <= 0 or k >= M:
+            rows = np.arange(M)
+        else:
+            rows = np.union1d((tick * k + np.arange(k)) % M, bad)
+        sub, hist, lps, steps = self._sqp(
+            lin, q, dq, tau0, opts.horizon, opts.planes, opts.backend, W[rows], deadline,
+            D=D[rows], iterations=int(s.warm_iterations), trust=float(s.extra_trust),
+            warm_trust=WARM_TRUST, restart=False)
+        history = [W.copy()]
+        for h in hist[1:]:
+            step = W.copy()
+            step[rows] = h
+            history.append(step)
+        best = history[-1]
+        m = w1.shape[0]
+        return best[:m], best[m:], history, lps, steps
 
     def _polish(self, ref: Rollout, q, dq, tau0, best, history, opts, deadline):
         """Step 2c (a coarser ``model_dt``): the torques that break a limit at the reference
