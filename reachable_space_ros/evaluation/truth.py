@@ -78,9 +78,20 @@ class TruthSettings:
     violation (rad, rad/s) still counted admissible; neighbours: directions whose solutions seed
     a direction; batch: solves run in lockstep, their rollouts simulated as one batch (the
     first pass and the refinement rounds go through the directions ``batch`` at a time, each
-    wave started from the solutions of the waves before); ftol_mm: SLSQP's stopping tolerance
-    on the support value (mm); polish: at most this many compass-search steps polishing every
+    wave started from the solutions of the waves before); unit_accel: the objective's unit is
+    L = unit_accel t_h^2 / 2 (m; 1 mm at 0.05 s, 0.1 m at 0.5 s), i.e. SLSQP maximises
+    d.(x_N - x_0) / L; ftol: SLSQP's stopping tolerance on that scaled objective (so ftol L on
+    the support value); polish: at most this many compass-search steps polishing every
     direction's solution after the first pass (``clamp`` only, ``_polish``).
+
+    Why the unit grows with t_h^2: SLSQP starts its quasi-Newton Hessian at the identity, so the
+    objective's scale sets the length of its first steps against the limit rows (in mrad and per
+    mille of the velocity limit). With a fixed mm unit the gradients at 0.5-1 s are hundreds of
+    units per unit torque, the first steps jump to the torque box's corners and most of the
+    ``maxiter`` iterations are spent coming back within the limits; in units of L the step
+    lengths match the motion the horizon allows (measured, benchmarks/bench_truth.py, config 0
+    at 0.5 s: 3.2x fewer CPU-s and a 2 % larger hull than the fixed mm unit; 1.0 s: 1.4x fewer
+    and 43 % larger).
     """
 
     directions: int = 200
@@ -95,7 +106,8 @@ class TruthSettings:
     feasibility_tol: float = 1e-6
     neighbours: int = 6
     batch: int = 32
-    ftol_mm: float = 1e-3
+    ftol: float = 1e-3
+    unit_accel: float = 0.8
     polish: int = 24
 
     def __post_init__(self) -> None:
@@ -112,8 +124,10 @@ class TruthSettings:
             raise TruthError("restart_every, maxiter, neighbours and batch must be >= 1")
         if int(self.polish) < 0:
             raise TruthError("polish must be >= 0")
-        if not (math.isfinite(self.ftol_mm) and self.ftol_mm > 0):
-            raise TruthError(f"ftol_mm must be a positive number, got {self.ftol_mm}")
+        if not (math.isfinite(self.ftol) and self.ftol > 0):
+            raise TruthError(f"ftol must be a positive number, got {self.ftol}")
+        if not (math.isfinite(self.unit_accel) and self.unit_accel > 0):
+            raise TruthError(f"unit_accel must be a positive number, got {self.unit_accel}")
 
     def replace(self, **changes) -> TruthSettings:
         return dataclasses.replace(self, **changes)
@@ -253,6 +267,8 @@ class _Problem:
         n_ = solver.n
         self.row_scale = np.concatenate([np.ones(2 * n_), 1.0 / self.v_hi, 1.0 / self.v_hi])
         self.x0 = solver.rollout.positions(q0[None])[0]
+        # the objective's unit (m): the distance a_u t_h^2 / 2 covered at a_u = unit_accel
+        self.unit = 0.5 * float(s.unit_accel) * horizon ** 2
         self.rollouts = 0
         self.solves = 0
         self.pool_points: list[np.ndarray] = [self.x0[None, :]]
@@ -299,8 +315,7 @@ class _Problem:
         # (the near-active steps, in margin order): few rows, and the steps next to the binding
         # one are in the QP, so a switch of the binding step is seen before it happens
         m = -traj.residuals()[:, 1:] * self.row_scale
-        g = -traj.residual_jacobians()[:, 1:] * (self.row_scale[:, None] * gain)
-        finite &= np.isfinite(m).all(axis=(1, 2)) & np.isfinite(g).all(axis=(1, 2, 3))
+        finite &= np.isfinite(m).all(axis=(1, 2))
         r = self.rows
         if r < m.shape[1]:
             k = np.argpartition(m, r - 1, axis=1)[:, :r]                 # (B, r, 4n)
@@ -308,7 +323,19 @@ class _Problem:
         else:
             k = np.broadcast_to(np.arange(m.shape[1])[None, :, None], m.shape)
         margins = np.take_along_axis(m, k, axis=1).reshape(B, -1)
-        grads = np.take_along_axis(g, k[..., None], axis=1).reshape(B, -1, self.P)
+        # their gradients, gathered from the sensitivities of the selected steps only (the
+        # Jacobian of every step, Trajectory.residual_jacobians, is ~N/rows times larger):
+        # the rows (+-S^q, +-S^v) of residual_jacobians, scaled the same way
+        n = self.n
+        kk = k + 1                                                       # steps 1..N
+        bb = np.arange(B)[:, None, None]
+        jj = np.arange(n)[None, None, :]
+        sq, sv = traj.sens_q, traj.sens_dq
+        raw = np.concatenate([sq[bb, kk[:, :, :n], jj], -sq[bb, kk[:, :, n:2 * n], jj],
+                              sv[bb, kk[:, :, 2 * n:3 * n], jj], -sv[bb, kk[:, :, 3 * n:], jj]],
+                             axis=2)                                      # (B, r, 4n, P)
+        grads = (-raw * (self.row_scale[:, None] * gain)).reshape(B, -1, self.P)
+        finite &= np.isfinite(grads).all(axis=(1, 2))
         viol = np.maximum(0.0, -m.min(axis=(1, 2)))
         return [(x[b], dx[b], margins[b], grads[b], float(viol[b])) if finite[b] else None
                 for b in range(B)]
@@ -362,6 +389,7 @@ class _Problem:
             u0 = np.tile(np.asarray(u0, float).reshape(self.K, self.n).mean(axis=0), self.K)
         best: list = [-math.inf, np.asarray(u0, float), None]
         cache: list = [None, None]
+        scale = 1.0 / self.unit
         self.solves += 1
         tol = self.settings.feasibility_tol
 
@@ -379,11 +407,11 @@ class _Problem:
 
         def fun(v):
             res = visit(T @ v)
-            return 1e6 if res is None else -1e3 * float(d @ (res[0][-1] - self.x0))   # [mm]
+            return 1e6 if res is None else -scale * float(d @ (res[0][-1] - self.x0))
 
         def jac(v):
             res = visit(T @ v)
-            return np.zeros(T.shape[1]) if res is None else -1e3 * (d @ res[1]) @ T
+            return np.zeros(T.shape[1]) if res is None else -scale * (d @ res[1]) @ T
 
         cons = []
         if self.constrained:
@@ -405,7 +433,7 @@ class _Problem:
             u_end = T @ minimize(fun, v0, jac=jac, bounds=[(-1.0, 1.0)] * T.shape[1],
                                  constraints=cons, method="SLSQP",
                                  options={"maxiter": self.settings.maxiter,
-                                          "ftol": self.settings.ftol_mm}).x
+                                          "ftol": self.settings.ftol}).x
         except (ValueError, ArithmeticError):  # an optimiser failure: keep what was visited
             u_end = None
         if u_end is not None and self.constrained:

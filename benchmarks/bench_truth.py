@@ -1,0 +1,195 @@
+#!/usr/bin/env python3
+"""Benchmark: the ground truth's cost (where its CPU goes) and its support values against cached
+truths.
+
+    PYTHONPATH=. python benchmarks/bench_truth.py [--configs 0] [--horizons 0.05 0.15 0.25 0.5 1.0]
+        [--semantics admissible] [--truths DIR] [--split] [--set key=value ...]
+
+For each configuration i (``evaluation.evaluate.sample_state(panda, 0, i)``, at rest: the states
+of ``evaluate --truth --seed 0``) and horizon it computes the truth exactly as ``evaluate
+--truth`` does (the same truth seed and LP starts; ``--set`` changes TruthSettings fields, e.g.
+``--set rounds=2``) and prints its CPU time, volume and convergence. With ``--truths DIR``
+(files ``truth-<semantics>-c<i>-h<t_h>.npz`` of ``GroundTruth.save``, same directions) it also
+prints, per horizon, the change of the support values new - cached in mm (median, worst = most
+negative, best) and the volume ratio. With ``--split`` it attributes the CPU (time.process_time)
+to: the linear model (LP starts), the first-step LP, the start set (corners, interior samples,
+LP starts made admissible), the rollouts with sensitivities and the plain ones, the limit
+margins (numpy), SLSQP (its C core, the Python of scipy's wrapper, our callbacks and the
+lockstep threads), the clamp polish and the hull.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from reachable_space_ros.core.robot_model import RobotModel
+from reachable_space_ros.evaluation import truth as truth_module
+from reachable_space_ros.evaluation.evaluate import sample_state
+from reachable_space_ros.evaluation.truth import GroundTruth, TruthSettings, TruthSolver
+from reachable_space_ros.evaluation.truth_run import TRUTH_HORIZONS
+
+
+class Split:
+    """CPU time per (phase, leaf): phases are entered from the main thread, leaves (rollouts,
+    margins, SLSQP's core) run inside them (in the lockstep threads too: only one of them runs
+    at a time, so process_time deltas of a leaf are its own)."""
+
+    def __init__(self) -> None:
+        self.phase = "other"
+        self.incl: dict[str, float] = defaultdict(float)
+        self.leaf: dict[tuple[str, str], float] = defaultdict(float)
+        self.count: dict[str, int] = defaultdict(int)
+
+    def wrap_phase(self, owner, name: str, label=None) -> None:
+        fn = getattr(owner, name)
+        split = self
+
+        def wrapped(*a, **k):
+            lab = label(sys._getframe(1)) if label else name
+            if lab is None:     # keep the caller's phase
+                return fn(*a, **k)
+            prev, split.phase = split.phase, lab
+            t0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                dt = time.process_time() - t0
+                split.incl[lab] += dt
+                split.phase = prev
+                if prev != "other":   # a nested phase: counted once, in its own line
+                    split.incl[prev] -= dt
+        setattr(owner, name, wrapped)
+
+    def wrap_leaf(self, owner, name: str, key=None) -> None:
+        fn = getattr(owner, name)
+        split = self
+
+        def wrapped(*a, **k):
+            lab = key(a, k) if key else name
+            t0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                split.leaf[(split.phase, lab)] += time.process_time() - t0
+                split.count[lab] += 1
+        setattr(owner, name, wrapped)
+
+    def report(self, total: float) -> None:
+        phases = sorted(self.incl, key=lambda p: -self.incl[p])
+        leaves = sorted({lf for _, lf in self.leaf})
+        print(f"\nCPU split (total {total:.1f} s); per phase: inclusive s, then its leaves (s) "
+              f"and the rest (Python around them)")
+        print(f"{'phase':28s} {'incl':>7s} {'share':>6s} "
+              + " ".join(f"{lf:>12s}" for lf in leaves) + f" {'rest':>8s}")
+        for p in phases:
+            row = [self.leaf.get((p, lf), 0.0) for lf in leaves]
+            print(f"{p:28s} {self.incl[p]:7.1f} {100 * self.incl[p] / total:5.1f}% "
+                  + " ".join(f"{v:12.1f}" for v in row) + f" {self.incl[p] - sum(row):8.1f}")
+        tot = {lf: sum(v for (p, lf2), v in self.leaf.items() if lf2 == lf) for lf in leaves}
+        print("leaf totals: " + ", ".join(f"{lf} {tot[lf]:.1f} s ({100 * tot[lf] / total:.0f}%, "
+                                          f"{self.count[lf]} calls)" for lf in leaves))
+
+
+def install_split() -> Split:
+    import scipy.optimize._slsqp_py as slsqp_py
+
+    from reachable_space_ros.core import hull, rollout
+    from reachable_space_ros.evaluation import truth
+
+    sp = Split()
+    src = Path(truth.__file__).read_text().splitlines()
+
+    def solve_label(frame) -> str:
+        # the caller's code line names the stage: first pass, rounds, restarts
+        for back in range(0, 60):     # the nearest stage comment above the call
+            line = src[frame.f_lineno - 1 - back] if frame.f_lineno - 1 - back >= 0 else ""
+            for word, lab in (("first pass", "SLSQP first pass"),
+                              ("refinement rounds", "SLSQP rounds"),
+                              ("restarts from random", "SLSQP restarts")):
+                if word in line:
+                    return lab
+        return "SLSQP other"
+
+    sp.wrap_phase(truth, "linear_start", lambda f: "linear model (LP starts)")
+    sp.wrap_phase(truth.TruthSolver, "_first_step_feasible", lambda f: "first-step LP")
+    sp.wrap_phase(truth.TruthSolver, "_corner_starts", lambda f: "starts: corners")
+    sp.wrap_phase(truth.TruthSolver, "_scaled_admissible",
+                  lambda f: "starts: scaled" if f.f_code.co_name == "_search" else None)
+    sp.wrap_phase(truth._Problem, "solve_many", solve_label)
+    sp.wrap_phase(truth.TruthSolver, "_polish", lambda f: "clamp polish")
+    sp.wrap_phase(truth, "convex_hull", lambda f: "hull")
+    sp.wrap_phase(truth.TruthSolver, "_trajectory_points",
+                  lambda f: "starts: points" if f.f_code.co_name == "_search" else None)
+    sp.wrap_leaf(rollout.Rollout, "simulate",
+                 lambda a, k: "roll+sens" if k.get("sensitivities") else "roll plain")
+    sp.wrap_leaf(truth._Problem, "_margins", lambda a, k: "margins")
+    sp.wrap_leaf(slsqp_py, "slsqp", lambda a, k: "slsqp core")
+    del hull
+    return sp
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--configs", type=int, nargs="+", default=[0])
+    ap.add_argument("--horizons", type=float, nargs="+", default=list(TRUTH_HORIZONS))
+    ap.add_argument("--semantics", default="admissible")
+    ap.add_argument("--truths", type=Path, default=None)
+    ap.add_argument("--split", action="store_true")
+    ap.add_argument("--set", nargs="*", default=[], help="TruthSettings field=value")
+    args = ap.parse_args()
+    changes = {}
+    for kv in args.set:
+        k, v = kv.split("=", 1)
+        changes[k] = type(getattr(TruthSettings(), k))(float(v) if "." in v else int(v))
+    sp = install_split() if args.split else None
+    robot = RobotModel.panda()
+    solver = TruthSolver(robot, TruthSettings().replace(**changes))
+    c_all = time.process_time()
+    cmp: dict[float, list[np.ndarray]] = defaultdict(list)
+    vr: dict[float, list[float]] = defaultdict(list)
+    for i in args.configs:
+        q, dq = sample_state(robot, 0, i, 0.0)
+        for h in args.horizons:
+            h_index = list(TRUTH_HORIZONS).index(h) if h in TRUTH_HORIZONS else 0
+            seed = int(np.random.SeedSequence([0, i, h_index]).generate_state(1)[0])
+            c0 = time.process_time()
+            lin = truth_module.linear_start(robot, q, dq, h)   # looked up: split wraps it
+            t = solver.solve(q, dq, h, args.semantics, linear=lin, seed=seed)
+            cpu = time.process_time() - c0
+            line = (f"c{i} t_h {h:5.2f} s: {t.status} vol {t.volume * 1e3:9.4f} L  "
+                    f"cpu {cpu:6.1f} s"
+                    f"  rollouts {t.rollouts:6d} solves {t.solves:4d}  gain "
+                    f"{t.last_round_gain_mm:6.2f} mm spread {t.restart_spread_mm:6.2f} mm")
+            path = None if args.truths is None else (
+                args.truths / f"truth-{args.semantics}-c{i}-h{float(h)}.npz")
+            if path is not None and path.is_file():
+                old = GroundTruth.load(path)
+                if old.ok and t.ok and np.allclose(old.directions, t.directions):
+                    dmm = (t.support_values - old.support_values) * 1e3
+                    cmp[h].append(dmm)
+                    vr[h].append(t.volume / old.volume)
+                    line += (f"  vs cached: median {np.median(dmm):+.3f} worst {dmm.min():+.2f} "
+                             f"best {dmm.max():+.2f} mm, vol x{t.volume / old.volume:.4f} "
+                             f"(cached cpu {old.cpu_s:.1f} s)")
+            print(line, flush=True)
+    total = time.process_time() - c_all
+    print(f"total CPU {total:.1f} s")
+    if cmp:
+        print("\nsupport change new - cached (mm), pooled over configurations, per horizon:")
+        for h in sorted(cmp):
+            d = np.concatenate(cmp[h])
+            print(f"  t_h {h:5.2f}: median {np.median(d):+.3f}  worst {d.min():+.2f}  "
+                  f"5th pct {np.percentile(d, 5):+.3f}  best {d.max():+.2f}  "
+                  f"volume ratio {min(vr[h]):.4f}-{max(vr[h]):.4f}")
+    if sp is not None:
+        sp.report(total)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
