@@ -16,6 +16,11 @@ to: the linear model (LP starts), the first-step LP, the start set (corners, int
 LP starts made admissible), the rollouts with sensitivities and the plain ones, the limit
 margins (numpy), SLSQP (its C core, the Python of scipy's wrapper, our callbacks and the
 lockstep threads), the clamp polish and the hull.
+
+    PYTHONPATH=. python benchmarks/bench_truth.py --eval-dir DIR
+
+prints where an ``evaluate --truth --out DIR`` run spent its time: its wall time, the truths'
+CPU (sum of GroundTruth.cpu_s) and each model's compute time (sum of compute_ms), per horizon.
 """
 from __future__ import annotations
 
@@ -141,7 +146,10 @@ def main() -> int:
     ap.add_argument("--truths", type=Path, default=None)
     ap.add_argument("--split", action="store_true")
     ap.add_argument("--set", nargs="*", default=[], help="TruthSettings field=value")
+    ap.add_argument("--eval-dir", type=Path, default=None)
     args = ap.parse_args()
+    if args.eval_dir is not None:
+        return eval_split(args.eval_dir)
     changes = {}
     for kv in args.set:
         k, v = kv.split("=", 1)
@@ -188,6 +196,33 @@ def main() -> int:
                   f"volume ratio {min(vr[h]):.4f}-{max(vr[h]):.4f}")
     if sp is not None:
         sp.report(total)
+    return 0
+
+
+def eval_split(out_dir: Path) -> int:
+    """The time split of an ``evaluate --truth`` output directory (truth_results.json)."""
+    import json
+    res = json.loads((out_dir / "truth_results.json").read_text())
+    truths, samples = res["truths"], res["samples"]
+    horizons = sorted({t["horizon"] for t in truths})
+    models = list(dict.fromkeys(r["model"] for r in samples))
+    n_cfg = len({t["config"] for t in truths})
+    print(f"{out_dir}: {n_cfg} configurations, {res['workers']} workers, wall "
+          f"{res['wall_time_s']:.1f} s")
+    print(f"{'t_h':>6s} {'truth cpu s':>12s} " + " ".join(f"{m + ' s':>12s}" for m in models))
+    tot = defaultdict(float)
+    for h in horizons:
+        tc = sum(t["cpu_s"] for t in truths if t["horizon"] == h)
+        ms = {m: sum((r["compute_ms"] or 0.0) for r in samples
+                     if r["horizon"] == h and r["model"] == m) / 1e3 for m in models}
+        tot["truth"] += tc
+        for m in models:
+            tot[m] += ms[m]
+        print(f"{h:6.2f} {tc:12.1f} " + " ".join(f"{ms[m]:12.1f}" for m in models))
+    whole = sum(tot.values())
+    print(f"{'all':>6s} {tot['truth']:12.1f} " + " ".join(f"{tot[m]:12.1f}" for m in models))
+    print("shares of truth + models: " + ", ".join(
+        f"{k} {100 * v / whole:.0f}%" for k, v in tot.items()))
     return 0
 
 
