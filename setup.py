@@ -50,20 +50,39 @@ def _rollout_extension() -> list[Extension]:
     )]
 
 
+def _c_extensions() -> list[Extension]:
+    """The native modules in C, one per job, each its Python binding (<name>_module.c) and its
+    algorithm (<name>.c); _buffer.c (argument checks) is compiled into each, and the shared
+    incremental 3-D hull (_hull3.c) into _ichm and _clip.
+
+    - ``_simplex``: the dense bounded simplex behind the ICHM support queries
+      (core/lp_backends.py "native"), with a C API (_simplex_api.h) for ``_ichm``;
+    - ``_ichm``: the C ICHM and the hull mesh (core/ichm.py, core/hull.py), its LPs solved on
+      ``_simplex``'s Solvers through that API (imported when ``_ichm`` is);
+    - ``_clip``: the exact clipping by planes (core/clipping.py).
+    """
+    core = f"{PACKAGE}/core"
+
+    def ext(name: str, headers: list[str], shared: tuple[str, ...] = ()) -> Extension:
+        return Extension(
+            f"{PACKAGE}.core.{name}",
+            sources=[f"{core}/{name}_module.c", f"{core}/{name}.c", f"{core}/_buffer.c",
+                     *[f"{core}/{c}" for c in shared]],
+            depends=[f"{core}/{h}" for h in ["_buffer.h", *headers]],
+            extra_compile_args=["-std=c99"],
+        )
+
+    return [ext("_simplex", ["_simplex.h", "_simplex_api.h"]),
+            ext("_ichm", ["_ichm.h", "_hull3.h", "_simplex.h", "_simplex_api.h"], ("_hull3.c",)),
+            ext("_clip", ["_clip.h", "_hull3.h"], ("_hull3.c",))]
+
+
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    # The dense bounded simplex behind the ICHM support queries (core/lp_backends.py "native").
     ext_modules=[
-        Extension(
-            f"{PACKAGE}.core._simplex",
-            sources=[f"{PACKAGE}/core/_simplex.c", f"{PACKAGE}/core/_ichm.c",
-                     f"{PACKAGE}/core/_clip.c", f"{PACKAGE}/core/_hull3.c"],
-            depends=[f"{PACKAGE}/core/_ichm.h", f"{PACKAGE}/core/_clip.h",
-                     f"{PACKAGE}/core/_hull3.h"],
-            extra_compile_args=["-std=c99"],
-        ),
+        *_c_extensions(),
         # The CDR writer of ros/cdr.py and the markers' and /tf's per-tick helpers (plain C;
         # -ffp-contract=off: the same floating-point operations as the numpy code it replaces).
         Extension(

@@ -390,35 +390,35 @@ def test_warm_start_stress_single_cover(monkeypatch, mass):
 
 
 def test_native_status_codes_are_the_c_ones() -> None:
-    """NativeStatus and the C outcome codes (_ichm.h, exported as _simplex.ICHM_*) are one list."""
-    from reachable_space_ros.core import _simplex
+    """NativeStatus and the C outcome codes (_ichm.h, exported as _ichm.ICHM_*) are one list."""
+    from reachable_space_ros.core import _ichm
     from reachable_space_ros.core.ichm import NativeStatus
 
-    c_codes = {name[len("ICHM_"):]: getattr(_simplex, name) for name in dir(_simplex)
+    c_codes = {name[len("ICHM_"):]: getattr(_ichm, name) for name in dir(_ichm)
                if name.startswith("ICHM_")}
     assert c_codes == {s.name: int(s) for s in NativeStatus}
-    assert _simplex.IchmResult.__match_args__[:4] == ("status", "rounds", "lp_count", "max_gap")
+    assert _ichm.IchmResult.__match_args__[:4] == ("status", "rounds", "lp_count", "max_gap")
 
 
 def test_hull_mesh_result_is_named() -> None:
-    """_simplex.hull_mesh returns a HullMeshResult read by field name (core/hull.clean_mesh)."""
+    """_ichm.hull_mesh returns a HullMeshResult read by field name (core/hull.clean_mesh)."""
     import itertools
 
-    from reachable_space_ros.core import _simplex
+    from reachable_space_ros.core import _ichm
 
     cube = np.array(list(itertools.product((0.0, 2.0), repeat=3)))
-    r = _simplex.hull_mesh(np.vstack([cube, cube[:2]]), 1e-12, 1e-9)   # repeats are merged
-    assert isinstance(r, _simplex.HullMeshResult)
+    r = _ichm.hull_mesh(np.vstack([cube, cube[:2]]), 1e-12, 1e-9)   # repeats are merged
+    assert isinstance(r, _ichm.HullMeshResult)
     assert r.__match_args__ == ("status", "nv", "nf", "nk", "volume", "V", "src", "T", "N",
                                 "Fn", "Fo", "TF")
-    assert (r.status, r.nv, r.nf, r.nk) == (_simplex.ICHM_CONVERGED, 8, 12, 6)
+    assert (r.status, r.nv, r.nf, r.nk) == (_ichm.ICHM_CONVERGED, 8, 12, 6)
     assert abs(r.volume - 8.0) <= 1e-12
     V = np.frombuffer(r.V).reshape(r.nv, 3)
     src = np.frombuffer(r.src).astype(int)
     np.testing.assert_array_equal(V, np.vstack([cube, cube[:2]])[src])
     assert np.frombuffer(r.TF, dtype=np.int32).max() == r.nk - 1
-    flat = _simplex.hull_mesh(cube * [1.0, 1.0, 0.0], 1e-12, 1e-9)
-    assert flat.status == _simplex.ICHM_DEGENERATE
+    flat = _ichm.hull_mesh(cube * [1.0, 1.0, 0.0], 1e-12, 1e-9)
+    assert flat.status == _ichm.ICHM_DEGENERATE
 
 
 def test_union_plane_bounds_keep_the_result_certified(panda, monkeypatch):

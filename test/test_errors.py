@@ -12,7 +12,7 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 def test_every_error_class_has_the_one_base() -> None:
     found, orphans = [], []
     for info in pkgutil.walk_packages(reachable_space_ros.__path__, "reachable_space_ros."):
-        if info.name.endswith((".__main__", "._simplex")):
+        if info.name.endswith((".__main__", "._simplex", "._ichm", "._clip")):
             continue
         module = importlib.import_module(info.name)
         for name, cls in inspect.getmembers(module, inspect.isclass):

@@ -61,3 +61,22 @@ def test_layers_import_one_way() -> None:
             if ros:
                 problems.append(f"{path.relative_to(PKG)} (pure layer) imports {sorted(ros)}")
     assert not problems, "\n".join(problems)
+
+
+NATIVE = ("_simplex", "_ichm", "_clip", "_rollout")
+
+
+def test_native_modules_are_core_private() -> None:
+    """The C modules (setup.py) are core's private parts: no other layer imports them."""
+    problems = []
+    for path in PKG.rglob("*.py"):
+        rel = path.relative_to(PKG)
+        if rel.parts[0] == "core":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, (ast.Import, ast.ImportFrom))
+                     else [])
+            mod = node.module or "" if isinstance(node, ast.ImportFrom) else ""
+            if any(n.split(".")[-1] in NATIVE for n in names) or mod.split(".")[-1] in NATIVE:
+                problems.append(str(rel))
+    assert not problems, problems

@@ -266,3 +266,43 @@ def test_venv_is_a_ros_prefix_for_ros2_run() -> None:
     proc = subprocess.run([str(lib / "reachable-space"), "--help"], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0 and "polytope" in proc.stdout, proc.stderr
+
+
+# The native modules (setup.py _c_extensions): one job each, what each exports.
+NATIVE_JOBS = {
+    "_simplex": {"Solver"},                                          # the LP solver
+    "_ichm": {"ichm", "hull_mesh", "IchmResult", "HullMeshResult"},  # ICHM and its hull mesh
+    "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses"},        # clipping by planes
+}
+
+
+def _stub_names(path: Path) -> set[str]:
+    names: set[str] = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            names.add(node.target.id)
+    return names
+
+
+def test_native_modules_one_job_each_with_their_stubs() -> None:
+    """Each C module holds one job (_simplex the simplex, _ichm the ICHM, _clip the clipping),
+    its .pyi stub names exactly what it exports, and _ichm reaches _simplex's Solvers through
+    the C API capsule (a non-Solver is refused there)."""
+    import importlib
+
+    import numpy as np
+
+    for name, job in NATIVE_JOBS.items():
+        mod = importlib.import_module(f"reachable_space_ros.core.{name}")
+        exported = {n for n in dir(mod) if not n.startswith("_")}
+        assert {n for n in exported if not n.isupper()} == job, name
+        stub = REPO / "reachable_space_ros" / "core" / f"{name}.pyi"
+        assert _stub_names(stub) - {"__getattr__"} == exported, name
+    from reachable_space_ros.core import _ichm, _simplex
+
+    assert type(_simplex._C_API).__name__ == "PyCapsule"
+    with pytest.raises(TypeError, match="Solver objects"):
+        _ichm.ichm([object()], np.zeros((1, 3, 2)), np.zeros((1, 3)),
+                   np.vstack([np.eye(3), -np.eye(3)]), 1e-3, 1e-6, 1e-9, 10, 100, 0.0)

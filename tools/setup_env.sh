@@ -7,7 +7,7 @@
 # Steps, each skipped when its inputs did not change (hash stamps in .venv/.stamps/):
 #   1. python3.11 -m venv .venv, pip install -r tools/requirements.lock (pinned closure)
 #   2. build reachable_space_msgs with CMake into the venv prefix (messages importable, no sourcing)
-#   3. pip install -e . (builds the C simplex) and lay out the ROS prefix files `ros2 run` expects:
+#   3. pip install -e . (builds the native modules) and lay out the ROS prefix files `ros2 run` expects:
 #      lib/reachable_space_ros/<executables>, share/reachable_space_ros/, the ament index marker.
 # Environment: RSR_VENV (default <repo>/.venv), PYTHON (default python3.11, else python3).
 set -euo pipefail

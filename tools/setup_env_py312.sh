@@ -5,7 +5,7 @@
 #   tools/setup_env_py312.sh --relock   re-resolve tools/requirements-py312.in into the lock
 #
 # Installs tools/requirements-py312.lock (numpy, scipy, Pinocchio, the LP backends, pytest, ...;
-# no ROS: the ROS wheels are cp311 only) and this package editable (builds the C simplex).
+# no ROS: the ROS wheels are cp311 only) and this package editable (builds the native modules).
 # Python 3.12: PYTHON312, else python3.12 on PATH, else pyenv's newest 3.12.
 # Environment: RSR_VENV312 (default <repo>/.venv312).
 set -euo pipefail

@@ -1,13 +1,11 @@
 /*
  * _clip.h -- exact clipping of a convex polytope by half-spaces (core/clipping.py) in C: the
  * dual convex hull (quickhull) whose triangles are the clipped polytope's vertices, its mesh,
- * and the vertex witnesses as convex combinations of the unclipped polytope's.
+ * and the vertex witnesses as convex combinations of the unclipped polytope's (plain C; the
+ * Python module _clip is _clip_module.c).
  */
 #ifndef RSR_CLIP_H
 #define RSR_CLIP_H
-
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
 
 enum { CLIP_OK = 0, CLIP_NO_MEMORY = 1, CLIP_FLAT = 2, CLIP_NUMERICAL = 3 };
 
@@ -32,12 +30,5 @@ void clip_witnesses(const double *Vh, const double *Wh, int N, int w, const doub
  * of V (N, 3) violates by more than tol (1 + |b_i|): the planes that cut CH(V). */
 int clip_cutting(const double *V, int N, const double *A, const double *b, int k, double tol,
                  int *idx);
-
-/* Python bindings (core/_simplex.c adds them to the module). */
-extern PyMethodDef clip_methods[];
-
-/* core/_simplex.c: a C-contiguous float64 (is_int 0) or int32 (1) buffer of ndim dimensions. */
-int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_int,
-               const char *name);
 
 #endif

@@ -152,12 +152,12 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
 
 
 def _native():
-    """The C clipping (core/_clip.c), or None when the extension is not built."""
+    """The C clipping (the module ``core._clip``, core/_clip.c), or None when it is not built."""
     try:
-        from . import _simplex
+        from . import _clip
     except ImportError:
         return None
-    return _simplex if hasattr(_simplex, "clip_mesh") else None
+    return _clip
 
 
 def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float

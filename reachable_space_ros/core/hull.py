@@ -454,8 +454,8 @@ def clean_mesh(g: HullGeometry, *, flat_tolerance: float = 1e-9,
     if g.dimension != 3 or g.vertices.shape[0] < 4:
         return g
     try:
-        from . import _simplex
-        hull_mesh = _simplex.hull_mesh
+        from . import _ichm
+        hull_mesh = _ichm.hull_mesh
     except (ImportError, AttributeError):
         return g
     # g is 3-D already: the C hull only has to mesh it, however thin (its flat test would
@@ -464,7 +464,7 @@ def clean_mesh(g: HullGeometry, *, flat_tolerance: float = 1e-9,
     r = hull_mesh(np.ascontiguousarray(g.vertices, dtype=float), 1e-13 * scale,
                   float(merge_tolerance))
     # DEGENERATE: thin, but the mesh is complete
-    if r.status not in (_simplex.ICHM_CONVERGED, _simplex.ICHM_DEGENERATE) or r.nv < 4 or r.nf < 4:
+    if r.status not in (_ichm.ICHM_CONVERGED, _ichm.ICHM_DEGENERATE) or r.nv < 4 or r.nf < 4:
         return g
     idx = np.frombuffer(r.src).astype(np.intp)
     return HullGeometry(

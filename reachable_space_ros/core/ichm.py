@@ -468,23 +468,24 @@ def _outer_queries(hull, dirs: np.ndarray, vals: np.ndarray, tolerance: float
 
 
 def native_available() -> bool:
-    """Whether the C extension (the simplex and the C ICHM, core/_simplex.c) is built.
+    """Whether the native modules of the C ICHM are built: the simplex (core/_simplex.c) and the
+    ICHM itself (core/_ichm.c).
 
     Returns
     -------
     bool
-        True when ``core._simplex`` imports.
+        True when ``core._simplex`` and ``core._ichm`` import.
     """
     try:
-        from . import _simplex  # noqa: F401
+        from . import _ichm, _simplex  # noqa: F401
     except ImportError:
         return False
     return True
 
 
 class NativeStatus(IntEnum):
-    """Outcome codes of the C ICHM (core/_ichm.h; the module's ICHM_* constants, checked equal by
-    test/test_core_ichm_native.py).
+    """Outcome codes of the C ICHM (core/_ichm.h; the ICHM_* constants of ``core._ichm``,
+    checked equal by test/test_core_ichm_native.py).
     """
 
     CONVERGED = 0
@@ -570,7 +571,7 @@ def native_iterative_convex_hull(
     MemoryError
         The C side ran out of memory.
     """
-    from . import _simplex
+    from . import _ichm
 
     if not (tolerance > 0 and np.isfinite(tolerance)):
         raise ValueError(f"tolerance must be > 0, got {tolerance}")
@@ -581,7 +582,7 @@ def native_iterative_convex_hull(
         [_AXES, np.asarray(initial_directions, dtype=float).reshape(-1, 3)])
     P = np.ascontiguousarray(P, dtype=float)
     n = P.shape[2]
-    out = _simplex.ichm(
+    out = _ichm.ichm(
         list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
         float(flat_tol), float(merge_tolerance), int(max_iterations), int(max_lps),
         0.0 if time_limit is None else float(time_limit), bound, bool(check_mesh), cuts)

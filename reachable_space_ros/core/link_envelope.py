@@ -14,7 +14,7 @@ bounds h_{P_i}(d) from above, and any y already known to be feasible bounds it f
 points with ub_i(d) <= max_j lb_j(d) need no LP. The answer is exact either way.
 
 `UnionSupport` is the Python oracle (fallback path and reference); the default path runs the same
-union in C (core/_simplex.c `source_support`, driven by core/_ichm.c): sources by decreasing
+union in C (core/_ichm_module.c `source_support`, driven by core/_ichm.c): sources by decreasing
 ub_i(d), stopping when none can beat the best solved one, or when all are <= offset + δ.
 """
 from __future__ import annotations

@@ -1,0 +1,16 @@
+/*
+ * _buffer.h -- argument checking shared by the native modules' Python bindings (_buffer.c is
+ * compiled into each of _simplex, _ichm and _clip).
+ */
+#ifndef RSR_BUFFER_H
+#define RSR_BUFFER_H
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+/* A C-contiguous float64 (is_int 0) or int32 (1) buffer of ndim dimensions from obj into view
+ * (writable when asked): 0, or -1 with TypeError set (view released). */
+int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_int,
+               const char *name);
+
+#endif
