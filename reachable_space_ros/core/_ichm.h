@@ -1,12 +1,12 @@
 /*
  * _ichm.h -- the iterative convex hull method (ICHM, Skuric et al. 2022 §2.4) on an incremental
  * 3-D convex hull, in plain C (no Python): the interface between _ichm.c (hull + loop) and
- * _simplex.c (the support oracle built on the simplex, and the Python binding).
+ * _ichm_module.c (the support oracle on _simplex's Solvers, and the Python binding).
  */
 #ifndef RSR_ICHM_H
 #define RSR_ICHM_H
 
-/* Outcome codes, exported as _simplex.ICHM_*: core/ichm.py NativeStatus is checked equal to
+/* Outcome codes, exported as _ichm.ICHM_*: core/ichm.py NativeStatus is checked equal to
  * them by test/test_core_ichm_native.py. */
 enum {
     ICHM_CONVERGED = 0, ICHM_ROUND_CAP = 1, ICHM_LP_CAP = 2, ICHM_TIME_CAP = 3,
