@@ -14,8 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Amortised growth of an array of `size`-byte items to hold at least `need`. */
-static int hull3_grow(void **p, int *cap, int need, size_t size)
+int hull3_grow(void **p, int *cap, int need, size_t size)
 {
     if (need <= *cap) return 0;
     int c = *cap ? *cap : 64;

@@ -52,6 +52,10 @@ static inline double hull3_dist(const Hull3Face *f, const double *p)
     return hull3_dot(f->n, p) - f->off;
 }
 
+/* Amortised growth of the array *p (capacity *cap items of `size` bytes) to hold at least
+ * `need` items: 0, -1 no memory (*p unchanged).  ICHM's arrays use it too. */
+int hull3_grow(void **p, int *cap, int need, size_t size);
+
 /* New face (a, b, c) (outward when (b - a) x (c - a) points out): its index, -1 no memory,
  * -2 no area (|cross| <= min_len or not finite). */
 int hull3_new_face(Hull3 *H, int a, int b, int c);

@@ -55,22 +55,9 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* Amortised growth of an array of `size`-byte items to hold at least `need`. */
-static int grow(void **p, int *cap, int need, size_t size)
-{
-    if (need <= *cap) return 0;
-    int c = *cap ? *cap : 64;
-    while (c < need) c *= 2;
-    void *q = realloc(*p, (size_t)c * size);
-    if (!q) return -1;
-    *p = q;
-    *cap = c;
-    return 0;
-}
-
 static int hull_add_vertex(Hull *H, const double x[3], const double *w)
 {
-    if (grow((void **)&H->V, &H->cap_v, H->nv + 1, 3 * sizeof(double))) return -1;
+    if (hull3_grow((void **)&H->V, &H->cap_v, H->nv + 1, 3 * sizeof(double))) return -1;
     /* W, vstamp and vstart follow V's capacity */
     double *W = realloc(H->W, (size_t)H->cap_v * (H->wdim ? H->wdim : 1) * sizeof(double));
     unsigned *vs = realloc(H->c.vstamp, (size_t)H->cap_v * sizeof(unsigned));
@@ -235,7 +222,7 @@ typedef struct {
 
 static int history_add(History *h, const double *d, double v)
 {
-    if (grow((void **)&h->Q, &h->cap, h->nq + 1, 3 * sizeof(double))) return -1;
+    if (hull3_grow((void **)&h->Q, &h->cap, h->nq + 1, 3 * sizeof(double))) return -1;
     double *qv = realloc(h->Qv, (size_t)h->cap * sizeof(double));
     if (!qv) return -1;
     h->Qv = qv;
@@ -701,9 +688,9 @@ static int run_budget(Run *R, long n)
 static int run_vertex_bounds(Run *R, double *top)
 {
     const int nv = R->H.nv;
-    if (grow((void **)&R->vrho, &R->cap_vr, nv, sizeof(double)) ||
-        grow((void **)&R->vdir, &R->cap_vd, nv, 3 * sizeof(double)) ||
-        grow((void **)&R->vfirst, &R->cap_vf, nv, sizeof(int))) return step_abort(R, ICHM_NO_MEMORY);
+    if (hull3_grow((void **)&R->vrho, &R->cap_vr, nv, sizeof(double)) ||
+        hull3_grow((void **)&R->vdir, &R->cap_vd, nv, 3 * sizeof(double)) ||
+        hull3_grow((void **)&R->vfirst, &R->cap_vf, nv, sizeof(int))) return step_abort(R, ICHM_NO_MEMORY);
     *top = vertex_bounds(&R->H, R->vrho, R->vdir, R->vfirst, R->prm->tolerance);
     return STEP_GO;
 }
@@ -791,7 +778,7 @@ static int run_open_facets(Run *R, int *nq)
         if (!HF(H, i)->h.alive || HF(H, i)->cert) continue;
         certify_known(HF(H, i), &R->hist, R->bc, R->br, R->prm->tolerance);
         if (HF(H, i)->cert) continue;
-        if (grow((void **)&R->qs, &R->cap_q, *nq + 1, sizeof(Query)))
+        if (hull3_grow((void **)&R->qs, &R->cap_q, *nq + 1, sizeof(Query)))
             return step_abort(R, ICHM_NO_MEMORY);
         R->qs[(*nq)++].face = i;
     }
@@ -911,7 +898,7 @@ static int run_vertex_round(Run *R)
     int nfail = 0;
     for (int v = 0; v < R->H.nv; ++v) nfail += R->vrho[v] > tol;
     if ((s = run_budget(R, nfail)) != STEP_GO) return s;
-    if (grow((void **)&R->qw, &R->cap_qw, 1, sizeof(double) * (size_t)(wd ? wd : 1)))
+    if (hull3_grow((void **)&R->qw, &R->cap_qw, 1, sizeof(double) * (size_t)(wd ? wd : 1)))
         return step_abort(R, ICHM_NO_MEMORY);
     int added = 0;
     const int nv0 = R->H.nv;
