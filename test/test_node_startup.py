@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import ast
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -90,3 +92,27 @@ def test_warnings_are_throttled_per_cause_with_a_count() -> None:
     time.sleep(0.25)
     t.warn("nan", "bad nan")
     assert log.lines[-1] == "bad nan (4 more since the last report)"
+
+
+_ABANDONED_EXECUTOR = """
+import gc, rclpy
+from {module} import {cls} as E
+rclpy.init()
+rclpy.shutdown()  # what a SIGTERM during start-up does before the executor is built
+try:
+    E()
+except Exception as exc:
+    print("init failed:", type(exc).__name__)
+gc.collect()
+"""
+
+
+@pytest.mark.parametrize("module, cls, clean", [
+    ("reachable_space_ros.ros.executor", "Executor", True),
+    ("rclpy.executors", "SingleThreadedExecutor", False),  # the bug the class exists for
+])
+def test_an_executor_built_on_a_shut_down_context_leaves_no_traceback(module, cls, clean) -> None:
+    code = _ABANDONED_EXECUTOR.format(module=module, cls=cls)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and "init failed" in run.stdout, run.stdout + run.stderr
+    assert ("Traceback" not in run.stderr) is clean, run.stderr

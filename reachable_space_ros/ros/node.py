@@ -44,7 +44,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -59,6 +59,7 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 
 from . import qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
+from .executor import Executor
 from .inputs import (
     InputReport,
     JointInput,
@@ -446,7 +447,7 @@ def main(args: list[str] | None = None) -> int:
         # showed up in the latency tail.
         gc.collect()
         gc.freeze()
-        executor = SingleThreadedExecutor()
+        executor = Executor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

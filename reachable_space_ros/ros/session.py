@@ -50,8 +50,9 @@ class RosSession:
 def ros_session(node_name: str) -> Iterator[RosSession]:
     """Context, node and executor for `node_name`; all torn down (and signals restored) on exit."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
+
+    from .executor import Executor
 
     flag = StopFlag()
     flag.install()
@@ -59,7 +60,7 @@ def ros_session(node_name: str) -> Iterator[RosSession]:
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node(node_name, context=context)
-        executor = SingleThreadedExecutor(context=context)
+        executor = Executor(context=context)
         executor.add_node(node)
         try:
             yield RosSession(node, executor, flag)
