@@ -10,6 +10,7 @@
 """
 from __future__ import annotations
 
+import functools
 import importlib
 import io
 import re
@@ -30,7 +31,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import McapWriter, zstd
 from ruamel.yaml import YAML
 
 from reachable_space_ros.core.errors import ReachableSpaceError
@@ -93,12 +94,21 @@ def _redump_with_distro(yaml_text: str) -> str:
 # publish time (the data follows)
 _MESSAGE_RECORD = struct.Struct("<BQHIQQ")
 CHUNK_BYTES = 4 << 20  # uncompressed MCAP chunk size (rosbags closes a chunk past 1 MiB)
+#: zstd level of the chunks: 1 compresses a replay's output in half the CPU of rosbags' 3 for
+#: 4 % more bytes (benchmarks/bench_replay.py: 0.040 against 0.077 ms per state, 8.5 / 8.2 MB
+#: for bags/panda_free); the messages are the same bytes whatever the level
+ZSTD_LEVEL = 1
 
 
 class _JazzyMcapWriter(McapWriter):
     """rosbags' MCAP storage whose embedded rosbag2 metadata says ros_distro: jazzy, writing each
     message record with one ``struct.pack`` (the bytes rosbags writes, without its per-field
-    buffers) into chunks of ``CHUNK_BYTES``."""
+    buffers) into chunks of ``CHUNK_BYTES``, compressed at ``ZSTD_LEVEL``."""
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)
+        if compression == CompressionMode.STORAGE:
+            self.compressor = functools.partial(zstd.compress, level=ZSTD_LEVEL)
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         cid = connection.id
