@@ -2,9 +2,9 @@
 """`model: outer`: cost per end-effector polytope, and tightness against the `any` ground truth.
 
     PYTHONPATH=.:test python benchmarks/bench_outer.py [--truths DIR ...] [--configs 20]
-        [--horizons 0.05,0.15,0.25,0.5,1.0] [--tables cost,truth,acceleration,coupled]
+        [--horizons 0.05,0.15,0.25,0.5,1.0] [--tables cost,truth,acceleration,coupled,tube]
 
-Three tables, one run:
+Tables, one run:
 
 1. Cost, per horizon over random Panda states (positions in the middle 70 % of the ranges,
    velocities up to half the limits): median CPU time of the outer polytope and, as the
@@ -36,6 +36,15 @@ Three tables, one run:
    keep it open), the share of the joint box inside, and each term's half-width.
 
     PYTHONPATH=.:test python benchmarks/bench_outer.py --tables coupled --truths DIR
+
+5. What the linearised tube (docs/CORE.md, "The linearised tube: measured, not built") could
+   give at best, on the cached `any` truths: the nominal LTI set with the velocity limits at
+   every instant, alone (not valid) and enlarged by the remainder of the dynamics *sampled*
+   over a growing tube, each imaged by the exact forward kinematics of its points (not in the
+   default run: minutes per horizon):
+
+    PYTHONPATH=.:test python benchmarks/bench_outer.py --tables tube --truths DIR \
+        [--tube-dt 0.01] [--tube-directions 20] [--tube-horizons 0.05,0.15]
 """
 from __future__ import annotations
 
@@ -267,7 +276,171 @@ def coupled_table(robot, dirs, rng) -> None:
               f"{share:.3f} | {half} |", flush=True)
 
 
-TABLES = ("cost", "truth", "acceleration", "coupled")
+def _tube_velocity(w, s, dq0, Mi0, b0, R, lim):
+    """argmax of w·v over V(s) = (q̇_0 + s (M_0⁻¹ (T − b_0) ⊕ [−R, R])) ∩ [q̇_min, q̇_max]
+    (table 5), by LP over (τ, r).
+    """
+    from scipy.optimize import linprog  # benchmark only: the core never imports it
+    n = len(dq0)
+    G = s * np.hstack([Mi0, np.eye(n)])
+    off = dq0 - s * Mi0 @ b0
+    res = linprog(-np.concatenate([Mi0.T @ w, w]), A_ub=np.vstack([G, -G]),
+                  b_ub=np.concatenate([lim.dq_max - off, off - lim.dq_min]),
+                  bounds=list(zip(lim.tau_min, lim.tau_max)) + list(zip(-R, R)), method="highs")
+    return off + G @ res.x
+
+
+def _tube_remainder(robot, q0, dq0, Mi0, b0, qlo, qhi, vlo, vhi, rng, m=200):
+    """max over m sampled (q, q̇) of the tube (half of them velocity corners) of
+    |M⁻¹(q)(τ − b(q, q̇)) − M_0⁻¹(τ − b_0)| over the torque box, per joint (exact in τ).
+    """
+    model, data, lim = robot.model, robot.model.createData(), robot.limits
+    tc, te = 0.5 * (lim.tau_max + lim.tau_min), 0.5 * (lim.tau_max - lim.tau_min)
+    Q = rng.uniform(qlo, qhi, (m, robot.n))
+    V = rng.uniform(vlo, vhi, (m, robot.n))
+    V[: m // 2] = np.where(rng.random((m // 2, robot.n)) < 0.5, vlo, vhi)
+    R = np.zeros(robot.n)
+    for q, v in zip(Q, V):
+        Mi = np.linalg.inv(_mass(model, data, q))
+        D = Mi - Mi0
+        bq = pin.rnea(model, data, q, v, np.zeros(robot.n))
+        R = np.maximum(R, np.abs(D @ tc - (Mi @ bq - Mi0 @ b0)) + np.abs(D) @ te)
+    return R
+
+
+def _tube_points(robot, sim, q0, dq0, th, dt, ndir, remainder, rng):
+    """Joint positions of the linearised tube's set (table 5): per segment k of width dt the
+    velocity set V(s_k) at its right end s_k, Δq(t_j) = dt Σ_{k<=j} v_k, maximising J^T d
+    (d: ``ndir`` Fibonacci directions, J at q_0 then at the first answer) and random joint
+    directions; (points, R at t_h, the nominal acceleration half-range |M_0⁻¹| (τ_max −
+    τ_min)/2).
+    """
+    model, data, lim = robot.model, robot.model.createData(), robot.limits
+    Mi0 = np.linalg.inv(_mass(model, data, q0))
+    b0 = pin.rnea(model, data, q0, dq0, np.zeros(robot.n))
+    ss = dt * np.arange(1, int(round(th / dt)) + 1)
+    Rs = np.zeros((len(ss), robot.n))
+    eye = np.eye(robot.n)
+    for _it in range(2 if remainder else 0):   # the growing tube, iterated twice
+        qlo, qhi, new = q0.copy(), q0.copy(), []
+        for s, R in zip(ss, Rs):
+            vhi = np.array([_tube_velocity(e, s, dq0, Mi0, b0, R, lim) @ e for e in eye])
+            vlo = np.array([_tube_velocity(-e, s, dq0, Mi0, b0, R, lim) @ e for e in eye])
+            qlo, qhi = qlo + dt * vlo, qhi + dt * vhi
+            new.append(_tube_remainder(robot, q0, dq0, Mi0, b0, np.minimum(qlo, q0),
+                                       np.maximum(qhi, q0), np.minimum(vlo, dq0),
+                                       np.maximum(vhi, dq0), rng))
+        Rs = np.maximum.accumulate(np.array(new), axis=0)
+    fid = sim.frame_id()
+
+    def jac(q):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        return pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+
+    def path(w):
+        v = np.array([_tube_velocity(w, s, dq0, Mi0, b0, R, lim) for s, R in zip(ss, Rs)])
+        return q0 + dt * np.cumsum(v, axis=0)
+
+    P = [q0[None]]
+    J0 = jac(q0)
+    for d in fibonacci_directions(ndir):
+        P.append(path(J0.T @ d))
+        P.append(path(jac(P[-1][-1]).T @ d))
+    P += [path(w) for w in rng.normal(size=(ndir // 2, robot.n))]
+    return np.vstack(P), Rs[-1], np.abs(Mi0) @ (0.5 * (lim.tau_max - lim.tau_min))
+
+
+def tube_table(robot, dirs, rng, dt: float, ndir: int, horizons: set[float]) -> None:
+    """Table 5: the best case of the linearised tube (docs/CORE.md) on the cached `any` truths.
+
+    The nominal is the linear time-invariant system q̈ = M_0⁻¹ (τ − b_0) with the velocity
+    limits at every instant: q̇(s) ∈ V(s), Δq(t) = ∫ q̇; the remainder r = M⁻¹(q)(τ − b(q, q̇))
+    − M_0⁻¹(τ − b_0) enlarges the acceleration set by [−R, R], R *sampled* over the growing
+    tube (a rigorous R is larger). Positions: the exact forward kinematics of points of the
+    joint set (an inner estimate of its image: no kinematic remainder). Both columns are
+    therefore below what a rigorous version could give.
+    """
+    truths = [x for x in _truths(dirs) if x[3].horizon in horizons]
+    if not truths:
+        print("tube table: no `any` truths found (--truths DIR, --tube-horizons)")
+        return
+    sim = TorqueSimulator(robot, dt=0.005)
+    print(f"segments {dt:g} s, {ndir} directions")
+    print("| truth | t_h [s] | outer / truth | nominal (R = 0, not valid) / truth | its truth "
+          "coverage | nominal ⊕ sampled R / truth | its truth coverage | max_i R_i / "
+          "nominal half-range_i at t_h |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, q, dq, t in sorted(truths, key=lambda x: (x[3].horizon, x[0])):
+        th = t.horizon
+        outer = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer", horizon=th))
+        row = [f"{outer.compute(q, dq).volume / t.volume:.2f}"]
+        for remainder in (False, True):
+            P, R, half = _tube_points(robot, sim, q, dq, th, dt, ndir, remainder, rng)
+            h = ConvexHull(sim.positions(P))
+            inside = ((t.points @ h.equations[:, :3].T + h.equations[:, 3]) <= 1e-3).all(axis=1)
+            row += [f"{h.volume / t.volume:.2f}", f"{inside.mean():.3f}"]
+        row.append(f"{np.max(R / half):.2f}")
+        print(f"| {name} | {th:g} | " + " | ".join(row) + " |", flush=True)
+
+
+def _cut_by_qhull(free, A, b):
+    """The cut as core/outer.py made it before clip_hull (the reference of table 6): qhull's
+    HalfspaceIntersection of the hull's facets and the planes about the Chebyshev centre, and
+    the hull of its points; (volume, vertices) or None (empty).
+    """
+    from scipy.spatial import HalfspaceIntersection
+
+    from reachable_space_ros.core.clipping import chebyshev_center
+    HA, Hb = np.vstack([free.normals, A]), np.concatenate([free.offsets, b])
+    V = free.vertices
+    found = chebyshev_center(HA, Hb, V.min(axis=0), V.max(axis=0))
+    if found is None or found[1] <= 1e-9:
+        return None
+    hs = HalfspaceIntersection(np.hstack([HA, -Hb[:, None]]), found[0])
+    h = ConvexHull(hs.intersections)
+    return h.volume, h.points[h.vertices]
+
+
+def cut_table(robot, states, horizons, rng) -> None:
+    """Table 6: the cut by environment planes, clipping.clip_hull (today) against qhull's
+    HalfspaceIntersection (before), on the same uncut hull: CPU per cut, the largest volume
+    difference and whether the statuses agree.
+    """
+    from reachable_space_ros.core.outer import OuterBound
+    from reachable_space_ros.core.planes import Planes
+    bound = OuterBound(robot)
+    print("| t_h [s] | planes | cut by clip_hull ms p50 (CPU) | by HalfspaceIntersection | "
+          "ratio | max volume difference | statuses equal | n |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for th in horizons:
+        for k in (1, 10, 100):
+            t_c, t_q, diff, same = [], [], 0.0, True
+            for q, _dq in states:
+                t0 = time.process_time()
+                free = bound.polytope(q, th, [robot.tip_frame], [np.zeros(3)], None)
+                t_free = time.process_time() - t0
+                c = free.vertices.mean(axis=0)
+                A = rng.normal(size=(k, 3))
+                A /= np.linalg.norm(A, axis=1)[:, None]
+                b = A @ c + ((free.vertices @ A.T).max(axis=0) - A @ c) * rng.uniform(0.0, 0.9, k)
+                planes = Planes(A, b)
+                t0 = time.process_time()
+                new = bound.polytope(q, th, [robot.tip_frame], [np.zeros(3)], planes)
+                t1 = time.process_time()
+                old = _cut_by_qhull(free, planes.A, planes.b)
+                t2 = time.process_time()
+                t_c.append(t1 - t0 - t_free)   # the cut alone: the polytope less the free one
+                t_q.append(t2 - t1)
+                same &= (new is None) == (old is None)
+                if new is not None and old is not None:
+                    diff = max(diff, abs(new.volume - old[0]))
+            print(f"| {th:g} | {k} | {np.median(t_c) * 1e3:.2f} | {np.median(t_q) * 1e3:.2f} | "
+                  f"{np.median(t_q) / np.median(t_c):.2f} | {diff:.1e} | {same} | "
+                  f"{len(states)} |", flush=True)
+
+
+TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut")
 
 
 def main() -> int:
@@ -277,7 +450,11 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--truths", nargs="*", default=[],
                     help="directories of cached `any` truths (states.json, truth-any-c*-h*.npz)")
-    ap.add_argument("--tables", default=",".join(TABLES),
+    ap.add_argument("--tube-dt", type=float, default=0.01, help="table 5: segment width [s]")
+    ap.add_argument("--tube-directions", type=int, default=20, help="table 5: directions")
+    ap.add_argument("--tube-horizons", default="0.05,0.15",
+                    help="table 5: the truths' horizons it runs on (minutes per horizon)")
+    ap.add_argument("--tables", default=",".join(TABLES[:4]),
                     help=f"comma-separated subset of {','.join(TABLES)}")
     args = ap.parse_args()
     tables = args.tables.split(",")
@@ -291,6 +468,8 @@ def main() -> int:
     horizons = [float(h) for h in args.horizons.split(",")]
     print(f"command: PYTHONPATH=.:test python benchmarks/bench_outer.py --configs {args.configs} "
           f"--horizons {args.horizons} --seed {args.seed} --tables {args.tables}"
+          + (f" --tube-dt {args.tube_dt:g} --tube-directions {args.tube_directions} "
+             f"--tube-horizons {args.tube_horizons}" if "tube" in tables else "")
           + (f" --truths {' '.join(args.truths)}" if args.truths else ""))
     for name in tables:
         if name == "cost":
@@ -299,6 +478,11 @@ def main() -> int:
             truth_table(robot, args.truths, rng)
         elif name == "acceleration":
             acceleration_table(robot, states, horizons)
+        elif name == "cut":
+            cut_table(robot, states, horizons, rng)
+        elif name == "tube":
+            keep = {float(h) for h in args.tube_horizons.split(",")}
+            tube_table(robot, args.truths, rng, args.tube_dt, args.tube_directions, keep)
         else:
             coupled_table(robot, args.truths, rng)
         print()

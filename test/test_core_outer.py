@@ -20,6 +20,7 @@ from reachable_space_ros.core import (
     Segment,
     Status,
 )
+from reachable_space_ros.core.clipping import chebyshev_center
 from reachable_space_ros.core.outer import OuterBound, OuterError, joint_intervals
 from reachable_space_ros.core.rollout import simulate
 from reachable_space_ros.core.simulation import TorqueSimulator
@@ -139,6 +140,40 @@ def test_planes_cut_it_and_can_empty_it(outer, panda):
                          options=outer.options.replace(planes=[[0, 0, 1, -2.0]]))
     assert gone.status == Status.EMPTY and gone.status_message == EMPTY_PLANES
     assert gone.vertices.shape == (0, 3)
+
+
+def test_plane_cut_equals_qhull_halfspace_intersection(outer, panda):
+    """The cut by ``clipping.clip_hull`` (witness-free) is the exact intersection: qhull's
+    HalfspaceIntersection of the uncut hull's facets and the planes gives the same volume and
+    vertex set, and the same status (OK / EMPTY), on random planes through the polytope.
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    rng = np.random.default_rng(11)
+    for q, dq in _states(panda, rng)[:4]:
+        free = outer.compute(q, dq)
+        c = free.vertices.mean(axis=0)
+        for k in (1, 3, 8):
+            A = rng.normal(size=(k, 3))
+            A /= np.linalg.norm(A, axis=1)[:, None]
+            depth = (free.vertices @ A.T).max(axis=0) - A @ c
+            b = A @ c + depth * rng.uniform(-0.3, 0.8, k)
+            cut = outer.compute(q, dq, options=outer.options.replace(
+                planes=np.hstack([A, b[:, None]])))
+            H = np.vstack([np.hstack([free.normals, -free.offsets[:, None]]),
+                           np.hstack([A, -b[:, None]])])
+            found = chebyshev_center(H[:, :3], -H[:, 3], free.vertices.min(axis=0),
+                                     free.vertices.max(axis=0))
+            if found is None:
+                assert cut.status == Status.EMPTY and cut.status_message == EMPTY_PLANES
+                continue
+            ref = ConvexHull(HalfspaceIntersection(H, found[0]).intersections)
+            assert cut.status == Status.OK
+            assert abs(cut.volume - ref.volume) <= 1e-9 * max(1.0, ref.volume)
+            assert abs(ConvexHull(cut.vertices).volume - ref.volume) <= 1e-9
+            d = np.linalg.norm(cut.vertices[:, None] - ref.points[ref.vertices][None], axis=2)
+            assert d.min(axis=1).max() < 1e-9 and d.min(axis=0).max() < 1e-9
+            assert _outside(cut, ref.points[ref.vertices]) < 1e-9
 
 
 def test_bad_input_gives_a_status_never_nan(outer, panda):

@@ -61,9 +61,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from .clipping import chebyshev_center
+from .clipping import chebyshev_center, clip_hull
 from .errors import ReachableSpaceError
-from .hull import _qhull, convex_hull
+from .hull import HullGeometry, _qhull, convex_hull
 from .nonlinear import fibonacci_directions
 from .planes import Planes
 from .robot_model import JointLimits, ModelError, RobotModel
@@ -183,17 +183,20 @@ def _support_polytope(V: np.ndarray, directions: np.ndarray) -> np.ndarray:
                                  V.mean(axis=0)).intersections
 
 
-def _interior_point(A: np.ndarray, b: np.ndarray, guess: np.ndarray, lower: np.ndarray,
-                    upper: np.ndarray) -> tuple[np.ndarray, float]:
-    """A point inside {A x <= b} (unit rows, within the box [lower, upper]) and its depth
-    (< 0: empty). The guess is taken when it is inside by a margin, else the Chebyshev centre
-    (``core.clipping.chebyshev_center``, the clipping's LP on the native simplex).
+def _geometry(hull: _Hull) -> HullGeometry:
+    """``hull`` as core/hull.py's HullGeometry (the input of ``clipping.clip_hull``): its
+    vertices, outward triangles and one unit row per facet (``OuterResult.from_hull``).
     """
-    slack = b - A @ guess
-    if slack.min() > 1e-6:
-        return guess, float(slack.min())
-    found = chebyshev_center(A, b, lower, upper)
-    return (guess, -1.0) if found is None else found
+    r = OuterResult.from_hull(hull)
+    _, first, inverse = np.unique(np.round(hull.equations, 9), axis=0, return_index=True,
+                                  return_inverse=True)
+    rank = np.empty(len(first), dtype=np.intp)
+    rank[np.argsort(first)] = np.arange(len(first))   # from_hull keeps the rows in first order
+    facets = rank[inverse.reshape(-1)]
+    return HullGeometry(vertices=r.vertices, triangles=r.triangles, normals=r.normals,
+                        offsets=r.offsets, volume=r.volume, dimension=3,
+                        source_indices=np.asarray(hull.vertices, dtype=np.intp),
+                        triangle_facets=facets)
 
 
 class OuterBound:
@@ -287,23 +290,19 @@ class OuterBound:
         if planes is None or planes.b.size == 0 or (S[hull.vertices] @ planes.A.T
                                                      <= planes.b).all():
             return OuterResult.from_hull(hull)
+        clipped = clip_hull(_geometry(hull), None, planes.A, planes.b)
+        if clipped is not None:
+            return OuterResult.from_geometry(clipped.hull)
+        # empty, or flat (clip_hull cannot tell): the Chebyshev depth decides
         A = np.vstack([hull.equations[:, :3], planes.A])
         b = np.concatenate([-hull.equations[:, 3], planes.b])
         V = S[hull.vertices]   # the cut set lies in the hull, so in its vertices' box
-        point, depth = _interior_point(A, b, V.mean(axis=0), V.min(axis=0), V.max(axis=0))
-        if depth < 0.0:
+        found = chebyshev_center(A, b, V.min(axis=0), V.max(axis=0))
+        if found is None:
             return None
-        if depth < 1e-9:
+        if found[1] <= 1e-6 * float(np.ptp(V, axis=0).max()):
             raise OuterError("the environment planes leave a flat piece of the outer bound")
-        try:
-            hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), point)
-            cut = _hull(hs.intersections)
-            if cut is None:
-                raise QhullError("the cut polytope is flat")
-            return OuterResult.from_hull(cut)
-        except QhullError as exc:  # pragma: no cover - qhull precision trouble
-            raise OuterError(f"qhull failed cutting the outer bound: "
-                             f"{str(exc).strip().splitlines()[0]}") from exc
+        raise OuterError("the clipping of the outer bound failed numerically")
 
 
 @dataclass(frozen=True)
@@ -334,3 +333,8 @@ class OuterResult:
         _, first = np.unique(np.round(hull.equations, 9), axis=0, return_index=True)
         first.sort()
         return cls(V, tri, n[first].copy(), -hull.equations[first, 3], float(hull.volume), 3)
+
+    @classmethod
+    def from_geometry(cls, g: HullGeometry) -> OuterResult:
+        """From core/hull.py's HullGeometry (the clipped hull of ``clipping.clip_hull``)."""
+        return cls(g.vertices, g.triangles, g.normals, g.offsets, float(g.volume), g.dimension)
