@@ -223,7 +223,33 @@ def eval_split(out_dir: Path) -> int:
     print(f"{'all':>6s} {tot['truth']:12.1f} " + " ".join(f"{tot[m]:12.1f}" for m in models))
     print("shares of truth + models: " + ", ".join(
         f"{k} {100 * v / whole:.0f}%" for k, v in tot.items()))
+    # the same task times (truth wall + the models' compute times) scheduled both ways on the
+    # run's workers: whole configurations in index order (the scheduler before session 6) and
+    # (configuration, horizon) tasks longest horizon first (evaluate --truth now)
+    task = defaultdict(float)
+    for t in truths:
+        task[(t["config"], t["horizon"])] += t["compute_s"]
+    for r in samples:
+        task[(r["config"], r["horizon"])] += (r["compute_ms"] or 0.0) / 1e3
+    W = max(1, int(res["workers"]))
+    per_cfg = defaultdict(float)
+    for (c, _), v in task.items():
+        per_cfg[c] += v
+    by_cfg = [per_cfg[c] for c in sorted(per_cfg)]
+    longest = [task[k] for k in sorted(task, key=lambda k: (-k[1], k[0]))]
+    print(f"task times scheduled on {W} worker(s): whole configurations in order "
+          f"{_makespan(by_cfg, W):.1f} s, tasks longest first {_makespan(longest, W):.1f} s "
+          f"(serial sum {sum(longest):.1f} s)")
     return 0
+
+
+def _makespan(durations: list[float], workers: int) -> float:
+    """The finish time of ``durations`` handed in order to the first free of ``workers``."""
+    free = [0.0] * workers
+    for d in durations:
+        k = free.index(min(free))
+        free[k] += d
+    return max(free)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,12 @@ from reachable_space_ros.evaluation.truth import (
     fibonacci_directions,
     linear_start,
 )
-from reachable_space_ros.evaluation.truth_run import TruthRunSettings, check_models, truth_summary
+from reachable_space_ros.evaluation.truth_run import (
+    TruthRunSettings,
+    check_models,
+    run_truth_evaluation,
+    truth_summary,
+)
 
 Q_STAR = np.array([0.0, 0.0, 0.0, -math.pi / 2, 0.0, 3 * math.pi / 5, 0.0])
 CORNERS = np.array(list(itertools.product([-1.0, 1.0], repeat=3)))
@@ -242,3 +247,41 @@ def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
     bad = subprocess.run(cmd[:-2] + ["--semantics", "maybe", "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "semantics" in bad.stderr and "Traceback" not in bad.stderr
+
+
+# ---------------------------------------------------------------------------- parallel run, cache
+_TIMES = {"compute_ms", "compute_s", "cpu_s"}
+
+
+def _untimed(result) -> tuple[list[dict], list[dict]]:
+    return ([{k: v for k, v in r.items() if k not in _TIMES} for r in result.samples],
+            [{k: v for k, v in t.items() if k not in _TIMES} for t in result.truths])
+
+
+def test_truth_run_tasks_longest_first_and_parallel_equals_serial(tmp_path) -> None:
+    small = dict(models=("linear", "cube"), configs=2, horizons=(0.05, 0.1), seed=5,
+                 truth=TruthSettings(directions=12, rounds=1, restarts=1, interior=40))
+    settings = TruthRunSettings(workers=1, **small)
+    assert settings.tasks == 4 and settings.task_order() == [1, 3, 0, 2]   # 0.1 s first
+    one = run_truth_evaluation(settings)
+    two = run_truth_evaluation(TruthRunSettings(workers=2, **small))
+    assert (one.workers, two.workers) == (1, 2)
+    assert _untimed(one) == _untimed(two)
+    assert [(r["config"], r["horizon"], r["model"]) for r in one.samples] == [
+        (c, h, m) for c in range(2) for h in (0.05, 0.1) for m in ("linear", "cube")]
+    assert all(t["status"] == "OK" for t in one.truths)
+    # the cache: a rerun with other models reuses every truth (no new file, same truths);
+    # a changed truth setting computes (and stores) new ones
+    cache = tmp_path / "cache"
+    first = run_truth_evaluation(TruthRunSettings(workers=1, truth_cache=str(cache), **small))
+    files = sorted(cache.iterdir())
+    assert len(files) == 4 and _untimed(first)[1] == _untimed(one)[1]
+    again = run_truth_evaluation(TruthRunSettings(
+        workers=1, truth_cache=str(cache), **dict(small, models=("cube",))))
+    assert sorted(cache.iterdir()) == files
+    assert [t["volume"] for t in again.truths] == [t["volume"] for t in one.truths]
+    assert [t["cpu_s"] for t in again.truths] == [t["cpu_s"] for t in first.truths]  # loaded
+    changed = run_truth_evaluation(TruthRunSettings(
+        workers=1, truth_cache=str(cache),
+        **dict(small, truth=small["truth"].replace(rounds=0))))   # type: ignore[attr-defined]
+    assert len(list(cache.iterdir())) == 8 and changed.truths[0]["status"] == "OK"

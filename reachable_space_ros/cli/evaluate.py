@@ -33,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"--truth {_TRUTH_HORIZONS})")
     parser.add_argument("--seed", type=int, default=0, help="random seed (0)")
     parser.add_argument("--out", default="evaluation", help="output directory (./evaluation)")
-    parser.add_argument("--workers", type=int, default=0, help="worker processes (0: one per CPU)")
+    parser.add_argument("--workers", "--jobs", dest="workers", type=int, default=0,
+                        help="worker processes (0, the default: one per CPU; 1: in this "
+                             "process)")
     parser.add_argument("--scheduler", default=None,
                         help="run chunks of configurations as tasks on a Dask cluster instead "
                              "of the process pool: local, local:N (worker processes on "
@@ -130,8 +132,9 @@ def _run_truth(args: argparse.Namespace, out: Path) -> int:
     print(f"ground truth '{settings.semantics}': {settings.configs} configurations x "
           f"{len(settings.horizons)} horizons {list(settings.horizons)} s, models "
           f"{', '.join(settings.models)}, {settings.truth.directions} directions, seed "
-          f"{settings.seed}, {settings.worker_count} worker(s)", file=sys.stderr)
-    bar = None if args.quiet else ProgressBar(settings.configs, "configurations")
+          f"{settings.seed}, {settings.tasks} tasks (configuration x horizon, longest first) on "
+          f"{settings.worker_count} worker(s)", file=sys.stderr)
+    bar = None if args.quiet else ProgressBar(settings.tasks, "tasks")
     with _mapper(args) as mapper:
         result = run_truth_evaluation(
             settings, progress=(lambda done, total: bar.update()) if bar else None,

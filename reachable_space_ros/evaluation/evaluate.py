@@ -347,20 +347,29 @@ def evaluate_chunk(factory: Callable, settings,
     return [(int(i), evaluator.evaluate(int(i))) for i in indices]  # type: ignore[attr-defined]
 
 
-def configuration_chunks(total: int, parts: int) -> list[list[int]]:
-    """``range(total)`` in at most ``parts`` runs of consecutive indices of near-equal size."""
-    parts = max(1, min(int(parts), int(total)))
-    bounds = np.linspace(0, total, parts + 1).round().astype(int)
-    return [list(range(a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+def configuration_chunks(total: int, parts: int,
+                         order: Sequence[int] | None = None) -> list[list[int]]:
+    """``order`` (default ``range(total)``) cut into at most ``parts`` runs of consecutive
+    entries of near-equal size."""
+    seq = list(range(total)) if order is None else [int(i) for i in order]
+    parts = max(1, min(int(parts), len(seq)))
+    bounds = np.linspace(0, len(seq), parts + 1).round().astype(int)
+    return [seq[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
 def map_configurations(factory: Callable, settings, total: int, workers: int,
                        progress: Callable[[int, int], None] | None = None,
-                       mapper: ChunkMapper | None = None) -> dict[int, object]:
+                       mapper: ChunkMapper | None = None,
+                       order: Sequence[int] | None = None) -> dict[int, object]:
     """{i: factory(settings).evaluate(i)} for i < total: in this process when ``workers`` is 1,
     else over a spawn pool (each worker builds its evaluator once, in its initializer), or as
     chunk tasks of ``mapper`` (4 chunks per worker); ``progress(done, total)`` after each
-    configuration."""
+    index. ``order``: the order the indices are handed out in (default ascending; e.g. the
+    longest first, so that no long one starts last while the other workers idle). The result
+    does not depend on it, nor on the worker count: each index is evaluated on its own."""
+    seq = list(range(total)) if order is None else [int(i) for i in order]
+    if sorted(seq) != list(range(total)):
+        raise ValueError(f"order must be a permutation of range({total})")
     results: dict[int, object] = {}
     if mapper is not None:
         def on_chunk(pairs: list) -> None:
@@ -370,18 +379,18 @@ def map_configurations(factory: Callable, settings, total: int, workers: int,
                     progress(len(results), total)
 
         mapper(functools.partial(evaluate_chunk, factory, settings),
-               configuration_chunks(total, 4 * mapper.workers), on_chunk)
+               configuration_chunks(total, 4 * mapper.workers, seq), on_chunk)
         return results
     if workers == 1:
         evaluator = factory(settings)
-        for index in range(total):
+        for index in seq:
             results[index] = evaluator.evaluate(index)
             if progress:
                 progress(len(results), total)
         return results
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(workers, initializer=_init_worker, initargs=(factory, settings)) as pool:
-        for index, result in pool.imap_unordered(_run_index, range(total)):
+        for index, result in pool.imap_unordered(_run_index, seq):
             results[index] = result
             if progress:
                 progress(len(results), total)

@@ -12,7 +12,17 @@ For each random configuration (q, dq) (``evaluation.evaluate.sample_state``) and
 
 Determinism: configuration i uses ``sample_state(seed, i)`` and truth seed [seed, i, horizon
 index]; every polytope is computed cold without a time budget, so the metrics do not depend on
-the number of workers (the timings do). Configurations are spread over a process pool (spawn).
+the number of workers (the timings do).
+
+Parallelism: the unit of work is one (configuration, horizon) task (``TruthRunSettings.tasks``),
+handed to a spawn process pool (or ``evaluate --scheduler``'s Dask cluster) longest horizon
+first: the truth's cost grows about as t_h^1.5, so the 1.0 s tasks start first and the short
+ones fill the gaps at the end (``task_order``); by default one worker per CPU.
+
+Truth cache (``truth_cache``): a truth is stored under a key of everything that defines it: the
+state, the horizon, the semantics, the truth seed, every ``TruthSettings`` field and
+``TRUTH_VERSION`` (bumped when the search changes what it finds), so a rerun reuses identical
+truths and recomputes only the missing ones; any settings change gives other keys.
 """
 from __future__ import annotations
 
@@ -66,6 +76,9 @@ from reachable_space_ros.evaluation.truth import (
 TRUTH_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 1.0)
 #: The baseline besides the models of core.reachable_space.MODELS.
 CUBE = "cube"
+#: The version of the truth search, part of the truth cache's key (bump it when a change of
+#: evaluation/truth.py changes the truths it finds).
+TRUTH_VERSION = 1
 
 
 def known_models() -> tuple[str, ...]:
@@ -129,9 +142,20 @@ class TruthRunSettings:
             raise EvaluationError("workers must be >= 0")
 
     @property
+    def tasks(self) -> int:
+        """The number of (configuration, horizon) tasks; task t is configuration
+        t // len(horizons) at horizon index t % len(horizons)."""
+        return int(self.configs) * len(self.horizons)
+
+    @property
     def worker_count(self) -> int:
         wanted = self.workers or (os.cpu_count() or 1)
-        return max(1, min(int(wanted), int(self.configs)))
+        return max(1, min(int(wanted), self.tasks))
+
+    def task_order(self) -> list[int]:
+        """The tasks, longest first: by horizon descending, then by configuration."""
+        H = len(self.horizons)
+        return sorted(range(self.tasks), key=lambda t: (-self.horizons[t % H], t))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -145,7 +169,7 @@ def _num(value) -> float | None:
 
 
 class TruthConfigurationEvaluator:
-    """One configuration at every horizon: truth and models (one instance per process)."""
+    """One (configuration, horizon) task: truth and models (one instance per process)."""
 
     def __init__(self, settings: TruthRunSettings, robot: RobotModel | None = None) -> None:
         self.settings = settings
@@ -187,8 +211,8 @@ class TruthConfigurationEvaluator:
         path = None
         if s.truth_cache:
             key = hashlib.sha1(json.dumps(
-                [np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon, s.semantics, seed,
-                 dataclasses.asdict(s.truth)]).encode()).hexdigest()[:20]
+                [TRUTH_VERSION, np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon,
+                 s.semantics, seed, dataclasses.asdict(s.truth)]).encode()).hexdigest()[:20]
             path = Path(s.truth_cache) / f"truth-{s.semantics}-{key}.npz"
             if path.is_file():
                 try:
@@ -233,17 +257,15 @@ class TruthConfigurationEvaluator:
             rows.append(row)
         return rows, truth_row
 
-    def evaluate(self, index: int) -> tuple[list[dict], list[dict]]:
+    def evaluate(self, task: int) -> tuple[list[dict], dict]:
+        """Task ``task`` (``TruthRunSettings.tasks``): (its model rows, its truth row)."""
         s = self.settings
+        index, h_index = divmod(int(task), len(s.horizons))
         q, dq = sample_state(self.robot, s.seed, index, s.velocity_scale)
-        rows, truths = [], []
-        for h_index, horizon in enumerate(s.horizons):
-            r, t = self.evaluate_horizon(index, h_index, q, dq, horizon)
-            for row in r:
-                row["q"], row["dq"] = q.tolist(), dq.tolist()
-            rows.extend(r)
-            truths.append(t)
-        return rows, truths
+        rows, truth_row = self.evaluate_horizon(index, h_index, q, dq, s.horizons[h_index])
+        for row in rows:
+            row["q"], row["dq"] = q.tolist(), dq.tolist()
+        return rows, truth_row
 
 
 @dataclass
@@ -295,14 +317,16 @@ def truth_summary(semantics: str, models, horizons, samples: list[dict]) -> dict
 def run_truth_evaluation(settings: TruthRunSettings,
                          progress: Callable[[int, int], None] | None = None,
                          mapper: ChunkMapper | None = None) -> TruthRunResult:
-    """Evaluate ``settings.configs`` configurations; ``progress(done, total)`` after each; on
-    ``mapper``'s workers when given (evaluation/evaluate.py ``map_configurations``)."""
+    """Evaluate the ``settings.tasks`` (configuration, horizon) tasks, longest first;
+    ``progress(done, total)`` after each; on ``mapper``'s workers when given
+    (evaluation/evaluate.py ``map_configurations``). The samples and truths come in
+    configuration then horizon order, whatever the worker count."""
     t0 = time.perf_counter()
     workers = mapper.workers if mapper is not None else settings.worker_count
-    results = map_configurations(TruthConfigurationEvaluator, settings, settings.configs,
-                                 workers, progress, mapper)
-    samples = [r for i in sorted(results) for r in results[i][0]]
-    truths = [t for i in sorted(results) for t in results[i][1]]
+    results = map_configurations(TruthConfigurationEvaluator, settings, settings.tasks,
+                                 workers, progress, mapper, order=settings.task_order())
+    samples = [r for t in sorted(results) for r in results[t][0]]
+    truths = [results[t][1] for t in sorted(results)]
     return TruthRunResult(settings=settings, samples=samples, truths=truths,
                           wall_time_s=time.perf_counter() - t0, workers=workers)
 
@@ -312,6 +336,7 @@ def models_from_text(text: str) -> tuple[str, ...]:
     return check_models(tuple(m.strip() for m in text.split(",") if m.strip()))
 
 
-__all__ = ["TRUTH_HORIZONS", "CUBE", "MODELS", "known_models", "check_models", "TruthRunSettings",
+__all__ = ["TRUTH_HORIZONS", "CUBE", "TRUTH_VERSION", "MODELS", "known_models", "check_models",
+           "TruthRunSettings",
            "TruthConfigurationEvaluator", "TruthRunResult", "truth_summary",
            "run_truth_evaluation", "models_from_text", "GroundTruth", "TruthError"]
