@@ -2,7 +2,7 @@
 """Benchmark: ``model: nonlinear`` against cached ``admissible`` ground truths, per knob setting.
 
     PYTHONPATH=. python benchmarks/bench_nonlinear_truth.py --truths DIR [--horizons 0.25 0.5]
-        [--configs 0 1 2] [--settings default fast ...]
+        [--configs 0 1 2] [--settings default fast ...] [--profile N]
 
 DIR holds truths written by ``reachable-space evaluate --truth --semantics admissible`` (or the
 same GroundTruth.save files, ``truth-admissible-c<i>-h<t_h>.npz``) and ``states.json``
@@ -13,11 +13,16 @@ prints coverage (share of truth points within 1 mm of the polytope), hausdorff_o
 volume_ratio and the cold compute time (CPU ms, time.process_time), then per setting and
 horizon the issue's summary: mean coverage, median hausdorff_out, median volume ratio,
 median ms. Metrics: evaluation.metrics.truth_metrics (the same as ``evaluate --truth``).
+``--profile N``: the first polytope of each setting also runs under cProfile and its N most
+expensive functions (own time) are printed, with the shares of the rollout kernel, the LPs and
+the hull (where the time goes).
 """
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import time
 from pathlib import Path
 
@@ -49,7 +54,10 @@ def main() -> None:
     ap.add_argument("--horizons", type=float, nargs="+", default=[0.25, 0.5, 1.0])
     ap.add_argument("--configs", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--settings", nargs="+", default=["default"], choices=sorted(SETTINGS))
+    ap.add_argument("--profile", type=int, default=0, metavar="N",
+                    help="profile the first polytope of each setting, print its N top functions")
     args = ap.parse_args()
+    profiled: set[str] = set()
     robot = RobotModel.panda()
     ev = StateEvaluator(robot)
     states = json.loads((args.truths / "states.json").read_text())
@@ -68,6 +76,10 @@ def main() -> None:
             opts = ReachableSpaceOptions(horizon=h, time_limit=None)
             for name in args.settings:
                 model = NonlinearModel(robot, SETTINGS[name])
+                if args.profile > 0 and name not in profiled:
+                    profiled.add(name)
+                    _profile(model, q, dq, tau_d, robot.tip_frame, opts, args.profile,
+                             f"{name} config {c} t_h {h:g} s")
                 t0 = time.process_time()
                 poly = model.compute(q, dq, tau_d, robot.tip_frame, opts)
                 ms = (time.process_time() - t0) * 1e3
@@ -86,6 +98,35 @@ def main() -> None:
         print(f"{name:10s} {h:5.2f} {a.shape[0]:3d} {a[:, 0].mean():9.3f} "
               f"{np.nanmedian(a[:, 1]):9.1f} {np.nanmedian(a[:, 2]):9.3f} "
               f"{np.median(a[:, 3]):9.0f}")
+
+
+#: Where the time goes: (label, substring of the profiled function's name).
+_SPLIT = (("rollout kernel", "_rollout.simulate"), ("LP solve (C)", "maximize_into"),
+          ("LP set-up + Python", "_lp_step"), ("LP set-up + Python", "lp_backends"),
+          ("hull", "hull.py"), ("linearisation (Python)", "_linearise"),
+          ("linearisation (Python)", "_rows"), ("linearisation (Python)", "residuals"))
+
+
+def _profile(model, q, dq, tau_d, frame, opts, top: int, what: str) -> None:
+    """One cold polytope under cProfile: its ``top`` functions by own time and the split."""
+    model.reset_warm_start()
+    prof = cProfile.Profile()
+    prof.enable()
+    model.compute(q, dq, tau_d, frame, opts)
+    prof.disable()
+    st = pstats.Stats(prof)
+    raw: dict = st.stats   # {(file, line, function): (cc, nc, own, cum, callers)}
+    total = sum(v[2] for v in raw.values()) or 1.0
+    split: dict[str, float] = {}
+    for (file, _, func), v in raw.items():
+        key = f"{file}:{func}"
+        label = next((lab for lab, sub in _SPLIT if sub in key), "other")
+        split[label] = split.get(label, 0.0) + v[2]
+    print(f"\nprofile of {what} (own time, {total:.2f} s under cProfile):")
+    for label, t in sorted(split.items(), key=lambda kv: -kv[1]):
+        print(f"  {label:24s} {100 * t / total:5.1f} %")
+    st.sort_stats("tottime").print_stats(top)
+    model.reset_warm_start()
 
 
 if __name__ == "__main__":
