@@ -22,6 +22,10 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    separating planes (core/obstacles.py) and the polytope with them, against the plane-free one
    (per state the median of repeated ticks, then the median over states).
 5. Warm start: 1,000 repeated ticks at one state (with 1,000 planes), warm vs cold, paired.
+6. One plane set kept over warm ticks along a trajectory (the node: a 10,000-plane message,
+   100 Hz ticks): the clip through the kept dual hull (core/clipping.py clip_hull_kept)
+   against the plane-free polytope and against the clip without the kept hull, the three
+   computed back to back at each tick (ratios per tick, then the median); k = 1,000, 10,000.
 """
 from __future__ import annotations
 
@@ -254,6 +258,49 @@ def bench_warm(robot, ticks):
         f"{'met' if (wq <= 1.05 * cq).all() else 'MISSED'}")
 
 
+def cpu_timed(fn, *a, **kw):
+    t0 = time.process_time()
+    out = fn(*a, **kw)
+    return (time.process_time() - t0) * 1e3, out
+
+
+def bench_kept(robot, ticks):
+    print(f"\n## 6. one plane set kept over {ticks} warm ticks along a trajectory "
+          "(CPU ms per tick: the host's load does not inflate it; ratios per tick, then the "
+          "median)\n")
+    print("| planes | plane-free | clip, kept dual hull | clip without it | kept / plane-free |"
+          " without / kept | kept hull rebuilt | volumes equal |")
+    print("|---|---|---|---|---|---|---|---|")
+    dq = np.zeros(robot.n)
+    for k in (1000, 10000):
+        free_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
+        kept_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
+        plain_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
+        plain_c._clip_kept = lambda *args: None   # the clip of PR #14's first session
+        for c in (free_c, kept_c, plain_c):
+            c.warmup()
+        first = free_c.compute(Q_ISSUE, dq)
+        A, b = planes_around(first, k, np.random.default_rng(11))
+        opts = kept_c.options.replace(planes=(A, b))
+        tf, tk, tp, same, builds, last = [], [], [], True, 0, None
+        for i in range(ticks + 1):
+            q = Q_ISSUE + 0.002 * i * np.sin(np.arange(robot.n) + 1.0)
+            a, _ = cpu_timed(free_c.compute, q, dq)
+            c, pk = cpu_timed(kept_c.compute, q, dq, options=opts)
+            d, pp = cpu_timed(plain_c.compute, q, dq, options=opts)
+            dual = next(iter(kept_c._dual.values()), None)
+            builds += dual is not None and dual[1] is not last
+            last = dual[1] if dual is not None else None
+            same &= pk.status == pp.status and abs(pk.volume - pp.volume) <= 1e-9 * pp.volume
+            if i:   # the first tick builds everything
+                tf.append(a)
+                tk.append(c)
+                tp.append(d)
+        tf, tk, tp = map(np.asarray, (tf, tk, tp))
+        print(f"| {k} | {med(tf):.3f} | {med(tk):.3f} | {med(tp):.3f} | {med(tk / tf):.2f}x |"
+              f" {med(tp / tk):.2f}x | {builds} times in {ticks + 1} ticks | {same} |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--states", type=int, default=20)
@@ -261,15 +308,21 @@ def main(argv=None) -> int:
     ap.add_argument("--ticks", type=int, default=1000)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-pycapacity", action="store_true")
+    ap.add_argument("--kept-ticks", type=int, default=100, help="ticks of section 6")
+    ap.add_argument("--only-kept", action="store_true", help="section 6 only")
     args = ap.parse_args(argv)
     if args.quick:
         args.states, args.lp_states, args.ticks = 6, 3, 200
     robot = RobotModel.panda()
     sts = states(robot, args.states)
+    if args.only_kept:
+        bench_kept(robot, args.kept_ticks)
+        return 0
     rsa = None if args.no_pycapacity else _pycapacity()
     bench_planes(robot, sts, args.lp_states, rsa)
     bench_obstacles(robot, sts)
     bench_warm(robot, args.ticks)
+    bench_kept(robot, args.kept_ticks)
     return 0
 
 

@@ -252,3 +252,86 @@ def test_clip_warm_start_keeps_plane_free_normals(panda):
     assert ticks[-1].lp_count <= cold.lp_count + 6
     assert abs(ticks[-1].volume - cold.volume) <= cold.max_gap * 1.0  # same set within δ
     assert ticks[-1].status == cold.status == Status.OK
+
+
+@pytest.mark.parametrize("seed,k,degenerate", [(0, 500, False), (1, 3000, False),
+                                               (2, 400, True)])
+def test_kept_dual_hull_clip_equals_clip_hull(seed, k, degenerate):
+    """The clip through a kept dual hull of the planes (clip_hull_kept: H's facets inserted
+    into a copy of it) is clip_hull's polytope (volume, vertex set, facets, witnesses), for H
+    moving tick after tick about one centre; with many planes through one vertex too (the
+    walk crosses plateaus)."""
+    from reachable_space_ros.core import clipping
+
+    rng = np.random.default_rng(seed)
+    hull0 = convex_hull(rng.normal(size=(80, 3)) * 0.3)
+    c = hull0.vertices.mean(axis=0)
+    A, b = _random_planes(rng, c, k, 0.4 if seed != 1 else rng.uniform(0.3, 1.0, k))
+    if degenerate:   # 40 planes through each of two points, and duplicates
+        apex = []
+        for p in (c + [0.35, 0.0, 0.0], c - [0.0, 0.0, 0.35]):
+            n = rng.normal(size=(40, 3)) + 3.0 * (p - c) / np.linalg.norm(p - c)
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+            apex.append((n, n @ p))
+        A = np.vstack([A] + [n for n, _ in apex] + [A[:50]])
+        b = np.concatenate([b] + [o for _, o in apex] + [b[:50]])
+    dual = clipping.dual_hull(A, b, c)
+    assert dual is not None
+    for step in range(4):   # H moves; the kept hull stays while c is deep enough inside it
+        hull = convex_hull(hull0.vertices + step * np.array([0.01, -0.005, 0.008]))
+        assert clipping.kept_hull_fits(dual, hull)
+        W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1))])
+        kept = clipping.clip_hull_kept(hull, W, dual)
+        ref = clip_hull(hull, W, A, b)
+        assert kept is not None and ref is not None
+        g, r = kept.hull, ref.hull
+        assert abs(g.volume - r.volume) <= 1e-9 * r.volume
+        assert abs(g.volume - _exact_volume(hull, A, b, c)) <= 1e-9 * g.volume
+        assert abs(ConvexHull(g.vertices).volume - g.volume) <= 1e-9 * g.volume
+        assert g.vertices.shape == r.vertices.shape
+        np.testing.assert_allclose(np.sort(g.vertices, axis=0), np.sort(r.vertices, axis=0),
+                                   atol=1e-9)
+        assert (g.vertices @ A.T <= b + 1e-9).all()
+        assert (g.vertices @ hull.normals.T <= hull.offsets + 1e-9).all()
+        edges = np.sort(np.concatenate([g.triangles[:, [0, 1]], g.triangles[:, [1, 2]],
+                                        g.triangles[:, [2, 0]]]), axis=1)
+        _, counts = np.unique(edges, axis=0, return_counts=True)
+        assert (counts == 2).all()
+        np.testing.assert_allclose(np.einsum("ij,ij->i", g.vertices[g.triangles[:, 0]],
+                                             g.normals[g.triangle_facets]),
+                                   g.offsets[g.triangle_facets], atol=1e-9)
+        np.testing.assert_allclose(kept.witnesses[:, :3], g.vertices, atol=1e-9)
+        on_plane = (np.abs(g.normals @ A.T - 1.0) < 1e-12).any(axis=1)
+        np.testing.assert_array_equal(on_plane, kept.plane_facets)
+        assert kept.plane_facets.sum() == ref.plane_facets.sum()
+    # planes on one side only leave the region around c unbounded: nothing to keep
+    assert clipping.dual_hull(np.tile([[0.0, 0.0, 1.0]], (300, 1)) + 0.0,
+                              np.linspace(1.0, 2.0, 300), np.zeros(3)) is None
+
+
+def test_kept_dual_hull_ticks_equal_clip_without_it(panda):
+    """Warm ticks along a trajectory with one 1,000-plane set: through the kept dual hull
+    (the default) and without it, the same polytopes tick by tick."""
+    opts = ReachableSpaceOptions()
+    kept = ReachableSpaceComputer(panda, opts)
+    plain = ReachableSpaceComputer(panda, opts)
+    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    free = kept.compute(Q0, np.zeros(panda.n))
+    plain.compute(Q0, np.zeros(panda.n))
+    planes = _random_planes(np.random.default_rng(4), free.vertices.mean(axis=0), 1000, 0.12)
+    o = opts.replace(planes=planes)
+    used = 0
+    for i in range(8):
+        q = Q0 + 0.01 * i
+        a = kept.compute(q, np.zeros(panda.n), options=o)
+        p = plain.compute(q, np.zeros(panda.n), options=o)
+        used += bool(kept._dual)
+        assert a.status == p.status == Status.OK
+        assert abs(a.volume - p.volume) <= 1e-9 * p.volume
+        assert a.vertices.shape == p.vertices.shape
+        assert abs(a.max_gap - p.max_gap) <= 1e-12 and a.lp_count == p.lp_count
+        np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(p.vertices, axis=0),
+                                   atol=1e-9)
+        np.testing.assert_allclose(np.sort(a.torques, axis=0), np.sort(p.torques, axis=0),
+                                   atol=1e-6)
+    assert used >= 7   # kept from the second tick on

@@ -41,6 +41,7 @@ typedef struct {
     int np;
     int *next;           /* per point: the next one in its outside set */
     double eps_add;      /* a point joins an outside set only this far beyond (>> c.eps) */
+    double scale;        /* the largest |coordinate| of the points */
 } Qh;
 
 /* Face i of the dual hull. */
@@ -181,69 +182,36 @@ static int uf_root(int *up, int i)
     return i;
 }
 
-int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
-              double *V, int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume)
+/* The primal mesh of the dual hull H (points: the rows HA (m, 3) about c, as in clip_mesh):
+ * one vertex per live dual face (merged within merge_tol), each primal facet fanned from one of
+ * its vertices; writes V, T, TF, K, the counts and the volume (clip_mesh's contract). */
+static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[3],
+                        double merge_tol, double *V, int *T, int *TF, int *K, int *nv, int *nt,
+                        int *nk, double *volume)
 {
-    *nv = *nt = *nk = 0;
-    *volume = 0.0;
-    if (m < 4) return CLIP_FLAT;
-    static const QFace proto = {.head = -1, .far = -1, .fard = -INFINITY};
-    Qh Q;
-    memset(&Q, 0, sizeof(Q));
     int status = CLIP_NO_MEMORY;
-    double *P = malloc((size_t)m * 3 * sizeof(double));
-    Q.next = malloc((size_t)m * sizeof(int));
-    Q.c.vstamp = calloc((size_t)m, sizeof(unsigned));
-    Q.c.vstart = malloc((size_t)m * sizeof(int));
     int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL;
-    if (!P || !Q.next || !Q.c.vstamp || !Q.c.vstart) goto done;
-    double scale = 0.0;
-    for (int i = 0; i < m; ++i) {
-        const double *a = HA + 3 * i;
-        double slack = Hb[i] - dot3(a, c);
-        if (!(slack > 0.0) || !isfinite(slack)) { status = CLIP_NUMERICAL; goto done; }
-        for (int k = 0; k < 3; ++k) {
-            P[3 * i + k] = a[k] / slack;
-            double t = fabs(P[3 * i + k]);
-            if (t > scale) scale = t;
-        }
-    }
-    Q.P = Q.c.V = P;
-    Q.np = m;
-    Q.c.stride = sizeof(QFace);
-    Q.c.proto = &proto;
-    /* a point within eps_add of the hull is dropped: the dual hull moves by at most eps_add,
-     * the primal polytope by ~1e-11 of its size (near-duplicate planes end here) */
-    Q.c.eps = 1e-13 * scale;
-    Q.eps_add = 1e-11 * scale;
-    Q.c.min_len = 1e-20 * scale * scale;
-    if ((status = qh_init(&Q)) != CLIP_OK) goto done;
-    for (int fi = 0; fi < Q.c.nf; ++fi) {
-        if (!QF(&Q, fi)->h.alive || QF(&Q, fi)->head < 0) continue;
-        if ((status = qh_add(&Q, fi)) != CLIP_OK) goto done;
-    }
     /* primal vertices: one per live dual triangle, merged across near-identical neighbours */
-    status = CLIP_NO_MEMORY;
-    up = malloc((size_t)Q.c.nf * sizeof(int));
-    pid = malloc((size_t)Q.c.nf * sizeof(int));
+    up = malloc((size_t)H->nf * sizeof(int));
+    pid = malloc((size_t)H->nf * sizeof(int));
     anchor = malloc((size_t)m * sizeof(int));
     kmap = malloc((size_t)m * sizeof(int));
     if (!up || !pid || !anchor || !kmap) goto done;
     status = CLIP_NUMERICAL;
-    double *X = malloc((size_t)Q.c.nf * 3 * sizeof(double));
+    double *X = malloc((size_t)H->nf * 3 * sizeof(double));
     if (!X) { status = CLIP_NO_MEMORY; goto done; }
-    for (int f = 0; f < Q.c.nf; ++f) {
+    for (int f = 0; f < H->nf; ++f) {
         up[f] = f;
-        if (!QF(&Q, f)->h.alive) continue;
-        double e = QF(&Q, f)->h.off;
-        if (!(e > Q.c.eps)) { free(X); goto done; } /* c not strictly inside */
-        for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + QF(&Q, f)->h.n[k] / e;
+        if (!hull3_face(H, f)->alive) continue;
+        double e = hull3_face(H, f)->off;
+        if (!(e > H->eps)) { free(X); goto done; } /* c not strictly inside */
+        for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + hull3_face(H, f)->n[k] / e;
     }
     const double mt2 = merge_tol * merge_tol;
-    for (int f = 0; f < Q.c.nf; ++f) {
-        if (!QF(&Q, f)->h.alive) continue;
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         for (int k = 0; k < 3; ++k) {
-            int g = QF(&Q, f)->h.nb[k];
+            int g = hull3_face(H, f)->nb[k];
             if (g < f) continue;
             const double *x = X + 3 * f, *y = X + 3 * g;
             double d[3] = {x[0] - y[0], x[1] - y[1], x[2] - y[2]};
@@ -254,8 +222,8 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
         }
     }
     int nvert = 0;
-    for (int f = 0; f < Q.c.nf; ++f) {
-        if (!QF(&Q, f)->h.alive) continue;
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         int r = uf_root(up, f);
         if (r == f) {
             pid[f] = nvert;
@@ -263,15 +231,15 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
             ++nvert;
         }
     }
-    for (int f = 0; f < Q.c.nf; ++f)
-        if (QF(&Q, f)->h.alive) pid[f] = pid[uf_root(up, f)];
+    for (int f = 0; f < H->nf; ++f)
+        if (hull3_face(H, f)->alive) pid[f] = pid[uf_root(up, f)];
     free(X);
     /* facets: fan each dual vertex's ring of triangles from its anchor */
     for (int i = 0; i < m; ++i) anchor[i] = -1;
-    for (int f = 0; f < Q.c.nf; ++f) {
-        if (!QF(&Q, f)->h.alive) continue;
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         for (int k = 0; k < 3; ++k)
-            if (anchor[QF(&Q, f)->h.v[k]] < 0) anchor[QF(&Q, f)->h.v[k]] = pid[f];
+            if (anchor[hull3_face(H, f)->v[k]] < 0) anchor[hull3_face(H, f)->v[k]] = pid[f];
     }
     double size = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -286,11 +254,11 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     const double min_area2 = 1e-15 * size * size;
     int ntri = 0;
     double vol = 0.0;
-    for (int f = 0; f < Q.c.nf; ++f) {
-        if (!QF(&Q, f)->h.alive) continue;
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         for (int k = 0; k < 3; ++k) {
-            int facet = QF(&Q, f)->h.v[k];
-            int a = pid[f], b = pid[QF(&Q, f)->h.nb[k]], o = anchor[facet];
+            int facet = hull3_face(H, f)->v[k];
+            int a = pid[f], b = pid[hull3_face(H, f)->nb[k]], o = anchor[facet];
             if (a == b || a == o || b == o) continue;
             const double *po = V + 3 * o, *pa = V + 3 * a, *pb = V + 3 * b;
             double u[3] = {pa[0] - po[0], pa[1] - po[1], pa[2] - po[2]};
@@ -335,8 +303,224 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     *volume = vol;
     status = CLIP_OK;
 done:
-    free(P); free(Q.next); free(Q.c.vstamp); free(Q.c.vstart); free(Q.c.F); free(Q.c.stack);
     free(up); free(pid); free(anchor); free(vmap); free(kmap);
+    return status;
+}
+
+/* The dual quickhull of the rows (HA, Hb) (m) about c into Q (points P, m x 3, the owner's):
+ * CLIP_OK, or why not.  Q's arrays are the caller's to free (qh_free). */
+static int qh_hull(Qh *Q, const double *HA, const double *Hb, int m, const double c[3], double *P)
+{
+    static const QFace proto = {.head = -1, .far = -1, .fard = -INFINITY};
+    memset(Q, 0, sizeof(*Q));
+    Q->next = malloc((size_t)m * sizeof(int));
+    Q->c.vstamp = calloc((size_t)m, sizeof(unsigned));
+    Q->c.vstart = malloc((size_t)m * sizeof(int));
+    if (!Q->next || !Q->c.vstamp || !Q->c.vstart) return CLIP_NO_MEMORY;
+    double scale = 0.0;
+    for (int i = 0; i < m; ++i) {
+        const double *a = HA + 3 * i;
+        double slack = Hb[i] - dot3(a, c);
+        if (!(slack > 0.0) || !isfinite(slack)) return CLIP_NUMERICAL;
+        for (int k = 0; k < 3; ++k) {
+            P[3 * i + k] = a[k] / slack;
+            double t = fabs(P[3 * i + k]);
+            if (t > scale) scale = t;
+        }
+    }
+    Q->P = Q->c.V = P;
+    Q->np = m;
+    Q->scale = scale;
+    Q->c.stride = sizeof(QFace);
+    Q->c.proto = &proto;
+    /* a point within eps_add of the hull is dropped: the dual hull moves by at most eps_add,
+     * the primal polytope by ~1e-11 of its size (near-duplicate planes end here) */
+    Q->c.eps = 1e-13 * scale;
+    Q->eps_add = 1e-11 * scale;
+    Q->c.min_len = 1e-20 * scale * scale;
+    int status = qh_init(Q);
+    if (status != CLIP_OK) return status;
+    for (int fi = 0; fi < Q->c.nf; ++fi) {
+        if (!QF(Q, fi)->h.alive || QF(Q, fi)->head < 0) continue;
+        if ((status = qh_add(Q, fi)) != CLIP_OK) return status;
+    }
+    return CLIP_OK;
+}
+
+static void qh_free(Qh *Q)
+{
+    free(Q->next); free(Q->c.vstamp); free(Q->c.vstart); free(Q->c.F); free(Q->c.stack);
+}
+
+int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
+              double *V, int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume)
+{
+    *nv = *nt = *nk = 0;
+    *volume = 0.0;
+    if (m < 4) return CLIP_FLAT;
+    Qh Q;
+    memset(&Q, 0, sizeof(Q));
+    int status = CLIP_NO_MEMORY;
+    double *P = malloc((size_t)m * 3 * sizeof(double));
+    if (P && (status = qh_hull(&Q, HA, Hb, m, c, P)) == CLIP_OK)
+        status = clip_extract(&Q.c, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
+    free(P);
+    qh_free(&Q);
+    return status;
+}
+
+int clip_dual_hull(const double *A, const double *b, int k, const double c[3], double *P,
+                   int *Fv, int *Fnb, double *Fn, double *Fo, int *nf, double *scale)
+{
+    *nf = 0;
+    *scale = 0.0;
+    if (k < 4) return CLIP_FLAT;
+    Qh Q;
+    int status = qh_hull(&Q, A, b, k, c, P);
+    int *map = NULL;
+    if (status != CLIP_OK) goto done;
+    status = CLIP_NO_MEMORY;
+    map = malloc((size_t)Q.c.nf * sizeof(int));
+    if (!map) goto done;
+    /* c strictly inside the dual hull (the planes bound a region around c), else no cache */
+    status = CLIP_FLAT;
+    int n = 0;
+    for (int f = 0; f < Q.c.nf; ++f) {
+        const Hull3Face *F = hull3_face(&Q.c, f);
+        map[f] = -1;
+        if (!F->alive) continue;
+        if (!(F->off > Q.eps_add)) goto done;
+        map[f] = n++;
+    }
+    if (n > 2 * k) { status = CLIP_NUMERICAL; goto done; }
+    for (int f = 0; f < Q.c.nf; ++f) {
+        if (map[f] < 0) continue;
+        const Hull3Face *F = hull3_face(&Q.c, f);
+        int i = map[f];
+        for (int j = 0; j < 3; ++j) {
+            Fv[3 * i + j] = F->v[j];
+            Fnb[3 * i + j] = map[F->nb[j]];
+            Fn[3 * i + j] = F->n[j];
+        }
+        Fo[i] = F->off;
+    }
+    *nf = n;
+    *scale = Q.scale;
+    status = CLIP_OK;
+done:
+    free(map);
+    qh_free(&Q);
+    return status;
+}
+
+/* The live face of H that maximises g(f) = n_f.p / off_f (off_f > 0: c inside), from f: the
+ * linear function p.(x_f - c) over the primal vertices x_f = c + n_f / off_f, so a walk that
+ * climbs to a face no neighbour improves on (crossing plateaus of equal g: several planes
+ * through one primal vertex) ends at the maximum over the whole polytope.  `seen` (per face,
+ * H->nf entries) stamps the plateau search with `stamp`; `queue` holds H->nf ints. */
+static int climb(const Hull3 *H, const double *p, int f, unsigned *seen, unsigned stamp,
+                 int *queue)
+{
+    const Hull3Face *F = hull3_face(H, f);
+    double g = dot3(F->n, p) / F->off;
+    for (;;) {
+        int best = -1;
+        double bg = g;
+        F = hull3_face(H, f);
+        for (int k = 0; k < 3; ++k) {
+            const Hull3Face *G = hull3_face(H, F->nb[k]);
+            double t = dot3(G->n, p) / G->off;
+            if (t > bg) { bg = t; best = F->nb[k]; }
+        }
+        if (best < 0) { /* a plateau of equal g around f: search it for a way up */
+            double tol = 1e-12 * (fabs(g) + 1.0);
+            int top = 0;
+            seen[f] = stamp;
+            queue[top++] = f;
+            for (int r = 0; r < top && best < 0; ++r) {
+                const Hull3Face *Q = hull3_face(H, queue[r]);
+                for (int k = 0; k < 3; ++k) {
+                    int h = Q->nb[k];
+                    if (seen[h] == stamp) continue;
+                    const Hull3Face *G = hull3_face(H, h);
+                    double t = dot3(G->n, p) / G->off;
+                    if (t > g + tol) { best = h; bg = t; break; }
+                    if (t >= g - tol) { seen[h] = stamp; queue[top++] = h; }
+                }
+            }
+            if (best < 0) return f;
+        }
+        f = best;
+        g = bg;
+    }
+}
+
+int clip_mesh_cached(const double *P0, int k, const int *Fv, const int *Fnb, const double *Fn,
+                     const double *Fo, int nf0, double scale0, const double *HA,
+                     const double *Hb, int nh, const double c[3], double merge_tol, double *V,
+                     int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume)
+{
+    *nv = *nt = *nk = 0;
+    *volume = 0.0;
+    int m = k + nh, status = CLIP_NO_MEMORY;
+    if (nf0 < 4) return CLIP_FLAT;
+    Hull3 H;
+    memset(&H, 0, sizeof(H));
+    unsigned *seen = NULL;
+    int *queue = NULL, cap_seen = 0, cap_queue = 0, n_seen = 0;
+    double *P = malloc((size_t)m * 3 * sizeof(double));
+    H.vstamp = calloc((size_t)m, sizeof(unsigned));
+    H.vstart = malloc((size_t)m * sizeof(int));
+    H.stride = sizeof(Hull3Face);
+    if (!P || !H.vstamp || !H.vstart) goto done;
+    if (hull3_grow((void **)&H.F, &H.cap_f, nf0 + 8 * nh + 8, H.stride)) goto done;
+    memcpy(P, P0, (size_t)k * 3 * sizeof(double));
+    double scale = scale0;
+    for (int j = 0; j < nh; ++j) {
+        const double *a = HA + 3 * (size_t)(k + j);
+        double slack = Hb[k + j] - dot3(a, c);
+        if (!(slack > 0.0) || !isfinite(slack)) { status = CLIP_NUMERICAL; goto done; }
+        for (int d = 0; d < 3; ++d) {
+            double t = P[3 * (size_t)(k + j) + d] = a[d] / slack;
+            if (fabs(t) > scale) scale = fabs(t);
+        }
+    }
+    for (int f = 0; f < nf0; ++f) {
+        Hull3Face *F = hull3_face(&H, f);
+        for (int j = 0; j < 3; ++j) {
+            F->v[j] = Fv[3 * f + j];
+            F->nb[j] = Fnb[3 * f + j];
+            F->n[j] = Fn[3 * f + j];
+        }
+        F->off = Fo[f];
+        F->alive = 1;
+        F->mark = 0;
+    }
+    H.nf = nf0;
+    H.V = P;
+    H.eps = 1e-13 * scale;
+    H.min_len = 1e-20 * scale * scale;
+    const double eps_add = 1e-11 * scale;
+    int start = 0;
+    for (int j = 0; j < nh; ++j) {
+        const double *p = P + 3 * (size_t)(k + j);
+        if (hull3_grow((void **)&seen, &cap_seen, H.nf, sizeof(unsigned)) ||
+            hull3_grow((void **)&queue, &cap_queue, H.nf, sizeof(int))) goto done;
+        if (H.nf > n_seen) { /* the faces added since: not seen */
+            memset(seen + n_seen, 0, (size_t)(H.nf - n_seen) * sizeof(unsigned));
+            n_seen = H.nf;
+        }
+        int f = climb(&H, p, start, seen, (unsigned)j + 1u, queue);
+        if (!(hull3_dist(hull3_face(&H, f), p) > eps_add)) { start = f; continue; }
+        int first_new, nnew, nremoved;
+        int st = hull3_add_point(&H, f, k + j, &first_new, &nnew, &nremoved);
+        if (st == -1) goto done;
+        if (st < 0) { status = CLIP_NUMERICAL; goto done; }
+        start = first_new;
+    }
+    status = clip_extract(&H, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
+done:
+    free(P); free(H.vstamp); free(H.vstart); free(H.F); free(H.stack); free(seen); free(queue);
     return status;
 }
 

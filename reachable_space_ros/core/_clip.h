@@ -18,6 +18,25 @@ enum { CLIP_OK = 0, CLIP_NO_MEMORY = 1, CLIP_FLAT = 2, CLIP_NUMERICAL = 3 };
 int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
               double *V, int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume);
 
+/* The dual hull of the k planes A x <= b (unit rows) about c (strictly inside every one), kept
+ * for clip_mesh_cached: the dual points P (k, 3) and the live faces (<= 2k): vertex indices
+ * Fv (nf, 3) into P, neighbours Fnb (nf, 3) (Fnb[3f + j]: across edge v[j] -> v[j+1]), unit
+ * normals Fn (nf, 3) and offsets Fo (nf,); *scale the largest |coordinate| of P.  CLIP_FLAT
+ * when c is not strictly inside the dual hull (the planes leave the region around c
+ * unbounded: nothing to keep) or k < 4. */
+int clip_dual_hull(const double *A, const double *b, int k, const double c[3], double *P,
+                   int *Fv, int *Fnb, double *Fn, double *Fo, int *nf, double *scale);
+
+/* clip_mesh of the rows HA (k + nh, 3) / Hb: the k planes of a clip_dual_hull (P, Fv, Fnb, Fn,
+ * Fo, nf, scale, about the same c), then nh rows more (the polytope H), whose dual points are
+ * inserted into a copy of the kept hull, each at the face a walk finds it most beyond (no
+ * outside sets: the planes' points are already in).  Same outputs and statuses as clip_mesh,
+ * rows numbered as in HA. */
+int clip_mesh_cached(const double *P, int k, const int *Fv, const int *Fnb, const double *Fn,
+                     const double *Fo, int nf, double scale, const double *HA,
+                     const double *Hb, int nh, const double c[3], double merge_tol, double *V,
+                     int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume);
+
 /* Witnesses (R, w) of the points X (R, 3) of the convex polytope H with vertices Vh (N, 3),
  * vertex witnesses Wh (N, w), facets Fn (F, 3) / Fo (F,) and triangles Th (T, 3) lying in the
  * facets TFh (T,): each X[i] as the same convex combination of Vh as its witness is of Wh

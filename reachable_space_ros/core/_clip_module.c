@@ -1,6 +1,7 @@
 /*
  * _clip_module.c -- the Python module reachable_space_ros.core._clip: the exact clipping of
- * _clip.c (core/clipping.py's native path): clip_cutting, clip_mesh, clip_witnesses.
+ * _clip.c (core/clipping.py's native path): clip_cutting, clip_mesh, clip_dual_hull,
+ * clip_mesh_cached, clip_witnesses.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -89,6 +90,106 @@ static PyObject *py_clip_mesh(PyObject *mod, PyObject *args)
     return result;
 }
 
+PyDoc_STRVAR(clip_dual_hull_doc,
+"clip_dual_hull(A, b, c, P, Fv, Fnb, Fn, Fo) -> (status, nf, scale)\n\n"
+"The dual hull of the planes A x <= b ((k, 3) unit rows, (k,)) about c (3,), kept for\n"
+"clip_mesh_cached (_clip.c): fills P (k, 3) float64, Fv, Fnb (2k, 3) int32, Fn (2k, 3) float64,\n"
+"Fo (2k,) float64; status 0 ok, 1 no memory, 2 c not inside (unbounded) or k < 4, 3 numerical\n"
+"trouble.  Releases the GIL.");
+
+static PyObject *py_clip_dual_hull(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *o[8];
+    if (!PyArg_ParseTuple(args, "OOOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
+                          &o[7]))
+        return NULL;
+    Py_buffer b[8];
+    static const int ndim[8] = {2, 1, 1, 2, 2, 2, 2, 1}, wr[8] = {0, 0, 0, 1, 1, 1, 1, 1},
+                     isint[8] = {0, 0, 0, 0, 1, 1, 0, 0};
+    static const char *names[8] = {"A", "b", "c", "P", "Fv", "Fnb", "Fn", "Fo"};
+    int got = 0;
+    for (; got < 8; ++got)
+        if (get_buffer(o[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    PyObject *result = NULL;
+    if (got == 8) {
+        Py_ssize_t k = b[0].shape[0];
+        if (b[0].shape[1] != 3 || b[1].shape[0] != k || b[2].shape[0] != 3 ||
+            b[3].shape[0] < k || b[3].shape[1] != 3 || b[4].shape[0] < 2 * k ||
+            b[4].shape[1] != 3 || b[5].shape[0] < 2 * k || b[5].shape[1] != 3 ||
+            b[6].shape[0] < 2 * k || b[6].shape[1] != 3 || b[7].shape[0] < 2 * k ||
+            k > 10000000) {
+            PyErr_SetString(PyExc_ValueError, "clip_dual_hull: inconsistent shapes");
+        } else {
+            int st, nf;
+            double scale;
+            Py_BEGIN_ALLOW_THREADS
+            st = clip_dual_hull(b[0].buf, b[1].buf, (int)k, b[2].buf, b[3].buf, b[4].buf,
+                                b[5].buf, b[6].buf, b[7].buf, &nf, &scale);
+            Py_END_ALLOW_THREADS
+            result = Py_BuildValue("iid", st, nf, scale);
+        }
+    }
+    for (int j = 0; j < got; ++j) PyBuffer_Release(&b[j]);
+    return result;
+}
+
+PyDoc_STRVAR(clip_mesh_cached_doc,
+"clip_mesh_cached(P, Fv, Fnb, Fn, Fo, nf, scale, HA, Hb, c, merge_tol, V, T, TF, K)\n"
+"    -> (status, nv, nt, nk, volume)\n\n"
+"clip_mesh of the rows HA ((k + nh, 3), Hb): the k planes of a clip_dual_hull (P (k, 3) and its\n"
+"nf faces, about the same c), then nh rows inserted into a copy of that hull (_clip.c).  V, T,\n"
+"TF, K as clip_mesh for m = k + nh rows.  Releases the GIL.");
+
+static PyObject *py_clip_mesh_cached(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *o[13];
+    int nf;
+    double scale, merge_tol;
+    if (!PyArg_ParseTuple(args, "OOOOOidOOOdOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &nf,
+                          &scale, &o[5], &o[6], &o[7], &merge_tol, &o[8], &o[9], &o[10], &o[11]))
+        return NULL;
+    Py_buffer b[12];
+    static const int ndim[12] = {2, 2, 2, 2, 1, 2, 1, 1, 2, 2, 1, 1},
+                     wr[12] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1},
+                     isint[12] = {0, 1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 1};
+    static const char *names[12] = {"P", "Fv", "Fnb", "Fn", "Fo", "HA", "Hb", "c", "V", "T",
+                                    "TF", "K"};
+    int got = 0;
+    for (; got < 12; ++got)
+        if (get_buffer(o[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    PyObject *result = NULL;
+    if (got == 12) {
+        Py_ssize_t k = b[0].shape[0], m = b[5].shape[0];
+        int bad = b[0].shape[1] != 3 || nf < 0 || b[1].shape[0] < nf || b[1].shape[1] != 3 ||
+                  b[2].shape[0] < nf || b[2].shape[1] != 3 || b[3].shape[0] < nf ||
+                  b[3].shape[1] != 3 || b[4].shape[0] < nf || m < k || b[5].shape[1] != 3 ||
+                  b[6].shape[0] != m || b[7].shape[0] != 3 || b[8].shape[0] < 2 * m ||
+                  b[8].shape[1] != 3 || b[9].shape[0] < 6 * m || b[9].shape[1] != 3 ||
+                  b[10].shape[0] < 6 * m || b[11].shape[0] < m || m > 10000000;
+        if (!bad) { /* the faces must index the kept points and faces */
+            const int *Fv = b[1].buf, *Fnb = b[2].buf;
+            for (Py_ssize_t i = 0; i < 3 * (Py_ssize_t)nf && !bad; ++i)
+                bad = Fv[i] < 0 || Fv[i] >= k || Fnb[i] < 0 || Fnb[i] >= nf;
+        }
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "clip_mesh_cached: inconsistent shapes");
+        } else {
+            int st, nv, nt, nk;
+            double vol;
+            Py_BEGIN_ALLOW_THREADS
+            st = clip_mesh_cached(b[0].buf, (int)k, b[1].buf, b[2].buf, b[3].buf, b[4].buf, nf,
+                                  scale, b[5].buf, b[6].buf, (int)(m - k), b[7].buf, merge_tol,
+                                  b[8].buf, b[9].buf, b[10].buf, b[11].buf, &nv, &nt, &nk, &vol);
+            Py_END_ALLOW_THREADS
+            result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
+        }
+    }
+    for (int j = 0; j < got; ++j) PyBuffer_Release(&b[j]);
+    return result;
+}
+
 PyDoc_STRVAR(clip_witnesses_doc,
 "clip_witnesses(Vh, Wh, Fn, Fo, Th, TFh, X, out) -> None\n\n"
 "Fills out (R, w) with the witnesses of the points X (R, 3) of the polytope H (vertices Vh\n"
@@ -141,6 +242,8 @@ static PyObject *py_clip_witnesses(PyObject *mod, PyObject *args)
 static PyMethodDef clip_methods[] = {
     {"clip_cutting", (PyCFunction)py_clip_cutting, METH_VARARGS, clip_cutting_doc},
     {"clip_mesh", (PyCFunction)py_clip_mesh, METH_VARARGS, clip_mesh_doc},
+    {"clip_dual_hull", (PyCFunction)py_clip_dual_hull, METH_VARARGS, clip_dual_hull_doc},
+    {"clip_mesh_cached", (PyCFunction)py_clip_mesh_cached, METH_VARARGS, clip_mesh_cached_doc},
     {"clip_witnesses", (PyCFunction)py_clip_witnesses, METH_VARARGS, clip_witnesses_doc},
     {NULL, NULL, 0, NULL},
 };

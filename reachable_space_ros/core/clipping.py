@@ -21,6 +21,15 @@ plane n.p + e = 0 -> vertex c - n / e). The mesh is built from the dual triangul
 second hull: each primal facet (a dual vertex) is fanned from one of its vertices across the
 primal edges (the dual edges around it).
 
+Kept dual hull (`dual_hull`, `clip_hull_kept`): the planes' dual points do not depend on H, so
+for a plane set that stays while H changes tick after tick (a 10,000-plane message in the
+node) their hull about one point c is built once and kept; each tick inserts only H's ~60
+facets' dual points into a copy of it (core/_clip.c: each point at the face that a walk over
+the hull finds it most beyond: the face maximising n_f.p / e_f, which is the linear function
+p.(x - c) over the primal vertices, so climbing to a face no neighbour improves on finds the
+maximum). The result is the same polytope H ∩ Π (its rows in another order), valid while c
+stays strictly inside H (the caller rebuilds the kept hull about a new c when it does not).
+
 The clipping is exact up to rounding: nothing is approximated beyond H itself.
 """
 from __future__ import annotations
@@ -32,7 +41,8 @@ from scipy.spatial import QhullError
 
 from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, _triangle_normals
 
-__all__ = ["ClipResult", "clip_hull", "violating_planes", "chebyshev_center"]
+__all__ = ["ClipResult", "DualHull", "clip_hull", "clip_hull_kept", "dual_hull",
+           "violating_planes", "chebyshev_center"]
 
 # a plane must cut H deeper than this (relative to H's size) to be applied
 _CUT_TOL = 1e-12
@@ -52,6 +62,97 @@ class ClipResult:
     #                             from H's; None when clip_hull was given none (no torques)
     plane_facets: np.ndarray    # (K,) bool: facet k lies on an environment plane (gap 0)
     planes_applied: int         # planes that cut H (the others were dropped)
+
+
+@dataclass(frozen=True)
+class DualHull:
+    """The dual hull of k planes A x <= b about c (module docstring), kept for
+    `clip_hull_kept`: dual points P (k, 3), faces (vertex indices Fv, neighbours Fnb, unit
+    normals Fn, offsets Fo; nf of them), scale = max |P|.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    P: np.ndarray
+    Fv: np.ndarray
+    Fnb: np.ndarray
+    Fn: np.ndarray
+    Fo: np.ndarray
+    nf: int
+    scale: float
+
+
+# c must lie this far (relative to H's size) inside every facet of H for the kept hull to be
+# used: H's dual points stay within ~1 / (this * size) of c's, well scaled against the planes'
+KEPT_INTERIOR = 0.02
+
+
+def dual_hull(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> DualHull | None:
+    """The dual hull of the planes {A x <= b} ((k, 3) unit rows) about c, strictly inside
+    every one of them; None when the planes do not bound a region around c (their dual hull
+    does not hold the origin: the kept hull is for many planes all around), when the C
+    clipping is not built, or on numerical trouble.
+    """
+    lib = _native()
+    A = np.ascontiguousarray(A, dtype=float).reshape(-1, 3)
+    b = np.ascontiguousarray(b, dtype=float).reshape(-1)
+    c = np.ascontiguousarray(c, dtype=float)
+    k = b.size
+    if lib is None or k < 4:
+        return None
+    P = np.empty((k, 3))
+    Fv = np.empty((2 * k, 3), dtype=np.int32)
+    Fnb = np.empty((2 * k, 3), dtype=np.int32)
+    Fn = np.empty((2 * k, 3))
+    Fo = np.empty(2 * k)
+    st, nf, scale = lib.clip_dual_hull(A, b, c, P, Fv, Fnb, Fn, Fo)
+    if st != 0:
+        return None
+    return DualHull(A, b, c, P, Fv[:nf].copy(), Fnb[:nf].copy(), Fn[:nf].copy(), Fo[:nf].copy(),
+                    int(nf), float(scale))
+
+
+def kept_hull_fits(dual: DualHull, hull: HullGeometry) -> bool:
+    """Whether `clip_hull_kept` can use `dual` for H: its c at least KEPT_INTERIOR (relative
+    to H's size) inside every facet of H.
+    """
+    size = float(np.ptp(hull.vertices, axis=0).max())
+    return bool((hull.offsets - hull.normals @ dual.c).min() > KEPT_INTERIOR * size)
+
+
+def clip_hull_kept(hull: HullGeometry, witnesses: np.ndarray | None, dual: DualHull
+                   ) -> ClipResult | None:
+    """`clip_hull`(hull, witnesses, dual.A, dual.b) by inserting H's facets into the kept dual
+    hull of the planes (module docstring): the same polytope up to rounding, its facet rows
+    numbered planes first. Requires `kept_hull_fits(dual, hull)`. None when H ∩ Π is empty or
+    lower-dimensional, or on numerical trouble (the caller then uses clip_hull).
+    """
+    lib = _native()
+    if lib is None:
+        return None
+    k = dual.b.size
+    HA = np.vstack([dual.A, hull.normals])
+    Hb = np.concatenate([dual.b, hull.offsets])
+    m = HA.shape[0]
+    size = float(np.ptp(hull.vertices, axis=0).max())
+    V = np.empty((2 * m, 3))
+    T = np.empty((6 * m, 3), dtype=np.int32)
+    TF = np.empty(6 * m, dtype=np.int32)
+    K = np.empty(m, dtype=np.int32)
+    st, nv, nt, nk, volume = lib.clip_mesh_cached(
+        dual.P, dual.Fv, dual.Fnb, dual.Fn, dual.Fo, dual.nf, dual.scale, HA, Hb, dual.c,
+        _MERGE_TOL * size, V, T, TF, K)
+    if st != 0:
+        return None
+    verts, used = V[:nv], K[:nk].astype(np.intp)
+    out = HullGeometry(
+        vertices=verts, triangles=T[:nt].astype(np.intp), normals=HA[used], offsets=Hb[used],
+        volume=float(volume), dimension=3, source_indices=np.arange(nv),
+        triangle_facets=TF[:nt].astype(np.intp))
+    wit = None if witnesses is None else _witnesses(hull, witnesses, verts)
+    plane_facets = used < k
+    return ClipResult(out, wit, plane_facets, int(np.count_nonzero(plane_facets)))
 
 
 def violating_planes(vertices: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -16,7 +16,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import lp_backends
-from .clipping import clip_hull, violating_planes
+from .clipping import (
+    ClipResult,
+    DualHull,
+    chebyshev_center,
+    clip_hull,
+    clip_hull_kept,
+    dual_hull,
+    kept_hull_fits,
+    violating_planes,
+)
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .errors import ReachableSpaceError
 from .formulation import YConstraints, build_constraints, plane_rows_many
@@ -76,6 +85,9 @@ CLIP_MIN_PLANES = 200
 #: against a fine reference and pycapacity)
 CLIP_TOLERANCE = 0.5
 #: The two reasons an EMPTY polytope can have (the start of status_message).
+# the centre of a kept dual hull lies at least this far (relative to H's size) inside every
+# plane (its dual points stay well scaled)
+_KEPT_PLANE_SLACK = 1e-3
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
 #: The emptiness decision's relative tolerance. A set is non-empty when phase 1 of the LP
@@ -237,6 +249,8 @@ class ReachableSpaceComputer:
         self.options = options or ReachableSpaceOptions()
         self.evaluator = StateEvaluator(robot)
         self._warm: dict[tuple, np.ndarray] = {}
+        # per warm-started frame: its plane set and their kept dual hull (core/clipping.py)
+        self._dual: dict[tuple, tuple[Planes, DualHull]] = {}
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
@@ -402,6 +416,7 @@ class ReachableSpaceComputer:
         initial directions of ICHM).
         """
         self._warm.clear()
+        self._dual.clear()
         if self._nonlinear is not None:
             self._nonlinear.reset_warm_start()
 
@@ -513,10 +528,15 @@ class ReachableSpaceComputer:
             if kind == "frame" and planes is not None and opts.plane_method != "lp":
                 if cons.box_conflict is not None:   # as _support, before the planes
                     raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
-                pruned = prune_planes_many(planes, ps.J[:1], x_free_all[:1], cons.support_bound,
-                                           cons.support_bounds)
+                kept = self._dual.get(key) if warm is not None else None
+                if kept is None or kept[0] is not planes:
+                    # (with a kept dual hull of these planes the pruning waits: the clip
+                    # through it needs none, it runs only when that clip cannot be used)
+                    pruned = prune_planes_many(planes, ps.J[:1], x_free_all[:1],
+                                               cons.support_bound, cons.support_bounds)
                 try:
-                    clipped = self._clipped(ps, x_free_all, cons, opts, planes, pruned, warm)
+                    clipped = self._clipped(ps, x_free_all, cons, opts, planes, pruned, warm,
+                                            key if use_warm else None)
                 except lp_backends.LpError:
                     clipped = None   # a sliver: the in-LP path below decides, as without planes
                 if clipped is not None:
@@ -628,29 +648,35 @@ class ReachableSpaceComputer:
 
     def _clipped(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
                  opts: ReachableSpaceOptions, planes: Planes,
-                 prune: tuple[np.ndarray, np.ndarray], warm: np.ndarray | None
-                 ) -> tuple[IchmResult, IchmResult, str] | None:
+                 prune: tuple[np.ndarray, np.ndarray] | None, warm: np.ndarray | None,
+                 key: tuple | None = None) -> tuple[IchmResult, IchmResult, str] | None:
         """(plane-free result, clipped result, backend) of one frame with planes (module
         core/clipping.py: P_x(planes) = P_x ∩ {A_e x <= b_e}), or None when the clipped inner
         polytope is empty or not full-dimensional: the in-LP path then decides (EMPTY or
         DEGENERATE from the constrained set itself, as without clipping) or when "auto" finds
         too few planes to clip.
 
-        `prune`: prune_planes_many of the frame (kept (1, k), excluded (1,)).
+        `prune`: prune_planes_many of the frame (kept (1, k), excluded (1,)); None when the
+        frame keeps a dual hull of these planes (self._dual[key], warm started): computed here
+        only if the clip through that hull cannot be used. `key`: the warm-started frame's key
+        (its kept dual hull), None for a cold computation.
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
-        pruned = pruned_for(planes, prune[0][0], int(prune[1][0]))
-        if pruned.excluded_by is not None:
-            raise _Failure(Status.EMPTY, EMPTY_PLANES)
-        if opts.plane_method == "auto" and 0 < pruned.b.size <= CLIP_MIN_PLANES:
-            return None   # before any LP set is built: the in-LP path reuses `prune`
+        pruned = None
+        if prune is not None:
+            pruned = pruned_for(planes, prune[0][0], int(prune[1][0]))
+            if pruned.excluded_by is not None:
+                raise _Failure(Status.EMPTY, EMPTY_PLANES)
+            if opts.plane_method == "auto" and 0 < pruned.b.size <= CLIP_MIN_PLANES:
+                return None   # before any LP set is built: the in-LP path reuses `prune`
         sources, backend = self._support(ps, x_free, cons, opts, None)
-        if pruned.b.size == 0:
+        if pruned is not None and pruned.b.size == 0:
             free = self._ichm(sources, opts, warm)
             return free, free, backend
         fine = opts.replace(tolerance=opts.tolerance * CLIP_TOLERANCE)
         lps = 0
         if warm is None:
+            assert pruned is not None   # a kept dual hull is used by warm-started frames only
             free = self._ichm(sources, opts, None)
             if free.hull.dimension != 3:
                 return None
@@ -666,17 +692,59 @@ class ReachableSpaceComputer:
         free = dataclasses.replace(free, lp_count=free.lp_count + lps)
         if free.hull.dimension != 3:
             return None
-        cut = violating_planes(free.hull.vertices, pruned.A, pruned.b)
-        if cut.size == 0:
-            return free, free, backend
-        clip = clip_hull(free.hull, free.witnesses, pruned.A[cut], pruned.b[cut], cutting=True)
+        clip = self._clip_kept(key, planes, free) if key is not None else None
         if clip is None:
-            return None
+            if pruned is None:   # the kept dual hull could not be used: prune now
+                kept, excluded = prune_planes_many(planes, ps.J[:1], x_free[:1],
+                                                   cons.support_bound, cons.support_bounds)
+                pruned = pruned_for(planes, kept[0], int(excluded[0]))
+                if pruned.excluded_by is not None:
+                    raise _Failure(Status.EMPTY, EMPTY_PLANES)
+            cut = violating_planes(free.hull.vertices, pruned.A, pruned.b)
+            if cut.size == 0:
+                return free, free, backend
+            clip = clip_hull(free.hull, free.witnesses, pruned.A[cut], pruned.b[cut],
+                             cutting=True)
+            if clip is None:
+                return None
         assert clip.witnesses is not None   # given free.witnesses, clip_hull combines them
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
         gap = free.max_gap if not clip.plane_facets.all() else 0.0
         return free, dataclasses.replace(free, hull=clip.hull, witnesses=clip.witnesses,
                                          max_gap=gap), backend
+
+    def _clip_kept(self, key: tuple, planes: Planes, free: IchmResult) -> ClipResult | None:
+        """H ∩ Π through the kept dual hull of `planes` (core/clipping.py clip_hull_kept) for
+        a set of more than CLIP_MIN_PLANES planes, built (or rebuilt) about an interior point
+        of H ∩ Π when this frame has none for these planes or H has moved off its centre;
+        None when no kept hull serves (few planes, planes leaving the region unbounded, no
+        interior point deep enough in H, numerical trouble): the caller clips without one.
+        """
+        if planes.b.size <= CLIP_MIN_PLANES:
+            return None
+        hull = free.hull
+        kept = self._dual.get(key)
+        dual = kept[1] if kept is not None and kept[0] is planes else None
+        if dual is None or not kept_hull_fits(dual, hull):
+            self._dual.pop(key, None)
+            V = hull.vertices
+            size = float(np.ptp(V, axis=0).max())
+            c = V.mean(axis=0)
+            if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
+                cut = violating_planes(V, planes.A, planes.b)
+                cheb = chebyshev_center(np.vstack([hull.normals, planes.A[cut]]),
+                                        np.concatenate([hull.offsets, planes.b[cut]]),
+                                        V.min(axis=0), V.max(axis=0))
+                if cheb is None:
+                    return None
+                c = cheb[0]
+                if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
+                    return None
+            dual = dual_hull(planes.A, planes.b, c)
+            if dual is None or not kept_hull_fits(dual, hull):
+                return None
+            self._dual[key] = (planes, dual)
+        return clip_hull_kept(hull, free.witnesses, dual)
 
     def _ichm(self, sources: _Sources, opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
