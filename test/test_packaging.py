@@ -272,7 +272,8 @@ def test_venv_is_a_ros_prefix_for_ros2_run() -> None:
 NATIVE_JOBS = {
     "_simplex": {"Solver"},                                          # the LP solver
     "_ichm": {"ichm", "hull_mesh", "IchmResult", "HullMeshResult"},  # ICHM and its hull mesh
-    "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses"},        # clipping by planes
+    "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses", "clip_dual_hull",
+              "clip_mesh_cached"},                                  # clipping by planes
 }
 
 
