@@ -288,9 +288,10 @@ def bench_kept(robot, ticks):
             a, _ = cpu_timed(free_c.compute, q, dq)
             c, pk = cpu_timed(kept_c.compute, q, dq, options=opts)
             d, pp = cpu_timed(plain_c.compute, q, dq, options=opts)
-            dual = next(iter(kept_c._dual.values()), None)
-            builds += dual is not None and dual[1] is not last
-            last = dual[1] if dual is not None else None
+            entry = next(iter(kept_c._dual.values()), None)
+            dual = entry[1] if entry is not None else None
+            builds += dual is not None and dual is not last
+            last = dual
             same &= pk.status == pp.status and abs(pk.volume - pp.volume) <= 1e-9 * pp.volume
             if i:   # the first tick builds everything
                 tf.append(a)

@@ -325,7 +325,7 @@ def test_kept_dual_hull_ticks_equal_clip_without_it(panda):
         q = Q0 + 0.01 * i
         a = kept.compute(q, np.zeros(panda.n), options=o)
         p = plain.compute(q, np.zeros(panda.n), options=o)
-        used += bool(kept._dual)
+        used += any(d is not None for _, d, _ in kept._dual.values())
         assert a.status == p.status == Status.OK
         assert abs(a.volume - p.volume) <= 1e-9 * p.volume
         assert a.vertices.shape == p.vertices.shape

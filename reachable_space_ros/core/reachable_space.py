@@ -29,6 +29,7 @@ from .clipping import (
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
 from .errors import ReachableSpaceError
 from .formulation import YConstraints, build_constraints, plane_rows_many
+from .hull import HullGeometry
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
 from .obstacles import ObstacleSet
@@ -88,6 +89,8 @@ CLIP_TOLERANCE = 0.5
 # the centre of a kept dual hull lies at least this far (relative to H's size) inside every
 # plane (its dual points stay well scaled)
 _KEPT_PLANE_SLACK = 1e-3
+# ticks a frame waits before trying again to build a kept dual hull after it could not
+_KEPT_RETRY = 20
 EMPTY_PLANES = "environment planes exclude every reachable point"
 EMPTY_LIMITS = "joint position limits cannot be met within the horizon"
 #: The emptiness decision's relative tolerance. A set is non-empty when phase 1 of the LP
@@ -249,8 +252,9 @@ class ReachableSpaceComputer:
         self.options = options or ReachableSpaceOptions()
         self.evaluator = StateEvaluator(robot)
         self._warm: dict[tuple, np.ndarray] = {}
-        # per warm-started frame: its plane set and their kept dual hull (core/clipping.py)
-        self._dual: dict[tuple, tuple[Planes, DualHull]] = {}
+        # per warm-started frame: its plane set and their kept dual hull (core/clipping.py),
+        # or None and the ticks to wait before trying to build one again
+        self._dual: dict[tuple, tuple[Planes, DualHull | None, int]] = {}
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
@@ -529,7 +533,7 @@ class ReachableSpaceComputer:
                 if cons.box_conflict is not None:   # as _support, before the planes
                     raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
                 kept = self._dual.get(key) if warm is not None else None
-                if kept is None or kept[0] is not planes:
+                if kept is None or kept[0] is not planes or kept[1] is None:
                     # (with a kept dual hull of these planes the pruning waits: the clip
                     # through it needs none, it runs only when that clip cannot be used)
                     pruned = prune_planes_many(planes, ps.J[:1], x_free_all[:1],
@@ -724,27 +728,40 @@ class ReachableSpaceComputer:
             return None
         hull = free.hull
         kept = self._dual.get(key)
+        if kept is not None and kept[0] is planes and kept[1] is None:
+            if kept[2] > 0:   # building one failed lately: not every tick (its cost)
+                self._dual[key] = (planes, None, kept[2] - 1)
+                return None
+            kept = None
         dual = kept[1] if kept is not None and kept[0] is planes else None
         if dual is None or not kept_hull_fits(dual, hull):
-            self._dual.pop(key, None)
-            V = hull.vertices
-            size = float(np.ptp(V, axis=0).max())
-            c = V.mean(axis=0)
-            if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
-                cut = violating_planes(V, planes.A, planes.b)
-                cheb = chebyshev_center(np.vstack([hull.normals, planes.A[cut]]),
-                                        np.concatenate([hull.offsets, planes.b[cut]]),
-                                        V.min(axis=0), V.max(axis=0))
-                if cheb is None:
-                    return None
-                c = cheb[0]
-                if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
-                    return None
-            dual = dual_hull(planes.A, planes.b, c)
-            if dual is None or not kept_hull_fits(dual, hull):
+            dual = self._build_kept(planes, hull)
+            self._dual[key] = (planes, dual, 0 if dual is not None else _KEPT_RETRY)
+            if dual is None:
                 return None
-            self._dual[key] = (planes, dual)
         return clip_hull_kept(hull, free.witnesses, dual)
+
+    @staticmethod
+    def _build_kept(planes: Planes, hull: HullGeometry) -> DualHull | None:
+        """The dual hull of `planes` about an interior point of H ∩ Π deep enough in H
+        (kept_hull_fits): H's vertex centroid, else the Chebyshev centre of H and the planes
+        that cut it; None when there is none.
+        """
+        V = hull.vertices
+        size = float(np.ptp(V, axis=0).max())
+        c = V.mean(axis=0)
+        if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
+            cut = violating_planes(V, planes.A, planes.b)
+            cheb = chebyshev_center(np.vstack([hull.normals, planes.A[cut]]),
+                                    np.concatenate([hull.offsets, planes.b[cut]]),
+                                    V.min(axis=0), V.max(axis=0))
+            if cheb is None:
+                return None
+            c = cheb[0]
+            if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
+                return None
+        dual = dual_hull(planes.A, planes.b, c)
+        return dual if dual is not None and kept_hull_fits(dual, hull) else None
 
     def _ichm(self, sources: _Sources, opts: ReachableSpaceOptions,
               warm: np.ndarray | None) -> IchmResult:
