@@ -1,10 +1,15 @@
 """ament_python package reachable_space_ros (see package.xml for the ROS dependencies)."""
+import hashlib
 import os
+import shutil
+import subprocess
 import sys
+import sysconfig
 from glob import glob
 from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
+from setuptools.command.build_ext import build_ext
 
 PACKAGE = "reachable_space_ros"
 
@@ -50,6 +55,56 @@ def _rollout_extension() -> list[Extension]:
     )]
 
 
+class CachedBuildExt(build_ext):
+    """``build_ext`` that reuses the C++ kernel compiled from identical inputs.
+
+    Compiling ``_rollout.cpp`` (Pinocchio's templates) takes minutes; every venv, worktree and
+    colcon workspace built from the same source, headers, compiler and flags produces the same
+    object. The cache key hashes exactly those (never a path); entries live in RSR_BUILD_CACHE
+    (default ``$XDG_CACHE_HOME/reachable_space_ros/build``), ``RSR_BUILD_CACHE=off`` disables it.
+    The plain C modules compile in seconds and are always built.
+    """
+
+    _HEADERS = ("pinocchio/config.hpp", "Eigen/src/Core/util/Macros.h", "boost/version.hpp")
+
+    def _key(self, ext: Extension) -> str:
+        h = hashlib.sha256()
+        for src in ext.sources:
+            h.update(Path(src).read_bytes())
+        for want in self._HEADERS:  # the library versions, as their headers state them
+            hit = next((Path(d) / want for d in ext.include_dirs if (Path(d) / want).is_file()),
+                       None)
+            h.update(hit.read_bytes() if hit else b"-")
+        cc, ld = list(self.compiler.compiler_so), list(self.compiler.linker_so)
+        version = subprocess.run([cc[0], "--version"], capture_output=True, text=True).stdout
+        h.update(repr((cc, ld, version, ext.define_macros, ext.extra_compile_args,
+                       ext.extra_link_args, sysconfig.get_config_var("EXT_SUFFIX"))).encode())
+        return h.hexdigest()[:32]
+
+    def build_extension(self, ext: Extension) -> None:
+        where = os.environ.get("RSR_BUILD_CACHE", "")
+        if ext.language != "c++" or where == "off":
+            super().build_extension(ext)
+            return
+        cache = Path(where) if where else Path(
+            os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / PACKAGE / "build"
+        hit = cache / f"{ext.name}-{self._key(ext)}{sysconfig.get_config_var('EXT_SUFFIX')}"
+        out = Path(self.get_ext_fullpath(ext.name))
+        if hit.is_file():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(hit, out)
+            print(f"{ext.name}: reused {hit} (same source, headers, compiler, flags)")
+            return
+        super().build_extension(ext)
+        try:  # atomically, so a concurrent build never reads half a file
+            cache.mkdir(parents=True, exist_ok=True)
+            tmp = hit.with_name(f"{hit.name}.{os.getpid()}.tmp")
+            shutil.copyfile(out, tmp)
+            os.replace(tmp, hit)
+        except OSError as exc:
+            print(f"warning: kernel build cache not written: {exc}", file=sys.stderr)
+
+
 def _c_extensions() -> list[Extension]:
     """The native modules in C, one per job, each its Python binding (<name>_module.c) and its
     algorithm (<name>.c); _buffer.c (argument checks) is compiled into each, and the shared
@@ -81,6 +136,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
+    cmdclass={"build_ext": CachedBuildExt},
     ext_modules=[
         *_c_extensions(),
         # The CDR writer of ros/cdr.py and the markers' and /tf's per-tick helpers (plain C;
