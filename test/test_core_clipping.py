@@ -304,6 +304,17 @@ def test_kept_dual_hull_clip_equals_clip_hull(seed, k, degenerate):
         on_plane = (np.abs(g.normals @ A.T - 1.0) < 1e-12).any(axis=1)
         np.testing.assert_array_equal(on_plane, kept.plane_facets)
         assert kept.plane_facets.sum() == ref.plane_facets.sum()
+    # H far off the kept centre: the same faces about its new centroid (recentred)
+    hull = convex_hull(hull0.vertices + np.array([0.1, 0.05, -0.05]))
+    moved = clipping.recentred(dual, hull.vertices.mean(axis=0))
+    assert moved is not None and clipping.kept_hull_fits(moved, hull)
+    kept = clipping.clip_hull_kept(hull, None, moved)
+    ref = clip_hull(hull, None, A, b)
+    assert kept is not None and ref is not None
+    assert abs(kept.hull.volume - ref.hull.volume) <= 1e-9 * ref.hull.volume
+    assert kept.hull.vertices.shape == ref.hull.vertices.shape
+    assert abs(kept.hull.volume - _exact_volume(hull, A, b, hull.vertices.mean(axis=0))) \
+        <= 1e-9 * kept.hull.volume
     # planes on one side only leave the region around c unbounded: nothing to keep
     assert clipping.dual_hull(np.tile([[0.0, 0.0, 1.0]], (300, 1)) + 0.0,
                               np.linspace(1.0, 2.0, 300), np.zeros(3)) is None

@@ -41,7 +41,7 @@ from scipy.spatial import QhullError
 
 from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, _triangle_normals
 
-__all__ = ["ClipResult", "DualHull", "clip_hull", "clip_hull_kept", "dual_hull",
+__all__ = ["ClipResult", "DualHull", "clip_hull", "clip_hull_kept", "dual_hull", "recentred",
            "violating_planes", "chebyshev_center"]
 
 # a plane must cut H deeper than this (relative to H's size) to be applied
@@ -111,6 +111,32 @@ def dual_hull(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> DualHull | None:
         return None
     return DualHull(A, b, c, P, Fv[:nf].copy(), Fnb[:nf].copy(), Fn[:nf].copy(), Fo[:nf].copy(),
                     int(nf), float(scale))
+
+
+def recentred(dual: DualHull, c: np.ndarray) -> DualHull | None:
+    """The kept dual hull of the same planes about another point c (strictly inside every
+    plane), without a new hull: the dual points about c and about dual.c are related by a
+    projective map that keeps c's side of every plane, so the faces (which planes meet at
+    which vertex of Π) stay and only their points and planes are recomputed, O(k). None when
+    c is not inside every plane or a face loses its area.
+    """
+    c = np.asarray(c, dtype=float)
+    slack = dual.b - dual.A @ c
+    if not slack.min() > 0:
+        return None
+    P = dual.A / slack[:, None]
+    p0, p1, p2 = P[dual.Fv[:, 0]], P[dual.Fv[:, 1]], P[dual.Fv[:, 2]]
+    n = np.cross(p1 - p0, p2 - p0)
+    length = np.linalg.norm(n, axis=1)
+    scale = float(np.abs(P).max())
+    if not length.min() > 1e-20 * scale * scale:
+        return None
+    n /= length[:, None]
+    off = np.maximum(np.maximum(np.einsum("ij,ij->i", n, p0), np.einsum("ij,ij->i", n, p1)),
+                     np.einsum("ij,ij->i", n, p2))
+    if not off.min() > 1e-11 * scale:
+        return None
+    return DualHull(dual.A, dual.b, c, P, dual.Fv, dual.Fnb, n, off, dual.nf, scale)
 
 
 def kept_hull_fits(dual: DualHull, hull: HullGeometry) -> bool:

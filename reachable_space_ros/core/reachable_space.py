@@ -24,6 +24,7 @@ from .clipping import (
     clip_hull_kept,
     dual_hull,
     kept_hull_fits,
+    recentred,
     violating_planes,
 )
 from .cube import FRANKA_PANDA_CARTESIAN, CartesianLimits, cube_polytope
@@ -720,7 +721,8 @@ class ReachableSpaceComputer:
     def _clip_kept(self, key: tuple, planes: Planes, free: IchmResult) -> ClipResult | None:
         """H ∩ Π through the kept dual hull of `planes` (core/clipping.py clip_hull_kept) for
         a set of more than CLIP_MIN_PLANES planes, built (or rebuilt) about an interior point
-        of H ∩ Π when this frame has none for these planes or H has moved off its centre;
+        of H ∩ Π when this frame has none for these planes, moved to H's centroid (recentred:
+        the same faces, O(k)) when H has moved off its centre;
         None when no kept hull serves (few planes, planes leaving the region unbounded, no
         interior point deep enough in H, numerical trouble): the caller clips without one.
         """
@@ -735,17 +737,21 @@ class ReachableSpaceComputer:
             kept = None
         dual = kept[1] if kept is not None and kept[0] is planes else None
         if dual is None or not kept_hull_fits(dual, hull):
-            dual = self._build_kept(planes, hull)
+            # none yet, or H moved off the kept centre: the same hull about a new centre (no
+            # new hull), else a new hull
+            dual = self._build_kept(planes, hull, dual)
             self._dual[key] = (planes, dual, 0 if dual is not None else _KEPT_RETRY)
             if dual is None:
                 return None
         return clip_hull_kept(hull, free.witnesses, dual)
 
     @staticmethod
-    def _build_kept(planes: Planes, hull: HullGeometry) -> DualHull | None:
+    def _build_kept(planes: Planes, hull: HullGeometry, old: DualHull | None
+                    ) -> DualHull | None:
         """The dual hull of `planes` about an interior point of H ∩ Π deep enough in H
         (kept_hull_fits): H's vertex centroid, else the Chebyshev centre of H and the planes
-        that cut it; None when there is none.
+        that cut it; `old` (the kept hull of the same planes about another centre) moved
+        there when given (clipping.recentred, O(k)), else a new one; None when there is none.
         """
         V = hull.vertices
         size = float(np.ptp(V, axis=0).max())
@@ -760,7 +766,9 @@ class ReachableSpaceComputer:
             c = cheb[0]
             if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
                 return None
-        dual = dual_hull(planes.A, planes.b, c)
+        dual = recentred(old, c) if old is not None else None
+        if dual is None:
+            dual = dual_hull(planes.A, planes.b, c)
         return dual if dual is not None and kept_hull_fits(dual, hull) else None
 
     def _ichm(self, sources: _Sources, opts: ReachableSpaceOptions,
