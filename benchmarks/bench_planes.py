@@ -26,6 +26,10 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    100 Hz ticks): the clip through the kept dual hull (core/clipping.py clip_hull_kept)
    against the plane-free polytope and against the clip without the kept hull, the three
    computed back to back at each tick (ratios per tick, then the median); k = 1,000, 10,000.
+7. (`--only-node`) The node's `planes10k_cut` / `planes10k_far` inputs offline
+   (benchmarks/bench_node_latency.py: its states at 100 Hz, its three 10,000-plane messages,
+   a new one every 100 ticks, decoded as the node does): CPU ms per warm tick with the kept
+   dual hull and without it, back to back, and the ticks over 10 / 20 ms.
 """
 from __future__ import annotations
 
@@ -302,6 +306,38 @@ def bench_kept(robot, ticks):
               f" {med(tp / tk):.2f}x | {builds} times in {ticks + 1} ticks | {same} |")
 
 
+def bench_node_ticks(robot, ticks):
+    from bench_node_latency import plane_messages, state_at
+    from rclpy.serialization import serialize_message
+
+    from reachable_space_ros.ros.inputs import decode_planes, read_planes
+
+    print(f"\n## 7. the node's 10,000-plane scenarios offline ({ticks} ticks at 100 Hz, a new "
+          "message every 100; CPU ms per warm tick)\n")
+    print("| scenario | kept p50 | p90 | p99 | max | ticks > 10 / 20 ms | without p50 | p90 |"
+          " p99 | max | ticks > 10 / 20 ms | without / kept p50 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, dist in (("planes10k_cut", (0.12, 0.12)), ("planes10k_far", (0.3, 1.0))):
+        sets = [read_planes(decode_planes(serialize_message(m)))[0].planes
+                for m in plane_messages(dist)]
+        kept_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
+        plain_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
+        plain_c._clip_kept = lambda *args: None
+        opts = [kept_c.options.replace(planes=p) for p in sets]
+        tk, tp = [], []
+        for i in range(ticks):
+            q, dq = (np.asarray(v) for v in state_at(i * 0.01))
+            o = opts[(i // 100) % len(opts)]
+            tk.append(cpu_timed(kept_c.compute, q, dq, options=o)[0])
+            tp.append(cpu_timed(plain_c.compute, q, dq, options=o)[0])
+        row = []
+        for t in (np.asarray(tk), np.asarray(tp)):
+            p50, p90, p99 = np.percentile(t, [50, 90, 99])
+            row.append(f"{p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
+                       f"{int((t > 10).sum())} / {int((t > 20).sum())}")
+        print(f"| {name} | {row[0]} | {row[1]} | {med(tp) / med(tk):.2f}x |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--states", type=int, default=20)
@@ -311,11 +347,15 @@ def main(argv=None) -> int:
     ap.add_argument("--no-pycapacity", action="store_true")
     ap.add_argument("--kept-ticks", type=int, default=100, help="ticks of section 6")
     ap.add_argument("--only-kept", action="store_true", help="section 6 only")
+    ap.add_argument("--only-node", action="store_true", help="section 7 only")
     args = ap.parse_args(argv)
     if args.quick:
         args.states, args.lp_states, args.ticks = 6, 3, 200
     robot = RobotModel.panda()
     sts = states(robot, args.states)
+    if args.only_node:
+        bench_node_ticks(robot, 300)
+        return 0
     if args.only_kept:
         bench_kept(robot, args.kept_ticks)
         return 0
