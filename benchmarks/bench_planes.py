@@ -273,25 +273,32 @@ def bench_kept(robot, ticks):
           "(CPU ms per tick: the host's load does not inflate it; ratios per tick, then the "
           "median)\n")
     print("| planes | plane-free | clip, kept dual hull | clip without it | kept / plane-free |"
-          " without / kept | kept hull rebuilt | volumes equal |")
-    print("|---|---|---|---|---|---|---|---|")
+          " without / kept | in-LP (first 4 ticks) | in-LP / kept | kept hull rebuilt |"
+          " volumes equal |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     dq = np.zeros(robot.n)
     for k in (1000, 10000):
         free_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
         kept_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
         plain_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
         plain_c._clip_kept = lambda *args: None   # the clip of PR #14's first session
-        for c in (free_c, kept_c, plain_c):
+        lp_c = ReachableSpaceComputer(robot, ReachableSpaceOptions(plane_method="lp"))
+        for c in (free_c, kept_c, plain_c, lp_c):
             c.warmup()
         first = free_c.compute(Q_ISSUE, dq)
         A, b = planes_around(first, k, np.random.default_rng(11))
         opts = kept_c.options.replace(planes=(A, b))
-        tf, tk, tp, same, builds, last = [], [], [], True, 0, None
+        lp_c.compute(Q_ISSUE, dq)
+        lp_opts = lp_c.options.replace(planes=opts.planes)
+        tf, tk, tp, tl, tl_ms, same, builds, last = [], [], [], [], [], True, 0, None
         for i in range(ticks + 1):
             q = Q_ISSUE + 0.002 * i * np.sin(np.arange(robot.n) + 1.0)
             a, _ = cpu_timed(free_c.compute, q, dq)
             c, pk = cpu_timed(kept_c.compute, q, dq, options=opts)
             d, pp = cpu_timed(plain_c.compute, q, dq, options=opts)
+            if 0 < i <= 4:   # the in-LP path (warm too) on the first ticks: ~1 s each at 10,000
+                tl_ms.append(cpu_timed(lp_c.compute, q, dq, options=lp_opts)[0])
+                tl.append(tl_ms[-1] / c)
             entry = next(iter(kept_c._dual.values()), None)
             dual = entry[1] if entry is not None else None
             builds += dual is not None and dual is not last
@@ -302,8 +309,10 @@ def bench_kept(robot, ticks):
                 tk.append(c)
                 tp.append(d)
         tf, tk, tp = map(np.asarray, (tf, tk, tp))
+        ratio_lp = med(tl)
         print(f"| {k} | {med(tf):.3f} | {med(tk):.3f} | {med(tp):.3f} | {med(tk / tf):.2f}x |"
-              f" {med(tp / tk):.2f}x | {builds} times in {ticks + 1} ticks | {same} |")
+              f" {med(tp / tk):.2f}x | {med(tl_ms):.1f} | {ratio_lp:.1f}x |"
+              f" {builds} times in {ticks + 1} ticks | {same} |")
 
 
 def bench_node_ticks(robot, ticks):
