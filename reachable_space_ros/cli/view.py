@@ -3,7 +3,9 @@
 Attaches to the live graph over DDS (this machine's ROS_DOMAIN_ID) and serves what the node and
 the robot publish to the Foxglove app at ws://HOST:PORT (viewer/bridge.py): the robot from the
 parameters file's URDF with /tf from Pinocchio at every joint state, the polytope messages, the
-markers and the diagnostics. No ROS installation is needed besides this package's venv.
+markers and the diagnostics. No ROS installation is needed besides this package's venv. It runs
+at idle CPU priority unless ``--priority normal`` (viewer/priority.py): it only observes, and
+must not slow down the node it watches.
 """
 from __future__ import annotations
 
@@ -29,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after this many seconds (default: until Ctrl-C)")
     parser.add_argument("--quiet", action="store_true",
                         help="print only the ws:// line (no live line once a second)")
+    parser.add_argument("--priority", choices=("idle", "normal"), default="idle",
+                        help="CPU priority of the view: idle (SCHED_IDLE, else nice 19; the "
+                             "default: it never takes CPU time from the node) or normal")
     add_view_arguments(parser)
 
 
@@ -37,20 +42,23 @@ def run(args: argparse.Namespace) -> int:
     from reachable_space_ros.core.errors import ReachableSpaceError
     from reachable_space_ros.ros.session import ros_session
     from reachable_space_ros.viewer.bridge import VIEW_NODE_NAME, LiveView
+    from reachable_space_ros.viewer.priority import lower_priority
 
     for path in args.params:
         if not path.is_file():
             raise CliError(f"no parameters file at {path}")
     if args.duration is not None and not args.duration > 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
+    # first: the threads started later (DDS, the WebSocket server) inherit it
+    priority = lower_priority() if args.priority == "idle" else "normal"
     try:
         view = LiveView(NodeConfig.from_yaml_files(args.params), namespace=args.namespace,
                         host=args.host, port=args.port)
     except ReachableSpaceError as exc:  # ViewerError, ConfigError, ModelError
         raise CliError(str(exc)) from exc
     print(f"[view] Foxglove live view on ws://{args.host}:{view.port} "
-          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}); Ctrl-C stops",
-          flush=True)
+          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}; CPU priority "
+          f"{priority}); Ctrl-C stops", flush=True)
     with ros_session(VIEW_NODE_NAME) as session:
         view.attach(session.node)
         try:
@@ -58,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
             next_line = start + 1.0
             while not session.stop:
                 session.executor.spin_once(timeout_sec=0.05)
+                view.flush()
                 now = time.monotonic()
                 if now >= next_line and view.stats is not None:
                     if not args.quiet:

@@ -9,6 +9,7 @@
 | reachable_space/polytope(s)    | reliable    | volatile        | 5     | every consumer gets every result; no stale replay on join |
 | reachable_space/markers        | reliable    | volatile        | 5     | rviz2's default marker subscription QoS |
 | /diagnostics                   | reliable    | volatile        | 10    | as diagnostic_updater         |
+| the live view's subscriptions  | best effort | volatile        | 5     | viewer/bridge.py: a reliable writer neither waits for nor resends to an observer |
 """  # noqa: E501  (a table)
 from __future__ import annotations
 
@@ -35,3 +36,7 @@ MARKERS = OUTPUT
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+VIEW = QoSProfile(  # the live view's subscriptions to the node's outputs (table above)
+    history=HistoryPolicy.KEEP_LAST, depth=5,
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)

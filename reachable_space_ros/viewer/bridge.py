@@ -8,20 +8,29 @@ the schemas are the typestore's, bag/typestore.py):
 | /robot_description | std_msgs/String | the configured robot's URDF; sent again to each new
 subscriber |
 | /tf_static | tf2_msgs/TFMessage | fixed links + tool frame; sent again to each new subscriber |
-| /tf | tf2_msgs/TFMessage | Pinocchio forward kinematics at every valid joint state |
+| /tf | tf2_msgs/TFMessage | Pinocchio forward kinematics at the latest valid joint state, 50 Hz |
 | /joint_states | sensor_msgs/JointState | the graph (raw bytes) |
-| /reachable_space/polytope(s), /reachable_space/markers | the node's messages | the graph |
+| /reachable_space/polytope(s) | the node's messages | the graph |
+| /reachable_space/markers | visualization_msgs/MarkerArray | the end-effector polytope's markers,
+built from the polytope message (ros/markers.py, the node's style), 25 Hz |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | the graph |
 | /reachable_space/scene | foxglove.SceneUpdate | the polytope's mesh, one colour per face
 (viewer/scene.py) |
 | /reachable_space/live | JSON | rate, latency p50/p99, volume, status (viewer/live.py), 10 Hz |
 
 Everything is received as serialized bytes (``raw=True``) and logged as it is: the view
-re-encodes nothing but the robot's own TF (ros/robot_tf.py) and the scene. Its live status
-reads the stamps, volume and status from those same bytes (no second subscription). Topic
-names come from the node's topic table (ros/topics.py), resolved in ``namespace``. Run it in
-its own process (`reachable-space view`; `demo --foxglove` starts one): the forwarding then
-takes nothing from the GIL of the process it watches.
+re-encodes nothing but the robot's own TF (ros/robot_tf.py), the markers and the scene. Its live
+status reads the stamps, volume and status from those same bytes (no second subscription).
+Topic names come from the node's topic table (ros/topics.py), resolved in ``namespace``.
+
+The view must not slow down what it watches (issue #15: the node's 100 Hz rate and latency
+unchanged with the view on). So it runs in its own process (`reachable-space view`; `demo
+--foxglove` starts one), at idle CPU priority there (viewer/priority.py), and keeps its cost
+per tick low: its subscriptions are best effort (``qos.VIEW``: a reliable writer neither
+waits for nor resends to it), it does not subscribe to the node's markers (they are built from
+the polytope message, ``MARKERS_PERIOD_S``), /tf is computed for the latest joint state at most
+every ``TF_PERIOD_S`` (a display needs no more), and a derived channel nobody is subscribed to
+(/tf, markers, scene) costs nothing.
 """
 from __future__ import annotations
 
@@ -31,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 import foxglove
+import numpy as np
 from foxglove.channels import SceneUpdateChannel
 from foxglove.websocket import ServerListener
 
@@ -48,8 +58,11 @@ from reachable_space_ros.bag.typestore import (
     TF_TYPE,
     type_info,
 )
+from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.robot_model import _package_dirs
 from reachable_space_ros.ros import qos
+from reachable_space_ros.ros.cdr import read_joint_state as read_joint_state_cdr
+from reachable_space_ros.ros.markers import MarkerStyle, marker_array_cdr
 from reachable_space_ros.ros.robot_tf import (
     JOINT_STATES_TOPIC,
     ROBOT_DESCRIPTION_TOPIC,
@@ -68,12 +81,14 @@ from reachable_space_ros.ros.topics import (
 )
 
 from .live import LiveStats
-from .scene import SCENE_TOPIC, read_polytope_mesh, scene_update
+from .scene import SCENE_TOPIC, PolytopeMesh, read_polytope_mesh, scene_update
 from .server import DEFAULT_HOST, DEFAULT_PORT, start_server
 
 VIEW_NODE_NAME = "reachable_space_view"  # the view's ROS node (`demo --foxglove` waits for it)
 LIVE_TOPIC = "/reachable_space/live"
 LIVE_PERIOD_S = 0.1
+TF_PERIOD_S = 0.02       # /tf of the latest joint state at most at 50 Hz
+MARKERS_PERIOD_S = 0.04  # the markers, built from the polytope, at most at 25 Hz
 LIVE_SCHEMA = {
     "type": "object",
     "properties": {
@@ -117,19 +132,23 @@ class LiveView:
         self._urdf_cdr = robot_description_cdr(urdf_text(config))
         self._tf_static_cdr = self.tree.tf_static()
         self._last_live = 0.0
+        self._last_tf = self._last_markers = -float("inf")
+        self._tf_pending: tuple[list[str], np.ndarray, int] | None = None  # latest joint state
+        self._markers_pending: PolytopeMesh | None = None                  # latest polytope
         self._subs: list[Any] = []
-        self.topics = {  # resolved topic -> (type, QoS of its subscription)
-            JOINT_STATES_TOPIC: (JOINT_STATE_TYPE, qos.JOINT_STATES),
-            _resolve(namespace, POLYTOPE_TOPIC): (POLYTOPE_TYPE, qos.OUTPUT),
-            _resolve(namespace, POLYTOPES_TOPIC): (POLYTOPE_ARRAY_TYPE, qos.OUTPUT),
-            _resolve(namespace, MARKERS_TOPIC): (MARKER_ARRAY_TYPE, qos.MARKERS),
-            DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, qos.DIAGNOSTICS),
-        }
         self.joint_topic = _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/"))
-        self.topics[self.joint_topic] = self.topics.pop(JOINT_STATES_TOPIC)
         self.polytope_topic = _resolve(namespace, POLYTOPE_TOPIC)
+        self.markers_topic = _resolve(namespace, MARKERS_TOPIC)
+        self.topics = {  # resolved topic -> (type, QoS of its subscription): forwarded as is
+            self.joint_topic: (JOINT_STATE_TYPE, qos.JOINT_STATES),
+            self.polytope_topic: (POLYTOPE_TYPE, qos.VIEW),
+            _resolve(namespace, POLYTOPES_TOPIC): (POLYTOPE_ARRAY_TYPE, qos.VIEW),
+            DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, qos.VIEW),
+        }
+        self._marker_style = MarkerStyle.from_config(config, "ee")
         robot_types = {ROBOT_DESCRIPTION_TOPIC: ROBOT_DESCRIPTION_TYPE,
-                       TF_STATIC_TOPIC: TF_TYPE, TF_TOPIC: TF_TYPE}
+                       TF_STATIC_TOPIC: TF_TYPE, TF_TOPIC: TF_TYPE,
+                       self.markers_topic: MARKER_ARRAY_TYPE}
         self.channels: dict[str, Any] = {}
         for topic, msgtype in {**robot_types,
                                **{t: m for t, (m, _) in self.topics.items()}}.items():
@@ -167,7 +186,7 @@ class LiveView:
         if topic == self.joint_topic:
             def on_joint_state(data: bytes) -> None:
                 channel.log(data, log_time=time.time_ns())
-                self._robot_tf(data)
+                self._joint_state(data)
             return on_joint_state
         if topic == self.polytope_topic:
             def on_polytope(data: bytes) -> None:
@@ -180,24 +199,38 @@ class LiveView:
             channel.log(data, log_time=time.time_ns())
         return forward
 
-    def _robot_tf(self, data: bytes) -> None:
-        """/tf of the robot at a joint state (invalid states: no TF, as the node ignores them)."""
-        from rclpy.serialization import deserialize_message
-
-        from reachable_space_ros.ros.messages import joint_state_fields
-
+    def _joint_state(self, data: bytes) -> None:
+        """The live status's stamp of a joint state; the state is the latest for /tf (corrupt
+        bytes: forwarded as they are, nothing else)."""
         try:
-            msg = deserialize_message(data, message_class(JOINT_STATE_TYPE))
-        except Exception:  # noqa: BLE001  (corrupt bytes: forwarded as they are, no TF)
+            names, position, _, stamp_ns = read_joint_state_cdr(data)
+        except (ValueError, struct.error, UnicodeDecodeError):
             return
         if self.stats is not None:
-            self.stats.on_joint_state(msg)
-        names, position, _, stamp_ns = joint_state_fields(msg)
+            self.stats.joint_state_seen(divmod(stamp_ns, 1_000_000_000))
+        self._tf_pending = (names, position, stamp_ns)
+        self._flush_tf(time.monotonic())
+
+    def flush(self) -> None:
+        """Send what the rate limits held back (/tf, markers) once their period has passed: the
+        view's loop calls it between messages, so the latest state is always shown."""
+        now = time.monotonic()
+        self._flush_tf(now)
+        self._flush_markers(now)
+
+    def _flush_tf(self, now: float) -> None:
+        """/tf of the robot at the latest joint state, at most every TF_PERIOD_S and only while
+        a client subscribes (invalid states: no TF, as the node ignores them)."""
+        tf = self.channels[TF_TOPIC]
+        if self._tf_pending is None or now - self._last_tf < TF_PERIOD_S or not tf.has_sinks():
+            return
+        names, position, stamp_ns = self._tf_pending
+        self._tf_pending = None
         reading = read_joint_state(names, position, (), self.robot.joint_names,
                                    self.robot.limits, self.config.joint_limit_margin)
         if reading.ok:
-            self.channels[TF_TOPIC].log(self.tree.tf(reading.q, stamp_ns),
-                                        log_time=time.time_ns())
+            self._last_tf = now
+            tf.log(self.tree.tf(reading.q, stamp_ns), log_time=time.time_ns())
 
     def _polytope(self, data: bytes) -> None:
         """The live status and the SceneUpdate of a polytope (corrupt bytes: neither)."""
@@ -208,7 +241,25 @@ class LiveView:
         if self.stats is not None:
             self.stats.polytope_seen(divmod(mesh.stamp_ns, 1_000_000_000), mesh.volume,
                                      mesh.status)
-        self.scene.log(scene_update(mesh, self._mesh_color), log_time=time.time_ns())
+        if self.scene.has_sinks():
+            self.scene.log(scene_update(mesh, self._mesh_color), log_time=time.time_ns())
+        self._markers_pending = mesh
+        self._flush_markers(time.monotonic())
+
+    def _flush_markers(self, now: float) -> None:
+        """The end-effector polytope's markers (the node's, ros/markers.py) from the latest
+        polytope message, at most every MARKERS_PERIOD_S and only while a client subscribes."""
+        mesh, channel = self._markers_pending, self.channels[self.markers_topic]
+        if mesh is None or now - self._last_markers < MARKERS_PERIOD_S or not channel.has_sinks():
+            return
+        self._markers_pending = None
+        self._last_markers = now
+        status = Status(mesh.status) if mesh.status in set(Status) else Status.FAILED
+        p = Polytope(vertices=mesh.vertices, triangles=mesh.triangles, normals=mesh.normals,
+                     offsets=np.zeros(len(mesh.normals)), volume=mesh.volume, status=status,
+                     frame=mesh.frame, base_frame=mesh.frame_id)
+        channel.log(marker_array_cdr([(p, self._marker_style)], mesh.stamp_ns, mesh.frame_id),
+                    log_time=time.time_ns())
 
     def _live(self) -> None:
         now = time.monotonic()

@@ -106,13 +106,10 @@ def scene_update(mesh: PolytopeMesh, rgba: Sequence[float]) -> SceneUpdate:
     primitives = []
     if len(mesh.triangles):
         corners = mesh.vertices[mesh.triangles].reshape(-1, 3)   # 3 points per triangle
-        palette: dict[tuple[float, ...], Color] = {}
-        colours = []
-        for c in map(tuple, face_colours(mesh, rgba).tolist()):
-            colour = palette.get(c)
-            if colour is None:
-                colour = palette[c] = Color(r=c[0], g=c[1], b=c[2], a=c[3])
-            colours += (colour, colour, colour)
+        # one Color object per distinct colour (faces of a facet share one), 3 per triangle
+        unique, inverse = np.unique(face_colours(mesh, rgba), axis=0, return_inverse=True)
+        palette = [Color(r=r, g=g, b=b, a=a) for r, g, b, a in unique.tolist()]
+        colours = [palette[i] for i in np.repeat(inverse.reshape(-1), 3).tolist()]
         primitives.append(TriangleListPrimitive(
             pose=_IDENTITY, points=[Point3(x=x, y=y, z=z) for x, y, z in corners.tolist()],
             colors=colours))
