@@ -49,18 +49,21 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(f"no parameters file at {path}")
     if args.duration is not None and not args.duration > 0:
         raise CliError(f"--duration must be > 0, got {args.duration}")
-    # first: the threads started later (DDS, the WebSocket server) inherit it
-    priority = lower_priority() if args.priority == "idle" else "normal"
     try:
         view = LiveView(NodeConfig.from_yaml_files(args.params), namespace=args.namespace,
                         host=args.host, port=args.port)
     except ReachableSpaceError as exc:  # ViewerError, ConfigError, ModelError
         raise CliError(str(exc)) from exc
     print(f"[view] Foxglove live view on ws://{args.host}:{view.port} "
-          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}; CPU priority "
-          f"{priority}); Ctrl-C stops", flush=True)
+          f"(layout: {_share_dir() / 'config' / 'foxglove_layout.json'}); Ctrl-C stops",
+          flush=True)
     with ros_session(VIEW_NODE_NAME) as session:
         view.attach(session.node)
+        # after start-up (an idle-priority start can starve on a busy machine), over every
+        # thread there is by now (DDS, the WebSocket server); later threads inherit it
+        priority = lower_priority() if args.priority == "idle" else "normal"
+        if not args.quiet:
+            print(f"[view] CPU priority {priority}", flush=True)
         try:
             start = time.monotonic()
             next_line = start + 1.0

@@ -2,8 +2,9 @@
 
 ``lower_priority()`` puts every thread of this process under ``SCHED_IDLE`` (Linux: it runs
 only on CPU time no other task wants, and any waking task preempts it), or, where that is not
-allowed, at nice 19; it returns what it did, for the view's first line. Threads started later
-(DDS, the WebSocket server) inherit it, so the view calls it first.
+allowed, at nice 19; it returns what it did, for the view's log. The view calls it once started
+(an idle-priority start-up can starve on a busy machine): it covers every thread there is by
+then (DDS, the WebSocket server), and threads started later inherit it.
 """
 from __future__ import annotations
 
