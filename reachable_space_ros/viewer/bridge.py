@@ -12,10 +12,10 @@ subscriber |
 | /joint_states | sensor_msgs/JointState | the graph (raw bytes) |
 | /reachable_space/polytope(s) | the node's messages | the graph |
 | /reachable_space/markers | visualization_msgs/MarkerArray | the end-effector polytope's markers,
-built from the polytope message (ros/markers.py, the node's style), 25 Hz |
+built from the latest polytope message (ros/markers.py, the node's style), 25 Hz |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | the graph |
-| /reachable_space/scene | foxglove.SceneUpdate | the polytope's mesh, one colour per face
-(viewer/scene.py) |
+| /reachable_space/scene | foxglove.SceneUpdate | the latest polytope's mesh, one colour per face
+(viewer/scene.py), 25 Hz |
 | /reachable_space/live | JSON | rate, latency p50/p99, volume, status (viewer/live.py), 10 Hz |
 
 Everything is received as serialized bytes (``raw=True``) and logged as it is: the view
@@ -27,10 +27,10 @@ The view must not slow down what it watches (issue #15: the node's 100 Hz rate a
 unchanged with the view on). So it runs in its own process (`reachable-space view`; `demo
 --foxglove` starts one), at idle CPU priority there (viewer/priority.py), and keeps its cost
 per tick low: its subscriptions are best effort (``qos.VIEW``: a reliable writer neither
-waits for nor resends to it), it does not subscribe to the node's markers (they are built from
-the polytope message, ``MARKERS_PERIOD_S``), /tf is computed for the latest joint state at most
-every ``TF_PERIOD_S`` (a display needs no more), and a derived channel nobody is subscribed to
-(/tf, markers, scene) costs nothing.
+waits for nor resends to it), it does not subscribe to the node's markers (they and the scene
+are built from the latest polytope message at most every ``DISPLAY_PERIOD_S``), /tf is computed
+for the latest joint state at most every ``TF_PERIOD_S`` (a display needs no more), and a
+derived channel nobody is subscribed to (/tf, markers, scene) costs nothing.
 """
 from __future__ import annotations
 
@@ -88,7 +88,7 @@ VIEW_NODE_NAME = "reachable_space_view"  # the view's ROS node (`demo --foxglove
 LIVE_TOPIC = "/reachable_space/live"
 LIVE_PERIOD_S = 0.1
 TF_PERIOD_S = 0.02       # /tf of the latest joint state at most at 50 Hz
-MARKERS_PERIOD_S = 0.04  # the markers, built from the polytope, at most at 25 Hz
+DISPLAY_PERIOD_S = 0.04  # markers and scene of the latest polytope at most at 25 Hz
 LIVE_SCHEMA = {
     "type": "object",
     "properties": {
@@ -132,9 +132,9 @@ class LiveView:
         self._urdf_cdr = robot_description_cdr(urdf_text(config))
         self._tf_static_cdr = self.tree.tf_static()
         self._last_live = 0.0
-        self._last_tf = self._last_markers = -float("inf")
+        self._last_tf = self._last_display = -float("inf")
         self._tf_pending: tuple[list[str], np.ndarray, int] | None = None  # latest joint state
-        self._markers_pending: PolytopeMesh | None = None                  # latest polytope
+        self._display_pending: PolytopeMesh | None = None                  # latest polytope
         self._subs: list[Any] = []
         self.joint_topic = _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/"))
         self.polytope_topic = _resolve(namespace, POLYTOPE_TOPIC)
@@ -212,11 +212,11 @@ class LiveView:
         self._flush_tf(time.monotonic())
 
     def flush(self) -> None:
-        """Send what the rate limits held back (/tf, markers) once their period has passed: the
-        view's loop calls it between messages, so the latest state is always shown."""
+        """Send what the rate limits held back (/tf, markers, scene) once their period has
+        passed: the view's loop calls it between messages, so the latest state is always shown."""
         now = time.monotonic()
         self._flush_tf(now)
-        self._flush_markers(now)
+        self._flush_display(now)
 
     def _flush_tf(self, now: float) -> None:
         """/tf of the robot at the latest joint state, at most every TF_PERIOD_S and only while
@@ -233,7 +233,8 @@ class LiveView:
             tf.log(self.tree.tf(reading.q, stamp_ns), log_time=time.time_ns())
 
     def _polytope(self, data: bytes) -> None:
-        """The live status and the SceneUpdate of a polytope (corrupt bytes: neither)."""
+        """The live status of a polytope; it is the latest for the display (corrupt bytes:
+        neither)."""
         try:
             mesh = read_polytope_mesh(data)
         except (ValueError, struct.error):
@@ -241,19 +242,22 @@ class LiveView:
         if self.stats is not None:
             self.stats.polytope_seen(divmod(mesh.stamp_ns, 1_000_000_000), mesh.volume,
                                      mesh.status)
+        self._display_pending = mesh
+        self._flush_display(time.monotonic())
+
+    def _flush_display(self, now: float) -> None:
+        """The SceneUpdate and the end-effector polytope's markers (the node's, ros/markers.py)
+        of the latest polytope message, at most every DISPLAY_PERIOD_S, each only while a client
+        subscribes to it."""
+        mesh, channel = self._display_pending, self.channels[self.markers_topic]
+        if mesh is None or now - self._last_display < DISPLAY_PERIOD_S:
+            return
+        self._display_pending = None
+        self._last_display = now
         if self.scene.has_sinks():
             self.scene.log(scene_update(mesh, self._mesh_color), log_time=time.time_ns())
-        self._markers_pending = mesh
-        self._flush_markers(time.monotonic())
-
-    def _flush_markers(self, now: float) -> None:
-        """The end-effector polytope's markers (the node's, ros/markers.py) from the latest
-        polytope message, at most every MARKERS_PERIOD_S and only while a client subscribes."""
-        mesh, channel = self._markers_pending, self.channels[self.markers_topic]
-        if mesh is None or now - self._last_markers < MARKERS_PERIOD_S or not channel.has_sinks():
+        if not channel.has_sinks():
             return
-        self._markers_pending = None
-        self._last_markers = now
         status = Status(mesh.status) if mesh.status in set(Status) else Status.FAILED
         p = Polytope(vertices=mesh.vertices, triangles=mesh.triangles, normals=mesh.normals,
                      offsets=np.zeros(len(mesh.normals)), volume=mesh.volume, status=status,
