@@ -216,7 +216,11 @@ def _check_scenes(seen: dict) -> None:
         np.testing.assert_allclose(colours[:, 3], alpha)
         assert tri.pose.orientation.w == 1.0
         matched += 1
-    assert matched >= 50, (matched, len(seen["scenes"]))
+    # The scene follows the latest polytope at the display rate (DISPLAY_PERIOD_S, 25 Hz), not
+    # every polytope (100 Hz): most scenes match a received polytope, and there are fewer.
+    scenes, polytopes = len(seen["scenes"]), len(seen["polytope_times"])
+    assert matched >= 20 and matched >= 0.8 * scenes, (matched, scenes)
+    assert scenes <= 0.6 * polytopes, (scenes, polytopes)
 
 
 def test_demo_and_view_serve_foxglove_clients(tmp_path: Path) -> None:
