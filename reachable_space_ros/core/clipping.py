@@ -278,13 +278,21 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
     return ClipResult(out, wit, used >= nH, int(cut.size))
 
 
+_NATIVE: list = []   # the C module (or None: not built), looked up once
+
+
 def _native():
-    """The C clipping (the module ``core._clip``, core/_clip.c), or None when it is not built."""
-    try:
-        from . import _clip
-    except ImportError:
-        return None
-    return _clip
+    """The C clipping (the module ``core._clip``, core/_clip.c), or None when it is not built
+    (looked up once: an import statement per call cost ~10 µs, 4 calls per clip).
+    """
+    if not _NATIVE:
+        try:
+            from . import _clip
+        except ImportError:
+            _NATIVE.append(None)
+        else:
+            _NATIVE.append(_clip)
+    return _NATIVE[0]
 
 
 def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
