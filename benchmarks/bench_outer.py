@@ -403,11 +403,18 @@ def _cut_by_qhull(free, A, b):
 
 
 def cut_table(robot, states, horizons, rng) -> None:
-    """Table 6: the cut by environment planes, clipping.clip_hull (today) against qhull's
-    HalfspaceIntersection (before), on the same uncut hull: CPU per cut, the largest volume
-    difference and whether the statuses agree.
+    """Table 6: the cut by environment planes, ``core.outer.cut`` (clipping.clip_hull, today)
+    against qhull's HalfspaceIntersection (before), on the same uncut (capped) hull: CPU per
+    cut, the largest volume difference and whether the statuses agree.
     """
-    from reachable_space_ros.core.outer import OuterBound
+    from reachable_space_ros.core.outer import (
+        _CAP_DIRECTIONS,
+        MAX_VERTICES,
+        OuterBound,
+        _hull,
+        _support_polytope,
+        cut,
+    )
     from reachable_space_ros.core.planes import Planes
     bound = OuterBound(robot)
     print("| t_h [s] | planes | cut by clip_hull ms p50 (CPU) | by HalfspaceIntersection | "
@@ -417,20 +424,22 @@ def cut_table(robot, states, horizons, rng) -> None:
         for k in (1, 10, 100):
             t_c, t_q, diff, same = [], [], 0.0, True
             for q, _dq in states:
-                t0 = time.process_time()
-                free = bound.polytope(q, th, [robot.tip_frame], [np.zeros(3)], None)
-                t_free = time.process_time() - t0
+                S = bound.vertices(q, th, [robot.tip_frame], [np.zeros(3)])
+                hull = _hull(S)
+                if len(hull.vertices) > MAX_VERTICES:   # as OuterBound.polytope caps it
+                    hull = _hull(_support_polytope(S[hull.vertices], _CAP_DIRECTIONS))
+                free = cut(hull, None)
                 c = free.vertices.mean(axis=0)
                 A = rng.normal(size=(k, 3))
                 A /= np.linalg.norm(A, axis=1)[:, None]
                 b = A @ c + ((free.vertices @ A.T).max(axis=0) - A @ c) * rng.uniform(0.0, 0.9, k)
                 planes = Planes(A, b)
                 t0 = time.process_time()
-                new = bound.polytope(q, th, [robot.tip_frame], [np.zeros(3)], planes)
+                new = cut(hull, planes)
                 t1 = time.process_time()
                 old = _cut_by_qhull(free, planes.A, planes.b)
                 t2 = time.process_time()
-                t_c.append(t1 - t0 - t_free)   # the cut alone: the polytope less the free one
+                t_c.append(t1 - t0)
                 t_q.append(t2 - t1)
                 same &= (new is None) == (old is None)
                 if new is not None and old is not None:

@@ -150,16 +150,17 @@ def test_plane_cut_equals_qhull_halfspace_intersection(outer, panda):
     from scipy.spatial import ConvexHull, HalfspaceIntersection
 
     rng = np.random.default_rng(11)
-    for q, dq in _states(panda, rng)[:4]:
-        free = outer.compute(q, dq)
+    cases = [(q, dq, 0.25) for q, dq in _states(panda, rng)[:4]] + [(Q_HOME, np.zeros(7), 1.0)]
+    for q, dq, horizon in cases:   # at 1 s the hull is capped (its support polytope)
+        opts = outer.options.replace(horizon=horizon)
+        free = outer.compute(q, dq, options=opts)
         c = free.vertices.mean(axis=0)
         for k in (1, 3, 8):
             A = rng.normal(size=(k, 3))
             A /= np.linalg.norm(A, axis=1)[:, None]
             depth = (free.vertices @ A.T).max(axis=0) - A @ c
             b = A @ c + depth * rng.uniform(-0.3, 0.8, k)
-            cut = outer.compute(q, dq, options=outer.options.replace(
-                planes=np.hstack([A, b[:, None]])))
+            cut = outer.compute(q, dq, options=opts.replace(planes=np.hstack([A, b[:, None]])))
             H = np.vstack([np.hstack([free.normals, -free.offsets[:, None]]),
                            np.hstack([A, -b[:, None]])])
             found = chebyshev_center(H[:, :3], -H[:, 3], free.vertices.min(axis=0),

@@ -183,19 +183,44 @@ def _support_polytope(V: np.ndarray, directions: np.ndarray) -> np.ndarray:
                                  V.mean(axis=0)).intersections
 
 
-def _geometry(hull: _Hull) -> HullGeometry:
-    """``hull`` as core/hull.py's HullGeometry (the input of ``clipping.clip_hull``): its
-    vertices, outward triangles and one unit row per facet (``OuterResult.from_hull``).
+def _facet_rows(equations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, facet): the index of the first triangle of each facet (the triangles whose
+    plane rows agree to 9 decimals, qhull's triangles of one plane), in order of first
+    appearance, and each triangle's facet in that order. One stable lexicographic sort.
     """
-    r = OuterResult.from_hull(hull)
-    _, first, inverse = np.unique(np.round(hull.equations, 9), axis=0, return_index=True,
-                                  return_inverse=True)
-    rank = np.empty(len(first), dtype=np.intp)
-    rank[np.argsort(first)] = np.arange(len(first))   # from_hull keeps the rows in first order
-    facets = rank[inverse.reshape(-1)]
-    return HullGeometry(vertices=r.vertices, triangles=r.triangles, normals=r.normals,
-                        offsets=r.offsets, volume=r.volume, dimension=3,
-                        source_indices=np.asarray(hull.vertices, dtype=np.intp),
+    E = np.round(equations, 9)
+    order = np.lexsort(E.T[::-1])
+    Es = E[order]
+    new = np.empty(len(E), dtype=bool)
+    new[:1] = True
+    new[1:] = (Es[1:] != Es[:-1]).any(axis=1)
+    group = np.empty(len(E), dtype=np.intp)
+    group[order] = np.cumsum(new) - 1
+    lead = order[new]   # stable sort: the smallest triangle index of each group
+    rank = np.empty(len(lead), dtype=np.intp)
+    by_first = np.argsort(lead)
+    rank[by_first] = np.arange(len(lead))
+    return lead[by_first], rank[group]
+
+
+def _geometry(hull: ConvexHull | _Hull) -> HullGeometry:
+    """The hull of qhull as core/hull.py's HullGeometry (also the input of ``clipping.clip_hull``):
+    its vertices, triangles wound outward, and one unit row per facet (qhull's triangles of one
+    plane merged).
+    """
+    V = hull.points[hull.vertices]
+    remap = np.full(len(hull.points), -1)
+    remap[hull.vertices] = np.arange(len(hull.vertices))
+    tri = remap[hull.simplices]
+    n = hull.equations[:, :3]
+    e = np.einsum(
+        "fd,fd->f", np.cross(V[tri[:, 1]] - V[tri[:, 0]], V[tri[:, 2]] - V[tri[:, 0]]), n
+    )
+    tri[e < 0] = tri[e < 0][:, ::-1]
+    first, facets = _facet_rows(hull.equations)
+    return HullGeometry(vertices=V, triangles=tri, normals=n[first].copy(),
+                        offsets=-hull.equations[first, 3], volume=float(hull.volume),
+                        dimension=3, source_indices=np.asarray(hull.vertices, dtype=np.intp),
                         triangle_facets=facets)
 
 
@@ -279,30 +304,37 @@ class OuterBound:
         hull = _hull(S)
         if hull is not None and len(hull.vertices) > MAX_VERTICES:
             hull = _hull(_support_polytope(S[hull.vertices], _CAP_DIRECTIONS))
-        if hull is None or hull.volume <= 1e-15:   # flat: core/hull.py handles every dimension
-            if planes is not None and planes.b.size:
-                S = S[(S @ planes.A.T <= planes.b).all(axis=1)]
-                if not len(S):
-                    return None
-            g = convex_hull(S)
-            return OuterResult(g.vertices, g.triangles, g.normals, g.offsets, float(g.volume),
-                               g.dimension)
-        if planes is None or planes.b.size == 0 or (S[hull.vertices] @ planes.A.T
-                                                     <= planes.b).all():
-            return OuterResult.from_hull(hull)
-        clipped = clip_hull(_geometry(hull), None, planes.A, planes.b)
-        if clipped is not None:
-            return OuterResult.from_geometry(clipped.hull)
-        # empty, or flat (clip_hull cannot tell): the Chebyshev depth decides
-        A = np.vstack([hull.equations[:, :3], planes.A])
-        b = np.concatenate([-hull.equations[:, 3], planes.b])
-        V = S[hull.vertices]   # the cut set lies in the hull, so in its vertices' box
-        found = chebyshev_center(A, b, V.min(axis=0), V.max(axis=0))
-        if found is None:
-            return None
-        if found[1] <= 1e-6 * float(np.ptp(V, axis=0).max()):
-            raise OuterError("the environment planes leave a flat piece of the outer bound")
-        raise OuterError("the clipping of the outer bound failed numerically")
+        if hull is not None and hull.volume > 1e-15:
+            return cut(hull, planes)
+        # flat: core/hull.py handles every dimension
+        if planes is not None and planes.b.size:
+            S = S[(S @ planes.A.T <= planes.b).all(axis=1)]
+            if not len(S):
+                return None
+        g = convex_hull(S)
+        return OuterResult(g.vertices, g.triangles, g.normals, g.offsets, float(g.volume),
+                           g.dimension)
+
+
+def cut(hull: _Hull, planes: Planes | None) -> OuterResult | None:
+    """A full-dimensional hull cut by the planes (``clipping.clip_hull`` without witnesses,
+    exact); None: empty. OuterError when the planes leave a flat piece.
+    """
+    V = hull.points[hull.vertices]   # (the points of the cap when the hull was capped)
+    if planes is None or planes.b.size == 0 or (V @ planes.A.T <= planes.b).all():
+        return OuterResult.from_hull(hull)
+    clipped = clip_hull(_geometry(hull), None, planes.A, planes.b)
+    if clipped is not None:
+        return OuterResult.from_geometry(clipped.hull)
+    # empty, or flat (clip_hull cannot tell): the Chebyshev depth decides
+    A = np.vstack([hull.equations[:, :3], planes.A])
+    b = np.concatenate([-hull.equations[:, 3], planes.b])
+    found = chebyshev_center(A, b, V.min(axis=0), V.max(axis=0))
+    if found is None:
+        return None
+    if found[1] <= 1e-6 * float(np.ptp(V, axis=0).max()):
+        raise OuterError("the environment planes leave a flat piece of the outer bound")
+    raise OuterError("the clipping of the outer bound failed numerically")
 
 
 @dataclass(frozen=True)
@@ -318,21 +350,8 @@ class OuterResult:
 
     @classmethod
     def from_hull(cls, hull: ConvexHull | _Hull) -> OuterResult:
-        """From qhull's hull: its vertices, triangles wound outward, and one row per facet
-        (qhull's triangles of one plane merged).
-        """
-        V = hull.points[hull.vertices]
-        remap = np.full(len(hull.points), -1)
-        remap[hull.vertices] = np.arange(len(hull.vertices))
-        tri = remap[hull.simplices]
-        n = hull.equations[:, :3]
-        e = np.einsum(
-            "fd,fd->f", np.cross(V[tri[:, 1]] - V[tri[:, 0]], V[tri[:, 2]] - V[tri[:, 0]]), n
-        )
-        tri[e < 0] = tri[e < 0][:, ::-1]
-        _, first = np.unique(np.round(hull.equations, 9), axis=0, return_index=True)
-        first.sort()
-        return cls(V, tri, n[first].copy(), -hull.equations[first, 3], float(hull.volume), 3)
+        """From qhull's hull (``_geometry``)."""
+        return cls.from_geometry(_geometry(hull))
 
     @classmethod
     def from_geometry(cls, g: HullGeometry) -> OuterResult:
