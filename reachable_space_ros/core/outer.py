@@ -63,7 +63,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .clipping import chebyshev_center, clip_hull
 from .errors import ReachableSpaceError
-from .hull import HullGeometry, _qhull, convex_hull
+from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, convex_hull
 from .nonlinear import fibonacci_directions
 from .planes import Planes
 from .robot_model import JointLimits, ModelError, RobotModel
@@ -186,14 +186,20 @@ def _support_polytope(V: np.ndarray, directions: np.ndarray) -> np.ndarray:
 def _facet_rows(equations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(first, facet): the index of the first triangle of each facet (the triangles whose
     plane rows agree to 9 decimals, qhull's triangles of one plane), in order of first
-    appearance, and each triangle's facet in that order. One stable lexicographic sort.
+    appearance, and each triangle's facet in that order. One stable sort of a linear key of
+    the rows (core/hull.py's), a lexicographic one if two different rows share a key.
     """
     E = np.round(equations, 9)
-    order = np.lexsort(E.T[::-1])
+    key = E @ _KEY_WEIGHTS   # equal rows have equal keys; sorting one key is cheap
+    order = np.argsort(key, kind="stable")
     Es = E[order]
     new = np.empty(len(E), dtype=bool)
     new[:1] = True
     new[1:] = (Es[1:] != Es[:-1]).any(axis=1)
+    if (new[1:] & (key[order][1:] == key[order][:-1])).any():   # two rows share a key
+        order = np.lexsort(E.T[::-1])
+        Es = E[order]
+        new[1:] = (Es[1:] != Es[:-1]).any(axis=1)
     group = np.empty(len(E), dtype=np.intp)
     group[order] = np.cumsum(new) - 1
     lead = order[new]   # stable sort: the smallest triangle index of each group
