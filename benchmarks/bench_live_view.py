@@ -7,7 +7,8 @@ WebSocket client, subprotocol foxglove.sdk.v1, subscribed to every channel the s
 advertises, as the Foxglove app would be), and prints for each run the demo's own numbers: the
 median output rate of its per-second live lines (the first 2 s and the final line left out) and
 the latency p50 / p99 of its last line (joint state -> polytope receipt, the last 500 states),
-then the medians per mode and the ratios with/without. With --foxglove it also gives the CPU
+then the medians per mode, the spread (max/min) of the runs without the view (the noise a
+ratio must be read against) and the ratios with/without. With --foxglove it also gives the CPU
 time the view process used (user + system, from /proc) per polytope the demo received, from its
 first live line to its last (start-up left out): what the view takes from the 2 cores the node
 needs, nearly independent of the machine's load.
@@ -165,6 +166,11 @@ def main() -> int:
     if view_ms:
         print(f"view CPU per polytope (median): {statistics.median(view_ms):.2f} ms "
               "(the demo's view process, user + system)")
+    if len(results[False]) > 1:  # the run-to-run spread of the same mode: what "unchanged" means
+        spread = {m: max(r[m] for r in results[False]) / min(r[m] for r in results[False])
+                  for m in ("p50", "p99")}
+        print(f"spread of the runs without (max/min): p50 {spread['p50']:.2f} | "
+              f"p99 {spread['p99']:.2f}")
     print(f"ratio with/without: rate {med[True]['rate'] / med[False]['rate']:.3f} | "
           f"p50 {med[True]['p50'] / med[False]['p50']:.2f} | "
           f"p99 {med[True]['p99'] / med[False]['p99']:.2f}")
