@@ -165,6 +165,28 @@ def test_marker_array_equals_rclpy_and_keeps_the_marker_rules() -> None:
     assert empty.markers == []
 
 
+def test_marker_gathers_its_points_by_index_like_numpy() -> None:
+    """CdrWriter.marker with ``index`` writes the bytes of ``points[index]`` (C gather); an
+    index outside the points is an IndexError, never a read past the array."""
+    points = np.random.default_rng(3).normal(size=(7, 3))
+    index = np.array([[0, 6, 2], [5, 5, 1]], np.int64)
+    blocks = (b"ab\x00\x00", np.arange(10.0), b"\x01\x02\x03\x04", b"z")
+
+    def marker(*tail) -> bytes:
+        w = CdrWriter()
+        w.u8(1)  # the marker starts misaligned: alignment is the writer's
+        names, pose_scale, color, text = blocks
+        w.marker(5_000_000_123, names, pose_scale, color, *tail[:1], text, *tail[1:])
+        return w.data()
+
+    assert marker(points, index) == marker(points[index].reshape(-1, 3))
+    assert marker(points, index[:0]) == marker(np.zeros((0, 3)))
+    assert marker(points, None) == marker(points)
+    for bad in (np.array([7]), np.array([-1])):
+        with pytest.raises(IndexError):
+            marker(points, bad)
+
+
 def test_marker_style_defaults_are_the_node_parameters() -> None:
     """MarkerStyle's defaults come from the parameter table, and from_config maps each field."""
     from reachable_space_ros.app.config import NodeConfig

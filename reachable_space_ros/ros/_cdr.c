@@ -319,6 +319,16 @@ static PyObject *W_xyz_seq(Writer *w, PyObject *o) {
     Py_RETURN_NONE;
 }
 
+/* A pre-encoded block (bytes-like) appended after `alignment` */
+static int put_block(Writer *w, PyObject *o, Py_ssize_t alignment) {
+    Py_buffer view;
+    if (PyObject_GetBuffer(o, &view, PyBUF_SIMPLE) < 0) return -1;
+    int rc = align(w, alignment);
+    if (rc == 0) rc = put(w, view.buf, view.len);
+    PyBuffer_Release(&view);
+    return rc;
+}
+
 static PyObject *W_block(Writer *w, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs < 1 || nargs > 2) {
         PyErr_SetString(PyExc_TypeError, "block(data, alignment=4)");
@@ -333,12 +343,84 @@ static PyObject *W_block(Writer *w, PyObject *const *args, Py_ssize_t nargs) {
             return NULL;
         }
     }
-    Py_buffer view;
-    if (PyObject_GetBuffer(args[0], &view, PyBUF_SIMPLE) < 0) return NULL;
-    int rc = align(w, alignment);
-    if (rc == 0) rc = put(w, view.buf, view.len);
-    PyBuffer_Release(&view);
-    if (rc < 0) return NULL;
+    if (put_block(w, args[0], alignment) < 0) return NULL;
+    Py_RETURN_NONE;
+}
+
+/* sequence<Point> of the rows index[k] of the (N, 3) float64 `points` (numpy's
+ * points[index].reshape(-1, 3), copied row by row); IndexError for an index outside [0, N) */
+static int put_xyz_rows(Writer *w, PyObject *points, PyObject *index) {
+    Py_buffer pv, iv;
+    PyObject *phold, *ihold;
+    if (get_array(points, "d", "<f8", &pv, &phold) < 0) return -1;
+    if (get_array(index, "ql", "<i8", &iv, &ihold) < 0) {
+        release(&pv, phold);
+        return -1;
+    }
+    if (iv.itemsize != 8) { /* int64 only ('l' is 4 bytes on a non-LP64 host) */
+        release(&iv, ihold);
+        release(&pv, phold);
+        PyErr_SetString(PyExc_TypeError, "index: expected int64");
+        return -1;
+    }
+    Py_ssize_t rows = pv.len / 24, count = iv.len / 8;
+    const int64_t *idx = iv.buf;
+    const double *src = pv.buf;
+    int rc = 0;
+    if (pv.len % 24) {
+        PyErr_SetString(PyExc_ValueError, "points: expected (N, 3) float64");
+        rc = -1;
+    }
+    for (Py_ssize_t k = 0; rc == 0 && k < count; k++) {
+        if (idx[k] < 0 || idx[k] >= rows) {
+            PyErr_Format(PyExc_IndexError, "index %lld out of range for %zd points",
+                         (long long)idx[k], rows);
+            rc = -1;
+        }
+    }
+    if (rc == 0) rc = put_u32(w, (uint32_t)count);
+    if (rc == 0 && count) rc = align(w, 8);
+    if (rc == 0) rc = reserve(w, 24 * count);
+    if (rc == 0) {
+        char *dst = w->buf + w->len;
+        for (Py_ssize_t k = 0; k < count; k++) memcpy(dst + 24 * k, src + 3 * idx[k], 24);
+        w->len += 24 * count;
+    }
+    release(&iv, ihold);
+    release(&pv, phold);
+    return rc;
+}
+
+/* marker(stamp_ns, names, pose_scale, color, points, text, index=None): one
+ * visualization_msgs/Marker (ros/markers.py ``_write_marker``): the stamp, the pre-encoded
+ * frame_id..action block, the 10 float64 of pose and scale (bytes or an array, 8-aligned), the
+ * pre-encoded colour..frame_locked block, the points (all of `points`, or its rows `index`),
+ * the pre-encoded block from colors to the end */
+static PyObject *W_marker(Writer *w, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs < 6 || nargs > 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "marker(stamp_ns, names, pose_scale, color, points, text, index=None)");
+        return NULL;
+    }
+    if (put_time(w, args[0]) < 0 || put_block(w, args[1], 4) < 0) return NULL;
+    if (PyBytes_Check(args[2])) {
+        if (PyBytes_GET_SIZE(args[2]) != 80) {
+            PyErr_SetString(PyExc_ValueError, "pose_scale: expected 80 bytes (10 float64)");
+            return NULL;
+        }
+        if (put_block(w, args[2], 8) < 0) return NULL;
+    } else {
+        Py_ssize_t n;
+        if (put_f64s(w, args[2], &n, 1, 1, 0) < 0) return NULL;
+        if (n != 10) {
+            PyErr_SetString(PyExc_ValueError, "pose_scale: expected 10 float64");
+            return NULL;
+        }
+    }
+    if (put_block(w, args[3], 4) < 0) return NULL;
+    int rc = (nargs == 7 && args[6] != Py_None) ? put_xyz_rows(w, args[4], args[6])
+                                                : put_f64s(w, args[4], NULL, 0, 3, 1);
+    if (rc < 0 || put_block(w, args[5], 4) < 0) return NULL;
     Py_RETURN_NONE;
 }
 
@@ -371,6 +453,9 @@ static PyMethodDef Writer_methods[] = {
      "A sequence of geometry_msgs/Point or Vector3 from an (N, 3) array."},
     {"block", (PyCFunction)(void (*)(void))W_block, METH_FASTCALL,
      "block(data, alignment=4): pre-encoded members, aligned then appended."},
+    {"marker", (PyCFunction)(void (*)(void))W_marker, METH_FASTCALL,
+     "marker(stamp_ns, names, pose_scale, color, points, text, index=None): one "
+     "visualization_msgs/Marker from its pre-encoded blocks and its points (ros/markers.py)."},
     {"tell", (PyCFunction)W_tell, METH_NOARGS,
      "Bytes written so far, the encapsulation header included."},
     {"data", (PyCFunction)W_data, METH_NOARGS, "The message's bytes."},

@@ -134,21 +134,15 @@ _DELETE_POSE_SCALE = _identity_pose_scale(1.0)
 def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, action: int,
                   stamp_ns: int, frame_id: str, pose_scale: np.ndarray | bytes,
                   color: tuple[float, ...], points: np.ndarray = _NO_POINTS,
-                  text: str = "") -> None:
+                  text: str = "", index: np.ndarray | None = None) -> None:
     """One visualization_msgs/Marker, its fields in the order of Marker.msg (Jazzy):
     header, ns, id, type, action, pose and scale (``pose_scale``: position, quaternion x y z w,
-    scale x y z; an array, or its float64 bytes), color, lifetime, frame_locked, points, then the
-    unused members around text. The constant runs are encoded once (cached) and appended as
-    blocks."""
-    w.time(stamp_ns)
-    w.block(_marker_names(frame_id, ns, marker_id, marker_type, action))
-    if isinstance(pose_scale, bytes):
-        w.block(pose_scale, 8)
-    else:
-        w.f64s(pose_scale)
-    w.block(_marker_color(tuple(color)))
-    w.xyz_seq(points)
-    w.block(_marker_text(text))
+    scale x y z; an array, or its float64 bytes), color, lifetime, frame_locked, points (all of
+    ``points``, or its rows ``index``: ``points[index]`` gathered in C), then the unused members
+    around text. The constant runs are encoded once (cached); the whole marker is one call of
+    the C writer (``CdrWriter.marker``, ros/_cdr.c)."""
+    w.marker(stamp_ns, _marker_names(frame_id, ns, marker_id, marker_type, action), pose_scale,
+             _marker_color(tuple(color)), points, _marker_text(text), index)
 
 
 def _write_delete(w: CdrWriter, ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> None:
@@ -214,15 +208,14 @@ def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: s
     tris = mesh_triangles(verts, triangles)
     if len(tris):
         _write_marker(w, ns, MESH_ID, Marker.TRIANGLE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _identity_pose_scale(1.0), style.mesh_color,
-                      verts[tris].reshape(-1, 3))
+                      _identity_pose_scale(1.0), style.mesh_color, verts, index=tris)
     else:
         _write_delete(w, ns, MESH_ID, stamp_ns, frame_id)
     edges = facet_edges(verts, triangles)
     if len(edges):
         _write_marker(w, ns, EDGES_ID, Marker.LINE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _identity_pose_scale(style.edge_width), style.edge_color,
-                      verts[edges].reshape(-1, 3))
+                      _identity_pose_scale(style.edge_width), style.edge_color, verts,
+                      index=edges)
     else:
         _write_delete(w, ns, EDGES_ID, stamp_ns, frame_id)
     if style.show_vertices:
