@@ -94,7 +94,8 @@ step_msgs() {
 
 step_pkg() {
   local h exe prefix_share
-  h=$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$ROOT"/reachable_space_ros/core/*.c "$ROOT"/reachable_space_ros/core/*.cpp "$ROOT"/reachable_space_ros/core/*.h)
+  # Every native module's sources (core/ and ros/_cdr.c): a change to any of them rebuilds.
+  h=$(hash_of "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" "$ROOT"/reachable_space_ros/*/*.c "$ROOT"/reachable_space_ros/*/*.cpp "$ROOT"/reachable_space_ros/*/*.h)
   if ! stamp_ok pkg "$h" || [ ! -d "$VENV/lib/reachable_space_ros" ]; then
     log "installing reachable_space_ros (editable) and its ROS prefix files"
     (cd "$ROOT" && "$VENV/bin/python" -m pip install -q --disable-pip-version-check \
