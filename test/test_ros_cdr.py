@@ -253,3 +253,51 @@ def test_joint_state_read_from_bytes_like_rclpy_decodes_it(frame: str) -> None:
             # only bytes after the message (rclpy's buffer keeps a few) may be missing
             assert short[0] == names and short[1].tolist() == list(msg.position)
             assert short[2].tolist() == list(msg.velocity)
+
+
+def _facet_edges_reference(v: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """ros/markers.py facet_edges' contract, written plainly: the undirected triangle edges
+    sorted stably by (low, high); an edge equal to the next one is shared and kept when its two
+    triangles' unit normals differ (a crease), then the unshared edges, each group in order."""
+    d1, d2 = v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]
+    n = np.cross(d1, d2)
+    n = n / np.maximum(np.sqrt((n[:, 0] ** 2 + n[:, 1] ** 2) + n[:, 2] ** 2), 1e-300)[:, None]
+    lo = np.sort(t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    order = np.lexsort((lo[:, 1], lo[:, 0]))  # stable
+    s, tri = lo[order], order // 3
+    paired = np.zeros(len(s), bool)
+    creases = []
+    for k in range(len(s) - 1):
+        if (s[k] == s[k + 1]).all():
+            paired[k] = paired[k + 1] = True
+            p, q = n[tri[k]], n[tri[k + 1]]
+            if (p[0] * q[0] + p[1] * q[1]) + p[2] * q[2] < 1.0 - 1e-6:
+                creases.append(s[k])
+    return np.array(creases + list(s[~paired]), dtype=np.int64).reshape(-1, 2)
+
+
+def test_facet_edges_follow_their_contract_on_small_and_large_meshes() -> None:
+    from scipy.spatial import ConvexHull
+
+    from reachable_space_ros.ros.markers import facet_edges
+
+    def outward(v: np.ndarray) -> np.ndarray:  # qhull's triangles, wound counter-clockwise
+        h = ConvexHull(v)
+        t = h.simplices.copy()
+        n = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+        flip = np.einsum("ij,ij->i", n, h.equations[:, :3]) < 0
+        t[flip] = t[flip][:, ::-1]
+        return t
+
+    rng = np.random.default_rng(5)
+    box = np.array([[x, y, z] for x in (0, 2) for y in (0, 1) for z in (0, 3)], float)
+    meshes = [(box, outward(box))]  # two coplanar triangles per side: only the 12 box edges
+    for n in (4, 30, 300, 3000):  # up to 6,000 triangles: keys of several radix digits
+        pts = rng.normal(size=(n, 3))
+        pts /= np.linalg.norm(pts, axis=1)[:, None]
+        meshes.append((pts, outward(pts)))
+    meshes.append((rng.normal(size=(40, 3)), rng.integers(0, 40, size=(90, 3))))  # a soup
+    for v, t in meshes:
+        t = np.ascontiguousarray(t, dtype=np.int64)
+        np.testing.assert_array_equal(facet_edges(v, t), _facet_edges_reference(v, t))
+    assert len(facet_edges(*meshes[0])) == 12

@@ -480,10 +480,31 @@ typedef struct {
     int64_t pos; /* position in the (3F, 2) pair list: stable order among equal keys */
 } Edge;
 
-static int edge_cmp(const void *a, const void *b) {
-    const Edge *x = a, *y = b;
-    if (x->key != y->key) return x->key < y->key ? -1 : 1;
-    return x->pos < y->pos ? -1 : (x->pos > y->pos);
+/* Stable LSD radix sort of e[0..m) by its non-negative key, 11 bits per pass: the order of a
+ * comparison sort by (key, pos) when e arrives in pos order, in O(m) per pass instead of
+ * O(m log m) comparisons (a clipped polytope's 30,000 edges: ~4 ms with qsort). */
+static int sort_edges(Edge *e, Py_ssize_t m, int64_t max_key) {
+    Edge *tmp = PyMem_Malloc((size_t)(m ? m : 1) * sizeof(Edge));
+    if (!tmp) return -1;
+    Py_ssize_t count[2048];
+    Edge *src = e, *dst = tmp;
+    for (int shift = 0; shift < 63 && (max_key >> shift) > 0; shift += 11) {
+        memset(count, 0, sizeof count);
+        for (Py_ssize_t k = 0; k < m; k++) count[(src[k].key >> shift) & 2047]++;
+        Py_ssize_t sum = 0;
+        for (int d = 0; d < 2048; d++) {
+            Py_ssize_t c = count[d];
+            count[d] = sum;
+            sum += c;
+        }
+        for (Py_ssize_t k = 0; k < m; k++) dst[count[(src[k].key >> shift) & 2047]++] = src[k];
+        Edge *swap = src;
+        src = dst;
+        dst = swap;
+    }
+    if (src != e) memcpy(e, src, (size_t)m * sizeof(Edge));
+    PyMem_Free(tmp);
+    return 0;
 }
 
 /* facet_edges_raw(vertices float64 (V,3), triangles int64 (F,3)) -> bytes of int64 (E,2):
@@ -551,11 +572,16 @@ static PyObject *facet_edges_raw(PyObject *self, PyObject *const *args, Py_ssize
         lo[2 * k + 1] = a < b ? b : a;
         if (lo[2 * k + 1] > hi_max) hi_max = lo[2 * k + 1];
     }
+    int64_t max_key = 0;
     for (Py_ssize_t k = 0; k < m; k++) {
         e[k].key = lo[2 * k] * (hi_max + 1) + lo[2 * k + 1];
         e[k].pos = k;
+        if (e[k].key > max_key) max_key = e[k].key;
     }
-    qsort(e, (size_t)m, sizeof(Edge), edge_cmp);
+    if (sort_edges(e, m, max_key) < 0) {
+        PyErr_NoMemory();
+        goto freed;
+    }
     Py_ssize_t count = 0;
     for (Py_ssize_t k = 0; k + 1 < m; k++) {
         if (lo[2 * e[k].pos] != lo[2 * e[k + 1].pos] ||
