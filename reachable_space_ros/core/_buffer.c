@@ -20,3 +20,20 @@ int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_in
     }
     return 0;
 }
+
+int get_buffers(PyObject *const *objs, Py_buffer *views, int n, const int *ndim,
+                const int *writable, const int *is_int, const char *const *names)
+{
+    for (int k = 0; k < n; ++k) {
+        if (get_buffer(objs[k], &views[k], ndim[k], writable[k], is_int[k], names[k])) {
+            release_buffers(views, k);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+void release_buffers(Py_buffer *views, int n)
+{
+    for (int k = 0; k < n; ++k) PyBuffer_Release(&views[k]);
+}

@@ -13,4 +13,12 @@
 int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable, int is_int,
                const char *name);
 
+/* The n buffers of objs, view k as get_buffer(objs[k], &views[k], ndim[k], writable[k],
+ * is_int[k], names[k]) asks: 0 with all n held, or -1 with the error set and none held. */
+int get_buffers(PyObject *const *objs, Py_buffer *views, int n, const int *ndim,
+                const int *writable, const int *is_int, const char *const *names);
+
+/* Releases views[0 .. n). */
+void release_buffers(Py_buffer *views, int n);
+
 #endif

@@ -25,25 +25,20 @@ static PyObject *py_clip_cutting(PyObject *mod, PyObject *args)
     Py_buffer b[4];
     static const int ndim[4] = {2, 2, 1, 1}, wr[4] = {0, 0, 0, 1}, isint[4] = {0, 0, 0, 1};
     static const char *names[4] = {"V", "A", "b", "idx"};
-    PyObject *objs[4] = {o[0], o[1], o[2], o[3]};
-    int got = 0;
-    for (; got < 4; ++got)
-        if (get_buffer(objs[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    if (get_buffers(o, b, 4, ndim, wr, isint, names) < 0) return NULL;
     PyObject *result = NULL;
-    if (got == 4) {
-        Py_ssize_t N = b[0].shape[0], k = b[1].shape[0];
-        if (b[0].shape[1] != 3 || b[1].shape[1] != 3 || b[2].shape[0] != k ||
-            b[3].shape[0] < k) {
-            PyErr_SetString(PyExc_ValueError, "clip_cutting: inconsistent shapes");
-        } else {
-            int n;
-            Py_BEGIN_ALLOW_THREADS
-            n = clip_cutting(b[0].buf, (int)N, b[1].buf, b[2].buf, (int)k, tol, b[3].buf);
-            Py_END_ALLOW_THREADS
-            result = PyLong_FromLong(n);
-        }
+    Py_ssize_t N = b[0].shape[0], k = b[1].shape[0];
+    if (b[0].shape[1] != 3 || b[1].shape[1] != 3 || b[2].shape[0] != k ||
+        b[3].shape[0] < k) {
+        PyErr_SetString(PyExc_ValueError, "clip_cutting: inconsistent shapes");
+    } else {
+        int n;
+        Py_BEGIN_ALLOW_THREADS
+        n = clip_cutting(b[0].buf, (int)N, b[1].buf, b[2].buf, (int)k, tol, b[3].buf);
+        Py_END_ALLOW_THREADS
+        result = PyLong_FromLong(n);
     }
-    for (int j = 0; j < got; ++j) PyBuffer_Release(&b[j]);
+    release_buffers(b, 4);
     return result;
 }
 
@@ -66,27 +61,23 @@ static PyObject *py_clip_mesh(PyObject *mod, PyObject *args)
     static const int ndim[7] = {2, 1, 1, 2, 2, 1, 1}, wr[7] = {0, 0, 0, 1, 1, 1, 1},
                      isint[7] = {0, 0, 0, 0, 1, 1, 1};
     static const char *names[7] = {"HA", "Hb", "c", "V", "T", "TF", "K"};
-    int got = 0;
-    for (; got < 7; ++got)
-        if (get_buffer(objs[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    if (get_buffers(objs, b, 7, ndim, wr, isint, names) < 0) return NULL;
     PyObject *result = NULL;
-    if (got == 7) {
-        Py_ssize_t m = b[0].shape[0];
-        if (b[0].shape[1] != 3 || b[1].shape[0] != m || b[2].shape[0] != 3 ||
-            b[3].shape[0] < 2 * m || b[3].shape[1] != 3 || b[4].shape[0] < 6 * m ||
-            b[4].shape[1] != 3 || b[5].shape[0] < 6 * m || b[6].shape[0] < m || m > 10000000) {
-            PyErr_SetString(PyExc_ValueError, "clip_mesh: inconsistent shapes");
-        } else {
-            int st, nv, nt, nk;
-            double vol;
-            Py_BEGIN_ALLOW_THREADS
-            st = clip_mesh(b[0].buf, b[1].buf, (int)m, b[2].buf, merge_tol, b[3].buf, b[4].buf,
-                           b[5].buf, b[6].buf, &nv, &nt, &nk, &vol);
-            Py_END_ALLOW_THREADS
-            result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
-        }
+    Py_ssize_t m = b[0].shape[0];
+    if (b[0].shape[1] != 3 || b[1].shape[0] != m || b[2].shape[0] != 3 ||
+        b[3].shape[0] < 2 * m || b[3].shape[1] != 3 || b[4].shape[0] < 6 * m ||
+        b[4].shape[1] != 3 || b[5].shape[0] < 6 * m || b[6].shape[0] < m || m > 10000000) {
+        PyErr_SetString(PyExc_ValueError, "clip_mesh: inconsistent shapes");
+    } else {
+        int st, nv, nt, nk;
+        double vol;
+        Py_BEGIN_ALLOW_THREADS
+        st = clip_mesh(b[0].buf, b[1].buf, (int)m, b[2].buf, merge_tol, b[3].buf, b[4].buf,
+                       b[5].buf, b[6].buf, &nv, &nt, &nk, &vol);
+        Py_END_ALLOW_THREADS
+        result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
     }
-    for (int k = 0; k < got; ++k) PyBuffer_Release(&b[k]);
+    release_buffers(b, 7);
     return result;
 }
 
@@ -108,29 +99,25 @@ static PyObject *py_clip_dual_hull(PyObject *mod, PyObject *args)
     static const int ndim[8] = {2, 1, 1, 2, 2, 2, 2, 1}, wr[8] = {0, 0, 0, 1, 1, 1, 1, 1},
                      isint[8] = {0, 0, 0, 0, 1, 1, 0, 0};
     static const char *names[8] = {"A", "b", "c", "P", "Fv", "Fnb", "Fn", "Fo"};
-    int got = 0;
-    for (; got < 8; ++got)
-        if (get_buffer(o[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    if (get_buffers(o, b, 8, ndim, wr, isint, names) < 0) return NULL;
     PyObject *result = NULL;
-    if (got == 8) {
-        Py_ssize_t k = b[0].shape[0];
-        if (b[0].shape[1] != 3 || b[1].shape[0] != k || b[2].shape[0] != 3 ||
-            b[3].shape[0] < k || b[3].shape[1] != 3 || b[4].shape[0] < 2 * k ||
-            b[4].shape[1] != 3 || b[5].shape[0] < 2 * k || b[5].shape[1] != 3 ||
-            b[6].shape[0] < 2 * k || b[6].shape[1] != 3 || b[7].shape[0] < 2 * k ||
-            k > 10000000) {
-            PyErr_SetString(PyExc_ValueError, "clip_dual_hull: inconsistent shapes");
-        } else {
-            int st, nf;
-            double scale;
-            Py_BEGIN_ALLOW_THREADS
-            st = clip_dual_hull(b[0].buf, b[1].buf, (int)k, b[2].buf, b[3].buf, b[4].buf,
-                                b[5].buf, b[6].buf, b[7].buf, &nf, &scale);
-            Py_END_ALLOW_THREADS
-            result = Py_BuildValue("iid", st, nf, scale);
-        }
+    Py_ssize_t k = b[0].shape[0];
+    if (b[0].shape[1] != 3 || b[1].shape[0] != k || b[2].shape[0] != 3 ||
+        b[3].shape[0] < k || b[3].shape[1] != 3 || b[4].shape[0] < 2 * k ||
+        b[4].shape[1] != 3 || b[5].shape[0] < 2 * k || b[5].shape[1] != 3 ||
+        b[6].shape[0] < 2 * k || b[6].shape[1] != 3 || b[7].shape[0] < 2 * k ||
+        k > 10000000) {
+        PyErr_SetString(PyExc_ValueError, "clip_dual_hull: inconsistent shapes");
+    } else {
+        int st, nf;
+        double scale;
+        Py_BEGIN_ALLOW_THREADS
+        st = clip_dual_hull(b[0].buf, b[1].buf, (int)k, b[2].buf, b[3].buf, b[4].buf,
+                            b[5].buf, b[6].buf, b[7].buf, &nf, &scale);
+        Py_END_ALLOW_THREADS
+        result = Py_BuildValue("iid", st, nf, scale);
     }
-    for (int j = 0; j < got; ++j) PyBuffer_Release(&b[j]);
+    release_buffers(b, 8);
     return result;
 }
 
@@ -156,37 +143,33 @@ static PyObject *py_clip_mesh_cached(PyObject *mod, PyObject *args)
                      isint[12] = {0, 1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 1};
     static const char *names[12] = {"P", "Fv", "Fnb", "Fn", "Fo", "HA", "Hb", "c", "V", "T",
                                     "TF", "K"};
-    int got = 0;
-    for (; got < 12; ++got)
-        if (get_buffer(o[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    if (get_buffers(o, b, 12, ndim, wr, isint, names) < 0) return NULL;
     PyObject *result = NULL;
-    if (got == 12) {
-        Py_ssize_t k = b[0].shape[0], m = b[5].shape[0];
-        int bad = b[0].shape[1] != 3 || nf < 0 || b[1].shape[0] < nf || b[1].shape[1] != 3 ||
-                  b[2].shape[0] < nf || b[2].shape[1] != 3 || b[3].shape[0] < nf ||
-                  b[3].shape[1] != 3 || b[4].shape[0] < nf || m < k || b[5].shape[1] != 3 ||
-                  b[6].shape[0] != m || b[7].shape[0] != 3 || b[8].shape[0] < 2 * m ||
-                  b[8].shape[1] != 3 || b[9].shape[0] < 6 * m || b[9].shape[1] != 3 ||
-                  b[10].shape[0] < 6 * m || b[11].shape[0] < m || m > 10000000;
-        if (!bad) { /* the faces must index the kept points and faces */
-            const int *Fv = b[1].buf, *Fnb = b[2].buf;
-            for (Py_ssize_t i = 0; i < 3 * (Py_ssize_t)nf && !bad; ++i)
-                bad = Fv[i] < 0 || Fv[i] >= k || Fnb[i] < 0 || Fnb[i] >= nf;
-        }
-        if (bad) {
-            PyErr_SetString(PyExc_ValueError, "clip_mesh_cached: inconsistent shapes");
-        } else {
-            int st, nv, nt, nk;
-            double vol;
-            Py_BEGIN_ALLOW_THREADS
-            st = clip_mesh_cached(b[0].buf, (int)k, b[1].buf, b[2].buf, b[3].buf, b[4].buf, nf,
-                                  scale, b[5].buf, b[6].buf, (int)(m - k), b[7].buf, merge_tol,
-                                  b[8].buf, b[9].buf, b[10].buf, b[11].buf, &nv, &nt, &nk, &vol);
-            Py_END_ALLOW_THREADS
-            result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
-        }
+    Py_ssize_t k = b[0].shape[0], m = b[5].shape[0];
+    int bad = b[0].shape[1] != 3 || nf < 0 || b[1].shape[0] < nf || b[1].shape[1] != 3 ||
+              b[2].shape[0] < nf || b[2].shape[1] != 3 || b[3].shape[0] < nf ||
+              b[3].shape[1] != 3 || b[4].shape[0] < nf || m < k || b[5].shape[1] != 3 ||
+              b[6].shape[0] != m || b[7].shape[0] != 3 || b[8].shape[0] < 2 * m ||
+              b[8].shape[1] != 3 || b[9].shape[0] < 6 * m || b[9].shape[1] != 3 ||
+              b[10].shape[0] < 6 * m || b[11].shape[0] < m || m > 10000000;
+    if (!bad) { /* the faces must index the kept points and faces */
+        const int *Fv = b[1].buf, *Fnb = b[2].buf;
+        for (Py_ssize_t i = 0; i < 3 * (Py_ssize_t)nf && !bad; ++i)
+            bad = Fv[i] < 0 || Fv[i] >= k || Fnb[i] < 0 || Fnb[i] >= nf;
     }
-    for (int j = 0; j < got; ++j) PyBuffer_Release(&b[j]);
+    if (bad) {
+        PyErr_SetString(PyExc_ValueError, "clip_mesh_cached: inconsistent shapes");
+    } else {
+        int st, nv, nt, nk;
+        double vol;
+        Py_BEGIN_ALLOW_THREADS
+        st = clip_mesh_cached(b[0].buf, (int)k, b[1].buf, b[2].buf, b[3].buf, b[4].buf, nf,
+                              scale, b[5].buf, b[6].buf, (int)(m - k), b[7].buf, merge_tol,
+                              b[8].buf, b[9].buf, b[10].buf, b[11].buf, &nv, &nt, &nk, &vol);
+        Py_END_ALLOW_THREADS
+        result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
+    }
+    release_buffers(b, 12);
     return result;
 }
 
@@ -207,35 +190,31 @@ static PyObject *py_clip_witnesses(PyObject *mod, PyObject *args)
     static const int ndim[8] = {2, 2, 2, 1, 2, 1, 2, 2}, wr[8] = {0, 0, 0, 0, 0, 0, 0, 1},
                      isint[8] = {0, 0, 0, 0, 1, 1, 0, 0};
     static const char *names[8] = {"Vh", "Wh", "Fn", "Fo", "Th", "TFh", "X", "out"};
-    int got = 0;
-    for (; got < 8; ++got)
-        if (get_buffer(o[got], &b[got], ndim[got], wr[got], isint[got], names[got])) break;
+    if (get_buffers(o, b, 8, ndim, wr, isint, names) < 0) return NULL;
     PyObject *result = NULL;
-    if (got == 8) {
-        Py_ssize_t N = b[0].shape[0], w = b[1].shape[1], F = b[2].shape[0], T = b[4].shape[0],
-                   R = b[6].shape[0];
-        if (b[0].shape[1] != 3 || b[1].shape[0] != N || b[2].shape[1] != 3 ||
-            b[3].shape[0] != F || b[4].shape[1] != 3 || b[5].shape[0] != T ||
-            b[6].shape[1] != 3 || b[7].shape[0] != R || b[7].shape[1] != w || N < 1) {
-            PyErr_SetString(PyExc_ValueError, "clip_witnesses: inconsistent shapes");
+    Py_ssize_t N = b[0].shape[0], w = b[1].shape[1], F = b[2].shape[0], T = b[4].shape[0],
+               R = b[6].shape[0];
+    if (b[0].shape[1] != 3 || b[1].shape[0] != N || b[2].shape[1] != 3 ||
+        b[3].shape[0] != F || b[4].shape[1] != 3 || b[5].shape[0] != T ||
+        b[6].shape[1] != 3 || b[7].shape[0] != R || b[7].shape[1] != w || N < 1) {
+        PyErr_SetString(PyExc_ValueError, "clip_witnesses: inconsistent shapes");
+    } else {
+        const int *Th = b[4].buf;
+        int bad = 0;
+        for (Py_ssize_t i = 0; i < 3 * T; ++i)
+            if (Th[i] < 0 || Th[i] >= N) bad = 1;
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "clip_witnesses: triangle index out of range");
         } else {
-            const int *Th = b[4].buf;
-            int bad = 0;
-            for (Py_ssize_t i = 0; i < 3 * T; ++i)
-                if (Th[i] < 0 || Th[i] >= N) bad = 1;
-            if (bad) {
-                PyErr_SetString(PyExc_ValueError, "clip_witnesses: triangle index out of range");
-            } else {
-                Py_BEGIN_ALLOW_THREADS
-                clip_witnesses(b[0].buf, b[1].buf, (int)N, (int)w, b[2].buf, b[3].buf, (int)F,
-                               Th, b[5].buf, (int)T, b[6].buf, (int)R, b[7].buf);
-                Py_END_ALLOW_THREADS
-                Py_INCREF(Py_None);
-                result = Py_None;
-            }
+            Py_BEGIN_ALLOW_THREADS
+            clip_witnesses(b[0].buf, b[1].buf, (int)N, (int)w, b[2].buf, b[3].buf, (int)F,
+                           Th, b[5].buf, (int)T, b[6].buf, (int)R, b[7].buf);
+            Py_END_ALLOW_THREADS
+            Py_INCREF(Py_None);
+            result = Py_None;
         }
     }
-    for (int k = 0; k < got; ++k) PyBuffer_Release(&b[k]);
+    release_buffers(b, 8);
     return result;
 }
 
