@@ -34,7 +34,7 @@ from .hull import HullGeometry
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
 from .obstacles import ObstacleSet
-from .planes import PlaneError, Planes, prune_planes_many, pruned_for
+from .planes import PlaneError, Planes, PrunedPlanes, prune_planes_many, pruned_for
 from .polytope import Polytope, Status
 from .robot_model import ModelError, RobotModel
 
@@ -667,11 +667,15 @@ class ReachableSpaceComputer:
         (its kept dual hull), None for a cold computation.
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
+        def pruned_set(prune: tuple[np.ndarray, np.ndarray]) -> PrunedPlanes:
+            p = pruned_for(planes, prune[0][0], int(prune[1][0]))
+            if p.excluded_by is not None:
+                raise _Failure(Status.EMPTY, EMPTY_PLANES)
+            return p
+
         pruned = None
         if prune is not None:
-            pruned = pruned_for(planes, prune[0][0], int(prune[1][0]))
-            if pruned.excluded_by is not None:
-                raise _Failure(Status.EMPTY, EMPTY_PLANES)
+            pruned = pruned_set(prune)
             if opts.plane_method == "auto" and 0 < pruned.b.size <= CLIP_MIN_PLANES:
                 return None   # before any LP set is built: the in-LP path reuses `prune`
         sources, backend = self._support(ps, x_free, cons, opts, None)
@@ -700,11 +704,8 @@ class ReachableSpaceComputer:
         clip = self._clip_kept(key, planes, free) if key is not None else None
         if clip is None:
             if pruned is None:   # the kept dual hull could not be used: prune now
-                kept, excluded = prune_planes_many(planes, ps.J[:1], x_free[:1],
-                                                   cons.support_bound, cons.support_bounds)
-                pruned = pruned_for(planes, kept[0], int(excluded[0]))
-                if pruned.excluded_by is not None:
-                    raise _Failure(Status.EMPTY, EMPTY_PLANES)
+                pruned = pruned_set(prune_planes_many(planes, ps.J[:1], x_free[:1],
+                                                      cons.support_bound, cons.support_bounds))
             cut = violating_planes(free.hull.vertices, pruned.A, pruned.b)
             if cut.size == 0:
                 return free, free, backend
