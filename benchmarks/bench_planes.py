@@ -4,6 +4,7 @@ the warm start, every reference measured in the same run (ratios printed).
 
     PYTHONPATH=. python benchmarks/bench_planes.py             # ~3-6 min on a loaded 2-core host
     PYTHONPATH=. python benchmarks/bench_planes.py --quick     # fewer states
+    PYTHONPATH=. python benchmarks/bench_planes.py --only-obstacles   # section 4 (~20 s)
 
 Workload: the Panda, t_h = 0.15 s, δ = 1 mm, end effector; the state of issue #14
 (q = [0, -0.3, 0, -2, 0, 1.9, 0.7], dq = 0) and random states (fixed seed). Planes: k random
@@ -18,9 +19,10 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    clipped polytope inside the in-LP result's certificate (offsets + max_gap) and vice versa.
 3. Accuracy against the constrained set itself: a fine in-LP reference (δ = 1e-5 m) and
    pycapacity with the planes (A_x, b_x; δ = 1 mm): relative volume errors of clip and in-LP.
-4. Obstacles: 24 boxes, 25 spheres and a 5,000-point cloud near the arm; per tick the 50
-   separating planes (core/obstacles.py) and the polytope with them, against the plane-free one
-   (per state the median of repeated ticks, then the median over states).
+4. (`--only-obstacles`) Obstacles: 24 boxes, 25 spheres and a 5,000-point cloud near the arm;
+   per tick the 50 separating planes (core/obstacles.py) and the polytope with them, against
+   the plane-free one (CPU ms; per state the median of paired ticks, then the median over
+   states).
 5. Warm start: 1,000 repeated ticks at one state (with 1,000 planes), warm vs cold, paired.
 6. One plane set kept over warm ticks along a trajectory (the node: a 10,000-plane message,
    100 Hz ticks): the clip through the kept dual hull (core/clipping.py clip_hull_kept)
@@ -62,6 +64,12 @@ def timed(fn, *a, **kw):
     t0 = time.perf_counter()
     out = fn(*a, **kw)
     return (time.perf_counter() - t0) * 1e3, out
+
+
+def cpu_timed(fn, *a, **kw):
+    t0 = time.process_time()
+    out = fn(*a, **kw)
+    return (time.process_time() - t0) * 1e3, out
 
 
 def planes_around(poly, k, rng, dist=0.12):
@@ -196,31 +204,37 @@ def scene_obstacles(rng, centre):
 
 
 def bench_obstacles(robot, sts):
-    print("\n## 4. 50 obstacles (24 boxes, 25 spheres, a 5,000-point cloud) per tick\n")
+    print("\n## 4. 50 obstacles (24 boxes, 25 spheres, a 5,000-point cloud) per tick (CPU ms: "
+          "the host's load inflates it less than wall time; plane-free and obstacle ticks "
+          "alternate, paired)\n")
     comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=False))
     comp.warmup()
     ev = StateEvaluator(robot)
     rng = np.random.default_rng(3)
-    t_set, t_planes, t_free, t_obs = [], [], [], []
+    t_set, t_planes, t_free, t_obs, extra = [], [], [], [], []
     for q, dq in sts:
         ev.evaluate(q, dq)
         x = ev.point(robot.tip_frame).x
         obs = scene_obstacles(rng, x)
         # keep the obstacles off the current position (the scene the planes are for)
-        ms_set, oset = timed(ObstacleSet, [o for o in obs if o.kind == "convex"
-                                           or np.linalg.norm(o.position - x) > 0.35])
+        ms_set, oset = cpu_timed(ObstacleSet, [o for o in obs if o.kind == "convex"
+                                               or np.linalg.norm(o.position - x) > 0.35])
         t_set.append(ms_set)
         # per state: the median of repeated ticks (one tick alone is at the mercy of the
         # scheduler on a loaded host)
-        t_planes.append(med([timed(oset.planes_for, x[None], 0.0)[0] for _ in range(20)]))
+        t_planes.append(med([cpu_timed(oset.planes_for, x[None], 0.0)[0] for _ in range(20)]))
         with_obs = comp.options.replace(obstacles=oset)
-        t_free.append(med([timed(comp.compute, q, dq)[0] for _ in range(10)]))
-        t_obs.append(med([timed(comp.compute, q, dq, options=with_obs)[0] for _ in range(10)]))
-    extra = np.asarray(t_obs) - np.asarray(t_free)
+        free, withs = [], []
+        for _ in range(15):
+            free.append(cpu_timed(comp.compute, q, dq)[0])
+            withs.append(cpu_timed(comp.compute, q, dq, options=with_obs)[0])
+        t_free.append(med(free))
+        t_obs.append(med(withs))
+        extra.append(med(np.asarray(withs) - np.asarray(free)))
     print(f"obstacle set built once per message (hulls the cloud): median {med(t_set):.2f} ms")
     print(f"separating planes per tick: median {med(t_planes):.3f} ms")
     print(f"polytope: plane-free median {med(t_free):.3f} ms, with the obstacles "
-          f"{med(t_obs):.3f} ms; converted + applied per tick (with - without): median "
+          f"{med(t_obs):.3f} ms; converted + applied per tick (with - without, paired): median "
           f"{med(extra):.3f} ms (target <= 1 ms: {'met' if med(extra) <= 1 else 'MISSED'})")
 
 
@@ -260,12 +274,6 @@ def bench_warm(robot, ticks):
         f"p{q} {w / c:.2f}x" for q, w, c in zip(qs, wq, cq))
         + f"; warm never slower (every quantile <= 1.05x): "
         f"{'met' if (wq <= 1.05 * cq).all() else 'MISSED'}")
-
-
-def cpu_timed(fn, *a, **kw):
-    t0 = time.process_time()
-    out = fn(*a, **kw)
-    return (time.process_time() - t0) * 1e3, out
 
 
 def bench_kept(robot, ticks):
@@ -357,6 +365,7 @@ def main(argv=None) -> int:
     ap.add_argument("--kept-ticks", type=int, default=100, help="ticks of section 6")
     ap.add_argument("--only-kept", action="store_true", help="section 6 only")
     ap.add_argument("--only-node", action="store_true", help="section 7 only")
+    ap.add_argument("--only-obstacles", action="store_true", help="section 4 only")
     args = ap.parse_args(argv)
     if args.quick:
         args.states, args.lp_states, args.ticks = 6, 3, 200
@@ -364,6 +373,9 @@ def main(argv=None) -> int:
     sts = states(robot, args.states)
     if args.only_node:
         bench_node_ticks(robot, 300)
+        return 0
+    if args.only_obstacles:
+        bench_obstacles(robot, sts)
         return 0
     if args.only_kept:
         bench_kept(robot, args.kept_ticks)

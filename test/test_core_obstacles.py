@@ -63,6 +63,55 @@ def test_planes_separate_every_obstacle_from_the_geometry(margin):
                 assert (_surface_samples(ob, rng, 4000) @ a).min() <= bi + margin + 5e-3
 
 
+def _coal_planes(obs, p, margin):
+    """The separating planes of the point p by coal's distance queries alone (the reference of
+    the closed forms): rows, touching and skipped names."""
+    import coal
+
+    point, req, res = coal.Sphere(0.0), coal.DistanceRequest(), coal.DistanceResult()
+    rows, touching, skipped = [], [], []
+    for o in obs:
+        kind = {"box": coal.Box, "sphere": coal.Sphere, "cylinder": coal.Cylinder}[o.kind]
+        shape = kind(*o.size)
+        res.clear()
+        dist = coal.distance(shape, coal.Transform3s(o.rotation, o.position), point,
+                             coal.Transform3s(np.eye(3), p), req, res)
+        c_o = np.asarray(res.getNearestPoint1())
+        d = np.asarray(res.getNearestPoint2()) - c_o
+        if dist <= margin:
+            touching.append(o.name)
+        if dist <= 0 or np.linalg.norm(d) < 1e-12:
+            skipped.append(o.name)
+            continue
+        n = d / np.linalg.norm(d)
+        rows.append(np.append(-n, -(n @ c_o + margin)))
+    return np.reshape(rows, (-1, 4)), tuple(touching), tuple(skipped)
+
+
+def test_closed_forms_of_one_point_equal_coal():
+    """Boxes, spheres and cylinders against one point (a frame's origin) are computed in closed
+    form, all at once: the same planes, touching and skipped obstacles as coal's queries, for
+    points outside, within the margin and inside."""
+    rng = np.random.default_rng(4)
+    obs = []
+    for i in range(12):
+        obs += [Obstacle.box(f"box{i}", rng.uniform(0.05, 0.3, 3), rng.uniform(-0.4, 0.4, 3),
+                             rng.normal(size=4)),
+                Obstacle.sphere(f"ball{i}", rng.uniform(0.03, 0.2), rng.uniform(-0.4, 0.4, 3)),
+                Obstacle.cylinder(f"post{i}", rng.uniform(0.03, 0.2), rng.uniform(0.05, 0.5),
+                                  rng.uniform(-0.4, 0.4, 3), rng.normal(size=4))]
+    oset = ObstacleSet(obs)
+    inside = 0
+    for p in rng.uniform(-0.6, 0.6, (150, 3)):
+        sep = oset.planes_for(p[None], 0.02)
+        rows, touching, skipped = _coal_planes(obs, p, 0.02)
+        assert (sep.touching, sep.skipped) == (touching, skipped)
+        inside += len(skipped)
+        got = np.zeros((0, 4)) if sep.planes is None else sep.planes.as_rows()
+        np.testing.assert_allclose(got, rows, rtol=0, atol=1e-9)
+    assert inside > 0   # some points inside an obstacle: the skipped path is exercised
+
+
 def test_inside_an_obstacle_is_reported_and_skipped():
     oset = ObstacleSet([Obstacle.sphere("ball", 0.1, [0, 0, 0]),
                         Obstacle.box("near", (0.1, 0.1, 0.1), [0.2, 0, 0])])

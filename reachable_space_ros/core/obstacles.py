@@ -22,7 +22,18 @@ separating plane with the current position on its side: that obstacle is reporte
 
 Distances and closest points are computed by coal (the Flexible Collision Library's successor,
 already a dependency of Pinocchio): boxes, spheres, ellipsoids, cylinders and convex hulls
-(built with scipy's qhull, as coal's wheels come without qhull).
+(built with scipy's qhull once per set, as coal's wheels come without qhull). For the commonest
+geometry, a single point (a frame's origin), the boxes, spheres and cylinders have closed-form
+closest points, computed for all of them at once in numpy (one coal query costs 10-40 µs; 50
+obstacles were 0.7 ms per tick): with p_l = R^T (p - c) the point in the obstacle's frame,
+
+    box (half sizes h):          c_l = clamp(p_l, -h, h)
+    sphere (radius r):           c_l = r p_l / |p_l|
+    cylinder (radius r, half length h along z):
+                                 c_l = (p_l,xy min(1, r / |p_l,xy|), clamp(p_l,z, -h, h))
+
+and c_O = c + R c_l; p inside the obstacle (|p_l - c_l| = 0, or |p_l| <= r) has distance 0.
+Ellipsoids and convex hulls, and every obstacle against a segment or a hull, go to coal.
 """
 from __future__ import annotations
 
@@ -226,6 +237,8 @@ class ObstacleSet:
         self._point = coal.Sphere(0.0)
         self._identity = coal.Transform3s()
         self._shapes = [self._shape(o) for o in self.obstacles]
+        self._closed = _ClosedForm(self.obstacles)
+        self._names = [o.name for o in self.obstacles]
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -296,31 +309,85 @@ class ObstacleSet:
         rows -n.x <= -(n.c_O + margin), n from the obstacle's closest point towards the
         geometry's.
         """
-        if not self.obstacles:
+        count = len(self.obstacles)
+        if not count:
             return ObstaclePlanes(None)
-        coal = self._coal
-        geom, gtf = self.geometry_shape(points)
-        req, res = self._request, self._result
-        A = np.empty((len(self.obstacles), 3))
-        b = np.empty(len(self.obstacles))
-        keep = np.ones(len(self.obstacles), dtype=bool)
-        touching, skipped = [], []
-        for i, (shape, tf) in enumerate(self._shapes):
-            res.clear()
-            dist = coal.distance(shape, tf, geom, gtf, req, res)
-            c_o = np.asarray(res.getNearestPoint1(), float)
-            c_g = np.asarray(res.getNearestPoint2(), float)
-            name = self.obstacles[i].name
-            if dist <= margin:
-                touching.append(name)
-            d = c_g - c_o
-            norm = float(np.linalg.norm(d))
-            if dist <= 0 or norm < 1e-12:
-                skipped.append(name)
-                keep[i] = False
-                continue
-            n = d / norm
-            A[i] = -n
-            b[i] = -(n @ c_o + margin)
-        planes = Planes(A[keep], b[keep]) if keep.any() else None
-        return ObstaclePlanes(planes, tuple(touching), tuple(skipped))
+        pts = np.asarray(points, float).reshape(-1, 3)
+        c_o = np.empty((count, 3))   # the obstacle's closest point
+        d = np.empty((count, 3))     # from it to the geometry's closest point
+        dist = np.empty(count)       # coal's distance (<= 0: intersecting)
+        rest: Sequence[int] | np.ndarray = range(count)
+        if pts.shape[0] == 1 or not np.ptp(pts, axis=0).any():   # one point: closed forms
+            rest = self._closed.closest(pts[0], c_o, d, dist)
+        if len(rest):
+            coal = self._coal
+            geom, gtf = self.geometry_shape(pts)
+            req, res = self._request, self._result
+            for i in rest:
+                shape, tf = self._shapes[i]
+                res.clear()
+                dist[i] = coal.distance(shape, tf, geom, gtf, req, res)
+                c_o[i] = res.getNearestPoint1()
+                d[i] = np.asarray(res.getNearestPoint2(), float) - c_o[i]
+        norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+        keep = (dist > 0) & (norm >= 1e-12)
+        names, near = self._names, dist <= margin
+        touching = tuple(names[i] for i in np.flatnonzero(near)) if near.any() else ()
+        skipped = tuple(names[i] for i in np.flatnonzero(~keep)) if not keep.all() else ()
+        if not keep.any():
+            return ObstaclePlanes(None, touching, skipped)
+        if not keep.all():
+            d, c_o, norm = d[keep], c_o[keep], norm[keep]
+        n = d / norm[:, None]
+        b = -(np.einsum("ij,ij->i", n, c_o) + margin)
+        return ObstaclePlanes(Planes.unit(-n, b), touching, skipped)
+
+
+class _ClosedForm:
+    """The boxes, spheres and cylinders of a set, stacked (in that order) for closest-point
+    queries from one point in closed form (module docstring); the other obstacles are left to
+    coal.
+    """
+
+    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
+        kinds = [[i for i, o in enumerate(obstacles) if o.kind == k]
+                 for k in ("box", "sphere", "cylinder")]
+        self.idx = np.array([i for k in kinds for i in k], dtype=np.intp)
+        self.n_box, n_sphere = len(kinds[0]), len(kinds[1])
+        self.n_round = self.n_box + n_sphere   # boxes, then spheres, then cylinders
+        obs = [obstacles[i] for i in self.idx]
+        self.centre = np.array([o.position for o in obs]).reshape(-1, 3)
+        self.rot = np.array([o.rotation for o in obs]).reshape(-1, 3, 3)
+        self.rot_t = np.ascontiguousarray(self.rot.transpose(0, 2, 1))
+        self.half = np.array([0.5 * np.asarray(obstacles[i].size) for i in kinds[0]]
+                             ).reshape(-1, 3)
+        self.radius = np.array([obstacles[i].size[0] for k in kinds[1:] for i in k])
+        self.half_length = np.array([0.5 * obstacles[i].size[1] for i in kinds[2]])
+        self.rest = np.setdiff1d(np.arange(len(obstacles)), self.idx)
+
+    def closest(self, p: np.ndarray, c_o: np.ndarray, d: np.ndarray,
+                dist: np.ndarray) -> np.ndarray:
+        """Fill c_o, d = p - c_o and dist (0 inside) of the closed-form obstacles; return the
+        indices of the others.
+        """
+        if not self.idx.size:
+            return self.rest
+        local = (self.rot_t @ (p - self.centre)[:, :, None])[:, :, 0]   # R^T (p - c)
+        gap = np.zeros_like(local)   # p_l - c_l
+        nb, nr = self.n_box, self.n_round
+        box = local[:nb]
+        gap[:nb] = box - np.clip(box, -self.half, self.half)
+        r = np.sqrt((local[nb:nr] ** 2).sum(axis=1))                      # spheres
+        rxy = np.hypot(local[nr:, 0], local[nr:, 1])                      # cylinders
+        radial = np.concatenate([r, rxy])
+        out = radial > self.radius
+        scale = np.where(out, 1.0 - self.radius / np.where(out, radial, 1.0), 0.0)
+        gap[nb:nr] = local[nb:nr] * scale[:nr - nb, None]
+        gap[nr:, :2] = local[nr:, :2] * scale[nr - nb:, None]
+        z = local[nr:, 2]
+        gap[nr:, 2] = z - np.clip(z, -self.half_length, self.half_length)
+        gap = (self.rot @ gap[:, :, None])[:, :, 0]
+        d[self.idx] = gap
+        c_o[self.idx] = p - gap
+        dist[self.idx] = np.sqrt((gap * gap).sum(axis=1))
+        return self.rest

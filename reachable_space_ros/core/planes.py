@@ -61,6 +61,18 @@ class Planes:
         return int(self.b.size)
 
     @classmethod
+    def unit(cls, A: np.ndarray, b: np.ndarray) -> Planes:
+        """Planes from rows the caller made finite with unit normals (A (k, 3), b (k,): the
+        obstacles' separating planes, each tick), kept as given: no validation, no copy.
+        """
+        planes = object.__new__(cls)
+        A.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(planes, "A", A)
+        object.__setattr__(planes, "b", b)
+        return planes
+
+    @classmethod
     def from_rows(cls, rows) -> Planes:
         """From (k, 4) rows [a, b, c, d] meaning a x + b y + c z <= d."""
         arr = np.asarray(rows, dtype=float)
@@ -85,9 +97,6 @@ class Planes:
         return planes if len(planes) else None
 
     def as_rows(self) -> np.ndarray:
-        """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
-        """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
-        """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
         """(k, 4) rows a, b, c, d of a x + b y + c z <= d."""
         return np.hstack([self.A, self.b[:, None]])
 
