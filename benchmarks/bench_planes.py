@@ -30,8 +30,9 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    computed back to back at each tick (ratios per tick, then the median); k = 1,000, 10,000.
 7. (`--only-node`) The node's `planes10k_cut` / `planes10k_far` inputs offline
    (benchmarks/bench_node_latency.py: its states at 100 Hz, its three 10,000-plane messages,
-   a new one every 100 ticks, decoded as the node does): CPU ms per warm tick with the kept
-   dual hull and without it, back to back, and the ticks over 10 / 20 ms.
+   a new one every 100 ticks, decoded as the node does): CPU ms of the ticking thread per warm
+   tick with the kept dual hull built on the tick, built in a background thread (the node's
+   background_hulls) and without it, back to back, and the ticks over 10 / 20 ms.
 """
 from __future__ import annotations
 
@@ -67,9 +68,10 @@ def timed(fn, *a, **kw):
 
 
 def cpu_timed(fn, *a, **kw):
-    t0 = time.process_time()
+    """(CPU ms of the calling thread, result): a background thread's work is not counted."""
+    t0 = time.thread_time()
     out = fn(*a, **kw)
-    return (time.process_time() - t0) * 1e3, out
+    return (time.thread_time() - t0) * 1e3, out
 
 
 def planes_around(poly, k, rng, dist=0.12):
@@ -330,29 +332,35 @@ def bench_node_ticks(robot, ticks):
     from reachable_space_ros.ros.inputs import decode_planes, read_planes
 
     print(f"\n## 7. the node's 10,000-plane scenarios offline ({ticks} ticks at 100 Hz, a new "
-          "message every 100; CPU ms per warm tick)\n")
-    print("| scenario | kept p50 | p90 | p99 | max | ticks > 10 / 20 ms | without p50 | p90 |"
-          " p99 | max | ticks > 10 / 20 ms | without / kept p50 |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "message every 100; CPU ms of the ticking thread per warm tick): the kept dual hull "
+          "built on the tick, built in a background thread (background_hulls, the node's: "
+          "a tick sleeps 10 ms minus its own time, as at 100 Hz, so the thread can run), and "
+          "no kept hull\n")
+    print("| scenario | computer | p50 | p90 | p99 | max | ticks > 10 / 20 ms | / kept p50 |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, dist in (("planes10k_cut", (0.12, 0.12)), ("planes10k_far", (0.3, 1.0))):
         sets = [read_planes(decode_planes(serialize_message(m)))[0].planes
                 for m in plane_messages(dist)]
-        kept_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
-        plain_c = ReachableSpaceComputer(robot, ReachableSpaceOptions())
-        plain_c._clip_kept = lambda *args: None
-        opts = [kept_c.options.replace(planes=p) for p in sets]
-        tk, tp = [], []
+        comps = {"kept on the tick": ReachableSpaceComputer(robot, ReachableSpaceOptions()),
+                 "kept in background": ReachableSpaceComputer(
+                     robot, ReachableSpaceOptions(), background_hulls=True),
+                 "no kept hull": ReachableSpaceComputer(robot, ReachableSpaceOptions())}
+        comps["no kept hull"]._clip_kept = lambda *args: None
+        opts = [ReachableSpaceOptions().replace(planes=p) for p in sets]
+        times: dict[str, list[float]] = {c: [] for c in comps}
         for i in range(ticks):
             q, dq = (np.asarray(v) for v in state_at(i * 0.01))
             o = opts[(i // 100) % len(opts)]
-            tk.append(cpu_timed(kept_c.compute, q, dq, options=o)[0])
-            tp.append(cpu_timed(plain_c.compute, q, dq, options=o)[0])
-        row = []
-        for t in (np.asarray(tk), np.asarray(tp)):
+            wall = time.perf_counter()
+            for c, comp in comps.items():
+                times[c].append(cpu_timed(comp.compute, q, dq, options=o)[0])
+            time.sleep(max(0.0, 0.01 - (time.perf_counter() - wall)))
+        ref = med(times["kept on the tick"])
+        for c, t in times.items():
+            t = np.asarray(t)
             p50, p90, p99 = np.percentile(t, [50, 90, 99])
-            row.append(f"{p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
-                       f"{int((t > 10).sum())} / {int((t > 20).sum())}")
-        print(f"| {name} | {row[0]} | {row[1]} | {med(tp) / med(tk):.2f}x |")
+            print(f"| {name} | {c} | {p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
+                  f"{int((t > 10).sum())} / {int((t > 20).sum())} | {p50 / ref:.2f}x |")
 
 
 def main(argv=None) -> int:

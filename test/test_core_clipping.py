@@ -346,3 +346,66 @@ def test_kept_dual_hull_ticks_equal_clip_without_it(panda):
         np.testing.assert_allclose(np.sort(a.torques, axis=0), np.sort(p.torques, axis=0),
                                    atol=1e-6)
     assert used >= 7   # kept from the second tick on
+
+
+def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypatch):
+    """background_hulls (the node): a new plane set's kept dual hull is built in a thread; the
+    ticks while it runs clip without it and equal a computer without the kept hull, tick by
+    tick; once built it serves (same polytopes again); a build for planes replaced meanwhile
+    is dropped, never used for the new ones."""
+    import threading
+
+    from reachable_space_ros.core import reachable_space as rs
+
+    gate, started, threads = threading.Event(), threading.Event(), []
+    real = rs.dual_hull
+
+    def gated(A, b, c):   # the build waits until the test lets it finish
+        threads.append(threading.current_thread().name)
+        started.set()
+        assert gate.wait(60)
+        return real(A, b, c)
+
+    monkeypatch.setattr(rs, "dual_hull", gated)
+    opts = ReachableSpaceOptions()
+    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
+    plain = ReachableSpaceComputer(panda, opts)
+    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    free = bg.compute(Q0, np.zeros(panda.n))
+    plain.compute(Q0, np.zeros(panda.n))
+    rng = np.random.default_rng(5)
+    first = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
+    second = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
+
+    def tick(i, o):
+        q = Q0 + 0.01 * i
+        a = bg.compute(q, np.zeros(panda.n), options=o)
+        p = plain.compute(q, np.zeros(panda.n), options=o)
+        assert a.status == p.status == Status.OK
+        assert abs(a.volume - p.volume) <= 1e-9 * p.volume
+        assert a.vertices.shape == p.vertices.shape
+        assert abs(a.max_gap - p.max_gap) <= 1e-12 and a.lp_count == p.lp_count
+        np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(p.vertices, axis=0),
+                                   atol=1e-9)
+        np.testing.assert_allclose(np.sort(a.torques, axis=0), np.sort(p.torques, axis=0),
+                                   atol=1e-6)
+        return a, p
+
+    def kept_of(o):
+        return [d for p, d, _ in bg._dual.values() if p is o.planes and d is not None]
+
+    for i in range(3):   # the first set's build is held: every tick clips without it
+        a, p = tick(i, first)
+        assert started.wait(60) and not kept_of(first)
+        # clip_hull's polytope bit for bit, rows in its order: no kept hull served this tick
+        np.testing.assert_array_equal(a.vertices, p.vertices)
+        np.testing.assert_array_equal(a.normals, p.normals)
+    for i in range(3, 5):   # a new set arrives while the first one's build still runs
+        tick(i, second)
+        assert not kept_of(first) and not kept_of(second)
+    gate.set()
+    bg._builder.submit(lambda: None).result(60)   # the queue drained: both builds are done
+    for i in range(5, 9):
+        tick(i, second)
+    assert kept_of(second) and not kept_of(first)   # the new set's hull serves
+    assert threads and all(t.startswith("kept-dual-hull") for t in threads)

@@ -168,9 +168,14 @@ class ReachableSpaceEngine:
     """Planes state + one tick -> polytopes (see the module docstring)."""
 
     def __init__(self, config: NodeConfig, *, urdf_xml: str | None = None,
-                 robot: RobotModel | None = None, warm_up: bool = True) -> None:
-        """``robot``: a model built already (else ``build_robot(config, urdf_xml)``)."""
+                 robot: RobotModel | None = None, warm_up: bool = True,
+                 background_hulls: bool = False) -> None:
+        """``robot``: a model built already (else ``build_robot(config, urdf_xml)``);
+        ``background_hulls``: the computer's (ReachableSpaceComputer): a new plane message's
+        kept dual hull built in a thread, off the ticks (the node).
+        """
         self.config = config
+        self._background_hulls = background_hulls
         self.robot = robot if robot is not None else build_robot(config, urdf_xml)
         self.base_frame, self._transform = self._resolve_base_frame(config.base_frame)
         self._envelopes = self._resolve_envelopes(config.envelope_links)
@@ -258,7 +263,8 @@ class ReachableSpaceEngine:
         if payload_key != getattr(self, "_payload_key", None):
             if hasattr(self, "_payload_key"):  # at construction build_robot set it already
                 robot = robot.with_payload(config.payload())
-            computer = ReachableSpaceComputer(robot, options)
+            computer = ReachableSpaceComputer(robot, options,
+                                              background_hulls=self._background_hulls)
         assert computer is not None  # built at construction, kept while the payload is the same
         self._options, self._cube_limits, self._static_planes = options, cube_limits, static_planes
         self._static_obstacles = static_obstacles
@@ -374,7 +380,8 @@ class ReachableSpaceEngine:
             return
         self._locked.update(moved)
         self.robot = robot
-        self._computer = ReachableSpaceComputer(robot, self._options)
+        self._computer = ReachableSpaceComputer(robot, self._options,
+                                                background_hulls=self._background_hulls)
         self.counters.relocked += 1
 
     def compute(self, q: np.ndarray, dq: np.ndarray, stamp_ns: int, notes: str = "",

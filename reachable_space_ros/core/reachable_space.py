@@ -10,6 +10,7 @@ import dataclasses
 import logging
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from . import lp_backends
 from .clipping import (
+    KEPT_INTERIOR,
     ClipResult,
     DualHull,
     chebyshev_center,
@@ -246,9 +248,17 @@ class ReachableSpaceComputer:
         The chain (its limits are eq. 2's).
     options : ReachableSpaceOptions, optional
         The default options of every call (default: ReachableSpaceOptions()).
+    background_hulls : bool, optional
+        Build a new plane set's kept dual hull (core/clipping.py; sets of more than
+        CLIP_MIN_PLANES planes, warm-started frames) in a background thread (its C code
+        releases the GIL) instead of on the tick: until it is ready the ticks clip without it
+        (clip_hull), the same polytope up to rounding and the order of its rows, so which rows
+        come first depends on the thread's timing. For the node (no tick waits ~40 ms for a
+        10,000-plane hull); default False: every result depends on the inputs only.
     """
 
-    def __init__(self, robot: RobotModel, options: ReachableSpaceOptions | None = None) -> None:
+    def __init__(self, robot: RobotModel, options: ReachableSpaceOptions | None = None, *,
+                 background_hulls: bool = False) -> None:
         self.robot = robot
         self.options = options or ReachableSpaceOptions()
         self.evaluator = StateEvaluator(robot)
@@ -256,6 +266,11 @@ class ReachableSpaceComputer:
         # per warm-started frame: its plane set and their kept dual hull (core/clipping.py),
         # or None and the ticks to wait before trying to build one again
         self._dual: dict[tuple, tuple[Planes, DualHull | None, int]] = {}
+        # background_hulls: per frame, the plane set whose kept hull a thread is building
+        self.background_hulls = background_hulls
+        self._building: dict[tuple, tuple[Planes, Future]] = {}
+        self._builder: ThreadPoolExecutor | None = None   # its one thread, on first use
+        self._wanted: tuple | None = None   # (key, planes) whose build _clip_kept asked for
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
@@ -422,6 +437,7 @@ class ReachableSpaceComputer:
         """
         self._warm.clear()
         self._dual.clear()
+        self._building.clear()   # a build under way finishes unused
         if self._nonlinear is not None:
             self._nonlinear.reset_warm_start()
 
@@ -708,11 +724,13 @@ class ReachableSpaceComputer:
                                                       cons.support_bound, cons.support_bounds))
             cut = violating_planes(free.hull.vertices, pruned.A, pruned.b)
             if cut.size == 0:
+                self._submit_kept(key, planes, free.hull, free.hull)
                 return free, free, backend
             clip = clip_hull(free.hull, free.witnesses, pruned.A[cut], pruned.b[cut],
                              cutting=True)
             if clip is None:
                 return None
+            self._submit_kept(key, planes, free.hull, clip.hull)
         assert clip.witnesses is not None   # given free.witnesses, clip_hull combines them
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
         gap = free.max_gap if not clip.plane_facets.all() else 0.0
@@ -725,11 +743,15 @@ class ReachableSpaceComputer:
         of H ∩ Π when this frame has none for these planes, moved to H's centroid (recentred:
         the same faces, O(k)) when H has moved off its centre;
         None when no kept hull serves (few planes, planes leaving the region unbounded, no
-        interior point deep enough in H, numerical trouble): the caller clips without one.
+        interior point deep enough in H, numerical trouble, or with background_hulls while a
+        thread builds it): the caller clips without one.
         """
+        self._wanted = None
         if planes.b.size <= CLIP_MIN_PLANES:
             return None
         hull = free.hull
+        if not self._kept_ready(key, planes):
+            return None   # a thread builds it: this tick clips without it
         kept = self._dual.get(key)
         if kept is not None and kept[0] is planes and kept[1] is None:
             if kept[2] > 0:   # building one failed lately: not every tick (its cost)
@@ -739,25 +761,77 @@ class ReachableSpaceComputer:
         dual = kept[1] if kept is not None and kept[0] is planes else None
         if dual is None or not kept_hull_fits(dual, hull):
             # none yet, or H moved off the kept centre: the same hull about a new centre (no
-            # new hull), else a new hull
+            # new hull), else a new hull (background_hulls: by the thread, asked for by
+            # _submit_kept once this tick has clipped without it)
+            if dual is None and self.background_hulls:
+                self._wanted = (key, planes)
+                return None
             dual = self._build_kept(planes, hull, dual)
             self._dual[key] = (planes, dual, 0 if dual is not None else _KEPT_RETRY)
             if dual is None:
                 return None
         return clip_hull_kept(hull, free.witnesses, dual)
 
+    def _kept_ready(self, key: tuple, planes: Planes) -> bool:
+        """False while a background build of this frame's kept hull of `planes` runs; a
+        finished one becomes the frame's kept hull (or its failure, retried later); a build
+        for planes replaced since is dropped.
+        """
+        building = self._building.get(key)
+        if building is None:
+            return True
+        if building[0] is not planes:   # the planes changed: that hull is of no use now
+            building[1].cancel()
+            del self._building[key]
+            return True
+        if not building[1].done():
+            return False
+        del self._building[key]
+        try:
+            dual = building[1].result()
+        except Exception:  # noqa: BLE001 - as a hull that cannot be built: clip without it
+            _LOG.exception("building a kept dual hull failed")
+            dual = None
+        self._dual[key] = (planes, dual, 0 if dual is not None else _KEPT_RETRY)
+        return True
+
+    def _submit_kept(self, key: tuple | None, planes: Planes, hull: HullGeometry,
+                     inner: HullGeometry) -> None:
+        """background_hulls: hand the build of the kept dual hull of `planes` that
+        _clip_kept asked for this tick to the thread (self._building[key]), with the
+        vertex centroid of this tick's H ∩ Π (`inner`) as a candidate centre.
+        """
+        wanted, self._wanted = self._wanted, None
+        if key is None or wanted is None or wanted[0] != key or wanted[1] is not planes:
+            return
+        if self._builder is None:
+            self._builder = ThreadPoolExecutor(1, thread_name_prefix="kept-dual-hull")
+        # (its fit is checked again against the H of the tick that takes it)
+        self._building[key] = (planes, self._builder.submit(
+            self._build_kept, planes, hull, None, inner.vertices.mean(axis=0)))
+
     @staticmethod
-    def _build_kept(planes: Planes, hull: HullGeometry, old: DualHull | None
-                    ) -> DualHull | None:
+    def _build_kept(planes: Planes, hull: HullGeometry, old: DualHull | None,
+                    hint: np.ndarray | None = None) -> DualHull | None:
         """The dual hull of `planes` about an interior point of H ∩ Π deep enough in H
-        (kept_hull_fits): H's vertex centroid, else the Chebyshev centre of H and the planes
-        that cut it; `old` (the kept hull of the same planes about another centre) moved
-        there when given (clipping.recentred, O(k)), else a new one; None when there is none.
+        (kept_hull_fits): H's vertex centroid, else `hint` (a point of H ∩ Π), else the
+        Chebyshev centre of H and the planes that cut it; `old` (the kept hull of the same
+        planes about another centre) moved there when given (clipping.recentred, O(k)), else
+        a new one; None when there is none.
         """
         V = hull.vertices
         size = float(np.ptp(V, axis=0).max())
+
+        def inside(c: np.ndarray) -> bool:
+            return bool((planes.b - planes.A @ c).min() > _KEPT_PLANE_SLACK * size)
+
         c = V.mean(axis=0)
-        if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
+        if inside(c):
+            pass
+        elif hint is not None and inside(hint) and \
+                (hull.offsets - hull.normals @ hint).min() > KEPT_INTERIOR * size:
+            c = hint
+        else:
             cut = violating_planes(V, planes.A, planes.b)
             cheb = chebyshev_center(np.vstack([hull.normals, planes.A[cut]]),
                                     np.concatenate([hull.offsets, planes.b[cut]]),
@@ -765,7 +839,7 @@ class ReachableSpaceComputer:
             if cheb is None:
                 return None
             c = cheb[0]
-            if (planes.b - planes.A @ c).min() <= _KEPT_PLANE_SLACK * size:
+            if not inside(c):
                 return None
         dual = recentred(old, c) if old is not None else None
         if dual is None:

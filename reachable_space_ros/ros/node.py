@@ -192,7 +192,7 @@ class ReachableSpaceNode(Node):
             self.get_logger().info("waiting for robot_description")
         else:
             try:
-                self._set_engine(ReachableSpaceEngine(self.config))
+                self._set_engine(ReachableSpaceEngine(self.config, background_hulls=True))
             except ReachableSpaceError as exc:
                 raise NodeSetupError(str(exc)) from exc
         self._joint_states = self.create_subscription(
@@ -259,7 +259,7 @@ class ReachableSpaceNode(Node):
 
     def _on_robot_description(self, msg: String) -> None:
         try:
-            engine = ReachableSpaceEngine(self.config, urdf_xml=msg.data)
+            engine = ReachableSpaceEngine(self.config, urdf_xml=msg.data, background_hulls=True)
         except ReachableSpaceError as exc:
             self._model_state = f"error: {exc}"
             self.get_logger().error(f"cannot use robot_description: {exc}")
