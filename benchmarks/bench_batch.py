@@ -13,7 +13,9 @@ worker imports the package as it joins, before the command submits a bag), so th
 of the work spread over the workers; the cluster's start-up is printed beside it. Printed: wall
 time of each, the speed-up 1 -> 2 workers (target >= 1.8x on a 2-core machine), states computed
 (equal in both: no state lost), the CPU time of this process (the client and the local
-scheduler) during the batch, and the load average.
+scheduler) during the batch, the CPU time the tasks took on their workers (their sum over wall
+time: cores kept busy; a 2-worker run whose tasks are not slower per bag but whose cores are
+below 2 lost them to other processes, the load) and the load average.
 """
 from __future__ import annotations
 
@@ -30,7 +32,7 @@ CLEAN = ("panda_free", "panda_payload", "panda_planes", "panda_scene")
 
 
 def _batch(workers: int, bags: list[Path], params: list[str], out: Path
-           ) -> tuple[float, int, float, float]:
+           ) -> tuple[float, int, float, float, float]:
     from reachable_space_ros.app.cluster import SchedulerSpec, open_cluster
     from reachable_space_ros.bag.batch import PRELOAD, replay_batch
 
@@ -43,7 +45,8 @@ def _batch(workers: int, bags: list[Path], params: list[str], out: Path
         seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     if result.errors:
         raise SystemExit(f"bags failed: {result.errors}")
-    return seconds, result.states, t0 - start, cpu
+    tasks_cpu = sum(s.cpu_seconds for s in result.summaries.values())
+    return seconds, result.states, t0 - start, cpu, tasks_cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,21 +66,22 @@ def main(argv: list[str] | None = None) -> int:
             bags.append(link)
         params = root / "rate.yaml"
         params.write_text(f"/**:\n  ros__parameters:\n    rate: {args.rate}\n")
-        times: dict[int, list[tuple[float, float, float]]] = {1: [], 2: []}
+        times: dict[int, list[tuple[float, float, float, float]]] = {1: [], 2: []}
         states: dict[int, int] = {}
         for _ in range(max(1, args.rounds)):
             for workers in (1, 2):
-                seconds, states[workers], startup, cpu = _batch(workers, bags, [str(params)],
-                                                                root / "out")
-                times[workers].append((seconds, startup, cpu))
-    (one, start1, cpu1), (two, start2, cpu2) = min(times[1]), min(times[2])
+                seconds, states[workers], startup, cpu, tasks = _batch(
+                    workers, bags, [str(params)], root / "out")
+                times[workers].append((seconds, startup, cpu, tasks))
+    (one, start1, cpu1, tasks1), (two, start2, cpu2, tasks2) = min(times[1]), min(times[2])
     load = os.getloadavg()
     print(f"{args.bags} bags at {args.rate:g} Hz: {states[1]} states with 1 worker, "
           f"{states[2]} with 2 (equal: {states[1] == states[2]})")
-    print(f"1 worker:  {one:.2f} s wall (cluster start-up {start1:.2f} s; this process "
-          f"{cpu1:.2f} s CPU during the batch)")
-    print(f"2 workers: {two:.2f} s wall (cluster start-up {start2:.2f} s; this process "
-          f"{cpu2:.2f} s CPU during the batch)")
+    for n, wall, start, cpu, tasks in ((1, one, start1, cpu1, tasks1),
+                                       (2, two, start2, cpu2, tasks2)):
+        print(f"{n} worker{'s' if n > 1 else ' '}: {wall:.2f} s wall (cluster start-up "
+              f"{start:.2f} s; this process {cpu:.2f} s CPU during the batch; the tasks "
+              f"{tasks:.2f} s CPU on the workers = {tasks / wall:.2f} cores busy)")
     print(f"speed-up:  {one / two:.2f}x (target >= 1.8x)")
     print(f"load average: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     return 0

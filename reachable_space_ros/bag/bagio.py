@@ -6,7 +6,9 @@
 - QoS conversions rclpy <-> rosbags (the enum values are rmw's in both), and the playback QoS
   chosen from a topic's offered profiles the way rosbag2's player adapts them.
 - `message_class(type_name)`: the rosidl Python class of a type name, e.g. for raw pub/sub.
-- `read_bag(path)`: every message of a rosbag2 bag (MCAP or sqlite3) in log-time order.
+- `read_bag(path)`: every message of a rosbag2 bag (MCAP or sqlite3) in log-time order;
+  `topics(path)` its topics. Both also take a Reader opened by `opened_bag(path)`, so a caller
+  needing both (the replay) parses the bag's metadata.yaml once.
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import io
 import re
 import struct
 from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -263,31 +266,43 @@ def open_reader(path: Path | str) -> Reader:
     return reader
 
 
-def topics(path: Path | str) -> list[TopicSummary]:
-    """The topics of a bag (one entry per topic, QoS profiles of all its connections)."""
+@contextmanager
+def opened_bag(path: Path | str) -> Iterator[Reader]:
+    """``open_reader(path)`` as a context manager (closed on exit)."""
     reader = open_reader(path)
     try:
-        out: dict[str, TopicSummary] = {}
-        for conn in reader.connections:
-            prev = out.get(conn.topic)
-            qos = tuple(getattr(conn.ext, "offered_qos_profiles", ()))
-            out[conn.topic] = TopicSummary(
-                conn.topic, conn.msgtype, conn.digest,
-                (prev.qos if prev else ()) + qos, (prev.count if prev else 0) + conn.msgcount)
-        return list(out.values())
+        yield reader
     finally:
         reader.close()
 
 
-def read_bag(path: Path | str, topic_names: Sequence[str] | None = None) -> Iterator[BagMessage]:
-    """Every message (of `topic_names`, default all) in log-time order, as raw bytes."""
-    reader = open_reader(path)
-    try:
-        conns = [c for c in reader.connections if topic_names is None or c.topic in topic_names]
-        for conn, timestamp, data in reader.messages(connections=conns):
-            yield BagMessage(conn.topic, conn.msgtype, int(timestamp), bytes(data))
-    finally:
-        reader.close()
+def topics(source: Path | str | Reader) -> list[TopicSummary]:
+    """The topics of a bag (one entry per topic, QoS profiles of all its connections);
+    ``source``: the bag's path, or a Reader opened already (left open)."""
+    if not isinstance(source, Reader):
+        with opened_bag(source) as reader:
+            return topics(reader)
+    out: dict[str, TopicSummary] = {}
+    for conn in source.connections:
+        prev = out.get(conn.topic)
+        qos = tuple(getattr(conn.ext, "offered_qos_profiles", ()))
+        out[conn.topic] = TopicSummary(
+            conn.topic, conn.msgtype, conn.digest,
+            (prev.qos if prev else ()) + qos, (prev.count if prev else 0) + conn.msgcount)
+    return list(out.values())
+
+
+def read_bag(source: Path | str | Reader,
+             topic_names: Sequence[str] | None = None) -> Iterator[BagMessage]:
+    """Every message (of `topic_names`, default all) in log-time order, as raw bytes;
+    ``source``: the bag's path, or a Reader opened already (left open)."""
+    if not isinstance(source, Reader):
+        with opened_bag(source) as reader:
+            yield from read_bag(reader, topic_names)
+        return
+    conns = [c for c in source.connections if topic_names is None or c.topic in topic_names]
+    for conn, timestamp, data in source.messages(connections=conns):
+        yield BagMessage(conn.topic, conn.msgtype, int(timestamp), bytes(data))
 
 
 def metadata(path: Path | str) -> dict:

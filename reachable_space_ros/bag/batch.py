@@ -14,7 +14,10 @@ is replayed from its start by the same code, alone.
 Tasks are submitted longest first (by the input bag's size on disk), so the last task to finish
 is a short one and the workers end together (longest-processing-time-first scheduling); results
 are still reported and returned in the order given. ``PRELOAD``: what a batch's workers import as
-they join (``open_cluster(spec, PRELOAD)``), before any bag is timed or replayed.
+they join (``open_cluster(spec, PRELOAD)``), before any bag is timed or replayed, ending with
+``warm_worker()``: the modules a replay imports on first use and the message typestore, which the
+first bag of every worker would otherwise pay (~0.3 s of CPU; the engine itself is rebuilt per
+bag, ~10 ms, so that every bag starts from the same state whatever the worker ran before).
 """
 from __future__ import annotations
 
@@ -32,7 +35,19 @@ from .replay import STATE_COLUMNS, ReplaySummary, replay, results_path
 
 STATES_FILE = "states.parquet"  # the batch's rows, every bag
 #: the modules every task needs, imported by each worker as it joins (app/cluster.py)
-PRELOAD = ("reachable_space_ros.bag.replay", "reachable_space_ros.app.tables", "pyarrow.parquet")
+PRELOAD = ("reachable_space_ros.bag.replay", "reachable_space_ros.app.tables", "pyarrow.parquet",
+           "reachable_space_ros.bag.batch:warm_worker")
+
+
+def warm_worker() -> None:
+    """What every replay needs and imports or builds on first use (module docstring)."""
+    import mcap.stream_reader  # noqa: F401  (bag/verify.py's read-back, imported on first use)
+
+    from reachable_space_ros.ros import inputs, tick_outputs  # noqa: F401
+
+    from .typestore import typestore
+
+    typestore()
 
 
 @dataclass(frozen=True)

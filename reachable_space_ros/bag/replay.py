@@ -39,7 +39,7 @@ from reachable_space_ros.app.progress import ProgressBar
 from reachable_space_ros.app.tick_policy import TickPolicy
 from reachable_space_ros.ros import topics as ros_topics
 
-from .bagio import BagError, BagWriter, metadata, qos_from_rclpy, read_bag, topics
+from .bagio import BagError, BagWriter, metadata, opened_bag, qos_from_rclpy, read_bag, topics
 from .robot_topics import TOPICS as ROBOT_TOPICS
 from .robot_topics import RobotTopics
 from .typestore import MARKER_ARRAY_TYPE, POLYTOPE_ARRAY_TYPE, POLYTOPE_TYPE
@@ -110,6 +110,7 @@ class ReplaySummary:
     volumes: list[float] = field(default_factory=list)   # end-effector volume per computed tick
     states: dict[str, list] = field(default_factory=lambda: {c: [] for c in STATE_COLUMNS})
     seconds: float = 0.0
+    cpu_seconds: float = 0.0  # CPU time of the replaying process (time.process_time)
     max_reports: int = 50
 
     def report(self, key: str, text: str) -> None:
@@ -228,46 +229,46 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
     """Replay `input_bag` through the node's computation into the new MCAP bag `output_bag`;
     the state rows go to the Parquet file `results` (True: ``results_path(output_bag)``;
     None/False: none)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     config = load_config(params)
-    in_topics = topics(input_bag)
-    if not any(t.topic == joint_topic for t in in_topics):
-        raise BagError(f"{input_bag} has no {joint_topic} topic "
-                       f"(it has {', '.join(t.topic for t in in_topics)})")
-    reserved = {POLYTOPE_TOPIC, POLYTOPES_TOPIC, MARKERS_TOPIC, *ROBOT_TOPICS}
-    copied = [t for t in in_topics if t.topic not in reserved]
-    total = sum(t.count for t in copied)
-    summary = ReplaySummary()
-    bar = (ProgressBar(total, "messages", progress, label="replay")
-           if progress is not None else None)
-    engine = ReachableSpaceEngine(config)  # before the output exists: a bad config leaves none
-    with BagWriter(output_bag) as writer:
-        in_conns = {t.topic: writer.add_topic(t.topic, t.msgtype, t.qos, rihs01=t.rihs01)
-                    for t in copied}
-        replayer = _Replayer(config, engine, writer, joint_topic, planes_topic, summary,
-                             Path(input_bag).name)
-        done = 0
-        for msg in read_bag(input_bag, [t.topic for t in copied]):
-            writer.write(in_conns[msg.topic], msg.timestamp, msg.data)
-            summary.input_counts[msg.topic] += 1
-            summary.output_counts[msg.topic] += 1
-            if msg.topic == joint_topic:
-                replayer.joint_state(msg.timestamp, msg.data)
-            elif msg.topic == planes_topic:
-                replayer.planes(msg.timestamp, msg.data)
-            elif msg.topic == obstacles_topic:
-                replayer.obstacles(msg.timestamp, msg.data)
-            done += 1
+    with opened_bag(input_bag) as reader:  # metadata.yaml parsed once
+        in_topics = topics(reader)
+        if not any(t.topic == joint_topic for t in in_topics):
+            raise BagError(f"{input_bag} has no {joint_topic} topic "
+                           f"(it has {', '.join(t.topic for t in in_topics)})")
+        reserved = {POLYTOPE_TOPIC, POLYTOPES_TOPIC, MARKERS_TOPIC, *ROBOT_TOPICS}
+        copied = [t for t in in_topics if t.topic not in reserved]
+        total = sum(t.count for t in copied)
+        summary = ReplaySummary()
+        bar = (ProgressBar(total, "messages", progress, label="replay")
+               if progress is not None else None)
+        engine = ReachableSpaceEngine(config)  # before the output exists: a bad config leaves none
+        with BagWriter(output_bag) as writer:
+            in_conns = {t.topic: writer.add_topic(t.topic, t.msgtype, t.qos, rihs01=t.rihs01)
+                        for t in copied}
+            replayer = _Replayer(config, engine, writer, joint_topic, planes_topic, summary,
+                                 Path(input_bag).name)
+            for msg in read_bag(reader, [t.topic for t in copied]):
+                writer.write(in_conns[msg.topic], msg.timestamp, msg.data)
+                summary.input_counts[msg.topic] += 1
+                summary.output_counts[msg.topic] += 1
+                if msg.topic == joint_topic:
+                    replayer.joint_state(msg.timestamp, msg.data)
+                elif msg.topic == planes_topic:
+                    replayer.planes(msg.timestamp, msg.data)
+                elif msg.topic == obstacles_topic:
+                    replayer.obstacles(msg.timestamp, msg.data)
+                if bar:
+                    bar.update()
+            summary.dropped = replayer.policy.dropped
+            summary.output_counts.update(replayer.robot_topics.counts)
             if bar:
-                bar.update()
-        summary.dropped = replayer.policy.dropped
-        summary.output_counts.update(replayer.robot_topics.counts)
-        if bar:
-            bar.close()
+                bar.close()
     _check_counts(output_bag, summary, {t.topic: t.count for t in copied})
     if results:
         write_results(summary, results_path(output_bag) if results is True else results)
     summary.seconds = time.perf_counter() - t0
+    summary.cpu_seconds = time.process_time() - c0
     return summary
 
 
