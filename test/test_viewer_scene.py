@@ -7,7 +7,13 @@ import pytest
 from reachable_space_ros.core import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros.messages import polytope_to_cdr, polytope_to_msg
-from reachable_space_ros.viewer.scene import LIGHT, SHADE_MIN, face_colours, read_polytope_mesh
+from reachable_space_ros.viewer.scene import (
+    LIGHT,
+    SHADE_MIN,
+    face_colours,
+    read_polytope_mesh,
+    read_polytope_summary,
+)
 
 RGBA = (0.1, 0.5, 1.0, 0.35)
 
@@ -35,9 +41,13 @@ def test_mesh_read_from_bytes_is_the_message(polytopes) -> None:
         np.testing.assert_array_equal(mesh.normals, [(n.x, n.y, n.z) for n in msg.normals]
                                       or np.zeros((0, 3)))
         assert (mesh.volume, mesh.status) == (msg.volume, msg.status)
+        # the live status's reader (arrays skipped): the same stamp, volume and status
+        assert read_polytope_summary(data) == (1_234_567_890_123, msg.volume, msg.status)
         for cut in (3, 40, len(data) // 2):   # within the fields the scene reads
             with pytest.raises(ValueError):
                 read_polytope_mesh(data[:cut])
+            with pytest.raises(ValueError):
+                read_polytope_summary(data[:cut])
     assert polytopes[1].status.name == "EMPTY"
 
 

@@ -10,6 +10,7 @@ must not slow down the node it watches.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from pathlib import Path
 from .demo import _share_dir, add_view_arguments
 from .errors import CliError
 
+PROFILE_ENV = "RSR_VIEW_PROFILE"  # a path: the view's loop runs under cProfile, stats saved there
 HELP = "serve a live Foxglove WebSocket view of a running reachable_space node (over DDS)"
 
 
@@ -35,6 +37,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="CPU priority of the view: idle (SCHED_IDLE, else nice 19; the "
                              "default: it never takes CPU time from the node) or normal")
     add_view_arguments(parser)
+
+
+def _profiler():
+    """A running ``cProfile.Profile`` of the view's loop when ``RSR_VIEW_PROFILE`` names a
+    file (benchmarks/bench_live_view.py --profile), else None."""
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    import cProfile
+
+    profile = cProfile.Profile(time.thread_time)  # CPU time of this thread, not wall
+    profile.enable()
+    return profile
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,12 +78,12 @@ def run(args: argparse.Namespace) -> int:
         priority = lower_priority() if args.priority == "idle" else "normal"
         if not args.quiet:
             print(f"[view] CPU priority {priority}", flush=True)
+        profile = _profiler()
         try:
             start = time.monotonic()
             next_line = start + 1.0
             while not session.stop:
-                session.executor.spin_once(timeout_sec=0.05)
-                view.flush()
+                view.poll(0.05)  # the view's own wait set (viewer/intake.py), not spin_once
                 now = time.monotonic()
                 if now >= next_line and view.stats is not None:
                     if not args.quiet:
@@ -78,7 +92,10 @@ def run(args: argparse.Namespace) -> int:
                 if args.duration is not None and now - start > args.duration:
                     break
         finally:
-            view.close(session.node)
+            if profile is not None:
+                profile.disable()
+                profile.dump_stats(os.environ[PROFILE_ENV])
+            view.close()
     if not args.quiet:
         print("[view] stopped", file=sys.stderr)
     return 0

@@ -18,15 +18,18 @@ built from the latest polytope message (ros/markers.py, the node's style), 25 Hz
 (viewer/scene.py), 25 Hz |
 | /reachable_space/live | JSON | rate, latency p50/p99, volume, status (viewer/live.py), 10 Hz |
 
-Everything is received as serialized bytes (``raw=True``) and logged as it is: the view
-re-encodes nothing but the robot's own TF (ros/robot_tf.py), the markers and the scene. Its live
-status reads the stamps, volume and status from those same bytes (no second subscription).
+Everything is received as serialized bytes (``raw=True``, viewer/intake.py: one wait set of its
+own, drained at most 50 times a second, instead of rclpy's executor) and logged as it is: the
+view re-encodes nothing but the robot's own TF (ros/robot_tf.py), the markers and the scene. Its
+live status reads the stamps, volume and status from those same bytes (no second subscription);
+a joint state or polytope is parsed in full only when it is the latest at the /tf or display
+rate.
 Topic names come from the node's topic table (ros/topics.py), resolved in ``namespace``.
 
 The view must not slow down what it watches (issue #15: the node's 100 Hz rate and latency
 unchanged with the view on). So it runs in its own process (`reachable-space view`; `demo
 --foxglove` starts one), at idle CPU priority there (viewer/priority.py), and keeps its cost
-per tick low: its subscriptions are best effort (``qos.VIEW``: a reliable writer neither
+per message low: its subscriptions are best effort (``qos.VIEW``: a reliable writer neither
 waits for nor resends to it), it does not subscribe to the node's markers (they and the scene
 are built from the latest polytope message at most every ``DISPLAY_PERIOD_S``), /tf is computed
 for the latest joint state at most every ``TF_PERIOD_S`` (a display needs no more), and a
@@ -80,12 +83,14 @@ from reachable_space_ros.ros.topics import (
     POLYTOPES_TOPIC,
 )
 
+from .intake import RawIntake
 from .live import LiveStats
-from .scene import SCENE_TOPIC, PolytopeMesh, read_polytope_mesh, scene_update
+from .scene import SCENE_TOPIC, read_polytope_mesh, read_polytope_summary, scene_update
 from .server import DEFAULT_HOST, DEFAULT_PORT, start_server
 
 VIEW_NODE_NAME = "reachable_space_view"  # the view's ROS node (`demo --foxglove` waits for it)
 LIVE_TOPIC = "/reachable_space/live"
+_I32_U32 = struct.Struct("<iI")  # header.stamp (sec, nanosec) after the encapsulation header
 LIVE_PERIOD_S = 0.1
 TF_PERIOD_S = 0.02       # /tf of the latest joint state at most at 50 Hz
 DISPLAY_PERIOD_S = 0.04  # markers and scene of the latest polytope at most at 25 Hz
@@ -133,9 +138,9 @@ class LiveView:
         self._tf_static_cdr = self.tree.tf_static()
         self._last_live = 0.0
         self._last_tf = self._last_display = -float("inf")
-        self._tf_pending: tuple[list[str], np.ndarray, int] | None = None  # latest joint state
-        self._display_pending: PolytopeMesh | None = None                  # latest polytope
-        self._subs: list[Any] = []
+        self._tf_pending: bytes | None = None       # the latest joint state, not sent yet
+        self._display_pending: bytes | None = None  # the latest polytope, not displayed yet
+        self.intake: RawIntake | None = None
         self.joint_topic = _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/"))
         self.polytope_topic = _resolve(namespace, POLYTOPE_TOPIC)
         self.markers_topic = _resolve(namespace, MARKERS_TOPIC)
@@ -175,85 +180,93 @@ class LiveView:
             self.channels[topic].log(data[topic], log_time=time.time_ns())
 
     def attach(self, node: Any) -> None:
-        """Subscribe (raw) on ``node`` to every forwarded topic."""
+        """Subscribe (raw, viewer/intake.py) on ``node`` to every forwarded topic; the view's
+        loop then calls ``poll`` (and must not spin ``node``)."""
         self.stats = LiveStats()  # the view's own live status (/reachable_space/live)
-        for topic, (msgtype, profile) in self.topics.items():
-            self._subs.append(node.create_subscription(
-                message_class(msgtype), topic, self._forwarder(topic), profile, raw=True))
+        self.intake = RawIntake(node, {  # joint states first: a polytope's state is seen first
+            topic: (message_class(msgtype), profile)
+            for topic, (msgtype, profile) in self.topics.items()})
 
-    def _forwarder(self, topic: str):
-        channel = self.channels[topic]
-        if topic == self.joint_topic:
-            def on_joint_state(data: bytes) -> None:
-                channel.log(data, log_time=time.time_ns())
-                self._joint_state(data)
-            return on_joint_state
-        if topic == self.polytope_topic:
-            def on_polytope(data: bytes) -> None:
-                channel.log(data, log_time=time.time_ns())
-                self._polytope(data)
-                self._live()
-            return on_polytope
+    def poll(self, timeout_s: float) -> int:
+        """Forward every message waiting (up to ``timeout_s`` for the first), update the live
+        status, and send what is due (``flush``); the number of messages."""
+        assert self.intake is not None, "attach() first"
+        messages = self.intake.poll(timeout_s)
+        # DDS receipt times (system clock) on the live status's monotonic clock
+        offset_s = time.monotonic() - time.time_ns() * 1e-9
+        log_time = time.time_ns()
+        for topic, data, received_ns in messages:
+            self.channels[topic].log(data, log_time=log_time)
+            if topic == self.joint_topic:
+                self._joint_state(data, received_ns * 1e-9 + offset_s)
+            elif topic == self.polytope_topic:
+                self._polytope(data, received_ns * 1e-9 + offset_s)
+        if messages:
+            self._live()
+        self.flush()
+        return len(messages)
 
-        def forward(data: bytes) -> None:
-            channel.log(data, log_time=time.time_ns())
-        return forward
-
-    def _joint_state(self, data: bytes) -> None:
-        """The live status's stamp of a joint state; the state is the latest for /tf (corrupt
-        bytes: forwarded as they are, nothing else)."""
-        try:
-            names, position, _, stamp_ns = read_joint_state_cdr(data)
-        except (ValueError, struct.error, UnicodeDecodeError):
+    def _joint_state(self, data: bytes, received: float) -> None:
+        """The live status's stamp of a joint state; the state is the latest for /tf, read
+        only when /tf is sent (corrupt bytes: forwarded as they are, nothing else)."""
+        if len(data) < 12 or bytes(data[:2]) != b"\x00\x01":
             return
+        sec, nanosec = _I32_U32.unpack_from(data, 4)
         if self.stats is not None:
-            self.stats.joint_state_seen(divmod(stamp_ns, 1_000_000_000))
-        self._tf_pending = (names, position, stamp_ns)
-        self._flush_tf(time.monotonic())
+            self.stats.joint_state_seen((sec, nanosec), received)
+        self._tf_pending = data
 
     def flush(self) -> None:
         """Send what the rate limits held back (/tf, markers, scene) once their period has
-        passed: the view's loop calls it between messages, so the latest state is always shown."""
+        passed: ``poll`` calls it after each batch, so the latest state is always shown."""
         now = time.monotonic()
         self._flush_tf(now)
         self._flush_display(now)
 
     def _flush_tf(self, now: float) -> None:
         """/tf of the robot at the latest joint state, at most every TF_PERIOD_S and only while
-        a client subscribes (invalid states: no TF, as the node ignores them)."""
+        a client subscribes (corrupt bytes or invalid states: no TF, as the node ignores
+        them)."""
         tf = self.channels[TF_TOPIC]
         if self._tf_pending is None or now - self._last_tf < TF_PERIOD_S or not tf.has_sinks():
             return
-        names, position, stamp_ns = self._tf_pending
-        self._tf_pending = None
+        data, self._tf_pending = self._tf_pending, None
+        try:
+            names, position, _, stamp_ns = read_joint_state_cdr(data)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            return
         reading = read_joint_state(names, position, (), self.robot.joint_names,
                                    self.robot.limits, self.config.joint_limit_margin)
         if reading.ok:
             self._last_tf = now
             tf.log(self.tree.tf(reading.q, stamp_ns), log_time=time.time_ns())
 
-    def _polytope(self, data: bytes) -> None:
-        """The live status of a polytope; it is the latest for the display (corrupt bytes:
-        neither)."""
+    def _polytope(self, data: bytes, received: float) -> None:
+        """The live status of a polytope; it is the latest for the display, its mesh read only
+        when the display is sent (corrupt bytes: neither)."""
         try:
-            mesh = read_polytope_mesh(data)
+            stamp_ns, volume, status = read_polytope_summary(data)
         except (ValueError, struct.error):
             return
         if self.stats is not None:
-            self.stats.polytope_seen(divmod(mesh.stamp_ns, 1_000_000_000), mesh.volume,
-                                     mesh.status)
-        self._display_pending = mesh
-        self._flush_display(time.monotonic())
+            self.stats.polytope_seen(divmod(stamp_ns, 1_000_000_000), volume, status, received)
+        self._display_pending = data
 
     def _flush_display(self, now: float) -> None:
         """The SceneUpdate and the end-effector polytope's markers (the node's, ros/markers.py)
         of the latest polytope message, at most every DISPLAY_PERIOD_S, each only while a client
         subscribes to it."""
-        mesh, channel = self._display_pending, self.channels[self.markers_topic]
-        if mesh is None or now - self._last_display < DISPLAY_PERIOD_S:
+        data, channel = self._display_pending, self.channels[self.markers_topic]
+        if data is None or now - self._last_display < DISPLAY_PERIOD_S:
             return
         self._display_pending = None
         self._last_display = now
+        if not (self.scene.has_sinks() or channel.has_sinks()):
+            return
+        try:
+            mesh = read_polytope_mesh(data)
+        except (ValueError, struct.error):
+            return
         if self.scene.has_sinks():
             self.scene.log(scene_update(mesh, self._mesh_color), log_time=time.time_ns())
         if not channel.has_sinks():
@@ -272,12 +285,11 @@ class LiveView:
         self._last_live = now
         self.channels[LIVE_TOPIC].log(self.stats.record(), log_time=time.time_ns())
 
-    def close(self, node: Any = None) -> None:
-        """Stop the server (and drop the subscriptions from ``node``)."""
-        if node is not None:
-            for sub in self._subs:
-                node.destroy_subscription(sub)
-        self._subs.clear()
+    def close(self) -> None:
+        """Drop the subscriptions and stop the server."""
+        if self.intake is not None:
+            self.intake.close()
+            self.intake = None
         self.server.stop()
         for channel in self.channels.values():
             channel.close()

@@ -1,7 +1,8 @@
 """What a live observer of the node sees: output rate, latency by stamp, volume, status.
 
 Latency is receipt of a joint state -> receipt of the end-effector polytope computed from it
-(matched by header stamp), both seen by the same process (the demo or the view).
+(matched by header stamp), both seen by the same process (the demo: when its callback runs; the
+view: the DDS receipt times of its raw intake, viewer/intake.py).
 """
 from __future__ import annotations
 
@@ -40,18 +41,21 @@ class LiveStats:
         """A reachable_space_msgs/ReachablePolytope arrived."""
         self.polytope_seen(_stamp_key(msg.header), msg.volume, msg.status)
 
-    def joint_state_seen(self, stamp: tuple[int, int]) -> None:
-        """A joint state stamped (sec, nanosec) arrived now."""
-        now = time.monotonic()
+    def joint_state_seen(self, stamp: tuple[int, int], at: float | None = None) -> None:
+        """A joint state stamped (sec, nanosec) arrived at ``at`` (time.monotonic(); now if
+        None)."""
+        now = time.monotonic() if at is None else at
         if self.first_input is None:
             self.first_input = now
         self.sent[stamp] = now
         if len(self.sent) > MAX_PENDING:
             self.sent.pop(next(iter(self.sent)))
 
-    def polytope_seen(self, stamp: tuple[int, int], volume: float, status: int) -> None:
-        """A polytope stamped (sec, nanosec), of this volume [m^3] and status, arrived now."""
-        now = time.monotonic()
+    def polytope_seen(self, stamp: tuple[int, int], volume: float, status: int,
+                      at: float | None = None) -> None:
+        """A polytope stamped (sec, nanosec), of this volume [m^3] and status, arrived at ``at``
+        (time.monotonic(); now if None)."""
+        now = time.monotonic() if at is None else at
         self.count += 1
         self.arrivals.append(now)
         sent = self.sent.get(stamp)

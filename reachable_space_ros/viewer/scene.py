@@ -1,8 +1,9 @@
 """The polytope as a ``foxglove.SceneUpdate``: Foxglove's own typed 3D scene message.
 
-The live view (viewer/bridge.py) logs one on ``SCENE_TOPIC`` for every end-effector polytope it
-forwards, next to the raw ROS messages: one entity per polytope frame (``id`` = its frame name,
-so each update replaces the last) holding one triangle list of the polytope's mesh, each face
+The live view (viewer/bridge.py) logs one on ``SCENE_TOPIC`` for the latest end-effector
+polytope at the display rate, next to the raw ROS messages: one entity per polytope frame
+(``id`` = its frame name, so each update replaces the last) holding one triangle list of the
+polytope's mesh, each face
 coloured on its own: the mesh colour of the markers (``markers.mesh_color``) shaded by the
 outward normal of the face's facet under a fixed light (coplanar triangles of one facet share a
 colour, so the facets read apart). A polytope without geometry (EMPTY, FAILED) clears its
@@ -10,7 +11,8 @@ entity.
 
 ``read_polytope_mesh(data)`` reads what the scene needs from a serialized ReachablePolytope
 (CDR, the field order of ReachablePolytope.msg) with numpy, without building a message object;
-``scene_update(mesh, rgba)`` builds the SceneUpdate.
+``read_polytope_summary(data)`` only its stamp, volume and status (the arrays skipped: what the
+live status needs of every message); ``scene_update(mesh, rgba)`` builds the SceneUpdate.
 """
 from __future__ import annotations
 
@@ -56,9 +58,14 @@ class PolytopeMesh:
     status: int             # ReachablePolytope.STATUS_*
 
 
-def read_polytope_mesh(data: bytes) -> PolytopeMesh:
-    """The stamp, frames, vertices, triangles, facet normals, volume and status of a
-    serialized ReachablePolytope; ValueError on truncated or non-little-endian data."""
+# the sequences of ReachablePolytope in field order: (dtype, values per element, alignment)
+_SEQUENCES = (("<f8", 3, 8), ("<u4", 1, 4), ("<f8", 3, 8), ("<f8", 1, 8))  # V, T, normals, b
+
+
+def _read(data: bytes, arrays: bool) -> tuple[int, str, str, list[np.ndarray], float, int]:
+    """(stamp_ns, frame_id, frame, sequences, volume, status) of a serialized
+    ReachablePolytope; the sequences (vertices, triangles, normals, offsets, flat) are read
+    only if ``arrays`` (else skipped, bounds still checked, and returned empty)."""
     r = CdrReader(data)
     r.skip(8)
     sec, nanosec = _I32_U32.unpack_from(r.body, 0)
@@ -66,18 +73,38 @@ def read_polytope_mesh(data: bytes) -> PolytopeMesh:
     frame = r.string()
     r.skip(1)                               # kind
     r.skip(8 * 8, alignment=8)              # horizon, tolerance, current/free position
-    vertices = r.array("<f8", 3 * r.u32(), 8).reshape(-1, 3)
-    triangles = r.array("<u4", r.u32(), 4)
-    normals = r.array("<f8", 3 * r.u32(), 8).reshape(-1, 3)
-    r.array("<f8", r.u32(), 8)                   # offsets
+    sequences = []
+    for dtype, width, alignment in _SEQUENCES:
+        count = width * r.u32()
+        if arrays:
+            sequences.append(r.array(dtype, count, alignment))
+        elif count:                         # an empty sequence has no alignment (Fast CDR)
+            r.skip(np.dtype(dtype).itemsize * count, alignment)
     volume = float(r.array("<f8", 1, 8)[0])
     r.skip(8, alignment=8)                       # max_gap
     r.skip(4, alignment=4)                       # lp_count
     r.skip(8, alignment=8)                       # compute_time
     status = int(r.array("u1", 1, 1)[0])
+    return sec * 1_000_000_000 + nanosec, frame_id, frame, sequences, volume, status
+
+
+def read_polytope_summary(data: bytes) -> tuple[int, float, int]:
+    """(stamp_ns, volume [m^3], status) of a serialized ReachablePolytope, its arrays skipped
+    (what the live status needs of every polytope); ValueError on truncated or
+    non-little-endian data."""
+    stamp_ns, _, _, _, volume, status = _read(data, arrays=False)
+    return stamp_ns, volume, status
+
+
+def read_polytope_mesh(data: bytes) -> PolytopeMesh:
+    """The stamp, frames, vertices, triangles, facet normals, volume and status of a
+    serialized ReachablePolytope; ValueError on truncated or non-little-endian data."""
+    stamp_ns, frame_id, frame, (vertices, triangles, normals, _), volume, status = _read(
+        data, arrays=True)
+    vertices, normals = vertices.reshape(-1, 3), normals.reshape(-1, 3)
     if triangles.size % 3 or (triangles.size and int(triangles.max()) >= len(vertices)):
         raise ValueError("triangles do not index the vertices")
-    return PolytopeMesh(sec * 1_000_000_000 + nanosec, frame_id, frame, vertices.astype(float),
+    return PolytopeMesh(stamp_ns, frame_id, frame, vertices.astype(float),
                         triangles.reshape(-1, 3).astype(np.intp), normals.astype(float),
                         volume, status)
 
