@@ -9,7 +9,12 @@ this process publishes sensor_msgs/JointState along a smooth trajectory at the i
 measures, per computed state, the time from `publish()` to the receipt of its polytope: the
 serialized message handed to a raw subscription, matched by its header stamp ("latency"), and
 the same plus rclpy's deserialization into message objects ("decoded": what an rclpy consumer
-that decodes every polytope sees; rviz2 and Foxglove decode in their own code). CPU use of the
+that decodes every polytope sees; rviz2 and Foxglove decode in their own code). By default
+(`--decode after`) the messages are kept and decoded after the measured window, each one's
+decoding time added to its receipt latency: decoding inline (`--decode inline`, the earlier
+runs) costs the receiving process ~7 ms of CPU per 10,000-vertex polytope (`planes10k_cut`),
+so at 100 Hz the receiver, on the same 2 cores, fell behind its input (its queue held the
+messages: latency ~0.9 s, output ~53 Hz at the receiver) and took the node's CPU. CPU use of the
 node process comes from /proc/<pid>/stat (utime + stime). The references measured in the same
 run are the offline engine (app.engine, same parameters, same states, in this process): "p99
 ratio node/offline" = node latency / offline compute time, and the bare relay (the ROS path
@@ -164,7 +169,7 @@ class Measurement:
     offline_ms: list[float] = field(default_factory=list)
 
 
-def run_scenario(sc: Scenario, duration: float) -> Measurement:
+def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measurement:
     if sc.name == "relay":
         args = [sys.executable, "-c", RELAY]
     else:
@@ -182,6 +187,7 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
     m = Measurement()
     measuring = threading.Event()
     lock = threading.Lock()
+    received: list[tuple[float, bytes]] = []   # --decode after: (latency ms, message)
 
     def on_result(data: bytes) -> None:
         # receipt: the serialized message reaches this process (raw subscription; the header
@@ -193,10 +199,13 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
         with lock:
             t_pub = sent.get(stamp)
         if t_pub is not None and measuring.is_set():
-            deserialize_message(data, sc.msg_type)
             m.latencies_ms.append((now - t_pub) * 1e-6)
-            m.decoded_ms.append((time.monotonic_ns() - t_pub) * 1e-6)
             m.arrivals.append(now * 1e-9)
+            if decode == "inline":
+                deserialize_message(data, sc.msg_type)
+                m.decoded_ms.append((time.monotonic_ns() - t_pub) * 1e-6)
+            else:
+                received.append(((now - t_pub) * 1e-6, data))
 
     node.create_subscription(sc.msg_type, sc.topic, on_result,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
@@ -261,6 +270,11 @@ def run_scenario(sc: Scenario, duration: float) -> Measurement:
         spinner.join(timeout=5)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+    for latency, data in received:   # --decode after: each message's decoding time
+        t = time.perf_counter()
+        deserialize_message(data, sc.msg_type)
+        m.decoded_ms.append(latency + (time.perf_counter() - t) * 1e3)
+    received.clear()
     # reference in the same run: the offline engine on the same kind of states
     engine = ReachableSpaceEngine(NodeConfig.from_params(sc.params))
     if plane_msgs:
@@ -298,6 +312,10 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per "
                         "scenario (after 1 s warm-up)")
     parser.add_argument("--only", default=",".join(SCENARIOS), help="comma-separated scenarios")
+    parser.add_argument("--decode", choices=("after", "inline"), default="after",
+                        help="decode each received polytope after the measured window (its "
+                        "decoding time added to its latency) or inline in the receiving "
+                        "callback (the receiver then competes with the node for the CPU)")
     parser.add_argument("--model", default="linear",
                         help="the node's model parameter in every scenario (linear, outer, ...)")
     args = parser.parse_args()
@@ -312,11 +330,12 @@ def main() -> int:
     results = {}
     for name in names:
         print(f"running {name} ({args.duration:g} s) ...", file=sys.stderr, flush=True)
-        results[name] = run_scenario(SCENARIOS[name], args.duration)
+        results[name] = run_scenario(SCENARIOS[name], args.duration, args.decode)
     relay_p99 = pct(results["relay"].latencies_ms, 99) if "relay" in results else float("nan")
     rows = [report(SCENARIOS[n], m, relay_p99) for n, m in results.items()]
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
-          f"{args.duration:g} --only {','.join(names)} --model {args.model}")
+          f"{args.duration:g} --only {','.join(names)} --model {args.model} --decode "
+          f"{args.decode}")
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print(
         "| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
