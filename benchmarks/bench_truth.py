@@ -9,7 +9,8 @@ For each configuration i (``evaluation.evaluate.sample_state(panda, 0, i)``, at 
 of ``evaluate --truth --seed 0``) and horizon it computes the truth exactly as ``evaluate
 --truth`` does (the same truth seed and LP starts; ``--set`` changes TruthSettings fields, e.g.
 ``--set rounds=2``) and prints its CPU time, volume and convergence. With ``--truths DIR``
-(files ``truth-<semantics>-c<i>-h<t_h>.npz`` of ``GroundTruth.save``, same directions) it also
+(files ``truth-<semantics>-c<i>-h<t_h>.npz`` of ``GroundTruth.save``, or an ``evaluate --truth
+--truth-cache`` directory, whose file of the same truth is looked up; same directions) it also
 prints, per horizon, the change of the support values new - cached in mm (median, worst = most
 negative, best) and the volume ratio. With ``--split`` it attributes the CPU (time.process_time)
 to: the linear model (LP starts), the first-step LP, the start set (corners, interior samples,
@@ -36,7 +37,7 @@ from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.evaluation import truth as truth_module
 from reachable_space_ros.evaluation.evaluate import sample_state
 from reachable_space_ros.evaluation.truth import GroundTruth, TruthSettings, TruthSolver
-from reachable_space_ros.evaluation.truth_run import TRUTH_HORIZONS
+from reachable_space_ros.evaluation.truth_run import TRUTH_HORIZONS, truth_cache_path, truth_seed
 
 
 class Split:
@@ -141,7 +142,8 @@ def install_split() -> Split:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", type=int, nargs="+", default=[0])
-    ap.add_argument("--horizons", type=float, nargs="+", default=list(TRUTH_HORIZONS))
+    ap.add_argument("--horizons", type=float, nargs="+",
+                    default=list(TRUTH_HORIZONS))
     ap.add_argument("--semantics", default="admissible")
     ap.add_argument("--truths", type=Path, default=None)
     ap.add_argument("--split", action="store_true")
@@ -163,8 +165,7 @@ def main() -> int:
     for i in args.configs:
         q, dq = sample_state(robot, 0, i, 0.0)
         for h in args.horizons:
-            h_index = list(TRUTH_HORIZONS).index(h) if h in TRUTH_HORIZONS else 0
-            seed = int(np.random.SeedSequence([0, i, h_index]).generate_state(1)[0])
+            seed = truth_seed(0, i, h, args.horizons)
             c0 = time.process_time()
             lin = truth_module.linear_start(robot, q, dq, h)   # looked up: split wraps it
             t = solver.solve(q, dq, h, args.semantics, linear=lin, seed=seed)
@@ -175,6 +176,9 @@ def main() -> int:
                     f"{t.last_round_gain_mm:6.2f} mm spread {t.restart_spread_mm:6.2f} mm")
             path = None if args.truths is None else (
                 args.truths / f"truth-{args.semantics}-c{i}-h{float(h)}.npz")
+            if path is not None and not path.is_file():   # a --truth-cache directory
+                path = truth_cache_path(args.truths, q, dq, h, args.semantics, seed,
+                                        solver.settings)
             if path is not None and path.is_file():
                 old = GroundTruth.load(path)
                 if old.ok and t.ok and np.allclose(old.directions, t.directions):

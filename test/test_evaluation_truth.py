@@ -26,9 +26,12 @@ from reachable_space_ros.evaluation.truth import (
     linear_start,
 )
 from reachable_space_ros.evaluation.truth_run import (
+    TRUTH_HORIZONS,
     TruthRunSettings,
     check_models,
     run_truth_evaluation,
+    truth_cache_path,
+    truth_seed,
     truth_summary,
 )
 
@@ -285,3 +288,21 @@ def test_truth_run_tasks_longest_first_and_parallel_equals_serial(tmp_path) -> N
         workers=1, truth_cache=str(cache),
         **dict(small, truth=small["truth"].replace(rounds=0))))   # type: ignore[attr-defined]
     assert len(list(cache.iterdir())) == 8 and changed.truths[0]["status"] == "OK"
+
+
+def test_truth_seed_and_cache_file_do_not_depend_on_the_other_horizons(tmp_path) -> None:
+    # a run over a subset of the standard horizons (--horizons 0.5) must find the truths of a
+    # full run: the seed follows the horizon's place in TRUTH_HORIZONS, not in the run's list
+    full = TRUTH_HORIZONS
+    for h in full:
+        assert truth_seed(0, 4, h, (h,)) == truth_seed(0, 4, h, full)
+    assert len({truth_seed(0, 4, h, full) for h in full}) == len(full)
+    assert truth_seed(0, 4, 0.5, full) != truth_seed(0, 5, 0.5, full)
+    # a horizon outside the standard ones: its place in the run's list
+    assert truth_seed(1, 0, 0.1, (0.05, 0.1)) == truth_seed(1, 0, 0.15, full)
+    q, dq = np.zeros(7), np.zeros(7)
+    s = TruthSettings()
+    a = truth_cache_path(tmp_path, q, dq, 0.5, "any", truth_seed(0, 0, 0.5, (0.5,)), s)
+    b = truth_cache_path(tmp_path, q, dq, 0.5, "any", truth_seed(0, 0, 0.5, full), s)
+    assert a == b and a.parent == tmp_path and a.name.startswith("truth-any-")
+    assert truth_cache_path(tmp_path, q, dq, 0.5, "any", 1, s.replace(rounds=1)) != a

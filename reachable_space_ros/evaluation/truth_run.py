@@ -10,9 +10,10 @@ For each random configuration (q, dq) (``evaluation.evaluate.sample_state``) and
    the clamp simulation of the model's own vertex torques; the cube, which has none, against
    those of P_x as in ``evaluate``).
 
-Determinism: configuration i uses ``sample_state(seed, i)`` and truth seed [seed, i, horizon
-index]; every polytope is computed cold without a time budget, so the metrics do not depend on
-the number of workers (the timings do).
+Determinism: configuration i uses ``sample_state(seed, i)`` and truth seed [seed, i, j], j the
+horizon's index in TRUTH_HORIZONS (``truth_seed``: a subset of those horizons gives the same
+truths as the full list); every polytope is computed cold without a time budget, so the
+metrics do not depend on the number of workers (the timings do).
 
 Parallelism: the unit of work is one (configuration, horizon) task (``TruthRunSettings.tasks``),
 handed to a spawn process pool (or ``evaluate --scheduler``'s Dask cluster) longest horizon
@@ -79,6 +80,27 @@ CUBE = "cube"
 #: The version of the truth search, part of the truth cache's key (bump it when a change of
 #: evaluation/truth.py changes the truths it finds).
 TRUTH_VERSION = 1
+
+
+def truth_seed(seed: int, index: int, horizon: float, horizons=TRUTH_HORIZONS) -> int:
+    """The truth seed of configuration ``index`` at ``horizon``: from [seed, index, j], j the
+    horizon's place in TRUTH_HORIZONS (else in ``horizons``), so a run over a subset of the
+    standard horizons (``--horizons 0.5``) computes, and finds cached, the very truths of a
+    full run."""
+    std = [j for j, h in enumerate(TRUTH_HORIZONS) if math.isclose(h, horizon)]
+    j = std[0] if std else [float(h) for h in horizons].index(float(horizon))
+    return int(np.random.SeedSequence([int(seed), int(index), j]).generate_state(1)[0])
+
+
+def truth_cache_path(cache_dir, q, dq, horizon: float, semantics: str, seed: int,
+                     settings: TruthSettings) -> Path:
+    """The truth cache's file of one truth: the key hashes everything that defines it (the
+    state, the horizon, the semantics, the truth seed, every TruthSettings field and
+    TRUTH_VERSION)."""
+    key = hashlib.sha1(json.dumps(
+        [TRUTH_VERSION, np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon, semantics,
+         seed, dataclasses.asdict(settings)]).encode()).hexdigest()[:20]
+    return Path(cache_dir) / f"truth-{semantics}-{key}.npz"
 
 
 def known_models() -> tuple[str, ...]:
@@ -210,10 +232,7 @@ class TruthConfigurationEvaluator:
         s = self.settings
         path = None
         if s.truth_cache:
-            key = hashlib.sha1(json.dumps(
-                [TRUTH_VERSION, np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon,
-                 s.semantics, seed, dataclasses.asdict(s.truth)]).encode()).hexdigest()[:20]
-            path = Path(s.truth_cache) / f"truth-{s.semantics}-{key}.npz"
+            path = truth_cache_path(s.truth_cache, q, dq, horizon, s.semantics, seed, s.truth)
             if path.is_file():
                 try:
                     return GroundTruth.load(path)
@@ -225,15 +244,13 @@ class TruthConfigurationEvaluator:
             truth.save(path)
         return truth
 
-    def evaluate_horizon(self, index: int, h_index: int, q, dq, horizon: float) -> tuple[
-            list[dict], dict]:
+    def evaluate_horizon(self, index: int, q, dq, horizon: float) -> tuple[list[dict], dict]:
         s = self.settings
         opts = self.options.replace(horizon=horizon)
         polys = {m: self._model(m, q, dq, opts) for m in s.models}
         linear = polys.get("linear") or self._model("linear", q, dq, opts)
         truth = self._truth(q, dq, horizon, linear,
-                            int(np.random.SeedSequence([s.seed, index, h_index])
-                                .generate_state(1)[0]))
+                            truth_seed(s.seed, index, horizon, s.horizons))
         truth_row = {"config": index, "horizon": horizon, **truth.summary()}
         rows = []
         _, X_lin = self._m123(linear, q, dq, horizon, None)
@@ -262,7 +279,7 @@ class TruthConfigurationEvaluator:
         s = self.settings
         index, h_index = divmod(int(task), len(s.horizons))
         q, dq = sample_state(self.robot, s.seed, index, s.velocity_scale)
-        rows, truth_row = self.evaluate_horizon(index, h_index, q, dq, s.horizons[h_index])
+        rows, truth_row = self.evaluate_horizon(index, q, dq, s.horizons[h_index])
         for row in rows:
             row["q"], row["dq"] = q.tolist(), dq.tolist()
         return rows, truth_row
@@ -336,7 +353,8 @@ def models_from_text(text: str) -> tuple[str, ...]:
     return check_models(tuple(m.strip() for m in text.split(",") if m.strip()))
 
 
-__all__ = ["TRUTH_HORIZONS", "CUBE", "TRUTH_VERSION", "MODELS", "known_models", "check_models",
+__all__ = ["TRUTH_HORIZONS", "CUBE", "TRUTH_VERSION", "MODELS", "truth_seed", "truth_cache_path",
+           "known_models", "check_models",
            "TruthRunSettings",
            "TruthConfigurationEvaluator", "TruthRunResult", "truth_summary",
            "run_truth_evaluation", "models_from_text", "GroundTruth", "TruthError"]
