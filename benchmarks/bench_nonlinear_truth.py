@@ -30,7 +30,7 @@ import numpy as np
 
 from reachable_space_ros.core import ReachableSpaceOptions, RobotModel, StateEvaluator
 from reachable_space_ros.core.nonlinear import NonlinearModel, NonlinearSettings
-from reachable_space_ros.evaluation.metrics import truth_metrics
+from reachable_space_ros.evaluation.metrics import COVERAGE_SLACK, distance_to_set, truth_metrics
 from reachable_space_ros.evaluation.truth import GroundTruth
 
 SETTINGS = {
@@ -43,6 +43,15 @@ SETTINGS = {
     "extra=100": NonlinearSettings(extra_directions=100),
     "dt_model=10ms": NonlinearSettings(model_dt=0.01),
     "dt_model=25ms": NonlinearSettings(model_dt=0.025),
+    "facet=1": NonlinearSettings(facet_rounds=1),
+    "facet=2": NonlinearSettings(facet_rounds=2),
+    "facet=3": NonlinearSettings(facet_rounds=3),
+    "facet=3 it=5": NonlinearSettings(facet_rounds=3, facet_iterations=5),
+    "facet=2 angle=6": NonlinearSettings(facet_rounds=2, facet_angle=6.0),
+    "extra-it=20 facet=1": NonlinearSettings(extra_iterations=20, facet_rounds=1),
+    "extra-it=20 facet=2": NonlinearSettings(extra_iterations=20, facet_rounds=2),
+    "extra-it=30": NonlinearSettings(extra_iterations=30),
+    "extra-it=30 it=60": NonlinearSettings(extra_iterations=30, iterations=60),
     "light": NonlinearSettings(directions=20, iterations=15, extra_directions=100,
                                extra_iterations=4, exchange_rounds=1),
 }
@@ -56,6 +65,8 @@ def main() -> None:
     ap.add_argument("--settings", nargs="+", default=["default"], choices=sorted(SETTINGS))
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="profile the first polytope of each setting, print its N top functions")
+    ap.add_argument("--diagnose", action="store_true",
+                    help="per polytope, where the truth points outside it come from (below)")
     args = ap.parse_args()
     profiled: set[str] = set()
     robot = RobotModel.panda()
@@ -89,6 +100,8 @@ def main() -> None:
                 rows.setdefault((name, h), []).append((m.coverage, hout, vr, ms))
                 print(f"{name:10s} {c:3d} {h:5.2f} {m.coverage:9.3f} {hout:9.1f} {vr:9.3f} "
                       f"{ms:9.0f}", flush=True)
+                if args.diagnose and poly.ok:
+                    print("    " + _diagnose(poly, truth, model.stepped_back), flush=True)
     print("\nsummary (issue's targets: coverage >= 0.95, h_out <= 10 mm, volume ratio in "
           "[0.85, 1], cost <= 25 ms at 0.5 s)")
     print(f"{'setting':10s} {'t_h':>5s} {'n':>3s} {'coverage':>9s} {'h_out mm':>9s} "
@@ -98,6 +111,34 @@ def main() -> None:
         print(f"{name:10s} {h:5.2f} {a.shape[0]:3d} {a[:, 0].mean():9.3f} "
               f"{np.nanmedian(a[:, 1]):9.1f} {np.nanmedian(a[:, 2]):9.3f} "
               f"{np.median(a[:, 3]):9.0f}")
+
+
+def _diagnose(poly, truth: GroundTruth, stepped_back: int) -> str:
+    """Where the truth points outside the polytope P (by more than the 1 mm slack) come from:
+    interior samples, or support points p_j of direction d_j that are (b) short in their own
+    direction, h_T(d_j) - h_P(d_j) > 1 mm (the SQP's value below the truth's: local optimum or
+    too few steps), or (a) within 1 mm of it there but outside another facet of P (a direction
+    between the fixed ones, never asked); (c) torques that fell back at the reference step.
+    """
+    out = distance_to_set(truth.points, poly)
+    ns = truth.support_points.shape[0]
+    so, io = out[:ns], out[ns:]
+    V = np.asarray(poly.vertices, float)
+    short = truth.support_values - (truth.directions @ V.T).max(axis=1)
+    bad = so > COVERAGE_SLACK
+    b = bad & (short > COVERAGE_SLACK)
+    a = bad & ~b
+    normals = np.asarray(poly.normals, float)
+    viol = truth.support_points[a] @ normals.T - np.asarray(poly.offsets, float)
+    ang = np.degrees(np.arccos(np.clip(np.einsum(
+        "kd,kd->k", truth.directions[a], normals[viol.argmax(axis=1)]), -1.0, 1.0)))
+
+    def q(x: np.ndarray) -> str:
+        return f"{1e3 * np.median(x):.1f}/{1e3 * x.max():.1f}" if x.size else "-"
+    return (f"outside: support {bad.sum()}/{ns} = (b) own direction short {b.sum()} "
+            f"[out mm median/max {q(so[b])}] + (a) another facet {a.sum()} [{q(so[a])}, "
+            f"{np.median(ang) if ang.size else 0:.0f} deg off]; interior "
+            f"{(io > COVERAGE_SLACK).sum()}/{io.size}; (c) stepped back {stepped_back}")
 
 
 #: Where the time goes: (label, substring of the profiled function's name).

@@ -36,10 +36,16 @@ def assert_finite(poly) -> None:
     assert np.isfinite(np.asarray(poly.torques, float)).all()
 
 
-@pytest.mark.parametrize("dq", [np.zeros(7), np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2])])
-def test_every_vertex_is_reached_by_its_admissible_torque(panda, dq):
+FACET = NonlinearSettings(directions=10, iterations=3, extra_directions=10, facet_rounds=2,
+                          facet_iterations=3)
+
+
+@pytest.mark.parametrize("dq, settings", [
+    (np.zeros(7), FAST), (np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2]), FAST),
+    (np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2]), FACET)], ids=["rest", "moving", "facet"])
+def test_every_vertex_is_reached_by_its_admissible_torque(panda, dq, settings):
     horizon = 0.2
-    poly = compute(panda, Q0, dq, horizon)
+    poly = compute(panda, Q0, dq, horizon, settings)
     assert poly.status == Status.OK, poly.status_message
     assert_finite(poly)
     assert poly.torques.shape == (poly.vertices.shape[0], 7)
@@ -63,6 +69,16 @@ def test_refinement_grows_the_polytope_beyond_the_free_motion(panda):
     small = compute(panda, Q0, np.zeros(7), 0.2, one)
     large = compute(panda, Q0, np.zeros(7), 0.2, four)
     assert large.volume > small.volume > 0.0
+
+
+def test_facet_pass_grows_the_polytope(panda):
+    """The facet pass (step 2d) adds support points along the hull's facet normals: the same
+    torques as without it plus more, so a strictly larger hull."""
+    dq = np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2])
+    plain = compute(panda, Q0, dq, 0.2, FAST)
+    more = compute(panda, Q0, dq, 0.2, FACET)
+    assert more.volume > plain.volume > 0.0
+    assert more.lp_count > plain.lp_count
 
 
 def test_horizon_not_a_whole_number_of_steps_is_a_status(panda):

@@ -230,9 +230,14 @@ def _facets3(points: np.ndarray, merge_tolerance: float, flat_tolerance: float,
     """
     hull = _qhull(points, joggle)
     eq = hull.equations  # unit outward normals: n.x + eq[:, 3] <= 0
-    # width of the cloud along each facet normal (>= its minimal width): thin -> maybe flat
-    if not force and (-(points @ eq[:, :3].T + eq[:, 3]).min(axis=0)).min() <= flat_tolerance:
-        return None
+    # width of the cloud along each facet normal (>= its minimal width): thin -> maybe flat;
+    # a linear function's minimum over the cloud is at a hull vertex, so only those are used
+    # (a (points x facets) product costs ~0.1-1 s on the ~30,000 trajectory points of a
+    # nonlinear polytope, mostly allocating it)
+    if not force:
+        verts = points[np.unique(hull.simplices)]
+        if (-(verts @ eq[:, :3].T + eq[:, 3]).min(axis=0)).min() <= flat_tolerance:
+            return None
     if joggle:
         # quick merge for ICHM rounds: planes equal to ~1e-7 (joggled coplanar triangles agree
         # to ~1e-11 m); the exact distance-based merge runs once, for the final mesh

@@ -52,6 +52,13 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
    ``warm_directions`` directions that rotates from call to call (plus the torques still
    breaking a limit) takes ``warm_iterations`` SQP steps; the support follows the state
    over the calls at a fraction of a cold call's cost.
+2d. Facet pass (``facet_rounds`` > 0, cold calls only): the fixed directions leave the support
+   between them unasked, where the hull's facets are flat. Each round takes the hull of every
+   admissible reference trajectory found so far and queries the SQP support (at the reference
+   step, ``facet_iterations`` steps) along each of its facet normals n_f (merged within
+   ``facet_angle``), started from the torque found so far best in n_f; the new torques join
+   the set. A nonlinear gap check: the facet is pushed out where the simulated dynamics allow,
+   not where a linearisation predicts.
 3. The best iterate of every direction is re-simulated at the reference step ``dt``; one that is
    not admissible there falls back to its last iterate that is (or to tau_0).
 4. The polytope is the hull of every ``hull_stride``-th position (and the last) of every
@@ -122,6 +129,19 @@ def fibonacci_directions(m: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
+def merged_directions(normals: np.ndarray, cos_merge: float) -> np.ndarray:
+    """The unit vectors (F, 3) of ``normals`` kept greedily in order, each dropped when within
+    the angle arccos(cos_merge) of one already kept (near-parallel facets: one query).
+    """
+    kept = np.zeros((normals.shape[0], 3))
+    k = 0
+    for v in normals:
+        if k == 0 or float((kept[:k] @ v).max()) < cos_merge:
+            kept[k] = v
+            k += 1
+    return kept[:k]
+
+
 @dataclass(frozen=True)
 class NonlinearSettings:
     """Knobs of ``model: nonlinear`` (module docstring; cost/accuracy:
@@ -151,6 +171,11 @@ class NonlinearSettings:
         all m + e directions, plus those whose previous torque breaks a limit here;
         0: all); the others keep their previous torque where it is still admissible.
     warm_iterations : SQP steps per refined direction of such a warm call.
+    facet_rounds : rounds of the facet pass (step 2d; cold calls only; 0: none): each round
+        queries the SQP support along every facet normal of the hull found so far.
+    facet_iterations : SQP steps per facet normal and round.
+    facet_angle : facet normals within this angle (degrees) of one already taken in the round
+        are merged (one query for the lot).
     """
 
     dt: float = DEFAULT_DT
@@ -168,6 +193,9 @@ class NonlinearSettings:
     polish_iterations: int = 6
     warm_directions: int = 40
     warm_iterations: int = 3
+    facet_rounds: int = 0
+    facet_iterations: int = 10
+    facet_angle: float = 3.0
 
 
 class NonlinearModel:
@@ -187,6 +215,9 @@ class NonlinearModel:
         self._extra_dirs = fibonacci_directions(max(0, int(self.settings.extra_directions)))
         self._warm: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
         self._ticks: dict[tuple[str, float], int] = {}
+        #: torques of the last call not admissible at the reference step ``dt`` (step 3: they
+        #: fell back to an older iterate or were dropped)
+        self.stepped_back = 0
 
     def _rollout(self, frame: str, dt: float) -> Rollout:
         key = (frame, float(dt))
@@ -574,7 +605,12 @@ class NonlinearModel:
                                                              opts, deadline)
                 lps += lps_p
                 steps += steps_p
-            taus, X = self._verify(ref, q, dq, tau0, best, history, opts, np.zeros((0, n)))
+            facet = np.zeros((0, n))
+            if warm is None and int(s.facet_rounds) > 0 and time.perf_counter() <= deadline:
+                facet, lps_f, steps_f = self._facet_pass(ref, q, dq, tau0, best, opts, deadline)
+                lps += lps_f
+                steps += steps_f
+            taus, X = self._verify(ref, q, dq, tau0, best, history, opts, facet)
         except SimulationError as exc:
             return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
         poly = self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)
@@ -659,6 +695,51 @@ class NonlinearModel:
             history.append(step)
         return out, history, lps, steps
 
+    def _facet_pass(self, ref: Rollout, q, dq, tau0, best, opts, deadline):
+        """Step 2d, the facet pass (cold calls; ``facet_rounds`` > 0): a support query along
+        every facet normal of the nonlinear hull found so far, the gap the fixed directions do
+        not ask about. Per round: the hull of every admissible reference trajectory of the pool
+        (tau0, step 2's and 2b's torques, the earlier rounds' results); its facet normals n_f,
+        merged within ``facet_angle``; each started from the pool torque best in n_f,
+        max_tau n_f . x (over the trajectory's positions), and refined by at most
+        ``facet_iterations`` SQP steps on the reference rollout from the trust radius
+        ``extra_trust`` / 2. A facet whose support the SQP cannot raise costs one step.
+
+        Returns (the new torques (F, n), LPs, steps).
+        """
+        s = self.settings
+        n = tau0.size
+        cos_merge = float(np.cos(np.radians(float(s.facet_angle))))
+        pool = np.vstack([tau0[None], best])
+        found: list[np.ndarray] = []
+        lps = steps = 0
+        for _ in range(int(s.facet_rounds)):
+            if time.perf_counter() > deadline:
+                break
+            tr = ref.simulate(q, dq, pool, opts.horizon)
+            ok = self._ok(tr, opts.planes)
+            pool, X = pool[ok], tr.x[ok]
+            if pool.shape[0] == 0:
+                break
+            try:
+                hull = convex_hull(X.reshape(-1, 3), flat_tolerance=opts.tolerance * 1e-3)
+            except HullError:
+                break
+            if hull.dimension < 3:
+                break
+            normals = merged_directions(np.asarray(hull.normals, float), cos_merge)
+            vals = np.einsum("fd,bkd->fbk", normals, X).max(axis=2)             # (F, B)
+            start = pool[vals.argmax(axis=1)]
+            sub, _, lps_r, steps_r = self._sqp(
+                ref, q, dq, tau0, opts.horizon, opts.planes, opts.backend, start, deadline,
+                D=normals, iterations=int(s.facet_iterations), trust=float(s.extra_trust),
+                warm_trust=0.5 * float(s.extra_trust), restart=False)
+            lps += lps_r
+            steps += steps_r
+            found.append(sub)
+            pool = np.vstack([pool, sub])
+        return (np.vstack(found) if found else np.zeros((0, n))), lps, steps
+
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
         """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts
         (the extra directions' torques are dropped when not admissible at the reference).
@@ -666,6 +747,7 @@ class NonlinearModel:
         taus = np.vstack([tau0[None], np.unique(best, axis=0), extra])
         tr = ref.simulate(q, dq, taus, opts.horizon)
         ok = self._ok(tr, opts.planes)
+        self.stepped_back = int((~ok).sum())
         keep_t, keep_x = [taus[ok]], [tr.x[ok]]
         bad = set(map(bytes, (t.tobytes() for t in taus[~ok])))
         for past in reversed(history[:-1]):  # older accepted iterates of the failing rows
