@@ -22,6 +22,8 @@ from reachable_space_ros.evaluation.truth import (
     TruthError,
     TruthSettings,
     TruthSolver,
+    _Pool,
+    _Problem,
     fibonacci_directions,
     linear_start,
 )
@@ -306,3 +308,50 @@ def test_truth_seed_and_cache_file_do_not_depend_on_the_other_horizons(tmp_path)
     b = truth_cache_path(tmp_path, q, dq, 0.5, "any", truth_seed(0, 0, 0.5, full), s)
     assert a == b and a.parent == tmp_path and a.name.startswith("truth-any-")
     assert truth_cache_path(tmp_path, q, dq, 0.5, "any", 1, s.replace(rounds=1)) != a
+
+
+def test_pool_support_equals_the_whole_pool_argmax() -> None:
+    rng = np.random.default_rng(3)
+    D = fibonacci_directions(40)
+    pool = _Pool(np.zeros(3))
+    chunks = [np.zeros((1, 3))]
+    _Pool.BLOCK, block = 7, _Pool.BLOCK       # several blocks per fold
+    try:
+        for k in range(30):
+            c = rng.integers(-3, 4, size=(int(rng.integers(1, 12)), 3)).astype(float)  # ties
+            pool.add(c)
+            chunks.append(c)
+            if k % 4 == 0:
+                val, pt = pool.support(D)
+                allp = np.vstack(chunks)
+                arg = (allp @ D.T).argmax(axis=0)
+                assert np.array_equal(val, (allp @ D.T).max(axis=0))
+                assert np.array_equal(pt, allp[arg])
+    finally:
+        _Pool.BLOCK = block
+    assert pool.size == sum(c.shape[0] for c in chunks)
+    with pytest.raises(ValueError):
+        pool.support(D[:-1])
+
+
+def test_refinement_keeps_a_neighbours_profile(panda) -> None:
+    """`any` rounds start from a neighbour's profile: refine=True also optimises it segment by
+    segment, so the result is never below that start (nor below the tied path)."""
+    solver = TruthSolver(panda, TruthSettings(directions=12))
+    prob = _Problem(solver, Q_STAR, np.zeros(7), 0.05, "any")
+    tau_d = solver._holding_torque(Q_STAR, np.zeros(7))
+    prof = tau_d + (np.array([1.0, -1.0, 1.0, -1.0])[:, None]
+                    * (prob.tau_c + prob.tau_h - tau_d))
+    prof = solver._scaled_admissible(prob, prof[None], tau_d)[0]   # admissible, not constant
+    assert np.abs(prof[0] - prof[1]).max() > 1.0
+    u0 = prob.u_of(prof)
+    start = prob._direct(u0)
+    assert start is not None and start[4] <= solver.settings.feasibility_tol
+    gains = []
+    for d in fibonacci_directions(6):
+        plain = prob.solve(d, u0, prob._direct)
+        refined = prob.solve(d, u0, prob._direct, refine=True)
+        assert refined[0] >= plain[0]
+        assert refined[0] >= float(d @ start[0][-1]) - 1e-12
+        gains.append(refined[0] - plain[0])
+    assert max(gains) > 1e-3     # the profile itself led somewhere the tied path did not

@@ -243,6 +243,52 @@ def single_threaded_blas() -> int:
     return count
 
 
+class _Pool:
+    """The admissible positions found so far, kept only as their support in the directions D:
+    per direction the largest d.x and its first point. Chunks are folded in the order they
+    came (a strictly larger value replaces), so the result equals argmax over the whole pool,
+    without holding every position of every rollout (millions at 1 s: their projections alone
+    were 4 GB) or projecting them all again at each call."""
+
+    BLOCK = 20000     # points projected at a time
+
+    def __init__(self, x0: np.ndarray) -> None:
+        self.pending: list[np.ndarray] = [np.asarray(x0, float).reshape(1, 3)]
+        self.count = 0
+        self.D: np.ndarray | None = None
+        self.val = np.zeros(0)
+        self.pt = np.zeros((0, 3))
+
+    def add(self, points: np.ndarray) -> None:
+        self.pending.append(points)
+
+    def support(self, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(max over the pool of d.x per row d of D (m), the first point reaching it)."""
+        if self.D is None:
+            self.D = np.array(D, float)
+            self.val = np.full(D.shape[0], -math.inf)
+            self.pt = np.zeros((D.shape[0], 3))
+        elif not np.array_equal(D, self.D):
+            raise ValueError("the pool's directions are fixed by its first support query")
+        if self.pending:
+            pts = np.vstack(self.pending)
+            self.pending = []
+            self.count += pts.shape[0]
+            for lo in range(0, pts.shape[0], self.BLOCK):
+                blk = pts[lo:lo + self.BLOCK]
+                v = blk @ self.D.T
+                a = v.argmax(axis=0)
+                m = v[a, np.arange(v.shape[1])]
+                better = m > self.val
+                self.val[better] = m[better]
+                self.pt[better] = blk[a[better]]
+        return self.val.copy(), self.pt.copy()
+
+    @property
+    def size(self) -> int:
+        return self.count + sum(p.shape[0] for p in self.pending)
+
+
 class _Problem:
     """One (state, horizon, semantics): the rollouts, the limit margins and the pool of
     admissible positions found so far."""
@@ -271,7 +317,7 @@ class _Problem:
         self.unit = 0.5 * float(s.unit_accel) * horizon ** 2
         self.rollouts = 0
         self.solves = 0
-        self.pool_points: list[np.ndarray] = [self.x0[None, :]]
+        self.pool = _Pool(self.x0)
         self.lock = threading.RLock()   # the rollout (one Pinocchio data) is not thread-safe
 
     # -- torque profile <-> u --------------------------------------------------------------
@@ -344,42 +390,47 @@ class _Problem:
     def admit(self, result) -> bool:
         if result is None or result[4] > self.settings.feasibility_tol:
             return False
-        self.pool_points.append(result[0][1:])
+        self.pool.add(result[0][1:])
         return True
 
     # -- SLSQP solves in lockstep ----------------------------------------------------------------
-    def solve_many(self, tasks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple]:
-        """Solve every task (d, u0) (``solve``), ``settings.batch`` at a time in lockstep: each
-        solve runs in its own thread, and once every solve in flight waits for a rollout they
-        are all simulated in one batched call (``evaluate_batch``). Deterministic: a batch is
-        the same set of iterates whatever the thread timing, simulated in task order."""
+    def solve_many(self, tasks: list[tuple[np.ndarray, np.ndarray]],
+                   refine: bool = False) -> list[tuple]:
+        """Solve every task (d, u0) (``solve``, with ``refine``), ``settings.batch`` at a time
+        in lockstep: each solve runs in its own thread, and once every solve in flight waits for
+        a rollout they are all simulated in one batched call (``evaluate_batch``).
+        Deterministic: a batch is the same set of iterates whatever the thread timing, simulated
+        in task order."""
         out: list[tuple] = []
         W = max(1, int(self.settings.batch))
         for lo in range(0, len(tasks), W):
             chunk = tasks[lo:lo + W]
             if len(chunk) == 1:
-                out.append(self.solve(chunk[0][0], chunk[0][1], self._direct))
+                out.append(self.solve(chunk[0][0], chunk[0][1], self._direct, refine))
                 continue
-            out.extend(_Lockstep(self, chunk).run())
+            out.extend(_Lockstep(self, chunk, refine).run())
         return out
 
     def _direct(self, u: np.ndarray) -> tuple | None:
         return self.evaluate_batch(u[None])[0]
 
     # -- one SLSQP solve in direction d from u0 ------------------------------------------------
-    def solve(self, d: np.ndarray, u0: np.ndarray, evaluate) -> tuple[float, np.ndarray,
-                                                                       np.ndarray | None]:
+    def solve(self, d: np.ndarray, u0: np.ndarray, evaluate, refine: bool = False) -> tuple[
+            float, np.ndarray, np.ndarray | None]:
         """(best admissible d.x_N visited [m], its u, its x_N); -inf when none was admissible.
         ``evaluate(u)`` gives the rollout result of u (``evaluate_batch``'s row).
 
         Profiles (K > 1) are first optimised as constant torques (7 variables: the admissible
         problem, whose optimum is a feasible profile), then segment by segment from there, so
-        the `any` truth is never below the constant-torque one."""
+        the `any` truth is never below the constant-torque one. ``refine`` (the refinement
+        rounds, whose u0 is a neighbour's profile): also segment by segment from u0 itself,
+        which the tying (its mean torque) would throw away; the best of both."""
         if self.K == 1:
             return self._solve(d, u0, False, evaluate)
+        direct = self._solve(d, u0, False, evaluate) if refine else None
         tied = self._solve(d, u0, True, evaluate)
         free = self._solve(d, tied[1], False, evaluate)
-        return free if free[0] >= tied[0] else tied
+        return max((r for r in (direct, free, tied) if r is not None), key=lambda r: r[0])
 
     def _solve(self, d: np.ndarray, u0: np.ndarray, tied: bool, evaluate) -> tuple[
             float, np.ndarray, np.ndarray | None]:
@@ -452,8 +503,9 @@ class _Lockstep:
     """Runs solves in threads that meet at every rollout: the last one to ask simulates all the
     pending iterates in one batch (in task order) and wakes the others."""
 
-    def __init__(self, prob: _Problem, tasks: list[tuple[np.ndarray, np.ndarray]]) -> None:
-        self.prob, self.tasks = prob, tasks
+    def __init__(self, prob: _Problem, tasks: list[tuple[np.ndarray, np.ndarray]],
+                 refine: bool = False) -> None:
+        self.prob, self.tasks, self.refine = prob, tasks, refine
         self.cond = threading.Condition(prob.lock)
         self.alive = len(tasks)
         self.pending: dict[int, np.ndarray] = {}
@@ -484,7 +536,8 @@ class _Lockstep:
     def _worker(self, i: int) -> None:
         d, u0 = self.tasks[i]
         try:
-            self.outputs[i] = self.prob.solve(d, u0, lambda u: self.evaluate(i, u))
+            self.outputs[i] = self.prob.solve(d, u0, lambda u: self.evaluate(i, u),
+                                              self.refine)
         except BaseException as exc:
             self.errors.append(exc)
             self.outputs[i] = (-math.inf, np.asarray(u0, float), None)
@@ -732,7 +785,7 @@ class TruthSolver:
                     if j is not None and float(D[i] @ ends[j]) > val[i] + 1e-6:
                         idx.append(i)
                         tasks.append((D[i], U[j]))
-                take(idx, prob.solve_many(tasks))
+                take(idx, prob.solve_many(tasks, refine=True))
             gains = np.maximum(self._support(prob, D) - before, 0.0)
         # restarts from random admissible starts: the spread between local optima
         spreads = []
@@ -748,16 +801,14 @@ class TruthSolver:
                 finite = [x for x in vals if math.isfinite(x)]
                 if len(finite) > 1:
                     spreads.append(max(finite) - min(finite))
-        support = self._support(prob, D)
-        pool = np.vstack(prob.pool_points)
-        if not np.isfinite(val).any() and pool.shape[0] <= 1:
+        support, support_points = prob.pool.support(D)
+        if not np.isfinite(val).any() and prob.pool.size <= 1:
             out.status = "FAILED"
             out.reason = ("no admissible torque found (the first step is feasible, so the set is "
                           "not certified empty)")
             return
-        arg = (pool @ D.T).argmax(axis=0)
         out.directions, out.support_values = D, support
-        out.support_points = pool[arg]
+        out.support_points = support_points
         out.profiles = np.stack([prob.taus(u) for u in U])
         out.interior_points = np.vstack([inner_pts, prob.x0[None, :]])
         out.points = np.vstack([out.support_points, out.interior_points])
@@ -798,7 +849,7 @@ class TruthSolver:
             flat = cand.reshape(-1, P)
             ok, xN = self._admissible_batch(
                 prob, prob.tau_c + prob.tau_h * flat.reshape(-1, prob.K, self.n))
-            prob.pool_points.append(xN[ok])
+            prob.pool.add(xN[ok])
             v = np.einsum("ak,ack->ac", D[act], xN.reshape(act.size, 2 * P, 3))
             v[~ok.reshape(act.size, 2 * P)] = -math.inf
             b = v.argmax(axis=1)
@@ -820,8 +871,7 @@ class TruthSolver:
 
     @staticmethod
     def _support(prob: _Problem, D: np.ndarray) -> np.ndarray:
-        pool = np.vstack(prob.pool_points)
-        return (pool @ D.T).max(axis=0)
+        return prob.pool.support(D)[0]
 
     def _finish(self, out: GroundTruth, prob: _Problem, t0: tuple[float, float]) -> GroundTruth:
         out.rollouts, out.solves = prob.rollouts, prob.solves

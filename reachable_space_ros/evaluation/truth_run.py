@@ -21,9 +21,9 @@ first: the truth's cost grows about as t_h^1.5, so the 1.0 s tasks start first a
 ones fill the gaps at the end (``task_order``); by default one worker per CPU.
 
 Truth cache (``truth_cache``): a truth is stored under a key of everything that defines it: the
-state, the horizon, the semantics, the truth seed, every ``TruthSettings`` field and
-``TRUTH_VERSION`` (bumped when the search changes what it finds), so a rerun reuses identical
-truths and recomputes only the missing ones; any settings change gives other keys.
+state, the horizon, the semantics, the truth seed, every ``TruthSettings`` field and the
+semantics' ``TRUTH_VERSION`` (bumped when the search changes what it finds), so a rerun reuses
+identical truths and recomputes only the missing ones; any settings change gives other keys.
 """
 from __future__ import annotations
 
@@ -77,9 +77,11 @@ from reachable_space_ros.evaluation.truth import (
 TRUTH_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 1.0)
 #: The baseline besides the models of core.reachable_space.MODELS.
 CUBE = "cube"
-#: The version of the truth search, part of the truth cache's key (bump it when a change of
-#: evaluation/truth.py changes the truths it finds).
-TRUTH_VERSION = 1
+#: The version of the truth search per semantics, part of the truth cache's key (bump a
+#: semantics' version when a change of evaluation/truth.py changes the truths it finds for it).
+#: any 2: the refinement rounds also optimise the neighbour's profile segment by segment
+#: (before, only its mean torque as the start: session 7, docs/EVALUATION.md).
+TRUTH_VERSION: dict[str, int] = {"admissible": 1, "clamp": 1, "any": 2}
 
 
 def truth_seed(seed: int, index: int, horizon: float, horizons=TRUTH_HORIZONS) -> int:
@@ -96,10 +98,10 @@ def truth_cache_path(cache_dir, q, dq, horizon: float, semantics: str, seed: int
                      settings: TruthSettings) -> Path:
     """The truth cache's file of one truth: the key hashes everything that defines it (the
     state, the horizon, the semantics, the truth seed, every TruthSettings field and
-    TRUTH_VERSION)."""
+    the semantics' TRUTH_VERSION)."""
     key = hashlib.sha1(json.dumps(
-        [TRUTH_VERSION, np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon, semantics,
-         seed, dataclasses.asdict(settings)]).encode()).hexdigest()[:20]
+        [TRUTH_VERSION[semantics], np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon,
+         semantics, seed, dataclasses.asdict(settings)]).encode()).hexdigest()[:20]
     return Path(cache_dir) / f"truth-{semantics}-{key}.npz"
 
 
