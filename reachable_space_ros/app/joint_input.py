@@ -117,6 +117,9 @@ def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: 
     bad = [joint_names[i] for i in np.flatnonzero(~(np.isfinite(q) & np.isfinite(dq))).tolist()]
     if bad:
         return _reject(NON_FINITE, f"non-finite position or velocity of {bad}")
+    if ((limits.q_min <= q).all() and (q <= limits.q_max).all()
+            and (limits.dq_min <= dq).all() and (dq <= limits.dq_max).all()):
+        return JointReading(q=q, dq=dq, notes=notes)  # within the limits: nothing to clamp
     q, err, note_q = _clamp(q, limits.q_min, limits.q_max, margin, joint_names, "position")
     if err:
         return _reject(OUT_OF_LIMITS, err)

@@ -17,6 +17,7 @@ API (used by the node and by bag/replay.py):
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -52,11 +53,14 @@ def ns_to_stamp(ns: int) -> Time:
 # ----------------------------------------------------------------------------- polytopes
 def _vec_or_zero(v) -> np.ndarray:
     arr = np.zeros(3) if v is None else np.asarray(v, float).reshape(3)
-    return arr if np.all(np.isfinite(arr)) else np.zeros(3)
+    # (a sum is finite only when every term is: one add instead of isfinite + all)
+    x, y, z = arr.tolist()  # Python floats: inf - inf is nan without a numpy warning
+    return arr if math.isfinite(x + y + z) or np.all(np.isfinite(arr)) else np.zeros(3)
 
 
 def _finite_or_zero(v: float) -> float:
-    return float(v) if np.isfinite(v) else 0.0
+    v = float(v)
+    return v if math.isfinite(v) else 0.0
 
 
 _NO_POINTS = np.zeros((0, 3))
@@ -91,7 +95,7 @@ def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
     w.f64(float(p.volume) if status == Status.OK else 0.0)
     w.f64(float(p.max_gap) if geometry else 0.0)
     w.u32(int(p.lp_count))
-    w.f64(float(p.compute_ms) * 1e-3 if np.isfinite(p.compute_ms) else 0.0)
+    w.f64(_finite_or_zero(p.compute_ms) * 1e-3)
     w.u8(status)
     w.string(message)
 
