@@ -100,7 +100,8 @@ class EngineCounters:
 
 @dataclass
 class TickResult:
-    """Every polytope computed from one joint state."""
+    """Every polytope computed from one joint state; an OK or DEGENERATE one is finite
+    (``ReachableSpaceEngine`` made any other FAILED), so it may be published as it is."""
 
     stamp_ns: int
     polytopes: list[Polytope]      # [end effector, envelopes..., arm]

@@ -502,6 +502,7 @@ class NativeStatus(IntEnum):
 
 _STOP_REASONS = {NativeStatus.CONVERGED: "converged", NativeStatus.ROUND_CAP: "iteration limit",
                  NativeStatus.LP_CAP: "LP limit", NativeStatus.TIME_CAP: "time limit"}
+_NATIVE_STATUS = {int(s): s for s in NativeStatus}  # code -> member, without the enum call
 
 
 def native_iterative_convex_hull(
@@ -586,7 +587,9 @@ def native_iterative_convex_hull(
         list(solvers), P, np.ascontiguousarray(o, dtype=float), D, float(tolerance),
         float(flat_tol), float(merge_tolerance), int(max_iterations), int(max_lps),
         0.0 if time_limit is None else float(time_limit), bound, bool(check_mesh), cuts)
-    status = NativeStatus(out.status)
+    status = _NATIVE_STATUS.get(out.status)
+    if status is None:
+        status = NativeStatus(out.status)  # not a code of core/_ichm.h: ValueError
     if status not in _STOP_REASONS:
         return status, None
     nv = out.nv

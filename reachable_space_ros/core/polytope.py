@@ -75,21 +75,6 @@ class Polytope:
         arrays = (self.vertices, self.normals, self.offsets, self.current_position,
                   self.free_position)
         scalars = (self.volume, self.max_gap, self.horizon, self.tolerance)
-        # fast path (checked per published polytope): a sum is finite only when every term is
-        # (a NaN or an inf propagates), so a finite sum answers True; a sum that overflows, or
-        # a value numpy cannot add, takes the exact check below
-        try:
-            total = 0.0
-            with np.errstate(over="ignore", invalid="ignore"):  # inf - inf: the answer, quietly
-                for a in arrays:
-                    if a is not None:
-                        total += float(np.add.reduce(a, axis=None))
-            for v in scalars:
-                total += float(v)
-        except (TypeError, ValueError):
-            total = math.nan
-        if math.isfinite(total):
-            return True
         return (all(np.isfinite(np.asarray(a, float)).all() for a in arrays if a is not None)
                 and bool(np.isfinite(np.asarray(scalars, float)).all()))
 

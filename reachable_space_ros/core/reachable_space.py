@@ -892,7 +892,10 @@ class ReachableSpaceComputer:
         def base_solver():
             nonlocal base, backend
             if base is None:
-                base, backend = self._make_solver(backend, cons.lower, cons.upper, cons.G, cons.h)
+                # build_constraints' own arrays, no box conflict (above): with h finite,
+                # prepare_lp would only copy them (as for the plane sources below)
+                base, backend = self._make_solver(backend, cons.lower, cons.upper, cons.G, cons.h,
+                                                  trusted=bool(np.isfinite(cons.h).all()))
             return base
 
         zero_box = bool(

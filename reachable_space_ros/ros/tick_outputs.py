@@ -23,30 +23,21 @@ from .topics import MARKERS_TOPIC, POLYTOPES_TOPIC
 class TickOutputs:
     """Builds each tick's messages; remembers which markers are shown (see TickMarkers).
 
-    Each polytope's ``is_finite()`` (what may be published) is checked once per tick, not once
-    per message: the end effector's in ``end_effector``, kept for the ``rest`` of its tick.
+    The polytopes come from an engine tick (``TickResult``), whose OK and DEGENERATE ones are
+    finite already: they are written without checking every number again (``finite=True``).
     """
 
     def __init__(self) -> None:
         self._markers = TickMarkers()
-        self._ee: tuple[Polytope | None, bool] = (None, False)
 
     def end_effector(self, p: Polytope, stamp_ns: int, frame_id: str) -> bytes:
-        finite = p.is_finite()
-        self._ee = (p, finite)
-        return polytope_to_cdr(p, stamp_ns, frame_id, finite)
-
-    def _finite(self, result: TickResult) -> list[bool]:
-        ee, known = self._ee
-        return [known if p is ee else p.is_finite() for p in result.polytopes]
+        return polytope_to_cdr(p, stamp_ns, frame_id, True)
 
     def rest(self, result: TickResult, frame_id: str, config: NodeConfig
              ) -> list[tuple[str, bytes]]:
         stamp = result.stamp_ns
         out: list[tuple[str, bytes]] = []
-        finite = (self._finite(result) if config.publish_polytopes or config.publish_markers
-                  else [])
-        self._ee = (None, False)
+        finite = [True] * len(result.polytopes)
         if config.publish_polytopes:
             out.append((POLYTOPES_TOPIC, polytopes_to_array_cdr(result.polytopes, stamp,
                                                                 frame_id, finite)))
