@@ -480,30 +480,44 @@ typedef struct {
     int64_t pos; /* position in the (3F, 2) pair list: stable order among equal keys */
 } Edge;
 
-/* Stable LSD radix sort of e[0..m) by its non-negative key, 11 bits per pass: the order of a
- * comparison sort by (key, pos) when e arrives in pos order, in O(m) per pass instead of
- * O(m log m) comparisons (a clipped polytope's 30,000 edges: ~4 ms with qsort). */
-static int sort_edges(Edge *e, Py_ssize_t m, int64_t max_key) {
-    Edge *tmp = PyMem_Malloc((size_t)(m ? m : 1) * sizeof(Edge));
-    if (!tmp) return -1;
-    Py_ssize_t count[2048];
-    Edge *src = e, *dst = tmp;
-    for (int shift = 0; shift < 63 && (max_key >> shift) > 0; shift += 11) {
-        memset(count, 0, sizeof count);
-        for (Py_ssize_t k = 0; k < m; k++) count[(src[k].key >> shift) & 2047]++;
-        Py_ssize_t sum = 0;
-        for (int d = 0; d < 2048; d++) {
-            Py_ssize_t c = count[d];
-            count[d] = sum;
-            sum += c;
-        }
-        for (Py_ssize_t k = 0; k < m; k++) dst[count[(src[k].key >> shift) & 2047]++] = src[k];
-        Edge *swap = src;
-        src = dst;
-        dst = swap;
+/* e[0..m) (every edge k, its (low, high) = lo[2k], lo[2k+1], low < nverts) ordered by
+ * (low, high, k): a counting sort by low (one pass, stable) and, in each low's bucket (its
+ * vertex's ~6 edge ends), an insertion sort by high that keeps k's order among equal ones
+ * (qsort with the same comparator for a bucket longer than 32: a fan's anchor vertex).  The
+ * order of a comparison sort by (key, pos), in O(m) (the 3-pass radix sort of a 10,000-plane
+ * clipped polytope's 41,000 edge ends cost ~0.4 ms, this ~0.15 ms). */
+static int edge_cmp(const void *a, const void *b) {
+    const Edge *x = a, *y = b;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    return x->pos < y->pos ? -1 : x->pos > y->pos;
+}
+
+static int sort_edges(Edge *e, Py_ssize_t m, const int64_t *lo, Py_ssize_t nverts) {
+    Py_ssize_t *start = PyMem_Calloc((size_t)nverts + 1, sizeof(Py_ssize_t));
+    if (!start) return -1;
+    for (Py_ssize_t k = 0; k < m; k++) start[lo[2 * k] + 1]++;
+    for (Py_ssize_t v = 0; v < nverts; v++) start[v + 1] += start[v];
+    for (Py_ssize_t k = 0; k < m; k++) {
+        Py_ssize_t at = start[lo[2 * k]]++;
+        e[at].key = lo[2 * k + 1]; /* high: the order inside a bucket */
+        e[at].pos = k;
     }
-    if (src != e) memcpy(e, src, (size_t)m * sizeof(Edge));
-    PyMem_Free(tmp);
+    Py_ssize_t b0 = 0;
+    for (Py_ssize_t v = 0; v < nverts; v++) {
+        Py_ssize_t b1 = start[v]; /* the bucket of v: [b0, b1) after the placing pass */
+        if (b1 - b0 > 32) {
+            qsort(e + b0, (size_t)(b1 - b0), sizeof(Edge), edge_cmp);
+        } else {
+            for (Py_ssize_t i = b0 + 1; i < b1; i++) {
+                Edge cur = e[i];
+                Py_ssize_t j = i;
+                for (; j > b0 && e[j - 1].key > cur.key; j--) e[j] = e[j - 1];
+                e[j] = cur;
+            }
+        }
+        b0 = b1;
+    }
+    PyMem_Free(start);
     return 0;
 }
 
@@ -555,7 +569,6 @@ static PyObject *facet_edges_raw(PyObject *self, PyObject *const *args, Py_ssize
         o[1] /= den;
         o[2] /= den;
     }
-    int64_t hi_max = 0;
     Edge *e = PyMem_Malloc((size_t)(m ? m : 1) * sizeof(Edge));
     int64_t *lo = PyMem_Malloc((size_t)(m ? m : 1) * 2 * sizeof(int64_t));
     unsigned char *paired = PyMem_Calloc((size_t)(m ? m : 1), 1);
@@ -570,15 +583,8 @@ static PyObject *facet_edges_raw(PyObject *self, PyObject *const *args, Py_ssize
         int64_t b = t[3 * (k / 3) + corner[2 * (k % 3) + 1]];
         lo[2 * k] = a < b ? a : b;
         lo[2 * k + 1] = a < b ? b : a;
-        if (lo[2 * k + 1] > hi_max) hi_max = lo[2 * k + 1];
     }
-    int64_t max_key = 0;
-    for (Py_ssize_t k = 0; k < m; k++) {
-        e[k].key = lo[2 * k] * (hi_max + 1) + lo[2 * k + 1];
-        e[k].pos = k;
-        if (e[k].key > max_key) max_key = e[k].key;
-    }
-    if (sort_edges(e, m, max_key) < 0) {
+    if (sort_edges(e, m, lo, nverts) < 0) {
         PyErr_NoMemory();
         goto freed;
     }
