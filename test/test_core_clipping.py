@@ -409,3 +409,24 @@ def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypa
         tick(i, second)
     assert kept_of(second) and not kept_of(first)   # the new set's hull serves
     assert threads and all(t.startswith("kept-dual-hull") for t in threads)
+
+
+def test_no_torques_same_polytopes(panda):
+    """torques=False (the node's engine): the same polytopes, bit for bit, through the kept
+    dual hull, the clip without it, the in-LP path and without planes; torques (0, n)."""
+    free = ReachableSpaceComputer(panda).compute(Q0, np.zeros(panda.n))
+    planes = _random_planes(np.random.default_rng(6), free.vertices.mean(axis=0), 1000, 0.12)
+    for opts in (ReachableSpaceOptions(planes=planes), ReachableSpaceOptions(),
+                 ReachableSpaceOptions(planes=planes, plane_method="lp", time_limit=None),
+                 ReachableSpaceOptions(planes=planes, warm_start=False)):
+        with_t = ReachableSpaceComputer(panda, opts)
+        without = ReachableSpaceComputer(panda, opts.replace(torques=False))
+        for i in range(3):
+            q = Q0 + 0.01 * i
+            a, b = with_t.compute(q, np.zeros(panda.n)), without.compute(q, np.zeros(panda.n))
+            assert a.status == b.status == Status.OK, b.status_message
+            for name in ("vertices", "triangles", "normals", "offsets"):
+                np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            assert (a.volume, a.max_gap, a.lp_count) == (b.volume, b.max_gap, b.lp_count)
+            assert a.torques.shape == (len(a.vertices), panda.n)
+            assert b.torques.shape == (0, panda.n)

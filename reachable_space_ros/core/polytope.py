@@ -32,7 +32,8 @@ class Polytope:
     V-rep: `vertices` (N, 3) and `triangles` (F, 3), wound counter-clockwise seen from outside.
     H-rep: {x | normals @ x <= offsets}, unit normals, one row per facet (coplanar triangles
     merged). `torques[i]` is the joint torque that reaches `vertices[i]` under the linear model
-    (tau = tau_d + (2/t_h^2) M y, clipped to the torque limits). `max_gap` certifies the
+    (tau = tau_d + (2/t_h^2) M y, clipped to the torque limits); (0, n) when not computed
+    (ReachableSpaceOptions torques False, the node's engine). `max_gap` certifies the
     approximation: it bounds the Hausdorff distance to the exact polytope (core/ichm.py), so the
     exact polytope also lies in {normals @ x <= offsets + max_gap}; max_gap <= tolerance when
     `converged`. The polytope of the linear model is an inner approximation (its vertices are

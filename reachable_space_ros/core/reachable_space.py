@@ -166,6 +166,11 @@ class ReachableSpaceOptions:
         points).
     obstacle_margin : float
         How far those planes move towards the geometry [m], >= 0.
+    torques : bool
+        Compute each vertex's joint torque (`Polytope.torques`, model linear; default True).
+        False: `torques` is (0, n) and none is computed, nor the clipped vertices' witnesses
+        (core/clipping.py), the same polytope otherwise (the node's engine: its messages
+        carry no torques, and a 10,000-plane polytope's 6,000-14,000 vertices cost ~2 ms).
     """
 
     horizon: float = 0.15
@@ -181,6 +186,7 @@ class ReachableSpaceOptions:
     plane_method: str = "auto"
     obstacles: ObstacleSet | None = None
     obstacle_margin: float = 0.0
+    torques: bool = True
 
     def __post_init__(self) -> None:
         for name in ("horizon", "tolerance"):
@@ -717,7 +723,8 @@ class ReachableSpaceComputer:
         free = dataclasses.replace(free, lp_count=free.lp_count + lps)
         if free.hull.dimension != 3:
             return None
-        clip = self._clip_kept(key, planes, free) if key is not None else None
+        wit = free.witnesses if opts.torques else None   # no torques: no witnesses either
+        clip = self._clip_kept(key, planes, free, wit) if key is not None else None
         if clip is None:
             if pruned is None:   # the kept dual hull could not be used: prune now
                 pruned = pruned_set(prune_planes_many(planes, ps.J[:1], x_free[:1],
@@ -726,25 +733,27 @@ class ReachableSpaceComputer:
             if cut.size == 0:
                 self._submit_kept(key, planes, free.hull, free.hull)
                 return free, free, backend
-            clip = clip_hull(free.hull, free.witnesses, pruned.A[cut], pruned.b[cut],
-                             cutting=True)
+            clip = clip_hull(free.hull, wit, pruned.A[cut], pruned.b[cut], cutting=True)
             if clip is None:
                 return None
             self._submit_kept(key, planes, free.hull, clip.hull)
-        assert clip.witnesses is not None   # given free.witnesses, clip_hull combines them
+        # given free.witnesses, clip_hull combines them (else none: opts.torques False)
+        witnesses = clip.witnesses if clip.witnesses is not None else free.witnesses[:0]
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
         gap = free.max_gap if not clip.plane_facets.all() else 0.0
-        return free, dataclasses.replace(free, hull=clip.hull, witnesses=clip.witnesses,
+        return free, dataclasses.replace(free, hull=clip.hull, witnesses=witnesses,
                                          max_gap=gap), backend
 
-    def _clip_kept(self, key: tuple, planes: Planes, free: IchmResult) -> ClipResult | None:
+    def _clip_kept(self, key: tuple, planes: Planes, free: IchmResult,
+                   witnesses: np.ndarray | None) -> ClipResult | None:
         """H ∩ Π through the kept dual hull of `planes` (core/clipping.py clip_hull_kept) for
         a set of more than CLIP_MIN_PLANES planes, built (or rebuilt) about an interior point
         of H ∩ Π when this frame has none for these planes, moved to H's centroid (recentred:
         the same faces, O(k)) when H has moved off its centre;
         None when no kept hull serves (few planes, planes leaving the region unbounded, no
         interior point deep enough in H, numerical trouble, or with background_hulls while a
-        thread builds it): the caller clips without one.
+        thread builds it): the caller clips without one. `witnesses`: free's (combined for the
+        clipped vertices), or None (none wanted).
         """
         self._wanted = None
         if planes.b.size <= CLIP_MIN_PLANES:
@@ -770,7 +779,7 @@ class ReachableSpaceComputer:
             self._dual[key] = (planes, dual, 0 if dual is not None else _KEPT_RETRY)
             if dual is None:
                 return None
-        return clip_hull_kept(hull, free.witnesses, dual)
+        return clip_hull_kept(hull, witnesses, dual)
 
     def _kept_ready(self, key: tuple, planes: Planes) -> bool:
         """False while a background build of this frame's kept hull of `planes` runs; a
@@ -969,10 +978,14 @@ class ReachableSpaceComputer:
         # difference: far below the tolerance)
         # (np.minimum(np.maximum()) is np.clip without its ~5 us Python wrapper: this runs per
         # polytope at 100 Hz)
-        torques = np.minimum(np.maximum(cons.torques(Y), cons.tau_mid - cons.tau_rad),
-                             cons.tau_mid + cons.tau_rad)
+        if opts.torques:
+            torques = np.minimum(np.maximum(cons.torques(Y), cons.tau_mid - cons.tau_rad),
+                                 cons.tau_mid + cons.tau_rad)
+            check = torques.sum()
+        else:
+            torques, check = np.zeros((0, cons.n)), Y.sum()
         # one NaN/inf anywhere makes the sum non-finite (the values are far from overflow)
-        total = (hull.vertices.sum() + hull.normals.sum() + hull.offsets.sum() + torques.sum())
+        total = (hull.vertices.sum() + hull.normals.sum() + hull.offsets.sum() + check)
         if not np.isfinite(total):
             raise _Failure(Status.FAILED, "the LP solutions contain NaN or inf")
         if hull.dimension == 3:
