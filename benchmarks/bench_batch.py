@@ -7,7 +7,8 @@
 Workload: ``--bags`` bags (the four bundled clean bags, repeated under distinct names through
 symbolic links), replayed by ``bag.batch.replay_batch`` at the tick rate ``--rate`` (every other
 parameter the node's default: every output on) on a LocalCluster of 1 worker process, then of 2
-(``--rounds`` times each, alternating, best kept). Timed: the batch alone, on a cluster opened as
+(``--rounds`` times each, alternating, best kept: 2 by default, so a burst of load from other
+processes during one run does not decide the ratio). Timed: the batch alone, on a cluster opened as
 ``reachable-space replay --out-dir`` opens it (``open_cluster(spec, bag.batch.PRELOAD)``: each
 worker imports the package as it joins, before the command submits a bag), so the ratio is that
 of the work spread over the workers; the cluster's start-up is printed beside it. Printed: wall
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bags", type=int, default=8)
     parser.add_argument("--rate", type=float, default=20.0, help="tick rate, Hz (20)")
-    parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of 1 and 2 workers (2)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)

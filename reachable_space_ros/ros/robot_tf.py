@@ -126,6 +126,8 @@ class RobotTf:
         self.robot, self.prefix = robot, prefix
         model = robot.model
         self._data = model.createData()
+        self._model = model
+        self._oMi = self._data.oMi  # its proxy (FK updates it in place): the attribute costs µs
         links = []
         for fid, frame in enumerate(model.frames):
             if frame.type != pin.FrameType.BODY or frame.name == robot.base_frame:
@@ -175,9 +177,9 @@ class RobotTf:
 
     def poses(self, q: np.ndarray, static: bool) -> np.ndarray:
         """(N, 7) translation + quaternion (x, y, z, w) of each parent_T_child at ``q``."""
-        model, data = self.robot.model, self._data
-        pin.forwardKinematics(model, data, np.asarray(q, float))
-        oMi = np.array([data.oMi[j].homogeneous for j in self._unique[static]])
+        pin.forwardKinematics(self._model, self._data, np.asarray(q, float))
+        placements = self._oMi
+        oMi = np.array([placements[j].homogeneous for j in self._unique[static]])
         Fp, Fc = self._placements[static]
         parent_idx, child_idx = self._joint_idx[static]
         Tp = oMi[parent_idx] @ Fp
