@@ -213,12 +213,15 @@ def noise(values: list[float], floor: float) -> float:
 def verdict(without: list[float], with_: list[float], floor: float) -> dict:
     """The paired test of one metric: the median difference with - without over the pairs,
     its sign-test interval, and the margin (``noise`` of the runs without). "unchanged" iff the
-    whole interval lies within +-margin; "higher"/"lower" iff it lies beyond it on one side;
-    else "inconclusive" (more pairs narrow the interval)."""
+    whole interval (of at least CONFIDENCE coverage: 4 pairs or more) lies within +-margin;
+    "higher"/"lower" iff it lies beyond it on one side; else "inconclusive" (more pairs narrow
+    the interval)."""
     d = [w - o for o, w in zip(without, with_, strict=True)]
     low, high, coverage = sign_interval(d)
     margin = noise(without, floor)
-    if -margin <= low and high <= margin:
+    if coverage < CONFIDENCE:  # too few pairs for an interval of that coverage
+        result = "inconclusive"
+    elif -margin <= low and high <= margin:
         result = "unchanged"
     elif low > margin:
         result = "higher"
@@ -243,7 +246,8 @@ def main() -> int:
                              "last run's stats here; prints the top functions by own time")
     args = parser.parse_args()
     if args.pairs < 2:
-        parser.error("--pairs must be >= 2 (the verdict is paired)")
+        parser.error("--pairs must be >= 2 (the verdict is paired; it needs 4 for a verdict "
+                     "other than inconclusive)")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     results: dict[bool, list[dict]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:

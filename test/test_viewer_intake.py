@@ -36,7 +36,7 @@ def test_intake_takes_every_message_as_bytes_in_order() -> None:
                 time.sleep(0.05)
             assert intake.poll(0.0) == []          # nothing published yet
             sent_ns = time.time_ns()
-            for i in range(4):                     # within the history depth (5) of each
+            for i in range(4):                     # within the history depth of each
                 second.publish(String(data=f"m{i}"))
                 first.publish(UInt32(data=i))
             batches = _poll_until(intake, 8)

@@ -64,7 +64,57 @@ def test_scene_update_one_colour_per_face(polytopes) -> None:
     shade = SHADE_MIN + (1 - SHADE_MIN) * np.clip(facet @ LIGHT, 0, 1)
     np.testing.assert_allclose(colours[:, :3], np.outer(shade, RGBA[:3]))
     assert len(np.unique(colours, axis=0)) > 3 and (colours[:, 3] == RGBA[3]).all()
-    update = scene_update(mesh, RGBA)
-    assert len(update.encode()) > 24 * 3 * len(T)   # the points are in it
-    empty = read_polytope_mesh(polytope_to_cdr(polytopes[1], 5, "panda_link0"))
-    assert len(scene_update(empty, RGBA).encode()) < 100   # an entity without triangles
+    # the wire writer's bytes decode, with the advertised schema, to the SDK's own message
+    scene_class = _scene_class()
+    for p, stamp_ns in ((polytopes[0], 1_234_567_890_123), (polytopes[0], 5),
+                        (polytopes[1], 1_234_567_890_123)):   # EMPTY: an entity, no triangles
+        mesh = read_polytope_mesh(polytope_to_cdr(p, stamp_ns, "panda_link0"))
+        decoded = scene_class.FromString(scene_update(mesh, RGBA))
+        assert decoded == scene_class.FromString(_sdk_scene(mesh).encode())
+        assert len(decoded.entities[0].triangles) == (p.status.name == "OK")
+
+
+def _scene_class():
+    """The protobuf class of foxglove.SceneUpdate built from the schema the view advertises."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    from reachable_space_ros.viewer.scene import SCENE_SCHEMA
+
+    assert SCENE_SCHEMA.encoding == "protobuf" and SCENE_SCHEMA.name == "foxglove.SceneUpdate"
+    files = list(descriptor_pb2.FileDescriptorSet.FromString(SCENE_SCHEMA.data).file)
+    pool, added = descriptor_pool.DescriptorPool(), set()
+    while files:  # each file after its dependencies
+        for f in [f for f in files if set(f.dependency) <= added]:
+            pool.Add(f)
+            added.add(f.name)
+            files.remove(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.SceneUpdate"))
+
+
+def _sdk_scene(mesh):
+    """The same scene made of the SDK's message objects (the reference of the wire writer)."""
+    from foxglove.messages import (
+        Color,
+        Point3,
+        Pose,
+        Quaternion,
+        SceneEntity,
+        SceneUpdate,
+        Timestamp,
+        TriangleListPrimitive,
+        Vector3,
+    )
+
+    primitives = []
+    if len(mesh.triangles):
+        corners = mesh.vertices[mesh.triangles].reshape(-1, 3)
+        colours = np.repeat(face_colours(mesh, RGBA), 3, axis=0)
+        primitives.append(TriangleListPrimitive(
+            pose=Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
+                      orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+            points=[Point3(x=x, y=y, z=z) for x, y, z in corners.tolist()],
+            colors=[Color(r=r, g=g, b=b, a=a) for r, g, b, a in colours.tolist()]))
+    sec, nsec = divmod(mesh.stamp_ns, 1_000_000_000)
+    return SceneUpdate(entities=[SceneEntity(
+        timestamp=Timestamp(sec, nsec), frame_id=mesh.frame_id, id=mesh.frame,
+        frame_locked=True, triangles=primitives)])

@@ -9,7 +9,7 @@
 | reachable_space/polytope(s)    | reliable    | volatile        | 5     | every consumer gets every result; no stale replay on join |
 | reachable_space/markers        | reliable    | volatile        | 5     | rviz2's default marker subscription QoS |
 | /diagnostics                   | reliable    | volatile        | 10    | as diagnostic_updater         |
-| the live view's subscriptions  | best effort | volatile        | 5     | viewer/bridge.py: a reliable writer neither waits for nor resends to an observer |
+| the live view's subscriptions  | best effort | volatile        | 50    | viewer/bridge.py: a reliable writer neither waits for nor resends to an observer; 0.5 s of 100 Hz outputs, so a view at idle priority that the machine's load holds back forwards late rather than drops |
 """  # noqa: E501  (a table)
 from __future__ import annotations
 
@@ -38,5 +38,5 @@ DIAGNOSTICS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 VIEW = QoSProfile(  # the live view's subscriptions to the node's outputs (table above)
-    history=HistoryPolicy.KEEP_LAST, depth=5,
+    history=HistoryPolicy.KEEP_LAST, depth=50,
     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)

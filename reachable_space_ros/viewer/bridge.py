@@ -44,7 +44,6 @@ from typing import Any
 
 import foxglove
 import numpy as np
-from foxglove.channels import SceneUpdateChannel
 from foxglove.websocket import ServerListener
 
 from reachable_space_ros.app.config import NodeConfig
@@ -85,7 +84,13 @@ from reachable_space_ros.ros.topics import (
 
 from .intake import RawIntake
 from .live import LiveStats
-from .scene import SCENE_TOPIC, read_polytope_mesh, read_polytope_summary, scene_update
+from .scene import (
+    SCENE_SCHEMA,
+    SCENE_TOPIC,
+    read_polytope_mesh,
+    read_polytope_summary,
+    scene_update,
+)
 from .server import DEFAULT_HOST, DEFAULT_PORT, start_server
 
 VIEW_NODE_NAME = "reachable_space_view"  # the view's ROS node (`demo --foxglove` waits for it)
@@ -104,6 +109,21 @@ LIVE_SCHEMA = {
         "polytopes": {"type": "integer"},
     },
 }
+
+
+def _stamp(data: bytes) -> tuple[int, int] | None:
+    """(sec, nanosec) of the header of serialized little-endian CDR; None if it is not."""
+    if len(data) < 12 or bytes(data[:2]) != b"\x00\x01":
+        return None
+    sec, nanosec = _I32_U32.unpack_from(data, 4)
+    return int(sec), int(nanosec)
+
+
+def _next_due(due: float, period: float, now: float) -> float:
+    """When a rate-limited send is due next, one sent now that was due at ``due``: one period
+    on (a grid, so the view's 50 Hz polls still average the full rate), or one period from
+    now after a gap (no burst to catch up)."""
+    return due + period if now - due < period else now + period
 
 
 def _resolve(namespace: str, topic: str) -> str:
@@ -137,9 +157,10 @@ class LiveView:
         self._urdf_cdr = robot_description_cdr(urdf_text(config))
         self._tf_static_cdr = self.tree.tf_static()
         self._last_live = 0.0
-        self._last_tf = self._last_display = -float("inf")
+        self._next_tf = self._next_display = -float("inf")  # when each is due next
         self._tf_pending: bytes | None = None       # the latest joint state, not sent yet
         self._display_pending: bytes | None = None  # the latest polytope, not displayed yet
+        self._latest_polytope: bytes | None = None  # the latest polytope, not in the status yet
         self.intake: RawIntake | None = None
         self.joint_topic = _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/"))
         self.polytope_topic = _resolve(namespace, POLYTOPE_TOPIC)
@@ -163,7 +184,8 @@ class LiveView:
                 schema=foxglove.Schema(name=msgtype, encoding="ros2msg",
                                        data=info.msgdef.encode()))
         self.channels[LIVE_TOPIC] = foxglove.Channel(LIVE_TOPIC, schema=LIVE_SCHEMA)
-        self.scene = SceneUpdateChannel(SCENE_TOPIC)
+        self.scene = foxglove.Channel(SCENE_TOPIC, message_encoding="protobuf",
+                                      schema=SCENE_SCHEMA)
         self._mesh_color = tuple(config.markers_mesh_color)
         urdf_file = urdf_path(config)
         self.server = start_server(host, port, listener=_Listener(self),
@@ -209,11 +231,10 @@ class LiveView:
     def _joint_state(self, data: bytes, received: float) -> None:
         """The live status's stamp of a joint state; the state is the latest for /tf, read
         only when /tf is sent (corrupt bytes: forwarded as they are, nothing else)."""
-        if len(data) < 12 or bytes(data[:2]) != b"\x00\x01":
+        if (stamp := _stamp(data)) is None:
             return
-        sec, nanosec = _I32_U32.unpack_from(data, 4)
         if self.stats is not None:
-            self.stats.joint_state_seen((sec, nanosec), received)
+            self.stats.joint_state_seen(stamp, received)
         self._tf_pending = data
 
     def flush(self) -> None:
@@ -228,7 +249,7 @@ class LiveView:
         a client subscribes (corrupt bytes or invalid states: no TF, as the node ignores
         them)."""
         tf = self.channels[TF_TOPIC]
-        if self._tf_pending is None or now - self._last_tf < TF_PERIOD_S or not tf.has_sinks():
+        if self._tf_pending is None or now < self._next_tf or not tf.has_sinks():
             return
         data, self._tf_pending = self._tf_pending, None
         try:
@@ -238,29 +259,27 @@ class LiveView:
         reading = read_joint_state(names, position, (), self.robot.joint_names,
                                    self.robot.limits, self.config.joint_limit_margin)
         if reading.ok:
-            self._last_tf = now
+            self._next_tf = _next_due(self._next_tf, TF_PERIOD_S, now)
             tf.log(self.tree.tf(reading.q, stamp_ns), log_time=time.time_ns())
 
     def _polytope(self, data: bytes, received: float) -> None:
-        """The live status of a polytope; it is the latest for the display, its mesh read only
-        when the display is sent (corrupt bytes: neither)."""
-        try:
-            stamp_ns, volume, status = read_polytope_summary(data)
-        except (ValueError, struct.error):
+        """The live status's stamp of a polytope; it is the latest for the display and the
+        status's volume, both read only when sent (corrupt bytes: forwarded, nothing else)."""
+        if (stamp := _stamp(data)) is None:
             return
         if self.stats is not None:
-            self.stats.polytope_seen(divmod(stamp_ns, 1_000_000_000), volume, status, received)
-        self._display_pending = data
+            self.stats.polytope_arrived(stamp, received)
+        self._display_pending = self._latest_polytope = data
 
     def _flush_display(self, now: float) -> None:
         """The SceneUpdate and the end-effector polytope's markers (the node's, ros/markers.py)
         of the latest polytope message, at most every DISPLAY_PERIOD_S, each only while a client
         subscribes to it."""
         data, channel = self._display_pending, self.channels[self.markers_topic]
-        if data is None or now - self._last_display < DISPLAY_PERIOD_S:
+        if data is None or now < self._next_display:
             return
         self._display_pending = None
-        self._last_display = now
+        self._next_display = _next_due(self._next_display, DISPLAY_PERIOD_S, now)
         if not (self.scene.has_sinks() or channel.has_sinks()):
             return
         try:
@@ -283,6 +302,13 @@ class LiveView:
         if self.stats is None or now - self._last_live < LIVE_PERIOD_S:
             return
         self._last_live = now
+        if self._latest_polytope is not None:  # its volume and status, read now
+            try:
+                _, volume, status = read_polytope_summary(self._latest_polytope)
+                self.stats.state(volume, status)
+            except (ValueError, struct.error):
+                pass
+            self._latest_polytope = None
         self.channels[LIVE_TOPIC].log(self.stats.record(), log_time=time.time_ns())
 
     def close(self) -> None:

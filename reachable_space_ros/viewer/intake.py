@@ -7,8 +7,9 @@ none of that: it only forwards bytes and reads a few fields. So ``RawIntake`` ke
 subscriptions (``raw=True``: serialized CDR, no Python message objects) in one rcl wait set of
 its own, as rclpy's ``wait_for_message`` does, and ``poll`` wakes at most once per
 ``period_s``: it waits until a message is ready (or the timeout), then takes every message
-waiting on every subscription. Their histories (the QoS depth: 5 for the node's outputs, 50
-for joint states) hold what arrives between two polls, so nothing is dropped at 100 Hz.
+waiting on every subscription. Their histories (the QoS depth: 50, 0.5 s of the node's 100 Hz
+outputs) hold what arrives between two polls, even when the machine's load holds an idle-priority
+view back for a while.
 
 The node's executor must not spin these subscriptions too (the view's loop calls ``poll``
 instead of ``spin_once``); their callbacks are never called.

@@ -55,12 +55,21 @@ class LiveStats:
                       at: float | None = None) -> None:
         """A polytope stamped (sec, nanosec), of this volume [m^3] and status, arrived at ``at``
         (time.monotonic(); now if None)."""
+        self.polytope_arrived(stamp, at)
+        self.state(volume, status)
+
+    def polytope_arrived(self, stamp: tuple[int, int], at: float | None = None) -> None:
+        """A polytope stamped (sec, nanosec) arrived at ``at`` (time.monotonic(); now if None);
+        its volume and status: ``state``."""
         now = time.monotonic() if at is None else at
         self.count += 1
         self.arrivals.append(now)
         sent = self.sent.get(stamp)
         if sent is not None:
             self.latencies.append(now - sent)
+
+    def state(self, volume: float, status: int) -> None:
+        """The latest polytope's volume [m^3] and status."""
         self.volume = volume
         self.status = STATUS_NAMES.get(status, "?")
 

@@ -12,7 +12,8 @@ entity.
 ``read_polytope_mesh(data)`` reads what the scene needs from a serialized ReachablePolytope
 (CDR, the field order of ReachablePolytope.msg) with numpy, without building a message object;
 ``read_polytope_summary(data)`` only its stamp, volume and status (the arrays skipped: what the
-live status needs of every message); ``scene_update(mesh, rgba)`` builds the SceneUpdate.
+live status needs of every message); ``scene_update(mesh, rgba)`` serializes the SceneUpdate
+(protobuf wire format from numpy, logged as bytes on a channel with the SDK's schema).
 """
 from __future__ import annotations
 
@@ -21,17 +22,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from foxglove.messages import (
-    Color,
-    Point3,
-    Pose,
-    Quaternion,
-    SceneEntity,
-    SceneUpdate,
-    Timestamp,
-    TriangleListPrimitive,
-    Vector3,
-)
+from foxglove import Schema
+from foxglove.messages import SceneUpdate
 
 from reachable_space_ros.ros.cdr import CdrReader
 
@@ -39,9 +31,8 @@ SCENE_TOPIC = "/reachable_space/scene"
 LIGHT = np.array([0.3, -0.4, 0.866]) / np.linalg.norm([0.3, -0.4, 0.866])  # unit, from above
 SHADE_MIN = 0.35  # brightness of a face turned away from the light (1: facing it)
 
+SCENE_SCHEMA: Schema = SceneUpdate.get_schema()  # the SDK's own (protobuf FileDescriptorSet)
 _I32_U32 = struct.Struct("<iI")
-_IDENTITY = Pose(position=Vector3(x=0.0, y=0.0, z=0.0),
-                 orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
 
 
 @dataclass(frozen=True)
@@ -127,20 +118,57 @@ def face_colours(mesh: PolytopeMesh, rgba: Sequence[float]) -> np.ndarray:
     return colours
 
 
-def scene_update(mesh: PolytopeMesh, rgba: Sequence[float]) -> SceneUpdate:
-    """One entity (id: the polytope's frame) with the mesh as a triangle list, one colour per
-    face (``face_colours``); no triangles when the polytope has no geometry."""
-    primitives = []
+def _varint(value: int) -> bytes:
+    """A protobuf base-128 varint (non-negative ``value``)."""
+    out = bytearray()
+    while value > 0x7F:
+        out.append(value & 0x7F | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def _field(number: int, payload: bytes) -> bytes:
+    """A length-delimited protobuf field (wire type 2): a message, string or bytes."""
+    return _varint(number << 3 | 2) + _varint(len(payload)) + payload
+
+
+def _records(tag: bytes, values: np.ndarray) -> bytes:
+    """One length-delimited field ``tag`` per row of ``values`` (n, k): each a message of k
+    doubles, fields 1..k (Point3: x, y, z; Color: r, g, b, a), built at once in numpy."""
+    n, k = values.shape
+    dtype = np.dtype([("tag", "u1"), ("len", "u1")]
+                     + [f for i in range(k) for f in ((f"k{i}", "u1"), (f"v{i}", "<f8"))])
+    rec = np.empty(n, dtype)
+    rec["tag"], rec["len"] = tag[0], 9 * k
+    for i in range(k):
+        rec[f"k{i}"], rec[f"v{i}"] = (i + 1) << 3 | 1, values[:, i]  # field i+1, 64-bit
+    return rec.tobytes()
+
+
+_POINT_TAG = _varint(2 << 3 | 2)   # TriangleListPrimitive.points
+_COLOR_TAG = _varint(4 << 3 | 2)   # TriangleListPrimitive.colors
+# TriangleListPrimitive.pose: the identity (position 0; orientation w = 1, fields 2 and 4)
+_IDENTITY_POSE = _field(1, _field(1, b"") + _field(2, b"\x21" + struct.pack("<d", 1.0)))
+
+
+def scene_update(mesh: PolytopeMesh, rgba: Sequence[float]) -> bytes:
+    """The serialized ``foxglove.SceneUpdate`` (protobuf, the schema of
+    ``SCENE_SCHEMA``): one entity (id: the polytope's frame, frame-locked) with the mesh as a
+    triangle list (identity pose, 3 points per triangle), one colour per face
+    (``face_colours``); no triangles when the polytope has no geometry. The wire format is
+    written directly from the arrays (the SDK's message objects cost one Python object per
+    point and colour, ~10x the time)."""
+    entity = bytearray()
+    sec, nsec = divmod(mesh.stamp_ns, 1_000_000_000)
+    stamp = (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b"")
+    entity += _field(1, stamp)                                    # timestamp
+    entity += _field(2, mesh.frame_id.encode()) + _field(3, mesh.frame.encode())
+    entity += b"\x28\x01"                                         # frame_locked = true
     if len(mesh.triangles):
         corners = mesh.vertices[mesh.triangles].reshape(-1, 3)   # 3 points per triangle
-        # one Color object per distinct colour (faces of a facet share one), 3 per triangle
-        unique, inverse = np.unique(face_colours(mesh, rgba), axis=0, return_inverse=True)
-        palette = [Color(r=r, g=g, b=b, a=a) for r, g, b, a in unique.tolist()]
-        colours = [palette[i] for i in np.repeat(inverse.reshape(-1), 3).tolist()]
-        primitives.append(TriangleListPrimitive(
-            pose=_IDENTITY, points=[Point3(x=x, y=y, z=z) for x, y, z in corners.tolist()],
-            colors=colours))
-    sec, nsec = divmod(mesh.stamp_ns, 1_000_000_000)
-    return SceneUpdate(entities=[SceneEntity(
-        timestamp=Timestamp(sec, nsec), frame_id=mesh.frame_id, id=mesh.frame,
-        frame_locked=True, triangles=primitives)])
+        colours = np.repeat(face_colours(mesh, rgba), 3, axis=0)
+        primitive = (_IDENTITY_POSE + _records(_POINT_TAG, corners)
+                     + _records(_COLOR_TAG, colours))
+        entity += _field(12, primitive)                           # triangles
+    return _field(2, bytes(entity))                               # entities
