@@ -430,3 +430,37 @@ def test_no_torques_same_polytopes(panda):
             assert (a.volume, a.max_gap, a.lp_count) == (b.volume, b.max_gap, b.lp_count)
             assert a.torques.shape == (len(a.vertices), panda.n)
             assert b.torques.shape == (0, panda.n)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_clip_about_a_hinted_centre_equals_the_chebyshev_one(seed, monkeypatch):
+    """clip_hull's `centres` (tried when H's vertex centroid is outside a plane, before the
+    Chebyshev LP): a point well inside gives the same polytope (volume, vertices, facets,
+    witnesses); points outside or too close to a plane are passed over (the LP decides)."""
+    rng = np.random.default_rng(seed)
+    hull = convex_hull(rng.normal(size=(60, 3)))
+    g0 = hull.vertices.mean(axis=0)
+    A, b = _random_planes(rng, g0 + [0.6, 0.0, 0.0], 400, rng.uniform(0.3, 0.8, 400))
+    assert (A @ g0 > b).any()   # the centroid is cut off: a centre is needed
+    W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1))])
+    ref = clip_hull(hull, W, A, b)
+    assert ref is not None
+    inner = ref.hull.vertices.mean(axis=0)
+    outside = g0 + 10.0
+    near = inner + (b[0] - A[0] @ inner - 1e-9) * A[0]   # 1 nm inside plane 0
+    from reachable_space_ros.core import clipping
+
+    lps, real = [], clipping.chebyshev_center
+    monkeypatch.setattr(clipping, "chebyshev_center", lambda *a: lps.append(1) or real(*a))
+    for centres, lp in (((inner,), 0), ((None, outside, near, inner), 0), ((outside,), 1),
+                        ((near, None), 1)):
+        del lps[:]
+        got = clip_hull(hull, W, A, b, centres=centres)
+        assert got is not None and len(lps) == lp   # the LP only when no hint serves
+        assert abs(got.hull.volume - ref.hull.volume) <= 1e-9 * ref.hull.volume
+        assert abs(got.hull.volume - _exact_volume(hull, A, b, inner)) <= 1e-9 * ref.hull.volume
+        np.testing.assert_allclose(np.sort(got.hull.vertices, axis=0),
+                                   np.sort(ref.hull.vertices, axis=0), atol=1e-9)
+        assert got.hull.normals.shape == ref.hull.normals.shape
+        assert got.plane_facets.sum() == ref.plane_facets.sum()
+        np.testing.assert_allclose(got.witnesses[:, :3], got.hull.vertices, atol=1e-9)

@@ -34,6 +34,7 @@ The clipping is exact up to rounding: nothing is approximated beyond H itself.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,9 @@ __all__ = ["ClipResult", "DualHull", "clip_hull", "clip_hull_kept", "dual_hull",
 _CUT_TOL = 1e-12
 # the interior point must be at least this far (relative to H's size) inside every half-space
 _INTERIOR_TOL = 1e-9
+# a hinted interior point (clip_hull `centres`) must lie this far (relative to H's size)
+# inside every half-space: its dual points stay well scaled, as the Chebyshev centre's
+_HINT_SLACK = 1e-3
 # clipped vertices closer than this (relative to H's size) are one (several planes through one
 # vertex: their dual triangles are coplanar up to rounding)
 _MERGE_TOL = 1e-11
@@ -228,7 +232,8 @@ def chebyshev_center(A: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.
 
 
 def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b: np.ndarray,
-              cutting: bool = False) -> ClipResult | None:
+              cutting: bool = False, centres: Sequence[np.ndarray | None] = ()
+              ) -> ClipResult | None:
     """H ∩ {A x <= b} for a full-dimensional hull H (module docstring).
 
     Parameters
@@ -239,6 +244,10 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
         witnesses None (the same hull, bit for bit).
     A, b : (k, 3) unit normals and (k,) offsets of the planes a_i . x <= b_i.
     cutting : True when every plane is known to cut H (`violating_planes` already ran).
+    centres : points to try as the interior point c when H's vertex centroid is not one
+        (each accepted at least _HINT_SLACK of H's size inside every half-space), before
+        the Chebyshev centre's LP (~40 % of a 10,000-plane clip): the previous tick's
+        clipped centroid, the frame's free position. The same polytope about any c.
 
     Returns
     -------
@@ -259,11 +268,15 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
     c = V.mean(axis=0)
     slack = Hb - HA @ c
     if slack.min() <= _INTERIOR_TOL * size:
-        cheb = chebyshev_center(HA, Hb, V.min(axis=0), V.max(axis=0))
-        if cheb is None or cheb[1] <= _INTERIOR_TOL * size:
-            return None   # empty, or flat: no interior point
-        c = cheb[0]
-        slack = Hb - HA @ c
+        for hint in centres:
+            if hint is not None and (Hb - HA @ hint).min() > _HINT_SLACK * size:
+                c = np.asarray(hint, dtype=float)
+                break
+        else:
+            cheb = chebyshev_center(HA, Hb, V.min(axis=0), V.max(axis=0))
+            if cheb is None or cheb[1] <= _INTERIOR_TOL * size:
+                return None   # empty, or flat: no interior point
+            c = cheb[0]
     nH = hull.normals.shape[0]
     mesh = _mesh_native(HA, Hb, c, size)
     if mesh is None:

@@ -277,6 +277,8 @@ class ReachableSpaceComputer:
         self._building: dict[tuple, tuple[Planes, Future]] = {}
         self._builder: ThreadPoolExecutor | None = None   # its one thread, on first use
         self._wanted: tuple | None = None   # (key, planes) whose build _clip_kept asked for
+        # per warm-started frame: its planes and the vertex centroid of its last clip_hull
+        self._inner: dict[tuple, tuple[Planes, np.ndarray]] = {}
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
@@ -444,6 +446,7 @@ class ReachableSpaceComputer:
         self._warm.clear()
         self._dual.clear()
         self._building.clear()   # a build under way finishes unused
+        self._inner.clear()
         if self._nonlinear is not None:
             self._nonlinear.reset_warm_start()
 
@@ -733,10 +736,17 @@ class ReachableSpaceComputer:
             if cut.size == 0:
                 self._submit_kept(key, planes, free.hull, free.hull)
                 return free, free, backend
-            clip = clip_hull(free.hull, wit, pruned.A[cut], pruned.b[cut], cutting=True)
+            # interior points to try before an LP: the last clipped centroid of these planes
+            # (H moves little from tick to tick), the frame's free position
+            last = self._inner.get(key) if key is not None else None
+            hints = (last[1] if last is not None and last[0] is planes else None, x_free[0])
+            clip = clip_hull(free.hull, wit, pruned.A[cut], pruned.b[cut], cutting=True,
+                             centres=hints)
             if clip is None:
                 return None
             self._submit_kept(key, planes, free.hull, clip.hull)
+            if key is not None:
+                self._inner[key] = (planes, clip.hull.vertices.mean(axis=0))
         # given free.witnesses, clip_hull combines them (else none: opts.torques False)
         witnesses = clip.witnesses if clip.witnesses is not None else free.witnesses[:0]
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
