@@ -32,7 +32,8 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    (benchmarks/bench_node_latency.py: its states at 100 Hz, its three 10,000-plane messages,
    a new one every 100 ticks, decoded as the node does): CPU ms of the ticking thread per warm
    tick with the kept dual hull built on the tick, built in a background thread (the node's
-   background_hulls) and without it, back to back, and the ticks over 10 / 20 ms.
+   background_hulls) and without it, back to back, and the ticks over 10 / 20 ms; no torques
+   (as the node's engine).
 """
 from __future__ import annotations
 
@@ -341,12 +342,13 @@ def bench_node_ticks(robot, ticks):
     for name, dist in (("planes10k_cut", (0.12, 0.12)), ("planes10k_far", (0.3, 1.0))):
         sets = [read_planes(decode_planes(serialize_message(m)))[0].planes
                 for m in plane_messages(dist)]
-        comps = {"kept on the tick": ReachableSpaceComputer(robot, ReachableSpaceOptions()),
-                 "kept in background": ReachableSpaceComputer(
-                     robot, ReachableSpaceOptions(), background_hulls=True),
-                 "no kept hull": ReachableSpaceComputer(robot, ReachableSpaceOptions())}
+        node = ReachableSpaceOptions(torques=False)   # as the node's engine
+        comps = {"kept on the tick": ReachableSpaceComputer(robot, node),
+                 "kept in background": ReachableSpaceComputer(robot, node,
+                                                              background_hulls=True),
+                 "no kept hull": ReachableSpaceComputer(robot, node)}
         comps["no kept hull"]._clip_kept = lambda *args: None
-        opts = [ReachableSpaceOptions().replace(planes=p) for p in sets]
+        opts = [node.replace(planes=p) for p in sets]
         times: dict[str, list[float]] = {c: [] for c in comps}
         for i in range(ticks):
             q, dq = (np.asarray(v) for v in state_at(i * 0.01))
