@@ -164,8 +164,9 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
     t = float(horizon)
     s = 0.5 * t * t
     q, dq, M = dyn.q, dyn.dq, dyn.M
-    lo_p = limits.q_min - q - dq * t
-    hi_p = limits.q_max - q - dq * t
+    dq_t = dq * t
+    lo_p = limits.q_min - q - dq_t
+    hi_p = limits.q_max - q - dq_t
     lo_v = 0.5 * t * (limits.dq_min - dq)
     hi_v = 0.5 * t * (limits.dq_max - dq)
     lower = np.maximum(lo_p, lo_v)
@@ -174,7 +175,7 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
                 else None)
     norms = np.sqrt(np.einsum("ij,ij->i", M, M))
     Mn = M / norms[:, None]
-    G = np.vstack([Mn, -Mn])
+    G = np.concatenate((Mn, -Mn))  # (np.vstack's bytes, without its Python wrapper)
     h = np.concatenate([s * (limits.tau_max - dyn.tau_d) / norms,
                         -s * (limits.tau_min - dyn.tau_d) / norms])
     return YConstraints(
