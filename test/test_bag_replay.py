@@ -20,6 +20,7 @@ from reachable_space_ros.bag.replay import (
     POLYTOPES_TOPIC,
     TF_STATIC_TOPIC,
     TF_TOPIC,
+    load_config,
     replay,
 )
 from reachable_space_ros.bag.typestore import (
@@ -138,6 +139,16 @@ def test_payload_params_are_used(replayed, tmp_path):
                   [REPO / BUNDLED["panda_free"][0]], progress=None)
     assert bare.polytopes == loaded.polytopes
     assert np.all(np.array(loaded.volumes) < np.array(bare.volumes))
+
+
+def test_replay_applies_no_wall_time_budget(tmp_path):
+    """A params file's time_limit (the node's wall-time budget) is not applied offline: a
+    polytope must not depend on how loaded the machine is; the other parameters are kept."""
+    params = tmp_path / "budget.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    time_limit: 0.5\n    rate: 7.0\n")
+    config = load_config([params])
+    assert config.time_limit == 0.0 and config.rate == 7.0
+    assert load_config().time_limit == 0.0
 
 
 def test_planes_episode_gives_empty_polytopes_with_reason(replayed):

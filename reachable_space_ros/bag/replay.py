@@ -2,8 +2,10 @@
 
 The computation is the node's own, not a copy of it: `app.config.NodeConfig` from the params
 files, `app.engine.ReachableSpaceEngine.read/compute` for every joint state, `app.tick_policy`
-deciding which states are computed, `ros.messages` / `ros.markers` building the messages. Time
-is the bag's log time; the replay consumer is never busy, so
+deciding which states are computed, `ros.messages` / `ros.markers` building the messages, without
+the node's wall-time budget (``time_limit``: none offline, so a bag replays the same on any
+machine and any scheduler; ``load_config``). Time is the bag's log time; the replay consumer is
+never busy, so
 
 - `rate == 0` (the default): every valid joint state is computed (the live node drops states
   only while it is still computing the previous one);
@@ -59,8 +61,17 @@ OBSTACLES_TOPIC = ros_topics.absolute(ros_topics.ENVIRONMENT_OBSTACLES_TOPIC)
 
 def load_config(params: Sequence[Path | str] = ()) -> NodeConfig:
     """NodeConfig from ROS params files, later files overriding earlier ones parameter by
-    parameter (like several `--params-file`); the node's defaults without any."""
-    return NodeConfig.from_yaml_files(params)
+    parameter (like several `--params-file`); the node's defaults without any; and no wall-time
+    budget: ``time_limit`` 0 whatever the files say (``OFFLINE_TIME_LIMIT``)."""
+    return NodeConfig.from_yaml_files(params).with_params({"time_limit": OFFLINE_TIME_LIMIT})
+
+
+#: the replay's ``time_limit``: none. The node's budget (0.25 s of wall time per polytope) keeps
+#: a live tick on time; offline, where nothing waits, it would make a polytope depend on how
+#: loaded the machine was (stopped early, uncertified, in one run and not in another), so a bag
+#: would not replay the same twice, nor the same whatever the Dask scheduler. The ICHM's own
+#: budgets (max_lps, max_iterations) still bound every polytope.
+OFFLINE_TIME_LIMIT = 0.0
 
 
 # ----------------------------------------------------------------------------- results
