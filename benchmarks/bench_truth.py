@@ -10,7 +10,8 @@ of ``evaluate --truth --seed 0``) and horizon it computes the truth exactly as `
 --truth`` does (the same truth seed and LP starts; ``--set`` changes TruthSettings fields, e.g.
 ``--set rounds=2``) and prints its CPU time, volume and convergence. With ``--truths DIR``
 (files ``truth-<semantics>-c<i>-h<t_h>.npz`` of ``GroundTruth.save``, or an ``evaluate --truth
---truth-cache`` directory, whose file of the same truth is looked up; same directions) it also
+--truth-cache`` directory, whose file of the same truth at the default TruthSettings is looked
+up; same directions) it also
 prints, per horizon, the change of the support values new - cached in mm (median, worst = most
 negative, best) and the volume ratio. With ``--split`` it attributes the CPU (time.process_time)
 to: the linear model (LP starts), the first-step LP, the start set (corners, interior samples,
@@ -176,9 +177,10 @@ def main() -> int:
                     f"{t.last_round_gain_mm:6.2f} mm spread {t.restart_spread_mm:6.2f} mm")
             path = None if args.truths is None else (
                 args.truths / f"truth-{args.semantics}-c{i}-h{float(h)}.npz")
-            if path is not None and not path.is_file():   # a --truth-cache directory
+            if path is not None and not path.is_file():   # a --truth-cache directory: the
+                # truth of the default settings (what --set changes is compared against it)
                 path = truth_cache_path(args.truths, q, dq, h, args.semantics, seed,
-                                        solver.settings)
+                                        TruthSettings())
             if path is not None and path.is_file():
                 old = GroundTruth.load(path)
                 if old.ok and t.ok and np.allclose(old.directions, t.directions):
