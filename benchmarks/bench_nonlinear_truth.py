@@ -29,29 +29,29 @@ from pathlib import Path
 import numpy as np
 
 from reachable_space_ros.core import ReachableSpaceOptions, RobotModel, StateEvaluator
-from reachable_space_ros.core.nonlinear import NonlinearModel, NonlinearSettings
+from reachable_space_ros.core.nonlinear import (
+    NONLINEAR_PRESETS,
+    NonlinearModel,
+    NonlinearSettings,
+)
 from reachable_space_ros.evaluation.metrics import COVERAGE_SLACK, distance_to_set, truth_metrics
 from reachable_space_ros.evaluation.truth import GroundTruth
 
 SETTINGS = {
-    "default": NonlinearSettings(),
+    "default": NONLINEAR_PRESETS["default"],
+    "accurate": NONLINEAR_PRESETS["accurate"],
+    "fast": NONLINEAR_PRESETS["fast"],
+    "no-corners": NonlinearSettings(corner_starts=False),
+    "extra-it=10": NonlinearSettings(extra_iterations=10),
+    "extra-it=30": NonlinearSettings(extra_iterations=30),
+    "facet=1": NonlinearSettings(facet_rounds=1),
+    "facet=3": NonlinearSettings(facet_rounds=3),
+    "facet=2 it=5": NonlinearSettings(facet_rounds=2, facet_iterations=5),
+    "facet=2 angle=6": NonlinearSettings(facet_rounds=2, facet_angle=6.0),
     "no-exchange": NonlinearSettings(exchange_rounds=0),
-    "converge=0": NonlinearSettings(converge=0.0),
-    "extra-it=5": NonlinearSettings(extra_iterations=5),
-    "extra-it=20": NonlinearSettings(extra_iterations=20),
     "m=20 it=20": NonlinearSettings(directions=20, iterations=20),
     "extra=100": NonlinearSettings(extra_directions=100),
     "dt_model=10ms": NonlinearSettings(model_dt=0.01),
-    "dt_model=25ms": NonlinearSettings(model_dt=0.025),
-    "facet=1": NonlinearSettings(facet_rounds=1),
-    "facet=2": NonlinearSettings(facet_rounds=2),
-    "facet=3": NonlinearSettings(facet_rounds=3),
-    "facet=3 it=5": NonlinearSettings(facet_rounds=3, facet_iterations=5),
-    "facet=2 angle=6": NonlinearSettings(facet_rounds=2, facet_angle=6.0),
-    "extra-it=20 facet=1": NonlinearSettings(extra_iterations=20, facet_rounds=1),
-    "extra-it=20 facet=2": NonlinearSettings(extra_iterations=20, facet_rounds=2),
-    "extra-it=30": NonlinearSettings(extra_iterations=30),
-    "extra-it=30 it=60": NonlinearSettings(extra_iterations=30, iterations=60),
     "light": NonlinearSettings(directions=20, iterations=15, extra_directions=100,
                                extra_iterations=4, exchange_rounds=1),
 }

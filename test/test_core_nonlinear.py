@@ -2,6 +2,8 @@
 which is admissible; empty, failing and odd inputs give a status, never NaN."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -37,7 +39,7 @@ def assert_finite(poly) -> None:
 
 
 FACET = NonlinearSettings(directions=10, iterations=3, extra_directions=10, facet_rounds=2,
-                          facet_iterations=3)
+                          facet_iterations=3, corner_starts=True)
 
 
 @pytest.mark.parametrize("dq, settings", [
@@ -71,12 +73,30 @@ def test_refinement_grows_the_polytope_beyond_the_free_motion(panda):
     assert large.volume > small.volume > 0.0
 
 
+def test_corner_starts_are_admissible_and_spread(panda):
+    """The corner starts (the acceleration box's corners through M(q), scaled toward tau0) are
+    admissible constant torques in the torque box, reaching farther than tau0 in many ways."""
+    dq = np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2])
+    model = NonlinearModel(panda, FACET)
+    ro = Rollout(panda, FACET.dt, panda.tip_frame)
+    tau0 = np.clip(StateEvaluator(panda).evaluate(Q0, dq).tau_d, panda.limits.tau_min,
+                   panda.limits.tau_max)
+    C = model._corner_starts(ro, Q0, dq, tau0, 0.2, None)
+    assert C.shape[0] >= 64 and C.shape[1] == 7
+    assert np.all(C >= panda.limits.tau_min) and np.all(C <= panda.limits.tau_max)
+    tr = ro.simulate(Q0, dq, np.vstack([tau0, C]), 0.2)
+    assert tr.admissible().all()
+    spread = np.ptp(tr.x[:, -1], axis=0)
+    assert spread.min() > 0.02          # end points spread over centimetres in x, y and z
+
+
 def test_facet_pass_grows_the_polytope(panda):
     """The facet pass (step 2d) adds support points along the hull's facet normals: the same
     torques as without it plus more, so a strictly larger hull."""
     dq = np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2])
-    plain = compute(panda, Q0, dq, 0.2, FAST)
-    more = compute(panda, Q0, dq, 0.2, FACET)
+    plain = compute(panda, Q0, dq, 0.2, dataclasses.replace(FACET, facet_rounds=0),
+                    time_limit=None)
+    more = compute(panda, Q0, dq, 0.2, FACET, time_limit=None)
     assert more.volume > plain.volume > 0.0
     assert more.lp_count > plain.lp_count
 
@@ -209,3 +229,13 @@ def test_warm_start_after_a_call_stopped_by_its_time_limit(panda):
     full = model.compute(Q0, dq, tau_d, panda.tip_frame, ReachableSpaceOptions(horizon=0.1),
                          warm_start=True)
     assert full.status == Status.OK and full.volume > cut.volume
+
+
+def test_presets_by_name():
+    """The named presets (docs/CORE.md): the accurate one adds the facet pass; unknown names
+    are a clear error."""
+    assert NonlinearSettings.preset("default") == NonlinearSettings()
+    assert NonlinearSettings().facet_rounds == 0
+    assert NonlinearSettings.preset("accurate").facet_rounds > 0
+    with pytest.raises(ValueError, match="unknown nonlinear preset"):
+        NonlinearSettings.preset("fastest")

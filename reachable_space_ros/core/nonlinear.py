@@ -19,6 +19,11 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
 --------------------------------------------------------
 1. Start: tau_0 = clip(tau_d, torque box), tau_d = C(q, dq) dq + g(q) (eq. 1), if admissible;
    else one feasibility-restoration step on its linearisation. None admissible: EMPTY.
+1b. Corner starts (cold calls, ``corner_starts``): which way each joint pushes is the
+   combinatorial part of a support query that a local search does not change, so the 2^n
+   corners of the box of constant accelerations that keep each joint within its limits on its
+   own are mapped to torques tau0 + M(q) a and scaled toward tau0 until admissible; each
+   direction of step 2 starts from the best of tau0 and these in its direction.
 2. Support queries, all m directions d_j (Fibonacci sphere) in one batch, ``iterations``
    sequential quadratic-programming steps (here: sequential *linear* programming with a trust
    region, the objective being linear in x): at the current admissible iterate tau_j,
@@ -73,6 +78,7 @@ faster than the torque can stop it), a diverging nominal simulation (FAILED).
 """
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass
 from typing import cast
@@ -85,8 +91,10 @@ from .planes import Planes
 from .polytope import Polytope, Status
 from .rollout import Rollout, Trajectory
 from .simulation import DEFAULT_DT, SimulationError, steps_for
+from .state_terms import StateEvaluator
 
-__all__ = ["NonlinearSettings", "NonlinearModel", "EMPTY_ADMISSIBLE", "fibonacci_directions"]
+__all__ = ["NonlinearSettings", "NonlinearModel", "NONLINEAR_PRESETS", "EMPTY_ADMISSIBLE",
+           "fibonacci_directions"]
 
 #: Start of status_message when no admissible constant torque exists (or none was found).
 #: Step lengths tried along each SQP step (one batch), longest first.
@@ -117,6 +125,9 @@ WARM_TRUST = 0.02
 WARM_SHRINK = (0.98, 0.9, 0.7)
 #: A direction whose trust radius falls below this share of the start radius has converged.
 TRUST_MIN = 1e-3
+#: Scalings a of the torque box's corners toward tau0, tau0 + a (corner - tau0), tried largest
+#: first (the corner starts).
+CORNER_SCALES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02)
 EMPTY_ADMISSIBLE = "no admissible constant torque keeps the joints within their limits"
 
 
@@ -171,6 +182,8 @@ class NonlinearSettings:
         all m + e directions, plus those whose previous torque breaks a limit here;
         0: all); the others keep their previous torque where it is still admissible.
     warm_iterations : SQP steps per refined direction of such a warm call.
+    corner_starts : cold calls: each step-2 direction starts from the best of tau0 and the
+        corner starts (step 1b), which also join step 2b's anchors (False: all from tau0).
     facet_rounds : rounds of the facet pass (step 2d; cold calls only; 0: none): each round
         queries the SQP support along every facet normal of the hull found so far.
     facet_iterations : SQP steps per facet normal and round.
@@ -183,7 +196,7 @@ class NonlinearSettings:
     directions: int = 30
     iterations: int = 30
     extra_directions: int = 200
-    extra_iterations: int = 10
+    extra_iterations: int = 20
     trust: float = 0.3
     extra_trust: float = 0.1
     constraint_stride: int = 2
@@ -196,6 +209,27 @@ class NonlinearSettings:
     facet_rounds: int = 0
     facet_iterations: int = 10
     facet_angle: float = 3.0
+    corner_starts: bool = True
+
+    @classmethod
+    def preset(cls, name: str) -> NonlinearSettings:
+        """The settings of a named preset of ``NONLINEAR_PRESETS`` (ValueError if unknown)."""
+        try:
+            return NONLINEAR_PRESETS[name]
+        except KeyError:
+            raise ValueError(f"unknown nonlinear preset {name!r}; known: "
+                             f"{sorted(NONLINEAR_PRESETS)}") from None
+
+
+#: Named settings (docs/CORE.md, ``model: nonlinear``): "default" (what the node, the CLI and
+#: ``evaluate`` use), "accurate" (two facet-pass rounds: ~2.5-3x the CPU of a cold default
+#: call, coverage of the admissible truth 0.97 at t_h = 0.25 s), "fast" (the session-6
+#: defaults: no corner starts, 10 step-2b steps).
+NONLINEAR_PRESETS: dict[str, NonlinearSettings] = {
+    "default": NonlinearSettings(),
+    "accurate": NonlinearSettings(facet_rounds=2),
+    "fast": NonlinearSettings(extra_iterations=10, corner_starts=False),
+}
 
 
 class NonlinearModel:
@@ -208,6 +242,7 @@ class NonlinearModel:
         self.robot = robot
         self.settings = settings or NonlinearSettings()
         self._rollouts: dict[tuple[str, float], Rollout] = {}
+        self._evaluator = StateEvaluator(robot)
         lim = robot.limits
         self._tau_lo = np.asarray(lim.tau_min, float)
         self._tau_hi = np.asarray(lim.tau_max, float)
@@ -581,17 +616,25 @@ class NonlinearModel:
                 warm = None      # the previous call stopped early (time limit): cold call
             warm1, warm2 = warm if warm is not None else (None, None)
             best2 = np.zeros((0, n))
+            corners = np.zeros((0, n))
             if warm is not None and int(s.warm_iterations) > 0:
                 best, best2, history, lps, steps = self._warm_tick(lin, q, dq, tau0, key, warm,
                                                                    opts, deadline)
             else:
+                start1 = warm1
+                trust1: float | None = WARM_TRUST
+                if warm is None and s.corner_starts:
+                    corners = self._corner_starts(lin, q, dq, tau0, opts.horizon, opts.planes)
+                    start1 = self._best_in(lin, q, dq, np.vstack([tau0[None], corners]),
+                                           self._dirs, opts.horizon, opts.planes)
+                    trust1 = None
                 best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon,
-                                                      opts.planes, opts.backend, warm1, deadline,
-                                                      warm_trust=WARM_TRUST)
+                                                      opts.planes, opts.backend, start1, deadline,
+                                                      warm_trust=trust1)
             if warm is None and int(s.extra_directions) > 0 and time.perf_counter() <= deadline:
                 best2, hist2, lps2, steps2 = self._refine_extra(
-                    ref, lin, q, dq, tau0, best, opts.horizon, opts.planes, opts.backend, warm2,
-                    deadline)
+                    ref, lin, q, dq, tau0, np.vstack([best, corners]), opts.horizon,
+                    opts.planes, opts.backend, warm2, deadline)
                 lps += lps2
                 steps += steps2
                 L = max(len(history), len(hist2))
@@ -694,6 +737,50 @@ class NonlinearModel:
             step[bad] = h
             history.append(step)
         return out, history, lps, steps
+
+    def _best_in(self, lin: Rollout, q, dq, pool, D, horizon, planes) -> np.ndarray:
+        """For each direction d (rows of D), the admissible torque of ``pool`` best in d,
+        max d . x_N (pool[0] must be admissible).
+        """
+        tr = lin.simulate(q, dq, pool, horizon, positions=self._trial_positions(planes))
+        vals = np.where(self._ok(tr, planes)[None, :], D @ tr.x[:, -1].T, -np.inf)
+        return pool[vals.argmax(axis=1)]
+
+    def _corner_starts(self, lin: Rollout, q, dq, tau0, horizon, planes) -> np.ndarray:
+        """Starts in the other basins (``corner_starts``): the corners of the box of constant
+        accelerations a that keep each joint within its limits on its own, which way each
+        joint pushes being the combinatorial part a local search does not change (all 2^n for
+        n <= 8, else 256 fixed pseudo-random ones): for joint i pushing up,
+        a_i = min((dq_max,i - dq_i) / t_h, 2 (q_max,i - q_i - dq_i t_h) / t_h^2) (>= 0; down
+        alike), as the torque tau0 + M(q) a (eq. 1, the torque box clipped), scaled toward tau0,
+        tau0 + s (tau - tau0), with the largest s of ``CORNER_SCALES`` whose trajectory is
+        admissible (corners with none dropped; the coupling at speed is what breaks s = 1).
+
+        Returns (C, n).
+        """
+        n = tau0.size
+        if n <= 8:
+            signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
+        else:
+            signs = np.random.default_rng(0).choice((-1.0, 1.0), size=(256, n))
+        lim = self.robot.limits
+        up = np.minimum((np.asarray(lim.dq_max) - dq) / horizon,
+                        2.0 * (np.asarray(lim.q_max) - q - dq * horizon) / horizon ** 2)
+        down = np.minimum((dq - np.asarray(lim.dq_min)) / horizon,
+                          2.0 * (q - np.asarray(lim.q_min) + dq * horizon) / horizon ** 2)
+        acc = np.where(signs > 0, np.maximum(up, 0.0), -np.maximum(down, 0.0))
+        M = self._evaluator.evaluate(q, dq).M
+        left = np.clip(tau0 + acc @ M.T, self._tau_lo, self._tau_hi)
+        out = [np.zeros((0, n))]
+        pos = self._trial_positions(planes)
+        for a in CORNER_SCALES:
+            cand = tau0 + a * (left - tau0)
+            ok = self._ok(lin.simulate(q, dq, cand, horizon, positions=pos), planes)
+            out.append(cand[ok])
+            left = left[~ok]
+            if left.shape[0] == 0:
+                break
+        return np.vstack(out)
 
     def _facet_pass(self, ref: Rollout, q, dq, tau0, best, opts, deadline):
         """Step 2d, the facet pass (cold calls; ``facet_rounds`` > 0): a support query along
