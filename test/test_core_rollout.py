@@ -130,6 +130,24 @@ def test_admissible_residuals_and_violation(panda):
     assert np.all(clamp.dq <= lim.dq_max + 1e-12) and np.all(clamp.q <= lim.q_max + 1e-12)
 
 
+def test_state_violation_and_residuals_at_steps_equal_the_full_residuals(panda):
+    """state_violation (per-joint extremes, no residual array) equals the residuals' maximum bit
+    for bit, and residuals(steps) equals residuals()[:, steps], on admissible and violating
+    rows."""
+    ro = Rollout(panda, 0.005)
+    lim = panda.limits
+    rng = np.random.default_rng(3)
+    mid, half = 0.5 * (lim.tau_max + lim.tau_min), 0.5 * (lim.tau_max - lim.tau_min)
+    taus = np.vstack([gravity(panda, Q0), mid + half * rng.uniform(-1, 1, (6, 7)) * 0.05,
+                      lim.tau_max])
+    tr = ro.simulate(Q0, np.zeros(7), taus, 0.25)
+    full = tr.residuals()
+    assert np.array_equal(tr.state_violation(), np.maximum(full.max(axis=(1, 2)), 0.0))
+    assert (tr.state_violation() > 0).any() and (tr.state_violation() == 0).any()
+    ks = np.array([0, 3, 17, 50])
+    assert np.array_equal(tr.residuals(ks), full[:, ks])
+
+
 def test_bad_inputs_raise_clear_errors(panda):
     ro = Rollout(panda, 0.005)
     with pytest.raises(SimulationError, match="whole number"):

@@ -281,7 +281,7 @@ class NonlinearModel:
         ks: the joint limits and the environment planes A x_k <= b.
         """
         B = traj.x.shape[0]
-        g = traj.residuals()[:, ks].reshape(B, -1)
+        g = traj.residuals(ks).reshape(B, -1)
         sens_q, sens_dq = cast(np.ndarray, traj.sens_q), cast(np.ndarray, traj.sens_dq)
         sq, sv = sens_q[:, ks], sens_dq[:, ks]  # rollouts with sensitivities
         G = np.concatenate([sq, -sq, sv, -sv], axis=-2).reshape(B, g.shape[1], -1)

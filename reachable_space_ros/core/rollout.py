@@ -217,13 +217,14 @@ class Trajectory:
         """Number of integration steps (samples - 1)."""
         return int(self.t.size - 1)
 
-    def residuals(self) -> np.ndarray:
+    def residuals(self, steps: np.ndarray | None = None) -> np.ndarray:
         """Limit residuals g_k <= 0 at every step: (B, N+1, 4n) stacked as
-        (q_k - q_max, q_min - q_k, dq_k - dq_max, dq_min - dq_k) (non-finite limits give -inf).
+        (q_k - q_max, q_min - q_k, dq_k - dq_max, dq_min - dq_k) (non-finite limits give -inf);
+        with ``steps`` (indices k), at those steps only: (B, len(steps), 4n).
         """
         q_lo, q_hi, v_lo, v_hi = self.limits[:4]
-        return np.concatenate([self.q - q_hi, q_lo - self.q, self.dq - v_hi, v_lo - self.dq],
-                              axis=-1)
+        q, dq = (self.q, self.dq) if steps is None else (self.q[:, steps], self.dq[:, steps])
+        return np.concatenate([q - q_hi, q_lo - q, dq - v_hi, v_lo - dq], axis=-1)
 
     def residual_jacobians(self) -> np.ndarray:
         """D g_k / d p: (B, N+1, 4n, K n) (needs ``sensitivities=True``)."""
@@ -237,8 +238,15 @@ class Trajectory:
         return np.maximum(np.maximum(self.tau - hi, lo - self.tau), 0.0).max(axis=(1, 2))
 
     def state_violation(self) -> np.ndarray:
-        """(B,) the largest limit residual over every step and joint (rad or rad/s; 0 inside)."""
-        return np.maximum(self.residuals().max(axis=(1, 2)), 0.0)
+        """(B,) the largest limit residual over every step and joint (rad or rad/s; 0 inside).
+
+        Equal to ``max(residuals().max(axis=(1, 2)), 0)`` bit for bit (rounding is monotone, so
+        max_k (q_k - c) = max_k q_k - c), without building the (B, N+1, 4n) residuals.
+        """
+        q_lo, q_hi, v_lo, v_hi = self.limits[:4]
+        worst = np.maximum(np.maximum(self.q.max(axis=1) - q_hi, q_lo - self.q.min(axis=1)),
+                           np.maximum(self.dq.max(axis=1) - v_hi, v_lo - self.dq.min(axis=1)))
+        return np.maximum(worst.max(axis=1), 0.0)
 
     def violation(self) -> np.ndarray:
         """(B,) max of the torque and state violations (inf for a diverged trajectory)."""
