@@ -33,7 +33,9 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    a new one every 100 ticks, decoded as the node does): CPU ms of the ticking thread per warm
    tick with the kept dual hull built on the tick, built in a background thread (the node's
    background_hulls) and without it, back to back, and the ticks over 10 / 20 ms; no torques
-   (as the node's engine).
+   (as the node's engine). Then the node's whole tick but DDS: the message read and handed to
+   the engine as the node's callback does, the engine's tick and its three messages
+   (ros/tick_outputs.py: polytope, polytopes array, markers).
 """
 from __future__ import annotations
 
@@ -330,15 +332,19 @@ def bench_node_ticks(robot, ticks):
     from bench_node_latency import plane_messages, state_at
     from rclpy.serialization import serialize_message
 
-    from reachable_space_ros.ros.inputs import decode_planes, read_planes
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.app.engine import ReachableSpaceEngine
+    from reachable_space_ros.ros.inputs import apply_planes, decode_planes, read_planes
+    from reachable_space_ros.ros.tick_outputs import TickOutputs
 
     print(f"\n## 7. the node's 10,000-plane scenarios offline ({ticks} ticks at 100 Hz, a new "
           "message every 100; CPU ms of the ticking thread per warm tick): the kept dual hull "
           "built on the tick, built in a background thread (background_hulls, the node's: "
           "a tick sleeps 10 ms minus its own time, as at 100 Hz, so the thread can run), and "
           "no kept hull\n")
-    print("| scenario | computer | p50 | p90 | p99 | max | ticks > 10 / 20 ms | / kept p50 |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| scenario | computer | p50 | p90 | p99 | max | ticks > 10 / 20 ms | / kept p50 |"
+          " ticks > 20 ms (a new message every 100, the first at 0: cold) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, dist in (("planes10k_cut", (0.12, 0.12)), ("planes10k_far", (0.3, 1.0))):
         sets = [read_planes(decode_planes(serialize_message(m)))[0].planes
                 for m in plane_messages(dist)]
@@ -349,20 +355,36 @@ def bench_node_ticks(robot, ticks):
                  "no kept hull": ReachableSpaceComputer(robot, node)}
         comps["no kept hull"]._clip_kept = lambda *args: None
         opts = [node.replace(planes=p) for p in sets]
-        times: dict[str, list[float]] = {c: [] for c in comps}
+        # the node's whole tick but DDS: the message read and handed to the engine when it
+        # arrives (the node's callback, same thread), the engine's tick, its messages
+        engine = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}),
+                                      background_hulls=True)
+        outputs, raw = TickOutputs(), [serialize_message(m) for m in plane_messages(dist)]
+        node_tick = "node's tick (engine + messages)"
+
+        def tick(i, q, dq, engine=engine, outputs=outputs, raw=raw):
+            if i % 100 == 0:
+                apply_planes(engine, read_planes(decode_planes(raw[(i // 100) % len(raw)]))[0])
+            result = engine.compute(q, dq, i + 1, on_end_effector=lambda poly: (
+                outputs.end_effector(poly, i + 1, "panda_link0")))
+            outputs.rest(result, "panda_link0", engine.config)
+
+        times: dict[str, list[float]] = {c: [] for c in [*comps, node_tick]}
         for i in range(ticks):
             q, dq = (np.asarray(v) for v in state_at(i * 0.01))
             o = opts[(i // 100) % len(opts)]
             wall = time.perf_counter()
             for c, comp in comps.items():
                 times[c].append(cpu_timed(comp.compute, q, dq, options=o)[0])
+            times[node_tick].append(cpu_timed(tick, i, q, dq)[0])
             time.sleep(max(0.0, 0.01 - (time.perf_counter() - wall)))
         ref = med(times["kept on the tick"])
         for c, t in times.items():
             t = np.asarray(t)
             p50, p90, p99 = np.percentile(t, [50, 90, 99])
             print(f"| {name} | {c} | {p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
-                  f"{int((t > 10).sum())} / {int((t > 20).sum())} | {p50 / ref:.2f}x |")
+                  f"{int((t > 10).sum())} / {int((t > 20).sum())} | {p50 / ref:.2f}x | "
+                  f"{', '.join(map(str, np.flatnonzero(t > 20)))} |")
 
 
 def main(argv=None) -> int:
