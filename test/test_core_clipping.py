@@ -320,6 +320,18 @@ def test_kept_dual_hull_clip_equals_clip_hull(seed, k, degenerate):
                               np.linspace(1.0, 2.0, 300), np.zeros(3)) is None
 
 
+def _assert_same_tick(a, p):
+    """Two computers' polytopes of one tick are the same up to rounding and row order."""
+    assert a.status == p.status == Status.OK
+    assert abs(a.volume - p.volume) <= 1e-9 * p.volume
+    assert a.vertices.shape == p.vertices.shape
+    assert abs(a.max_gap - p.max_gap) <= 1e-12 and a.lp_count == p.lp_count
+    np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(p.vertices, axis=0),
+                               atol=1e-9)
+    np.testing.assert_allclose(np.sort(a.torques, axis=0), np.sort(p.torques, axis=0),
+                               atol=1e-6)
+
+
 def test_kept_dual_hull_ticks_equal_clip_without_it(panda):
     """Warm ticks along a trajectory with one 1,000-plane set: through the kept dual hull
     (the default) and without it, the same polytopes tick by tick."""
@@ -337,14 +349,7 @@ def test_kept_dual_hull_ticks_equal_clip_without_it(panda):
         a = kept.compute(q, np.zeros(panda.n), options=o)
         p = plain.compute(q, np.zeros(panda.n), options=o)
         used += any(d is not None for _, d, _ in kept._dual.values())
-        assert a.status == p.status == Status.OK
-        assert abs(a.volume - p.volume) <= 1e-9 * p.volume
-        assert a.vertices.shape == p.vertices.shape
-        assert abs(a.max_gap - p.max_gap) <= 1e-12 and a.lp_count == p.lp_count
-        np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(p.vertices, axis=0),
-                                   atol=1e-9)
-        np.testing.assert_allclose(np.sort(a.torques, axis=0), np.sort(p.torques, axis=0),
-                                   atol=1e-6)
+        _assert_same_tick(a, p)
     assert used >= 7   # kept from the second tick on
 
 
@@ -381,14 +386,7 @@ def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypa
         q = Q0 + 0.01 * i
         a = bg.compute(q, np.zeros(panda.n), options=o)
         p = plain.compute(q, np.zeros(panda.n), options=o)
-        assert a.status == p.status == Status.OK
-        assert abs(a.volume - p.volume) <= 1e-9 * p.volume
-        assert a.vertices.shape == p.vertices.shape
-        assert abs(a.max_gap - p.max_gap) <= 1e-12 and a.lp_count == p.lp_count
-        np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(p.vertices, axis=0),
-                                   atol=1e-9)
-        np.testing.assert_allclose(np.sort(a.torques, axis=0), np.sort(p.torques, axis=0),
-                                   atol=1e-6)
+        _assert_same_tick(a, p)
         return a, p
 
     def kept_of(o):
