@@ -19,7 +19,9 @@ pairs, their median and its distribution-free sign-test interval (at least 85 % 
 4 pairs [min, max] at 87.5 %), against a margin: the median absolute difference between two runs
 without the view (the demo's own run-to-run noise; at least the live line's resolution). A
 metric is UNCHANGED iff its whole interval lies within +-margin, HIGHER / LOWER iff beyond it,
-else INCONCLUSIVE; the target is met iff all three are unchanged. --profile runs the view's loop
+else INCONCLUSIVE; the target is met iff all three are unchanged. With 4-6 pairs the interval is
+[min, max], so one pair disturbed by the machine's load makes a metric inconclusive; 7 pairs
+give [2nd, 6th] at 87.5 % (one outlier on each side tolerated). --profile runs the view's loop
 under cProfile (its thread's CPU time) and prints the top functions of the last run.
 """
 from __future__ import annotations
