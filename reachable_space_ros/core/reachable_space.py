@@ -845,21 +845,18 @@ class ReachableSpaceComputer:
             return bool((planes.b - planes.A @ c).min() > _KEPT_PLANE_SLACK * size)
 
         c = V.mean(axis=0)
-        if inside(c):
-            pass
-        elif hint is not None and inside(hint) and \
-                (hull.offsets - hull.normals @ hint).min() > KEPT_INTERIOR * size:
-            c = hint
-        else:
-            cut = violating_planes(V, planes.A, planes.b)
-            cheb = chebyshev_center(np.vstack([hull.normals, planes.A[cut]]),
-                                    np.concatenate([hull.offsets, planes.b[cut]]),
-                                    V.min(axis=0), V.max(axis=0))
-            if cheb is None:
-                return None
-            c = cheb[0]
-            if not inside(c):
-                return None
+        if not inside(c):
+            if hint is not None and inside(hint) and \
+                    (hull.offsets - hull.normals @ hint).min() > KEPT_INTERIOR * size:
+                c = hint
+            else:
+                cut = violating_planes(V, planes.A, planes.b)
+                cheb = chebyshev_center(np.vstack([hull.normals, planes.A[cut]]),
+                                        np.concatenate([hull.offsets, planes.b[cut]]),
+                                        V.min(axis=0), V.max(axis=0))
+                if cheb is None or not inside(cheb[0]):
+                    return None
+                c = cheb[0]
         dual = recentred(old, c) if old is not None else None
         if dual is None:
             dual = dual_hull(planes.A, planes.b, c)
