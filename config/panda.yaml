@@ -17,7 +17,8 @@
     arm_geometry: boxes              # its links when envelope_links is empty: boxes | segments
 
     horizon: 0.15                    # t_h [s]; accurate up to ~0.25 s (paper, section 4)
-    model: linear                    # linear (the paper's) | outer (guaranteed outer bound)
+    model: linear                    # linear (the paper's) | nonlinear (inner) | outer (guaranteed outer bound)
+    nonlinear_preset: default        # model nonlinear's settings: default | accurate | fast
     tolerance: 0.001                 # ICHM delta [m]
     backend: native                  # C simplex
     time_limit: 0.25                 # [s] per polytope (then uncertified, see max_gap); 0: none

@@ -61,6 +61,8 @@ def test_yaml_node_section_overrides_wildcard(tmp_path) -> None:
     ({"backend": "cplex"}, "backend"),
     ({"model": "quadratic"}, "model: unknown model 'quadratic'; valid models: "),
     ({"model": 3}, "string"),
+    ({"nonlinear_preset": "fastest"},
+     "nonlinear_preset: unknown nonlinear preset 'fastest'; valid presets: default, accurate"),
     ({"robot.effort_limits": ["j1"]}, "joint:value"),
     ({"robot.velocity_limits": ["j1:-2.0"]}, "> 0"),
     ({"robot.effort_limits": ["j1:2.0", "j1:3.0"]}, "twice"),
@@ -100,8 +102,8 @@ def test_changed_and_round_trip() -> None:
 
 
 def test_runtime_set_is_what_the_issue_requires() -> None:
-    for name in ("horizon", "model", "tolerance", "payload.mass", "payload.com", "payload.inertia",
-                 "planes", "rate"):
+    for name in ("horizon", "model", "nonlinear_preset", "tolerance", "payload.mass",
+                 "payload.com", "payload.inertia", "planes", "rate"):
         assert name in RUNTIME_PARAMETERS
     for name in ("robot.urdf_path", "end_effector_frame", "frame_prefix", "base_frame"):
         assert name not in RUNTIME_PARAMETERS

@@ -44,6 +44,13 @@ def test_json_output_is_a_valid_polytope():
     No, oo = np.array(o_d["normals"]), np.array(o_d["offsets"])
     assert (V @ No.T <= oo + 1e-9).all()
 
+    # model nonlinear with a named preset (--nonlinear-preset)
+    nonlin = run("--q", "0,0,0,-1.5708,0,1.885,0", "--horizon", "0.05", "--model", "nonlinear",
+                 "--nonlinear-preset", "fast", "--json")
+    assert nonlin.returncode == 0, nonlin.stderr
+    n_d = json.loads(nonlin.stdout)
+    assert n_d["status"] == "OK" and n_d["lp_count"] > 0 and n_d["volume"] > 0
+
 
 def test_planes_payload_and_text_output():
     free = json.loads(run("--json").stdout)
@@ -82,6 +89,8 @@ def test_configs_file_in_one_process(tmp_path):
     (("--plane", "0,0,1"), "--plane needs 4 values"),
     (("--horizon", "0"), "--horizon must be"),
     (("--model", "quadratic"), "unknown model 'quadratic'; valid models: linear"),
+    (("--model", "nonlinear", "--nonlinear-preset", "fastest"),
+     "unknown nonlinear preset 'fastest'; valid presets: default, accurate, fast"),
     (("--frame", "nope"), "frame 'nope' not in the model"),
     (("--configs", "/nonexistent.json"), "cannot read"),
     (("--urdf", "/nonexistent.urdf"), "URDF file not found"),

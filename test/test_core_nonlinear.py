@@ -10,11 +10,13 @@ import pytest
 from reachable_space_ros.core import ReachableSpaceComputer, ReachableSpaceOptions, RobotModel
 from reachable_space_ros.core.nonlinear import (
     EMPTY_ADMISSIBLE,
+    NONLINEAR_PRESETS,
     NonlinearModel,
     NonlinearSettings,
     fibonacci_directions,
 )
 from reachable_space_ros.core.polytope import Status
+from reachable_space_ros.core.reachable_space import OptionsError
 from reachable_space_ros.core.rollout import Rollout
 from reachable_space_ros.core.state_terms import StateEvaluator
 
@@ -239,3 +241,22 @@ def test_presets_by_name():
     assert NonlinearSettings.preset("accurate").facet_rounds > 0
     with pytest.raises(ValueError, match="unknown nonlinear preset"):
         NonlinearSettings.preset("fastest")
+
+
+def test_preset_option_selects_the_settings(panda):
+    """ReachableSpaceOptions.nonlinear_preset (CLI --nonlinear-preset, node parameter
+    nonlinear_preset) computes with that preset's settings; switching back is a cold call with
+    the default's; an unknown name is an OptionsError naming the valid ones."""
+    comp = ReachableSpaceComputer(panda)
+    opts = ReachableSpaceOptions(horizon=0.05, model="nonlinear", warm_start=False,
+                                 time_limit=None)
+    for name in ("fast", "default"):
+        got = comp.compute(Q0, np.zeros(7), options=opts.replace(nonlinear_preset=name))
+        direct = compute(panda, Q0, np.zeros(7), 0.05, NONLINEAR_PRESETS[name], time_limit=None,
+                         warm_start=False)
+        assert got.status == Status.OK
+        np.testing.assert_array_equal(got.vertices, direct.vertices)
+        np.testing.assert_array_equal(got.torques, direct.torques)
+    with pytest.raises(OptionsError, match="unknown nonlinear preset 'fastest'; valid presets: "
+                                           "default, accurate, fast"):
+        opts.replace(nonlinear_preset="fastest")

@@ -191,6 +191,8 @@ def test_bad_input_gives_a_clear_error_or_status(panda, monkeypatch) -> None:
         TruthRunSettings(horizons=(0.05, 0.0123), models=("linear",))
     with pytest.raises(EvaluationError, match="unknown model"):
         check_models(("linear", "magic"))
+    with pytest.raises(EvaluationError, match="unknown nonlinear preset 'fastest'"):
+        TruthRunSettings(models=("nonlinear",), nonlinear_preset="fastest")
     # at a joint limit moving out at full speed: no torque can stop joint 1 within a step
     lim = panda.limits
     q, dq = Q_STAR.copy(), np.zeros(7)
@@ -252,6 +254,10 @@ def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
     bad = subprocess.run(cmd[:-2] + ["--semantics", "maybe", "--out", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "semantics" in bad.stderr and "Traceback" not in bad.stderr
+    bad = subprocess.run(cmd[:-2] + ["--nonlinear-preset", "fastest", "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown nonlinear preset 'fastest'" in bad.stderr
+    assert "Traceback" not in bad.stderr
 
 
 # ---------------------------------------------------------------------------- parallel run, cache

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from reachable_space_ros.core.errors import ReachableSpaceError
+from reachable_space_ros.core.nonlinear import NONLINEAR_PRESETS
 from reachable_space_ros.core.obstacles import Obstacle, ObstacleError, parse_obstacle
 from reachable_space_ros.core.planes import PlaneError, Planes
 from reachable_space_ros.core.reachable_space import (
@@ -39,6 +40,7 @@ from reachable_space_ros.core.reachable_space import (
     PLANE_METHODS,
     OptionsError,
     check_model,
+    check_nonlinear_preset,
 )
 from reachable_space_ros.core.robot_model import Payload
 
@@ -121,6 +123,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("model", "linear", STRING,
               "Reachable-space model (docs/CORE.md, Models), one of: "
               + "; ".join(f"'{k}': {MODELS[k]}" for k in KNOWN_MODELS) + ".", runtime=True),
+    ParamSpec("nonlinear_preset", "default", STRING,
+              "Settings of model 'nonlinear' (docs/CORE.md), one of: "
+              + ", ".join(f"'{k}'" for k in NONLINEAR_PRESETS) + " ('accurate': more of the "
+              "reachable set, ~2.5x the CPU of a cold call; 'fast': less). Other models ignore "
+              "it.", runtime=True),
     ParamSpec("tolerance", 1e-3, DOUBLE,
               "ICHM accuracy delta [m]: stop when every facet is within this of the true "
               "polytope.",
@@ -461,6 +468,10 @@ class _NodeConfigMethods:
             check_model(self.model)
         except OptionsError as exc:
             raise ConfigError(f"model: {exc}") from exc
+        try:
+            check_nonlinear_preset(self.nonlinear_preset)
+        except OptionsError as exc:
+            raise ConfigError(f"nonlinear_preset: {exc}") from exc
         if self.arm_geometry not in ("boxes", "segments"):
             raise ConfigError(f"arm_geometry: {self.arm_geometry!r} is not 'boxes' or 'segments'")
         if len(set(self.envelope_links)) != len(self.envelope_links):

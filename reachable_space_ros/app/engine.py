@@ -251,6 +251,7 @@ class ReachableSpaceEngine:
             options = ReachableSpaceOptions(
                 horizon=config.horizon, tolerance=config.tolerance, backend=config.backend,
                 planes=None, time_limit=config.time_limit or None, model=config.model,
+                nonlinear_preset=config.nonlinear_preset,
                 plane_method=config.plane_method, obstacle_margin=config.obstacle_margin,
                 torques=False)   # no output carries them (ReachablePolytope has none)
             cube_limits = CartesianLimits(v_max=config.cube_max_velocity,

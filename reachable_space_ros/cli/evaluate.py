@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from reachable_space_ros.cli.errors import CliError
+from reachable_space_ros.cli.polytope import add_nonlinear_preset_argument
 
 HELP = "accuracy evaluation of the polytope against the nonlinear simulation (m1-m3, timings)"
 
@@ -63,6 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="admissible (default), clamp or any (docs/EVALUATION.md)")
     truth.add_argument("--models", default=None,
                        help="comma-separated models (default: every implemented one and cube)")
+    add_nonlinear_preset_argument(truth)
     truth.add_argument("--directions", type=int, default=200,
                        help="support directions of the truth (200)")
     truth.add_argument("--segments", type=int, default=4,
@@ -113,7 +115,7 @@ def _truth_settings(args: argparse.Namespace):
             velocity_scale=args.velocity_scale, tolerance=args.tolerance, workers=args.workers,
             truth=TruthSettings(directions=args.directions, segments=args.segments, dt=args.dt,
                                 rounds=args.rounds),
-            truth_cache=args.truth_cache)
+            truth_cache=args.truth_cache, nonlinear_preset=args.nonlinear_preset)
     except (EvaluationError, TruthError) as exc:
         raise CliError(str(exc)) from exc
 

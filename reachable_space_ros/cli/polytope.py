@@ -5,6 +5,7 @@ Examples::
     reachable-space polytope --q 0,0,0,-1.57,0,1.88,0 --horizon 0.15
     reachable-space polytope --plane 0,0,-1,-0.5 --json
     reachable-space polytope --model outer --horizon 0.5     # guaranteed outer bound
+    reachable-space polytope --model nonlinear --nonlinear-preset accurate --horizon 0.5
     reachable-space polytope --configs states.json --json     # [{"q": [...], "dq": [...]}, ...]
 """
 from __future__ import annotations
@@ -17,6 +18,7 @@ import sys
 import numpy as np
 
 from reachable_space_ros.cli.errors import CliError
+from reachable_space_ros.core.nonlinear import NONLINEAR_PRESETS
 from reachable_space_ros.core.reachable_space import KNOWN_MODELS
 
 HELP = "compute the reachable-space polytope of a robot state and print it"
@@ -30,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", default="linear",
                         help="reachable-space model: " + ", ".join(KNOWN_MODELS)
                         + " (linear: the paper's; outer: a guaranteed outer bound)")
+    add_nonlinear_preset_argument(parser)
     parser.add_argument("--tolerance", type=float, default=1e-3,
                         help="ICHM tolerance delta in m (0.001)")
     parser.add_argument("--frame", help="frame whose reachable space is computed (default: tip)")
@@ -51,6 +54,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='JSON list of {"q": [...], "dq": [...]} states, computed in one run')
     parser.add_argument("--backend", default="native", help="LP backend (native, highs, ...)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def add_nonlinear_preset_argument(parser) -> None:
+    """``--nonlinear-preset`` (the settings of model nonlinear; names of NONLINEAR_PRESETS)."""
+    parser.add_argument("--nonlinear-preset", default="default", metavar="NAME",
+                        help="settings of --model nonlinear: " + ", ".join(NONLINEAR_PRESETS)
+                        + " (default; accurate: more of the reachable set at ~2.5x the CPU)")
 
 
 def _floats(text: str, what: str, size: int | None = None) -> np.ndarray:
@@ -139,7 +149,8 @@ def _build(args):
             planes = Planes.from_rows([_floats(p, "--plane", 4) for p in args.plane])
         options = ReachableSpaceOptions(horizon=args.horizon, tolerance=args.tolerance,
                                         backend=args.backend, planes=planes, warm_start=False,
-                                        model=args.model)
+                                        model=args.model,
+                                        nonlinear_preset=args.nonlinear_preset)
     except ReachableSpaceError as exc:
         raise CliError(str(exc)) from None
     frame = args.frame or robot.tip_frame

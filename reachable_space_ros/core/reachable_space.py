@@ -35,6 +35,7 @@ from .formulation import YConstraints, build_constraints, plane_rows_many
 from .hull import HullGeometry
 from .ichm import IchmResult, iterative_convex_hull, native_available, native_iterative_convex_hull
 from .link_envelope import LinkSpec, PointSpec, Segment, UnionSupport, arm_links, envelope_points
+from .nonlinear import NONLINEAR_PRESETS
 from .obstacles import ObstacleSet
 from .planes import PlaneError, Planes, PrunedPlanes, prune_planes_many, pruned_for
 from .polytope import Polytope, Status
@@ -56,6 +57,7 @@ __all__ = [
     "KNOWN_BACKENDS",
     "MODELS",
     "KNOWN_MODELS",
+    "check_nonlinear_preset",
     "PLANE_METHODS",
     "CLIP_MIN_PLANES",
     "CLIP_TOLERANCE",
@@ -119,6 +121,16 @@ def check_model(model: object) -> str:
     raise OptionsError(f"unknown model {model!r}; valid models: {valid}")
 
 
+def check_nonlinear_preset(name: object) -> str:
+    """``name`` if it names a preset of core/nonlinear.py's NONLINEAR_PRESETS (the settings of
+    ``model: nonlinear``), else OptionsError naming the valid ones.
+    """
+    if isinstance(name, str) and name in NONLINEAR_PRESETS:
+        return name
+    raise OptionsError(f"unknown nonlinear preset {name!r}; valid presets: "
+                       f"{', '.join(NONLINEAR_PRESETS)}")
+
+
 @dataclass(frozen=True)
 class ReachableSpaceOptions:
     """How a polytope is computed (every option is validated here: OptionsError).
@@ -152,6 +164,10 @@ class ReachableSpaceOptions:
         Hausdorff distance to the exact polytope; this one is tighter and slower.
     model : str
         Which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
+    nonlinear_preset : str
+        The settings of ``model: nonlinear``, a name of NONLINEAR_PRESETS (core/nonlinear.py):
+        "default", "accurate" (more coverage of the admissible set at ~2.5x the CPU) or "fast".
+        The other models ignore it.
     plane_method : str
         "clip" computes a single frame's polytope without the planes (warm started; refined to
         CLIP_TOLERANCE·δ when a plane cuts it) and intersects it exactly with them
@@ -183,6 +199,7 @@ class ReachableSpaceOptions:
     warm_start: bool = True
     certify_hausdorff: bool = False
     model: str = "linear"
+    nonlinear_preset: str = "default"
     plane_method: str = "auto"
     obstacles: ObstacleSet | None = None
     obstacle_margin: float = 0.0
@@ -198,6 +215,7 @@ class ReachableSpaceOptions:
         if self.backend not in KNOWN_BACKENDS:
             raise OptionsError(f"unknown backend {self.backend!r}; known: {KNOWN_BACKENDS}")
         check_model(self.model)
+        check_nonlinear_preset(self.nonlinear_preset)
         if not (np.isfinite(self.obstacle_margin) and self.obstacle_margin >= 0):
             raise OptionsError(f"obstacle_margin must be a finite number >= 0, got "
                                f"{self.obstacle_margin!r}")
@@ -525,9 +543,10 @@ class ReachableSpaceComputer:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, "model nonlinear computes the polytope of a frame (no offset, "
                                "link or arm envelopes yet): use model linear for those"), t0)
-        if self._nonlinear is None:
+        settings = NONLINEAR_PRESETS[opts.nonlinear_preset]
+        if self._nonlinear is None or self._nonlinear.settings != settings:
             from .nonlinear import NonlinearModel  # built on first use: linear never pays it
-            self._nonlinear = NonlinearModel(self.robot)
+            self._nonlinear = NonlinearModel(self.robot, settings)  # a new preset: cold start
         return self._nonlinear.compute(dyn.q, dyn.dq, dyn.tau_d, spec.frames[0], opts,
                                        label=label, t0=t0, warm_start=opts.warm_start)
 

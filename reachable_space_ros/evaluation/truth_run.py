@@ -48,6 +48,7 @@ from reachable_space_ros.core.reachable_space import (
     ReachableSpaceComputer,
     ReachableSpaceOptions,
     check_model,
+    check_nonlinear_preset,
 )
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.rollout import HeldTorques
@@ -142,6 +143,7 @@ class TruthRunSettings:
     workers: int = 0
     truth: TruthSettings = field(default_factory=TruthSettings)
     truth_cache: str | None = None   # directory of computed truths (reused when identical)
+    nonlinear_preset: str = "default"   # the settings of model nonlinear (NONLINEAR_PRESETS)
 
     def __post_init__(self) -> None:
         if self.semantics not in SEMANTICS:
@@ -164,6 +166,10 @@ class TruthRunSettings:
             raise EvaluationError(f"slack must be >= 0, got {self.slack}")
         if int(self.workers) < 0:
             raise EvaluationError("workers must be >= 0")
+        try:
+            check_nonlinear_preset(self.nonlinear_preset)
+        except OptionsError as exc:
+            raise EvaluationError(str(exc)) from exc
 
     @property
     def tasks(self) -> int:
@@ -199,7 +205,8 @@ class TruthConfigurationEvaluator:
         self.settings = settings
         self.robot = robot or RobotModel.panda()
         self.options = ReachableSpaceOptions(tolerance=settings.tolerance, warm_start=False,
-                                             time_limit=None)
+                                             time_limit=None,
+                                             nonlinear_preset=settings.nonlinear_preset)
         self.computer = ReachableSpaceComputer(self.robot, self.options)
         self.solver = TruthSolver(self.robot, settings.truth)
         self.held = HeldTorques(TorqueSimulator(self.robot, settings.truth.dt, "clamp"))
