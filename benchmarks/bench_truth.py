@@ -22,7 +22,10 @@ lockstep threads), the clamp polish and the hull.
     PYTHONPATH=. python benchmarks/bench_truth.py --eval-dir DIR
 
 prints where an ``evaluate --truth --out DIR`` run spent its time: its wall time, the truths'
-CPU (sum of GroundTruth.cpu_s) and each model's compute time (sum of compute_ms), per horizon.
+CPU (sum of GroundTruth.cpu_s) and each model's compute time (sum of compute_ms), per horizon;
+for runs that record their tasks' timing (truth_results.json's ``task_*`` and ``worker*``
+fields), per worker its set-up, its tasks' wall time split into computed truths, models and
+the rest (cached truths' loading, m1-m3, metrics), and its idle time.
 """
 from __future__ import annotations
 
@@ -187,8 +190,11 @@ def main() -> int:
                     dmm = (t.support_values - old.support_values) * 1e3
                     cmp[h].append(dmm)
                     vr[h].append(t.volume / old.volume)
+                    same = (np.array_equal(t.support_values, old.support_values)
+                            and np.array_equal(t.support_points, old.support_points))
                     line += (f"  vs cached: median {np.median(dmm):+.3f} worst {dmm.min():+.2f} "
                              f"best {dmm.max():+.2f} mm, vol x{t.volume / old.volume:.4f} "
+                             f"{'bit-identical' if same else 'DIFFERENT'} "
                              f"(cached cpu {old.cpu_s:.1f} s)")
             print(line, flush=True)
     total = time.process_time() - c_all
@@ -246,7 +252,50 @@ def eval_split(out_dir: Path) -> int:
     print(f"task times scheduled on {W} worker(s): whole configurations in order "
           f"{_makespan(by_cfg, W):.1f} s, tasks longest first {_makespan(longest, W):.1f} s "
           f"(serial sum {sum(longest):.1f} s)")
+    if all("task_wall_s" in t for t in truths):
+        pool_split(res)
     return 0
+
+
+def pool_split(res: dict) -> None:
+    """The run's wall time per worker (the task fields of truth_results.json): start-up (the
+    process's spawn and imports, then its evaluator's set-up: worker_setup_s), tasks (split
+    into computed truths, models and the rest: loading cached truths, m1-m3, metrics) and idle
+    (between tasks and after its last one, waiting for the others)."""
+    truths, samples = res["truths"], res["samples"]
+    wall, t_run = res["wall_time_s"], res.get("started", 0.0)
+    model_s: dict = defaultdict(float)
+    for r in samples:
+        model_s[(r["config"], r["horizon"])] += (r["compute_ms"] or 0.0) / 1e3
+    by_worker: dict = defaultdict(list)
+    for t in truths:
+        by_worker[t["worker"]].append(t)
+    print(f"per worker (wall s of the run's {wall:.1f} s): start-up (of it the evaluator's "
+          f"set-up), tasks = computed truths + models + rest, idle; the tasks' CPU s")
+    tot: dict = defaultdict(float)
+    for w, ts in sorted(by_worker.items(), key=lambda kv: min(t["task_start"] for t in kv[1])):
+        setup = ts[0]["worker_setup_s"]
+        first = min(t["task_start"] for t in ts) - t_run if t_run else setup
+        busy = sum(t["task_wall_s"] for t in ts)
+        tr = sum(t["compute_s"] for t in ts if not t.get("truth_cached", False))
+        mo = sum(model_s[(t["config"], t["horizon"])] for t in ts)
+        last = max(t["task_start"] + t["task_wall_s"] for t in ts) - t_run if t_run else busy
+        idle = wall - first - busy
+        for k, v in (("start", first), ("setup", setup), ("busy", busy), ("truth", tr),
+                     ("models", mo), ("idle", idle), ("cpu", sum(t["task_cpu_s"] for t in ts))):
+            tot[k] += v
+        print(f"  worker {w}: {len(ts):3d} tasks, start-up {first:6.1f} ({setup:.1f}), tasks "
+              f"{busy:8.1f} = "
+              f"truths {tr:8.1f} + models {mo:8.1f} + rest {busy - tr - mo:7.1f}, idle "
+              f"{idle:7.1f} (last task ends at {last:.1f} s); CPU "
+              f"{sum(t['task_cpu_s'] for t in ts):8.1f}")
+    W = max(1, len(by_worker))
+    print(f"  all: start-up {tot['start']:.1f} (set-up {tot['setup']:.1f}), truths "
+          f"{tot['truth']:.1f}, models {tot['models']:.1f}, rest "
+          f"{tot['busy'] - tot['truth'] - tot['models']:.1f}, idle "
+          f"{tot['idle']:.1f} worker-s ({100 * tot['idle'] / (W * wall):.0f}% of {W} x wall); "
+          f"task CPU / task wall {tot['cpu'] / max(tot['busy'], 1e-9):.2f} (below 1: the "
+          f"machine's load)")
 
 
 def _makespan(durations: list[float], workers: int) -> float:

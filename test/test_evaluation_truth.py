@@ -261,7 +261,8 @@ def test_evaluate_truth_cli_end_to_end(tmp_path) -> None:
 
 
 # ---------------------------------------------------------------------------- parallel run, cache
-_TIMES = {"compute_ms", "compute_s", "cpu_s"}
+_TIMES = {"compute_ms", "compute_s", "cpu_s", "task_wall_s", "task_cpu_s", "task_start",
+          "worker", "worker_setup_s"}
 
 
 def _untimed(result) -> tuple[list[dict], list[dict]]:
@@ -281,6 +282,11 @@ def test_truth_run_tasks_longest_first_and_parallel_equals_serial(tmp_path) -> N
     assert [(r["config"], r["horizon"], r["model"]) for r in one.samples] == [
         (c, h, m) for c in range(2) for h in (0.05, 0.1) for m in ("linear", "cube")]
     assert all(t["status"] == "OK" for t in one.truths)
+    # each task's timing (bench_truth.py --eval-dir): within the run, on one of its workers
+    assert len({t["worker"] for t in two.truths}) <= 2
+    for t in two.truths:
+        assert 0 < t["task_wall_s"] <= two.wall_time_s and t["worker_setup_s"] > 0
+        assert two.started <= t["task_start"] <= two.started + two.wall_time_s
     # the cache: a rerun with other models reuses every truth (no new file, same truths);
     # a changed truth setting computes (and stores) new ones
     cache = tmp_path / "cache"
@@ -292,6 +298,7 @@ def test_truth_run_tasks_longest_first_and_parallel_equals_serial(tmp_path) -> N
     assert sorted(cache.iterdir()) == files
     assert [t["volume"] for t in again.truths] == [t["volume"] for t in one.truths]
     assert [t["cpu_s"] for t in again.truths] == [t["cpu_s"] for t in first.truths]  # loaded
+    assert [t["truth_cached"] for t in first.truths + again.truths] == [False] * 4 + [True] * 4
     changed = run_truth_evaluation(TruthRunSettings(
         workers=1, truth_cache=str(cache),
         **dict(small, truth=small["truth"].replace(rounds=0))))   # type: ignore[attr-defined]

@@ -202,6 +202,7 @@ class TruthConfigurationEvaluator:
     """One (configuration, horizon) task: truth and models (one instance per process)."""
 
     def __init__(self, settings: TruthRunSettings, robot: RobotModel | None = None) -> None:
+        t0 = time.perf_counter()
         self.settings = settings
         self.robot = robot or RobotModel.panda()
         self.options = ReachableSpaceOptions(tolerance=settings.tolerance, warm_start=False,
@@ -214,6 +215,8 @@ class TruthConfigurationEvaluator:
         warm = self.options.replace(horizon=settings.horizons[0])
         for m in settings.models:
             self._model(m, self.robot.neutral(), np.zeros(self.robot.n), warm)
+        self.setup_s = time.perf_counter() - t0
+        self.cached = False        # whether the last _truth came from truth_cache
 
     def _model(self, model: str, q, dq, opts: ReachableSpaceOptions) -> Polytope:
         if model == CUBE:
@@ -240,13 +243,17 @@ class TruthConfigurationEvaluator:
         horizon, semantics, truth settings and seed), else computed (and stored there)."""
         s = self.settings
         path = None
+        self.cached = False
         if s.truth_cache:
             path = truth_cache_path(s.truth_cache, q, dq, horizon, s.semantics, seed, s.truth)
             if path.is_file():
                 try:
-                    return GroundTruth.load(path)
+                    truth = GroundTruth.load(path)
                 except TruthError:
                     pass
+                else:
+                    self.cached = True
+                    return truth
         truth = self.solver.solve(q, dq, horizon, s.semantics, linear=linear, seed=seed)
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -260,7 +267,8 @@ class TruthConfigurationEvaluator:
         linear = polys.get("linear") or self._model("linear", q, dq, opts)
         truth = self._truth(q, dq, horizon, linear,
                             truth_seed(s.seed, index, horizon, s.horizons))
-        truth_row = {"config": index, "horizon": horizon, **truth.summary()}
+        truth_row = {"config": index, "horizon": horizon, **truth.summary(),
+                     "truth_cached": self.cached}
         rows = []
         _, X_lin = self._m123(linear, q, dq, horizon, None)
         for m, poly in polys.items():
@@ -286,11 +294,17 @@ class TruthConfigurationEvaluator:
     def evaluate(self, task: int) -> tuple[list[dict], dict]:
         """Task ``task`` (``TruthRunSettings.tasks``): (its model rows, its truth row)."""
         s = self.settings
+        start, t0, c0 = time.time(), time.perf_counter(), time.process_time()
         index, h_index = divmod(int(task), len(s.horizons))
         q, dq = sample_state(self.robot, s.seed, index, s.velocity_scale)
         rows, truth_row = self.evaluate_horizon(index, q, dq, s.horizons[h_index])
         for row in rows:
             row["q"], row["dq"] = q.tolist(), dq.tolist()
+        # where the run's wall time goes (benchmarks/bench_truth.py --eval-dir): the whole
+        # task (truth, models, metrics) and its worker, whose set-up time is worker_setup_s
+        truth_row.update(task_wall_s=time.perf_counter() - t0,
+                         task_cpu_s=time.process_time() - c0, task_start=start,
+                         worker=os.getpid(), worker_setup_s=self.setup_s)
         return rows, truth_row
 
 
@@ -301,6 +315,7 @@ class TruthRunResult:
     truths: list[dict]       # one per configuration and horizon (GroundTruth.summary)
     wall_time_s: float
     workers: int
+    started: float = 0.0     # time.time() at the start (the tasks' task_start are on its clock)
 
     def summary(self) -> dict:
         return truth_summary(self.settings.semantics, self.settings.models,
@@ -308,7 +323,7 @@ class TruthRunResult:
 
     def to_dict(self) -> dict:
         return {"settings": self.settings.to_dict(), "workers": self.workers,
-                "wall_time_s": self.wall_time_s,
+                "wall_time_s": self.wall_time_s, "started": self.started,
                 "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                             "python": platform.python_version()},
                 "summary": self.summary(), "truths": self.truths, "samples": self.samples}
@@ -347,14 +362,15 @@ def run_truth_evaluation(settings: TruthRunSettings,
     ``progress(done, total)`` after each; on ``mapper``'s workers when given
     (evaluation/evaluate.py ``map_configurations``). The samples and truths come in
     configuration then horizon order, whatever the worker count."""
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     workers = mapper.workers if mapper is not None else settings.worker_count
     results = map_configurations(TruthConfigurationEvaluator, settings, settings.tasks,
                                  workers, progress, mapper, order=settings.task_order())
     samples = [r for t in sorted(results) for r in results[t][0]]
     truths = [results[t][1] for t in sorted(results)]
     return TruthRunResult(settings=settings, samples=samples, truths=truths,
-                          wall_time_s=time.perf_counter() - t0, workers=workers)
+                          wall_time_s=time.perf_counter() - t0, workers=workers,
+                          started=started)
 
 
 def models_from_text(text: str) -> tuple[str, ...]:
