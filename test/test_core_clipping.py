@@ -308,6 +308,17 @@ def test_kept_dual_hull_clip_equals_clip_hull(seed, k, degenerate):
     hull = convex_hull(hull0.vertices + np.array([0.1, 0.05, -0.05]))
     moved = clipping.recentred(dual, hull.vertices.mean(axis=0))
     assert moved is not None and clipping.kept_hull_fits(moved, hull)
+    # in C (clip_recentre) as in numpy; a centre outside a plane has no kept hull in either
+    ref_moved = clipping.recentred(dual, hull.vertices.mean(axis=0), native=False)
+    assert ref_moved is not None
+    np.testing.assert_allclose(moved.P, ref_moved.P, rtol=1e-12, atol=1e-12 * moved.scale)
+    np.testing.assert_allclose(moved.Fn, ref_moved.Fn, atol=1e-9)
+    np.testing.assert_allclose(moved.Fo, ref_moved.Fo, rtol=1e-9)
+    assert abs(moved.scale - ref_moved.scale) <= 1e-12 * moved.scale
+    np.testing.assert_array_equal(moved.Fv, dual.Fv)
+    beyond = c + (b[0] - A[0] @ c + 1e-6) * A[0]
+    assert clipping.recentred(dual, beyond) is None
+    assert clipping.recentred(dual, beyond, native=False) is None
     kept = clipping.clip_hull_kept(hull, None, moved)
     ref = clip_hull(hull, None, A, b)
     assert kept is not None and ref is not None
@@ -351,6 +362,60 @@ def test_kept_dual_hull_ticks_equal_clip_without_it(panda):
         used += any(d is not None for _, d, _ in kept._dual.values())
         _assert_same_tick(a, p)
     assert used >= 7   # kept from the second tick on
+
+
+def test_kept_dual_hull_recentred_about_the_last_clipped_centroid(panda, monkeypatch):
+    """When H moves off the kept centre, the kept dual hull moves to the last clipped
+    polytope's vertex centroid (clipping.recentred) without the Chebyshev LP, and the ticks
+    stay those of a computer without the kept hull; a new plane set's first clip takes the
+    last centroid as its interior point too."""
+    from reachable_space_ros.core import reachable_space as rs
+
+    opts = ReachableSpaceOptions()
+    comp = ReachableSpaceComputer(panda, opts)
+    plain = ReachableSpaceComputer(panda, opts)
+    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    free = comp.compute(Q0, np.zeros(panda.n))
+    plain.compute(Q0, np.zeros(panda.n))
+    g = free.vertices.mean(axis=0)
+    rng = np.random.default_rng(8)
+    # planes around a point off H's centroid: the centroid is cut off, a centre is needed
+    centre = g + 0.8 * (free.vertices[np.argmax(free.vertices[:, 0])] - g)
+    A, b = _random_planes(rng, centre, 1000, 0.05)
+    assert (A @ g > b).any()
+    o = opts.replace(planes=(A, b))
+    lps, real_lp = [], rs.chebyshev_center
+    monkeypatch.setattr(rs, "chebyshev_center", lambda *a: lps.append(1) or real_lp(*a))
+    moved, real_fits = [], rs.kept_hull_fits
+
+    def fits(dual, hull):   # on tick 3 the kept centre is taken as off H once: a refit
+        if tick == 3 and not moved:
+            moved.append(dual)
+            return False
+        return real_fits(dual, hull)
+
+    monkeypatch.setattr(rs, "kept_hull_fits", fits)
+    for tick in range(6):
+        q = Q0 + 0.01 * tick
+        before = len(lps)
+        _assert_same_tick(comp.compute(q, np.zeros(panda.n), options=o),
+                          plain.compute(q, np.zeros(panda.n), options=o))
+        if tick == 3:
+            dual = next(iter(comp._dual.values()))[1]
+            assert moved and dual is not None and dual is not moved[0]
+            assert len(lps) == before   # moved to the last clipped centroid: no LP
+            np.testing.assert_array_equal(dual.Fv, moved[0].Fv)   # the same faces
+    # a new plane set: its first clip (no kept hull yet) about the last centroid, no LP
+    A2, b2 = _random_planes(rng, centre, 1000, 0.05)
+    o2 = opts.replace(planes=(A2, b2))
+    comp._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    last, hints, real_clip = comp._inner[("frame", panda.tip_frame)], [], rs.clip_hull
+    monkeypatch.setattr(rs, "clip_hull", lambda *a, **kw: hints.append(kw["centres"]) or
+                        real_clip(*a, **kw))
+    before = len(lps)
+    _assert_same_tick(comp.compute(Q0, np.zeros(panda.n), options=o2),
+                      plain.compute(Q0, np.zeros(panda.n), options=o2))
+    assert len(lps) == before and hints[0][0] is last
 
 
 def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypatch):

@@ -273,7 +273,7 @@ NATIVE_JOBS = {
     "_simplex": {"Solver"},                                          # the LP solver
     "_ichm": {"ichm", "hull_mesh", "IchmResult", "HullMeshResult"},  # ICHM and its hull mesh
     "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses", "clip_dual_hull",
-              "clip_mesh_cached"},                                  # clipping by planes
+              "clip_mesh_cached", "clip_recentre"},                # clipping by planes
 }
 
 

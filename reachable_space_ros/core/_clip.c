@@ -524,6 +524,42 @@ done:
     return status;
 }
 
+int clip_recentre(const double *A, const double *b, int k, const double c[3], const int *Fv,
+                  int nf, double *P, double *Fn, double *Fo, double *scale)
+{
+    double sc = 0.0;
+    *scale = 0.0;
+    for (int i = 0; i < k; ++i) {
+        const double *a = A + 3 * (size_t)i;
+        double slack = b[i] - dot3(a, c);
+        if (!(slack > 0.0)) return CLIP_FLAT;
+        if (!isfinite(slack)) return CLIP_NUMERICAL;
+        for (int d = 0; d < 3; ++d) {
+            double t = P[3 * (size_t)i + d] = a[d] / slack;
+            if (fabs(t) > sc) sc = fabs(t);
+        }
+    }
+    const double min_len = 1e-20 * sc * sc, min_off = 1e-11 * sc;
+    for (int f = 0; f < nf; ++f) {
+        const double *p0 = P + 3 * (size_t)Fv[3 * f], *p1 = P + 3 * (size_t)Fv[3 * f + 1],
+                     *p2 = P + 3 * (size_t)Fv[3 * f + 2];
+        double u[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
+        double w[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+        double *n = Fn + 3 * (size_t)f;
+        cross3(u, w, n);
+        double len = sqrt(dot3(n, n));
+        if (!(len > min_len) || !isfinite(len)) return CLIP_NUMERICAL;
+        for (int d = 0; d < 3; ++d) n[d] /= len;
+        double o = dot3(n, p0), o1 = dot3(n, p1), o2 = dot3(n, p2);
+        if (o1 > o) o = o1;
+        if (o2 > o) o = o2;
+        if (!(o > min_off)) return CLIP_FLAT;
+        Fo[f] = o;
+    }
+    *scale = sc;
+    return CLIP_OK;
+}
+
 /* Barycentric coordinates of z in triangle (a, b, c) (z in its plane); their minimum. */
 static double bary(const double *a, const double *b, const double *c, const double *z,
                    double beta[3])

@@ -37,6 +37,15 @@ int clip_mesh_cached(const double *P, int k, const int *Fv, const int *Fnb, cons
                      const double *Hb, int nh, const double c[3], double merge_tol, double *V,
                      int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume);
 
+/* The kept dual hull of clip_dual_hull moved to another centre c (strictly inside every plane),
+ * its faces Fv (nf, 3) unchanged (core/clipping.py recentred): the dual points P (k, 3) about c,
+ * the faces' unit normals Fn (nf, 3) and offsets Fo (nf,) (the max of n.p over the face's
+ * three points), *scale.  CLIP_FLAT when c is not strictly inside a plane or an offset is not
+ * > 1e-11 scale (c not strictly inside the dual hull), CLIP_NUMERICAL when a face has |cross|
+ * <= 1e-20 scale^2 (no area) or a number is not finite. */
+int clip_recentre(const double *A, const double *b, int k, const double c[3], const int *Fv,
+                  int nf, double *P, double *Fn, double *Fo, double *scale);
+
 /* Witnesses (R, w) of the points X (R, 3) of the convex polytope H with vertices Vh (N, 3),
  * vertex witnesses Wh (N, w), facets Fn (F, 3) / Fo (F,) and triangles Th (T, 3) lying in the
  * facets TFh (T,): each X[i] as the same convex combination of Vh as its witness is of Wh

@@ -1,7 +1,8 @@
 /*
  * _clip_module.c -- the Python module reachable_space_ros.core._clip: the exact clipping of
  * _clip.c (core/clipping.py's native path): clip_cutting, clip_mesh, clip_dual_hull,
- * clip_mesh_cached, clip_witnesses.
+ * clip_mesh_cached, clip_recentre,
+ * clip_witnesses.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -173,6 +174,48 @@ static PyObject *py_clip_mesh_cached(PyObject *mod, PyObject *args)
     return result;
 }
 
+PyDoc_STRVAR(clip_recentre_doc,
+"clip_recentre(A, b, c, Fv, P, Fn, Fo) -> (status, scale)\n\n"
+"The kept dual hull of the planes A x <= b ((k, 3), (k,)) with faces Fv (nf, 3) int32 about\n"
+"another centre c (3,) (_clip.c): fills P (k, 3), Fn (nf, 3), Fo (nf,) float64; status 0 ok,\n"
+"2 c not strictly inside, 3 a face without area.  Releases the GIL.");
+
+static PyObject *py_clip_recentre(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *o[7];
+    if (!PyArg_ParseTuple(args, "OOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6]))
+        return NULL;
+    Py_buffer b[7];
+    static const int ndim[7] = {2, 1, 1, 2, 2, 2, 1}, wr[7] = {0, 0, 0, 0, 1, 1, 1},
+                     isint[7] = {0, 0, 0, 1, 0, 0, 0};
+    static const char *names[7] = {"A", "b", "c", "Fv", "P", "Fn", "Fo"};
+    if (get_buffers(o, b, 7, ndim, wr, isint, names) < 0) return NULL;
+    PyObject *result = NULL;
+    Py_ssize_t k = b[0].shape[0], nf = b[3].shape[0];
+    int bad = b[0].shape[1] != 3 || b[1].shape[0] != k || b[2].shape[0] != 3 ||
+              b[3].shape[1] != 3 || b[4].shape[0] != k || b[4].shape[1] != 3 ||
+              b[5].shape[0] != nf || b[5].shape[1] != 3 || b[6].shape[0] != nf ||
+              k > 10000000 || nf > 20000000;
+    if (!bad) { /* the faces must index the points */
+        const int *Fv = b[3].buf;
+        for (Py_ssize_t i = 0; i < 3 * nf && !bad; ++i) bad = Fv[i] < 0 || Fv[i] >= k;
+    }
+    if (bad) {
+        PyErr_SetString(PyExc_ValueError, "clip_recentre: inconsistent shapes");
+    } else {
+        int st;
+        double scale;
+        Py_BEGIN_ALLOW_THREADS
+        st = clip_recentre(b[0].buf, b[1].buf, (int)k, b[2].buf, b[3].buf, (int)nf, b[4].buf,
+                           b[5].buf, b[6].buf, &scale);
+        Py_END_ALLOW_THREADS
+        result = Py_BuildValue("id", st, scale);
+    }
+    release_buffers(b, 7);
+    return result;
+}
+
 PyDoc_STRVAR(clip_witnesses_doc,
 "clip_witnesses(Vh, Wh, Fn, Fo, Th, TFh, X, out) -> None\n\n"
 "Fills out (R, w) with the witnesses of the points X (R, 3) of the polytope H (vertices Vh\n"
@@ -223,6 +266,7 @@ static PyMethodDef clip_methods[] = {
     {"clip_mesh", (PyCFunction)py_clip_mesh, METH_VARARGS, clip_mesh_doc},
     {"clip_dual_hull", (PyCFunction)py_clip_dual_hull, METH_VARARGS, clip_dual_hull_doc},
     {"clip_mesh_cached", (PyCFunction)py_clip_mesh_cached, METH_VARARGS, clip_mesh_cached_doc},
+    {"clip_recentre", (PyCFunction)py_clip_recentre, METH_VARARGS, clip_recentre_doc},
     {"clip_witnesses", (PyCFunction)py_clip_witnesses, METH_VARARGS, clip_witnesses_doc},
     {NULL, NULL, 0, NULL},
 };

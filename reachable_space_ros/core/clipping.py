@@ -117,14 +117,24 @@ def dual_hull(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> DualHull | None:
                     int(nf), float(scale))
 
 
-def recentred(dual: DualHull, c: np.ndarray) -> DualHull | None:
+def recentred(dual: DualHull, c: np.ndarray, native: bool = True) -> DualHull | None:
     """The kept dual hull of the same planes about another point c (strictly inside every
     plane), without a new hull: the dual points about c and about dual.c are related by a
     projective map that keeps c's side of every plane, so the faces (which planes meet at
-    which vertex of Π) stay and only their points and planes are recomputed, O(k). None when
-    c is not inside every plane or a face loses its area.
+    which vertex of Π) stay and only their points and planes are recomputed, O(k); in C
+    (core/_clip.c clip_recentre, ~20x numpy's time on a 10,000-plane hull) when built and
+    `native`. None when c is not inside every plane or a face loses its area.
     """
-    c = np.asarray(c, dtype=float)
+    c = np.ascontiguousarray(c, dtype=float)
+    lib = _native() if native else None
+    if lib is not None:
+        P = np.empty_like(dual.P)
+        n = np.empty_like(dual.Fn)
+        off = np.empty_like(dual.Fo)
+        st, scale = lib.clip_recentre(dual.A, dual.b, c, dual.Fv, P, n, off)
+        if st != 0:
+            return None
+        return DualHull(dual.A, dual.b, c, P, dual.Fv, dual.Fnb, n, off, dual.nf, float(scale))
     slack = dual.b - dual.A @ c
     if not slack.min() > 0:
         return None

@@ -295,8 +295,9 @@ class ReachableSpaceComputer:
         self._building: dict[tuple, tuple[Planes, Future]] = {}
         self._builder: ThreadPoolExecutor | None = None   # its one thread, on first use
         self._wanted: tuple | None = None   # (key, planes) whose build _clip_kept asked for
-        # per warm-started frame: its planes and the vertex centroid of its last clip_hull
-        self._inner: dict[tuple, tuple[Planes, np.ndarray]] = {}
+        # per warm-started frame: the vertex centroid of its last clipped polytope (of any
+        # plane set: a hint for the next clip's interior point, checked before use)
+        self._inner: dict[tuple, np.ndarray] = {}
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
@@ -755,17 +756,17 @@ class ReachableSpaceComputer:
             if cut.size == 0:
                 self._submit_kept(key, planes, free.hull, free.hull)
                 return free, free, backend
-            # interior points to try before an LP: the last clipped centroid of these planes
-            # (H moves little from tick to tick), the frame's free position
+            # interior points to try before an LP: the last clipped centroid (H moves little
+            # from tick to tick; of the previous plane set too, when it is still inside the new
+            # one's planes), the frame's free position
             last = self._inner.get(key) if key is not None else None
-            hints = (last[1] if last is not None and last[0] is planes else None, x_free[0])
             clip = clip_hull(free.hull, wit, pruned.A[cut], pruned.b[cut], cutting=True,
-                             centres=hints)
+                             centres=(last, x_free[0]))
             if clip is None:
                 return None
             self._submit_kept(key, planes, free.hull, clip.hull)
-            if key is not None:
-                self._inner[key] = (planes, clip.hull.vertices.mean(axis=0))
+        if key is not None:
+            self._inner[key] = clip.hull.vertices.mean(axis=0)
         # given free.witnesses, clip_hull combines them (else none: opts.torques False)
         witnesses = clip.witnesses if clip.witnesses is not None else free.witnesses[:0]
         # plane facets are exact (gap 0); the facets kept from the ICHM hull keep its bound
@@ -804,7 +805,8 @@ class ReachableSpaceComputer:
             if dual is None and self.background_hulls:
                 self._wanted = (key, planes)
                 return None
-            dual = self._build_kept(planes, hull, dual)
+            # the last clipped centroid before a Chebyshev LP (~5 ms with 10,000 planes)
+            dual = self._build_kept(planes, hull, dual, self._inner.get(key))
             self._dual[key] = (planes, dual, 0 if dual is not None else _KEPT_RETRY)
             if dual is None:
                 return None
