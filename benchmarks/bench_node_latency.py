@@ -27,6 +27,9 @@ Scenarios and targets (issue 4):
   ee1k    end-effector polytope, 1 kHz input, rate 100                steady 100 Hz output
   arm     whole-arm envelope (arm_geometry segments), 100 Hz, rate 0  output >= 30 Hz
   armbox  whole-arm envelope of the collision boxes, 100 Hz, rate 0   (reported, no target)
+  planes10k_far / planes10k_cut (issue 14): ee100 with a 10,000-plane EnvironmentPlanes each
+          second (3 sets in turn) at 0.3-1.0 m (none cuts) / 0.12 m (all around the
+          polytope)                                                   100 Hz, max gap <= 20 ms
 """
 from __future__ import annotations
 
@@ -53,7 +56,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.serialization import deserialize_message  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from reachable_space_msgs.msg import ReachablePolytope, ReachablePolytopeArray  # noqa: E402
@@ -75,7 +78,9 @@ class Scenario:
     topic: str = "reachable_space/polytope"
     msg_type: type = ReachablePolytope
     target: str = ""
-    planes: tuple[float, float] | None = None  # 10,000 planes each second at these distances [m]
+    # 10,000 planes each second at these distances [m], published serialized (raw): the
+    # sender's own conversion of the message object is not the node's cost
+    planes: tuple[float, float] | None = None
 
 
 # The reference of the ROS path: a minimal rclpy relay (joint state in -> empty polytope with the
@@ -212,13 +217,17 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measur
                              raw=True)
     pub = node.create_publisher(JointState, "joint_states",
                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    planes_pub, plane_msgs = None, []
+    planes_pub, plane_msgs, plane_raw = None, [], []
     if sc.planes is not None:
         from reachable_space_msgs.msg import EnvironmentPlanes
         from reachable_space_ros.ros import qos
         planes_pub = node.create_publisher(EnvironmentPlanes, "environment_planes",
                                            qos.ENVIRONMENT_PLANES)
         plane_msgs = plane_messages(sc.planes)
+        # serialized once here: rclpy converting a 10,000-plane message object costs this
+        # sending thread 10-30 ms each time, which delayed the next joint state by as much
+        # (earlier runs: the 'far' max gap of ~21 ms was that stall, not the node)
+        plane_raw = [serialize_message(m) for m in plane_msgs]
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
     try:
@@ -250,7 +259,7 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measur
                 sent[stamp] = time.monotonic_ns()
             pub.publish(msg)
             if planes_pub is not None and k % int(sc.input_hz) == 0:   # every second
-                planes_pub.publish(plane_msgs[(k // int(sc.input_hz)) % len(plane_msgs)])
+                planes_pub.publish(plane_raw[(k // int(sc.input_hz)) % len(plane_raw)])
             if measuring.is_set():
                 m.published += 1
             k += 1

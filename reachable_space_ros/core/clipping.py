@@ -126,12 +126,13 @@ def recentred(dual: DualHull, c: np.ndarray, native: bool = True) -> DualHull | 
     `native`. None when c is not inside every plane or a face loses its area.
     """
     c = np.ascontiguousarray(c, dtype=float)
-    lib = _native() if native else None
-    if lib is not None:
+    # (getattr: a C module built before clip_recentre existed takes the numpy path)
+    recentre = getattr(_native(), "clip_recentre", None) if native else None
+    if recentre is not None:
         P = np.empty_like(dual.P)
         n = np.empty_like(dual.Fn)
         off = np.empty_like(dual.Fo)
-        st, scale = lib.clip_recentre(dual.A, dual.b, c, dual.Fv, P, n, off)
+        st, scale = recentre(dual.A, dual.b, c, dual.Fv, P, n, off)
         if st != 0:
             return None
         return DualHull(dual.A, dual.b, c, P, dual.Fv, dual.Fnb, n, off, dual.nf, float(scale))
