@@ -116,6 +116,10 @@ def _kill_one_worker(session, after_first: list) -> None:
     os.kill(sorted(pids.values())[0], signal.SIGKILL)
 
 
+def _callback_periods_ms(dask_worker) -> dict:
+    return {name: pc.callback_time for name, pc in dask_worker.periodic_callbacks.items()}
+
+
 def test_local_cluster_of_two_processes_equals_one_process(reference, tmp_path) -> None:
     bags = [REPO / "bags" / n for n in BAGS] + [_broken_bag(tmp_path)]
     with open_cluster(parse_scheduler("local:2")) as session:
@@ -123,6 +127,8 @@ def test_local_cluster_of_two_processes_equals_one_process(reference, tmp_path) 
         info = session.client.scheduler_info()
         assert info["address"].startswith("tcp://127.0.0.1:")  # loopback only
         assert all(w.startswith("tcp://127.0.0.1:") for w in info["workers"])
+        callbacks = session.client.run(_callback_periods_ms)  # LOCAL_SETTINGS reach the workers
+        assert all("profile" not in c and c["tick"] >= 1000 for c in callbacks.values())
         killed: list = []
         batch = replay_batch(bags, tmp_path / "out", session, PARAMS,
                              on_done=lambda i, outcome: _kill_one_worker(session, killed))

@@ -5,7 +5,8 @@
   existing cluster's scheduler; TLS certificates from Dask's own settings, docs/BAGS.md).
 - ``open_cluster(spec, preload=()) -> ClusterSession`` (a context manager): connects a
   ``distributed.Client``; a local cluster is started on the loopback interface only (scheduler
-  and workers on 127.0.0.1, no dashboard), one thread per worker process, and stopped on exit.
+  and workers on 127.0.0.1, no dashboard), one thread per worker process, with Dask's
+  monitoring that only a dashboard reads turned down (``LOCAL_SETTINGS``), and stopped on exit.
   ``preload``: modules every worker imports when it joins (a ``WorkerPlugin``, also on workers
   that join later, e.g. a restarted one), so no task pays the package's imports (seconds, and
   once per worker: with more workers the batch would pay them more often). Failures (an
@@ -35,6 +36,21 @@ from reachable_space_ros.core.errors import ReachableSpaceError
 CONNECT_TIMEOUT_S = 10.0
 DEFAULT_RETRIES = 0  # a raised error is the bag's own (deterministic): reported, not retried
 _ADDRESS = re.compile(r"^(tcp|tls)://[^\s/:]+:\d+$")
+#: Dask settings of a local cluster (its scheduler, nannies and workers; a remote cluster keeps
+#: its own). Dask's defaults serve its dashboard, which a local cluster does not start, and wake
+#: every worker process ~160 times a second: the statistical profiler samples the task thread's
+#: stack every 10 ms (and takes the GIL from it), the event loop's responsiveness check runs
+#: every 20 ms in every server, the memory monitor every 100 ms and the system monitor every
+#: 500 ms. Measured on the 8-bag batch (benchmarks/bench_batch.py): the workers' threads other
+#: than the task's took 1.7-1.9 s of CPU (~13 % of the tasks' 13-15 s), this process (client and
+#: scheduler) 1.0-1.6 s; with these settings 0.2-0.4 s and 0.4-0.5 s, and the task threads
+#: themselves 5 % less CPU. A lost worker is still noticed at once (its connection closes).
+LOCAL_SETTINGS: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 class ClusterError(ReachableSpaceError, RuntimeError):
@@ -120,10 +136,13 @@ class ClusterSession:
             raise ClusterError(f"dask[distributed] is not installed: {exc}") from exc
         try:
             if self.spec.local:
-                self._cluster = LocalCluster(
-                    n_workers=self.spec.worker_count(), threads_per_worker=1, processes=True,
-                    host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                    silence_logs=logging.CRITICAL)
+                import dask.config
+
+                with dask.config.set(LOCAL_SETTINGS):  # the nannies pass it to their workers
+                    self._cluster = LocalCluster(
+                        n_workers=self.spec.worker_count(), threads_per_worker=1,
+                        processes=True, host="127.0.0.1", scheduler_port=0,
+                        dashboard_address=None, silence_logs=logging.CRITICAL)
                 self.client = Client(self._cluster, timeout=CONNECT_TIMEOUT_S)
             else:
                 self.client = Client(self.spec.address, timeout=_connect_timeout())
