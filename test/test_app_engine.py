@@ -25,3 +25,22 @@ def test_engine_counts_each_outcome_in_its_field() -> None:
     assert c.totals() == {"read": 4, "computed": 1, f"rejected {NON_FINITE}": 1,
                           f"rejected {STAMP_BACKWARDS}": 1, f"corrected {NO_VELOCITY}": 1,
                           f"status {result.ee.status.name}": 1}
+
+
+def test_engine_active_plane_count_is_the_planes_it_computes_with() -> None:
+    """active_plane_count (the node's diagnostics, each period) counts the static and the
+    environment planes without building their set: the length of planes()."""
+    import numpy as np
+
+    from reachable_space_ros.core.planes import Planes
+
+    engine = ReachableSpaceEngine(NodeConfig.from_params(
+        {"rate": 0.0, "planes": [0.0, 0.0, 1.0, -2.0, 1.0, 0.0, 0.0, -3.0]}))
+    assert engine.active_plane_count == len(engine.planes()) == 2
+    rng = np.random.default_rng(0)
+    engine.set_environment_planes(Planes(rng.normal(size=(7, 3)), np.ones(7)))
+    assert engine.active_plane_count == len(engine.planes()) == 9
+    engine.set_environment_planes(None)
+    assert engine.active_plane_count == len(engine.planes()) == 2
+    empty = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}))
+    assert empty.active_plane_count == 0 and empty.planes() is None

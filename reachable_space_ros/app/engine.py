@@ -334,8 +334,9 @@ class ReachableSpaceEngine:
 
     @property
     def active_plane_count(self) -> int:
-        p = self.planes()
-        return 0 if p is None else len(p)
+        # counted, not built: planes() validates every row again (~1 ms for 10,000 planes,
+        # in the node's diagnostics callback each period, on the tick thread)
+        return sum(len(p) for p in (self._static_planes, self.dynamic_planes) if p is not None)
 
     @property
     def active_obstacle_count(self) -> int:
