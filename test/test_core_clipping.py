@@ -468,7 +468,14 @@ def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypa
         assert not kept_of(first) and not kept_of(second)
     gate.set()
     bg._builder.submit(lambda: None).result(60)   # the queue drained: both builds are done
-    for i in range(5, 9):
+    pruned, real_prune = [], rs.prune_planes_many
+    monkeypatch.setattr(rs, "prune_planes_many", lambda *a: pruned.append(1) or real_prune(*a))
+    q5 = Q0 + 0.05
+    _assert_same_tick(bg.compute(q5, np.zeros(panda.n), options=second),
+                      plain.compute(q5, np.zeros(panda.n), options=second))
+    # the finished build is taken before the planes' pruning, which its clip does not need
+    assert len(pruned) == 1   # plain's only
+    for i in range(6, 9):
         tick(i, second)
     assert kept_of(second) and not kept_of(first)   # the new set's hull serves
     assert threads and all(t.startswith("kept-dual-hull") for t in threads)

@@ -578,7 +578,10 @@ class ReachableSpaceComputer:
             if kind == "frame" and planes is not None and opts.plane_method != "lp":
                 if cons.box_conflict is not None:   # as _support, before the planes
                     raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
-                kept = self._dual.get(key) if warm is not None else None
+                kept = None
+                if warm is not None:   # (a background build finished since: taken now)
+                    self._kept_ready(key, planes)
+                    kept = self._dual.get(key)
                 if kept is None or kept[0] is not planes or kept[1] is None:
                     # (with a kept dual hull of these planes the pruning waits: the clip
                     # through it needs none, it runs only when that clip cannot be used)
