@@ -59,3 +59,64 @@ def test_intake_takes_every_message_as_bytes_in_order() -> None:
             intake.close()
         assert intake.subscriptions == []
         assert node.get_subscriptions_info_by_topic("/test_intake/first") == []
+
+
+def _poll_view_until(view, condition, timeout: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        view.poll(0.05)
+    return condition()
+
+
+def test_view_takes_forwarded_only_topics_while_a_client_subscribes() -> None:
+    """The polytope array and the diagnostics (viewer/bridge.py's on_demand_topics): a DDS
+    subscription of the view only while a WebSocket client subscribes to their channel."""
+    import json
+    from pathlib import Path
+
+    from websockets.sync.client import connect
+
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.viewer.bridge import LiveView
+
+    assert os.environ.get("ROS_DOMAIN_ID"), "set ROS_DOMAIN_ID"
+    params = Path(__file__).resolve().parents[1] / "config" / "panda.yaml"
+    view = LiveView(NodeConfig.from_yaml(params), port=0)
+    try:
+        with ros_session("test_viewer_on_demand") as session:
+            view.attach(session.node)
+            assert view.intake is not None
+            array, diagnostics = view.on_demand
+            assert array.endswith("/reachable_space/polytopes") and diagnostics == "/diagnostics"
+
+            def taken() -> set[str]:
+                assert view.intake is not None
+                return {t for t, _ in view.intake.subscriptions}
+
+            def graph(topic: str) -> bool:  # the DDS graph sees the view's reader
+                return any(i.node_name == "test_viewer_on_demand"
+                           for i in session.node.get_subscriptions_info_by_topic(topic))
+
+            always = set(view.topics) - {array, diagnostics}
+            view.poll(0.0)
+            assert taken() == always and not graph(array) and not graph(diagnostics)
+            with connect(f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                channels: dict[str, int] = {}
+                while array not in channels:
+                    msg = json.loads(ws.recv(timeout=10))
+                    if msg["op"] == "advertise":
+                        channels.update({c["topic"]: c["id"] for c in msg["channels"]})
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": 7, "channelId": channels[array]}]}))
+                assert _poll_view_until(view, lambda: array in taken() and graph(array))
+                assert diagnostics not in taken()
+                ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [7]}))
+                assert _poll_view_until(view, lambda: array not in taken())
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": 8, "channelId": channels[diagnostics]}]}))
+                assert _poll_view_until(view, lambda: diagnostics in taken())
+            # the client gone: no subscription left but the view's own
+            assert _poll_view_until(view, lambda: taken() == always)
+            assert _poll_view_until(view, lambda: not graph(array) and not graph(diagnostics))
+    finally:
+        view.close()

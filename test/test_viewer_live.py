@@ -188,6 +188,8 @@ def _check(seen: dict, wanted: int) -> None:
     assert set(tree.child_frames()) - moving <= seen["tf_static"], seen["tf_static"]
     assert seen["urdf"] == Path(panda_urdf_path()).read_text()  # the URDF the node computes on
     assert seen["markers"] > 0
+    # the polytope array: the view subscribes to it over DDS once a client wants it
+    assert seen["counts"].get("/reachable_space/polytopes", 0) > 0, seen["counts"]
     _check_scenes(seen)
 
 

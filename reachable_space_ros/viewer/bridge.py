@@ -32,8 +32,10 @@ unchanged with the view on). So it runs in its own process (`reachable-space vie
 per message low: its subscriptions are best effort (``qos.VIEW``: a reliable writer neither
 waits for nor resends to it), it does not subscribe to the node's markers (they and the scene
 are built from the latest polytope message at most every ``DISPLAY_PERIOD_S``), /tf is computed
-for the latest joint state at most every ``TF_PERIOD_S`` (a display needs no more), and a
-derived channel nobody is subscribed to (/tf, markers, scene) costs nothing.
+for the latest joint state at most every ``TF_PERIOD_S`` (a display needs no more), a
+derived channel nobody is subscribed to (/tf, markers, scene) costs nothing, and the topics it
+only forwards (the polytope array, the diagnostics: ``on_demand_topics``) it subscribes to over
+DDS only while a client subscribes to their channel.
 """
 from __future__ import annotations
 
@@ -134,6 +136,27 @@ def _resolve(namespace: str, topic: str) -> str:
     return f"{ns}/{topic}"
 
 
+def view_topics(namespace: str = "") -> dict[str, tuple[str, Any]]:
+    """The graph's topics the view forwards (resolved in ``namespace``), joint states first (a
+    polytope's state is seen first): topic -> (message type, QoS profile). The first two feed
+    /tf, the display and the live status too, so the view always takes them; the others
+    (``on_demand_topics``) only while a client subscribes to their channel."""
+    return {
+        _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/")): (JOINT_STATE_TYPE, qos.JOINT_STATES),
+        _resolve(namespace, POLYTOPE_TOPIC): (POLYTOPE_TYPE, qos.VIEW),
+        _resolve(namespace, POLYTOPES_TOPIC): (POLYTOPE_ARRAY_TYPE, qos.VIEW),
+        DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, qos.VIEW),
+    }
+
+
+def on_demand_topics(namespace: str = "") -> list[str]:
+    """The topics of ``view_topics`` the view only forwards (the polytope array, the
+    diagnostics): it subscribes to them over DDS only while a client subscribes to their
+    channel, so their writers have one reader fewer otherwise (config/foxglove_layout.json
+    hides the polytope array: the Foxglove app does not subscribe to it)."""
+    return list(view_topics(namespace))[2:]
+
+
 class _Listener(ServerListener):
     """Resends the latched topics to each new subscriber (every other event: ignored)."""
 
@@ -165,12 +188,8 @@ class LiveView:
         self.joint_topic = _resolve(namespace, JOINT_STATES_TOPIC.lstrip("/"))
         self.polytope_topic = _resolve(namespace, POLYTOPE_TOPIC)
         self.markers_topic = _resolve(namespace, MARKERS_TOPIC)
-        self.topics = {  # resolved topic -> (type, QoS of its subscription): forwarded as is
-            self.joint_topic: (JOINT_STATE_TYPE, qos.JOINT_STATES),
-            self.polytope_topic: (POLYTOPE_TYPE, qos.VIEW),
-            _resolve(namespace, POLYTOPES_TOPIC): (POLYTOPE_ARRAY_TYPE, qos.VIEW),
-            DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, qos.VIEW),
-        }
+        self.topics = view_topics(namespace)  # forwarded as they are
+        self.on_demand = on_demand_topics(namespace)  # ... only while a client wants them
         self._marker_style = MarkerStyle.from_config(config, "ee")
         robot_types = {ROBOT_DESCRIPTION_TOPIC: ROBOT_DESCRIPTION_TYPE,
                        TF_STATIC_TOPIC: TF_TYPE, TF_TOPIC: TF_TYPE,
@@ -207,12 +226,25 @@ class LiveView:
         self.stats = LiveStats()  # the view's own live status (/reachable_space/live)
         self.intake = RawIntake(node, {  # joint states first: a polytope's state is seen first
             topic: (message_class(msgtype), profile)
-            for topic, (msgtype, profile) in self.topics.items()})
+            for topic, (msgtype, profile) in self.topics.items()
+            if topic not in self.on_demand})
+        self._sync_on_demand()
+
+    def _sync_on_demand(self) -> None:
+        """Subscribe to each on-demand topic while its channel has a client, else not."""
+        assert self.intake is not None
+        for topic in self.on_demand:
+            if self.channels[topic].has_sinks():
+                msgtype, profile = self.topics[topic]
+                self.intake.subscribe(topic, message_class(msgtype), profile)
+            else:
+                self.intake.unsubscribe(topic)
 
     def poll(self, timeout_s: float) -> int:
         """Forward every message waiting (up to ``timeout_s`` for the first), update the live
         status, and send what is due (``flush``); the number of messages."""
         assert self.intake is not None, "attach() first"
+        self._sync_on_demand()
         messages = self.intake.poll(timeout_s)
         # DDS receipt times (system clock) on the live status's monotonic clock
         offset_s = time.monotonic() - time.time_ns() * 1e-9

@@ -12,7 +12,9 @@ outputs) hold what arrives between two polls, even when the machine's load holds
 view back for a while.
 
 The node's executor must not spin these subscriptions too (the view's loop calls ``poll``
-instead of ``spin_once``); their callbacks are never called.
+instead of ``spin_once``); their callbacks are never called. ``subscribe`` / ``unsubscribe``
+add and drop a topic while the intake lives (the view subscribes to a topic it only forwards
+while a client wants it: a reader fewer for the graph's writers otherwise).
 """
 from __future__ import annotations
 
@@ -37,16 +39,34 @@ class RawIntake:
                  period_s: float = INTAKE_PERIOD_S) -> None:
         self.node = node
         self.period_s = period_s
-        self.subscriptions = [
-            (topic, node.create_subscription(msgtype, topic, _never_called, profile, raw=True))
-            for topic, (msgtype, profile) in topics.items()]
-        self._handles = ExitStack()  # the rcl handles stay in use while the intake lives
-        for _, sub in self.subscriptions:
-            self._handles.enter_context(sub.handle)
-        self._handles.enter_context(node.context.handle)
-        self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0,
-                                        node.context.handle)
+        self.subscriptions: list[tuple[str, Any]] = []
+        self._handles: dict[str, ExitStack] = {}  # each rcl handle stays in use while taken
+        self._context = ExitStack()
+        self._context.enter_context(node.context.handle)
+        self._wait_set: Any = None
+        for topic, (msgtype, profile) in topics.items():
+            self.subscribe(topic, msgtype, profile)
         self._last_wake = -float("inf")
+
+    def subscribe(self, topic: str, msgtype: type, profile: Any) -> None:
+        """Take ``topic`` too (after the others in ``poll``'s order); already taken: nothing."""
+        if topic in self._handles:
+            return
+        sub = self.node.create_subscription(msgtype, topic, _never_called, profile, raw=True)
+        self.subscriptions.append((topic, sub))
+        self._handles[topic] = handles = ExitStack()
+        handles.enter_context(sub.handle)
+        self._drop_wait_set()  # sized for the subscriptions: made again at the next poll
+
+    def unsubscribe(self, topic: str) -> None:
+        """Stop taking ``topic`` (and destroy its subscription); not taken: nothing."""
+        if (handles := self._handles.pop(topic, None)) is None:
+            return
+        handles.close()
+        sub = next(s for t, s in self.subscriptions if t == topic)
+        self.subscriptions = [(t, s) for t, s in self.subscriptions if t != topic]
+        self.node.destroy_subscription(sub)
+        self._drop_wait_set()
 
     def poll(self, timeout_s: float) -> list[tuple[str, bytes, int]]:
         """Every message waiting now, as (topic, CDR bytes, DDS receipt time [ns, system
@@ -55,6 +75,13 @@ class RawIntake:
         pause = self._last_wake + self.period_s - time.monotonic()
         if pause > 0:
             time.sleep(pause)
+        if not self.subscriptions:
+            time.sleep(max(timeout_s, 0.0))
+            self._last_wake = time.monotonic()
+            return []
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, 0, 0,
+                                            self.node.context.handle)
         wait_set = self._wait_set
         wait_set.clear_entities()
         for _, sub in self.subscriptions:
@@ -72,7 +99,11 @@ class RawIntake:
 
     def close(self) -> None:
         """Release and destroy the subscriptions."""
-        self._handles.close()
-        for _, sub in self.subscriptions:
-            self.node.destroy_subscription(sub)
-        self.subscriptions.clear()
+        for topic, _ in list(self.subscriptions):
+            self.unsubscribe(topic)
+        self._context.close()
+
+    def _drop_wait_set(self) -> None:
+        if self._wait_set is not None:
+            self._wait_set.destroy_when_not_in_use()
+            self._wait_set = None
