@@ -22,8 +22,10 @@ position-only
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -84,6 +86,23 @@ def _clamp(values: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: float,
     return np.clip(values, lo, hi), None, note
 
 
+@lru_cache(maxsize=32)
+def _rows(names: tuple[str, ...], joint_names: tuple[str, ...]) -> tuple[np.ndarray | None, str,
+                                                                          str]:
+    """(rows of ``joint_names`` in ``names``, "", "") or (None, problem, reason): a publisher's
+    names are the same message after message, so this runs once per distinct name list."""
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        return None, DUPLICATE_NAMES, f"duplicate joint names {dup}"
+    index = {n: i for i, n in enumerate(names)}
+    missing = [j for j in joint_names if j not in index]
+    if missing:
+        return None, MISSING_JOINTS, f"joint state lacks {missing}"
+    rows = np.array([index[j] for j in joint_names], dtype=np.intp)
+    rows.flags.writeable = False  # shared by every call with these names
+    return rows, "", ""
+
+
 def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: Sequence[float],
                      joint_names: Sequence[str], limits: JointLimits, margin: float
                      ) -> JointReading:
@@ -92,21 +111,18 @@ def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: 
     Returns q, dq ordered like ``joint_names`` (the model's controlled joints), validated as
     described in the module docstring. Never raises on bad message content.
     """
-    names = list(names)
-    if len(set(names)) != len(names):
-        dup = sorted({n for n in names if names.count(n) > 1})
-        return _reject(DUPLICATE_NAMES, f"duplicate joint names {dup}")
+    names = tuple(names)
+    rows, problem, reason = _rows(names, tuple(joint_names))
+    if rows is None and problem == DUPLICATE_NAMES:
+        return _reject(problem, reason)
     if len(position) != len(names):
         return _reject(LENGTH_MISMATCH,
                        f"{len(position)} positions for {len(names)} joint names")
     if len(velocity) not in (0, len(names)):
         return _reject(LENGTH_MISMATCH,
                        f"{len(velocity)} velocities for {len(names)} joint names")
-    index = {n: i for i, n in enumerate(names)}
-    missing = [j for j in joint_names if j not in index]
-    if missing:
-        return _reject(MISSING_JOINTS, f"joint state lacks {missing}")
-    rows = [index[j] for j in joint_names]
+    if rows is None:
+        return _reject(problem, reason)
     q = np.asarray(position, dtype=float)[rows]
     notes: dict[str, str] = {}
     if len(velocity):
@@ -114,11 +130,15 @@ def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: 
     else:
         dq = np.zeros(len(rows))
         notes[NO_VELOCITY] = "no velocities in the joint state: dq = 0"
-    bad = [joint_names[i] for i in np.flatnonzero(~(np.isfinite(q) & np.isfinite(dq))).tolist()]
-    if bad:
-        return _reject(NON_FINITE, f"non-finite position or velocity of {bad}")
-    if ((limits.q_min <= q).all() and (q <= limits.q_max).all()
-            and (limits.dq_min <= dq).all() and (dq <= limits.dq_max).all()):
+    # (a sum is finite when every term is, joint values being far from overflow: one check for
+    # the common case, the per-joint one only when it is not; Python floats: no numpy warning)
+    if not math.isfinite(sum(q.tolist()) + sum(dq.tolist())):
+        bad = [joint_names[i]
+               for i in np.flatnonzero(~(np.isfinite(q) & np.isfinite(dq))).tolist()]
+        if bad:
+            return _reject(NON_FINITE, f"non-finite position or velocity of {bad}")
+    if ((limits.q_min <= q) & (q <= limits.q_max) & (limits.dq_min <= dq)
+            & (dq <= limits.dq_max)).all():
         return JointReading(q=q, dq=dq, notes=notes)  # within the limits: nothing to clamp
     q, err, note_q = _clamp(q, limits.q_min, limits.q_max, margin, joint_names, "position")
     if err:

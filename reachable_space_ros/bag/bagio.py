@@ -132,6 +132,29 @@ class _JazzyMcapWriter(McapWriter):
         if bio.tell() > CHUNK_BYTES:
             self.close_chunk()
 
+    def write_many(self, timestamp: int, items: Sequence[tuple[int, bytes]]) -> None:
+        """``write`` of each ``(connection id, data)`` in order, all at ``timestamp``: the same
+        records, index entries and chunk boundaries, with the times compared once."""
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        stats, pack = self.channel_stats, _MESSAGE_RECORD.pack
+        chunk = self.chunk
+        for cid, data in items:
+            stats[cid] += 1
+            if timestamp < chunk.message_start_time:
+                chunk.message_start_time = timestamp
+            if timestamp > chunk.message_end_time:
+                chunk.message_end_time = timestamp
+            bio = chunk.bio
+            chunk.msgs[cid].append((timestamp, bio.tell()))
+            bio.write(pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+            bio.write(data)
+            if bio.tell() > CHUNK_BYTES:
+                self.close_chunk()
+                chunk = self.chunk
+
     def close(self, version: int, metadata: str) -> None:
         super().close(version, _with_distro(metadata))
 
@@ -171,6 +194,24 @@ class BagWriter(Writer):
             self.min_timestamp = timestamp
         if timestamp > self.max_timestamp:
             self.max_timestamp = timestamp
+
+    def write_many(self, timestamp: int, items: Sequence[tuple[Connection, bytes]]) -> None:
+        """``write(connection, timestamp, data)`` for each ``(connection, data)`` in order (the
+        same bag; one call per joint state of the replay instead of one per message)."""
+        storage, own, counts = self.storage, self._own, self.counts
+        if (not isinstance(storage, _JazzyMcapWriter)
+                or self.compression_mode == CompressionMode.MESSAGE
+                or any(own.get(c.id) is not c for c, _ in items)):
+            for connection, data in items:
+                self.write(connection, timestamp, data)
+            return
+        for connection, _ in items:
+            counts[connection.id] += 1
+        if timestamp < self.min_timestamp:
+            self.min_timestamp = timestamp
+        if timestamp > self.max_timestamp:
+            self.max_timestamp = timestamp
+        storage.write_many(timestamp, [(c.id, data) for c, data in items])
 
     def close(self) -> None:
         super().close()

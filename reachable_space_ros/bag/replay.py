@@ -172,9 +172,12 @@ class _Replayer:
         self._tick = TickOutputs()
         self.bag_name = bag_name
         self._columns = [summary.states[c] for c in STATE_COLUMNS]
+        #: the (connection, bytes) of the message being replayed, in writing order: the caller
+        #: writes them with one ``BagWriter.write_many`` (they share its log time)
+        self.out: list = []
 
     def _write(self, topic: str, timestamp: int, data: bytes) -> None:
-        self.writer.write(self.conns[topic], timestamp, data)
+        self.out.append((self.conns[topic], data))
         self.summary.output_counts[topic] += 1
 
     def joint_state(self, timestamp: int, data: bytes) -> None:
@@ -183,7 +186,7 @@ class _Replayer:
             self.summary.report(got.problem.cause, f"t={timestamp}: {got.problem.text}")
             return
         reading, stamp_ns = got.reading, got.stamp_ns
-        self.robot_topics.joint_state(timestamp, reading.q, stamp_ns)
+        self.robot_topics.joint_state(timestamp, reading.q, stamp_ns, self.out)
         self.policy.offer((reading, stamp_ns))
         due = self.policy.take(timestamp * 1e-9)
         if due is not None:
@@ -259,8 +262,9 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
                         for t in copied}
             replayer = _Replayer(config, engine, writer, joint_topic, planes_topic, summary,
                                  Path(input_bag).name)
+            out = replayer.out  # the input message, then the outputs it leads to
             for msg in read_bag(reader, [t.topic for t in copied]):
-                writer.write(in_conns[msg.topic], msg.timestamp, msg.data)
+                out.append((in_conns[msg.topic], msg.data))
                 summary.input_counts[msg.topic] += 1
                 summary.output_counts[msg.topic] += 1
                 if msg.topic == joint_topic:
@@ -269,6 +273,8 @@ def replay(input_bag: Path | str, output_bag: Path | str, params: Sequence[Path 
                     replayer.planes(msg.timestamp, msg.data)
                 elif msg.topic == obstacles_topic:
                     replayer.obstacles(msg.timestamp, msg.data)
+                writer.write_many(msg.timestamp, out)
+                out.clear()
                 if bar:
                     bar.update()
             summary.dropped = replayer.policy.dropped

@@ -52,17 +52,24 @@ class RobotTopics:
         self.counts: Counter[str] = Counter()
         self._latched_written = False
 
-    def _write(self, topic: str, timestamp: int, data: bytes) -> None:
-        self.writer.write(self.conns[topic], timestamp, data)
+    def _write(self, topic: str, timestamp: int, data: bytes, out: list | None) -> None:
+        if out is None:
+            self.writer.write(self.conns[topic], timestamp, data)
+        else:
+            out.append((self.conns[topic], data))
         self.counts[topic] += 1
 
-    def joint_state(self, timestamp: int, q: np.ndarray, stamp_ns: int) -> None:
-        """The robot at the valid joint positions ``q`` (model order), bag time ``timestamp``."""
+    def joint_state(self, timestamp: int, q: np.ndarray, stamp_ns: int,
+                    out: list | None = None) -> None:
+        """The robot at the valid joint positions ``q`` (model order), bag time ``timestamp``;
+        ``out``: a list the ``(connection, bytes)`` go to, for ``BagWriter.write_many`` (None:
+        written at once)."""
         if not self._latched_written:
-            self._write(ROBOT_DESCRIPTION_TOPIC, timestamp, robot_description_cdr(self._urdf))
-            self._write(TF_STATIC_TOPIC, timestamp, self.tree.tf_static(stamp_ns))
+            self._write(ROBOT_DESCRIPTION_TOPIC, timestamp, robot_description_cdr(self._urdf),
+                        out)
+            self._write(TF_STATIC_TOPIC, timestamp, self.tree.tf_static(stamp_ns), out)
             self._latched_written = True
-        self._write(TF_TOPIC, timestamp, self.tree.tf(q, stamp_ns))
+        self._write(TF_TOPIC, timestamp, self.tree.tf(q, stamp_ns), out)
 
     def joint_state_fields(self, timestamp: int, names: Sequence[str],
                            position: Sequence[float], stamp_ns: int) -> bool:
