@@ -44,3 +44,33 @@ def test_engine_active_plane_count_is_the_planes_it_computes_with() -> None:
     assert engine.active_plane_count == len(engine.planes()) == 2
     empty = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}))
     assert empty.active_plane_count == 0 and empty.planes() is None
+
+
+def test_engine_planes_built_once_per_change() -> None:
+    """planes() is built when a set changes (the message's callback) and is then the same
+    object tick after tick (the computer keeps a plane set's dual hull by identity); a new
+    message or a change of the static planes builds a new one, with the same rows as
+    building it afresh."""
+    import numpy as np
+
+    from reachable_space_ros.core.planes import Planes
+
+    engine = ReachableSpaceEngine(NodeConfig.from_params(
+        {"rate": 0.0, "planes": [0.0, 0.0, 1.0, 2.0]}))
+    rng = np.random.default_rng(1)
+    msg = Planes(rng.normal(size=(50, 3)), np.ones(50))
+    engine.set_environment_planes(msg)
+    first = engine.planes()
+    assert first is engine.planes() and len(first) == 51
+    engine.compute(engine.robot.neutral(), np.zeros(engine.robot.n), 1)
+    assert engine._tick_options.planes is first
+    fresh = Planes(np.vstack([engine._static_planes.A, msg.A]),
+                   np.concatenate([engine._static_planes.b, msg.b]))
+    np.testing.assert_array_equal(first.A, fresh.A)
+    np.testing.assert_array_equal(first.b, fresh.b)
+    engine.set_environment_planes(Planes(rng.normal(size=(5, 3)), np.ones(5)))
+    second = engine.planes()
+    assert second is not first and len(second) == 6
+    engine.update(engine.config.with_params({"planes": [0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0]}))
+    third = engine.planes()
+    assert third is not second and len(third) == 7

@@ -182,6 +182,8 @@ class ReachableSpaceEngine:
         self._envelopes = self._resolve_envelopes(config.envelope_links)
         self._arm_links = self._resolve_arm(config)
         self.dynamic_planes: Planes | None = None
+        # (static, dynamic, their combined set): planes() of the sets it was built from
+        self._planes_cache: tuple[Planes | None, Planes | None, Planes | None] | None = None
         self.dynamic_obstacles: list[Obstacle] = []
         self.stamps = StampMonitor()
         self.counters = EngineCounters()
@@ -289,6 +291,7 @@ class ReachableSpaceEngine:
         """The latest environment_planes set, in the output base frame (None clears it)."""
         self.dynamic_planes = planes if planes is not None and len(planes) else None
         self._tick_options = None
+        self.planes()   # the combined set built here (the message's callback), not on the tick
 
     @property
     def input_frames(self) -> tuple[str, ...]:
@@ -324,13 +327,21 @@ class ReachableSpaceEngine:
         return None
 
     def planes(self) -> Planes | None:
-        """Static + dynamic planes in the model root frame (what the computation uses)."""
-        sets = [p for p in (self._static_planes, self.dynamic_planes) if p is not None]
-        if not sets:
-            return None
-        if self._transform is not None:
-            sets = [self._transform.planes_to_root(p) for p in sets]
-        return Planes(np.vstack([p.A for p in sets]), np.concatenate([p.b for p in sets]))
+        """Static + dynamic planes in the model root frame (what the computation uses); built
+        once per change of either set (validating 10,000 rows costs ~1 ms) and the same object
+        until then (the computer keeps a plane set's dual hull by identity)."""
+        key = (self._static_planes, self.dynamic_planes)
+        cached = self._planes_cache
+        if cached is not None and cached[0] is key[0] and cached[1] is key[1]:
+            return cached[2]
+        sets = [p for p in key if p is not None]
+        out = None
+        if sets:
+            if self._transform is not None:
+                sets = [self._transform.planes_to_root(p) for p in sets]
+            out = Planes(np.vstack([p.A for p in sets]), np.concatenate([p.b for p in sets]))
+        self._planes_cache = (key[0], key[1], out)
+        return out
 
     @property
     def active_plane_count(self) -> int:
