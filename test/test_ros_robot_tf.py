@@ -62,3 +62,39 @@ def test_quaternions_are_scipys_bit_for_bit() -> None:
     R = np.concatenate([R, np.eye(3)[None], np.diag([1.0, -1, -1])[None],
                         np.diag([-1.0, 1, -1])[None], np.diag([-1.0, -1, 1])[None]])
     np.testing.assert_array_equal(quaternions(R), Rotation.from_matrix(R).as_quat())
+
+
+def _numpy_poses(tree: RobotTf, q: np.ndarray, static: bool) -> np.ndarray:
+    """The numpy expression ros/_cdr.c tf_poses replaced (stacked matmul, einsum)."""
+    from reachable_space_ros.ros.robot_tf import quaternions
+
+    model, data = tree.robot.model, tree.robot.model.createData()
+    pin.forwardKinematics(model, data, q)
+    oMi = np.array([data.oMi[j].homogeneous for j in tree._unique[static]])
+    Fp, Fc = tree._placements[static]
+    parent, child = tree._joint_idx[static]
+    Tp, Tc = oMi[parent] @ Fp, oMi[child] @ Fc
+    Rp_T = np.transpose(Tp[:, :3, :3], (0, 2, 1))
+    t = np.einsum("nij,nj->ni", Rp_T, Tc[:, :3, 3] - Tp[:, :3, 3])
+    return np.concatenate([t, quaternions(Rp_T @ Tc[:, :3, :3])], axis=1)
+
+
+def test_c_poses_equal_the_numpy_expression_within_1e_12() -> None:
+    """/tf's poses in C (sums in index order) differ from numpy's BLAS products in the last
+    bits only: translations within 1e-12, quaternions within 1e-12 up to their sign (q and -q
+    are the same rotation; Markley's method picks its branch by the largest of four numbers,
+    which two products rounded differently can order differently when two of them tie)."""
+    robot = RobotModel.panda()
+    tree = RobotTf(robot)
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(200):
+        q = _random_q(robot, rng)
+        for static in (False, True):
+            got, want = tree.poses(q, static), _numpy_poses(tree, q, static)
+            assert got.shape == want.shape == (len(tree._pairs[static]), 7)
+            quat = np.minimum(np.abs(got[:, 3:] - want[:, 3:]).max(axis=1),
+                              np.abs(got[:, 3:] + want[:, 3:]).max(axis=1))
+            worst = max(worst, float(np.abs(got[:, :3] - want[:, :3]).max()),
+                        float(quat.max()))
+    assert worst <= 1e-12

@@ -76,8 +76,10 @@ class Polytope:
         arrays = (self.vertices, self.normals, self.offsets, self.current_position,
                   self.free_position)
         scalars = (self.volume, self.max_gap, self.horizon, self.tolerance)
-        return (all(np.isfinite(np.asarray(a, float)).all() for a in arrays if a is not None)
-                and bool(np.isfinite(np.asarray(scalars, float)).all()))
+        # one isfinite over every number (the engine checks each polytope of a tick)
+        values = [np.asarray(a, float).ravel() for a in arrays if a is not None]
+        values.append(np.asarray(scalars, float))
+        return bool(np.isfinite(np.concatenate(values)).all())
 
     def contains(self, points, tol: float = 1e-9) -> np.ndarray | bool:
         """Whether each point satisfies the H-rep within `tol` (an array for (K, 3) input)."""

@@ -8,6 +8,9 @@
  * - facet_edges_raw(tri, n): the facet-boundary edges of a triangle mesh from the sorted,
  *   paired triangle edges (ros/markers.py ``facet_edges`` does the numpy part around it);
  * - quaternions(R): Markley's rotation-matrix -> quaternion as scipy computes it (ros/robot_tf.py);
+ * - tf_poses(oMi, parent, child, Fp, Fc): the parent_T_child poses of ros/robot_tf.py (products of
+ *   4x4 placements and the quaternion, one pass; sums in index order, not numpy's BLAS matmul, so
+ *   the last bits may differ from the numpy expression: test/test_ros_robot_tf.py bounds it);
  * - fill(template, stamp offsets, pose offsets, sec, nanosec, poses): a TFMessage template's
  *   stamps and poses written in place (ros/robot_tf.py ``_TfTemplate``).
  * Compiled with -ffp-contract=off: the same floating-point operations as the Python/numpy code
@@ -622,6 +625,32 @@ done:
 }
 
 /* ------------------------------------------------------------------------------- quaternions */
+/* Markley's method on one row-major 3x3 rotation R -> o = x y z w (scipy's operations) */
+static void quaternion_of(const double *R, double *o) {
+#define M(i, j) R[3 * (i) + (j)]
+    double trace = M(0, 0) + M(1, 1) + M(2, 2);
+    int choice = 0;
+    double best = M(0, 0), q[4];
+    if (M(1, 1) > best) { choice = 1; best = M(1, 1); }
+    if (M(2, 2) > best) { choice = 2; best = M(2, 2); }
+    if (trace > best) { choice = 3; best = trace; }
+    if (choice == 3) {
+        q[0] = M(2, 1) - M(1, 2);
+        q[1] = M(0, 2) - M(2, 0);
+        q[2] = M(1, 0) - M(0, 1);
+        q[3] = 1 + trace;
+    } else {
+        int i = choice, j = (i + 1) % 3, kk = (j + 1) % 3;
+        q[3] = M(kk, j) - M(j, kk);
+        q[i] = 1 - trace + 2 * M(i, i);
+        q[j] = M(j, i) + M(i, j);
+        q[kk] = M(kk, i) + M(i, kk);
+    }
+#undef M
+    double norm = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int c = 0; c < 4; c++) o[c] = q[c] / norm;
+}
+
 /* quaternions(R float64 (N,3,3)) -> bytes of float64 (N,4) x y z w: ros/robot_tf.py */
 static PyObject *quaternions(PyObject *self, PyObject *arg) {
     Py_buffer v;
@@ -632,32 +661,72 @@ static PyObject *quaternions(PyObject *self, PyObject *arg) {
     if (out) {
         const double *R = v.buf;
         double *o = (double *)PyBytes_AS_STRING(out);
-        for (Py_ssize_t k = 0; k < count; k++, R += 9, o += 4) {
-#define M(i, j) R[3 * (i) + (j)]
-            double trace = M(0, 0) + M(1, 1) + M(2, 2);
-            int choice = 0;
-            double best = M(0, 0), q[4];
-            if (M(1, 1) > best) { choice = 1; best = M(1, 1); }
-            if (M(2, 2) > best) { choice = 2; best = M(2, 2); }
-            if (trace > best) { choice = 3; best = trace; }
-            if (choice == 3) {
-                q[0] = M(2, 1) - M(1, 2);
-                q[1] = M(0, 2) - M(2, 0);
-                q[2] = M(1, 0) - M(0, 1);
-                q[3] = 1 + trace;
-            } else {
-                int i = choice, j = (i + 1) % 3, kk = (j + 1) % 3;
-                q[3] = M(kk, j) - M(j, kk);
-                q[i] = 1 - trace + 2 * M(i, i);
-                q[j] = M(j, i) + M(i, j);
-                q[kk] = M(kk, i) + M(i, kk);
-            }
-#undef M
-            double norm = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-            for (int c = 0; c < 4; c++) o[c] = q[c] / norm;
-        }
+        for (Py_ssize_t k = 0; k < count; k++, R += 9, o += 4) quaternion_of(R, o);
     }
     release(&v, h);
+    return out;
+}
+
+/* ------------------------------------------------------------------------------- TF poses */
+/* T = A B of two row-major 4x4 rigid transforms, rows 0-2 only (the last row is 0 0 0 1) */
+static void rigid_product(const double *A, const double *B, double *T) {
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 4; j++) {
+            double v = A[4 * i] * B[j] + A[4 * i + 1] * B[4 + j] + A[4 * i + 2] * B[8 + j];
+            T[4 * i + j] = j == 3 ? v + A[4 * i + 3] : v;
+        }
+    }
+}
+
+/* tf_poses(oMi float64 (K,4,4), parent int64 (N,), child int64 (N,), Fp float64 (N,4,4),
+ *          Fc float64 (N,4,4)) -> bytes of float64 (N,7): for each pair k,
+ * Tp = oMi[parent[k]] Fp[k], Tc = oMi[child[k]] Fc[k], and p_T_c = Tp^-1 Tc as translation
+ * Rp^T (tc - tp) and the quaternion of Rp^T Rc (ros/robot_tf.py ``RobotTf.poses``) */
+static PyObject *tf_poses(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "tf_poses(oMi, parent, child, Fp, Fc)");
+        return NULL;
+    }
+    Py_buffer v[5];
+    PyObject *h[5] = {NULL};
+    const char *fmt[5] = {"d", "lq", "lq", "d", "d"};
+    const char *dtype[5] = {"<f8", "<i8", "<i8", "<f8", "<f8"};
+    int got = 0;
+    PyObject *out = NULL;
+    for (; got < 5; got++) {
+        if (get_array(args[got], fmt[got], dtype[got], &v[got], &h[got]) < 0) goto end;
+    }
+    Py_ssize_t K = v[0].len / 128, n = v[1].len / 8;
+    if (v[2].len / 8 != n || v[3].len / 128 != n || v[4].len / 128 != n) {
+        PyErr_SetString(PyExc_ValueError, "one parent, child and two placements per pair");
+        goto end;
+    }
+    const double *oMi = v[0].buf, *Fp = v[3].buf, *Fc = v[4].buf;
+    const int64_t *parent = v[1].buf, *child = v[2].buf;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (parent[k] < 0 || parent[k] >= K || child[k] < 0 || child[k] >= K) {
+            PyErr_SetString(PyExc_ValueError, "joint index outside oMi");
+            goto end;
+        }
+    }
+    out = PyBytes_FromStringAndSize(NULL, n * 56);
+    if (!out) goto end;
+    double *o = (double *)PyBytes_AS_STRING(out);
+    for (Py_ssize_t k = 0; k < n; k++, o += 7) {
+        double Tp[12], Tc[12], R[9], d[3];
+        rigid_product(oMi + 16 * parent[k], Fp + 16 * k, Tp);
+        rigid_product(oMi + 16 * child[k], Fc + 16 * k, Tc);
+        for (int i = 0; i < 3; i++) d[i] = Tc[4 * i + 3] - Tp[4 * i + 3];
+        for (int i = 0; i < 3; i++) {
+            /* row i of Rp^T is column i of Rp */
+            o[i] = Tp[i] * d[0] + Tp[4 + i] * d[1] + Tp[8 + i] * d[2];
+            for (int j = 0; j < 3; j++)
+                R[3 * i + j] = Tp[i] * Tc[j] + Tp[4 + i] * Tc[4 + j] + Tp[8 + i] * Tc[8 + j];
+        }
+        quaternion_of(R, o + 3);
+    }
+end:
+    for (int i = 0; i < got; i++) release(&v[i], h[i]);
     return out;
 }
 
@@ -719,6 +788,8 @@ static PyMethodDef module_methods[] = {
      "facet_edges_raw(vertices, triangles) -> int64 (E, 2) bytes (ros/markers.py)."},
     {"quaternions", (PyCFunction)quaternions, METH_O,
      "quaternions(R (N,3,3)) -> float64 (N, 4) bytes, x y z w (ros/robot_tf.py)."},
+    {"tf_poses", (PyCFunction)(void (*)(void))tf_poses, METH_FASTCALL,
+     "tf_poses(oMi, parent, child, Fp, Fc) -> float64 (N, 7) bytes (ros/robot_tf.py)."},
     {"fill", (PyCFunction)(void (*)(void))fill, METH_FASTCALL,
      "fill(template, stamp_offsets, pose_offsets, stamp_ns, poses) -> bytes (ros/robot_tf.py)."},
     {NULL, NULL, 0, NULL},

@@ -159,7 +159,8 @@ class RobotTf:
             unique, inverse = np.unique(self._joints[static], return_inverse=True)
             self._unique[static] = [int(j) for j in unique]
             inverse = inverse.reshape(-1, 2)
-            self._joint_idx[static] = (inverse[:, 0], inverse[:, 1])
+            self._joint_idx[static] = (np.ascontiguousarray(inverse[:, 0], np.int64),
+                                       np.ascontiguousarray(inverse[:, 1], np.int64))
             self._placements[static] = (
                 np.array([model.frames[p].placement.homogeneous for p, _ in pairs]).reshape(
                     -1, 4, 4
@@ -176,21 +177,21 @@ class RobotTf:
                 for _, c in self._pairs[static]]
 
     def poses(self, q: np.ndarray, static: bool) -> np.ndarray:
-        """(N, 7) translation + quaternion (x, y, z, w) of each parent_T_child at ``q``."""
+        """(N, 7) translation + quaternion (x, y, z, w) of each parent_T_child at ``q``.
+
+        ``p_T_c = (oMi[i(p)] F_p)^-1 oMi[i(c)] F_c`` (class docstring) in C (ros/_cdr.c
+        ``tf_poses``: the 4x4 products, ``R_p^T R_c``, ``R_p^T (t_c - t_p)`` and Markley's
+        quaternion in one pass, sums in index order; numpy's stacked matmul runs through BLAS,
+        so the last bits may differ from the numpy expression, within 1e-12:
+        test/test_ros_robot_tf.py).
+        """
         pin.forwardKinematics(self._model, self._data, np.asarray(q, float))
         placements = self._oMi
         oMi = np.array([placements[j].homogeneous for j in self._unique[static]])
         Fp, Fc = self._placements[static]
         parent_idx, child_idx = self._joint_idx[static]
-        Tp = oMi[parent_idx] @ Fp
-        Tc = oMi[child_idx] @ Fc
-        Rp_T = np.transpose(Tp[:, :3, :3], (0, 2, 1))
-        R = Rp_T @ Tc[:, :3, :3]
-        t = np.einsum("nij,nj->ni", Rp_T, Tc[:, :3, 3] - Tp[:, :3, 3])
-        out = np.empty((len(R), 7))
-        out[:, :3] = t
-        out[:, 3:] = quaternions(R)
-        return out
+        return np.frombuffer(_cdr.tf_poses(oMi, parent_idx, child_idx, Fp, Fc),
+                             "<f8").reshape(-1, 7)
 
     def message(self, q: np.ndarray, stamp_ns: int, static: bool) -> bytes:
         """tf2_msgs/TFMessage CDR of the static or the moving links at ``q``."""
