@@ -76,6 +76,35 @@ def test_kernel_divergence_is_frozen_like_python() -> None:
             np.testing.assert_allclose(a.sens_q, b.sens_q, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("engine", ["kernel", "python"])
+def test_like_sensitivities_gives_the_values_of_a_sensitive_run_bit_for_bit(engine) -> None:
+    # the truth simulates an optimiser's trial points without sensitivities first
+    # (evaluation/truth.py): their q, dq and x must be those of the run with them, exactly
+    robot = RobotModel.panda()
+    ro = Rollout(robot, engine=engine)
+    lim = robot.limits
+    rng = np.random.default_rng(7)
+    q = robot.working_configuration()
+    dq = rng.normal(0.0, 0.2, robot.n)
+    g = np.array(pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q))
+    span = lim.tau_max - lim.tau_min
+    big = np.full((1, robot.n), 1e9)                       # a row that diverges
+    cases = [("admissible", np.vstack([g + rng.normal(0, 0.05, (5, robot.n)) * span, big])),
+             ("clamp", g + rng.normal(0, 0.5, (4, robot.n)) * span),
+             ("any", g + rng.normal(0, 0.05, (4, 4, robot.n)) * span)]
+    for semantics, tau in cases:
+        for horizon in (0.05, 0.5):
+            a = ro.simulate(q, dq, tau, horizon, semantics, sensitivities=True)
+            b = ro.simulate(q, dq, tau, horizon, semantics, like_sensitivities=True)
+            assert b.sens_q is None and b.x.shape == a.x.shape
+            for name in ("q", "dq", "x", "diverged"):
+                assert np.array_equal(getattr(a, name), getattr(b, name)), (semantics, name)
+            assert np.array_equal(a.admissible(1e-6), b.admissible(1e-6))
+    assert ro.simulate(q, dq, big, 0.05, "admissible", like_sensitivities=True).diverged.all()
+    with pytest.raises(SimulationError, match="like_sensitivities"):
+        ro.simulate(q, dq, g, 0.05, sensitivities=True, like_sensitivities=True)
+
+
 def test_engine_choice_errors() -> None:
     robot = RobotModel.panda()
     with pytest.raises(SimulationError, match="engine"):

@@ -144,6 +144,29 @@ def test_lockstep_batches_are_deterministic_and_match_one_at_a_time(panda) -> No
     assert runs[0].volume == pytest.approx(runs[2].volume, rel=0.02)
 
 
+@pytest.mark.parametrize("semantics", SEMANTICS)
+def test_trial_points_without_sensitivities_change_no_truth(panda, semantics, monkeypatch) -> None:
+    """SLSQP's trial points are simulated without sensitivities (_Problem.evaluate_batch's
+    ``grads``), the accepted ones again with them: the truth must be bit for bit the one of
+    sensitivities at every point visited, with fewer rollouts with sensitivities."""
+    from reachable_space_ros.evaluation import truth as truth_module
+    horizon = 0.1
+    lin = linear_start(panda, Q_STAR, np.zeros(7), horizon)
+    settings = TruthSettings(directions=12, restarts=1, restart_every=4, interior=16, batch=6,
+                             polish=2)
+    lazy = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
+                                              linear=lin, seed=5)
+    plain = truth_module._Problem.evaluate_batch
+    monkeypatch.setattr(truth_module._Problem, "evaluate_batch",
+                        lambda self, U, grads=True, admit=True: plain(self, U, True, admit))
+    every = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
+                                               linear=lin, seed=5)
+    assert lazy.status == every.status == "OK"
+    for name in ("support_values", "support_points", "profiles", "points"):
+        assert np.array_equal(getattr(lazy, name), getattr(every, name)), name
+    assert lazy.solves == every.solves and 0 < lazy.rollouts < every.rollouts
+
+
 def test_clamp_polish_only_gains_and_keeps_its_points_reachable(panda) -> None:
     """The derivative-free polish of the clamp truth: no direction loses, some gain, and every
     polished value is the simulated end point of its own torque."""

@@ -10,7 +10,8 @@
 //         frame_parent int, frame_placement f64[12]) -> capsule
 //   simulate(kernel, q0[n], dq0[n], applied[B,K,n], gain[B,K,n] | None, seg i64[N], dt, clamp,
 //            limits[6,n], Q[B,N+1,n], V[B,N+1,n], X[B,NX,3], diverged u8[B],
-//            SQ[B,N+1,n,Kn] | None, SV | None, SX[B,N+1,3,Kn] | None) -> None
+//            SQ[B,N+1,n,Kn] | None, SV | None, SX[B,N+1,3,Kn] | None[, values]) -> None
+//   (values: no sensitivities, but Q, V, X bit for bit those of a call with them; X[B,N+1,3])
 // Joint codes: 0/1/2 revolute about x/y/z, 3 revolute about `axes`, 4/5/6 prismatic along
 // x/y/z, 7 prismatic along `axes`.
 #define PY_SSIZE_T_CLEAN
@@ -247,6 +248,64 @@ void run_plain(Kernel& k, const Args& a) {
   }
 }
 
+// The values of run_sensitive (Q, V and X bit for bit) without the sensitivities: the ABA in
+// the world convention is the arithmetic of the ABA derivatives' ddq (and their oMi), and every
+// other operation is run_sensitive's, in its order (about a third of its cost: a rollout whose
+// gradient may not be needed, e.g. an optimiser's line-search trial point).
+void run_values(Kernel& k, const Args& a) {
+  const int n = a.n, N = a.N;
+  Model& model = k.model;
+  Data& data = k.data;
+  Eigen::VectorXd ddq(n), v_free(n), q1(n), v1(n);
+  const size_t rowQ = static_cast<size_t>(N + 1) * n;
+  for (int b = 0; b < a.B; ++b) {
+    double* Q = a.Q + b * rowQ;
+    double* V = a.V + b * rowQ;
+    double* X = a.X + static_cast<size_t>(b) * (N + 1) * 3;
+    std::copy(a.q0, a.q0 + n, Q);
+    std::copy(a.dq0, a.dq0 + n, V);
+    bool div = false;
+    for (int s = 0; s <= N; ++s) {
+      const double* qs = Q + s * n;
+      const double* vs = V + s * n;
+      const bool dyn = s < N && !div;
+      const long long sg = dyn ? a.seg[s] : 0;
+      const double* tau = a.applied + (static_cast<size_t>(b) * a.K + sg) * n;
+      k.J6.setZero();
+      if (dyn) {
+        pinocchio::aba(model, data, CMapVec(qs, n), CMapVec(vs, n), CMapVec(tau, n),
+                       pinocchio::Convention::WORLD);
+        pinocchio::updateFramePlacement(model, data, k.fid);
+      } else {
+        pinocchio::computeFrameJacobian(model, data, CMapVec(qs, n), k.fid,
+                                        pinocchio::LOCAL_WORLD_ALIGNED, k.J6);
+      }
+      const auto& t = data.oMf[k.fid].translation();
+      X[3 * s] = t[0];
+      X[3 * s + 1] = t[1];
+      X[3 * s + 2] = t[2];
+      if (s == N) break;
+      if (div) {
+        std::copy(qs, qs + n, Q + (s + 1) * n);
+        std::copy(vs, vs + n, V + (s + 1) * n);
+        continue;
+      }
+      ddq = data.ddq;
+      integrate(n, qs, vs, ddq.data(), a.dt, a.clamp, a.L, q1.data(), v1.data(),
+                v_free.data());
+      div = bad_state(n, q1.data(), v1.data());
+      if (div) {
+        std::copy(qs, qs + n, Q + (s + 1) * n);
+        std::copy(vs, vs + n, V + (s + 1) * n);
+      } else {
+        std::copy(q1.data(), q1.data() + n, Q + (s + 1) * n);
+        std::copy(v1.data(), v1.data() + n, V + (s + 1) * n);
+      }
+    }
+    a.div[b] = div ? 1 : 0;
+  }
+}
+
 void run_sensitive(Kernel& k, const Args& a) {
   const int n = a.n, N = a.N, P = a.K * a.n;
   Model& model = k.model;
@@ -348,9 +407,10 @@ PyObject* simulate(PyObject*, PyObject* args) {
   PyObject *o_k, *o_q0, *o_dq0, *o_ap, *o_gain, *o_seg, *o_lim, *o_Q, *o_V, *o_X, *o_div;
   PyObject *o_SQ, *o_SV, *o_SX;
   double dt;
-  int clamp;
-  if (!PyArg_ParseTuple(args, "OOOOOOdpOOOOOOOO", &o_k, &o_q0, &o_dq0, &o_ap, &o_gain, &o_seg,
-                        &dt, &clamp, &o_lim, &o_Q, &o_V, &o_X, &o_div, &o_SQ, &o_SV, &o_SX))
+  int clamp, values = 0;
+  if (!PyArg_ParseTuple(args, "OOOOOOdpOOOOOOOO|p", &o_k, &o_q0, &o_dq0, &o_ap, &o_gain, &o_seg,
+                        &dt, &clamp, &o_lim, &o_Q, &o_V, &o_X, &o_div, &o_SQ, &o_SV, &o_SX,
+                        &values))
     return nullptr;
   auto* k = static_cast<Kernel*>(PyCapsule_GetPointer(o_k, kCapsule));
   if (k == nullptr) return nullptr;
@@ -376,8 +436,12 @@ PyObject* simulate(PyObject*, PyObject* args) {
       !get_buf(o_X, X, 8, -1, true, "X"))
     return nullptr;
   a.NX = static_cast<int>(X.view.len / (8 * 3 * a.B));
-  if (a.NX != a.N + 1 && !(a.NX == 1 && !sens)) {
+  if (a.NX != a.N + 1 && !(a.NX == 1 && !sens && !values)) {
     PyErr_SetString(PyExc_ValueError, "_rollout: X must hold N + 1 (or 1) positions per row");
+    return nullptr;
+  }
+  if (values && sens) {
+    PyErr_SetString(PyExc_ValueError, "_rollout: values mode is without sensitivities");
     return nullptr;
   }
   if (o_gain != Py_None) {
@@ -418,6 +482,8 @@ PyObject* simulate(PyObject*, PyObject* args) {
     std::lock_guard<std::mutex> guard(k->lock);
     if (sens)
       run_sensitive(*k, a);
+    else if (values)
+      run_values(*k, a);
     else
       run_plain(*k, a);
   } catch (const std::exception& e) {

@@ -335,7 +335,8 @@ class Rollout:
 
     # ------------------------------------------------------------------ simulation
     def simulate(self, q0, dq0, tau, horizon: float, semantics: Semantics = "admissible",
-                 sensitivities: bool = False, positions: str = "all") -> Trajectory:
+                 sensitivities: bool = False, positions: str = "all",
+                 like_sensitivities: bool = False) -> Trajectory:
         """Roll out every torque profile of ``tau`` from (q0, dq0) over ``horizon``.
 
         Parameters
@@ -348,6 +349,10 @@ class Rollout:
         positions : ``"all"`` (x at every step) or ``"last"`` (only x_N is computed: ``x`` is
             then (B, 1, 3) and ``x_steps`` is [N]; the forward kinematics of the other steps
             is the largest cost of a plain batch). Ignored with sensitivities.
+        like_sensitivities : without sensitivities, but q, dq and x (at every step) bit for bit
+            those of ``sensitivities=True`` (the kernel's ABA in the world convention, whose
+            arithmetic is that of the ABA derivatives; about a third of their cost): for a
+            rollout whose gradient may be asked for later, e.g. an optimiser's trial point.
 
         Returns
         -------
@@ -381,9 +386,14 @@ class Rollout:
         diverged = np.zeros(B, dtype=bool)
         if positions not in ("all", "last"):
             raise SimulationError(f"positions must be 'all' or 'last', got {positions!r}")
+        if like_sensitivities and sensitivities:
+            raise SimulationError("like_sensitivities is for a rollout without sensitivities")
         if self._kernel is not None:
             X, sq, sv, sx = self._run_kernel(applied, profiles, seg, q0, dq0, Q, V, diverged,
-                                             clamp, sensitivities, positions)
+                                             clamp, sensitivities, positions, like_sensitivities)
+        elif like_sensitivities:    # the reference loop: its sensitive run, sensitivities dropped
+            self._run_sensitive(applied, profiles, seg, Q, V, diverged, sim, clamp)
+            X, sq, sv, sx = self._x_cache, None, None, None
         elif sensitivities:
             sq, sv, sx = self._run_sensitive(applied, profiles, seg, Q, V, diverged, sim, clamp)
             X = self._x_cache
@@ -411,13 +421,14 @@ class Rollout:
         return out.reshape(Q.shape[:-1] + (3,))
 
     def _run_kernel(self, applied, profiles, seg, q0, dq0, Q, V, diverged, clamp: bool,
-                    sensitivities: bool, positions: str):
+                    sensitivities: bool, positions: str, like_sensitivities: bool = False):
         """The whole batch in core/_rollout.cpp (same scheme as the two Python loops below)."""
         from . import _rollout
 
         B, K, n = applied.shape
         N = seg.size
-        X = np.empty((B, N + 1 if sensitivities or positions == "all" else 1, 3))
+        X = np.empty((B, N + 1 if sensitivities or like_sensitivities or positions == "all"
+                      else 1, 3))
         div = np.zeros(B, np.uint8)
         sq = sv = sx = None
         if sensitivities:
@@ -432,7 +443,7 @@ class Rollout:
         _rollout.simulate(self._kernel, np.ascontiguousarray(q0, float),
                           np.ascontiguousarray(dq0, float), np.ascontiguousarray(applied),
                           gain, np.ascontiguousarray(seg, np.int64), float(self.dt), clamp,
-                          self._limit_rows, Q, V, X, div, sq, sv, sx)
+                          self._limit_rows, Q, V, X, div, sq, sv, sx, like_sensitivities)
         diverged |= div.astype(bool)
         return X, sq, sv, sx
 

@@ -277,11 +277,14 @@ class _Pool:
             for lo in range(0, pts.shape[0], self.BLOCK):
                 blk = pts[lo:lo + self.BLOCK]
                 v = blk @ self.D.T
-                a = v.argmax(axis=0)
-                m = v[a, np.arange(v.shape[1])]
-                better = m > self.val
-                self.val[better] = m[better]
-                self.pt[better] = blk[a[better]]
+                # the block's maxima, then the first point reaching it only in the directions
+                # it improves (after the first blocks, few): argmax down all columns of v
+                # cost 2-5x the rest (measured: 180,000 points, 200 directions)
+                m = v.max(axis=0)
+                cols = np.flatnonzero(m > self.val)
+                if cols.size:
+                    self.val[cols] = m[cols]
+                    self.pt[cols] = blk[v[:, cols].argmax(axis=0)]
         return self.val.copy(), self.pt.copy()
 
     @property
@@ -329,33 +332,49 @@ class _Problem:
         return np.clip((t - self.tau_c) / self.tau_h, -1.0, 1.0).reshape(-1)
 
     # -- rollouts with sensitivities, batched over the solves in flight ----------------------
-    def evaluate_batch(self, U: np.ndarray) -> list[tuple | None]:
+    def evaluate_batch(self, U: np.ndarray, grads=True, admit=True) -> list[tuple | None]:
         """One batched rollout of the rows of U (B, P): per row (x (N+1, 3), dx_N/du (3, P),
         margins (M,), dmargins/du (M, P), violation), or None when that simulation diverged.
-        Admissible rows join the pool of truth positions (in row order: deterministic)."""
+        ``grads``: True, False or a (B,) mask of the rows that need the derivatives (the
+        others' are None: their rollout runs without sensitivities, a third of the cost, with
+        bit for bit the same x, margins and violation, ``Rollout.simulate``'s
+        ``like_sensitivities``). Admissible rows join the pool of truth positions (in row
+        order: deterministic) when ``admit``."""
         U = np.atleast_2d(np.asarray(U, float))
         B = U.shape[0]
-        self.rollouts += B
-        with self.lock:
-            traj = self.solver.rollout.simulate(
-                self.q0, self.dq0, self.tau_c + self.tau_h * U.reshape(B, self.K, self.n),
-                self.horizon, self.semantics, sensitivities=True)
-        out = self._margins(traj)
-        for res in out:
-            self.admit(res)
+        need = np.broadcast_to(np.asarray(grads, bool), (B,))
+        out: list[tuple | None] = [None] * B
+        for want in (True, False):
+            rows = np.flatnonzero(need == want)
+            if not rows.size:
+                continue
+            if want:
+                self.rollouts += rows.size
+            with self.lock:
+                traj = self.solver.rollout.simulate(
+                    self.q0, self.dq0,
+                    self.tau_c + self.tau_h * U[rows].reshape(rows.size, self.K, self.n),
+                    self.horizon, self.semantics, sensitivities=want,
+                    like_sensitivities=not want)
+            for r, res in zip(rows, self._margins(traj, want)):
+                out[r] = res
+        if admit:
+            for res in out:
+                self.admit(res)
         return out
 
-    def _margins(self, traj: Trajectory) -> list[tuple | None]:
+    def _margins(self, traj: Trajectory, grads: bool = True) -> list[tuple | None]:
         gain = np.tile(self.tau_h, self.K)                            # d tau / d u
         B = traj.x.shape[0]
         x = traj.x
-        dx = traj.sens_x[:, -1] * gain
-        finite = ~traj.diverged & np.isfinite(x).all(axis=(1, 2)) & np.isfinite(dx).all(
-            axis=(1, 2))
+        finite = ~traj.diverged & np.isfinite(x).all(axis=(1, 2))
+        dx = traj.sens_x[:, -1] * gain if grads else None
+        if dx is not None:
+            finite &= np.isfinite(dx).all(axis=(1, 2))
         if not self.constrained:
             none_m, none_g = np.zeros(0), np.zeros((0, self.P))
-            return [(x[b], dx[b], none_m, none_g, 0.0) if finite[b] else None
-                    for b in range(B)]
+            return [(x[b], None if dx is None else dx[b], none_m, none_g if grads else None,
+                     0.0) if finite[b] else None for b in range(B)]
         # margins -g_k of steps 1..N (B, N, 4n): rad for positions, velocities as a share of the
         # velocity limit; per joint and bound only the `rows` smallest over the trajectory
         # (the near-active steps, in margin order): few rows, and the steps next to the binding
@@ -369,6 +388,10 @@ class _Problem:
         else:
             k = np.broadcast_to(np.arange(m.shape[1])[None, :, None], m.shape)
         margins = np.take_along_axis(m, k, axis=1).reshape(B, -1)
+        viol = np.maximum(0.0, -m.min(axis=(1, 2)))
+        if dx is None:
+            return [(x[b], None, margins[b], None, float(viol[b])) if finite[b] else None
+                    for b in range(B)]
         # their gradients, gathered from the sensitivities of the selected steps only (the
         # Jacobian of every step, Trajectory.residual_jacobians, is ~N/rows times larger):
         # the rows (+-S^q, +-S^v) of residual_jacobians, scaled the same way
@@ -380,10 +403,9 @@ class _Problem:
         raw = np.concatenate([sq[bb, kk[:, :, :n], jj], -sq[bb, kk[:, :, n:2 * n], jj],
                               sv[bb, kk[:, :, 2 * n:3 * n], jj], -sv[bb, kk[:, :, 3 * n:], jj]],
                              axis=2)                                      # (B, r, 4n, P)
-        grads = (-raw * (self.row_scale[:, None] * gain)).reshape(B, -1, self.P)
-        finite &= np.isfinite(grads).all(axis=(1, 2))
-        viol = np.maximum(0.0, -m.min(axis=(1, 2)))
-        return [(x[b], dx[b], margins[b], grads[b], float(viol[b])) if finite[b] else None
+        dm = (-raw * (self.row_scale[:, None] * gain)).reshape(B, -1, self.P)
+        finite &= np.isfinite(dm).all(axis=(1, 2))
+        return [(x[b], dx[b], margins[b], dm[b], float(viol[b])) if finite[b] else None
                 for b in range(B)]
 
     # -- the pool of admissible positions ---------------------------------------------------
@@ -411,14 +433,17 @@ class _Problem:
             out.extend(_Lockstep(self, chunk, refine).run())
         return out
 
-    def _direct(self, u: np.ndarray) -> tuple | None:
-        return self.evaluate_batch(u[None])[0]
+    def _direct(self, u: np.ndarray, grads: bool = True, admit: bool = True) -> tuple | None:
+        return self.evaluate_batch(u[None], grads, admit)[0]
 
     # -- one SLSQP solve in direction d from u0 ------------------------------------------------
     def solve(self, d: np.ndarray, u0: np.ndarray, evaluate, refine: bool = False) -> tuple[
             float, np.ndarray, np.ndarray | None]:
         """(best admissible d.x_N visited [m], its u, its x_N); -inf when none was admissible.
-        ``evaluate(u)`` gives the rollout result of u (``evaluate_batch``'s row).
+        ``evaluate(u, grads, admit)`` gives the rollout result of u (``evaluate_batch``'s
+        row): SLSQP asks for the derivatives only at the points it accepts (about half of
+        the points it visits, the others line-search trials), so a point is first simulated
+        without them, then again with them (not joining the pool twice) when asked.
 
         Profiles (K > 1) are first optimised as constant torques (7 variables: the admissible
         problem, whose optimum is a feasible profile), then segment by segment from there, so
@@ -439,16 +464,19 @@ class _Problem:
         if tied:
             u0 = np.tile(np.asarray(u0, float).reshape(self.K, self.n).mean(axis=0), self.K)
         best: list = [-math.inf, np.asarray(u0, float), None]
-        cache: list = [None, None]
+        cache: list = [None, None]      # the last point visited (its key) and its result
         scale = 1.0 / self.unit
         self.solves += 1
         tol = self.settings.feasibility_tol
 
-        def visit(u):
+        def visit(u, grads=False):
             key = np.asarray(u, float).tobytes()
             if key == cache[0]:
+                res = cache[1]
+                if grads and res is not None and res[1] is None:   # now with the derivatives
+                    cache[1] = evaluate(np.asarray(u, float), True, False)
                 return cache[1]
-            res = evaluate(np.asarray(u, float))
+            res = evaluate(np.asarray(u, float), grads, True)
             cache[0], cache[1] = key, res
             if res is not None and res[4] <= tol:
                 val = float(d @ res[0][-1])
@@ -461,7 +489,7 @@ class _Problem:
             return 1e6 if res is None else -scale * float(d @ (res[0][-1] - self.x0))
 
         def jac(v):
-            res = visit(T @ v)
+            res = visit(T @ v, True)
             return np.zeros(T.shape[1]) if res is None else -scale * (d @ res[1]) @ T
 
         cons = []
@@ -476,7 +504,7 @@ class _Problem:
                 return -np.ones(rows) if res is None else 1e3 * res[2] - tight
 
             def cjac(v):
-                res = visit(T @ v)
+                res = visit(T @ v, True)
                 return np.zeros((rows, T.shape[1])) if res is None else 1e3 * res[3] @ T
             cons = [{"type": "ineq", "fun": cfun, "jac": cjac}]
         v0 = best[1][:self.n] if tied else best[1]
@@ -508,7 +536,7 @@ class _Lockstep:
         self.prob, self.tasks, self.refine = prob, tasks, refine
         self.cond = threading.Condition(prob.lock)
         self.alive = len(tasks)
-        self.pending: dict[int, np.ndarray] = {}
+        self.pending: dict[int, tuple[np.ndarray, bool, bool]] = {}   # (u, grads, admit)
         self.results: dict[int, tuple | None] = {}
         self.outputs: list = [None] * len(tasks)
         self.errors: list[BaseException] = []
@@ -516,7 +544,12 @@ class _Lockstep:
     def _flush(self) -> None:
         idx = sorted(self.pending)
         try:
-            res = self.prob.evaluate_batch(np.stack([self.pending[i] for i in idx]))
+            rows = [self.pending[i] for i in idx]
+            res = self.prob.evaluate_batch(np.stack([r[0] for r in rows]),
+                                           np.array([r[1] for r in rows]), False)
+            for (_, _, admit), r in zip(rows, res):    # in task order, as one batch would
+                if admit:
+                    self.prob.admit(r)
         except BaseException as exc:    # handed to every waiting solve, re-raised by run()
             self.errors.append(exc)
             res = [None] * len(idx)
@@ -524,9 +557,10 @@ class _Lockstep:
         self.results.update(zip(idx, res))
         self.cond.notify_all()
 
-    def evaluate(self, i: int, u: np.ndarray) -> tuple | None:
+    def evaluate(self, i: int, u: np.ndarray, grads: bool = True,
+                 admit: bool = True) -> tuple | None:
         with self.cond:
-            self.pending[i] = u
+            self.pending[i] = (u, grads, admit)
             if len(self.pending) == self.alive:
                 self._flush()
             while i not in self.results:
@@ -536,8 +570,8 @@ class _Lockstep:
     def _worker(self, i: int) -> None:
         d, u0 = self.tasks[i]
         try:
-            self.outputs[i] = self.prob.solve(d, u0, lambda u: self.evaluate(i, u),
-                                              self.refine)
+            self.outputs[i] = self.prob.solve(
+                d, u0, lambda u, g=True, a=True: self.evaluate(i, u, g, a), self.refine)
         except BaseException as exc:
             self.errors.append(exc)
             self.outputs[i] = (-math.inf, np.asarray(u0, float), None)
