@@ -25,7 +25,9 @@ that direction (the P_x vertex torque, scaled toward the holding torque until ad
 best solution of the neighbouring directions already solved, and, for every ``restart_every``-th
 direction, random admissible torques. The solves run ``batch`` at a time in lockstep (one thread
 each, meeting at every rollout: the pending iterates are simulated in one batched
-``Rollout.simulate`` call, which costs less per trajectory than one call each); the first pass
+``Rollout.simulate`` call, which costs less per trajectory than one call each; a point whose
+gradient SLSQP has not asked for, a line-search trial, is simulated without sensitivities, with
+bit for bit the same values, and again with them only when asked); the first pass
 goes through the directions in waves of ``batch``, each wave started from the waves before.
 Refinement rounds restart every direction from its neighbours' solutions when one of them is
 better in its direction; the gain of the last round and the spread between restarts are the
