@@ -351,13 +351,20 @@ def _stop_raw(proc: subprocess.Popen) -> None:
     proc.wait(timeout=30)
 
 
+VIEW_TRANSPORTS = {  # the view's Fast DDS transports (--writer-cost's readers) -> env
+    "shm": {},                                       # Fast DDS's default: shared memory + UDP
+    "udp": {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"},  # UDP only: no buffer shared with writers
+}
+
+
 def writer_cost(rounds: int, count: int = 1000, period_s: float = 0.01) -> None:
     """(a), (b) of the view's cost, isolated: what one more reader process costs a Fast DDS
     writer per message. This process publishes ``count`` ReachablePolytope messages of the
-    demo's size (~2.6 kB) as serialized bytes at 100 Hz, as the node does, to a reader that is
-    always there (the demo's, in a raw subscriber process) and, every other block, to one more
-    (the view's subscriptions in a second one, idle priority: ``--raw-subscriber all``); it
-    prints the publishing thread's CPU time and wall time per ``publish`` call, paired."""
+    demo's size (~3 kB) as serialized bytes at 100 Hz, as the node does, to a reader that is
+    always there (the demo's, in a raw subscriber process) and, in blocks whose order rotates,
+    to no other, or to one more (the view's subscriptions in a second one, idle priority:
+    ``--raw-subscriber all``) over each of ``VIEW_TRANSPORTS``; it prints, per block, the
+    publishing thread's CPU time and the wall time per ``publish`` call (mean, p99, max)."""
     from geometry_msgs.msg import Point, Vector3
     from rclpy.serialization import serialize_message
 
@@ -373,35 +380,42 @@ def writer_cost(rounds: int, count: int = 1000, period_s: float = 0.01) -> None:
     msg.offsets = [0.5] * 40
     data = serialize_message(msg)
     topic = "/" + POLYTOPE_TOPIC.lstrip("/")
+    variants = ["none", *VIEW_TRANSPORTS]
+    results: dict[str, list[tuple[float, float, float, float]]] = {v: [] for v in variants}
     base = _start_raw("outputs")
-    results: dict[bool, list[tuple[float, float]]] = {False: [], True: []}
     try:
         with ros_session("bench_writer_cost") as session:
             pub = session.node.create_publisher(ReachablePolytope, topic, qos.OUTPUT)
-            for i in range(2 * rounds):
-                extra = i % 2 == (0 if (i // 2) % 2 == 0 else 1)  # order alternates by round
-                view = _start_raw("all") if extra else None
-                time.sleep(2.0)  # discovery and matching
-                cpu = wall = 0.0
-                for _ in range(count):
-                    t0, c0 = time.perf_counter(), time.thread_time()
-                    pub.publish(data)
-                    cpu += time.thread_time() - c0
-                    wall += time.perf_counter() - t0
-                    time.sleep(period_s)
-                if view is not None:
-                    _stop_raw(view)
-                results[extra].append((1e6 * cpu / count, 1e6 * wall / count))
-                print(f"block {i + 1} {'with' if extra else 'without'} the view's reader: "
-                      f"{len(data)} B, publish CPU {1e6 * cpu / count:6.1f} us, wall "
-                      f"{1e6 * wall / count:6.1f} us (load {os.getloadavg()[0]:.1f})",
-                      flush=True)
+            for i in range(rounds):
+                k = i % len(variants)
+                for variant in variants[k:] + variants[:k]:
+                    view = None
+                    if variant != "none":
+                        view = _start_raw("all", {**os.environ, **VIEW_TRANSPORTS[variant]})
+                    time.sleep(2.0)  # discovery and matching
+                    cpu, walls = 0.0, []
+                    for _ in range(count):
+                        t0, c0 = time.perf_counter(), time.thread_time()
+                        pub.publish(data)
+                        cpu += time.thread_time() - c0
+                        walls.append(time.perf_counter() - t0)
+                        time.sleep(period_s)
+                    if view is not None:
+                        _stop_raw(view)
+                    walls.sort()
+                    row = (1e6 * cpu / count, 1e6 * statistics.fmean(walls),
+                           1e6 * walls[int(0.99 * count)], 1e6 * walls[-1])
+                    results[variant].append(row)
+                    print(f"round {i + 1} view's reader {variant:4s}: {len(data)} B, publish "
+                          f"CPU {row[0]:6.1f} us, wall mean {row[1]:6.1f} p99 {row[2]:7.1f} "
+                          f"max {row[3]:8.1f} us (load {os.getloadavg()[0]:.1f})", flush=True)
     finally:
         _stop_raw(base)
-    for k, name in ((0, "CPU"), (1, "wall")):
-        d = [w[k] - o[k] for o, w in zip(results[False], results[True], strict=True)]
-        print(f"publish {name} per message, one more reader - without: median "
-              f"{statistics.median(d):+.1f} us (rounds: {', '.join(f'{v:+.1f}' for v in d)})")
+    for variant in VIEW_TRANSPORTS:
+        for k, name in enumerate(("CPU", "wall mean", "wall p99", "wall max")):
+            d = [w[k] - o[k] for o, w in zip(results["none"], results[variant], strict=True)]
+            print(f"publish {name} per message, one more reader over {variant} - none: median "
+                  f"{statistics.median(d):+.1f} us (rounds: {', '.join(f'{v:+.1f}' for v in d)})")
 
 
 def run_demo(duration: float, foxglove: bool, workdir: Path, env: dict | None = None,
@@ -573,7 +587,8 @@ def main() -> int:
                         help=argparse.SUPPRESS)  # the raw modes' subscriber process
     parser.add_argument("--writer-cost", type=int, metavar="ROUNDS", default=None,
                         help="instead: what one more reader process costs a DDS writer per "
-                             "message (``writer_cost``), ROUNDS pairs of 1,000 messages")
+                             "message (``writer_cost``), ROUNDS rounds of 1,000 messages each "
+                             "without it and with it over shared memory and over UDP")
     args = parser.parse_args()
     if args.raw_subscriber:
         return _raw_subscriber(args.raw_subscriber)
