@@ -40,6 +40,7 @@ REQUIRED = {"/tf", "/tf_static", "/robot_description", "/joint_states", POLYTOPE
             "/reachable_space/live", SCENE}
 URL = re.compile(r"ws://[\d.]+:(\d+)")
 OP_MESSAGE_DATA = 1
+MIN_SCENES = 20  # scenes each client receives and checks
 
 
 def _cli(*args: str) -> list[str]:
@@ -132,9 +133,12 @@ async def _watch(port: int, wanted: int, timeout: float) -> dict:
             {"id": sid, "channelId": c["id"]} for sid, c in subs.items()]}))
         decoded_topics = {POLYTOPE, "/tf", "/tf_static", "/robot_description", SCENE}
         decoders = {sid: _decoder(c) for sid, c in subs.items() if c["topic"] in decoded_topics}
-        # Until `wanted` polytopes and a /tf (a process that joined late discovers the player
-        # a little later than the node under load).
-        while len(out["polytope_times"]) < wanted or not out["tf"]:
+        # Until `wanted` polytopes, a /tf (a process that joined late discovers the player
+        # a little later than the node under load) and MIN_SCENES scenes (an idle-priority view
+        # on a loaded machine forwards a backlog of polytopes at once, but shows only the latest
+        # of them: fewer scenes in the polytopes' window).
+        while (len(out["polytope_times"]) < wanted or not out["tf"]
+               or len(out["scenes"]) < MIN_SCENES):
             msg = await asyncio.wait_for(ws.recv(), deadline - time.monotonic())
             if isinstance(msg, str) or msg[0] != OP_MESSAGE_DATA:
                 continue
@@ -221,7 +225,7 @@ def _check_scenes(seen: dict) -> None:
     # The scene follows the latest polytope at the display rate (DISPLAY_PERIOD_S, 25 Hz), not
     # every polytope (100 Hz): most scenes match a received polytope, and there are fewer.
     scenes, polytopes = len(seen["scenes"]), len(seen["polytope_times"])
-    assert matched >= 20 and matched >= 0.8 * scenes, (matched, scenes)
+    assert matched >= MIN_SCENES and matched >= 0.8 * scenes, (matched, scenes)
     assert scenes <= 0.6 * polytopes, (scenes, polytopes)
 
 
