@@ -114,25 +114,10 @@ class _JazzyMcapWriter(McapWriter):
             self.compressor = functools.partial(zstd.compress, level=ZSTD_LEVEL)
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
-        cid = connection.id
-        if timestamp < self.message_start_time:
-            self.message_start_time = timestamp
-        if timestamp > self.message_end_time:
-            self.message_end_time = timestamp
-        self.channel_stats[cid] += 1
-        chunk = self.chunk
-        if timestamp < chunk.message_start_time:
-            chunk.message_start_time = timestamp
-        if timestamp > chunk.message_end_time:
-            chunk.message_end_time = timestamp
-        bio = chunk.bio
-        chunk.msgs[cid].append((timestamp, bio.tell()))
-        bio.write(_MESSAGE_RECORD.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
-        bio.write(data)
-        if bio.tell() > CHUNK_BYTES:
-            self.close_chunk()
+        self.write_many(timestamp, ((connection.id, data),))
 
-    def write_many(self, timestamp: int, items: Sequence[tuple[int, bytes]]) -> None:
+    def write_many(self, timestamp: int,
+                   items: Sequence[tuple[int, bytes | memoryview]]) -> None:
         """``write`` of each ``(connection id, data)`` in order, all at ``timestamp``: the same
         records, index entries and chunk boundaries, with the times compared once."""
         if timestamp < self.message_start_time:
