@@ -11,7 +11,9 @@ prints for each run the demo's own numbers: the median output rate of its per-se
 state -> polytope receipt, the last 500 states). Modes (``MODES``): ``off`` (no view), ``view``
 (`--foxglove` and a real WebSocket client, subprotocol foxglove.sdk.v1, subscribed to every
 channel the server advertises), ``view-inline`` (the same, its client the `websockets` library
-receiving every message during the run), ``view-noclient`` (`--foxglove`, nobody connects),
+receiving every message during the run), ``view-layout`` (the client subscribed only to the
+channels config/foxglove_layout.json shows, as the Foxglove app with it: no /joint_states,
+polytope array or scene), ``view-noclient`` (`--foxglove`, nobody connects),
 ``raw`` / ``raw-joints`` / ``raw-outputs`` (no view: a bare subscriber process with the view's
 raw subscriptions, their QoS and its idle priority, taking and dropping every message; all of
 them, the joint states only, the node's outputs only): the parts of what a view costs.
@@ -229,11 +231,43 @@ def _masked_text(text: str) -> bytes:
     return head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data))
 
 
-def _client_after(port: int, stop: threading.Event, counts: dict) -> None:
+LAYOUT = Path(__file__).resolve().parents[1] / "config" / "foxglove_layout.json"
+
+
+def layout_topics(layout: Path = LAYOUT) -> set[str]:
+    """The channels the Foxglove app subscribes to with ``layout``: the topics of its panels'
+    message paths ("/topic.field"), topicToRender, the 3D panels' visible topics, and /tf and
+    /tf_static (a 3D panel's transforms)."""
+    config = json.loads(layout.read_text())["configById"]
+    out: set[str] = set()
+
+    def walk(node: Any, key: str = "") -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "topics" and isinstance(v, dict):  # a 3D panel's topics
+                    out.update(t for t, c in v.items() if c.get("visible"))
+                else:
+                    walk(v, k)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v, key)
+        elif isinstance(node, str) and key in ("topicPath", "value", "topicToRender"):
+            if node.startswith("/"):
+                out.add(node.split(".", 1)[0])
+
+    walk(config)
+    if any(panel.startswith("3D!") for panel in config):
+        out.update({"/tf", "/tf_static"})
+    return out
+
+
+def _client_after(port: int, stop: threading.Event, counts: dict,
+                  only: set[str] | None = None) -> None:
     """A Foxglove client that costs these 2 cores little while the demo measures, as the
     Foxglove app on another machine would: it subscribes to every channel, then only moves the
     bytes off its socket (one non-blocking read of all that is waiting every READ_PERIOD_S) and
-    splits and decodes the messages once ``stop`` is set (``_decode_after``)."""
+    splits and decodes the messages once ``stop`` is set (``_decode_after``); ``only``: the
+    channels of these topics only (``layout_topics``: as the Foxglove app with the layout)."""
     t0 = time.thread_time()
     sock = socket.create_connection(("127.0.0.1", port))
     key = base64.b64encode(os.urandom(16)).decode()
@@ -266,7 +300,8 @@ def _client_after(port: int, stop: threading.Event, counts: dict) -> None:
                 pass
     del buf[:pos]
     sock.sendall(_masked_text(json.dumps({"op": "subscribe", "subscriptions": [
-        {"id": cid, "channelId": cid} for cid in channels]})))
+        {"id": cid, "channelId": cid} for cid, c in channels.items()
+        if only is None or c["topic"] in only]})))
     sock.setblocking(False)
     chunks: list[bytes] = [bytes(buf)]
     while not stop.wait(READ_PERIOD_S):
@@ -445,9 +480,10 @@ def run_demo(duration: float, foxglove: bool, workdir: Path, env: dict | None = 
         m = URL.search(line)
         if m and thread is None and client != "none":
             port = int(m.group(1))
+            only = layout_topics() if client == "layout" else None
             target = ((lambda port=port: asyncio.run(_client(port, stop, counts)))
                       if client == "inline" else
-                      (lambda port=port: _client_after(port, stop, counts)))
+                      (lambda port=port, only=only: _client_after(port, stop, counts, only)))
             thread = threading.Thread(target=target, daemon=True)
             thread.start()
     proc.wait()
@@ -532,6 +568,7 @@ MODES: dict[str, dict[str, Any]] = {  # name -> run_demo's keywords (what is att
     "off": {"foxglove": False},
     "view": {"foxglove": True},                           # demo --foxglove and a client
     "view-inline": {"foxglove": True, "client": "inline"},  # ... `websockets` inline (earlier)
+    "view-layout": {"foxglove": True, "client": "layout"},  # ... subscribed as the layout is
     "view-noclient": {"foxglove": True, "client": "none"},  # demo --foxglove, nobody connects
     "raw": {"foxglove": False, "raw": "all"},             # a bare subscriber, the view's topics
     "raw-joints": {"foxglove": False, "raw": "joints"},   # ... only the joint states
@@ -574,12 +611,14 @@ def main() -> int:
     parser.add_argument("--modes", default="off,view",
                         help="comma-separated runs per cycle, the first the reference: "
                              f"{', '.join(MODES)} (default off,view)")
-    parser.add_argument("--client", choices=("after", "inline"), default="after",
+    parser.add_argument("--client", choices=("after", "inline", "layout"), default="after",
                         help="the WebSocket client of the view modes: after (the default: it "
                              "moves bytes off its socket during the run and decodes after it, "
                              "as a Foxglove app on another machine would cost these cores "
                              "nothing) or inline (the `websockets` library receiving every "
-                             "message in this process during the run: the earlier method)")
+                             "message in this process during the run: the earlier method) "
+                             "or layout (after, subscribed only to what the Foxglove layout "
+                             "shows)")
     parser.add_argument("--profile", type=Path, default=None,
                         help="run the view under cProfile (RSR_VIEW_PROFILE) and save the "
                              "last run's stats here; prints the top functions by own time")
