@@ -3,6 +3,7 @@
 
     PYTHONPATH=. python benchmarks/bench_batch.py              # 8 bags, ~1-2 min on 2 cores
     PYTHONPATH=. python benchmarks/bench_batch.py --bags 4 --rate 10
+    PYTHONPATH=. python benchmarks/bench_batch.py --dask-defaults   # also with Dask's monitoring
 
 Workload: ``--bags`` bags (the four bundled clean bags, repeated under distinct names through
 symbolic links), replayed by ``bag.batch.replay_batch`` at the tick rate ``--rate`` (every other
@@ -17,6 +18,10 @@ time of each, the speed-up 1 -> 2 workers (target >= 1.8x on a 2-core machine), 
 scheduler) during the batch, the CPU time the tasks took on their workers (their sum over wall
 time: cores kept busy; a 2-worker run whose tasks are not slower per bag but whose cores are
 below 2 lost them to other processes, the load) and the load average.
+
+``--dask-defaults``: the same rounds also on clusters with Dask's own monitoring settings (the
+statistical profiler and the 20-500 ms monitors that ``app/cluster.py`` ``LOCAL_SETTINGS`` turns
+down), alternating, so their cost on the tasks' CPU and on the speed-up is measured in one run.
 """
 from __future__ import annotations
 
@@ -32,15 +37,18 @@ REPO = Path(__file__).resolve().parents[1]
 CLEAN = ("panda_free", "panda_payload", "panda_planes", "panda_scene")
 
 
-def _batch(workers: int, bags: list[Path], params: list[str], out: Path
+def _batch(workers: int, bags: list[Path], params: list[str], out: Path, dask_defaults: bool
            ) -> tuple[float, int, float, float, float]:
-    from reachable_space_ros.app.cluster import SchedulerSpec, open_cluster
+    from unittest import mock
+
+    from reachable_space_ros.app import cluster
     from reachable_space_ros.bag.batch import PRELOAD, replay_batch
 
     if out.exists():
         shutil.rmtree(out)
     start = time.perf_counter()
-    with open_cluster(SchedulerSpec(workers=workers), PRELOAD) as session:
+    with mock.patch.dict(cluster.LOCAL_SETTINGS, clear=dask_defaults), \
+            cluster.open_cluster(cluster.SchedulerSpec(workers=workers), PRELOAD) as session:
         t0, c0 = time.perf_counter(), time.process_time()
         result = replay_batch(bags, out, session, params)
         seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -55,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bags", type=int, default=8)
     parser.add_argument("--rate", type=float, default=20.0, help="tick rate, Hz (20)")
     parser.add_argument("--rounds", type=int, default=2, help="rounds of 1 and 2 workers (2)")
+    parser.add_argument("--dask-defaults", action="store_true",
+                        help="also run with Dask's default monitoring (module docstring)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -67,23 +77,31 @@ def main(argv: list[str] | None = None) -> int:
             bags.append(link)
         params = root / "rate.yaml"
         params.write_text(f"/**:\n  ros__parameters:\n    rate: {args.rate}\n")
-        times: dict[int, list[tuple[float, float, float, float]]] = {1: [], 2: []}
-        states: dict[int, int] = {}
+        modes = ("local", "dask") if args.dask_defaults else ("local",)
+        times: dict[tuple[str, int], list[tuple[float, float, float, float]]] = {
+            (m, w): [] for m in modes for w in (1, 2)}
+        states: dict[tuple[str, int], int] = {}
         for _ in range(max(1, args.rounds)):
-            for workers in (1, 2):
-                seconds, states[workers], startup, cpu, tasks = _batch(
-                    workers, bags, [str(params)], root / "out")
-                times[workers].append((seconds, startup, cpu, tasks))
-    (one, start1, cpu1, tasks1), (two, start2, cpu2, tasks2) = min(times[1]), min(times[2])
+            for mode in modes:
+                for workers in (1, 2):
+                    seconds, states[mode, workers], startup, cpu, tasks = _batch(
+                        workers, bags, [str(params)], root / "out", mode == "dask")
+                    times[mode, workers].append((seconds, startup, cpu, tasks))
     load = os.getloadavg()
-    print(f"{args.bags} bags at {args.rate:g} Hz: {states[1]} states with 1 worker, "
-          f"{states[2]} with 2 (equal: {states[1] == states[2]})")
-    for n, wall, start, cpu, tasks in ((1, one, start1, cpu1, tasks1),
-                                       (2, two, start2, cpu2, tasks2)):
-        print(f"{n} worker{'s' if n > 1 else ' '}: {wall:.2f} s wall (cluster start-up "
-              f"{start:.2f} s; this process {cpu:.2f} s CPU during the batch; the tasks "
-              f"{tasks:.2f} s CPU on the workers = {tasks / wall:.2f} cores busy)")
-    print(f"speed-up:  {one / two:.2f}x (target >= 1.8x)")
+    counts = set(states.values())
+    print(f"{args.bags} bags at {args.rate:g} Hz: {sorted(counts)} states in every run "
+          f"(equal: {len(counts) == 1})")
+    for mode in modes:
+        if args.dask_defaults:
+            print("LOCAL_SETTINGS (app/cluster.py):" if mode == "local" else
+                  "Dask's default monitoring:")
+        (one, *_), (two, *_) = min(times[mode, 1]), min(times[mode, 2])
+        for n in (1, 2):
+            wall, start, cpu, tasks = min(times[mode, n])
+            print(f"{n} worker{'s' if n > 1 else ' '}: {wall:.2f} s wall (cluster start-up "
+                  f"{start:.2f} s; this process {cpu:.2f} s CPU during the batch; the tasks "
+                  f"{tasks:.2f} s CPU on the workers = {tasks / wall:.2f} cores busy)")
+        print(f"speed-up:  {one / two:.2f}x (target >= 1.8x)")
     print(f"load average: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     return 0
 
