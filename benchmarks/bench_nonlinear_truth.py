@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
 """Benchmark: ``model: nonlinear`` against cached ``admissible`` ground truths, per knob setting.
 
-    PYTHONPATH=. python benchmarks/bench_nonlinear_truth.py --truths DIR [--horizons 0.25 0.5]
-        [--configs 0 1 2] [--settings default fast ...] [--profile N]
+    PYTHONPATH=. python benchmarks/bench_nonlinear_truth.py (--truths DIR | --cache DIR)
+        [--horizons 0.25 0.5] [--configs 0 1 2] [--settings default fast ...] [--profile N]
 
-DIR holds truths written by ``reachable-space evaluate --truth --semantics admissible`` (or the
-same GroundTruth.save files, ``truth-admissible-c<i>-h<t_h>.npz``) and ``states.json``
-({"<i>": {"q": [...], "dq": [...]}}). For every truth found and every setting of ``SETTINGS``
+``--truths DIR`` holds GroundTruth.save files named ``truth-admissible-c<i>-h<t_h>.npz`` and
+``states.json`` ({"<i>": {"q": [...], "dq": [...]}}); ``--cache DIR`` is the truth cache of
+``reachable-space evaluate --truth --semantics admissible --truth-cache DIR`` (seed 0, at rest,
+default TruthSettings: configuration i is ``sample_state(robot, 0, i)``, its file
+``truth_cache_path``), read in place. For every truth found and every setting of ``SETTINGS``
 (NonlinearSettings: directions m, SQP iterations, extra directions and their steps, neighbour
 exchange, the convergence threshold, the model step dt_model) it
 prints coverage (share of truth points within 1 mm of the polytope), hausdorff_out_mm,
@@ -34,8 +36,10 @@ from reachable_space_ros.core.nonlinear import (
     NonlinearModel,
     NonlinearSettings,
 )
+from reachable_space_ros.evaluation.evaluate import sample_state
 from reachable_space_ros.evaluation.metrics import COVERAGE_SLACK, distance_to_set, truth_metrics
-from reachable_space_ros.evaluation.truth import GroundTruth
+from reachable_space_ros.evaluation.truth import GroundTruth, TruthSettings
+from reachable_space_ros.evaluation.truth_run import truth_cache_path, truth_seed
 
 SETTINGS = {
     "default": NONLINEAR_PRESETS["default"],
@@ -59,7 +63,10 @@ SETTINGS = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--truths", required=True, type=Path)
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--truths", type=Path, help="directory of named truths and states.json")
+    src.add_argument("--cache", type=Path,
+                     help="truth cache of evaluate --truth (seed 0, at rest, default settings)")
     ap.add_argument("--horizons", type=float, nargs="+", default=[0.25, 0.5, 1.0])
     ap.add_argument("--configs", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--settings", nargs="+", default=["default"], choices=sorted(SETTINGS))
@@ -71,18 +78,25 @@ def main() -> None:
     profiled: set[str] = set()
     robot = RobotModel.panda()
     ev = StateEvaluator(robot)
-    states = json.loads((args.truths / "states.json").read_text())
+    states = (json.loads((args.truths / "states.json").read_text()) if args.truths else {})
     rows: dict[tuple[str, float], list[tuple[float, float, float, float]]] = {}
     print(f"{'setting':10s} {'cfg':>3s} {'t_h':>5s} {'coverage':>9s} {'h_out mm':>9s} "
           f"{'vol ratio':>9s} {'cpu ms':>9s}")
     for h in args.horizons:
         for c in args.configs:
-            path = args.truths / f"truth-admissible-c{c}-h{float(h)}.npz"
-            if not path.is_file() or str(c) not in states:
-                continue
+            if args.cache is not None:
+                q, dq = sample_state(robot, 0, c, 0.0)
+                path = truth_cache_path(args.cache, q, dq, float(h), "admissible",
+                                        truth_seed(0, c, float(h)), TruthSettings())
+                if not path.is_file():
+                    continue
+            else:
+                path = args.truths / f"truth-admissible-c{c}-h{float(h)}.npz"
+                if not path.is_file() or str(c) not in states:
+                    continue
+                q = np.asarray(states[str(c)]["q"], float)
+                dq = np.asarray(states[str(c)]["dq"], float)
             truth = GroundTruth.load(path)
-            q = np.asarray(states[str(c)]["q"], float)
-            dq = np.asarray(states[str(c)]["dq"], float)
             tau_d = ev.evaluate(q, dq).tau_d
             opts = ReachableSpaceOptions(horizon=h, time_limit=None)
             for name in args.settings:
@@ -103,14 +117,20 @@ def main() -> None:
                 if args.diagnose and poly.ok:
                     print("    " + _diagnose(poly, truth, model.stepped_back), flush=True)
     print("\nsummary (issue's targets: coverage >= 0.95, h_out <= 10 mm, volume ratio in "
-          "[0.85, 1], cost <= 25 ms at 0.5 s)")
+          "[0.85, 1], cost <= 25 ms at 0.5 s", end="")
+    print("; cpu ratio: the summed CPU against the first setting's on the same polytopes)")
     print(f"{'setting':10s} {'t_h':>5s} {'n':>3s} {'coverage':>9s} {'h_out mm':>9s} "
-          f"{'vol ratio':>9s} {'cpu ms':>9s}")
-    for (name, h), r in sorted(rows.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+          f"{'vol ratio':>9s} {'cpu ms':>9s} {'cpu ratio':>9s}")
+    first = args.settings[0]
+    for (name, h), r in sorted(rows.items(), key=lambda kv: (kv[0][1],
+                                                              args.settings.index(kv[0][0]))):
         a = np.array(r)
+        ref = np.array(rows.get((first, h), r))
+        k = min(len(a), len(ref))
+        ratio = a[:k, 3].sum() / max(ref[:k, 3].sum(), 1e-9)
         print(f"{name:10s} {h:5.2f} {a.shape[0]:3d} {a[:, 0].mean():9.3f} "
               f"{np.nanmedian(a[:, 1]):9.1f} {np.nanmedian(a[:, 2]):9.3f} "
-              f"{np.median(a[:, 3]):9.0f}")
+              f"{np.median(a[:, 3]):9.0f} {ratio:9.2f}")
 
 
 def _diagnose(poly, truth: GroundTruth, stepped_back: int) -> str:
