@@ -122,8 +122,8 @@ def recentred(dual: DualHull, c: np.ndarray, native: bool = True) -> DualHull | 
     plane), without a new hull: the dual points about c and about dual.c are related by a
     projective map that keeps c's side of every plane, so the faces (which planes meet at
     which vertex of Π) stay and only their points and planes are recomputed, O(k); in C
-    (core/_clip.c clip_recentre, ~20x numpy's time on a 10,000-plane hull) when built and
-    `native`. None when c is not inside every plane or a face loses its area.
+    (core/_clip.c clip_recentre: 0.6 against 4.4 ms for this numpy path on a 10,000-plane
+    hull) when built and `native`. None when c is not inside every plane or a face loses its area.
     """
     c = np.ascontiguousarray(c, dtype=float)
     # (getattr: a C module built before clip_recentre existed takes the numpy path)
