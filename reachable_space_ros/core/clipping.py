@@ -126,13 +126,12 @@ def recentred(dual: DualHull, c: np.ndarray, native: bool = True) -> DualHull | 
     hull) when built and `native`. None when c is not inside every plane or a face loses its area.
     """
     c = np.ascontiguousarray(c, dtype=float)
-    # (getattr: a C module built before clip_recentre existed takes the numpy path)
-    recentre = getattr(_native(), "clip_recentre", None) if native else None
-    if recentre is not None:
+    lib = _native() if native else None
+    if lib is not None:
         P = np.empty_like(dual.P)
         n = np.empty_like(dual.Fn)
         off = np.empty_like(dual.Fo)
-        st, scale = recentre(dual.A, dual.b, c, dual.Fv, P, n, off)
+        st, scale = lib.clip_recentre(dual.A, dual.b, c, dual.Fv, P, n, off)
         if st != 0:
             return None
         return DualHull(dual.A, dual.b, c, P, dual.Fv, dual.Fnb, n, off, dual.nf, float(scale))
@@ -303,11 +302,16 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
 
 
 _NATIVE: list = []   # the C module (or None: not built), looked up once
+#: The functions of core/_clip.c this module calls: a build that lacks one (an extension not
+#: rebuilt after a change of _clip.c) counts as not built, so every path takes numpy alike.
+_NATIVE_FUNCTIONS = ("clip_cutting", "clip_dual_hull", "clip_mesh", "clip_mesh_cached",
+                     "clip_recentre", "clip_witnesses")
 
 
 def _native():
     """The C clipping (the module ``core._clip``, core/_clip.c), or None when it is not built
-    (looked up once: an import statement per call cost ~10 µs, 4 calls per clip).
+    or lacks one of ``_NATIVE_FUNCTIONS`` (looked up once: an import statement per call cost
+    ~10 µs, 4 calls per clip).
     """
     if not _NATIVE:
         try:
@@ -315,7 +319,8 @@ def _native():
         except ImportError:
             _NATIVE.append(None)
         else:
-            _NATIVE.append(_clip)
+            complete = all(hasattr(_clip, f) for f in _NATIVE_FUNCTIONS)
+            _NATIVE.append(_clip if complete else None)
     return _NATIVE[0]
 
 
