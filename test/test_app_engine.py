@@ -74,3 +74,36 @@ def test_engine_planes_built_once_per_change() -> None:
     engine.update(engine.config.with_params({"planes": [0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0]}))
     third = engine.planes()
     assert third is not second and len(third) == 7
+
+
+def test_engine_new_planes_start_their_kept_hull_in_the_callback() -> None:
+    """background_hulls (the node): a new environment_planes set alone is used as it is (no
+    second validation) and its kept dual hull starts building when it is set (the message's
+    callback), for the computer's warm-started frame; not with plane_method lp nor with
+    obstacles (their separating planes make a new set every tick)."""
+    import numpy as np
+
+    from reachable_space_ros.core.obstacles import Obstacle
+    from reachable_space_ros.core.planes import Planes
+
+    rng = np.random.default_rng(3)
+
+    def planes_around(engine):
+        result = engine.compute(engine.robot.neutral(), np.zeros(engine.robot.n), 1)
+        A = rng.normal(size=(1000, 3))
+        return Planes(A, A @ result.ee.vertices.mean(axis=0)
+                      + 0.05 * np.linalg.norm(A, axis=1))
+
+    engine = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}), background_hulls=True)
+    msg = planes_around(engine)
+    engine.set_environment_planes(msg)
+    assert engine.planes() is msg
+    building = engine._computer._building
+    assert [p for p, _ in building.values()] == [msg]
+    for params in ({"rate": 0.0, "plane_method": "lp"}, {"rate": 0.0}):
+        other = ReachableSpaceEngine(NodeConfig.from_params(params), background_hulls=True)
+        msg = planes_around(other)
+        if "plane_method" not in params:
+            other.set_environment_obstacles([Obstacle.sphere("far", 0.1, [5.0, 5.0, 5.0])])
+        other.set_environment_planes(msg)
+        assert not other._computer._building

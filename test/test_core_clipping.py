@@ -534,3 +534,46 @@ def test_clip_about_a_hinted_centre_equals_the_chebyshev_one(seed, monkeypatch):
         assert got.hull.normals.shape == ref.hull.normals.shape
         assert got.plane_facets.sum() == ref.plane_facets.sum()
         np.testing.assert_allclose(got.witnesses[:, :3], got.hull.vertices, atol=1e-9)
+
+
+def test_prepare_planes_builds_a_new_sets_kept_hull_before_its_first_tick(panda, monkeypatch):
+    """background_hulls: prepare_planes (the node's planes callback) starts the kept dual hull
+    of a new set about the frame's last plane-free hull before any tick with it; once built,
+    that set's first tick clips through it (no cold clip, no pruning) and equals a computer
+    without the kept hull. Nothing starts for a set that barely cuts H, for few planes, or a
+    second time for the same set."""
+    from reachable_space_ros.core import reachable_space as rs
+
+    opts = ReachableSpaceOptions()
+    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
+    plain = ReachableSpaceComputer(panda, opts)
+    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    free = bg.compute(Q0, np.zeros(panda.n))
+    plain.compute(Q0, np.zeros(panda.n))
+    key = ("frame", panda.tip_frame)
+    assert bg._free[key] is not None and not bg._building
+    rng = np.random.default_rng(21)
+    g = free.vertices.mean(axis=0)
+    far = opts.replace(planes=_random_planes(rng, g, 1000, 5.0))   # none cuts H
+    bg.prepare_planes(far.planes)
+    few = opts.replace(planes=_random_planes(rng, g, rs.CLIP_MIN_PLANES, 0.12))
+    bg.prepare_planes(few.planes)
+    assert not bg._building
+    o = opts.replace(planes=_random_planes(rng, g, 1000, 0.12))
+    bg.prepare_planes(o.planes)
+    planes, future = bg._building[key]
+    assert planes is o.planes
+    assert future.result(60) is not None
+    bg.prepare_planes(o.planes)   # the same set again: the build in hand is kept
+    assert bg._building[key][1] is future
+    cold, pruned = [], []
+    real_clip, real_prune = rs.clip_hull, rs.prune_planes_many
+    monkeypatch.setattr(rs, "clip_hull", lambda *a, **kw: cold.append(1) or real_clip(*a, **kw))
+    monkeypatch.setattr(rs, "prune_planes_many", lambda *a: pruned.append(1) or real_prune(*a))
+    q = Q0 + 0.01
+    a = bg.compute(q, np.zeros(panda.n), options=o)
+    assert not cold and not pruned   # through the prepared kept hull
+    _assert_same_tick(a, plain.compute(q, np.zeros(panda.n), options=o))
+    assert bg._dual[key][0] is o.planes and bg._dual[key][1] is not None
+    bg.prepare_planes(o.planes)   # kept already: nothing to build
+    assert key not in bg._building

@@ -301,3 +301,29 @@ def test_facet_edges_follow_their_contract_on_small_and_large_meshes() -> None:
         t = np.ascontiguousarray(t, dtype=np.int64)
         np.testing.assert_array_equal(facet_edges(v, t), _facet_edges_reference(v, t))
     assert len(facet_edges(*meshes[0])) == 12
+
+
+def test_tick_outputs_build_only_the_topics_read() -> None:
+    """TickOutputs.rest(read=...) (the node: the topics with subscribers) builds nothing for
+    an unread topic, and the markers it builds after skipped ticks are the bytes of one that
+    built the same ticks but the skipped ones (the namespaces gone since are deleted all the
+    same); read=None: all."""
+    from reachable_space_ros.app.config import NodeConfig
+    from reachable_space_ros.app.engine import TickResult
+    from reachable_space_ros.ros.tick_outputs import TickOutputs
+    from reachable_space_ros.ros.topics import MARKERS_TOPIC, POLYTOPES_TOPIC
+
+    config = NodeConfig()
+    ee, env = _polytope(seed=1), _polytope(frame="panda_link4", kind="box", seed=2)
+    with_env = TickResult(1, [ee, env], None, 0.5)
+    without = TickResult(2, [ee], None, 0.5)
+    lazy, every = TickOutputs(), TickOutputs()
+    assert [t for t, _ in every.rest(with_env, "base", config)] == [POLYTOPES_TOPIC,
+                                                                    MARKERS_TOPIC]
+    assert lazy.rest(with_env, "base", config, read=[MARKERS_TOPIC]) == \
+        [(MARKERS_TOPIC, every._markers.tick(with_env, 1, "base", config, [True, True]))]
+    assert lazy.rest(without, "base", config, read=()) == []   # nobody reads: nothing built
+    mine = lazy.rest(without, "base", config, read=[POLYTOPES_TOPIC, MARKERS_TOPIC])
+    theirs = every.rest(without, "base", config)
+    assert mine == theirs and len(mine) == 2
+    assert b"box/panda_link4" in mine[1][1]   # its markers deleted, skipped ticks or not

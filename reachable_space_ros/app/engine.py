@@ -291,7 +291,12 @@ class ReachableSpaceEngine:
         """The latest environment_planes set, in the output base frame (None clears it)."""
         self.dynamic_planes = planes if planes is not None and len(planes) else None
         self._tick_options = None
-        self.planes()   # the combined set built here (the message's callback), not on the tick
+        # the combined set built here (the message's callback), not on the tick; with
+        # background_hulls its kept dual hull starts building now (clipped, obstacle-free
+        # ticks only: separating planes make a new set every tick)
+        combined = self.planes()
+        if self.config.plane_method != "lp" and not self.active_obstacle_count:
+            self._computer.prepare_planes(combined)
 
     @property
     def input_frames(self) -> tuple[str, ...]:
@@ -339,7 +344,10 @@ class ReachableSpaceEngine:
         if sets:
             if self._transform is not None:
                 sets = [self._transform.planes_to_root(p) for p in sets]
-            out = Planes(np.vstack([p.A for p in sets]), np.concatenate([p.b for p in sets]))
+            # one set is used as it is: validated already (its unit rows normalised again
+            # cost ~1 ms for 10,000 planes in the message's callback)
+            out = sets[0] if len(sets) == 1 else Planes(np.vstack([p.A for p in sets]),
+                                                        np.concatenate([p.b for p in sets]))
         self._planes_cache = (key[0], key[1], out)
         return out
 

@@ -43,10 +43,11 @@ class Planes:
             A = A.reshape(0, 3)
         if A.ndim != 2 or A.shape[1] != 3 or A.shape[0] != b.size:
             raise PlaneError(f"planes need A (k, 3) and b (k,), got {A.shape} and {b.shape}")
-        bad = np.flatnonzero(~(np.isfinite(A).all(axis=1) & np.isfinite(b)))
-        if bad.size:
+        if not (np.isfinite(A).all() and np.isfinite(b).all()):   # (one pass when all are)
+            bad = np.flatnonzero(~(np.isfinite(A).all(axis=1) & np.isfinite(b)))
             raise PlaneError(f"plane {int(bad[0])} has a NaN or infinite coefficient")
-        norms = np.linalg.norm(A, axis=1)
+        # np.linalg.norm(A, axis=1)'s bits (its sum of three squares in this order), ~4x faster
+        norms = np.sqrt((A[:, 0] * A[:, 0] + A[:, 1] * A[:, 1]) + A[:, 2] * A[:, 2])
         bad = np.flatnonzero(norms < _MIN_NORMAL)
         if bad.size:
             raise PlaneError(f"plane {int(bad[0])} has a zero normal")

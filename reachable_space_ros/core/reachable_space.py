@@ -298,6 +298,9 @@ class ReachableSpaceComputer:
         # per warm-started frame: the vertex centroid of its last clipped polytope (of any
         # plane set: a hint for the next clip's interior point, checked before use)
         self._inner: dict[tuple, np.ndarray] = {}
+        # per warm-started frame: its last plane-free inner hull H (background_hulls: what
+        # prepare_planes builds a new plane set's kept hull about, before the next tick)
+        self._free: dict[tuple, HullGeometry] = {}
         self._native_missing = False
         self._arm_spec: PointSpec | None = None
         self._native_ichm = native_available()
@@ -596,6 +599,8 @@ class ReachableSpaceComputer:
                     free, result, backend = clipped
                     if use_warm and free.hull.dimension == 3:  # the plane-free normals
                         self._warm[key] = free.hull.normals
+                        if self.background_hulls:
+                            self._free[key] = free.hull
                     return self._assemble(kind, label, opts, backend, result, cons, ps, x,
                                           x_free, t0, remark=remark)
             sources, backend = self._support(ps, x_free_all, cons, opts, planes, pruned=pruned)
@@ -617,6 +622,8 @@ class ReachableSpaceComputer:
                 # facet normals only: adding one direction per vertex cone halves the rounds
                 # but doubles the LPs (measured)
                 self._warm[key] = result.hull.normals
+                if self.background_hulls and planes is None and result.hull.dimension == 3:
+                    self._free[key] = result.hull   # (with planes in the LPs: not plane-free)
             return poly
         except _Failure as f:
             if remark:
@@ -847,11 +854,43 @@ class ReachableSpaceComputer:
         wanted, self._wanted = self._wanted, None
         if key is None or wanted is None or wanted[0] != key or wanted[1] is not planes:
             return
+        self._start_kept(key, planes, hull, inner.vertices.mean(axis=0))
+
+    def _start_kept(self, key: tuple, planes: Planes, hull: HullGeometry,
+                    hint: np.ndarray | None) -> None:
+        """Hand the build of this frame's kept dual hull of `planes` about an interior point
+        of H ∩ Π (`_build_kept`: H's vertex centroid, else `hint`) to the thread.
+        """
         if self._builder is None:
             self._builder = ThreadPoolExecutor(1, thread_name_prefix="kept-dual-hull")
         # (its fit is checked again against the H of the tick that takes it)
         self._building[key] = (planes, self._builder.submit(
-            self._build_kept, planes, hull, None, inner.vertices.mean(axis=0)))
+            self._build_kept, planes, hull, None, hint))
+
+    def prepare_planes(self, planes: Planes | None) -> None:
+        """background_hulls: start building the kept dual hull of a new plane set now (the
+        node calls it from the planes message's callback), for every warm-started frame whose
+        last plane-free hull H is known, about H's vertex centroid or else the frame's last
+        clipped centroid (each checked against the new planes, as on a tick), when more than
+        CLIP_MIN_PLANES of the planes cut that H. The next tick takes the hull if the thread
+        has finished it (else it clips without it and the thread goes on), so a new message's
+        first ticks skip the cold clip of its cutting planes (~4-7 ms for 10,000 planes).
+        `planes` must be the object the ticks' options hold (kept hulls are matched by
+        identity). Nothing without background_hulls, for sets of at most CLIP_MIN_PLANES
+        planes, or when the frame has this set's hull already or in progress.
+        """
+        if not self.background_hulls or planes is None or planes.b.size <= CLIP_MIN_PLANES:
+            return
+        for key, hull in self._free.items():
+            if violating_planes(hull.vertices, planes.A, planes.b).size <= CLIP_MIN_PLANES:
+                continue   # too few cut H now to be clipped (in C, ~0.3 ms for 10,000)
+            kept, building = self._dual.get(key), self._building.get(key)
+            if (kept is not None and kept[0] is planes) or \
+                    (building is not None and building[0] is planes):
+                continue
+            if building is not None:   # a hull of planes replaced since: of no use now
+                building[1].cancel()
+            self._start_kept(key, planes, hull, self._inner.get(key))
 
     @staticmethod
     def _build_kept(planes: Planes, hull: HullGeometry, old: DualHull | None,

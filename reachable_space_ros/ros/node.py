@@ -390,8 +390,10 @@ class ReachableSpaceNode(Node):
         result = engine.compute(reading.q, reading.dq, stamp_ns,
                                 notes=reading.note_text, on_end_effector=publish_ee)
         self._compute.add(time.monotonic(), result.compute_ms)
-        for topic, msg in self._tick_outputs.rest(result, frame_id, config):
-            self._tick_publishers[topic].publish(msg)
+        publishers = self._tick_publishers
+        read = [t for t, pub in publishers.items() if pub.get_subscription_count()]
+        for topic, msg in self._tick_outputs.rest(result, frame_id, config, read):
+            publishers[topic].publish(msg)
         done = time.monotonic()
         self._outputs.add(done)
         self._latency.add(done, (done - sample.received) * 1e3)

@@ -2,14 +2,18 @@
 
 - ``end_effector(p, stamp_ns, frame_id) -> bytes``: the serialized ``reachable_space/polytope``
   message, built first so the node can publish it before the envelopes are computed (latency);
-- ``rest(result, frame_id, config)``: the ``(topic, bytes)`` pairs that follow it:
+- ``rest(result, frame_id, config, read=None)``: the ``(topic, bytes)`` pairs that follow it:
   ``reachable_space/polytopes`` and ``reachable_space/markers`` (or, once, a clear when markers
-  were switched off), as the ``publish.*`` parameters ask.
+  were switched off), as the ``publish.*`` parameters ask; ``read``: the topics someone
+  subscribes to (the node: a topic without subscribers is not built, a 10,000-plane polytope's
+  markers cost 1.5-3 ms), None for every topic (a bag records them all).
 
 Every message is serialized CDR (ros/cdr.py), which a publisher sends and a bag writer writes as
 it is. Topic names are relative, as the node advertises them.
 """
 from __future__ import annotations
+
+from collections.abc import Container
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import TickResult
@@ -33,17 +37,20 @@ class TickOutputs:
     def end_effector(self, p: Polytope, stamp_ns: int, frame_id: str) -> bytes:
         return polytope_to_cdr(p, stamp_ns, frame_id, True)
 
-    def rest(self, result: TickResult, frame_id: str, config: NodeConfig
-             ) -> list[tuple[str, bytes]]:
+    def rest(self, result: TickResult, frame_id: str, config: NodeConfig,
+             read: Container[str] | None = None) -> list[tuple[str, bytes]]:
         stamp = result.stamp_ns
         out: list[tuple[str, bytes]] = []
         finite = [True] * len(result.polytopes)
-        if config.publish_polytopes:
+        if config.publish_polytopes and (read is None or POLYTOPES_TOPIC in read):
             out.append((POLYTOPES_TOPIC, polytopes_to_array_cdr(result.polytopes, stamp,
                                                                 frame_id, finite)))
         if config.publish_markers:
-            out.append((MARKERS_TOPIC, self._markers.tick(result, stamp, frame_id, config,
-                                                          finite)))
+            # unread: nothing built, and what is shown stays as the last message left it (the
+            # next one deletes what has gone since, as after any tick)
+            if read is None or MARKERS_TOPIC in read:
+                out.append((MARKERS_TOPIC, self._markers.tick(result, stamp, frame_id, config,
+                                                              finite)))
         elif (cleared := self._markers.clear(stamp, frame_id)) is not None:
             out.append((MARKERS_TOPIC, cleared))  # switched off: remove what rviz still shows
         return out
