@@ -3,6 +3,16 @@
 
     PYTHONPATH=. python benchmarks/bench_node_latency.py [--duration 5] [--only ee100,ee1k,arm]
         [--model outer]     # the node's `model` parameter in every scenario (default linear)
+        [--trace 5]         # the 5 largest output gaps of each scenario, traced tick by tick
+
+`--trace N`: the node records the times of each tick and planes message (ros/node.py
+TRACE_ENV, the host's monotonic clock) and this process lines them up with its receipts; for
+the N largest gaps between received polytopes it prints where the late one's time went: the
+joint state's delivery (sent -> received by the node), its wait for the executor (received ->
+tick start: an earlier tick or a planes callback still running), the planes callbacks in that
+wait, the tick up to the end-effector message built (decode, compute, serialisation), its
+publish() call, the delivery to this process, and the rest of the previous tick (the
+envelopes, polytopes array and markers built and published after the end effector).
 
 For each scenario the node runs as its own process (isolated ROS_DOMAIN_ID, localhost only);
 this process publishes sensor_msgs/JointState along a smooth trajectory at the input rate and
@@ -169,12 +179,16 @@ class Measurement:
     latencies_ms: list[float] = field(default_factory=list)
     decoded_ms: list[float] = field(default_factory=list)  # receipt + rclpy deserialization
     arrivals: list[float] = field(default_factory=list)
+    stamps: list[int] = field(default_factory=list)     # of each arrival
+    trace: list[dict] = field(default_factory=list)     # --trace: the node's rows (TRACE_ENV)
+    sent_at: dict[int, float] = field(default_factory=dict)   # --trace: stamp -> publish [s]
     cpu_percent: float = 0.0
     duration: float = 0.0
     offline_ms: list[float] = field(default_factory=list)
 
 
-def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measurement:
+def run_scenario(sc: Scenario, duration: float, decode: str = "after",
+                 trace: bool = False) -> Measurement:
     if sc.name == "relay":
         args = [sys.executable, "-c", RELAY]
     else:
@@ -182,6 +196,13 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measur
     for k, v in sc.params.items():
         args += ["-p", f"{k}:={_param_text(v)}"]
     env = dict(os.environ, PYTHONPATH=str(REPO))
+    trace_file = None
+    if trace and sc.name != "relay":
+        import tempfile
+
+        from reachable_space_ros.ros.node import TRACE_ENV
+        trace_file = Path(tempfile.mkstemp(prefix="node_trace_", suffix=".csv")[1])
+        env[TRACE_ENV] = str(trace_file)
     proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -206,6 +227,7 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measur
         if t_pub is not None and measuring.is_set():
             m.latencies_ms.append((now - t_pub) * 1e-6)
             m.arrivals.append(now * 1e-9)
+            m.stamps.append(stamp)
             if decode == "inline":
                 deserialize_message(data, sc.msg_type)
                 m.decoded_ms.append((time.monotonic_ns() - t_pub) * 1e-6)
@@ -279,6 +301,13 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after") -> Measur
         spinner.join(timeout=5)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+    if trace_file is not None:
+        import csv
+        with open(trace_file, encoding="utf-8") as f:
+            m.trace = [{k: v if k == "event" else int(v) if k == "stamp_ns" else float(v)
+                        for k, v in row.items()} for row in csv.DictReader(f)]
+        trace_file.unlink()
+        m.sent_at = {st: t * 1e-9 for st, t in sent.items()}
     for latency, data in received:   # --decode after: each message's decoding time
         t = time.perf_counter()
         deserialize_message(data, sc.msg_type)
@@ -316,6 +345,31 @@ def report(sc: Scenario, m: Measurement, relay_p99: float) -> str:
             f"{off50:.2f} / {off99:.2f} | {ratio:.2f} | {lat99 / relay_p99:.2f} | {sc.target} |")
 
 
+def trace_report(sc: Scenario, m: Measurement, count: int) -> str:
+    """The `count` largest gaps between received polytopes, each late tick's time split
+    (module docstring, --trace), in ms."""
+    ticks = {r["stamp_ns"]: r for r in m.trace if r["event"] == "tick"}
+    planes = [r for r in m.trace if r["event"] == "planes"]
+    gaps = np.diff(m.arrivals) * 1e3 if len(m.arrivals) > 1 else np.array([])
+    lines = [f"\n{sc.name}: the {count} largest gaps (ms; node trace, host monotonic clock)\n",
+             "| gap | joint state delivery | wait for the executor | planes callbacks in it |"
+             " tick to ee built | ee publish() | ee delivery | previous tick after its ee |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for k in np.argsort(gaps)[::-1][:count]:
+        late, prev = ticks.get(m.stamps[k + 1]), ticks.get(m.stamps[k])
+        if late is None or prev is None:
+            continue
+        sent = m.sent_at.get(m.stamps[k + 1], float("nan"))
+        cb = sum(r["done"] - r["start"] for r in planes
+                 if late["received"] <= r["start"] <= late["start"]
+                 or prev["done"] <= r["start"] <= late["start"])
+        ms = [late["received"] - sent, late["start"] - late["received"], cb,
+              late["ee_built"] - late["start"], late["ee_published"] - late["ee_built"],
+              m.arrivals[k + 1] - late["ee_published"], prev["done"] - prev["ee_published"]]
+        lines.append(f"| {gaps[k]:.1f} | " + " | ".join(f"{1e3 * v:.2f}" for v in ms) + " |")
+    return "\n".join(lines)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=5.0, help="measured seconds per "
@@ -327,6 +381,9 @@ def main() -> int:
                         "callback (the receiver then competes with the node for the CPU)")
     parser.add_argument("--model", default="linear",
                         help="the node's model parameter in every scenario (linear, outer, ...)")
+    parser.add_argument("--trace", type=int, default=0, metavar="N",
+                        help="trace the N largest output gaps of each scenario tick by tick "
+                        "(the node's times, module docstring)")
     args = parser.parse_args()
     if args.model != "linear":
         for key, sc in SCENARIOS.items():
@@ -339,12 +396,13 @@ def main() -> int:
     results = {}
     for name in names:
         print(f"running {name} ({args.duration:g} s) ...", file=sys.stderr, flush=True)
-        results[name] = run_scenario(SCENARIOS[name], args.duration, args.decode)
+        results[name] = run_scenario(SCENARIOS[name], args.duration, args.decode,
+                                     trace=args.trace > 0)
     relay_p99 = pct(results["relay"].latencies_ms, 99) if "relay" in results else float("nan")
     rows = [report(SCENARIOS[n], m, relay_p99) for n, m in results.items()]
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
           f"{args.duration:g} --only {','.join(names)} --model {args.model} --decode "
-          f"{args.decode}")
+          f"{args.decode}" + (f" --trace {args.trace}" if args.trace else ""))
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print(
         "| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
@@ -355,6 +413,9 @@ def main() -> int:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         print(row)
+    for name, m in results.items():
+        if m.trace:
+            print(trace_report(SCENARIOS[name], m, args.trace))
     return 0
 
 

@@ -2,9 +2,13 @@
 rate policy, diagnostics and a clean SIGINT shutdown. One node process for the module."""
 from __future__ import annotations
 
+import csv
 import math
+import os
 import signal
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +24,7 @@ from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, Rea
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.ros import qos
 from reachable_space_ros.ros.messages import joint_state_msg, stamp_to_ns
+from reachable_space_ros.ros.node import TRACE_COLUMNS, TRACE_ENV
 from support.node_harness import (
     PANDA_JOINTS,
     Q_HOME,
@@ -50,7 +55,13 @@ class Live:
                                          qos.ENVIRONMENT_PLANES)
         self.obstacles = self.ros.publisher(MarkerArray, "environment_obstacles",
                                             qos.ENVIRONMENT_OBSTACLES)
-        self.node = NodeProcess(PARAMS)
+        # the node records its ticks (ros/node.py TRACE_ENV), written when it stops
+        self.trace = Path(tempfile.mkdtemp(prefix="rs_trace_")) / "trace.csv"
+        os.environ[TRACE_ENV] = str(self.trace)
+        try:
+            self.node = NodeProcess(PARAMS)
+        finally:
+            del os.environ[TRACE_ENV]
         self.ros.wait_matched(self.js, WAIT, self.node)
         self.stamp = time.time_ns()
         self.handshake = self._handshake()
@@ -478,8 +489,21 @@ def test_no_nan_on_any_topic(live) -> None:
 
 
 def test_sigint_shuts_down_cleanly(live) -> None:
-    """Last test of the module: SIGINT -> exit code 0, no traceback."""
+    """Last test of the module: SIGINT -> exit code 0, no traceback; the tick trace
+    (TRACE_ENV) written on the way out: a row per published polytope, its times in order, and
+    the planes messages the tests sent."""
+    published = live.stamps()
     code = live.node.stop(signal.SIGINT)
     out = live.node.output()
     assert code == 0, out[-3000:]
     assert "Traceback" not in out, out[-3000:]
+    with open(live.trace, encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and tuple(rows[0]) == TRACE_COLUMNS
+    ticks = {int(r["stamp_ns"]): r for r in rows if r["event"] == "tick"}
+    assert published <= set(ticks)
+    for stamp in published:
+        r = ticks[stamp]
+        t = [float(r[c]) for c in TRACE_COLUMNS[2:]]
+        assert t == sorted(t) and t[-1] - t[0] < 60.0, r
+    assert any(r["event"] == "planes" and float(r["done"]) >= float(r["start"]) for r in rows)

@@ -21,10 +21,17 @@ thread hand-offs (and the GIL waits they cost) off the latency path.
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import sys
 
 NODE_NAME = "reachable_space_node"
+#: A file path in this environment variable makes the node record the times of every tick and
+#: planes message (monotonic clock, shared by the processes of one host) and write them there
+#: when it stops: benchmarks/bench_node_latency.py --trace lines them up with the receipts.
+TRACE_ENV = "REACHABLE_SPACE_TICK_TRACE"
+TRACE_COLUMNS = ("event", "stamp_ns", "received", "start", "ee_built", "ee_published",
+                 "computed", "built", "done")
 
 # SIGTERM while the heavy imports below run (about a second) must still stop with exit code 0;
 # rclpy.init() installs its own SIGINT/SIGTERM handlers afterwards (main()). Only in the node's
@@ -176,6 +183,9 @@ class ReachableSpaceNode(Node):
         self._tick_outputs = TickOutputs()
         self._env_planes: PlanesReading | None = None
         self._env_obstacles: MarkerArray | None = None
+        # TRACE_ENV: one row of TRACE_COLUMNS per tick / planes message, written on stop
+        self._trace_path = os.environ.get(TRACE_ENV) or None
+        self._trace: list[tuple] = []
 
         self._pub_polytope = self.create_publisher(ReachablePolytope, POLYTOPE_TOPIC, qos.OUTPUT)
         self._tick_publishers = {  # the outputs after the end effector, by TickOutputs topic
@@ -294,6 +304,14 @@ class ReachableSpaceNode(Node):
         return got
 
     def _on_planes(self, data: bytes) -> None:
+        start = time.monotonic()
+        try:
+            self._read_planes(data)
+        finally:
+            if self._trace_path:
+                self._trace.append(("planes", 0, start, start, 0, 0, 0, 0, time.monotonic()))
+
+    def _read_planes(self, data: bytes) -> None:
         # Raw: the coefficients are read from the bytes as one array (ros/inputs.py), so a
         # 10,000-plane message costs ~0.1 ms, not ~30 ms of Plane objects, on the tick thread.
         decoded = decode_planes(data)
@@ -377,29 +395,48 @@ class ReachableSpaceNode(Node):
         engine, config = self._engine, self.config
         if engine is None:
             return
+        start = time.monotonic()
         got = self._read(engine, sample.data)
         if got is None:
             return
         reading, stamp_ns = got.reading, got.stamp_ns
         frame_id = config.frame_id(engine.base_frame)
+        ee_times = [0.0, 0.0]
 
         def publish_ee(p) -> None:  # the latency-critical output goes out first
             if config.publish_polytope:
-                self._pub_polytope.publish(self._tick_outputs.end_effector(p, stamp_ns, frame_id))
+                data = self._tick_outputs.end_effector(p, stamp_ns, frame_id)
+                ee_times[0] = time.monotonic()
+                self._pub_polytope.publish(data)
+                ee_times[1] = time.monotonic()
 
         result = engine.compute(reading.q, reading.dq, stamp_ns,
                                 notes=reading.note_text, on_end_effector=publish_ee)
-        self._compute.add(time.monotonic(), result.compute_ms)
+        computed = time.monotonic()
+        self._compute.add(computed, result.compute_ms)
         publishers = self._tick_publishers
         read = [t for t, pub in publishers.items() if pub.get_subscription_count()]
-        for topic, msg in self._tick_outputs.rest(result, frame_id, config, read):
+        rest = self._tick_outputs.rest(result, frame_id, config, read)
+        built = time.monotonic()
+        for topic, msg in rest:
             publishers[topic].publish(msg)
         done = time.monotonic()
+        if self._trace_path:
+            self._trace.append(("tick", stamp_ns, sample.received, start, *ee_times, computed,
+                                built, done))
         self._outputs.add(done)
         self._latency.add(done, (done - sample.received) * 1e3)
         ee = result.ee
         self._last_status = (int(ee.status), ee.status_message)
         self._counts.published += 1
+
+    def write_trace(self) -> None:
+        """TRACE_ENV: the recorded rows as CSV (TRACE_COLUMNS; times in monotonic s)."""
+        if not self._trace_path:
+            return
+        with open(self._trace_path, "w", encoding="utf-8") as f:
+            f.write(",".join(TRACE_COLUMNS) + "\n")
+            f.writelines(",".join(map(str, row)) + "\n" for row in self._trace)
 
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
@@ -467,6 +504,7 @@ def main(args: list[str] | None = None) -> int:
             raise
     finally:
         if node is not None:
+            node.write_trace()
             node.destroy_node()
         rclpy.try_shutdown()
     return code
