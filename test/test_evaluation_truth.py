@@ -14,7 +14,7 @@ import pytest
 from reachable_space_ros.core.hull import convex_hull
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
-from reachable_space_ros.core.rollout import Rollout
+from reachable_space_ros.core.rollout import Rollout, segment_of_step
 from reachable_space_ros.evaluation.evaluate import EvaluationError
 from reachable_space_ros.evaluation.metrics import distance_to_set, truth_metrics
 from reachable_space_ros.evaluation.truth import (
@@ -383,11 +383,49 @@ def test_refinement_keeps_a_neighbours_profile(panda) -> None:
     u0 = prob.u_of(prof)
     start = prob._direct(u0)
     assert start is not None and start[4] <= solver.settings.feasibility_tol
-    gains = []
     for d in fibonacci_directions(6):
         plain = prob.solve(d, u0, prob._direct)
         refined = prob.solve(d, u0, prob._direct, refine=True)
         assert refined[0] >= plain[0]
         assert refined[0] >= float(d @ start[0][-1]) - 1e-12
-        gains.append(refined[0] - plain[0])
-    assert max(gains) > 1e-3     # the profile itself led somewhere the tied path did not
+    # (with TRUTH_VERSION["any"] 2 the profile path also gained > 1 mm over the tied one here;
+    # since the per-segment limit rows (version 3) the tied path reaches the same optima)
+
+
+def test_profile_limit_rows_cover_every_segment(panda) -> None:
+    """A profile's limit rows are the `rows` smallest margins of each segment's own steps (per
+    joint and bound); a constant torque's the `rows` smallest over the whole trajectory."""
+    solver = TruthSolver(panda, TruthSettings(directions=12))
+    rng = np.random.default_rng(5)
+    for semantics, K in (("any", 4), ("admissible", 1)):
+        prob = _Problem(solver, Q_STAR, np.zeros(7), 0.15, semantics)
+        N, r = prob.steps, prob.rows
+        m = rng.normal(size=(2, N, 28))
+        k = prob._row_steps(m)
+        assert k.shape == (2, K * r, 28) and prob.n_rows == K * r * 28
+        seg = segment_of_step(N, K)[k]
+        for s in range(K):
+            sel = np.sort(np.where(seg == s, np.take_along_axis(m, k, 1), np.inf), axis=1)[:, :r]
+            own = np.sort(np.where((segment_of_step(N, K) == s)[None, :, None], m, np.inf),
+                          axis=1)[:, :r]
+            assert np.array_equal(sel, own)
+        u = prob.u_of(solver._holding_torque(Q_STAR, np.zeros(7)))
+        res = prob._direct(u)
+        assert res[2].shape == (prob.n_rows,) and res[3].shape == (prob.n_rows, prob.P)
+
+
+def test_any_profile_beats_the_constant_optimum(panda) -> None:
+    """From the constant-torque optimum (velocities reaching their limits at the last steps) the
+    segment-by-segment solve finds a profile that goes further (reach the limits early, then
+    hold them), whose simulated end point is the reported one, within the limits."""
+    horizon = 0.15
+    solver = TruthSolver(panda, TruthSettings(directions=12))
+    prob = _Problem(solver, Q_STAR, np.zeros(7), horizon, "any")
+    d = np.array([0.0, 0.6, 0.8])
+    hold = prob.u_of(solver._holding_torque(Q_STAR, np.zeros(7)))
+    tied = prob._solve(d, hold, True, prob._direct)
+    v, u, x = prob.solve(d, hold, prob._direct)
+    assert v > tied[0] + 0.02      # 20 mm beyond the best constant torque
+    traj = Rollout(panda).simulate(Q_STAR, np.zeros(7), prob.taus(u)[None], horizon, "any")
+    assert traj.admissible(solver.settings.feasibility_tol)[0]
+    assert np.allclose(traj.x[0, -1], x, atol=1e-12) and math.isclose(v, float(d @ x))

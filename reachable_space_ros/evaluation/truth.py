@@ -17,9 +17,10 @@ visited. Each direction is a nonlinear programme over the torque profile u (scal
     max_u  d . x_N(u)    s.t.  -1 <= u <= 1,  limit margins of every step >= 0,
 
 solved by scipy's SLSQP (sequential quadratic programming: the problem is small and dense, 7 or
-7K variables and 4 n B aggregated limit rows, B blocks of steps each contributing its smallest
-margin per joint and bound; SLSQP handles such inequality-constrained problems with exact
-gradients in a few iterations, with no extra dependency) with the analytic sensitivities of the
+7K variables and 4 n r limit rows, per joint and bound the r smallest margins over the
+trajectory, or 4 n r K for a profile: the r smallest of each segment's steps; SLSQP handles
+such inequality-constrained problems with exact gradients in a few iterations, with no extra
+dependency) with the analytic sensitivities of the
 rollout (Pinocchio's ABA derivatives, ``core.nonlinear``). Starts: the linear model's LP optimum in
 that direction (the P_x vertex torque, scaled toward the holding torque until admissible), the
 best solution of the neighbouring directions already solved, and, for every ``restart_every``-th
@@ -54,11 +55,14 @@ from reachable_space_ros.core.hull import HullGeometry, convex_hull
 from reachable_space_ros.core.nonlinear import fibonacci_directions
 from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.core.robot_model import RobotModel
-from reachable_space_ros.core.rollout import SEMANTICS, Rollout, Trajectory
+from reachable_space_ros.core.rollout import SEMANTICS, Rollout, Trajectory, segment_of_step
 from reachable_space_ros.core.simulation import DEFAULT_DT, SimulationError, steps_for
 
 #: The default semantics (docs/EVALUATION.md, "Semantics"; the names: core.rollout.SEMANTICS).
 DEFAULT_SEMANTICS = SEMANTICS[0]
+#: SLSQP iterations of a profile's segment-by-segment solves (K > 1, untied; at least
+#: TruthSettings.maxiter).
+PROFILE_MAXITER = 100
 
 
 class TruthError(ReachableSpaceError, ValueError):
@@ -75,8 +79,9 @@ class TruthSettings:
     restarts: every restart_every-th direction is also solved from ``restarts`` random admissible
     starts (the spread statistic); interior: interior samples, the positions at t_h/4, t_h/2,
     3t_h/4 and t_h of interior/4 random admissible torques (profiles); maxiter: SLSQP iterations
-    per solve; rows: limit rows per joint and bound
-    (its smallest margins over the trajectory, see _Problem._margins); feasibility_tol: limit
+    per solve (a profile's segment-by-segment solves at least PROFILE_MAXITER); rows: limit
+    rows per joint and bound (its smallest margins over the trajectory, of each segment for a
+    profile, see _Problem._row_steps); feasibility_tol: limit
     violation (rad, rad/s) still counted admissible; neighbours: directions whose solutions seed
     a direction; batch: solves run in lockstep, their rollouts simulated as one batch (the
     first pass and the refinement rounds go through the directions ``batch`` at a time, each
@@ -315,6 +320,10 @@ class _Problem:
         self.v_lo, self.v_hi = np.asarray(lim.dq_min, float), np.asarray(lim.dq_max, float)
         self.constrained = semantics != "clamp"
         self.rows = max(1, min(int(s.rows), self.steps))
+        seg = segment_of_step(self.steps, self.K)
+        self.segment_steps = [np.flatnonzero(seg == j) for j in range(self.K)]
+        self.n_rows = 4 * n * (sum(min(self.rows, ks.size) for ks in self.segment_steps)
+                               if self.K > 1 else self.rows)
         n_ = solver.n
         self.row_scale = np.concatenate([np.ones(2 * n_), 1.0 / self.v_hi, 1.0 / self.v_hi])
         self.x0 = solver.rollout.positions(q0[None])[0]
@@ -378,17 +387,13 @@ class _Problem:
             return [(x[b], None if dx is None else dx[b], none_m, none_g if grads else None,
                      0.0) if finite[b] else None for b in range(B)]
         # margins -g_k of steps 1..N (B, N, 4n): rad for positions, velocities as a share of the
-        # velocity limit; per joint and bound only the `rows` smallest over the trajectory
-        # (the near-active steps, in margin order): few rows, and the steps next to the binding
-        # one are in the QP, so a switch of the binding step is seen before it happens
+        # velocity limit; per joint and bound only the `rows` smallest over the trajectory (of
+        # each segment for a profile; the near-active steps, in margin order): few rows, and the
+        # steps next to the binding one are in the QP, so a switch of the binding step is seen
+        # before it happens
         m = -traj.residuals()[:, 1:] * self.row_scale
         finite &= np.isfinite(m).all(axis=(1, 2))
-        r = self.rows
-        if r < m.shape[1]:
-            k = np.argpartition(m, r - 1, axis=1)[:, :r]                 # (B, r, 4n)
-            k = np.take_along_axis(k, np.argsort(np.take_along_axis(m, k, axis=1), axis=1), 1)
-        else:
-            k = np.broadcast_to(np.arange(m.shape[1])[None, :, None], m.shape)
+        k = self._row_steps(m)
         margins = np.take_along_axis(m, k, axis=1).reshape(B, -1)
         viol = np.maximum(0.0, -m.min(axis=(1, 2)))
         if dx is None:
@@ -409,6 +414,29 @@ class _Problem:
         finite &= np.isfinite(dm).all(axis=(1, 2))
         return [(x[b], dx[b], margins[b], dm[b], float(viol[b])) if finite[b] else None
                 for b in range(B)]
+
+    def _row_steps(self, m: np.ndarray) -> np.ndarray:
+        """The steps (indices into m's axis 1) of the limit rows, (B, R, 4n): per joint and
+        bound the ``rows`` smallest margins over the trajectory, in margin order; for a profile
+        (K > 1) the ``rows`` smallest among each segment's own steps instead (K rows per joint
+        and bound): from a constant-torque optimum, whose velocities grow to their limits at
+        the last steps, the rows over the whole trajectory are all there, and a step that
+        speeds the first segment up (reach the limit early, then hold it: up to twice the
+        distance) breaks limits at steps the QP does not see, so SLSQP never leaves the
+        constant torque (measured, TRUTH_VERSION["any"] 3: docs/EVALUATION.md)."""
+        if self.K > 1:
+            parts = [self._smallest(m[:, ks], ks) for ks in self.segment_steps]
+            return np.concatenate(parts, axis=1)
+        return self._smallest(m, np.arange(m.shape[1]))
+
+    def _smallest(self, m: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        r = self.rows
+        if r < m.shape[1]:
+            k = np.argpartition(m, r - 1, axis=1)[:, :r]                 # (B, r, 4n)
+            k = np.take_along_axis(k, np.argsort(np.take_along_axis(m, k, axis=1), axis=1), 1)
+        else:
+            k = np.broadcast_to(np.arange(m.shape[1])[None, :, None], m.shape)
+        return steps[k]
 
     # -- the pool of admissible positions ---------------------------------------------------
     def admit(self, result) -> bool:
@@ -498,7 +526,7 @@ class _Problem:
         if self.constrained:
             # rows in 1e-3 units (mrad, per mille of the velocity limit), tightened by
             # feasibility_tol: SLSQP ends within ftol of its rows, so its end point is admissible
-            rows = self.rows * 4 * self.n
+            rows = self.n_rows
             tight = 1e3 * tol
 
             def cfun(v):
@@ -510,10 +538,13 @@ class _Problem:
                 return np.zeros((rows, T.shape[1])) if res is None else 1e3 * res[3] @ T
             cons = [{"type": "ineq", "fun": cfun, "jac": cjac}]
         v0 = best[1][:self.n] if tied else best[1]
+        maxiter = int(self.settings.maxiter)
+        if self.K > 1 and not tied:
+            maxiter = max(maxiter, PROFILE_MAXITER)
         try:
             u_end = T @ minimize(fun, v0, jac=jac, bounds=[(-1.0, 1.0)] * T.shape[1],
                                  constraints=cons, method="SLSQP",
-                                 options={"maxiter": self.settings.maxiter,
+                                 options={"maxiter": maxiter,
                                           "ftol": self.settings.ftol}).x
         except (ValueError, ArithmeticError):  # an optimiser failure: keep what was visited
             u_end = None

@@ -82,7 +82,10 @@ CUBE = "cube"
 #: semantics' version when a change of evaluation/truth.py changes the truths it finds for it).
 #: any 2: the refinement rounds also optimise the neighbour's profile segment by segment
 #: (before, only its mean torque as the start: session 7, docs/EVALUATION.md).
-TRUTH_VERSION: dict[str, int] = {"admissible": 1, "clamp": 1, "any": 2}
+#: any 3: a profile's limit rows are each segment's smallest margins and its segment-by-segment
+#: solves run up to truth.PROFILE_MAXITER iterations (session 9: the v2 search could not leave
+#: the constant-torque optimum; 5x the volume at 0.25 s).
+TRUTH_VERSION: dict[str, int] = {"admissible": 1, "clamp": 1, "any": 3}
 
 
 def truth_seed(seed: int, index: int, horizon: float, horizons=TRUTH_HORIZONS) -> int:
