@@ -21,6 +21,7 @@ from reachable_space_ros.core.polytope import Polytope, Status
 from reachable_space_ros.ros.cdr import CdrWriter
 from reachable_space_ros.ros.messages import (
     polytope_from_msg,
+    polytope_members,
     polytope_to_cdr,
     polytopes_to_array_cdr,
 )
@@ -106,6 +107,22 @@ def test_array_of_polytopes_equals_rclpy() -> None:
         assert len(m.vertices) == (len(p.vertices) if p.status == Status.OK else 0)
     empty = _same_as_rclpy(polytopes_to_array_cdr([], 42, "b"), ReachablePolytopeArray)
     assert empty.polytopes == []
+
+
+# base frames whose length puts the array's first polytope 8-aligned or 4 bytes off it
+@pytest.mark.parametrize("frame_id", ["b", "base", "panda_link0", "robot1/panda_link0"])
+def test_one_members_tuple_serves_the_polytope_and_its_array(frame_id: str) -> None:
+    """The members computed once (the tick's end effector) give the bytes of the polytope alone
+    and inside the array, where its 8-byte members land at another alignment."""
+    ee, other = _polytope(), _polytope(frame="panda_link5", kind="box", seed=2)
+    members = polytope_members(ee, True)
+    alone = polytope_to_cdr(ee, 42, frame_id, members=members)
+    assert alone == polytope_to_cdr(ee, 42, frame_id)
+    array = polytopes_to_array_cdr([ee, other], 42, frame_id, [True, None], [members, None])
+    assert array == polytopes_to_array_cdr([ee, other], 42, frame_id)
+    msg = _same_as_rclpy(array, ReachablePolytopeArray)
+    np.testing.assert_array_equal(polytope_from_msg(msg.polytopes[0]).vertices, ee.vertices)
+    assert msg.polytopes[1].frame == "panda_link5"
 
 
 def test_writer_aligns_relative_to_the_encapsulation_header() -> None:

@@ -17,6 +17,7 @@ import importlib
 import io
 import re
 import struct
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -33,6 +34,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import writer as rosbags_writer
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter, zstd
 from ruamel.yaml import YAML
@@ -79,6 +81,41 @@ def _with_distro(yaml_text: str) -> str:
             if _load_yaml(fast) == want:
                 return fast
     return _redump_with_distro(yaml_text)
+
+
+class _LibyamlSafe:
+    """``ruamel.yaml.YAML(typ="safe")`` as rosbags' writer uses it (``default_flow_style``,
+    ``dump(data, stream)``), emitting with PyYAML's libyaml safe dumper instead: ~10-30x faster
+    (a replay's metadata.yaml: ~40 against ~2 ms, dumped twice) and the same text for what
+    rosbags dumps (plain scalars, block mappings with sorted keys, block sequences at the
+    parent's indentation), but for long scalars, which ruamel wraps onto the next line and
+    ``_with_distro`` joins again; the output bag is byte-identical (test/test_bag_replay.py)."""
+
+    def __init__(self, typ: str = "safe") -> None:
+        self.default_flow_style: bool | None = False
+
+    def dump(self, data, stream) -> None:
+        stream.write(yaml_c.dump(data, Dumper=yaml_c.CSafeDumper, sort_keys=True,
+                                 default_flow_style=self.default_flow_style))
+
+
+_EMITTER_LOCK = threading.Lock()
+
+
+@contextmanager
+def _libyaml_in_rosbags() -> Iterator[None]:
+    """rosbags' writer dumping its metadata with ``_LibyamlSafe`` while in the block (its
+    ``YAML`` name swapped, under a lock: writers closing in two threads at once take turns);
+    unchanged where PyYAML was built without libyaml."""
+    if not hasattr(yaml_c, "CSafeDumper"):
+        yield
+        return
+    with _EMITTER_LOCK:
+        saved, rosbags_writer.YAML = rosbags_writer.YAML, _LibyamlSafe
+        try:
+            yield
+        finally:
+            rosbags_writer.YAML = saved
 
 
 def _redump_with_distro(yaml_text: str) -> str:
@@ -161,8 +198,10 @@ class BagWriter(Writer):
                   rihs01: str | None = None) -> Connection:
         """Add a topic with its ros2msg schema (for Foxglove) and RIHS01 hash."""
         info = type_info(msgtype)
-        return self.add_connection(topic, msgtype, msgdef=info.msgdef,
-                                   rihs01=rihs01 or info.rihs01, offered_qos_profiles=list(qos))
+        with _libyaml_in_rosbags():  # its QoS profiles dumped as YAML into the MCAP channel
+            return self.add_connection(topic, msgtype, msgdef=info.msgdef,
+                                       rihs01=rihs01 or info.rihs01,
+                                       offered_qos_profiles=list(qos))
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         """``Writer.write`` without its linear search of the connection list (a connection of
@@ -199,7 +238,8 @@ class BagWriter(Writer):
         storage.write_many(timestamp, [(c.id, data) for c, data in items])
 
     def close(self) -> None:
-        super().close()
+        with _libyaml_in_rosbags():  # metadata.yaml, and its copy in the MCAP's metadata record
+            super().close()
         self.metapath.write_text(_with_distro(self.metapath.read_text()), "utf8")
 
 

@@ -107,11 +107,27 @@ def _chunk_channel_counts(chunk) -> Counter[int]:
     return counts
 
 
+def _counting_reader(stream):
+    """The `mcap` library's StreamReader (chunks emitted as they are) that skips the Message
+    Index records unread: the count needs none of them (one per channel and chunk, whose
+    entries the library parses one by one: ~2/3 of this check's time on a replay's output)."""
+    from mcap.opcode import Opcode
+    from mcap.stream_reader import StreamReader
+
+    class _Reader(StreamReader):
+        def _read_record(self, opcode: int, length: int):
+            if opcode == Opcode.MESSAGE_INDEX:
+                self._stream.read(length)
+                return None
+            return super()._read_record(opcode, length)
+
+    return _Reader(stream, emit_chunks=True)
+
+
 def count_messages(path: Path | str) -> Counter[str]:
     """Messages per topic of an MCAP rosbag2 bag, counted record by record (module docstring);
     BagVerifyError unless the counts equal the MCAP's statistics and metadata.yaml."""
     from mcap.records import Channel, Chunk, Message, Statistics
-    from mcap.stream_reader import StreamReader
 
     path = Path(path)
     topics: Counter[str] = Counter()
@@ -120,7 +136,7 @@ def count_messages(path: Path | str) -> Counter[str]:
         channels: dict[int, str] = {}
         stats: dict[int, int] | None = None
         with file.open("rb") as stream:
-            for record in StreamReader(stream, emit_chunks=True).records:
+            for record in _counting_reader(stream).records:
                 if isinstance(record, Chunk):
                     by_channel.update(_chunk_channel_counts(record))
                 elif isinstance(record, Message):

@@ -427,6 +427,43 @@ static PyObject *W_marker(Writer *w, PyObject *const *args, Py_ssize_t nargs) {
     Py_RETURN_NONE;
 }
 
+/* polytope(stamp_ns, frame_id, members): one reachable_space_msgs/ReachablePolytope (ros/
+ * messages.py ``write_polytope``), its header then the 16 ``members`` (a tuple, in the order
+ * of ReachablePolytope.msg): frame (string), kind (uint8), horizon, tolerance (float64),
+ * current_position, free_position (3 float64 each), vertices (Point[]), triangles (uint32[]),
+ * normals (Vector3[]), offsets (float64[]), volume, max_gap (float64), lp_count (uint32),
+ * compute_time (float64), status (uint8), status_message (string): each written as the method
+ * of its type writes it, aligned where it lands, so one tuple of members serves the polytope
+ * alone and inside a ReachablePolytopeArray (another 8-byte alignment there) */
+#define MEMBER(fn, o) do { PyObject *r_ = fn(w, o); if (!r_) return NULL; Py_DECREF(r_); } while (0)
+static PyObject *W_polytope(Writer *w, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 3 || !PyTuple_Check(args[2]) || PyTuple_GET_SIZE(args[2]) != 16) {
+        PyErr_SetString(PyExc_TypeError,
+                        "polytope(stamp_ns, frame_id, members): members a 16-tuple");
+        return NULL;
+    }
+    PyObject **m = &PyTuple_GET_ITEM(args[2], 0);
+    if (put_time(w, args[0]) < 0 || put_string(w, args[1]) < 0 || put_string(w, m[0]) < 0)
+        return NULL;
+    MEMBER(W_u8, m[1]);
+    MEMBER(W_f64, m[2]);
+    MEMBER(W_f64, m[3]);
+    MEMBER(W_f64s, m[4]);
+    MEMBER(W_f64s, m[5]);
+    MEMBER(W_xyz_seq, m[6]);
+    MEMBER(W_u32_seq, m[7]);
+    MEMBER(W_xyz_seq, m[8]);
+    MEMBER(W_f64_seq, m[9]);
+    MEMBER(W_f64, m[10]);
+    MEMBER(W_f64, m[11]);
+    MEMBER(W_u32, m[12]);
+    MEMBER(W_f64, m[13]);
+    MEMBER(W_u8, m[14]);
+    if (put_string(w, m[15]) < 0) return NULL;
+    Py_RETURN_NONE;
+}
+#undef MEMBER
+
 static PyObject *W_tell(Writer *w, PyObject *unused) {
     return PyLong_FromSsize_t(w->len);
 }
@@ -459,6 +496,9 @@ static PyMethodDef Writer_methods[] = {
     {"marker", (PyCFunction)(void (*)(void))W_marker, METH_FASTCALL,
      "marker(stamp_ns, names, pose_scale, color, points, text, index=None): one "
      "visualization_msgs/Marker from its pre-encoded blocks and its points (ros/markers.py)."},
+    {"polytope", (PyCFunction)(void (*)(void))W_polytope, METH_FASTCALL,
+     "polytope(stamp_ns, frame_id, members): one reachable_space_msgs/ReachablePolytope from "
+     "its header and the tuple of its 16 other members (ros/messages.py)."},
     {"tell", (PyCFunction)W_tell, METH_NOARGS,
      "Bytes written so far, the encapsulation header included."},
     {"data", (PyCFunction)W_data, METH_NOARGS, "The message's bytes."},

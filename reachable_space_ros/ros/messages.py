@@ -3,7 +3,8 @@
 API (used by the node and by bag/replay.py):
 
 - ``polytope_to_cdr(p, stamp_ns, frame_id) -> bytes`` (a serialized ReachablePolytope, written
-  from the arrays: ros/cdr.py) and ``polytope_to_msg`` (the same as a message object); a
+  from the arrays: ros/cdr.py; ``polytope_members(p)`` its members, computed once for several
+  messages of the same polytope) and ``polytope_to_msg`` (the same as a message object); a
   polytope with any non-finite number is sent as STATUS_FAILED without geometry (no NaN ever
   reaches a topic). ``polytopes_to_array_cdr(polytopes, stamp_ns, frame_id) -> bytes`` (a
   ReachablePolytopeArray).
@@ -67,10 +68,11 @@ _NO_POINTS = np.zeros((0, 3))
 _NO_VALUES = np.zeros(0)
 
 
-def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
-                   finite: bool | None = None) -> None:
-    """The ReachablePolytope of ``p`` (stamped ``stamp_ns`` in ``frame_id``, the prefixed base
-    frame) into ``w``, its fields in the order of ReachablePolytope.msg.
+def polytope_members(p: Polytope, finite: bool | None = None) -> tuple:
+    """The members of ``p``'s ReachablePolytope after its header, in the order of
+    ReachablePolytope.msg (``CdrWriter.polytope``'s tuple: ros/_cdr.c), computed once for any
+    number of messages of the same polytope (the node's and the replay's polytope topic and
+    their polytope array).
 
     Geometry is sent only for OK/DEGENERATE polytopes whose numbers are all finite; otherwise
     the status becomes FAILED (non-finite numbers) or stays EMPTY/FAILED with no geometry and
@@ -81,43 +83,46 @@ def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
             p.is_finite() if finite is None else finite):
         status, message = int(Status.FAILED), "non-finite numbers in the result"
     geometry = status in (Status.OK, Status.DEGENERATE)
-    w.header(stamp_ns, frame_id)
-    w.string(p.frame)
-    w.u8(KIND_TO_MSG.get(p.kind, ReachablePolytope.KIND_FRAME))
-    w.f64(_finite_or_zero(p.horizon))
-    w.f64(_finite_or_zero(p.tolerance))
-    w.f64s(_vec_or_zero(p.current_position))
-    w.f64s(_vec_or_zero(p.free_position))
-    w.xyz_seq(p.vertices if geometry else _NO_POINTS)
-    w.u32_seq(p.triangles if geometry else _NO_VALUES)
-    w.xyz_seq(p.normals if geometry else _NO_POINTS)
-    w.f64_seq(p.offsets if geometry else _NO_VALUES)
-    w.f64(float(p.volume) if status == Status.OK else 0.0)
-    w.f64(float(p.max_gap) if geometry else 0.0)
-    w.u32(int(p.lp_count))
-    w.f64(_finite_or_zero(p.compute_ms) * 1e-3)
-    w.u8(status)
-    w.string(message)
+    return (
+        p.frame, KIND_TO_MSG.get(p.kind, ReachablePolytope.KIND_FRAME),
+        _finite_or_zero(p.horizon), _finite_or_zero(p.tolerance),
+        _vec_or_zero(p.current_position), _vec_or_zero(p.free_position),
+        p.vertices if geometry else _NO_POINTS, p.triangles if geometry else _NO_VALUES,
+        p.normals if geometry else _NO_POINTS, p.offsets if geometry else _NO_VALUES,
+        float(p.volume) if status == Status.OK else 0.0,
+        float(p.max_gap) if geometry else 0.0, int(p.lp_count),
+        _finite_or_zero(p.compute_ms) * 1e-3, status, message)
+
+
+def write_polytope(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: str,
+                   finite: bool | None = None, members: tuple | None = None) -> None:
+    """The ReachablePolytope of ``p`` (stamped ``stamp_ns`` in ``frame_id``, the prefixed base
+    frame) into ``w``: its header, then ``polytope_members(p, finite)`` (or ``members``, those
+    computed already), in one call of the C writer (``CdrWriter.polytope``)."""
+    w.polytope(stamp_ns, frame_id, polytope_members(p, finite) if members is None else members)
 
 
 def polytope_to_cdr(p: Polytope, stamp_ns: int, frame_id: str,
-                    finite: bool | None = None) -> bytes:
+                    finite: bool | None = None, members: tuple | None = None) -> bytes:
     """``p`` as a serialized ReachablePolytope (``write_polytope``), ready for
     ``Publisher.publish`` or a bag."""
     w = CdrWriter()
-    write_polytope(w, p, stamp_ns, frame_id, finite)
+    write_polytope(w, p, stamp_ns, frame_id, finite, members)
     return w.data()
 
 
 def polytopes_to_array_cdr(polytopes: Sequence[Polytope], stamp_ns: int, frame_id: str,
-                           finite: Sequence[bool | None] = ()) -> bytes:
+                           finite: Sequence[bool | None] = (),
+                           members: Sequence[tuple | None] = ()) -> bytes:
     """Several polytopes of one state as a serialized ReachablePolytopeArray (``finite``: their
-    ``is_finite()`` when known)."""
+    ``is_finite()`` when known; ``members``: their ``polytope_members`` when computed already,
+    None for the others)."""
     w = CdrWriter()
     w.header(stamp_ns, frame_id)
     w.u32(len(polytopes))
     for i, p in enumerate(polytopes):
-        write_polytope(w, p, stamp_ns, frame_id, finite[i] if i < len(finite) else None)
+        write_polytope(w, p, stamp_ns, frame_id, finite[i] if i < len(finite) else None,
+                       members[i] if i < len(members) else None)
     return w.data()
 
 

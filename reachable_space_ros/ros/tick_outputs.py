@@ -20,7 +20,7 @@ from reachable_space_ros.app.engine import TickResult
 from reachable_space_ros.core.polytope import Polytope
 
 from .markers import TickMarkers
-from .messages import polytope_to_cdr, polytopes_to_array_cdr
+from .messages import polytope_members, polytope_to_cdr, polytopes_to_array_cdr
 from .topics import MARKERS_TOPIC, POLYTOPES_TOPIC
 
 
@@ -33,18 +33,25 @@ class TickOutputs:
 
     def __init__(self) -> None:
         self._markers = TickMarkers()
+        # the end effector's polytope and its message members (``end_effector``), reused by
+        # the array of ``rest`` where it comes first: its members computed once per tick
+        self._ee: tuple[Polytope | None, tuple] = (None, ())
 
     def end_effector(self, p: Polytope, stamp_ns: int, frame_id: str) -> bytes:
-        return polytope_to_cdr(p, stamp_ns, frame_id, True)
+        self._ee = (p, polytope_members(p, True))
+        return polytope_to_cdr(p, stamp_ns, frame_id, members=self._ee[1])
 
     def rest(self, result: TickResult, frame_id: str, config: NodeConfig,
              read: Container[str] | None = None) -> list[tuple[str, bytes]]:
         stamp = result.stamp_ns
         out: list[tuple[str, bytes]] = []
         finite = [True] * len(result.polytopes)
+        ee, ee_members = self._ee
+        self._ee = (None, ())
         if config.publish_polytopes and (read is None or POLYTOPES_TOPIC in read):
+            members = [ee_members if p is ee else None for p in result.polytopes]
             out.append((POLYTOPES_TOPIC, polytopes_to_array_cdr(result.polytopes, stamp,
-                                                                frame_id, finite)))
+                                                                frame_id, finite, members)))
         if config.publish_markers:
             # unread: nothing built, and what is shown stays as the last message left it (the
             # next one deletes what has gone since, as after any tick)
