@@ -248,20 +248,42 @@ void run_plain(Kernel& k, const Args& a) {
   }
 }
 
-// The values of run_sensitive (Q, V and X bit for bit) without the sensitivities: the ABA in
-// the world convention is the arithmetic of the ABA derivatives' ddq (and their oMi), and every
-// other operation is run_sensitive's, in its order (about a third of its cost: a rollout whose
-// gradient may not be needed, e.g. an optimiser's line-search trial point).
-void run_values(Kernel& k, const Args& a) {
-  const int n = a.n, N = a.N;
+// The world-convention rollout, with (Sens) or without the sensitivities SQ, SV, SX. Both modes
+// run this one loop, so Q, V and X are bit for bit the same in both: the ABA in the world
+// convention is the arithmetic of the ABA derivatives' ddq (and their oMi), and every other
+// value operation is shared. Without them it costs about a third (a rollout whose gradient may
+// not be needed, e.g. an optimiser's line-search trial point).
+template <bool Sens>
+void run_world(Kernel& k, const Args& a) {
+  const int n = a.n, N = a.N, P = a.K * a.n;
   Model& model = k.model;
   Data& data = k.data;
+  RowMat SA, sv1, sq1;
+  Eigen::MatrixXd Minv;
+  if constexpr (Sens) {
+    SA.resize(n, P);
+    sv1.resize(n, P);
+    sq1.resize(n, P);
+    Minv.resize(n, n);
+  }
   Eigen::VectorXd ddq(n), v_free(n), q1(n), v1(n);
   const size_t rowQ = static_cast<size_t>(N + 1) * n;
+  const size_t rowS = static_cast<size_t>(n) * P;
   for (int b = 0; b < a.B; ++b) {
     double* Q = a.Q + b * rowQ;
     double* V = a.V + b * rowQ;
     double* X = a.X + static_cast<size_t>(b) * (N + 1) * 3;
+    double *SQb = nullptr, *SVb = nullptr, *SXb = nullptr;
+    if constexpr (Sens) {
+      SQb = a.SQ + static_cast<size_t>(b) * (N + 1) * rowS;
+      SVb = a.SV + static_cast<size_t>(b) * (N + 1) * rowS;
+      SXb = a.SX + static_cast<size_t>(b) * (N + 1) * 3 * P;
+      std::fill(SQb, SQb + rowS, 0.0);
+      std::fill(SVb, SVb + rowS, 0.0);
+    }
+    // step s's sensitivities (Sens only)
+    const auto SQs = [&](int s) { return MapRowMat(SQb + s * rowS, n, P); };
+    const auto SVs = [&](int s) { return MapRowMat(SVb + s * rowS, n, P); };
     std::copy(a.q0, a.q0 + n, Q);
     std::copy(a.dq0, a.dq0 + n, V);
     bool div = false;
@@ -273,9 +295,16 @@ void run_values(Kernel& k, const Args& a) {
       const double* tau = a.applied + (static_cast<size_t>(b) * a.K + sg) * n;
       k.J6.setZero();
       if (dyn) {
-        pinocchio::aba(model, data, CMapVec(qs, n), CMapVec(vs, n), CMapVec(tau, n),
-                       pinocchio::Convention::WORLD);
-        pinocchio::updateFramePlacement(model, data, k.fid);
+        if constexpr (Sens) {  // its forward pass leaves oMi and the world Jacobians data.J
+          pinocchio::computeABADerivatives(model, data, CMapVec(qs, n), CMapVec(vs, n),
+                                           CMapVec(tau, n));
+          pinocchio::updateFramePlacement(model, data, k.fid);
+          pinocchio::getFrameJacobian(model, data, k.fid, pinocchio::LOCAL_WORLD_ALIGNED, k.J6);
+        } else {
+          pinocchio::aba(model, data, CMapVec(qs, n), CMapVec(vs, n), CMapVec(tau, n),
+                         pinocchio::Convention::WORLD);
+          pinocchio::updateFramePlacement(model, data, k.fid);
+        }
       } else {
         pinocchio::computeFrameJacobian(model, data, CMapVec(qs, n), k.fid,
                                         pinocchio::LOCAL_WORLD_ALIGNED, k.J6);
@@ -284,105 +313,47 @@ void run_values(Kernel& k, const Args& a) {
       X[3 * s] = t[0];
       X[3 * s + 1] = t[1];
       X[3 * s + 2] = t[2];
+      if constexpr (Sens)
+        MapRowMat(SXb + static_cast<size_t>(s) * 3 * P, 3, P).noalias() =
+            k.J6.topRows<3>() * SQs(s);
       if (s == N) break;
       if (div) {
         std::copy(qs, qs + n, Q + (s + 1) * n);
         std::copy(vs, vs + n, V + (s + 1) * n);
+        if constexpr (Sens) {
+          SQs(s + 1) = SQs(s);
+          SVs(s + 1) = SVs(s);
+        }
         continue;
       }
       ddq = data.ddq;
-      integrate(n, qs, vs, ddq.data(), a.dt, a.clamp, a.L, q1.data(), v1.data(),
-                v_free.data());
-      div = bad_state(n, q1.data(), v1.data());
-      if (div) {
-        std::copy(qs, qs + n, Q + (s + 1) * n);
-        std::copy(vs, vs + n, V + (s + 1) * n);
-      } else {
-        std::copy(q1.data(), q1.data() + n, Q + (s + 1) * n);
-        std::copy(v1.data(), v1.data() + n, V + (s + 1) * n);
-      }
-    }
-    a.div[b] = div ? 1 : 0;
-  }
-}
-
-void run_sensitive(Kernel& k, const Args& a) {
-  const int n = a.n, N = a.N, P = a.K * a.n;
-  Model& model = k.model;
-  Data& data = k.data;
-  RowMat SA(n, P), sv1(n, P), sq1(n, P);
-  Eigen::MatrixXd Minv(n, n);
-  Eigen::VectorXd ddq(n), v_free(n), q1(n), v1(n);
-  const size_t rowQ = static_cast<size_t>(N + 1) * n;
-  const size_t rowS = static_cast<size_t>(n) * P;
-  for (int b = 0; b < a.B; ++b) {
-    double* Q = a.Q + b * rowQ;
-    double* V = a.V + b * rowQ;
-    double* X = a.X + static_cast<size_t>(b) * (N + 1) * 3;
-    double* SQb = a.SQ + static_cast<size_t>(b) * (N + 1) * rowS;
-    double* SVb = a.SV + static_cast<size_t>(b) * (N + 1) * rowS;
-    double* SXb = a.SX + static_cast<size_t>(b) * (N + 1) * 3 * P;
-    std::copy(a.q0, a.q0 + n, Q);
-    std::copy(a.dq0, a.dq0 + n, V);
-    std::fill(SQb, SQb + rowS, 0.0);
-    std::fill(SVb, SVb + rowS, 0.0);
-    bool div = false;
-    for (int s = 0; s <= N; ++s) {
-      const double* qs = Q + s * n;
-      const double* vs = V + s * n;
-      MapRowMat SQk(SQb + s * rowS, n, P), SVk(SVb + s * rowS, n, P);
-      const bool dyn = s < N && !div;
-      const long long sg = dyn ? a.seg[s] : 0;
-      const double* tau = a.applied + (static_cast<size_t>(b) * a.K + sg) * n;
-      k.J6.setZero();
-      if (dyn) {  // the ABA derivatives' forward pass leaves oMi and the world Jacobians data.J
-        pinocchio::computeABADerivatives(model, data, CMapVec(qs, n), CMapVec(vs, n),
-                                         CMapVec(tau, n));
-        pinocchio::updateFramePlacement(model, data, k.fid);
-        pinocchio::getFrameJacobian(model, data, k.fid, pinocchio::LOCAL_WORLD_ALIGNED, k.J6);
-      } else {
-        pinocchio::computeFrameJacobian(model, data, CMapVec(qs, n), k.fid,
-                                        pinocchio::LOCAL_WORLD_ALIGNED, k.J6);
-      }
-      const auto& t = data.oMf[k.fid].translation();
-      X[3 * s] = t[0];
-      X[3 * s + 1] = t[1];
-      X[3 * s + 2] = t[2];
-      MapRowMat(SXb + static_cast<size_t>(s) * 3 * P, 3, P).noalias() =
-          k.J6.topRows<3>() * SQk;
-      if (s == N) break;
-      MapRowMat SQn(SQb + (s + 1) * rowS, n, P), SVn(SVb + (s + 1) * rowS, n, P);
-      if (div) {
-        std::copy(qs, qs + n, Q + (s + 1) * n);
-        std::copy(vs, vs + n, V + (s + 1) * n);
-        SQn = SQk;
-        SVn = SVk;
-        continue;
-      }
-      Minv = data.Minv;
-      Minv.triangularView<Eigen::StrictlyLower>() =
-          Minv.transpose().triangularView<Eigen::StrictlyLower>();
-      ddq = data.ddq;
-      SA.noalias() = data.ddq_dq * SQk;
-      SA.noalias() += data.ddq_dv * SVk;
-      const double* gn = a.gain ? a.gain + (static_cast<size_t>(b) * a.K + sg) * n : nullptr;
-      for (int i = 0; i < n; ++i)
-        for (int j = 0; j < n; ++j)
-          SA(i, sg * n + j) += gn ? Minv(i, j) * gn[j] : Minv(i, j);
-      integrate(n, qs, vs, ddq.data(), a.dt, a.clamp, a.L, q1.data(), v1.data(),
-                v_free.data());
-      sv1 = SVk + SA * a.dt;
-      if (a.clamp)
+      if constexpr (Sens) {
+        Minv = data.Minv;
+        Minv.triangularView<Eigen::StrictlyLower>() =
+            Minv.transpose().triangularView<Eigen::StrictlyLower>();
+        SA.noalias() = data.ddq_dq * SQs(s);
+        SA.noalias() += data.ddq_dv * SVs(s);
+        const double* gn = a.gain ? a.gain + (static_cast<size_t>(b) * a.K + sg) * n : nullptr;
         for (int i = 0; i < n; ++i)
-          if (!(v_free[i] >= a.L.v_lo[i] && v_free[i] <= a.L.v_hi[i])) sv1.row(i).setZero();
-      sq1 = SQk + (0.5 * a.dt) * (SVk + sv1);
-      if (a.clamp) {
-        for (int i = 0; i < n; ++i) {
-          const double vc = std::min(std::max(v_free[i], a.L.v_lo[i]), a.L.v_hi[i]);
-          const double qf = qs[i] + 0.5 * (vs[i] + vc) * a.dt;
-          if (qf > a.L.q_hi[i] || qf < a.L.q_lo[i]) {
-            sq1.row(i).setZero();
-            if (v1[i] == 0.0) sv1.row(i).setZero();
+          for (int j = 0; j < n; ++j)
+            SA(i, sg * n + j) += gn ? Minv(i, j) * gn[j] : Minv(i, j);
+      }
+      integrate(n, qs, vs, ddq.data(), a.dt, a.clamp, a.L, q1.data(), v1.data(),
+                v_free.data());
+      if constexpr (Sens) {
+        sv1 = SVs(s) + SA * a.dt;
+        if (a.clamp)
+          for (int i = 0; i < n; ++i)
+            if (!(v_free[i] >= a.L.v_lo[i] && v_free[i] <= a.L.v_hi[i])) sv1.row(i).setZero();
+        sq1 = SQs(s) + (0.5 * a.dt) * (SVs(s) + sv1);
+        if (a.clamp) {
+          for (int i = 0; i < n; ++i) {
+            const double vc = std::min(std::max(v_free[i], a.L.v_lo[i]), a.L.v_hi[i]);
+            const double qf = qs[i] + 0.5 * (vs[i] + vc) * a.dt;
+            if (qf > a.L.q_hi[i] || qf < a.L.q_lo[i]) {
+              sq1.row(i).setZero();
+              if (v1[i] == 0.0) sv1.row(i).setZero();
+            }
           }
         }
       }
@@ -390,13 +361,17 @@ void run_sensitive(Kernel& k, const Args& a) {
       if (div) {
         std::copy(qs, qs + n, Q + (s + 1) * n);
         std::copy(vs, vs + n, V + (s + 1) * n);
-        SQn = SQk;
-        SVn = SVk;
+        if constexpr (Sens) {
+          SQs(s + 1) = SQs(s);
+          SVs(s + 1) = SVs(s);
+        }
       } else {
         std::copy(q1.data(), q1.data() + n, Q + (s + 1) * n);
         std::copy(v1.data(), v1.data() + n, V + (s + 1) * n);
-        SQn = sq1;
-        SVn = sv1;
+        if constexpr (Sens) {
+          SQs(s + 1) = sq1;
+          SVs(s + 1) = sv1;
+        }
       }
     }
     a.div[b] = div ? 1 : 0;
@@ -481,9 +456,9 @@ PyObject* simulate(PyObject*, PyObject* args) {
   try {
     std::lock_guard<std::mutex> guard(k->lock);
     if (sens)
-      run_sensitive(*k, a);
+      run_world<true>(*k, a);
     else if (values)
-      run_values(*k, a);
+      run_world<false>(*k, a);
     else
       run_plain(*k, a);
   } catch (const std::exception& e) {
