@@ -577,3 +577,52 @@ def test_prepare_planes_builds_a_new_sets_kept_hull_before_its_first_tick(panda,
     assert bg._dual[key][0] is o.planes and bg._dual[key][1] is not None
     bg.prepare_planes(o.planes)   # kept already: nothing to build
     assert key not in bg._building
+
+
+def test_ticks_while_a_prepared_hull_builds_clip_unpruned_bit_for_bit(panda, monkeypatch):
+    """While the thread builds a new set's kept hull (prepare_planes), its ticks take the
+    planes that cut H from the whole set without the pruning: the polytope of a computer that
+    prunes, bit for bit (the same rows in the same order); an empty set is still EMPTY."""
+    import threading
+
+    from reachable_space_ros.core import reachable_space as rs
+
+    gate, real = threading.Event(), rs.dual_hull
+
+    def gated(A, b, c):
+        assert gate.wait(60)
+        return real(A, b, c)
+
+    monkeypatch.setattr(rs, "dual_hull", gated)
+    opts = ReachableSpaceOptions()
+    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
+    plain = ReachableSpaceComputer(panda, opts)
+    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    free = bg.compute(Q0, np.zeros(panda.n))
+    plain.compute(Q0, np.zeros(panda.n))
+    rng = np.random.default_rng(22)
+    o = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
+    bg.prepare_planes(o.planes)
+    pruned, real_prune = [], rs.prune_planes_many
+    monkeypatch.setattr(rs, "prune_planes_many", lambda *a: pruned.append(1) or real_prune(*a))
+    try:
+        for i in range(1, 4):
+            q = Q0 + 0.01 * i
+            before = len(pruned)
+            a = bg.compute(q, np.zeros(panda.n), options=o)
+            assert len(pruned) == before   # none for bg
+            p = plain.compute(q, np.zeros(panda.n), options=o)
+            _assert_same_tick(a, p)
+            np.testing.assert_array_equal(a.vertices, p.vertices)
+            np.testing.assert_array_equal(a.normals, p.normals)
+        # a plane excluding every reachable point while the build is held: EMPTY as in-LP
+        A, b = o.planes.A, o.planes.b
+        g = free.vertices.mean(axis=0)
+        wall = opts.replace(planes=(np.vstack([A, [[1.0, 0.0, 0.0]]]),
+                                    np.append(b, g[0] - 10.0)))
+        bg.prepare_planes(wall.planes)
+        e = bg.compute(Q0, np.zeros(panda.n), options=wall)
+        assert e.status == plain.compute(Q0, np.zeros(panda.n), options=wall).status \
+            == Status.EMPTY
+    finally:
+        gate.set()

@@ -585,14 +585,19 @@ class ReachableSpaceComputer:
                 if warm is not None:   # (a background build finished since: taken now)
                     self._kept_ready(key, planes)
                     kept = self._dual.get(key)
-                if kept is None or kept[0] is not planes or kept[1] is None:
+                # a thread builds these planes' kept hull (background_hulls): many cut H (a
+                # new message's first ticks), so the clip takes the planes that cut this H
+                # without the pruning (~1.3 ms for 10,000 planes), as through a kept hull
+                building = self._building.get(key) if warm is not None else None
+                lazy = building is not None and building[0] is planes
+                if (kept is None or kept[0] is not planes or kept[1] is None) and not lazy:
                     # (with a kept dual hull of these planes the pruning waits: the clip
                     # through it needs none, it runs only when that clip cannot be used)
                     pruned = prune_planes_many(planes, ps.J[:1], x_free_all[:1],
                                                cons.support_bound, cons.support_bounds)
                 try:
                     clipped = self._clipped(ps, x_free_all, cons, opts, planes, pruned, warm,
-                                            key if use_warm else None)
+                                            key if use_warm else None, lazy)
                 except lp_backends.LpError:
                     clipped = None   # a sliver: the in-LP path below decides, as without planes
                 if clipped is not None:
@@ -709,7 +714,8 @@ class ReachableSpaceComputer:
     def _clipped(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
                  opts: ReachableSpaceOptions, planes: Planes,
                  prune: tuple[np.ndarray, np.ndarray] | None, warm: np.ndarray | None,
-                 key: tuple | None = None) -> tuple[IchmResult, IchmResult, str] | None:
+                 key: tuple | None = None, lazy: bool = False
+                 ) -> tuple[IchmResult, IchmResult, str] | None:
         """(plane-free result, clipped result, backend) of one frame with planes (module
         core/clipping.py: P_x(planes) = P_x ∩ {A_e x <= b_e}), or None when the clipped inner
         polytope is empty or not full-dimensional: the in-LP path then decides (EMPTY or
@@ -719,7 +725,11 @@ class ReachableSpaceComputer:
         `prune`: prune_planes_many of the frame (kept (1, k), excluded (1,)); None when the
         frame keeps a dual hull of these planes (self._dual[key], warm started): computed here
         only if the clip through that hull cannot be used. `key`: the warm-started frame's key
-        (its kept dual hull), None for a cold computation.
+        (its kept dual hull), None for a cold computation. `lazy` (with `prune` None, warm
+        started: a thread builds this set's kept hull): when no kept hull serves, the planes
+        that cut H are taken from the whole set, unpruned (the same rows in the same order as
+        from the pruned set: a plane the pruning drops cannot cut H); an empty set is then
+        found by the clip (no interior point: None, and the in-LP path decides).
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
         def pruned_set(prune: tuple[np.ndarray, np.ndarray]) -> PrunedPlanes:
@@ -759,10 +769,15 @@ class ReachableSpaceComputer:
         wit = free.witnesses if opts.torques else None   # no torques: no witnesses either
         clip = self._clip_kept(key, planes, free, wit) if key is not None else None
         if clip is None:
-            if pruned is None:   # the kept dual hull could not be used: prune now
-                pruned = pruned_set(prune_planes_many(planes, ps.J[:1], x_free[:1],
-                                                      cons.support_bound, cons.support_bounds))
-            cut = violating_planes(free.hull.vertices, pruned.A, pruned.b)
+            rows: Planes | PrunedPlanes
+            if pruned is not None:
+                rows = pruned
+            elif lazy:
+                rows = planes
+            else:   # the kept dual hull could not be used: prune now
+                rows = pruned = pruned_set(prune_planes_many(
+                    planes, ps.J[:1], x_free[:1], cons.support_bound, cons.support_bounds))
+            cut = violating_planes(free.hull.vertices, rows.A, rows.b)
             if cut.size == 0:
                 self._submit_kept(key, planes, free.hull, free.hull)
                 return free, free, backend
@@ -770,7 +785,7 @@ class ReachableSpaceComputer:
             # from tick to tick; of the previous plane set too, when it is still inside the new
             # one's planes), the frame's free position
             last = self._inner.get(key) if key is not None else None
-            clip = clip_hull(free.hull, wit, pruned.A[cut], pruned.b[cut], cutting=True,
+            clip = clip_hull(free.hull, wit, rows.A[cut], rows.b[cut], cutting=True,
                              centres=(last, x_free[0]))
             if clip is None:
                 return None
