@@ -61,8 +61,10 @@ from reachable_space_ros.core import ReachableSpaceComputer, ReachableSpaceOptio
 from reachable_space_ros.core.nonlinear import fibonacci_directions
 from reachable_space_ros.core.outer import joint_intervals
 from reachable_space_ros.core.simulation import TorqueSimulator
+from reachable_space_ros.evaluation.evaluate import sample_state
 from reachable_space_ros.evaluation.metrics import truth_metrics
-from reachable_space_ros.evaluation.truth import GroundTruth
+from reachable_space_ros.evaluation.truth import GroundTruth, TruthSettings
+from reachable_space_ros.evaluation.truth_run import truth_cache_path, truth_seed
 from support.any_trajectories import bang_bang_targets, tracking_positions
 
 
@@ -98,12 +100,29 @@ def cost_table(robot, states, horizons, rng) -> None:
               f"{np.median(ratio):.2f} | {max(ratio):.2f} | {len(states)} |", flush=True)
 
 
-def _truths(dirs: list[str]) -> list[tuple[str, np.ndarray, np.ndarray, GroundTruth]]:
+def _truths(dirs: list[str], robot=None, configs: int = 0,
+            horizons=()) -> list[tuple[str, np.ndarray, np.ndarray, GroundTruth]]:
+    """The `any` truths of each directory: its states.json and truth-any-c<i>-h<t_h>.npz, or
+    else, an ``evaluate --truth --truth-cache`` directory: the truths of configurations
+    0..configs-1 (``sample_state(robot, 0, i)``, ``evaluate --truth --seed 0``) at ``horizons``
+    under today's TRUTH_VERSION and default TruthSettings, where cached."""
     found = []
     for d in dirs:
         root = Path(d)
         if not (root / "states.json").exists():
-            print(f"(no states.json in {root}: skipped)")
+            n = 0
+            for i in range(configs if robot is not None else 0):
+                q, dq = sample_state(robot, 0, i)
+                for th in horizons:
+                    f = truth_cache_path(root, q, dq, th, "any", truth_seed(0, i, th),
+                                         TruthSettings())
+                    if f.is_file():
+                        t = GroundTruth.load(f)
+                        if t.ok:
+                            found.append((f"{root.name}/c{i}", q, dq, t))
+                            n += 1
+            if not n:
+                print(f"(no states.json nor cached `any` truths in {root}: skipped)")
             continue
         states = json.loads((root / "states.json").read_text())
         for f in sorted(root.glob("truth-any-c*-h*.npz")):
@@ -115,8 +134,8 @@ def _truths(dirs: list[str]) -> list[tuple[str, np.ndarray, np.ndarray, GroundTr
     return found
 
 
-def truth_table(robot, dirs, rng) -> None:
-    truths = _truths(dirs)
+def truth_table(robot, dirs, rng, configs: int = 0, horizons=()) -> None:
+    truths = _truths(dirs, robot, configs, horizons)
     if not truths:
         print("no `any` truths found")
         return
@@ -484,7 +503,7 @@ def main() -> int:
         if name == "cost":
             cost_table(robot, states, horizons, rng)
         elif name == "truth":
-            truth_table(robot, args.truths, rng)
+            truth_table(robot, args.truths, rng, args.configs, horizons)
         elif name == "acceleration":
             acceleration_table(robot, states, horizons)
         elif name == "cut":
