@@ -32,10 +32,15 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    (benchmarks/bench_node_latency.py: its states at 100 Hz, its three 10,000-plane messages,
    a new one every 100 ticks, decoded as the node does): CPU ms of the ticking thread per warm
    tick with the kept dual hull built on the tick, built in a background thread (the node's
-   background_hulls) and without it, back to back, and the ticks over 10 / 20 ms; no torques
-   (as the node's engine). Then the node's whole tick but DDS: the message read and handed to
-   the engine as the node's callback does, the engine's tick and its three messages
-   (ros/tick_outputs.py: polytope, polytopes array, markers).
+   background_hulls, started when the message arrives: ReachableSpaceComputer.prepare_planes)
+   and without it, back to back, and the ticks over 10 / 20 ms; no torques (as the node's
+   engine). Then the node's whole tick but DDS: the engine's tick and its three messages
+   (ros/tick_outputs.py: polytope, polytopes array, markers, all built: as with rviz2
+   subscribed) and, right after the tick before a new message (as bench_node_latency.py sends
+   it), the message read and handed to the engine as the node's callback does (its own row).
+8. (`--only-cold`) Section 1's cold clip with 1,000 / 10,000 new planes by part (CPU ms:
+   pruning, cutting test, ICHM, the clip's dual hull and mesh, its witnesses, LP set-up, ...)
+   and the in-LP path's time over it, per state.
 """
 from __future__ import annotations
 
@@ -362,14 +367,17 @@ def bench_node_ticks(robot, ticks):
         outputs, raw = TickOutputs(), [serialize_message(m) for m in plane_messages(dist)]
         node_tick = "node's tick (engine + messages)"
 
-        def tick(i, q, dq, engine=engine, outputs=outputs, raw=raw):
-            if i % 100 == 0:
-                apply_planes(engine, read_planes(decode_planes(raw[(i // 100) % len(raw)]))[0])
+        def tick(i, q, dq, engine=engine, outputs=outputs):
             result = engine.compute(q, dq, i + 1, on_end_effector=lambda poly: (
                 outputs.end_effector(poly, i + 1, "panda_link0")))
-            outputs.rest(result, "panda_link0", engine.config)
+            outputs.rest(result, "panda_link0", engine.config)   # (markers built: as if read)
 
-        times: dict[str, list[float]] = {c: [] for c in [*comps, node_tick]}
+        def callback(i, engine=engine, raw=raw):   # the node's planes callback
+            apply_planes(engine, read_planes(decode_planes(raw[(i // 100) % len(raw)]))[0])
+
+        callbacks = "planes callback (engine's, node)"
+        times: dict[str, list[float]] = {c: [] for c in [*comps, node_tick, callbacks]}
+        callback(0)
         for i in range(ticks):
             q, dq = (np.asarray(v) for v in state_at(i * 0.01))
             o = opts[(i // 100) % len(opts)]
@@ -377,6 +385,10 @@ def bench_node_ticks(robot, ticks):
             for c, comp in comps.items():
                 times[c].append(cpu_timed(comp.compute, q, dq, options=o)[0])
             times[node_tick].append(cpu_timed(tick, i, q, dq)[0])
+            if i % 100 == 99:   # a new message right after a tick, as the benchmark sends it
+                comps["kept in background"].prepare_planes(opts[(i + 1) // 100 % len(opts)]
+                                                           .planes)
+                times[callbacks].append(cpu_timed(callback, i + 1)[0])
             time.sleep(max(0.0, 0.01 - (time.perf_counter() - wall)))
         ref = med(times["kept on the tick"])
         for c, t in times.items():
@@ -385,6 +397,86 @@ def bench_node_ticks(robot, ticks):
             print(f"| {name} | {c} | {p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
                   f"{int((t > 10).sum())} / {int((t > 20).sum())} | {p50 / ref:.2f}x | "
                   f"{', '.join(map(str, np.flatnonzero(t > 20)))} |")
+
+
+def bench_cold_parts(robot, sts, lp_states):
+    """Section 8: where a cold first computation with a new plane set (section 1's clip)
+    spends its CPU time, against the in-LP path on the same states."""
+    import collections
+    import threading
+
+    from reachable_space_ros.core import clipping
+    from reachable_space_ros.core import reachable_space as rs
+
+    parts = {  # (module, function): part
+        (rs, "prune_planes_many"): "pruning", (rs, "violating_planes"): "cutting test",
+        (clipping, "_mesh_native"): "clip: dual hull + mesh (C)",
+        (clipping, "chebyshev_center"): "clip: Chebyshev LP",
+        (clipping, "_witnesses"): "clip: witnesses", (rs, "clip_hull"): "clip: the rest",
+        (rs.ReachableSpaceComputer, "_ichm"): "ICHM (plane-free, δ then CLIP_TOLERANCE·δ)",
+        (rs.ReachableSpaceComputer, "_support"): "LP set-up",
+        (rs.ReachableSpaceComputer, "_assemble"): "polytope assembly"}
+    spent: dict[str, float] = collections.defaultdict(float)
+    stack: list[str] = []
+    me = threading.current_thread()
+    originals = {}
+
+    def timed_part(fn, part):
+        def run(*a, **kw):
+            if threading.current_thread() is not me:
+                return fn(*a, **kw)
+            t0 = time.thread_time()
+            stack.append(part)
+            try:
+                return fn(*a, **kw)
+            finally:
+                stack.pop()
+                dt = (time.thread_time() - t0) * 1e3
+                spent[part] += dt
+                if stack:   # nested: not the caller's own time
+                    spent[stack[-1]] -= dt
+        return run
+
+    comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(warm_start=False))
+    comp.warmup()
+    rng = np.random.default_rng(7)
+    print("\n## 8. a cold first computation with a new plane set, by part (CPU ms, median "
+          "over states; section 1's clip, warm_start False, torques on)\n")
+    for (mod, name) in parts:
+        originals[(mod, name)] = getattr(mod, name)
+    try:
+        for (mod, name), part in parts.items():
+            setattr(mod, name, timed_part(originals[(mod, name)], part))
+        rows = []
+        for k in (1000, 10000):
+            per: dict[str, list[float]] = collections.defaultdict(list)
+            total, free_ms, lp = [], [], []
+            for i, (q, dq) in enumerate(sts):
+                f_ms, free = cpu_timed(comp.compute, q, dq)
+                A, b = planes_around(free, k, rng)
+                opts = comp.options.replace(planes=(A, b), plane_method="clip")
+                spent.clear()
+                ms, _ = cpu_timed(comp.compute, q, dq, options=opts)
+                total.append(ms)
+                free_ms.append(f_ms)
+                for part in parts.values():
+                    per[part].append(spent.get(part, 0.0))
+                per["other (state terms, options, Python)"].append(ms - sum(spent.values()))
+                if i < lp_states:
+                    lp.append(cpu_timed(comp.compute, q, dq,
+                                        options=opts.replace(plane_method="lp"))[0] / ms)
+            rows.append((k, per, med(total), med(free_ms), med(lp)))
+    finally:
+        for (mod, name), fn in originals.items():
+            setattr(mod, name, fn)
+    print("| part | " + " | ".join(f"{k} planes" for k, *_ in rows) + " |")
+    print("|---|" + "---|" * len(rows))
+    for part in rows[0][1]:
+        print(f"| {part} | " + " | ".join(f"{med(per[part]):.2f}" for _, per, *_ in rows) + " |")
+    print("| **total** | " + " | ".join(f"**{t:.2f}**" for _, _, t, _, _ in rows) + " |")
+    print("| plane-free polytope, cold | " + " | ".join(f"{f:.2f}" for *_, f, _ in rows) + " |")
+    print("| in-LP / clip (per state, median) | " + " | ".join(f"{r:.1f}x" for *_, r in rows)
+          + " |")
 
 
 def main(argv=None) -> int:
@@ -398,6 +490,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only-kept", action="store_true", help="section 6 only")
     ap.add_argument("--only-node", action="store_true", help="section 7 only")
     ap.add_argument("--only-obstacles", action="store_true", help="section 4 only")
+    ap.add_argument("--only-cold", action="store_true", help="section 8 only")
     args = ap.parse_args(argv)
     if args.quick:
         args.states, args.lp_states, args.ticks = 6, 3, 200
@@ -408,6 +501,9 @@ def main(argv=None) -> int:
         return 0
     if args.only_obstacles:
         bench_obstacles(robot, sts)
+        return 0
+    if args.only_cold:
+        bench_cold_parts(robot, sts, args.lp_states)
         return 0
     if args.only_kept:
         bench_kept(robot, args.kept_ticks)
