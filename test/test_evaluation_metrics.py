@@ -14,8 +14,10 @@ from reachable_space_ros.core.rollout import HeldTorques
 from reachable_space_ros.core.simulation import TorqueSimulator
 from reachable_space_ros.evaluation.evaluate import ConfigurationEvaluator, EvaluationSettings
 from reachable_space_ros.evaluation.metrics import (
+    INSIDE_BLOCK,
     MetricsError,
     hull_volume,
+    inside,
     set_metrics,
     simulated_points,
 )
@@ -109,6 +111,26 @@ def test_metrics_known_answer():
     assert m.m2 == pytest.approx(0.125)   # Vol([0.25, 0.75]^3) / 1
     assert m.m3 == pytest.approx(1 / 8)   # 1 / Vol([-0.5, 1.5]^3)
     assert m.reason == ""
+
+
+def test_inside_in_blocks_is_contains_mask():
+    """``inside`` tests INSIDE_BLOCK points at a time: the same mask as one ``contains``."""
+    robot = RobotModel.panda()
+    poly = ReachableSpaceComputer(robot, ReachableSpaceOptions(horizon=0.25)).compute(
+        robot.working_configuration(), np.zeros(robot.n))
+    assert poly.ok and poly.normals.shape[0] >= 6
+    rng = np.random.default_rng(5)
+    lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
+    X = rng.uniform(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo), (2 * INSIDE_BLOCK + 123, 3))
+    nv = poly.vertices.shape[0]
+    X[:nv] = poly.vertices                             # on the boundary, within the tolerance
+    for tol in (1e-9, 1e-6):
+        mask = inside(poly, X, tol)
+        assert mask.dtype == bool and np.array_equal(mask, poly.contains(X, tol))
+        assert 0 < mask.sum() < X.shape[0] and mask[:nv].all()
+    assert inside(poly, np.zeros((0, 3)), 1e-6).shape == (0,)
+    with pytest.raises(MetricsError):
+        inside(poly, np.full((3, 3), np.nan), 1e-6)
 
 
 def test_degenerate_sets_give_zero_volume_and_no_nan():

@@ -61,6 +61,7 @@ from reachable_space_ros.evaluation.evaluate import (
 )
 from reachable_space_ros.evaluation.metrics import (
     COVERAGE_SLACK,
+    inside,
     set_metrics,
     simulated_points,
     truth_metrics,
@@ -227,19 +228,22 @@ class TruthConfigurationEvaluator:
         return self.computer.compute(q, dq, options=opts.replace(model=model))
 
     def _m123(self, poly: Polytope, q, dq, horizon: float,
-              fallback: np.ndarray | None) -> tuple[dict | None, np.ndarray | None]:
-        """m1-m3 of ``poly`` against the clamp simulation of its vertex torques (or of
-        ``fallback``'s X when it has none): (metrics dict, X)."""
-        X = fallback
+              fallback: tuple[np.ndarray, float | None] | None
+              ) -> tuple[dict | None, tuple[np.ndarray, float | None] | None]:
+        """m1-m3 of ``poly`` against the clamp simulation of its vertex torques (or against
+        ``fallback``'s X when it has none): (metrics dict, (X, Vol(CH(X)) or None when not
+        computed))."""
+        X, vol_r2 = fallback if fallback is not None else (None, None)
         if poly.torques.shape[0] and poly.torques.shape[0] == poly.vertices.shape[0]:
             try:
                 X = simulated_points(self.held.positions_batch(q, dq, poly.torques, horizon))
+                vol_r2 = None
             except SimulationError:
-                X = fallback
+                X, vol_r2 = fallback if fallback is not None else (None, None)
         if X is None or not poly.ok:
-            return None, X
-        sm = set_metrics(X, poly.contains(X, 1e-6), poly.volume)
-        return {"m1": sm.m1, "m2": sm.m2, "m3": sm.m3}, X
+            return None, None if X is None else (X, vol_r2)
+        sm = set_metrics(X, inside(poly, X, 1e-6), poly.volume, vol_r2)
+        return {"m1": sm.m1, "m2": sm.m2, "m3": sm.m3}, (X, sm.volume_r2)
 
     def _truth(self, q, dq, horizon: float, linear: Polytope, seed: int) -> GroundTruth:
         """The ground truth, from ``truth_cache`` when it holds the same one (same state,
@@ -273,14 +277,16 @@ class TruthConfigurationEvaluator:
         truth_row = {"config": index, "horizon": horizon, **truth.summary(),
                      "truth_cached": self.cached}
         rows = []
-        _, X_lin = self._m123(linear, q, dq, horizon, None)
+        # P_x's m1-m3 once: its X (and Vol(CH(X))) is also the fallback of a set without torques
+        m123_lin, X_lin = self._m123(linear, q, dq, horizon, None)
         for m, poly in polys.items():
             row: dict = {"config": index, "horizon": horizon, "semantics": s.semantics,
                          "model": m, "status": poly.status.name, "reason": poly.status_message,
                          "compute_ms": _num(poly.compute_ms), "volume": _num(poly.volume),
                          "n_vertices": int(poly.vertices.shape[0]),
                          "truth_status": truth.status, "truth_volume": truth.volume}
-            m123, _ = self._m123(poly, q, dq, horizon, X_lin)
+            m123 = (m123_lin if poly is linear
+                    else self._m123(poly, q, dq, horizon, X_lin)[0])
             row.update(m123 or {"m1": None, "m2": None, "m3": None})
             if truth.ok:
                 tm = truth_metrics(poly if poly.ok else None, truth.points, truth.hull, s.slack)
