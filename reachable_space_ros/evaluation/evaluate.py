@@ -49,7 +49,12 @@ from reachable_space_ros.core.simulation import (
     TorqueSimulator,
     steps_for,
 )
-from reachable_space_ros.evaluation.metrics import SetMetrics, set_metrics, simulated_points
+from reachable_space_ros.evaluation.metrics import (
+    SetMetrics,
+    inside,
+    set_metrics,
+    simulated_points,
+)
 
 PAPER_HORIZONS: tuple[float, ...] = (0.05, 0.15, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 PAPER_PLANE_COUNTS: tuple[int, ...] = (0, 10, 100, 500, 1000)
@@ -272,9 +277,9 @@ class ConfigurationEvaluator:
         t1 = time.perf_counter()
         sample.simulation_s = t1 - t0
         X = simulated_points(positions)
-        sample.polytope = set_metrics(X, poly.contains(X, s.inside_tolerance), poly.volume)
+        sample.polytope = set_metrics(X, inside(poly, X, s.inside_tolerance), poly.volume)
         if cube.ok:  # same X, so the same R2 = CH(X)
-            sample.cube = set_metrics(X, cube.contains(X, s.inside_tolerance), cube.volume,
+            sample.cube = set_metrics(X, inside(cube, X, s.inside_tolerance), cube.volume,
                                       volume_r2=sample.polytope.volume_r2)
         sample.metrics_s = time.perf_counter() - t1
         return sample, poly
