@@ -56,6 +56,8 @@ SETTINGS = {
     "m=20 it=20": NonlinearSettings(directions=20, iterations=20),
     "extra=100": NonlinearSettings(extra_directions=100),
     "dt_model=10ms": NonlinearSettings(model_dt=0.01),
+    "second-starts": NonlinearSettings(second_starts=200),
+    "accurate+second-starts": NonlinearSettings(facet_rounds=2, second_starts=200),
     "light": NonlinearSettings(directions=20, iterations=15, extra_directions=100,
                                extra_iterations=4, exchange_rounds=1),
 }

@@ -42,11 +42,14 @@ def assert_finite(poly) -> None:
 
 FACET = NonlinearSettings(directions=10, iterations=3, extra_directions=10, facet_rounds=2,
                           facet_iterations=3, corner_starts=True)
+SECOND = dataclasses.replace(FAST, second_starts=20, extra_iterations=3)
 
 
 @pytest.mark.parametrize("dq, settings", [
     (np.zeros(7), FAST), (np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2]), FAST),
-    (np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2]), FACET)], ids=["rest", "moving", "facet"])
+    (np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2]), FACET),
+    (np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2]), SECOND)],
+    ids=["rest", "moving", "facet", "second-starts"])
 def test_every_vertex_is_reached_by_its_admissible_torque(panda, dq, settings):
     horizon = 0.2
     poly = compute(panda, Q0, dq, horizon, settings)
@@ -90,6 +93,34 @@ def test_corner_starts_are_admissible_and_spread(panda):
     assert tr.admissible().all()
     spread = np.ptp(tr.x[:, -1], axis=0)
     assert spread.min() > 0.02          # end points spread over centimetres in x, y and z
+
+
+def test_second_starts_are_admissible_and_never_lose_a_direction(panda):
+    """The second starts of step 2b (tau0 and random box torques scaled toward tau0) are
+    admissible; each direction keeps the better of its two SQP results, so before the
+    neighbour exchange no direction's support is below the one-start run's."""
+    dq = np.array([0.3, -0.2, 0.1, 0.2, -0.3, 0.1, 0.2])
+    ro = Rollout(panda, FAST.dt, panda.tip_frame)
+    tau0 = np.clip(StateEvaluator(panda).evaluate(Q0, dq).tau_d, panda.limits.tau_min,
+                   panda.limits.tau_max)
+    model = NonlinearModel(panda, dataclasses.replace(SECOND, exchange_rounds=0))
+    pool = model._random_starts(ro, Q0, dq, tau0, 0.2, None)
+    np.testing.assert_array_equal(pool[0], tau0)
+    assert pool.shape[0] > 1
+    assert np.all(pool >= panda.limits.tau_min) and np.all(pool <= panda.limits.tau_max)
+    assert ro.simulate(Q0, dq, pool, 0.2).admissible().all()
+    one = NonlinearModel(panda, dataclasses.replace(SECOND, exchange_rounds=0, second_starts=0))
+    anchors = model._corner_starts(ro, Q0, dq, tau0, 0.2, None)[::16]    # a few corners
+    E = model._extra_dirs
+    vals = []
+    for m in (one, model):
+        best, _, _, _ = m._refine_extra(ro, ro, Q0, dq, tau0, anchors, 0.2, None, "native", None,
+                                        np.inf)
+        tr = ro.simulate(Q0, dq, best, 0.2)
+        assert tr.admissible().all()
+        vals.append(np.einsum("md,md->m", E, tr.x[:, -1]))
+    assert np.all(vals[1] >= vals[0] - 1e-12)
+    assert np.any(vals[1] > vals[0] + 1e-6)
 
 
 def test_facet_pass_grows_the_polytope(panda):

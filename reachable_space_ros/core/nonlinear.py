@@ -51,6 +51,10 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
    at most ``extra_iterations`` steps from the smaller trust radius ``extra_trust``. Then up to
    ``exchange_rounds`` neighbour exchanges: a direction for which another direction's torque
    does better by ``EXCHANGE_GAIN`` (a worse local optimum) restarts from that torque. With
+   ``second_starts`` (cold calls; off by default: docs/CORE.md) every direction is also refined
+   from a second start, the best in it of tau0 and random box torques scaled toward tau0,
+   and keeps the better result, before the exchanges: the start best by value (a
+   neighbour's optimum or a corner) leads some directions into a worse basin. With
    ``warm_start`` and the previous call's torques (the node's stream of nearby states) steps
    2-2b are replaced by a warm call: those torques are re-simulated here (one that breaks a
    limit now is shrunk towards tau_0 until admissible), and only a window of
@@ -189,6 +193,9 @@ class NonlinearSettings:
     facet_iterations : SQP steps per facet normal and round.
     facet_angle : facet normals within this angle (degrees) of one already taken in the round
         are merged (one query for the lot).
+    second_starts : cold calls: step 2b also runs every direction from a second start, the
+        best in it of tau0 and this many random torques of the box scaled toward tau0 until
+        admissible, and keeps the better of its two results (0: none).
     """
 
     dt: float = DEFAULT_DT
@@ -210,6 +217,7 @@ class NonlinearSettings:
     facet_iterations: int = 10
     facet_angle: float = 3.0
     corner_starts: bool = True
+    second_starts: int = 0
 
     @classmethod
     def preset(cls, name: str) -> NonlinearSettings:
@@ -532,6 +540,25 @@ class NonlinearModel:
         best, history, lps, steps = self._sqp(lin, q, dq, tau0, horizon, planes, backend, warm,
                                               deadline, D=E, iterations=int(s.extra_iterations),
                                               trust=float(s.extra_trust), warm_trust=previous)
+        if not warm_previous and int(s.second_starts) > 0 and time.perf_counter() <= deadline:
+            # a second start per direction, the best in it of tau0 and random torques scaled
+            # toward tau0: a local optimum is set by its start, and the start best by value
+            # (an optimum of a neighbouring direction, or a corner) leads some directions into
+            # a worse basin; each direction keeps the better of its two results
+            gentle = self._random_starts(lin, q, dq, tau0, horizon, planes)
+            tr = lin.simulate(q, dq, gentle, horizon, positions="last")
+            vals = np.where(self._ok(tr, planes)[None, :], E @ tr.x[:, -1].T, -np.inf)
+            second, _, lps2, steps2 = self._sqp(
+                lin, q, dq, tau0, horizon, planes, backend, gentle[vals.argmax(axis=1)],
+                deadline, D=E, iterations=int(s.extra_iterations), trust=float(s.extra_trust))
+            tr = lin.simulate(q, dq, np.vstack([best, second]), horizon, positions="last")
+            v = np.where(self._ok(tr, planes),
+                         np.einsum("md,md->m", np.vstack([E, E]), tr.x[:, -1]), -np.inf)
+            best = np.where((v[E.shape[0]:] > v[:E.shape[0]])[:, None], second, best)
+            lps += lps2
+            steps += steps2
+            history.append(best.copy())
+            anchors = np.vstack([anchors, gentle])
         for _ in range(int(s.exchange_rounds)):
             # neighbour exchange: a direction stuck in a worse local optimum than another
             # direction's torque restarts from that torque
@@ -770,8 +797,15 @@ class NonlinearModel:
                           2.0 * (q - np.asarray(lim.q_min) + dq * horizon) / horizon ** 2)
         acc = np.where(signs > 0, np.maximum(up, 0.0), -np.maximum(down, 0.0))
         M = self._evaluator.evaluate(q, dq).M
-        left = np.clip(tau0 + acc @ M.T, self._tau_lo, self._tau_hi)
-        out = [np.zeros((0, n))]
+        return self._scaled_admissible(lin, q, dq, tau0, tau0 + acc @ M.T, horizon, planes)
+
+    def _scaled_admissible(self, lin: Rollout, q, dq, tau0, taus, horizon, planes) -> np.ndarray:
+        """Each torque of ``taus`` (B, n), clipped to the torque box, scaled toward tau0,
+        tau0 + a (tau - tau0), with the largest a of ``CORNER_SCALES`` whose trajectory is
+        admissible (rows with none dropped). Returns (C, n).
+        """
+        left = np.clip(taus, self._tau_lo, self._tau_hi)
+        out = [np.zeros((0, tau0.size))]
         pos = self._trial_positions(planes)
         for a in CORNER_SCALES:
             cand = tau0 + a * (left - tau0)
@@ -781,6 +815,17 @@ class NonlinearModel:
             if left.shape[0] == 0:
                 break
         return np.vstack(out)
+
+    def _random_starts(self, lin: Rollout, q, dq, tau0, horizon, planes) -> np.ndarray:
+        """tau0 and ``second_starts`` torques drawn uniformly in the torque box (a fixed seed),
+        each scaled toward tau0 until admissible (``_scaled_admissible``): the pool of step 2b's
+        second starts. Returns (C, n).
+        """
+        rng = np.random.default_rng(0)
+        X = rng.uniform(self._tau_lo, self._tau_hi, size=(int(self.settings.second_starts),
+                                                         tau0.size))
+        return np.vstack([tau0[None], self._scaled_admissible(lin, q, dq, tau0, X, horizon,
+                                                              planes)])
 
     def _facet_pass(self, ref: Rollout, q, dq, tau0, best, opts, deadline):
         """Step 2d, the facet pass (cold calls; ``facet_rounds`` > 0): a support query along
