@@ -87,25 +87,28 @@ def test_native_clip_matches_qhull_path(seed, k, dup):
     HA = np.vstack([hull.normals, A[cut]])
     Hb = np.concatenate([hull.offsets, b[cut]])
     size = float(np.ptp(hull.vertices, axis=0).max())
-    mine = clipping._mesh_native(HA, Hb, c, size)
     ref = clipping._mesh_qhull(HA, Hb, c, size)
-    assert mine is not None and ref is not None
-    V, T, TF, used, vol = mine
-    assert abs(vol - ref[4]) <= 1e-9 * ref[4]
-    assert abs(ConvexHull(V).volume - vol) <= 1e-9 * vol
-    # the same set as the exact intersection: its points (scipy, another qhull path) inside
-    # the mesh's H-rep, the mesh's vertices inside every half-space
     exact = HalfspaceIntersection(np.hstack([HA, -Hb[:, None]]), c).intersections
-    assert (exact @ HA[used].T <= Hb[used] + 1e-9).all()
-    assert (V @ HA.T <= Hb + 1e-12).all()
-    if not dup:   # the same facets as qhull's (with near-duplicates either copy may be kept)
-        np.testing.assert_array_equal(used, ref[3])
-    # closed, outward, each triangle in its facet's plane
-    edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    assert (counts == 2).all()
-    np.testing.assert_allclose(np.einsum("ij,ij->i", V[T[:, 0]], HA[used][TF]), Hb[used][TF],
-                               atol=1e-9)
+    # the quickhull of all rows, and H's facets as the seed with the planes inserted in a
+    # biased randomised order (clip_hull's)
+    for nseed in (0, hull.normals.shape[0]):
+        mine = clipping._mesh_native(HA, Hb, c, size, nseed)
+        assert mine is not None and ref is not None
+        V, T, TF, used, vol = mine
+        assert abs(vol - ref[4]) <= 1e-9 * ref[4]
+        assert abs(ConvexHull(V).volume - vol) <= 1e-9 * vol
+        # the same set as the exact intersection: its points (scipy, another qhull path)
+        # inside the mesh's H-rep, the mesh's vertices inside every half-space
+        assert (exact @ HA[used].T <= Hb[used] + 1e-9).all()
+        assert (V @ HA.T <= Hb + 1e-12).all()
+        if not dup:   # the same facets as qhull's (near-duplicates: either copy may be kept)
+            np.testing.assert_array_equal(used, ref[3])
+        # closed, outward, each triangle in its facet's plane
+        edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+        _, counts = np.unique(edges, axis=0, return_counts=True)
+        assert (counts == 2).all()
+        np.testing.assert_allclose(np.einsum("ij,ij->i", V[T[:, 0]], HA[used][TF]),
+                                   Hb[used][TF], atol=1e-9)
     W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1)),
                    rng.normal(size=(hull.vertices.shape[0], 3))])
     wc = clipping._witnesses(hull, W, V)
