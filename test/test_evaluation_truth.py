@@ -305,6 +305,14 @@ def test_truth_run_tasks_longest_first_and_parallel_equals_serial(tmp_path) -> N
     assert [(r["config"], r["horizon"], r["model"]) for r in one.samples] == [
         (c, h, m) for c in range(2) for h in (0.05, 0.1) for m in ("linear", "cube")]
     assert all(t["status"] == "OK" for t in one.truths)
+    # a run in chunks (--first-config): configuration 1 alone gives the same rows and truths
+    second = run_truth_evaluation(TruthRunSettings(workers=1, first_config=1,
+                                                   **dict(small, configs=1)))
+    rows, truths = _untimed(one)
+    assert _untimed(second) == ([r for r in rows if r["config"] == 1],
+                                [t for t in truths if t["config"] == 1])
+    with pytest.raises(EvaluationError, match="first_config"):
+        TruthRunSettings(first_config=-1, models=("linear",))
     # each task's timing (bench_truth.py --eval-dir): within the run, on one of its workers
     assert len({t["worker"] for t in two.truths}) <= 2
     for t in two.truths:

@@ -64,6 +64,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="admissible (default), clamp or any (docs/EVALUATION.md)")
     truth.add_argument("--models", default=None,
                        help="comma-separated models (default: every implemented one and cube)")
+    truth.add_argument("--first-config", type=int, default=0,
+                       help="with --truth: configurations FIRST .. FIRST + --configs - 1 of the "
+                            "seed (0; a run in chunks: the same samples and truths)")
     add_nonlinear_preset_argument(truth)
     truth.add_argument("--directions", type=int, default=200,
                        help="support directions of the truth (200)")
@@ -111,6 +114,7 @@ def _truth_settings(args: argparse.Namespace):
         models = models_from_text(args.models) if args.models is not None else known_models()
         return TruthRunSettings(
             semantics=args.semantics, models=models, configs=args.configs,
+            first_config=args.first_config,
             horizons=horizons_from_text(args.horizons or _TRUTH_HORIZONS), seed=args.seed,
             velocity_scale=args.velocity_scale, tolerance=args.tolerance, workers=args.workers,
             truth=TruthSettings(directions=args.directions, segments=args.segments, dt=args.dt,
@@ -131,7 +135,8 @@ def _run_truth(args: argparse.Namespace, out: Path) -> int:
     from reachable_space_ros.evaluation.truth_run import run_truth_evaluation
 
     settings = _truth_settings(args)
-    print(f"ground truth '{settings.semantics}': {settings.configs} configurations x "
+    first = (f" (from {settings.first_config})" if settings.first_config else "")
+    print(f"ground truth '{settings.semantics}': {settings.configs} configurations{first} x "
           f"{len(settings.horizons)} horizons {list(settings.horizons)} s, models "
           f"{', '.join(settings.models)}, {settings.truth.directions} directions, seed "
           f"{settings.seed}, {settings.tasks} tasks (configuration x horizon, longest first) on "

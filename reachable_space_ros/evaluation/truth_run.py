@@ -10,7 +10,8 @@ For each random configuration (q, dq) (``evaluation.evaluate.sample_state``) and
    the clamp simulation of the model's own vertex torques; the cube, which has none, against
    those of P_x as in ``evaluate``).
 
-Determinism: configuration i uses ``sample_state(seed, i)`` and truth seed [seed, i, j], j the
+Determinism: configuration i (``configs`` of them from ``first_config``: a run in chunks
+reaches the same samples) uses ``sample_state(seed, i)`` and truth seed [seed, i, j], j the
 horizon's index in TRUTH_HORIZONS (``truth_seed``: a subset of those horizons gives the same
 truths as the full list); every polytope is computed cold without a time budget, so the
 metrics do not depend on the number of workers (the timings do).
@@ -139,6 +140,7 @@ class TruthRunSettings:
     semantics: str = DEFAULT_SEMANTICS
     models: tuple[str, ...] = field(default_factory=known_models)
     configs: int = 100
+    first_config: int = 0    # configurations first_config .. first_config + configs - 1
     horizons: tuple[float, ...] = TRUTH_HORIZONS
     seed: int = 0
     velocity_scale: float = 0.0
@@ -155,6 +157,8 @@ class TruthRunSettings:
         object.__setattr__(self, "models", check_models(self.models))
         if int(self.configs) < 1:
             raise EvaluationError(f"configs must be >= 1, got {self.configs}")
+        if int(self.first_config) < 0:
+            raise EvaluationError(f"first_config must be >= 0, got {self.first_config}")
         horizons = tuple(float(h) for h in self.horizons)
         if not horizons or len(set(horizons)) != len(horizons):
             raise EvaluationError("horizons must be given and distinct")
@@ -178,7 +182,7 @@ class TruthRunSettings:
     @property
     def tasks(self) -> int:
         """The number of (configuration, horizon) tasks; task t is configuration
-        t // len(horizons) at horizon index t % len(horizons)."""
+        first_config + t // len(horizons) at horizon index t % len(horizons)."""
         return int(self.configs) * len(self.horizons)
 
     @property
@@ -305,6 +309,7 @@ class TruthConfigurationEvaluator:
         s = self.settings
         start, t0, c0 = time.time(), time.perf_counter(), time.process_time()
         index, h_index = divmod(int(task), len(s.horizons))
+        index += int(s.first_config)
         q, dq = sample_state(self.robot, s.seed, index, s.velocity_scale)
         rows, truth_row = self.evaluate_horizon(index, q, dq, s.horizons[h_index])
         for row in rows:
