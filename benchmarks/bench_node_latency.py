@@ -4,6 +4,7 @@
     PYTHONPATH=. python benchmarks/bench_node_latency.py [--duration 5] [--only ee100,ee1k,arm]
         [--model outer]     # the node's `model` parameter in every scenario (default linear)
         [--trace 5]         # the 5 largest output gaps of each scenario, traced tick by tick
+        [--markers]         # subscribe to the markers as well (rviz2): the node then builds them
 
 `--trace N`: the node records the times of each tick and planes message (ros/node.py
 TRACE_ENV, the host's monotonic clock) and this process lines them up with its receipts; for
@@ -188,7 +189,7 @@ class Measurement:
 
 
 def run_scenario(sc: Scenario, duration: float, decode: str = "after",
-                 trace: bool = False) -> Measurement:
+                 trace: bool = False, markers: bool = False) -> Measurement:
     if sc.name == "relay":
         args = [sys.executable, "-c", RELAY]
     else:
@@ -237,6 +238,12 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after",
     node.create_subscription(sc.msg_type, sc.topic, on_result,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
                              raw=True)
+    if markers:   # as rviz2 would: the node builds its markers only while someone reads them
+        from visualization_msgs.msg import MarkerArray
+
+        from reachable_space_ros.ros import qos
+        node.create_subscription(MarkerArray, "reachable_space/markers", lambda data: None,
+                                 qos.MARKERS, raw=True)
     pub = node.create_publisher(JointState, "joint_states",
                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     planes_pub, plane_msgs, plane_raw = None, [], []
@@ -381,6 +388,9 @@ def main() -> int:
                         "callback (the receiver then competes with the node for the CPU)")
     parser.add_argument("--model", default="linear",
                         help="the node's model parameter in every scenario (linear, outer, ...)")
+    parser.add_argument("--markers", action="store_true",
+                        help="subscribe to reachable_space/markers too (raw, not decoded), as "
+                        "rviz2 would: the node builds its markers only for a subscriber")
     parser.add_argument("--trace", type=int, default=0, metavar="N",
                         help="trace the N largest output gaps of each scenario tick by tick "
                         "(the node's times, module docstring)")
@@ -397,12 +407,13 @@ def main() -> int:
     for name in names:
         print(f"running {name} ({args.duration:g} s) ...", file=sys.stderr, flush=True)
         results[name] = run_scenario(SCENARIOS[name], args.duration, args.decode,
-                                     trace=args.trace > 0)
+                                     trace=args.trace > 0, markers=args.markers)
     relay_p99 = pct(results["relay"].latencies_ms, 99) if "relay" in results else float("nan")
     rows = [report(SCENARIOS[n], m, relay_p99) for n, m in results.items()]
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
           f"{args.duration:g} --only {','.join(names)} --model {args.model} --decode "
-          f"{args.decode}" + (f" --trace {args.trace}" if args.trace else ""))
+          f"{args.decode}" + (f" --trace {args.trace}" if args.trace else "")
+          + (" --markers" if args.markers else ""))
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print(
         "| scenario | input Hz | rate | sent Hz | output Hz | latency p50 ms | latency p99 ms "
