@@ -468,7 +468,39 @@ def cut_table(robot, states, horizons, rng) -> None:
                   f"{len(states)} |", flush=True)
 
 
-TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut")
+def split_table(robot, states, horizons) -> None:
+    """Where one outer polytope's time goes (CPU ms, medians over the states, 3 rounds): the
+    sweep (``OuterBound.vertices``, its reductions included), qhull of the final set and of
+    its vertices alone, the whole ``polytope`` call, and the sizes."""
+    from reachable_space_ros.core.hull import _qhull
+    from reachable_space_ros.core.outer import OuterBound
+
+    ob = OuterBound(robot)
+    args = ([robot.tip_frame], [np.zeros(3)])
+
+    def cpu(fn, *a) -> float:
+        t0 = time.process_time()
+        fn(*a)
+        return (time.process_time() - t0) * 1e3
+
+    print("| t_h [s] | final points p50 | hull vertices p50 | sweep ms | qhull(all) ms | "
+          "qhull(vertices) ms | polytope ms | n |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for th in horizons:
+        rows = []
+        for _ in range(3):
+            for q, _dq in states:
+                S = ob.vertices(q, th, *args)
+                V = S[_qhull(S, False).vertices]
+                rows.append((len(S), len(V), cpu(ob.vertices, q, th, *args),
+                             cpu(_qhull, S, False), cpu(_qhull, V, False),
+                             cpu(ob.polytope, q, th, *args, None)))
+        m = np.median(np.array(rows, float), axis=0)
+        print(f"| {th:g} | {m[0]:.0f} | {m[1]:.0f} | {m[2]:.2f} | {m[3]:.2f} | {m[4]:.2f} | "
+              f"{m[5]:.2f} | {len(states)} |", flush=True)
+
+
+TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split")
 
 
 def main() -> int:
@@ -508,6 +540,8 @@ def main() -> int:
             acceleration_table(robot, states, horizons)
         elif name == "cut":
             cut_table(robot, states, horizons, rng)
+        elif name == "split":
+            split_table(robot, states, horizons)
         elif name == "tube":
             keep = {float(h) for h in args.tube_horizons.split(",")}
             tube_table(robot, args.truths, rng, args.tube_dt, args.tube_directions, keep)
