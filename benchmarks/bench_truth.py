@@ -19,6 +19,11 @@ LP starts made admissible), the rollouts with sensitivities and the plain ones, 
 margins (numpy), SLSQP (its C core, the Python of scipy's wrapper, our callbacks and the
 lockstep threads), the clamp polish and the hull.
 
+    PYTHONPATH=. python benchmarks/bench_truth.py --m123 [--configs 0] [--horizons 1.0]
+
+times one task's m1-m3 over every model (CPU), session 8's way against today's, back to back,
+and checks that the values agree.
+
     PYTHONPATH=. python benchmarks/bench_truth.py --eval-dir DIR
 
 prints where an ``evaluate --truth --out DIR`` run spent its time: its wall time, the truths'
@@ -143,6 +148,62 @@ def install_split() -> Split:
     return sp
 
 
+def _m123_s8(ev, polys: dict, q, dq, h: float) -> list:
+    """m1-m3 of every model as session 8 computed them (the reference of --m123)."""
+    from reachable_space_ros.evaluation.metrics import set_metrics, simulated_points
+
+    def one(poly, fallback):
+        X = fallback
+        if poly.torques.shape[0] and poly.torques.shape[0] == poly.vertices.shape[0]:
+            X = simulated_points(ev.held.positions_batch(q, dq, poly.torques, h))
+        sm = set_metrics(X, poly.contains(X, 1e-6), poly.volume)
+        return (sm.m1, sm.m2, sm.m3), X
+    X_lin = one(polys["linear"], None)[1]
+    return [one(p, X_lin)[0] for p in polys.values()]
+
+
+def _m123_now(ev, polys: dict, q, dq, h: float) -> list:
+    """m1-m3 of every model as TruthConfigurationEvaluator.evaluate_horizon computes them."""
+    lin = polys["linear"]
+    m_lin, X_lin = ev._m123(lin, q, dq, h, None)
+    return [tuple((m_lin if p is lin else ev._m123(p, q, dq, h, X_lin)[0]).values())
+            for p in polys.values()]
+
+
+def m123_split(configs: list[int], horizons: list[float]) -> int:
+    """m1-m3 of one evaluate --truth task (every model), CPU s, two ways back to back: as
+    session 8 did it (one ``contains`` product over all of X, P_x simulated twice, Vol(CH(X))
+    once per set) and as ``TruthConfigurationEvaluator`` does it now; the values must agree."""
+    from reachable_space_ros.evaluation.truth_run import (
+        TruthConfigurationEvaluator,
+        TruthRunSettings,
+    )
+    models = ("linear", "nonlinear", "outer", "cube")
+    same = True
+    for i in configs:
+        for h in horizons:
+            ev = TruthConfigurationEvaluator(TruthRunSettings(configs=i + 1, horizons=(h,),
+                                                              models=models, workers=1))
+            q, dq = sample_state(ev.robot, 0, i, 0.0)
+            c0 = time.process_time()
+            polys = {m: ev._model(m, q, dq, ev.options.replace(horizon=h)) for m in models}
+            t_models = time.process_time() - c0
+            times: dict[str, float] = {}
+            values = {}
+            for name, fn in (("old", _m123_s8), ("new", _m123_now)) * 2:
+                c0 = time.process_time()
+                values[name] = fn(ev, polys, q, dq, h)
+                times[name] = min(times.get(name, np.inf), time.process_time() - c0)
+            same = same and values["old"] == values["new"]
+            sizes = ", ".join(f"{m} {p.vertices.shape[0]} v / {p.normals.shape[0]} f"
+                              for m, p in polys.items())
+            print(f"c{i} t_h {h:4.2f} s: m1-m3 CPU {times['old']:.2f} -> {times['new']:.2f} s "
+                  f"({times['old'] / max(times['new'], 1e-9):.1f}x; best of 2), values "
+                  f"{'equal' if values['old'] == values['new'] else 'DIFFERENT'}; models "
+                  f"{t_models:.1f} s ({sizes})")
+    return 0 if same else 1
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", type=int, nargs="+", default=[0])
@@ -153,9 +214,13 @@ def main() -> int:
     ap.add_argument("--split", action="store_true")
     ap.add_argument("--set", nargs="*", default=[], help="TruthSettings field=value")
     ap.add_argument("--eval-dir", type=Path, default=None)
+    ap.add_argument("--m123", action="store_true",
+                    help="time a task's m1-m3 (every model) against session 8's way")
     args = ap.parse_args()
     if args.eval_dir is not None:
         return eval_split(args.eval_dir)
+    if args.m123:
+        return m123_split(args.configs, args.horizons)
     changes = {}
     for kv in args.set:
         k, v = kv.split("=", 1)
