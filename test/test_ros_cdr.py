@@ -344,3 +344,21 @@ def test_tick_outputs_build_only_the_topics_read() -> None:
     theirs = every.rest(without, "base", config)
     assert mine == theirs and len(mine) == 2
     assert b"box/panda_link4" in mine[1][1]   # its markers deleted, skipped ticks or not
+
+
+def test_text_pose_is_numpys_mean_and_max_of_the_vertices() -> None:
+    """The volume text's pose and scale from C: numpy's mean x, y and max z + 1.5 size of the
+    vertices to the bit, identity orientation, uniform scale; no vertices: ValueError."""
+    from reachable_space_ros.ros import _cdr
+
+    rng = np.random.default_rng(3)
+    for count in (1, 2, 7, 40, 600):
+        verts = rng.normal(size=(count, 3)) * rng.uniform(0.01, 5.0)
+        verts[0, 2] = -0.0  # a signed zero stays what numpy makes of it
+        size = float(rng.uniform(0.01, 0.1))
+        want = np.array([0, 0, 0, 0, 0, 0, 1, size, size, size], float)
+        want[:3] = verts.mean(axis=0)
+        want[2] = verts[:, 2].max() + 1.5 * size
+        assert _cdr.text_pose(verts, size) == want.astype("<f8").tobytes()
+    with pytest.raises(ValueError):
+        _cdr.text_pose(np.zeros((0, 3)), 0.05)

@@ -103,6 +103,19 @@ def _rows(names: tuple[str, ...], joint_names: tuple[str, ...]) -> tuple[np.ndar
     return rows, "", ""
 
 
+_last_bounds: tuple[JointLimits | None, tuple[list[float], ...]] = (None, ())
+
+
+def _bounds(limits: JointLimits) -> tuple[list[float], ...]:
+    """q_min, q_max, dq_min, dq_max of ``limits`` as lists of floats (those of the last limits
+    asked for kept: one robot's, state after state)."""
+    global _last_bounds
+    if _last_bounds[0] is not limits:
+        _last_bounds = (limits, (limits.q_min.tolist(), limits.q_max.tolist(),
+                                 limits.dq_min.tolist(), limits.dq_max.tolist()))
+    return _last_bounds[1]
+
+
 def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: Sequence[float],
                      joint_names: Sequence[str], limits: JointLimits, margin: float
                      ) -> JointReading:
@@ -132,14 +145,18 @@ def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: 
         notes[NO_VELOCITY] = "no velocities in the joint state: dq = 0"
     # (a sum is finite when every term is, joint values being far from overflow: one check for
     # the common case, the per-joint one only when it is not; Python floats: no numpy warning)
-    if not math.isfinite(sum(q.tolist()) + sum(dq.tolist())):
+    q_values, dq_values = q.tolist(), dq.tolist()
+    if not math.isfinite(sum(q_values) + sum(dq_values)):
         bad = [joint_names[i]
                for i in np.flatnonzero(~(np.isfinite(q) & np.isfinite(dq))).tolist()]
         if bad:
             return _reject(NON_FINITE, f"non-finite position or velocity of {bad}")
-    if ((limits.q_min <= q) & (q <= limits.q_max) & (limits.dq_min <= dq)
-            & (dq <= limits.dq_max)).all():
-        return JointReading(q=q, dq=dq, notes=notes)  # within the limits: nothing to clamp
+    # within the limits (compared as Python floats: a few joints, cheaper than 8 numpy calls):
+    # nothing to clamp
+    q_min, q_max, dq_min, dq_max = _bounds(limits)
+    if all(lo <= v <= hi for lo, v, hi in zip(q_min, q_values, q_max)) and all(
+            lo <= v <= hi for lo, v, hi in zip(dq_min, dq_values, dq_max)):
+        return JointReading(q=q, dq=dq, notes=notes)
     q, err, note_q = _clamp(q, limits.q_min, limits.q_max, margin, joint_names, "position")
     if err:
         return _reject(OUT_OF_LIMITS, err)

@@ -222,20 +222,27 @@ class BagWriter(Writer):
     def write_many(self, timestamp: int, items: Sequence[tuple[Connection, bytes]]) -> None:
         """``write(connection, timestamp, data)`` for each ``(connection, data)`` in order (the
         same bag; one call per joint state of the replay instead of one per message)."""
-        storage, own, counts = self.storage, self._own, self.counts
-        if (not isinstance(storage, _JazzyMcapWriter)
-                or self.compression_mode == CompressionMode.MESSAGE
-                or any(own.get(c.id) is not c for c, _ in items)):
+        storage, own = self.storage, self._own
+        records = []   # (connection id, data), each connection checked to be this writer's
+        if (isinstance(storage, _JazzyMcapWriter)
+                and self.compression_mode != CompressionMode.MESSAGE):
+            for connection, data in items:
+                cid = connection.id
+                if own.get(cid) is not connection:
+                    break
+                records.append((cid, data))
+        if len(records) != len(items):
             for connection, data in items:
                 self.write(connection, timestamp, data)
             return
-        for connection, _ in items:
-            counts[connection.id] += 1
+        counts = self.counts
+        for cid, _ in records:
+            counts[cid] += 1
         if timestamp < self.min_timestamp:
             self.min_timestamp = timestamp
         if timestamp > self.max_timestamp:
             self.max_timestamp = timestamp
-        storage.write_many(timestamp, [(c.id, data) for c, data in items])
+        storage.write_many(timestamp, records)
 
     def close(self) -> None:
         with _libyaml_in_rosbags():  # metadata.yaml, and its copy in the MCAP's metadata record

@@ -7,6 +7,7 @@
  * Also here, because they are the rest of a tick's per-state serialisation cost:
  * - facet_edges_raw(tri, n): the facet-boundary edges of a triangle mesh from the sorted,
  *   paired triangle edges (ros/markers.py ``facet_edges`` does the numpy part around it);
+ * - text_pose(points, size): the volume text marker's pose and scale (ros/markers.py);
  * - quaternions(R): Markley's rotation-matrix -> quaternion as scipy computes it (ros/robot_tf.py);
  * - tf_poses(oMi, parent, child, Fp, Fc): the parent_T_child poses of ros/robot_tf.py (products of
  *   4x4 placements and the quaternion, one pass; sums in index order, not numpy's BLAS matmul, so
@@ -664,6 +665,40 @@ done:
     return out;
 }
 
+/* ------------------------------------------------------------------------------- text pose */
+/* text_pose(points (N, 3) float64, N >= 1, size) -> the 80 bytes of a text marker's pose and
+ * scale (ros/markers.py): position (mean x, mean y, max z + 1.5 size), orientation 0 0 0 1,
+ * scale size size size. The means as numpy's mean over axis 0 computes them (the first row,
+ * then each next row added in order, over N); max z the largest z. */
+static PyObject *text_pose(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "text_pose(points, size)");
+        return NULL;
+    }
+    double size = PyFloat_AsDouble(args[1]);
+    if (size == -1.0 && PyErr_Occurred()) return NULL;
+    Py_buffer v;
+    PyObject *h;
+    if (get_array(args[0], "d", "<f8", &v, &h) < 0) return NULL;
+    Py_ssize_t rows = v.len / 24;
+    if (v.len % 24 || rows < 1) {
+        release(&v, h);
+        PyErr_SetString(PyExc_ValueError, "points: expected (N, 3) float64, N >= 1");
+        return NULL;
+    }
+    const double *src = v.buf;
+    double sx = src[0], sy = src[1], zmax = src[2];
+    for (Py_ssize_t k = 1; k < rows; k++) {
+        sx += src[3 * k];
+        sy += src[3 * k + 1];
+        if (src[3 * k + 2] > zmax) zmax = src[3 * k + 2];
+    }
+    release(&v, h);
+    double out[10] = {sx / (double)rows, sy / (double)rows, zmax + 1.5 * size,
+                      0.0, 0.0, 0.0, 1.0, size, size, size};
+    return PyBytes_FromStringAndSize((const char *)out, 80);
+}
+
 /* ------------------------------------------------------------------------------- quaternions */
 /* Markley's method on one row-major 3x3 rotation R -> o = x y z w (scipy's operations) */
 static void quaternion_of(const double *R, double *o) {
@@ -826,6 +861,9 @@ end:
 static PyMethodDef module_methods[] = {
     {"facet_edges_raw", (PyCFunction)(void (*)(void))facet_edges_raw, METH_FASTCALL,
      "facet_edges_raw(vertices, triangles) -> int64 (E, 2) bytes (ros/markers.py)."},
+    {"text_pose", (PyCFunction)(void (*)(void))text_pose, METH_FASTCALL,
+     "text_pose(points (N, 3), size) -> the 80 bytes of a text marker's pose and scale "
+     "(ros/markers.py)."},
     {"quaternions", (PyCFunction)quaternions, METH_O,
      "quaternions(R (N,3,3)) -> float64 (N, 4) bytes, x y z w (ros/robot_tf.py)."},
     {"tf_poses", (PyCFunction)(void (*)(void))tf_poses, METH_FASTCALL,

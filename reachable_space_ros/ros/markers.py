@@ -42,6 +42,10 @@ from .cdr import CdrWriter, encoded
 
 MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID = 0, 1, 2, 3
 MARKER_IDS = (MESH_ID, EDGES_ID, VERTICES_ID, TEXT_ID)
+# the Marker constants read once (each read of a rosidl class constant is a property call)
+_TRIANGLE_LIST, _LINE_LIST, _SPHERE_LIST, _TEXT_VIEW_FACING = (
+    Marker.TRIANGLE_LIST, Marker.LINE_LIST, Marker.SPHERE_LIST, Marker.TEXT_VIEW_FACING)
+_ADD, _DELETE = Marker.ADD, Marker.DELETE
 
 
 @dataclass(frozen=True)
@@ -146,8 +150,30 @@ def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, actio
 
 
 def _write_delete(w: CdrWriter, ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> None:
-    _write_marker(w, ns, marker_id, Marker.TRIANGLE_LIST, Marker.DELETE, stamp_ns, frame_id,
+    _write_marker(w, ns, marker_id, _TRIANGLE_LIST, _DELETE, stamp_ns, frame_id,
                   _DELETE_POSE_SCALE, _WHITE)
+
+
+@lru_cache(maxsize=256)
+def _polytope_blocks(frame_id: str, ns: str, style: MarkerStyle) -> tuple:
+    """The constant blocks of one polytope's 4 markers (``_write_marker``'s, looked up once per
+    polytope instead of three caches per marker): per id of an ADD, its (names, pose_scale,
+    colour) (the text's pose_scale None: it follows the polytope), and the 4 DELETEs' (names,
+    pose_scale, colour, text)."""
+    def add(marker_id: int, marker_type: int, scale: float | None,
+            color: tuple[float, ...]) -> tuple:
+        return (_marker_names(frame_id, ns, marker_id, marker_type, _ADD),
+                None if scale is None else _identity_pose_scale(scale),
+                _marker_color(tuple(color)))
+    deletes = tuple((_marker_names(frame_id, ns, i, _TRIANGLE_LIST, _DELETE), _DELETE_POSE_SCALE,
+                     _marker_color(_WHITE), _marker_text("")) for i in MARKER_IDS)
+    return (add(MESH_ID, _TRIANGLE_LIST, 1.0, style.mesh_color),
+            add(EDGES_ID, _LINE_LIST, style.edge_width, style.edge_color),
+            add(VERTICES_ID, _SPHERE_LIST, style.vertex_size, style.edge_color),
+            add(TEXT_ID, _TEXT_VIEW_FACING, None, style.text_color),
+            deletes)
+
+
 
 
 def _flat_polygon(vertices: np.ndarray) -> np.ndarray:
@@ -197,42 +223,38 @@ def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: s
                            style: MarkerStyle, ns: str | None = None,
                            finite: bool | None = None) -> None:
     """The 4 markers (ids 0-3) of ``p`` in namespace ``ns`` (default ``marker_namespace(p)``);
-    ``finite``: ``p.is_finite()`` when the caller knows it already (None: checked here)."""
-    ns = ns or marker_namespace(p)
+    ``finite``: ``p.is_finite()`` when the caller knows it already (None: checked here).
+    Each marker is one ``CdrWriter.marker`` call with the constant blocks of
+    ``_polytope_blocks``."""
+    blocks = _polytope_blocks(frame_id, ns or marker_namespace(p), style)
+    (mesh, edges_, vertices_, text), deletes = blocks[:4], blocks[4]
+    marker = w.marker
     if not _drawable(p, finite):
-        for i in MARKER_IDS:
-            _write_delete(w, ns, i, stamp_ns, frame_id)
+        for names, pose_scale, color, nothing in deletes:
+            marker(stamp_ns, names, pose_scale, color, _NO_POINTS, nothing)
         return
     verts = np.asarray(p.vertices, float).reshape(-1, 3)
     triangles = np.asarray(p.triangles, np.int64).reshape(-1, 3)
     tris = mesh_triangles(verts, triangles)
+    no_text = deletes[0][3]
     if len(tris):
-        _write_marker(w, ns, MESH_ID, Marker.TRIANGLE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _identity_pose_scale(1.0), style.mesh_color, verts, index=tris)
+        marker(stamp_ns, mesh[0], mesh[1], mesh[2], verts, no_text, tris)
     else:
-        _write_delete(w, ns, MESH_ID, stamp_ns, frame_id)
+        marker(stamp_ns, *deletes[MESH_ID][:3], _NO_POINTS, no_text)
     edges = facet_edges(verts, triangles)
     if len(edges):
-        _write_marker(w, ns, EDGES_ID, Marker.LINE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _identity_pose_scale(style.edge_width), style.edge_color, verts,
-                      index=edges)
+        marker(stamp_ns, edges_[0], edges_[1], edges_[2], verts, no_text, edges)
     else:
-        _write_delete(w, ns, EDGES_ID, stamp_ns, frame_id)
+        marker(stamp_ns, *deletes[EDGES_ID][:3], _NO_POINTS, no_text)
     if style.show_vertices:
-        _write_marker(w, ns, VERTICES_ID, Marker.SPHERE_LIST, Marker.ADD, stamp_ns, frame_id,
-                      _identity_pose_scale(style.vertex_size), style.edge_color,
-                      verts)
+        marker(stamp_ns, vertices_[0], vertices_[1], vertices_[2], verts, no_text)
     else:
-        _write_delete(w, ns, VERTICES_ID, stamp_ns, frame_id)
-    if style.show_volume:
-        pose_scale = _pose_scale(_IDENTITY_POSE, style.text_size)
-        pose_scale[:3] = verts.mean(axis=0)
-        pose_scale[2] = verts[:, 2].max() + 1.5 * style.text_size
-        _write_marker(w, ns, TEXT_ID, Marker.TEXT_VIEW_FACING, Marker.ADD, stamp_ns, frame_id,
-                      pose_scale, style.text_color,
-                      text=f"{p.frame}: {float(p.volume) * 1e3:.3g} L")
+        marker(stamp_ns, *deletes[VERTICES_ID][:3], _NO_POINTS, no_text)
+    if style.show_volume:  # above the vertices: their mean x, y and max z + 1.5 size (in C)
+        marker(stamp_ns, text[0], _cdr.text_pose(verts, style.text_size), text[2], _NO_POINTS,
+               _marker_text(f"{p.frame}: {float(p.volume) * 1e3:.3g} L"))
     else:
-        _write_delete(w, ns, TEXT_ID, stamp_ns, frame_id)
+        marker(stamp_ns, *deletes[TEXT_ID][:3], _NO_POINTS, no_text)
 
 
 def marker_array_cdr(items: Sequence[tuple[Polytope, MarkerStyle]], stamp_ns: int,

@@ -186,7 +186,7 @@ class RobotTf:
         test/test_ros_robot_tf.py).
         """
         pin.forwardKinematics(self._model, self._data, np.asarray(q, float))
-        placements = self._oMi
+        placements = self._oMi.tolist()  # one call (indexing the vector: ~1.4 us a joint)
         oMi = np.array([placements[j].homogeneous for j in self._unique[static]])
         Fp, Fc = self._placements[static]
         parent_idx, child_idx = self._joint_idx[static]
