@@ -248,6 +248,48 @@ def test_warm_start_from_the_previous_tick_stays_admissible(panda, window):
         assert gaps.max() <= 1e-9
 
 
+@pytest.mark.parametrize("with_planes", [False, True], ids=["free", "planes"])
+def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes):
+    """A warm call's step 3 takes the trajectories of the previous torques it already simulated
+    at the reference step (``_remember``) instead of simulating them again: the published
+    vertices and torques are the same numbers as with every torque simulated again."""
+    settings = NonlinearSettings(directions=10, iterations=4, extra_directions=20,
+                                 extra_iterations=3, warm_directions=8)
+    ev = StateEvaluator(panda)
+    x0 = Rollout(panda, FAST.dt).simulate(Q0, np.zeros(7), np.zeros(7), 0.1).x[0, 0]
+    planes = (np.array([[0.0, 0.0, 1.0]]), np.array([x0[2] + 0.03])) if with_planes else None
+    opts = ReachableSpaceOptions(horizon=0.1, planes=planes, time_limit=None)
+    runs = []
+    reused = []
+    for memo in (True, False):
+        model = NonlinearModel(panda, settings)
+        if not memo:
+            model._remember = lambda *args: None          # step 3 simulates every torque
+        kept: list[int] = []
+        verify = model._verify
+
+        def spy(*args, model=model, verify=verify, kept=kept):
+            kept.append(0 if model._simulated is None else len(model._simulated[1]))
+            return verify(*args)
+        model._verify = spy
+        polys = []
+        for k in range(4):
+            q1, dq1 = Q0 + 1e-2 * k, np.full(7, 0.05 * k)
+            polys.append(model.compute(q1, dq1, ev.evaluate(q1, dq1).tau_d, panda.tip_frame,
+                                       opts, warm_start=True))
+            assert polys[-1].status == Status.OK, polys[-1].status_message
+        runs.append(polys)
+        reused.append(model._simulated)
+        if memo:    # the cold call keeps nothing; each warm call all its previous torques
+            assert kept[0] == 0 and min(kept[1:]) >= 30
+        else:
+            assert max(kept) == 0
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.torques, b.torques)
+    assert reused == [None, None]                         # consumed by the call's step 3
+
+
 def test_warm_start_after_a_call_stopped_by_its_time_limit(panda):
     """A previous call cut short by its time limit (no step-2b torques kept) does not break the
     next warm call: it starts cold."""

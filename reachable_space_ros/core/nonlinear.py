@@ -261,6 +261,9 @@ class NonlinearModel:
         #: torques of the last call not admissible at the reference step ``dt`` (step 3: they
         #: fell back to an older iterate or were dropped)
         self.stepped_back = 0
+        #: (the reference rollout, {torque bytes: (positions, admissible)}, the planes) of this
+        #: call's reference trajectories that step 3 needs again (warm calls), or None
+        self._simulated: tuple[Rollout, dict, Planes | None] | None = None
 
     def _rollout(self, frame: str, dt: float) -> Rollout:
         key = (frame, float(dt))
@@ -600,6 +603,7 @@ class NonlinearModel:
         t0 = time.perf_counter() if t0 is None else t0
         s = self.settings
         n = self.robot.n
+        self._simulated = None      # filled by this call's warm tick only
         label = frame if label is None else label
         base = dict(frame=label, base_frame=self.robot.base_frame, kind="frame",
                     horizon=opts.horizon, tolerance=opts.tolerance)
@@ -707,14 +711,24 @@ class NonlinearModel:
         W = np.vstack([w1, w2])
         M = W.shape[0]
         D = np.vstack([self._dirs, self._extra_dirs])[:M]
-        pos = self._trial_positions(opts.planes)
-        bad = np.flatnonzero(~self._ok(lin.simulate(q, dq, W, opts.horizon, positions=pos),
-                                       opts.planes))
+        # at the reference step these trajectories are step 3's for the torques the SQP
+        # leaves as they are: simulated with every position and kept for it (``_verify``)
+        keep = lin.dt == float(s.dt)
+        pos = "all" if keep else self._trial_positions(opts.planes)
+        tr = lin.simulate(q, dq, W, opts.horizon, positions=pos)
+        ok = self._ok(tr, opts.planes)
+        if keep:
+            self._simulated = (lin, {}, opts.planes)
+            self._remember(W, tr, ok)
+        bad = np.flatnonzero(~ok)
         for a in WARM_SHRINK:
             if bad.size == 0:
                 break
             cand = tau0 + a * (W[bad] - tau0)
-            ok = self._ok(lin.simulate(q, dq, cand, opts.horizon, positions=pos), opts.planes)
+            tr = lin.simulate(q, dq, cand, opts.horizon, positions=pos)
+            ok = self._ok(tr, opts.planes)
+            if keep:
+                self._remember(cand, tr, ok)
             W[bad[ok]] = cand[ok]
             bad = bad[~ok]
         k = int(s.warm_directions)
@@ -872,15 +886,39 @@ class NonlinearModel:
             pool = np.vstack([pool, sub])
         return (np.vstack(found) if found else np.zeros((0, n))), lps, steps
 
+    def _remember(self, taus: np.ndarray, tr: Trajectory, ok: np.ndarray) -> None:
+        """Keep each torque's reference trajectory positions and admissibility for step 3 of
+        this call (``_verify``), keyed by its bytes.
+        """
+        memo = cast(tuple, self._simulated)[1]
+        for t, x, a in zip(taus, tr.x, ok):
+            memo[t.tobytes()] = (x, bool(a))
+
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
         """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts
         (the extra directions' torques are dropped when not admissible at the reference).
+        Torques already simulated at the reference step in this call (a warm call's previous
+        torques, ``_remember``) are not simulated again: each row of a batched rollout is
+        computed on its own, so their positions are the same numbers.
         """
         taus = np.vstack([tau0[None], np.unique(best, axis=0), extra])
-        tr = ref.simulate(q, dq, taus, opts.horizon)
-        ok = self._ok(tr, opts.planes)
+        memo: dict = {}
+        if self._simulated is not None and self._simulated[0] is ref \
+                and self._simulated[2] is opts.planes:
+            memo = self._simulated[1]
+        self._simulated = None
+        found = [memo.get(t.tobytes()) for t in taus]
+        todo = np.array([i for i, f in enumerate(found) if f is None], dtype=int)
+        X = np.empty((taus.shape[0], steps_for(opts.horizon, ref.dt) + 1, 3))
+        ok = np.zeros(taus.shape[0], dtype=bool)
+        if todo.size:
+            tr = ref.simulate(q, dq, taus[todo], opts.horizon)
+            X[todo], ok[todo] = tr.x, self._ok(tr, opts.planes)
+        for i, f in enumerate(found):
+            if f is not None:
+                X[i], ok[i] = f
         self.stepped_back = int((~ok).sum())
-        keep_t, keep_x = [taus[ok]], [tr.x[ok]]
+        keep_t, keep_x = [taus[ok]], [X[ok]]
         bad = set(map(bytes, (t.tobytes() for t in taus[~ok])))
         for past in reversed(history[:-1]):  # older accepted iterates of the failing rows
             if not bad:
