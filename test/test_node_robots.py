@@ -22,6 +22,9 @@ from reachable_space_ros.ros.messages import joint_state_msg
 from support.node_harness import NodeProcess, RosSide, polytope_problems
 
 WAIT = 30.0
+# Five node processes start at once and each builds its model from robot_description: under a
+# loaded machine (load 13-16) the first one matched only after more than 30 s.
+STARTUP = 120.0
 TORSO = 0.25  # Tiago's torso_lift_joint in the joint states [m]; locked at 0 in the URDF's model
 ROBOTS = {
     # namespace: (URDF, extra node parameters, expected end effector, locked values to send)
@@ -77,7 +80,7 @@ def test_node_publishes_from_robot_description_with_urdf_joint_names(graph, ns) 
     robot, names, position = _offline(ns)
     out = ros.collector(ReachablePolytope, f"/{ns}/reachable_space/polytope")
     js = ros.publisher(JointState, f"/{ns}/joint_states")
-    ros.wait_matched(js, WAIT, nodes[ns])
+    ros.wait_matched(js, STARTUP, nodes[ns])
     deadline, stamp = time.monotonic() + WAIT, time.time_ns()
     while not out.messages:
         assert time.monotonic() < deadline, nodes[ns].output()[-3000:]
