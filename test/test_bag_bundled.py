@@ -68,6 +68,34 @@ def test_metadata_is_rosbag2_v9_jazzy(bag):
 
 
 @pytest.mark.parametrize("bag", BAGS)
+def test_libyaml_dumps_rosbags_metadata_as_ruamel_does(bag):
+    """bag/bagio.py dumps rosbags' metadata with libyaml instead of ruamel: the same text once
+    through ``_with_distro`` (metadata.yaml and its MCAP copy), and the same QoS text (the MCAP
+    channels'), for every bundled bag's metadata and each of its topics' QoS profiles."""
+    import io
+
+    from ruamel.yaml import YAML
+
+    from reachable_space_ros.bag.bagio import _LibyamlSafe, _with_distro
+
+    def dumped(dumper, data) -> str:
+        dumper.default_flow_style = False
+        out = io.StringIO()
+        dumper.dump(data, out)
+        return out.getvalue()
+
+    info = dict(metadata(REPO / "bags" / bag), ros_distro="rosbags")
+    # keys in another order than sorted, as rosbags builds them (both dumpers sort them)
+    meta = {"rosbag2_bagfile_information": dict(reversed(list(info.items())))}
+    for data in (meta, meta["rosbag2_bagfile_information"]):
+        assert _with_distro(dumped(_LibyamlSafe(), data)) == _with_distro(
+            dumped(YAML(typ="safe"), data))
+    for entry in meta["rosbag2_bagfile_information"]["topics_with_message_count"]:
+        qos = entry["topic_metadata"]["offered_qos_profiles"]
+        assert dumped(_LibyamlSafe(), qos) == dumped(YAML(typ="safe"), qos)
+
+
+@pytest.mark.parametrize("bag", BAGS)
 def test_readable_by_rosbags_and_mcap_with_embedded_schemas(bag):
     read = cross_read(REPO / "bags" / bag)  # raises unless both readers and metadata agree
     assert read.profile == "ros2"
