@@ -219,8 +219,10 @@ class TruthConfigurationEvaluator:
         self.computer = ReachableSpaceComputer(self.robot, self.options)
         self.solver = TruthSolver(self.robot, settings.truth)
         self.held = HeldTorques(TorqueSimulator(self.robot, settings.truth.dt, "clamp"))
-        # one-off set-up costs out of the timings
-        warm = self.options.replace(horizon=settings.horizons[0])
+        # one-off set-up costs out of the timings, at the shortest horizon: a warm-up at a run's
+        # only horizon 0.5 s was a whole nonlinear polytope per worker (~8 CPU-s); every
+        # polytope is computed cold (warm_start=False), so the results do not depend on it
+        warm = self.options.replace(horizon=min(settings.horizons + TRUTH_HORIZONS[:1]))
         for m in settings.models:
             self._model(m, self.robot.neutral(), np.zeros(self.robot.n), warm)
         self.setup_s = time.perf_counter() - t0
