@@ -87,28 +87,25 @@ def test_native_clip_matches_qhull_path(seed, k, dup):
     HA = np.vstack([hull.normals, A[cut]])
     Hb = np.concatenate([hull.offsets, b[cut]])
     size = float(np.ptp(hull.vertices, axis=0).max())
+    mine = clipping._mesh_native(HA, Hb, c, size)
     ref = clipping._mesh_qhull(HA, Hb, c, size)
+    assert mine is not None and ref is not None
+    V, T, TF, used, vol = mine
+    assert abs(vol - ref[4]) <= 1e-9 * ref[4]
+    assert abs(ConvexHull(V).volume - vol) <= 1e-9 * vol
+    # the same set as the exact intersection: its points (scipy, another qhull path) inside
+    # the mesh's H-rep, the mesh's vertices inside every half-space
     exact = HalfspaceIntersection(np.hstack([HA, -Hb[:, None]]), c).intersections
-    # the quickhull of all rows, and H's facets as the seed with the planes inserted in a
-    # biased randomised order (clip_hull's)
-    for nseed in (0, hull.normals.shape[0]):
-        mine = clipping._mesh_native(HA, Hb, c, size, nseed)
-        assert mine is not None and ref is not None
-        V, T, TF, used, vol = mine
-        assert abs(vol - ref[4]) <= 1e-9 * ref[4]
-        assert abs(ConvexHull(V).volume - vol) <= 1e-9 * vol
-        # the same set as the exact intersection: its points (scipy, another qhull path)
-        # inside the mesh's H-rep, the mesh's vertices inside every half-space
-        assert (exact @ HA[used].T <= Hb[used] + 1e-9).all()
-        assert (V @ HA.T <= Hb + 1e-12).all()
-        if not dup:   # the same facets as qhull's (near-duplicates: either copy may be kept)
-            np.testing.assert_array_equal(used, ref[3])
-        # closed, outward, each triangle in its facet's plane
-        edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
-        _, counts = np.unique(edges, axis=0, return_counts=True)
-        assert (counts == 2).all()
-        np.testing.assert_allclose(np.einsum("ij,ij->i", V[T[:, 0]], HA[used][TF]),
-                                   Hb[used][TF], atol=1e-9)
+    assert (exact @ HA[used].T <= Hb[used] + 1e-9).all()
+    assert (V @ HA.T <= Hb + 1e-12).all()
+    if not dup:   # the same facets as qhull's (with near-duplicates either copy may be kept)
+        np.testing.assert_array_equal(used, ref[3])
+    # closed, outward, each triangle in its facet's plane
+    edges = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert (counts == 2).all()
+    np.testing.assert_allclose(np.einsum("ij,ij->i", V[T[:, 0]], HA[used][TF]), Hb[used][TF],
+                               atol=1e-9)
     W = np.hstack([hull.vertices, np.ones((hull.vertices.shape[0], 1)),
                    rng.normal(size=(hull.vertices.shape[0], 3))])
     wc = clipping._witnesses(hull, W, V)
@@ -421,6 +418,18 @@ def test_kept_dual_hull_recentred_about_the_last_clipped_centroid(panda, monkeyp
     assert len(lps) == before and hints[0][0] is last
 
 
+def _background_and_plain(panda):
+    """(options, a background_hulls computer, one without the kept hull (the reference), the
+    plane-free polytope of their first tick at Q0, which both have computed)."""
+    opts = ReachableSpaceOptions()
+    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
+    plain = ReachableSpaceComputer(panda, opts)
+    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
+    free = bg.compute(Q0, np.zeros(panda.n))
+    plain.compute(Q0, np.zeros(panda.n))
+    return opts, bg, plain, free
+
+
 def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypatch):
     """background_hulls (the node): a new plane set's kept dual hull is built in a thread; the
     ticks while it runs clip without it and equal a computer without the kept hull, tick by
@@ -440,12 +449,7 @@ def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypa
         return real(A, b, c)
 
     monkeypatch.setattr(rs, "dual_hull", gated)
-    opts = ReachableSpaceOptions()
-    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
-    plain = ReachableSpaceComputer(panda, opts)
-    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
-    free = bg.compute(Q0, np.zeros(panda.n))
-    plain.compute(Q0, np.zeros(panda.n))
+    opts, bg, plain, free = _background_and_plain(panda)
     rng = np.random.default_rng(5)
     first = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
     second = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
@@ -547,12 +551,7 @@ def test_prepare_planes_builds_a_new_sets_kept_hull_before_its_first_tick(panda,
     second time for the same set."""
     from reachable_space_ros.core import reachable_space as rs
 
-    opts = ReachableSpaceOptions()
-    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
-    plain = ReachableSpaceComputer(panda, opts)
-    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
-    free = bg.compute(Q0, np.zeros(panda.n))
-    plain.compute(Q0, np.zeros(panda.n))
+    opts, bg, plain, free = _background_and_plain(panda)
     key = ("frame", panda.tip_frame)
     assert bg._free[key] is not None and not bg._building
     rng = np.random.default_rng(21)
@@ -597,12 +596,7 @@ def test_ticks_while_a_prepared_hull_builds_clip_unpruned_bit_for_bit(panda, mon
         return real(A, b, c)
 
     monkeypatch.setattr(rs, "dual_hull", gated)
-    opts = ReachableSpaceOptions()
-    bg = ReachableSpaceComputer(panda, opts, background_hulls=True)
-    plain = ReachableSpaceComputer(panda, opts)
-    plain._clip_kept = lambda *args: None   # type: ignore[method-assign]
-    free = bg.compute(Q0, np.zeros(panda.n))
-    plain.compute(Q0, np.zeros(panda.n))
+    opts, bg, plain, free = _background_and_plain(panda)
     rng = np.random.default_rng(22)
     o = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
     bg.prepare_planes(o.planes)

@@ -25,7 +25,6 @@
 #include "_hull3.h"
 
 #include <math.h>
-#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -191,32 +190,26 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
                         int *nk, double *volume)
 {
     int status = CLIP_NO_MEMORY;
-    int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL, *live = NULL;
+    int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL;
     /* primal vertices: one per live dual triangle, merged across near-identical neighbours */
     up = malloc((size_t)H->nf * sizeof(int));
     pid = malloc((size_t)H->nf * sizeof(int));
-    live = malloc((size_t)H->nf * sizeof(int));
     anchor = malloc((size_t)m * sizeof(int));
     kmap = malloc((size_t)m * sizeof(int));
-    if (!up || !pid || !live || !anchor || !kmap) goto done;
-    /* the live faces, ascending (a hull grown point by point leaves dead faces behind: one
-     * pass over all of them, then only the live ones) */
-    int nl = 0;
-    for (int f = 0; f < H->nf; ++f)
-        if (hull3_face(H, f)->alive) live[nl++] = f;
+    if (!up || !pid || !anchor || !kmap) goto done;
     status = CLIP_NUMERICAL;
     double *X = malloc((size_t)H->nf * 3 * sizeof(double));
     if (!X) { status = CLIP_NO_MEMORY; goto done; }
-    for (int i = 0; i < nl; ++i) {
-        int f = live[i];
+    for (int f = 0; f < H->nf; ++f) {
         up[f] = f;
+        if (!hull3_face(H, f)->alive) continue;
         double e = hull3_face(H, f)->off;
         if (!(e > H->eps)) { free(X); goto done; } /* c not strictly inside */
         for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + hull3_face(H, f)->n[k] / e;
     }
     const double mt2 = merge_tol * merge_tol;
-    for (int i = 0; i < nl; ++i) {
-        int f = live[i];
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         for (int k = 0; k < 3; ++k) {
             int g = hull3_face(H, f)->nb[k];
             if (g < f) continue;
@@ -229,8 +222,8 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
         }
     }
     int nvert = 0;
-    for (int i = 0; i < nl; ++i) {
-        int f = live[i];
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         int r = uf_root(up, f);
         if (r == f) {
             pid[f] = nvert;
@@ -238,14 +231,15 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
             ++nvert;
         }
     }
-    for (int i = 0; i < nl; ++i) pid[live[i]] = pid[uf_root(up, live[i])];
+    for (int f = 0; f < H->nf; ++f)
+        if (hull3_face(H, f)->alive) pid[f] = pid[uf_root(up, f)];
     free(X);
     /* facets: fan each dual vertex's ring of triangles from its anchor */
     for (int i = 0; i < m; ++i) anchor[i] = -1;
-    for (int i = 0; i < nl; ++i) {
-        const Hull3Face *F = hull3_face(H, live[i]);
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         for (int k = 0; k < 3; ++k)
-            if (anchor[F->v[k]] < 0) anchor[F->v[k]] = pid[live[i]];
+            if (anchor[hull3_face(H, f)->v[k]] < 0) anchor[hull3_face(H, f)->v[k]] = pid[f];
     }
     double size = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -260,8 +254,8 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
     const double min_area2 = 1e-15 * size * size;
     int ntri = 0;
     double vol = 0.0;
-    for (int i = 0; i < nl; ++i) {
-        int f = live[i];
+    for (int f = 0; f < H->nf; ++f) {
+        if (!hull3_face(H, f)->alive) continue;
         for (int k = 0; k < 3; ++k) {
             int facet = hull3_face(H, f)->v[k];
             int a = pid[f], b = pid[hull3_face(H, f)->nb[k]], o = anchor[facet];
@@ -309,7 +303,7 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
     *volume = vol;
     status = CLIP_OK;
 done:
-    free(up); free(pid); free(live); free(anchor); free(vmap); free(kmap);
+    free(up); free(pid); free(anchor); free(vmap); free(kmap);
     return status;
 }
 
@@ -371,114 +365,6 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     if (P && (status = qh_hull(&Q, HA, Hb, m, c, P)) == CLIP_OK)
         status = clip_extract(&Q.c, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
     free(P);
-    qh_free(&Q);
-    return status;
-}
-
-static int insert_walk(Hull3 *H, int first, const int *order, int n, double eps_add);
-
-/* Spreads the 10 bits of v over every third bit (Morton interleave). */
-static uint32_t spread3(uint32_t v)
-{
-    v &= 0x3ffu;
-    v = (v | (v << 16)) & 0x030000ffu;
-    v = (v | (v << 8)) & 0x0300f00fu;
-    v = (v | (v << 4)) & 0x030c30c3u;
-    v = (v | (v << 2)) & 0x09249249u;
-    return v;
-}
-
-/* A biased randomised insertion order (BRIO) of the n points P[3 (first + i)]: a fixed
- * pseudo-random permutation cut into rounds of 64, 128, 256, ... points, each round ordered
- * along a Morton curve of the points' directions, so that a walk from one point's face to the
- * next is short while the rounds keep the hull's growth balanced.  Writes order (n). */
-static int brio_order(const double *P, int first, int n, int *order)
-{
-    uint32_t *key = malloc((size_t)(n ? n : 1) * sizeof(uint32_t));
-    int *tmp = malloc((size_t)(n ? n : 1) * sizeof(int));
-    int *count = malloc(1025 * sizeof(int));
-    if (!key || !tmp || !count) {
-        free(key); free(tmp); free(count);
-        return CLIP_NO_MEMORY;
-    }
-    for (int i = 0; i < n; ++i) order[i] = i;
-    uint64_t x = 0x9e3779b97f4a7c15ull; /* xorshift64*: the same order on every call */
-    for (int i = n - 1; i > 0; --i) {
-        x ^= x >> 12; x ^= x << 25; x ^= x >> 27;
-        int j = (int)(((x * 0x2545f4914f6cdd1dull) >> 33) % (uint64_t)(i + 1));
-        int t = order[i]; order[i] = order[j]; order[j] = t;
-    }
-    for (int i = 0; i < n; ++i) {
-        const double *p = P + 3 * (size_t)(first + i);
-        double r = sqrt(dot3(p, p)), q[3];
-        for (int k = 0; k < 3; ++k) {
-            double u = r > 0.0 ? p[k] / r : 0.0;
-            double t = (u + 1.0) * 511.5;
-            q[k] = t < 0.0 ? 0.0 : t > 1023.0 ? 1023.0 : t;
-        }
-        key[i] = spread3((uint32_t)q[0]) | (spread3((uint32_t)q[1]) << 1) |
-                 (spread3((uint32_t)q[2]) << 2);
-    }
-    for (int lo = 0, len = 64; lo < n; lo += len, len *= 2) {
-        int hi = lo + len < n ? lo + len : n;
-        for (int pass = 0; pass < 3; ++pass) { /* LSD radix sort of the round, 10 bits a pass */
-            int shift = 10 * pass;
-            memset(count, 0, 1025 * sizeof(int));
-            for (int i = lo; i < hi; ++i) ++count[((key[order[i]] >> shift) & 1023u) + 1];
-            for (int b = 0; b < 1024; ++b) count[b + 1] += count[b];
-            for (int i = lo; i < hi; ++i) {
-                int o = order[i];
-                tmp[lo + count[(key[o] >> shift) & 1023u]++] = o;
-            }
-            memcpy(order + lo, tmp + lo, (size_t)(hi - lo) * sizeof(int));
-        }
-    }
-    free(key); free(tmp); free(count);
-    return CLIP_OK;
-}
-
-int clip_mesh_seeded(const double *HA, const double *Hb, int m, int nseed, const double c[3],
-                     double merge_tol, double *V, int *T, int *TF, int *K, int *nv, int *nt,
-                     int *nk, double *volume)
-{
-    if (nseed < 4 || nseed >= m)
-        return clip_mesh(HA, Hb, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
-    *nv = *nt = *nk = 0;
-    *volume = 0.0;
-    Qh Q;
-    memset(&Q, 0, sizeof(Q));
-    int status = CLIP_NO_MEMORY, *order = NULL;
-    double *P = malloc((size_t)m * 3 * sizeof(double));
-    if (!P) goto done;
-    if ((status = qh_hull(&Q, HA, Hb, nseed, c, P)) != CLIP_OK) goto done;
-    double scale = Q.scale;
-    for (int i = nseed; i < m; ++i) {
-        const double *a = HA + 3 * (size_t)i;
-        double slack = Hb[i] - dot3(a, c);
-        if (!(slack > 0.0) || !isfinite(slack)) { status = CLIP_NUMERICAL; goto done; }
-        for (int k = 0; k < 3; ++k) {
-            double t = P[3 * (size_t)i + k] = a[k] / slack;
-            if (fabs(t) > scale) scale = fabs(t);
-        }
-    }
-    status = CLIP_NO_MEMORY;
-    unsigned *vs = realloc(Q.c.vstamp, (size_t)m * sizeof(unsigned));
-    if (!vs) goto done;
-    Q.c.vstamp = vs;
-    memset(vs + nseed, 0, (size_t)(m - nseed) * sizeof(unsigned));
-    int *vst = realloc(Q.c.vstart, (size_t)m * sizeof(int));
-    if (!vst) goto done;
-    Q.c.vstart = vst;
-    order = malloc((size_t)(m - nseed) * sizeof(int));
-    if (!order || brio_order(P, nseed, m - nseed, order) != CLIP_OK) goto done;
-    /* the thresholds of a quickhull over all m points */
-    Q.c.eps = 1e-13 * scale;
-    Q.c.min_len = 1e-20 * scale * scale;
-    status = insert_walk(&Q.c, nseed, order, m - nseed, 1e-11 * scale);
-    if (status == CLIP_OK)
-        status = clip_extract(&Q.c, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
-done:
-    free(P); free(order);
     qh_free(&Q);
     return status;
 }
@@ -569,40 +455,6 @@ static int climb(const Hull3 *H, const double *p, int f, unsigned *seen, unsigne
     }
 }
 
-/* Inserts the points of H->V numbered first + order[j] (order NULL: first + j), j < n, in
- * that order: each at the face a walk (climb) from the previous point's finds it most beyond,
- * when it lies more than eps_add beyond that face (else it is inside: dropped).  The origin
- * (the centre c) must lie strictly inside H; H->vstamp / vstart cover the points. */
-static int insert_walk(Hull3 *H, int first, const int *order, int n, double eps_add)
-{
-    unsigned *seen = NULL;
-    int *queue = NULL, cap_seen = 0, cap_queue = 0, n_seen = 0, start = 0;
-    int status = CLIP_NO_MEMORY;
-    for (int j = 0; j < n; ++j) {
-        int pi = first + (order ? order[j] : j);
-        const double *p = H->V + 3 * (size_t)pi;
-        if (hull3_grow((void **)&seen, &cap_seen, H->nf, sizeof(unsigned)) ||
-            hull3_grow((void **)&queue, &cap_queue, H->nf, sizeof(int))) goto done;
-        if (H->nf > n_seen) { /* the faces added since: not seen */
-            memset(seen + n_seen, 0, (size_t)(H->nf - n_seen) * sizeof(unsigned));
-            n_seen = H->nf;
-        }
-        if (!hull3_face(H, start)->alive) start = 0;
-        while (!hull3_face(H, start)->alive) ++start;
-        int f = climb(H, p, start, seen, (unsigned)j + 1u, queue);
-        if (!(hull3_dist(hull3_face(H, f), p) > eps_add)) { start = f; continue; }
-        int first_new, nnew, nremoved;
-        int st = hull3_add_point(H, f, pi, &first_new, &nnew, &nremoved);
-        if (st == -1) goto done;
-        if (st < 0) { status = CLIP_NUMERICAL; goto done; }
-        start = first_new;
-    }
-    status = CLIP_OK;
-done:
-    free(seen); free(queue);
-    return status;
-}
-
 int clip_mesh_cached(const double *P0, int k, const int *Fv, const int *Fnb, const double *Fn,
                      const double *Fo, int nf0, double scale0, const double *HA,
                      const double *Hb, int nh, const double c[3], double merge_tol, double *V,
@@ -614,6 +466,8 @@ int clip_mesh_cached(const double *P0, int k, const int *Fv, const int *Fnb, con
     if (nf0 < 4) return CLIP_FLAT;
     Hull3 H;
     memset(&H, 0, sizeof(H));
+    unsigned *seen = NULL;
+    int *queue = NULL, cap_seen = 0, cap_queue = 0, n_seen = 0;
     double *P = malloc((size_t)m * 3 * sizeof(double));
     H.vstamp = calloc((size_t)m, sizeof(unsigned));
     H.vstart = malloc((size_t)m * sizeof(int));
@@ -646,11 +500,27 @@ int clip_mesh_cached(const double *P0, int k, const int *Fv, const int *Fnb, con
     H.V = P;
     H.eps = 1e-13 * scale;
     H.min_len = 1e-20 * scale * scale;
-    status = insert_walk(&H, k, NULL, nh, 1e-11 * scale);
-    if (status == CLIP_OK)
-        status = clip_extract(&H, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
+    const double eps_add = 1e-11 * scale;
+    int start = 0;
+    for (int j = 0; j < nh; ++j) {
+        const double *p = P + 3 * (size_t)(k + j);
+        if (hull3_grow((void **)&seen, &cap_seen, H.nf, sizeof(unsigned)) ||
+            hull3_grow((void **)&queue, &cap_queue, H.nf, sizeof(int))) goto done;
+        if (H.nf > n_seen) { /* the faces added since: not seen */
+            memset(seen + n_seen, 0, (size_t)(H.nf - n_seen) * sizeof(unsigned));
+            n_seen = H.nf;
+        }
+        int f = climb(&H, p, start, seen, (unsigned)j + 1u, queue);
+        if (!(hull3_dist(hull3_face(&H, f), p) > eps_add)) { start = f; continue; }
+        int first_new, nnew, nremoved;
+        int st = hull3_add_point(&H, f, k + j, &first_new, &nnew, &nremoved);
+        if (st == -1) goto done;
+        if (st < 0) { status = CLIP_NUMERICAL; goto done; }
+        start = first_new;
+    }
+    status = clip_extract(&H, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
 done:
-    free(P); free(H.vstamp); free(H.vstart); free(H.F); free(H.stack);
+    free(P); free(H.vstamp); free(H.vstart); free(H.F); free(H.stack); free(seen); free(queue);
     return status;
 }
 

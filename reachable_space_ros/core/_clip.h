@@ -18,17 +18,6 @@ enum { CLIP_OK = 0, CLIP_NO_MEMORY = 1, CLIP_FLAT = 2, CLIP_NUMERICAL = 3 };
 int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
               double *V, int *T, int *TF, int *K, int *nv, int *nt, int *nk, double *volume);
 
-/* clip_mesh with the first nseed rows (4 <= nseed < m: the facets of the polytope being
- * clipped, c strictly inside it) as the seed: their dual hull by quickhull, then the other
- * rows' dual points inserted by a walk (clip_mesh_cached's) in a biased randomised order (fixed
- * pseudo-random rounds, each along a Morton curve of the points' directions), which finds the
- * same polytope with less work than a quickhull over all rows when most of them are planes.
- * Same outputs and statuses as clip_mesh (its rows, triangles and vertices in another order);
- * clip_mesh itself for another nseed. */
-int clip_mesh_seeded(const double *HA, const double *Hb, int m, int nseed, const double c[3],
-                     double merge_tol, double *V, int *T, int *TF, int *K, int *nv, int *nt,
-                     int *nk, double *volume);
-
 /* The dual hull of the k planes A x <= b (unit rows) about c (strictly inside every one), kept
  * for clip_mesh_cached: the dual points P (k, 3) and the live faces (<= 2k): vertex indices
  * Fv (nf, 3) into P, neighbours Fnb (nf, 3) (Fnb[3f + j]: across edge v[j] -> v[j+1]), unit

@@ -44,11 +44,9 @@ static PyObject *py_clip_cutting(PyObject *mod, PyObject *args)
 }
 
 PyDoc_STRVAR(clip_mesh_doc,
-"clip_mesh(HA, Hb, c, merge_tol, V, T, TF, K, nseed=0) -> (status, nv, nt, nk, volume)\n\n"
+"clip_mesh(HA, Hb, c, merge_tol, V, T, TF, K) -> (status, nv, nt, nk, volume)\n\n"
 "The mesh of {x | HA x <= Hb} ((m, 3) unit rows, (m,)) with c (3,) strictly inside, by the dual\n"
-"quickhull (_clip.c), or with 4 <= nseed < m the hull of the first nseed rows (the clipped\n"
-"polytope's facets) and the other rows inserted in a biased randomised order\n"
-"(clip_mesh_seeded).  Fills V (2m, 3) float64, T (6m, 3) int32, TF (6m,) int32 (facet of each\n"
+"quickhull (_clip.c).  Fills V (2m, 3) float64, T (6m, 3) int32, TF (6m,) int32 (facet of each\n"
 "triangle, an index into K) and K (m,) int32 (the rows that are facets).  status 0 ok, 1 no\n"
 "memory, 2 flat, 3 numerical trouble (use qhull).  Releases the GIL.");
 
@@ -57,9 +55,7 @@ static PyObject *py_clip_mesh(PyObject *mod, PyObject *args)
     (void)mod;
     PyObject *oA, *ob, *oc, *oV, *oT, *oTF, *oK;
     double merge_tol;
-    int nseed = 0;
-    if (!PyArg_ParseTuple(args, "OOOdOOOO|i", &oA, &ob, &oc, &merge_tol, &oV, &oT, &oTF, &oK,
-                          &nseed))
+    if (!PyArg_ParseTuple(args, "OOOdOOOO", &oA, &ob, &oc, &merge_tol, &oV, &oT, &oTF, &oK))
         return NULL;
     Py_buffer b[7];
     PyObject *objs[7] = {oA, ob, oc, oV, oT, oTF, oK};
@@ -77,8 +73,8 @@ static PyObject *py_clip_mesh(PyObject *mod, PyObject *args)
         int st, nv, nt, nk;
         double vol;
         Py_BEGIN_ALLOW_THREADS
-        st = clip_mesh_seeded(b[0].buf, b[1].buf, (int)m, nseed, b[2].buf, merge_tol,
-                              b[3].buf, b[4].buf, b[5].buf, b[6].buf, &nv, &nt, &nk, &vol);
+        st = clip_mesh(b[0].buf, b[1].buf, (int)m, b[2].buf, merge_tol, b[3].buf, b[4].buf,
+                       b[5].buf, b[6].buf, &nv, &nt, &nk, &vol);
         Py_END_ALLOW_THREADS
         result = Py_BuildValue("iiiid", st, nv, nt, nk, vol);
     }

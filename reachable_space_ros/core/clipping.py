@@ -19,12 +19,7 @@ polar duality about c, the half-spaces a.x <= b become the points a / (b - a.c),
 hull (one qhull call) has one vertex per facet of H ∩ Π and one triangle per vertex (facet
 plane n.p + e = 0 -> vertex c - n / e). The mesh is built from the dual triangulation without a
 second hull: each primal facet (a dual vertex) is fanned from one of its vertices across the
-primal edges (the dual edges around it). In C (core/_clip.c) the dual hull is seeded with H's
-facets' dual points (c is inside H: their hull holds the origin) and the planes' points are
-inserted by the kept hull's walk below, in a biased randomised order (fixed pseudo-random
-rounds of 64, 128, ... points, each along a Morton curve of the points' directions, so one
-point's walk starts next to the previous one's face): for a new 10,000-plane set ~25 % fewer
-instructions than a quickhull of every row (its outside sets), the same polytope.
+primal edges (the dual edges around it).
 
 Kept dual hull (`dual_hull`, `clip_hull_kept`): the planes' dual points do not depend on H, so
 for a plane set that stays while H changes tick after tick (a 10,000-plane message in the
@@ -293,7 +288,7 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
                 return None   # empty, or flat: no interior point
             c = cheb[0]
     nH = hull.normals.shape[0]
-    mesh = _mesh_native(HA, Hb, c, size, nseed=nH)
+    mesh = _mesh_native(HA, Hb, c, size)
     if mesh is None:
         mesh = _mesh_qhull(HA, Hb, c, size)
     if mesh is None:
@@ -329,14 +324,11 @@ def _native():
     return _NATIVE[0]
 
 
-def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float, nseed: int = 0
+def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
     """(vertices, triangles, facet of each triangle, rows that are facets, volume) of
-    {HA x <= Hb} by the C dual hull (core/_clip.c), or None (not built, or numerical trouble:
-    the qhull path decides). `nseed`: the first rows are the clipped polytope's facets (c
-    inside them): their dual hull seeds the hull and the planes' points are inserted in a
-    biased randomised order (clip_mesh_seeded: ~20 % fewer instructions than the quickhull of
-    all rows for ~7,600 cutting planes); 0: the quickhull of all rows.
+    {HA x <= Hb} by the C dual quickhull (core/_clip.c), or None (not built, or numerical
+    trouble: the qhull path decides).
     """
     native = _native()
     if native is None:
@@ -348,7 +340,7 @@ def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float, nse
     K = np.empty(m, dtype=np.int32)
     st, nv, nt, nk, volume = native.clip_mesh(
         np.ascontiguousarray(HA, dtype=float), np.ascontiguousarray(Hb, dtype=float),
-        np.ascontiguousarray(c, dtype=float), _MERGE_TOL * size, V, T, TF, K, nseed)
+        np.ascontiguousarray(c, dtype=float), _MERGE_TOL * size, V, T, TF, K)
     if st != 0:
         return None
     return V[:nv], T[:nt].astype(np.intp), TF[:nt].astype(np.intp), K[:nk].astype(np.intp), \
