@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 
 from reachable_space_ros.core.cube import CartesianLimits, cube_polytope
-from reachable_space_ros.core.polytope import Status
+from reachable_space_ros.core.polytope import CONTAINS_BLOCK, Status
 from reachable_space_ros.core.reachable_space import ReachableSpaceComputer, ReachableSpaceOptions
 from reachable_space_ros.core.robot_model import RobotModel
 from reachable_space_ros.core.rollout import HeldTorques
 from reachable_space_ros.core.simulation import TorqueSimulator
 from reachable_space_ros.evaluation.evaluate import ConfigurationEvaluator, EvaluationSettings
 from reachable_space_ros.evaluation.metrics import (
-    INSIDE_BLOCK,
     MetricsError,
     hull_volume,
     inside,
@@ -114,19 +113,21 @@ def test_metrics_known_answer():
 
 
 def test_inside_in_blocks_is_contains_mask():
-    """``inside`` tests INSIDE_BLOCK points at a time: the same mask as one ``contains``."""
+    """``inside`` (``Polytope.contains``, CONTAINS_BLOCK points at a time): the same mask as one
+    product over every point."""
     robot = RobotModel.panda()
     poly = ReachableSpaceComputer(robot, ReachableSpaceOptions(horizon=0.25)).compute(
         robot.working_configuration(), np.zeros(robot.n))
     assert poly.ok and poly.normals.shape[0] >= 6
     rng = np.random.default_rng(5)
     lo, hi = poly.vertices.min(axis=0), poly.vertices.max(axis=0)
-    X = rng.uniform(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo), (2 * INSIDE_BLOCK + 123, 3))
+    X = rng.uniform(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo), (2 * CONTAINS_BLOCK + 123, 3))
     nv = poly.vertices.shape[0]
     X[:nv] = poly.vertices                             # on the boundary, within the tolerance
     for tol in (1e-9, 1e-6):
         mask = inside(poly, X, tol)
-        assert mask.dtype == bool and np.array_equal(mask, poly.contains(X, tol))
+        one = (X @ poly.normals.T <= poly.offsets + tol).all(axis=1)
+        assert mask.dtype == bool and np.array_equal(mask, one)
         assert 0 < mask.sum() < X.shape[0] and mask[:nv].all()
     assert inside(poly, np.zeros((0, 3)), 1e-6).shape == (0,)
     with pytest.raises(MetricsError):

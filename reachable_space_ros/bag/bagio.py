@@ -224,14 +224,15 @@ class BagWriter(Writer):
         same bag; one call per joint state of the replay instead of one per message)."""
         storage, own = self.storage, self._own
         records = []   # (connection id, data), each connection checked to be this writer's
-        if (isinstance(storage, _JazzyMcapWriter)
-                and self.compression_mode != CompressionMode.MESSAGE):
+        fast = (isinstance(storage, _JazzyMcapWriter)
+                and self.compression_mode != CompressionMode.MESSAGE)
+        if fast:
             for connection, data in items:
                 cid = connection.id
                 if own.get(cid) is not connection:
                     break
                 records.append((cid, data))
-        if len(records) != len(items):
+        if not fast or len(records) != len(items):   # (no items, not fast: write's own path)
             for connection, data in items:
                 self.write(connection, timestamp, data)
             return

@@ -25,6 +25,12 @@ def _empty3() -> np.ndarray:
     return np.zeros((0, 3))
 
 
+#: Points per block of ``Polytope.contains``: one block's (points x facets) products stay in
+#: cache. In one product, ``evaluate --truth`` at 1.0 s tested 137,000 simulated points against a
+#: nonlinear polytope's ~1,400 facets through a 1.5 GB temporary, ~9x slower than block by block.
+CONTAINS_BLOCK = 4096
+
+
 @dataclass
 class Polytope:
     """A reachable-space polytope in `base_frame` coordinates.
@@ -88,8 +94,12 @@ class Polytope:
         p = p.reshape(-1, 3)
         if not self.ok or self.normals.shape[0] == 0:
             inside = np.zeros(p.shape[0], dtype=bool)
-        else:
-            inside = (p @ self.normals.T <= self.offsets + tol).all(axis=1)
+        else:   # block by block: each point's test is its own, the mask the same
+            inside = np.empty(p.shape[0], dtype=bool)
+            for start in range(0, p.shape[0], CONTAINS_BLOCK):
+                block = p[start:start + CONTAINS_BLOCK]
+                inside[start:start + CONTAINS_BLOCK] = (
+                    block @ self.normals.T <= self.offsets + tol).all(axis=1)
         return bool(inside[0]) if single else inside
 
     def distance_outside(self, points) -> np.ndarray:

@@ -469,6 +469,7 @@ class ReachableSpaceComputer:
         self._dual.clear()
         self._building.clear()   # a build under way finishes unused
         self._inner.clear()
+        self._free.clear()
         if self._nonlinear is not None:
             self._nonlinear.reset_warm_start()
 

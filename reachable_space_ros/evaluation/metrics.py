@@ -20,6 +20,7 @@ import numpy as np
 
 from reachable_space_ros.core.errors import ReachableSpaceError
 from reachable_space_ros.core.hull import convex_hull
+from reachable_space_ros.core.polytope import Polytope
 
 
 class MetricsError(ReachableSpaceError, ValueError):
@@ -70,29 +71,9 @@ def hull_volume(points) -> float:
     return float(hull.volume) if hull.dimension == 3 else 0.0
 
 
-#: Points per block of ``inside``: one block's (points x facets) products stay in cache. In one
-#: product, ``evaluate --truth`` at 1.0 s tested 137,000 simulated points against a nonlinear
-#: polytope's ~1,400 facets through a 1.5 GB temporary, ~9x slower than block by block.
-INSIDE_BLOCK = 4096
-
-
-class Container(Protocol):
-    """A set with ``Polytope.contains``'s test: the (K,) mask of the points (K, 3) in it."""
-
-    def contains(self, points, tol: float = ...) -> np.ndarray | bool: ...
-
-
-def inside(convex: Container, points, tol: float) -> np.ndarray:
-    """The mask X ∩ S of eq. 20: ``convex.contains(points, tol)``, INSIDE_BLOCK points at a time.
-
-    Each point's test is its own, so the mask is ``contains``' own, with a fraction of its
-    memory traffic.
-    """
-    arr = _points(points)
-    out = np.empty(arr.shape[0], dtype=bool)
-    for start in range(0, arr.shape[0], INSIDE_BLOCK):
-        out[start:start + INSIDE_BLOCK] = convex.contains(arr[start:start + INSIDE_BLOCK], tol)
-    return out
+def inside(convex: Polytope, points, tol: float) -> np.ndarray:
+    """The mask X ∩ S of eq. 20 (``Polytope.contains``, block by block) of validated points."""
+    return np.asarray(convex.contains(_points(points), tol), dtype=bool)
 
 
 def set_metrics(points, inside, volume: float, volume_r2: float | None = None) -> SetMetrics:
