@@ -233,3 +233,47 @@ def test_record_count_of_the_output_equals_both_readers(replayed) -> None:
     counted = count_messages(out)
     read = cross_read(out)
     assert dict(counted) == {t: len(m) for t, m in read.messages.items()}
+    assert count_messages(out, skip_index=False) == counted
+
+
+def test_record_count_skips_message_indexes_through_the_pinned_mcap_internals(replayed) -> None:
+    """The count's fast reader overrides mcap's private StreamReader._read_record: with the
+    pinned mcap it must be in use and skip every Message Index record (this fails loudly when
+    mcap's internals change; the count then falls back to the plain reader)."""
+    from mcap.records import MessageIndex
+
+    from reachable_space_ros.bag.verify import _counting_reader, _skipping_reader_class
+
+    assert _skipping_reader_class() is not None, "mcap's StreamReader internals changed"
+    _, out = replayed["panda_scene"]
+    file = next(out.glob("*.mcap"))
+    kinds = {}
+    for skip in (True, False):
+        with file.open("rb") as stream:
+            reader = _counting_reader(stream, skip)
+            assert isinstance(reader, _skipping_reader_class()) == skip
+            kinds[skip] = Counter(type(r).__name__ for r in reader.records)
+    assert kinds[False].pop(MessageIndex.__name__) > 0
+    assert MessageIndex.__name__ not in kinds[True] and kinds[True] == kinds[False]
+
+
+def test_record_count_falls_back_to_the_plain_reader_when_mcap_changes(replayed, monkeypatch
+                                                                         ) -> None:
+    """A StreamReader._read_record of another signature (mcap's internals changed): no
+    override, the plain reader, the same counts."""
+    from mcap.stream_reader import StreamReader
+
+    from reachable_space_ros.bag import verify
+
+    _, out = replayed["panda_scene"]
+    expected = verify.count_messages(out)
+    original = StreamReader._read_record
+    monkeypatch.setattr(StreamReader, "_read_record",
+                        lambda self, op, length, extra=None: original(self, op, length))
+    verify._skipping_reader_class.cache_clear()
+    try:
+        assert verify._skipping_reader_class() is None
+        assert verify.count_messages(out) == expected
+    finally:
+        monkeypatch.undo()
+        verify._skipping_reader_class.cache_clear()

@@ -105,6 +105,20 @@ def test_limit_overrides(panda):
     assert RobotModel.panda(limits=full).limits.tau_max[3] == 10
 
 
+def test_limits_derive_their_bounds_and_torque_box_once_per_instance(panda):
+    lim = panda.limits
+    assert lim.bounds_lists == (lim.q_min.tolist(), lim.q_max.tolist(), lim.dq_min.tolist(),
+                                lim.dq_max.tolist())
+    assert lim.bounds_lists is lim.bounds_lists and lim.torque_box is lim.torque_box
+    mid, rad = lim.torque_box
+    np.testing.assert_array_equal(mid, 0.5 * (lim.tau_max + lim.tau_min))
+    np.testing.assert_array_equal(rad, 0.5 * (lim.tau_max - lim.tau_min))
+    assert not mid.flags.writeable and not rad.flags.writeable
+    other = lim.replace(tau_min=-50.0, q_max=1.0)  # a new instance derives its own
+    np.testing.assert_array_equal(other.torque_box[0], 0.5 * (lim.tau_max - 50.0))
+    assert other.bounds_lists[1] == [1.0] * 7 and lim.bounds_lists[1] != [1.0] * 7
+
+
 def test_payload_changes_dynamics(panda):
     q = np.array([0.1, -0.4, 0.2, -2.0, 0.1, 1.8, 0.3])
     dq = np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.1, 0.4])

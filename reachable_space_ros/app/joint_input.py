@@ -103,19 +103,6 @@ def _rows(names: tuple[str, ...], joint_names: tuple[str, ...]) -> tuple[np.ndar
     return rows, "", ""
 
 
-_last_bounds: tuple[JointLimits | None, tuple[list[float], ...]] = (None, ())
-
-
-def _bounds(limits: JointLimits) -> tuple[list[float], ...]:
-    """q_min, q_max, dq_min, dq_max of ``limits`` as lists of floats (those of the last limits
-    asked for kept: one robot's, state after state)."""
-    global _last_bounds
-    if _last_bounds[0] is not limits:
-        _last_bounds = (limits, (limits.q_min.tolist(), limits.q_max.tolist(),
-                                 limits.dq_min.tolist(), limits.dq_max.tolist()))
-    return _last_bounds[1]
-
-
 def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: Sequence[float],
                      joint_names: Sequence[str], limits: JointLimits, margin: float
                      ) -> JointReading:
@@ -153,7 +140,7 @@ def read_joint_state(names: Sequence[str], position: Sequence[float], velocity: 
             return _reject(NON_FINITE, f"non-finite position or velocity of {bad}")
     # within the limits (compared as Python floats: a few joints, cheaper than 8 numpy calls):
     # nothing to clamp
-    q_min, q_max, dq_min, dq_max = _bounds(limits)
+    q_min, q_max, dq_min, dq_max = limits.bounds_lists
     if all(lo <= v <= hi for lo, v, hi in zip(q_min, q_values, q_max)) and all(
             lo <= v <= hi for lo, v, hi in zip(dq_min, dq_values, dq_max)):
         return JointReading(q=q, dq=dq, notes=notes)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import struct
 from collections import Counter, defaultdict
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 from .bagio import BagError, metadata, read_bag
@@ -107,26 +108,52 @@ def _chunk_channel_counts(chunk) -> Counter[int]:
     return counts
 
 
-def _counting_reader(stream):
-    """The `mcap` library's StreamReader (chunks emitted as they are) that skips the Message
-    Index records unread: the count needs none of them (one per channel and chunk, whose
-    entries the library parses one by one: ~2/3 of this check's time on a replay's output)."""
+@lru_cache(maxsize=1)
+def _skipping_reader_class():
+    """A subclass of the `mcap` library's StreamReader that skips the Message Index records
+    unread (the count needs none of them: one per channel and chunk, whose entries the library
+    parses one by one, ~2/3 of this check's time on a replay's output), or None when the
+    library's internals it relies on - ``StreamReader._read_record(opcode, length)`` reading
+    each record from ``self._stream`` - are not there (then the plain reader is used: the same
+    counts, slower). test_bag_replay asserts the subclass is used with the pinned library."""
+    import inspect
+
     from mcap.opcode import Opcode
     from mcap.stream_reader import StreamReader
 
+    base = getattr(StreamReader, "_read_record", None)
+    try:
+        params = list(inspect.signature(base).parameters) if callable(base) else []
+    except (TypeError, ValueError):
+        params = []
+    if params != ["self", "opcode", "length"]:
+        return None
+
     class _Reader(StreamReader):
         def _read_record(self, opcode: int, length: int):
-            if opcode == Opcode.MESSAGE_INDEX:
-                self._stream.read(length)
+            stream = getattr(self, "_stream", None)
+            if opcode == Opcode.MESSAGE_INDEX and stream is not None:
+                stream.read(length)
                 return None
             return super()._read_record(opcode, length)
 
-    return _Reader(stream, emit_chunks=True)
+    return _Reader
 
 
-def count_messages(path: Path | str) -> Counter[str]:
+def _counting_reader(stream, skip_index: bool = True):
+    """The `mcap` library's StreamReader (chunks emitted as they are), with the Message Index
+    records skipped unread when ``skip_index`` and the library allows it
+    (`_skipping_reader_class`); Message Index records, if read, are ignored by the count."""
+    from mcap.stream_reader import StreamReader
+
+    cls = _skipping_reader_class() if skip_index else None
+    return (cls or StreamReader)(stream, emit_chunks=True)
+
+
+def count_messages(path: Path | str, skip_index: bool = True) -> Counter[str]:
     """Messages per topic of an MCAP rosbag2 bag, counted record by record (module docstring);
-    BagVerifyError unless the counts equal the MCAP's statistics and metadata.yaml."""
+    BagVerifyError unless the counts equal the MCAP's statistics and metadata.yaml.
+    ``skip_index=False`` reads the Message Index records too (the plain reader: same counts)."""
     from mcap.records import Channel, Chunk, Message, Statistics
 
     path = Path(path)
@@ -136,7 +163,7 @@ def count_messages(path: Path | str) -> Counter[str]:
         channels: dict[int, str] = {}
         stats: dict[int, int] | None = None
         with file.open("rb") as stream:
-            for record in _counting_reader(stream).records:
+            for record in _counting_reader(stream, skip_index).records:
                 if isinstance(record, Chunk):
                     by_channel.update(_chunk_channel_counts(record))
                 elif isinstance(record, Message):

@@ -178,28 +178,10 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
     G = np.concatenate((Mn, -Mn))  # (np.vstack's bytes, without its Python wrapper)
     h = np.concatenate([s * (limits.tau_max - dyn.tau_d) / norms,
                         -s * (limits.tau_min - dyn.tau_d) / norms])
-    tau_mid, tau_rad = _torque_box(limits)
+    tau_mid, tau_rad = limits.torque_box
     return YConstraints(
         lower=lower, upper=upper, G=G, h=h, horizon=t, M=M, tau_d=dyn.tau_d,
         tau_mid=tau_mid, tau_rad=tau_rad, box_conflict=conflict)
-
-
-_last_box: tuple[JointLimits | None, tuple[np.ndarray, np.ndarray]] = (
-    None, (np.zeros(0), np.zeros(0)))
-
-
-def _torque_box(limits: JointLimits) -> tuple[np.ndarray, np.ndarray]:
-    """(tau_mid, tau_rad) = 0.5 (tau_max +- tau_min) of ``limits``, read-only; those of the last
-    limits asked for kept (one robot's, state after state: two numpy products saved per
-    polytope).
-    """
-    global _last_box
-    if _last_box[0] is not limits:
-        mid = 0.5 * (limits.tau_max + limits.tau_min)
-        rad = 0.5 * (limits.tau_max - limits.tau_min)
-        mid.flags.writeable = rad.flags.writeable = False
-        _last_box = (limits, (mid, rad))
-    return _last_box[1]
 
 
 def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray

@@ -14,6 +14,7 @@ import re
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -112,6 +113,25 @@ class JointLimits:
     def n(self) -> int:
         """Number of joints."""
         return int(self.q_min.size)
+
+    @cached_property
+    def bounds_lists(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """(q_min, q_max, dq_min, dq_max) as lists of Python floats, computed once per limits
+        (the joint-state check compares a few joints as floats, cheaper than numpy calls).
+        Callers must not modify the lists.
+        """
+        return (self.q_min.tolist(), self.q_max.tolist(), self.dq_min.tolist(),
+                self.dq_max.tolist())
+
+    @cached_property
+    def torque_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(tau_mid, tau_rad) = 0.5 (tau_max + tau_min), 0.5 (tau_max - tau_min): the torque
+        box of eq. 2 as centre and radius, read-only (n,) arrays computed once per limits.
+        """
+        mid = 0.5 * (self.tau_max + self.tau_min)
+        rad = 0.5 * (self.tau_max - self.tau_min)
+        mid.flags.writeable = rad.flags.writeable = False
+        return mid, rad
 
     def replace(self, **overrides) -> JointLimits:
         """A copy with some fields overridden (scalars broadcast to every joint)."""
