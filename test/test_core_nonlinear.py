@@ -269,7 +269,7 @@ def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes)
         verify = model._verify
 
         def spy(*args, model=model, verify=verify, kept=kept):
-            kept.append(0 if model._simulated is None else len(model._simulated[1]))
+            kept.append(0 if model._simulated is None else len(model._simulated))
             return verify(*args)
         model._verify = spy
         polys = []

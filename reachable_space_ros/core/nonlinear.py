@@ -261,9 +261,10 @@ class NonlinearModel:
         #: torques of the last call not admissible at the reference step ``dt`` (step 3: they
         #: fell back to an older iterate or were dropped)
         self.stepped_back = 0
-        #: (the reference rollout, {torque bytes: (positions, admissible)}, the planes) of this
-        #: call's reference trajectories that step 3 needs again (warm calls), or None
-        self._simulated: tuple[Rollout, dict, Planes | None] | None = None
+        #: {torque bytes: (positions, admissible)} of this call's reference trajectories that
+        #: step 3 needs again (warm calls at the reference step, where the linearisation
+        #: rollout is the reference one: ``_rollout`` keeps one per frame and step), or None
+        self._simulated: dict | None = None
 
     def _rollout(self, frame: str, dt: float) -> Rollout:
         key = (frame, float(dt))
@@ -524,21 +525,22 @@ class NonlinearModel:
         return cur, history, lps, steps
 
     def _refine_extra(self, ref: Rollout, lin: Rollout, q, dq, tau0, anchors, horizon, planes,
-                      backend, warm, deadline):
+                      backend, warm, deadline, ends: dict | None = None):
         """Step 2b: the ``extra_directions`` directions e (Fibonacci), each started from the
         step-2 torque best in e (or from the previous call's torque of e, ``warm``) and refined
-        by at most ``extra_iterations`` SQP steps from a trust radius ``extra_trust``.
+        by at most ``extra_iterations`` SQP steps from a trust radius ``extra_trust``; then the
+        second starts and the neighbour exchanges (module docstring). ``ends``: the end
+        positions of this call's rollouts at ``lin`` (``_ends``; the corner starts'), which
+        the start scoring takes instead of simulating those torques again.
 
         Returns (best (E, n), history, LPs, steps).
         """
         s = self.settings
         E = self._extra_dirs
+        ends = {} if ends is None else ends
         warm_previous = warm is not None
         if warm is None:
-            tr = lin.simulate(q, dq, anchors, horizon, positions="last")
-            ok = self._ok(tr, planes)
-            vals = np.where(ok[None, :], E @ tr.x[:, -1].T, -np.inf)       # (E, m)
-            warm = anchors[vals.argmax(axis=1)]
+            warm = self._best_in(lin, q, dq, anchors, E, horizon, planes, ends)
         previous = WARM_TRUST if warm_previous else None
         best, history, lps, steps = self._sqp(lin, q, dq, tau0, horizon, planes, backend, warm,
                                               deadline, D=E, iterations=int(s.extra_iterations),
@@ -548,15 +550,13 @@ class NonlinearModel:
             # toward tau0: a local optimum is set by its start, and the start best by value
             # (an optimum of a neighbouring direction, or a corner) leads some directions into
             # a worse basin; each direction keeps the better of its two results
-            gentle = self._random_starts(lin, q, dq, tau0, horizon, planes)
-            tr = lin.simulate(q, dq, gentle, horizon, positions="last")
-            vals = np.where(self._ok(tr, planes)[None, :], E @ tr.x[:, -1].T, -np.inf)
+            gentle = self._random_starts(lin, q, dq, tau0, horizon, planes, ends)
             second, _, lps2, steps2 = self._sqp(
-                lin, q, dq, tau0, horizon, planes, backend, gentle[vals.argmax(axis=1)],
+                lin, q, dq, tau0, horizon, planes, backend,
+                self._best_in(lin, q, dq, gentle, E, horizon, planes, ends),
                 deadline, D=E, iterations=int(s.extra_iterations), trust=float(s.extra_trust))
-            tr = lin.simulate(q, dq, np.vstack([best, second]), horizon, positions="last")
-            v = np.where(self._ok(tr, planes),
-                         np.einsum("md,md->m", np.vstack([E, E]), tr.x[:, -1]), -np.inf)
+            X, ok = self._ends(lin, q, dq, np.vstack([best, second]), horizon, planes, ends)
+            v = np.where(ok, np.einsum("md,md->m", np.vstack([E, E]), X), -np.inf)
             best = np.where((v[E.shape[0]:] > v[:E.shape[0]])[:, None], second, best)
             lps += lps2
             steps += steps2
@@ -566,8 +566,7 @@ class NonlinearModel:
             # neighbour exchange: a direction stuck in a worse local optimum than another
             # direction's torque restarts from that torque
             pool = np.vstack([best, anchors])
-            tr = lin.simulate(q, dq, pool, horizon, positions="last")
-            vals = np.where(self._ok(tr, planes)[None, :], E @ tr.x[:, -1].T, -np.inf)
+            vals = self._scores(lin, q, dq, pool, E, horizon, planes, ends)
             own = vals[np.arange(E.shape[0]), np.arange(E.shape[0])]
             pick = vals.argmax(axis=1)
             worse = np.flatnonzero(vals[np.arange(E.shape[0]), pick] > own + EXCHANGE_GAIN)
@@ -648,6 +647,7 @@ class NonlinearModel:
             warm1, warm2 = warm if warm is not None else (None, None)
             best2 = np.zeros((0, n))
             corners = np.zeros((0, n))
+            ends: dict = {}      # end positions of this call's rollouts at lin (``_ends``)
             if warm is not None and int(s.warm_iterations) > 0:
                 best, best2, history, lps, steps = self._warm_tick(lin, q, dq, tau0, key, warm,
                                                                    opts, deadline)
@@ -655,9 +655,10 @@ class NonlinearModel:
                 start1 = warm1
                 trust1: float | None = WARM_TRUST
                 if warm is None and s.corner_starts:
-                    corners = self._corner_starts(lin, q, dq, tau0, opts.horizon, opts.planes)
+                    corners = self._corner_starts(lin, q, dq, tau0, opts.horizon, opts.planes,
+                                                  ends)
                     start1 = self._best_in(lin, q, dq, np.vstack([tau0[None], corners]),
-                                           self._dirs, opts.horizon, opts.planes)
+                                           self._dirs, opts.horizon, opts.planes, ends)
                     trust1 = None
                 best, history, lps, steps = self._sqp(lin, q, dq, tau0, opts.horizon,
                                                       opts.planes, opts.backend, start1, deadline,
@@ -665,7 +666,7 @@ class NonlinearModel:
             if warm is None and int(s.extra_directions) > 0 and time.perf_counter() <= deadline:
                 best2, hist2, lps2, steps2 = self._refine_extra(
                     ref, lin, q, dq, tau0, np.vstack([best, corners]), opts.horizon,
-                    opts.planes, opts.backend, warm2, deadline)
+                    opts.planes, opts.backend, warm2, deadline, ends)
                 lps += lps2
                 steps += steps2
                 L = max(len(history), len(hist2))
@@ -718,7 +719,7 @@ class NonlinearModel:
         tr = lin.simulate(q, dq, W, opts.horizon, positions=pos)
         ok = self._ok(tr, opts.planes)
         if keep:
-            self._simulated = (lin, {}, opts.planes)
+            self._simulated = {}
             self._remember(W, tr, ok)
         bad = np.flatnonzero(~ok)
         for a in WARM_SHRINK:
@@ -779,15 +780,40 @@ class NonlinearModel:
             history.append(step)
         return out, history, lps, steps
 
-    def _best_in(self, lin: Rollout, q, dq, pool, D, horizon, planes) -> np.ndarray:
-        """For each direction d (rows of D), the admissible torque of ``pool`` best in d,
-        max d . x_N (pool[0] must be admissible).
+    def _ends(self, lin: Rollout, q, dq, pool, horizon, planes, ends: dict | None = None):
+        """(x_N (B, 3), admissible (B,)) of each torque of ``pool`` (B, n) simulated at ``lin``
+        (the SQP trials' positions and limits, ``_trial_positions`` and ``_ok``). ``ends``
+        ({torque bytes: (x_N, admissible)}, this call's earlier rollouts of the same state,
+        horizon and rollout) spares the torques already simulated (each row of a batched
+        rollout is computed on its own: the same numbers) and takes the new ones.
         """
-        tr = lin.simulate(q, dq, pool, horizon, positions=self._trial_positions(planes))
-        vals = np.where(self._ok(tr, planes)[None, :], D @ tr.x[:, -1].T, -np.inf)
-        return pool[vals.argmax(axis=1)]
+        ends = {} if ends is None else ends
+        keys = [t.tobytes() for t in pool]
+        todo = [i for i, k in enumerate(keys) if k not in ends]
+        if todo:
+            tr = lin.simulate(q, dq, pool[todo], horizon, positions=self._trial_positions(planes))
+            for i, x, a in zip(todo, tr.x[:, -1], self._ok(tr, planes)):
+                ends[keys[i]] = (x, bool(a))
+        X = np.array([ends[k][0] for k in keys]).reshape(-1, 3)
+        return X, np.array([ends[k][1] for k in keys], dtype=bool)
 
-    def _corner_starts(self, lin: Rollout, q, dq, tau0, horizon, planes) -> np.ndarray:
+    def _scores(self, lin: Rollout, q, dq, pool, D, horizon, planes,
+                ends: dict | None = None) -> np.ndarray:
+        """The start scoring of steps 1b-2b: (len(D), B) d . x_N of each torque of ``pool``
+        (B, n) in each direction d (rows of D), -inf where it is not admissible (``_ends``).
+        """
+        X, ok = self._ends(lin, q, dq, pool, horizon, planes, ends)
+        return np.where(ok[None, :], D @ X.T, -np.inf)
+
+    def _best_in(self, lin: Rollout, q, dq, pool, D, horizon, planes,
+                 ends: dict | None = None) -> np.ndarray:
+        """For each direction d (rows of D), the admissible torque of ``pool`` best in d,
+        max d . x_N (pool[0] must be admissible; ``_scores``).
+        """
+        return pool[self._scores(lin, q, dq, pool, D, horizon, planes, ends).argmax(axis=1)]
+
+    def _corner_starts(self, lin: Rollout, q, dq, tau0, horizon, planes,
+                       ends: dict | None = None) -> np.ndarray:
         """Starts in the other basins (``corner_starts``): the corners of the box of constant
         accelerations a that keep each joint within its limits on its own, which way each
         joint pushes being the combinatorial part a local search does not change (all 2^n for
@@ -796,6 +822,7 @@ class NonlinearModel:
         alike), as the torque tau0 + M(q) a (eq. 1, the torque box clipped), scaled toward tau0,
         tau0 + s (tau - tau0), with the largest s of ``CORNER_SCALES`` whose trajectory is
         admissible (corners with none dropped; the coupling at speed is what breaks s = 1).
+        ``ends``: as in ``_scaled_admissible``.
 
         Returns (C, n).
         """
@@ -811,35 +838,44 @@ class NonlinearModel:
                           2.0 * (q - np.asarray(lim.q_min) + dq * horizon) / horizon ** 2)
         acc = np.where(signs > 0, np.maximum(up, 0.0), -np.maximum(down, 0.0))
         M = self._evaluator.evaluate(q, dq).M
-        return self._scaled_admissible(lin, q, dq, tau0, tau0 + acc @ M.T, horizon, planes)
+        return self._scaled_admissible(lin, q, dq, tau0, tau0 + acc @ M.T, horizon, planes,
+                                       ends)
 
-    def _scaled_admissible(self, lin: Rollout, q, dq, tau0, taus, horizon, planes) -> np.ndarray:
+    def _scaled_admissible(self, lin: Rollout, q, dq, tau0, taus, horizon, planes,
+                           ends: dict | None = None) -> np.ndarray:
         """Each torque of ``taus`` (B, n), clipped to the torque box, scaled toward tau0,
         tau0 + a (tau - tau0), with the largest a of ``CORNER_SCALES`` whose trajectory is
-        admissible (rows with none dropped). Returns (C, n).
+        admissible (rows with none dropped). ``ends`` ({torque bytes: (x_N, admissible)},
+        ``_ends``) takes the end positions of the kept torques, which the start scoring needs.
+        Returns (C, n).
         """
         left = np.clip(taus, self._tau_lo, self._tau_hi)
         out = [np.zeros((0, tau0.size))]
         pos = self._trial_positions(planes)
         for a in CORNER_SCALES:
             cand = tau0 + a * (left - tau0)
-            ok = self._ok(lin.simulate(q, dq, cand, horizon, positions=pos), planes)
+            tr = lin.simulate(q, dq, cand, horizon, positions=pos)
+            ok = self._ok(tr, planes)
+            if ends is not None:
+                for t, x in zip(cand[ok], tr.x[ok, -1]):
+                    ends[t.tobytes()] = (x, True)
             out.append(cand[ok])
             left = left[~ok]
             if left.shape[0] == 0:
                 break
         return np.vstack(out)
 
-    def _random_starts(self, lin: Rollout, q, dq, tau0, horizon, planes) -> np.ndarray:
+    def _random_starts(self, lin: Rollout, q, dq, tau0, horizon, planes,
+                       ends: dict | None = None) -> np.ndarray:
         """tau0 and ``second_starts`` torques drawn uniformly in the torque box (a fixed seed),
-        each scaled toward tau0 until admissible (``_scaled_admissible``): the pool of step 2b's
-        second starts. Returns (C, n).
+        each scaled toward tau0 until admissible (``_scaled_admissible``, ``ends`` alike): the
+        pool of step 2b's second starts. Returns (C, n).
         """
         rng = np.random.default_rng(0)
         X = rng.uniform(self._tau_lo, self._tau_hi, size=(int(self.settings.second_starts),
                                                          tau0.size))
         return np.vstack([tau0[None], self._scaled_admissible(lin, q, dq, tau0, X, horizon,
-                                                              planes)])
+                                                              planes, ends)])
 
     def _facet_pass(self, ref: Rollout, q, dq, tau0, best, opts, deadline):
         """Step 2d, the facet pass (cold calls; ``facet_rounds`` > 0): a support query along
@@ -890,7 +926,7 @@ class NonlinearModel:
         """Keep each torque's reference trajectory positions and admissibility for step 3 of
         this call (``_verify``), keyed by its bytes.
         """
-        memo = cast(tuple, self._simulated)[1]
+        memo = cast(dict, self._simulated)
         for t, x, a in zip(taus, tr.x, ok):
             memo[t.tobytes()] = (x, bool(a))
 
@@ -902,10 +938,7 @@ class NonlinearModel:
         computed on its own, so their positions are the same numbers.
         """
         taus = np.vstack([tau0[None], np.unique(best, axis=0), extra])
-        memo: dict = {}
-        if self._simulated is not None and self._simulated[0] is ref \
-                and self._simulated[2] is opts.planes:
-            memo = self._simulated[1]
+        memo = {} if self._simulated is None else self._simulated
         self._simulated = None
         found = [memo.get(t.tobytes()) for t in taus]
         todo = np.array([i for i, f in enumerate(found) if f is None], dtype=int)
