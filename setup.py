@@ -108,13 +108,14 @@ class CachedBuildExt(build_ext):
 def _c_extensions() -> list[Extension]:
     """The native modules in C, one per job, each its Python binding (<name>_module.c) and its
     algorithm (<name>.c); _buffer.c (argument checks) is compiled into each, and the shared
-    incremental 3-D hull (_hull3.c) into _ichm and _clip.
+    incremental 3-D hull (_hull3.c) into _ichm, _clip and _outer.
 
     - ``_simplex``: the dense bounded simplex behind the ICHM support queries
       (core/lp_backends.py "native"), with a C API (_simplex_api.h) for ``_ichm``;
     - ``_ichm``: the C ICHM and the hull mesh (core/ichm.py, core/hull.py), its LPs solved on
       ``_simplex``'s Solvers through that API (imported when ``_ichm`` is);
-    - ``_clip``: the exact clipping by planes (core/clipping.py).
+    - ``_clip``: the exact clipping by planes (core/clipping.py);
+    - ``_outer``: the outer bound's arc covers and convex hulls (core/outer.py).
     """
     core = f"{PACKAGE}/core"
 
@@ -129,7 +130,8 @@ def _c_extensions() -> list[Extension]:
 
     return [ext("_simplex", ["_simplex.h", "_simplex_api.h"]),
             ext("_ichm", ["_ichm.h", "_hull3.h", "_simplex.h", "_simplex_api.h"], ("_hull3.c",)),
-            ext("_clip", ["_clip.h", "_hull3.h"], ("_hull3.c",))]
+            ext("_clip", ["_clip.h", "_hull3.h"], ("_hull3.c",)),
+            ext("_outer", ["_outer.h", "_hull3.h"], ("_hull3.c",))]
 
 
 setup(

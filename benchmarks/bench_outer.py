@@ -426,14 +426,7 @@ def cut_table(robot, states, horizons, rng) -> None:
     against qhull's HalfspaceIntersection (before), on the same uncut (capped) hull: CPU per
     cut, the largest volume difference and whether the statuses agree.
     """
-    from reachable_space_ros.core.outer import (
-        _CAP_DIRECTIONS,
-        MAX_VERTICES,
-        OuterBound,
-        _hull,
-        _support_polytope,
-        cut,
-    )
+    from reachable_space_ros.core.outer import OuterBound, cut
     from reachable_space_ros.core.planes import Planes
     bound = OuterBound(robot)
     print("| t_h [s] | planes | cut by clip_hull ms p50 (CPU) | by HalfspaceIntersection | "
@@ -444,9 +437,7 @@ def cut_table(robot, states, horizons, rng) -> None:
             t_c, t_q, diff, same = [], [], 0.0, True
             for q, _dq in states:
                 S = bound.vertices(q, th, [robot.tip_frame], [np.zeros(3)])
-                hull = _hull(S)
-                if len(hull.vertices) > MAX_VERTICES:   # as OuterBound.polytope caps it
-                    hull = _hull(_support_polytope(S[hull.vertices], _CAP_DIRECTIONS))
+                hull = bound._bounded_hull(S)   # capped above MAX_VERTICES, as polytope does
                 free = cut(hull, None)
                 c = free.vertices.mean(axis=0)
                 A = rng.normal(size=(k, 3))
@@ -500,7 +491,43 @@ def split_table(robot, states, horizons) -> None:
               f"{m[5]:.2f} | {len(states)} |", flush=True)
 
 
-TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split")
+def native_table(robot, states, horizons) -> None:
+    """Table 8: the whole ``compute`` of `model: outer` with the C arc cover and hulls
+    (core/_outer.c, the default) against numpy and qhull throughout (``OuterBound(native=
+    False)``, the path before them), back to back on the same states (alternating, 3 rounds;
+    CPU ms, medians), with the largest relative volume difference and whether the statuses
+    agree.
+    """
+    from reachable_space_ros.core.outer import OuterBound
+
+    print("| t_h [s] | qhull path ms p50 (CPU) | C path ms p50 | speed-up | C path p90 | "
+          "max rel. volume difference | statuses equal | n |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for th in horizons:
+        comps = []
+        for native in (False, True):
+            comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer",
+                                                                       horizon=th))
+            comp._outer = OuterBound(robot, native=native)   # the path under test
+            comp.compute(*states[0])
+            comps.append(comp)
+        t = [[], []]
+        diff, same = 0.0, True
+        for _ in range(3):
+            for q, dq in states:
+                out = []
+                for k, comp in enumerate(comps):
+                    t0 = time.process_time()
+                    out.append(comp.compute(q, dq))
+                    t[k].append(time.process_time() - t0)
+                same &= out[0].status == out[1].status
+                diff = max(diff, abs(out[1].volume - out[0].volume) / max(out[0].volume, 1e-300))
+        a, b = np.median(t[0]) * 1e3, np.median(t[1]) * 1e3
+        print(f"| {th:g} | {a:.2f} | {b:.2f} | {a / b:.1f} | {np.percentile(t[1], 90) * 1e3:.2f} "
+              f"| {diff:.1e} | {same} | {len(states)} |", flush=True)
+
+
+TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split", "native")
 
 
 def main() -> int:
@@ -542,6 +569,8 @@ def main() -> int:
             cut_table(robot, states, horizons, rng)
         elif name == "split":
             split_table(robot, states, horizons)
+        elif name == "native":
+            native_table(robot, states, horizons)
         elif name == "tube":
             keep = {float(h) for h in args.tube_horizons.split(",")}
             tube_table(robot, args.truths, rng, args.tube_dt, args.tube_directions, keep)

@@ -292,3 +292,84 @@ def test_contains_optimised_any_trajectories_at_rest_speed_limits_and_with_paylo
         assert _outside(poly, t.points) <= 1e-9
         bound = (poly.vertices @ t.directions.T).max(axis=0)
         assert (t.support_values <= bound + 1e-9).all()
+
+
+def _bench_states(robot, count: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The states of benchmarks/bench_outer.py: positions in the middle 70 % of the ranges,
+    velocities up to half the limits."""
+    lim = robot.limits
+    rng = np.random.default_rng(seed)
+    return [(lim.q_min + (lim.q_max - lim.q_min) * rng.uniform(0.15, 0.85, robot.n),
+             lim.dq_max * rng.uniform(-0.5, 0.5, robot.n)) for _ in range(count)]
+
+
+def test_native_path_publishes_the_qhull_paths_polytope(panda):
+    """The C arc cover and hulls (core/_outer.c) against numpy and qhull throughout
+    (``native=False``, the path before them) on the benchmark's states from 0.05 to 1 s (the
+    last two capped at MAX_VERTICES): the same cover points, volumes within 1e-9 relative,
+    each polytope's vertices inside the other's H-rep within 1e-9 m, every swept point inside
+    within 1e-9 m; and the same statuses and volumes when planes cut it or empty it."""
+    from reachable_space_ros.core.outer import MAX_VERTICES, _native_outer
+    from reachable_space_ros.core.planes import Planes
+
+    assert _native_outer is not None   # built by setup.py: the native path is under test
+    native, ref = OuterBound(panda), OuterBound(panda, native=False)
+    assert native.native and not ref.native
+    args = ([panda.tip_frame], [np.zeros(3)])
+    rng = np.random.default_rng(3)
+    capped = 0
+    for q, _dq in _bench_states(panda, 6):
+        for th in (0.05, 0.15, 0.25, 0.5, 1.0):
+            if th <= 0.25:   # no reduction capped: the very same swept points
+                assert np.abs(native.vertices(q, th, *args) - ref.vertices(q, th, *args)
+                              ).max() <= 1e-12
+            S = native.vertices(q, th, *args)
+            a, b = native.polytope(q, th, *args, None), ref.polytope(q, th, *args, None)
+            assert a.dimension == b.dimension == 3
+            assert abs(a.volume - b.volume) <= 1e-9 * b.volume
+            assert _outside(a, b.vertices) <= 1e-9 and _outside(b, a.vertices) <= 1e-9
+            assert _outside(a, S) <= 1e-9
+            assert np.allclose(np.linalg.norm(a.normals, axis=1), 1.0)
+            capped += len(a.vertices) <= MAX_VERTICES < len(S) and len(a.normals) == 200
+            if th in (0.15, 1.0):
+                c = a.vertices.mean(axis=0)
+                for k in (1, 4):
+                    A = rng.normal(size=(k, 3))
+                    A /= np.linalg.norm(A, axis=1)[:, None]
+                    depth = (a.vertices @ A.T).max(axis=0) - A @ c
+                    planes = Planes(A, A @ c + depth * rng.uniform(-1.5, 0.8, k))
+                    ca = native.polytope(q, th, *args, planes)
+                    cb = ref.polytope(q, th, *args, planes)
+                    assert (ca is None) == (cb is None)
+                    if ca is not None and cb is not None:
+                        assert abs(ca.volume - cb.volume) <= 1e-9 * cb.volume
+    assert capped >= 6   # the capped path was compared too
+
+
+def test_native_hull_flat_and_degenerate_sets_fall_back():
+    """The C hull reports flat and tiny sets (None: the caller takes qhull or core/hull.py),
+    hulls a cube with duplicates and interior points exactly (8 vertices, 6 merged facets,
+    volume 1), and covers an arc like numpy."""
+    from reachable_space_ros.core.outer import _arc_cover, _hull_native, _placed_cover
+
+    rng = np.random.default_rng(2)
+    flat = np.c_[rng.normal(size=(50, 2)), np.zeros(50)]
+    assert _hull_native(flat, True) is None and _hull_native(flat[:3], False) is None
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    pts = np.vstack([rng.uniform(0.01, 0.99, (300, 3)), corners, corners,
+                     np.c_[rng.uniform(0, 1, (40, 2)), np.ones(40)]])   # a face's points
+    idx, g = _hull_native(pts, True)
+    assert g is not None and len(idx) == 8 and np.allclose(np.sort(g.vertices, axis=0),
+                                                         np.sort(corners, axis=0))
+    assert len(g.normals) == 6 and abs(g.volume - 1.0) <= 1e-12
+    assert (pts @ g.normals.T - g.offsets).max() <= 1e-12
+    assert np.bincount(g.triangle_facets).tolist() == [2] * 6
+    cross = np.cross(g.vertices[g.triangles[:, 1]] - g.vertices[g.triangles[:, 0]],
+                     g.vertices[g.triangles[:, 2]] - g.vertices[g.triangles[:, 0]])
+    assert (np.einsum("ij,ij->i", cross, g.normals[g.triangle_facets]) > 0).all()  # outward
+    axis = np.array([0.0, 0.6, 0.8])
+    S = np.vstack([rng.normal(size=(5, 3)), 0.3 * axis])
+    R, t = np.linalg.qr(rng.normal(size=(3, 3)))[0], rng.normal(size=3)
+    for lo, hi in [(-0.4, 1.3), (0.2, 0.2)]:
+        ref = _arc_cover(S, axis, lo, hi, 0.35, R) + t
+        assert np.abs(_placed_cover(S, axis, lo, hi, 0.35, R, t, True) - ref).max() <= 1e-14

@@ -274,6 +274,7 @@ NATIVE_JOBS = {
     "_ichm": {"ichm", "hull_mesh", "IchmResult", "HullMeshResult"},  # ICHM and its hull mesh
     "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses", "clip_dual_hull",
               "clip_mesh_cached", "clip_recentre"},                # clipping by planes
+    "_outer": {"outer_cover", "outer_hull"},                         # the outer bound's geometry
 }
 
 
@@ -288,9 +289,10 @@ def _stub_names(path: Path) -> set[str]:
 
 
 def test_native_modules_one_job_each_with_their_stubs() -> None:
-    """Each C module holds one job (_simplex the simplex, _ichm the ICHM, _clip the clipping),
-    its .pyi stub names exactly what it exports, and _ichm reaches _simplex's Solvers through
-    the C API capsule (a non-Solver is refused there)."""
+    """Each C module holds one job (_simplex the simplex, _ichm the ICHM, _clip the clipping,
+    _outer the outer bound's arc covers and hulls), its .pyi stub names exactly what it
+    exports, and _ichm reaches _simplex's Solvers through the C API capsule (a non-Solver is
+    refused there)."""
     import importlib
 
     import numpy as np

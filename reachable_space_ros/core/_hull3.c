@@ -149,3 +149,148 @@ int hull3_add_point(Hull3 *H, int f0, int pi, int *first_new, int *nnew, int *nr
     *nremoved = top;
     return 0;
 }
+
+/* ---- Quickhull (_hull3.h) ---------------------------------------------------------------- */
+
+static inline void qh_push(Hull3Qh *Q, int fi, int p, double d)
+{
+    Hull3QFace *f = hull3_qface(Q, fi);
+    Q->next[p] = f->head;
+    f->head = p;
+    if (d > f->fard) { f->fard = d; f->far = p; }
+}
+
+/* Initial tetrahedron from the extreme points, every other point in an outside set. */
+static int qh_start(Hull3Qh *Q)
+{
+    const double *P = Q->c.V;
+    const double thick = 1e3 * Q->c.eps;
+    int np = Q->np, ext[6];
+    for (int k = 0; k < 3; ++k) {
+        int lo = 0, hi = 0;
+        for (int i = 1; i < np; ++i) {
+            if (P[3 * i + k] < P[3 * lo + k]) lo = i;
+            if (P[3 * i + k] > P[3 * hi + k]) hi = i;
+        }
+        ext[2 * k] = lo;
+        ext[2 * k + 1] = hi;
+    }
+    /* the farthest pair of the extremes, the point farthest from their line, the point
+     * farthest from the plane of the three */
+    int i0 = ext[0], i1 = ext[1];
+    double best = -1.0;
+    for (int a = 0; a < 6; ++a)
+        for (int b = a + 1; b < 6; ++b) {
+            const double *x = P + 3 * ext[a], *y = P + 3 * ext[b];
+            double u[3] = {y[0] - x[0], y[1] - x[1], y[2] - x[2]};
+            double t = hull3_dot(u, u);
+            if (t > best) { best = t; i0 = ext[a]; i1 = ext[b]; }
+        }
+    if (!(sqrt(best) > thick)) return HULL3_FLAT;
+    const double *a = P + 3 * i0, *b = P + 3 * i1;
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    double lu = sqrt(hull3_dot(u, u));
+    for (int k = 0; k < 3; ++k) u[k] /= lu;
+    int i2 = -1;
+    best = -1.0;
+    for (int i = 0; i < np; ++i) {
+        const double *x = P + 3 * i;
+        double w[3] = {x[0] - a[0], x[1] - a[1], x[2] - a[2]};
+        double t = hull3_dot(w, u);
+        double r[3] = {w[0] - t * u[0], w[1] - t * u[1], w[2] - t * u[2]};
+        double dd = hull3_dot(r, r);
+        if (dd > best) { best = dd; i2 = i; }
+    }
+    if (i2 < 0 || !(sqrt(best) > thick)) return HULL3_FLAT;
+    const double *cc = P + 3 * i2;
+    double w[3] = {cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]};
+    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                   u[0] * w[1] - u[1] * w[0]};
+    double ln = sqrt(hull3_dot(n, n));
+    for (int k = 0; k < 3; ++k) n[k] /= ln;
+    int i3 = -1;
+    double bs = 0.0;
+    best = -1.0;
+    for (int i = 0; i < np; ++i) {
+        const double *e = P + 3 * i;
+        double t = n[0] * (e[0] - a[0]) + n[1] * (e[1] - a[1]) + n[2] * (e[2] - a[2]);
+        if (fabs(t) > best) { best = fabs(t); i3 = i; bs = t; }
+    }
+    if (i3 < 0 || !(best > thick)) return HULL3_FLAT;
+    if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0, 1, 2) faces away from point 3 */
+    const int vid[4] = {i0, i1, i2, i3};
+    int st = hull3_tetrahedron(&Q->c, vid);
+    if (st == -1) return HULL3_NO_MEMORY;
+    if (st < 0) return HULL3_NUMERICAL;
+    for (int i = 0; i < np; ++i) {
+        if (i == i0 || i == i1 || i == i2 || i == i3) continue;
+        int bf = -1;
+        double bd = Q->eps_add;
+        for (int f = 0; f < 4; ++f) {
+            double d = hull3_dist(&hull3_qface(Q, f)->h, P + 3 * (size_t)i);
+            if (d > bd) { bd = d; bf = f; }
+        }
+        if (bf >= 0) qh_push(Q, bf, i, bd);
+    }
+    return HULL3_OK;
+}
+
+/* Adds the farthest point of face f0's outside set and moves the removed faces' points to the
+ * new faces they lie farthest beyond (or drops them). */
+static int qh_step(Hull3Qh *Q, int f0)
+{
+    int pi = hull3_qface(Q, f0)->far, first_new, nnew, nremoved;
+    int st = hull3_add_point(&Q->c, f0, pi, &first_new, &nnew, &nremoved);
+    if (st == -1) return HULL3_NO_MEMORY;
+    if (st < 0) return HULL3_NUMERICAL;
+    for (int r = 0; r < nremoved; ++r) {
+        Hull3QFace *f = hull3_qface(Q, Q->c.stack[r]);
+        int q = f->head;
+        f->head = -1;
+        while (q >= 0) {
+            int nq = Q->next[q];
+            if (q != pi) {
+                int bf = -1;
+                double bd = Q->eps_add;
+                for (int i = first_new; i < first_new + nnew; ++i) {
+                    double d = hull3_dist(&hull3_qface(Q, i)->h, Q->c.V + 3 * (size_t)q);
+                    if (d > bd) { bd = d; bf = i; }
+                }
+                if (bf >= 0) qh_push(Q, bf, q, bd);
+            }
+            q = nq;
+        }
+    }
+    return HULL3_OK;
+}
+
+int hull3_quickhull(Hull3Qh *Q, const double *P, int np, double eps, double eps_add,
+                    double min_len)
+{
+    static const Hull3QFace proto = {.head = -1, .far = -1, .fard = -INFINITY};
+    memset(Q, 0, sizeof(*Q));
+    if (np < 4) return HULL3_FLAT;
+    Q->next = malloc((size_t)np * sizeof(int));
+    Q->c.vstamp = calloc((size_t)np, sizeof(unsigned));
+    Q->c.vstart = malloc((size_t)np * sizeof(int));
+    if (!Q->next || !Q->c.vstamp || !Q->c.vstart) return HULL3_NO_MEMORY;
+    Q->c.V = P;
+    Q->np = np;
+    Q->c.stride = sizeof(Hull3QFace);
+    Q->c.proto = &proto;
+    Q->c.eps = eps;
+    Q->c.min_len = min_len;
+    Q->eps_add = eps_add;
+    int status = qh_start(Q);
+    for (int fi = 0; status == HULL3_OK && fi < Q->c.nf; ++fi) {
+        const Hull3QFace *f = hull3_qface(Q, fi);
+        if (f->h.alive && f->head >= 0) status = qh_step(Q, fi);
+    }
+    return status;
+}
+
+void hull3_quickhull_free(Hull3Qh *Q)
+{
+    free(Q->next); free(Q->c.vstamp); free(Q->c.vstart); free(Q->c.F); free(Q->c.stack);
+    memset(Q, 0, sizeof(*Q));
+}

@@ -72,4 +72,43 @@ int hull3_tetrahedron(Hull3 *H, const int vid[4]);
  * not one simple cycle or a new face has no area). */
 int hull3_add_point(Hull3 *H, int f0, int pi, int *first_new, int *nnew, int *nremoved);
 
+/* ---- Quickhull of a point set (Barber et al. 1996), over the step above ------------------
+ * Every point waits in the outside set of one face it lies more than eps_add beyond; the
+ * farthest point of a face's set is added (hull3_add_point) and the points of the removed
+ * faces move to the new faces they lie farthest beyond, or are dropped (inside, or within
+ * eps_add of the hull: every input point ends within eps_add of it).  core/_outer.c (the outer
+ * bound's hulls) uses it; _clip.c's dual hull runs the same loop on its own faces. */
+typedef struct {
+    Hull3Face h;   /* the mesh part */
+    int head;      /* first point of the outside set (-1: none) */
+    int far;       /* its farthest point */
+    double fard;
+} Hull3QFace;
+
+typedef struct {
+    Hull3 c;          /* the hull over the points, its faces Hull3QFace items */
+    int np;
+    int *next;        /* per point: the next one in its outside set */
+    double eps_add;   /* a point joins an outside set only this far beyond (>> c.eps) */
+} Hull3Qh;
+
+enum { HULL3_OK = 0, HULL3_NO_MEMORY = -1, HULL3_NUMERICAL = -2, HULL3_FLAT = -3 };
+
+static inline Hull3QFace *hull3_qface(const Hull3Qh *Q, int i)
+{
+    return (Hull3QFace *)(void *)hull3_face(&Q->c, i);
+}
+
+/* The hull of the np points P (3 doubles each, kept by the caller) into Q, with the
+ * visibility threshold eps, the outside-set threshold eps_add and the least |cross| of a new
+ * face min_len (all absolute; _clip.c's dual hull takes 1e-13, 1e-11 and 1e-20 times the
+ * largest |coordinate|, squared for min_len): HULL3_OK,
+ * HULL3_FLAT (no tetrahedron more than 1e3 eps thick), HULL3_NUMERICAL (a horizon that is not
+ * one simple cycle, a face without area) or HULL3_NO_MEMORY.  The live faces (alive 1) are the
+ * hull, outward, linked.  Free Q with hull3_quickhull_free, whatever the status. */
+int hull3_quickhull(Hull3Qh *Q, const double *P, int np, double eps, double eps_add,
+                    double min_len);
+
+void hull3_quickhull_free(Hull3Qh *Q);
+
 #endif

@@ -27,16 +27,21 @@ shrink the set, so the bound holds whatever they are):
    consecutive tangents (at each piece's mid angle, radius ρ / cos(half piece)): m + 2 points
    per point of S cover its arc exactly (no sampling), and a point on the axis stays one point.
    Sweeping from the tip to the base, joint by joint (points of several links are merged at
-   the joint they share; a set of more than 2000 points is cut to its hull's vertices by qhull
-   and, with more than ``MAX_VERTICES`` of them, replaced by the vertices of its support
-   polytope {x | u·x <= max_S u·x} in 200 fixed directions, which contains it), gives a finite
-   set whose convex hull contains x(q) for every q in the box, hence every reachable position.
+   the joint they share; a set of more than 2000 points is cut to its hull's vertices and,
+   with more than ``MAX_VERTICES`` of them, replaced by the vertices of its support polytope
+   {x | u·x <= max_S u·x} in 200 fixed directions, which contains it), gives a finite set
+   whose convex hull contains x(q) for every q in the box, hence every reachable position.
    Its excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a factor
    1/cos(max_arc_step/2) - 1 (1.5 % at 0.35 rad) of each arc's radius, and the support
    polytopes' corners (long horizons only).
 
-The polytope is that hull (one qhull call; above ``MAX_VERTICES`` vertices its support polytope)
-cut by the environment planes (the positions obeying them lie in both).
+The polytope is that hull (above ``MAX_VERTICES`` vertices its support polytope) cut by the
+environment planes (the positions obeying them lie in both). The arc covers and the hulls run in
+C (core/_outer.c: the quickhull of core/_hull3.c, the GIL released; every swept point lies
+within 1e-11 of the hull's half extent of it; the support polytope by the dual quickhull of
+core/clipping.py); qhull and numpy are the fallback on numerical trouble and the reference
+(``OuterBound(native=False)``, the path before the C one: the same volumes within 1e-9,
+tested).
 
 What the bound does not use: the torque limits and the dynamics. A per-joint acceleration bound
 cannot help on arms like the Panda: the exact largest |q̈_i| = |(M⁻¹(τ − C q̇ − g))_i| over the
@@ -55,13 +60,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import ModuleType
 from typing import cast
 
 import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from .clipping import chebyshev_center, clip_hull
+from .clipping import _mesh_native, chebyshev_center, clip_hull
 from .errors import ReachableSpaceError
 from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, convex_hull
 from .nonlinear import fibonacci_directions
@@ -78,6 +84,16 @@ _REDUCE_ABOVE = 2000
 #: (which contains it), so that long horizons publish meshes of bounded size
 MAX_VERTICES = 1000
 _CAP_DIRECTIONS = fibonacci_directions(200)
+#: adjacent hull triangles whose unit normals agree within this (and offsets within this many
+#: half extents) are one facet (the C hull; qhull's rows are merged by rounding to 9 decimals)
+_MERGE_TOL = 1e-9
+
+try:   # the C arc cover and hull (core/_outer.c); without the build, numpy and qhull
+    from . import _outer
+except ImportError:  # pragma: no cover - the extension is built by setup.py
+    _native_outer: ModuleType | None = None
+else:
+    _native_outer = _outer
 
 
 class OuterError(ReachableSpaceError, ValueError):
@@ -94,17 +110,22 @@ def joint_intervals(q: np.ndarray, limits: JointLimits,
     return np.minimum(lo, q), np.maximum(hi, q)
 
 
+def _pieces(lo: float, hi: float, step: float) -> int:
+    """The number m of equal arc pieces of at most ``step`` rad over [lo, hi] (0: no width)."""
+    width = hi - lo
+    return 0 if width <= 0.0 else max(1, math.ceil(width / step))
+
+
 def _arc_maps(axis: np.ndarray, lo: float, hi: float, step: float) -> np.ndarray:
     """(A, 3, 3) linear maps L with {L s} the cover points of the arc of s (``_arc_cover``):
     Rot(axis, lo), Rot(axis, hi) and, per piece, its mid-angle rotation scaled by 1/cos(half
     piece) across the axis.
     """
-    width = hi - lo
-    if width <= 0.0:
+    m = _pieces(lo, hi, step)
+    if m == 0:
         angles, scale = np.array([lo]), np.array([1.0])
     else:
-        m = max(1, math.ceil(width / step))
-        half = 0.5 * width / m
+        half = 0.5 * (hi - lo) / m
         angles = np.concatenate([[lo, hi], lo + half * (2.0 * np.arange(m) + 1.0)])
         scale = np.concatenate([[1.0, 1.0], np.full(m, 1.0 / math.cos(half))])
     aa = np.outer(axis, axis)
@@ -135,23 +156,70 @@ def _arc_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float,
     return np.vstack([fixed, swept])
 
 
-def _reduce(S: np.ndarray) -> np.ndarray:
-    """The vertices of conv(S) (qhull) when S is large, else S (S itself when qhull cannot hull
-    it: flat or tiny).
+def _placed_cover(S: np.ndarray, axis: np.ndarray, lo: float, hi: float, step: float,
+                  rotation: np.ndarray, translation: np.ndarray, native: bool) -> np.ndarray:
+    """``_arc_cover`` of S placed by the joint's placement (rotation, translation): in C
+    (core/_outer.c, the same points in the same order) when built and ``native``.
+    """
+    if not native or _native_outer is None:
+        return _arc_cover(S, axis, lo, hi, step, rotation) + translation
+    m = _pieces(lo, hi, step)
+    S = np.ascontiguousarray(S, dtype=float)
+    out = np.empty((len(S) * (m + 2 if m else 1), 3))
+    n = _native_outer.outer_cover(S, axis, float(lo), float(hi), m, rotation, translation, out)
+    return out[:n]
+
+
+def _hull_native(S: np.ndarray, mesh: bool) -> tuple[np.ndarray, HullGeometry | None] | None:
+    """(vertex indices into S, ascending; the hull as HullGeometry when ``mesh``) by the C
+    quickhull (core/_outer.c: every point of S within 1e-11 half extents of it, facets merged
+    within _MERGE_TOL), or None: not built, flat, or numerical trouble (qhull decides).
+    """
+    if _native_outer is None:
+        return None
+    S = np.ascontiguousarray(S, dtype=float)
+    n = len(S)
+    k = 2 * n if mesh else 0
+    vidx = np.empty(n, dtype=np.int32)
+    T = np.empty((k, 3), dtype=np.int32)
+    TF = np.empty(k, dtype=np.int32)
+    normals = np.empty((k, 3))
+    offsets = np.empty(k)
+    st, nv, nt, nk, volume = _native_outer.outer_hull(S, mesh, _MERGE_TOL, vidx, T, TF,
+                                                      normals, offsets)
+    if st != 0:
+        return None
+    idx = vidx[:nv].astype(np.intp)
+    if not mesh:
+        return idx, None
+    return idx, HullGeometry(vertices=S[idx], triangles=T[:nt].astype(np.intp),
+                             normals=normals[:nk], offsets=offsets[:nk], volume=float(volume),
+                             dimension=3,
+                             source_indices=idx, triangle_facets=TF[:nt].astype(np.intp))
+
+
+def _reduce(S: np.ndarray, native: bool = False) -> np.ndarray:
+    """The vertices of conv(S) (the C hull when built and ``native``, else qhull) when S is
+    large, else S (S itself when it cannot be hulled: flat or tiny); above MAX_VERTICES
+    vertices, those of its support polytope (``_support_vertices``).
     """
     if len(S) <= _REDUCE_ABOVE:
         return S
-    try:
-        V = S[_qhull(S, False).vertices]
-    except (QhullError, ValueError):
-        return S
-    return V if len(V) <= MAX_VERTICES else _support_polytope(V, _CAP_DIRECTIONS)
+    found = _hull_native(S, False) if native else None
+    if found is not None:
+        V = S[found[0]]
+    else:
+        try:
+            V = S[_qhull(S, False).vertices]
+        except (QhullError, ValueError):
+            return S
+    return V if len(V) <= MAX_VERTICES else _support_vertices(V, native)
 
 
 @dataclass(frozen=True)
 class _Hull:
     """qhull's triangulated hull of ``points`` (the fields of scipy's ConvexHull that
-    ``OuterResult.from_hull`` reads), from the lighter private binding of core/hull.py.
+    ``_geometry`` reads), from the lighter private binding of core/hull.py.
     """
 
     points: np.ndarray
@@ -181,6 +249,29 @@ def _support_polytope(V: np.ndarray, directions: np.ndarray) -> np.ndarray:
     b = (V @ directions.T).max(axis=0)
     return HalfspaceIntersection(np.hstack([directions, -b[:, None]]),
                                  V.mean(axis=0)).intersections
+
+
+def _support_mesh(V: np.ndarray) -> HullGeometry | None:
+    """The support polytope of V in the _CAP_DIRECTIONS (``_support_polytope``) as a mesh by
+    the C dual quickhull of core/clipping.py (its facets the directions' rows), or None (not
+    built, or numerical trouble).
+    """
+    b = (V @ _CAP_DIRECTIONS.T).max(axis=0)
+    found = _mesh_native(_CAP_DIRECTIONS, b, V.mean(axis=0), float(np.ptp(V, axis=0).max()))
+    if found is None:
+        return None
+    verts, tris, facets, rows, volume = found
+    return HullGeometry(vertices=verts, triangles=tris, normals=_CAP_DIRECTIONS[rows],
+                        offsets=b[rows], volume=volume, dimension=3,
+                        source_indices=np.arange(len(verts)), triangle_facets=facets)
+
+
+def _support_vertices(V: np.ndarray, native: bool) -> np.ndarray:
+    """The vertices of V's support polytope (``_support_polytope``; by ``_support_mesh`` when
+    ``native`` and it succeeds).
+    """
+    g = _support_mesh(V) if native else None
+    return g.vertices if g is not None else _support_polytope(V, _CAP_DIRECTIONS)
 
 
 def _facet_rows(equations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -236,15 +327,20 @@ class OuterBound:
     The chain (parents, placements, joint axes) is read once from the Pinocchio model.
     """
 
-    def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP) -> None:
+    def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP,
+                 native: bool = True) -> None:
         if not (0.0 < max_arc_step <= 1.0):
             raise OuterError(f"max_arc_step must be in (0, 1] rad, got {max_arc_step!r}")
         model = robot.model
         self.robot = robot
         self.step = float(max_arc_step)
+        #: the C arc cover and hulls (core/_outer.c) when built; False: numpy and qhull
+        #: throughout (the reference of the tests and of benchmarks/bench_outer.py)
+        self.native = bool(native) and _native_outer is not None
         self._parents = [int(p) for p in model.parents]
         self._place = [pin.SE3(model.jointPlacements[j]) for j in range(model.njoints)]
-        self._rot = [np.array(p.rotation) for p in self._place]
+        self._rot = [np.ascontiguousarray(p.rotation, dtype=float) for p in self._place]
+        self._trans = [np.ascontiguousarray(p.translation, dtype=float) for p in self._place]
         self._idx_q = [int(model.joints[j].idx_q) if j else -1 for j in range(model.njoints)]
         self._supports = [[int(k) for k in model.supports[j]][1:] for j in range(model.njoints)]
         self._axes = self._joint_axes(model)
@@ -293,13 +389,35 @@ class OuterBound:
             sets.setdefault(jid, []).append(placement.act(np.asarray(off, float)).reshape(1, 3))
         joints = sorted({k for j in sets for k in self._supports[j]}, reverse=True)
         for j in joints:   # children have larger indices than their parents
-            S = _reduce(np.vstack(sets.pop(j)))
+            parts = sets.pop(j)
+            S = _reduce(parts[0] if len(parts) == 1 else np.vstack(parts), self.native)
             i = self._idx_q[j]
             axis = cast(np.ndarray, self._axes[j])  # a moving joint: revolute, so an axis
-            placed = (_arc_cover(S, axis, lo[i], hi[i], self.step, self._rot[j])
-                      + self._place[j].translation)
+            placed = _placed_cover(S, axis, lo[i], hi[i], self.step, self._rot[j],
+                                   self._trans[j], self.native)
             sets.setdefault(self._parents[j], []).append(placed)
-        return np.vstack(sets[0])
+        parts = sets[0]
+        return parts[0] if len(parts) == 1 else np.vstack(parts)
+
+    def _bounded_hull(self, S: np.ndarray) -> HullGeometry | None:
+        """The hull of S; with more than MAX_VERTICES vertices, its support polytope in the
+        _CAP_DIRECTIONS (which contains it). By the C hull (core/_outer.c) and the C support
+        mesh when ``native`` and they succeed, else qhull. None: qhull cannot hull S (flat).
+        """
+        found = _hull_native(S, True) if self.native else None
+        if found is not None:
+            g = cast(HullGeometry, found[1])
+            if len(g.vertices) <= MAX_VERTICES:
+                return g
+            capped = _support_mesh(g.vertices)
+            if capped is not None:
+                return capped
+            hull = _hull(_support_polytope(g.vertices, _CAP_DIRECTIONS))
+            return None if hull is None else _geometry(hull)
+        hull = _hull(S)
+        if hull is not None and len(hull.vertices) > MAX_VERTICES:
+            hull = _hull(_support_polytope(S[hull.vertices], _CAP_DIRECTIONS))
+        return None if hull is None else _geometry(hull)
 
     def polytope(self, q: np.ndarray, horizon: float, frames, offsets,
                  planes: Planes | None) -> OuterResult | None:
@@ -307,11 +425,9 @@ class OuterBound:
         exclude every reachable position.
         """
         S = self.vertices(q, horizon, frames, offsets)
-        hull = _hull(S)
-        if hull is not None and len(hull.vertices) > MAX_VERTICES:
-            hull = _hull(_support_polytope(S[hull.vertices], _CAP_DIRECTIONS))
-        if hull is not None and hull.volume > 1e-15:
-            return cut(hull, planes)
+        g = self._bounded_hull(S)
+        if g is not None and g.volume > 1e-15:
+            return cut(g, planes)
         # flat: core/hull.py handles every dimension
         if planes is not None and planes.b.size:
             S = S[(S @ planes.A.T <= planes.b).all(axis=1)]
@@ -322,19 +438,19 @@ class OuterBound:
                            g.dimension)
 
 
-def cut(hull: _Hull, planes: Planes | None) -> OuterResult | None:
+def cut(hull: HullGeometry, planes: Planes | None) -> OuterResult | None:
     """A full-dimensional hull cut by the planes (``clipping.clip_hull`` without witnesses,
     exact); None: empty. OuterError when the planes leave a flat piece.
     """
-    V = hull.points[hull.vertices]   # (the points of the cap when the hull was capped)
+    V = hull.vertices   # (the points of the cap when the hull was capped)
     if planes is None or planes.b.size == 0 or (V @ planes.A.T <= planes.b).all():
-        return OuterResult.from_hull(hull)
-    clipped = clip_hull(_geometry(hull), None, planes.A, planes.b)
+        return OuterResult.from_geometry(hull)
+    clipped = clip_hull(hull, None, planes.A, planes.b)
     if clipped is not None:
         return OuterResult.from_geometry(clipped.hull)
     # empty, or flat (clip_hull cannot tell): the Chebyshev depth decides
-    A = np.vstack([hull.equations[:, :3], planes.A])
-    b = np.concatenate([-hull.equations[:, 3], planes.b])
+    A = np.vstack([hull.normals, planes.A])
+    b = np.concatenate([hull.offsets, planes.b])
     found = chebyshev_center(A, b, V.min(axis=0), V.max(axis=0))
     if found is None:
         return None
@@ -353,11 +469,6 @@ class OuterResult:
     offsets: np.ndarray     # (K,)
     volume: float
     dimension: int
-
-    @classmethod
-    def from_hull(cls, hull: ConvexHull | _Hull) -> OuterResult:
-        """From qhull's hull (``_geometry``)."""
-        return cls.from_geometry(_geometry(hull))
 
     @classmethod
     def from_geometry(cls, g: HullGeometry) -> OuterResult:
