@@ -400,6 +400,46 @@ def test_refinement_keeps_a_neighbours_profile(panda) -> None:
     # since the per-segment limit rows (version 3) the tied path reaches the same optima)
 
 
+@pytest.mark.parametrize("semantics", ["admissible", "any"])
+def test_rollout_memo_changes_no_truth(panda, semantics, monkeypatch) -> None:
+    """Rollout results kept by profile (_Problem.MEMO) and the repair's scalings walked 3 at a
+    time: the truth is bit for bit the one that simulates every request, with fewer
+    rollouts."""
+    horizon = 0.1
+    lin = linear_start(panda, Q_STAR, np.zeros(7), horizon)
+    settings = TruthSettings(directions=12, restarts=1, restart_every=4, interior=16, batch=6)
+    kept = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
+                                              linear=lin, seed=5)
+    monkeypatch.setattr(_Problem, "MEMO", 0)
+    every = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
+                                               linear=lin, seed=5)
+    assert kept.status == every.status == "OK"
+    for name in ("support_values", "support_points", "profiles", "points"):
+        assert np.array_equal(getattr(kept, name), getattr(every, name)), name
+    assert kept.solves == every.solves and 0 < kept.rollouts < every.rollouts
+
+
+def test_smallest_distinct_margins_equal_the_partition(panda) -> None:
+    """The limit rows' steps by successive argmins equal argpartition + argsort where the
+    smallest values are distinct, and are refused (None: the partition decides) on ties or
+    non-finite margins."""
+    rng = np.random.default_rng(3)
+    r = 3
+    for _ in range(50):
+        m = rng.normal(size=(int(rng.integers(1, 6)), int(rng.integers(r + 1, 60)), 28))
+        k = _Problem._smallest_distinct(m, r)
+        ref = np.argpartition(m, r - 1, axis=1)[:, :r]
+        ref = np.take_along_axis(ref, np.argsort(np.take_along_axis(m, ref, 1), axis=1), 1)
+        assert k is not None and np.array_equal(k, ref)
+    m = rng.normal(size=(2, 30, 28))
+    tied = m.copy()
+    tied[1, 7, 5] = tied[1, 8, 5] = -10.0       # a tie at the smallest of one column
+    assert _Problem._smallest_distinct(tied, r) is None
+    bad = m.copy()
+    bad[0, 3, 2] = np.inf
+    assert _Problem._smallest_distinct(bad, r) is None
+
+
 def test_profile_limit_rows_cover_every_segment(panda) -> None:
     """A profile's limit rows are the `rows` smallest margins of each segment's own steps (per
     joint and bound); a constant torque's the `rows` smallest over the whole trajectory."""

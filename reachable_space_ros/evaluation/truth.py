@@ -45,6 +45,7 @@ import itertools
 import math
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -303,6 +304,8 @@ class _Problem:
     """One (state, horizon, semantics): the rollouts, the limit margins and the pool of
     admissible positions found so far."""
 
+    MEMO = 1024     # rollout results kept (evaluate_batch; ~10 MB at 1.0 s)
+
     def __init__(self, solver: TruthSolver, q0: np.ndarray, dq0: np.ndarray, horizon: float,
                  semantics: str) -> None:
         s = solver.settings
@@ -332,6 +335,9 @@ class _Problem:
         self.rollouts = 0
         self.solves = 0
         self.pool = _Pool(self.x0)
+        #: the results of the last MEMO distinct profiles simulated: u.tobytes() -> (the
+        #: evaluate_batch result, whether it joined the pool, simulated with derivatives)
+        self.memo: OrderedDict[bytes, tuple[tuple | None, bool, bool]] = OrderedDict()
         self.lock = threading.RLock()   # the rollout (one Pinocchio data) is not thread-safe
 
     # -- torque profile <-> u --------------------------------------------------------------
@@ -350,13 +356,29 @@ class _Problem:
         others' are None: their rollout runs without sensitivities, a third of the cost, with
         bit for bit the same x, margins and violation, ``Rollout.simulate``'s
         ``like_sensitivities``). Admissible rows join the pool of truth positions (in row
-        order: deterministic) when ``admit``."""
+        order: deterministic) when ``admit`` (True, False or a (B,) mask).
+
+        A row whose u was simulated in the last ``MEMO`` distinct profiles (with the
+        derivatives when it needs them) is not simulated again: its result is the kept one
+        (a row's rollout and margins do not depend on the rest of its batch, so it is bit for
+        bit what a new rollout would give; 14 % of the rollouts with derivatives at 0.25 s, 7 %
+        at 1.0 s: starts shared by neighbouring directions, two solves asking for the same
+        point in one batch), and a profile joins the pool once."""
         U = np.atleast_2d(np.asarray(U, float))
         B = U.shape[0]
         need = np.broadcast_to(np.asarray(grads, bool), (B,))
-        out: list[tuple | None] = [None] * B
+        wants = np.broadcast_to(np.asarray(admit, bool), (B,))
+        keys = [U[b].tobytes() for b in range(B)]
+        first: dict[bytes, int] = {}          # each profile to simulate: its first row
+        sens: dict[bytes, bool] = {}          # ... and whether with the derivatives
+        for b, key in enumerate(keys):
+            kept = self.memo.get(key)
+            if kept is not None and (kept[2] if need[b] else not kept[2] or kept[0] is not None):
+                continue   # (a None of a rollout with derivatives may be finite without them)
+            first.setdefault(key, b)
+            sens[key] = sens.get(key, False) or bool(need[b])
         for want in (True, False):
-            rows = np.flatnonzero(need == want)
+            rows = np.array([b for key, b in first.items() if sens[key] == want], int)
             if not rows.size:
                 continue
             if want:
@@ -368,10 +390,18 @@ class _Problem:
                     self.horizon, self.semantics, sensitivities=want,
                     like_sensitivities=not want)
             for r, res in zip(rows, self._margins(traj, want)):
-                out[r] = res
-        if admit:
-            for res in out:
+                old = self.memo.pop(keys[r], None)
+                self.memo[keys[r]] = (res, old is not None and old[1], want)
+        out: list[tuple | None] = []
+        for b, key in enumerate(keys):
+            res, admitted, with_sens = self.memo[key]
+            self.memo.move_to_end(key)
+            if wants[b] and not admitted:
+                self.memo[key] = (res, True, with_sens)
                 self.admit(res)
+            out.append(res)
+        while len(self.memo) > self.MEMO:     # the least recently used go
+            self.memo.popitem(last=False)
         return out
 
     def _margins(self, traj: Trajectory, grads: bool = True) -> list[tuple | None]:
@@ -432,11 +462,39 @@ class _Problem:
     def _smallest(self, m: np.ndarray, steps: np.ndarray) -> np.ndarray:
         r = self.rows
         if r < m.shape[1]:
+            k = self._smallest_distinct(m, r)
+            if k is not None:
+                return steps[k]
             k = np.argpartition(m, r - 1, axis=1)[:, :r]                 # (B, r, 4n)
             k = np.take_along_axis(k, np.argsort(np.take_along_axis(m, k, axis=1), axis=1), 1)
         else:
             k = np.broadcast_to(np.arange(m.shape[1])[None, :, None], m.shape)
         return steps[k]
+
+    @staticmethod
+    def _smallest_distinct(m: np.ndarray, r: int) -> np.ndarray | None:
+        """The indices along axis 1 of the r smallest of m (B, S, C), r < S, in increasing
+        order, by r + 1 successive argmins; None unless every value is finite and, in every
+        column, the r + 1 smallest are distinct: then those r are one set in one order, so
+        this equals argpartition + argsort (``_smallest``) bit for bit, at 0.4 of their cost
+        (measured: (8, 200, 28), 1.44 -> 0.58 ms; numpy's partition along a middle axis
+        copies every column)."""
+        if not np.isfinite(m).all():
+            return None
+        B, S, C = m.shape
+        w = np.array(m, float, order="C")
+        flat = w.reshape(-1)
+        base = np.arange(B)[:, None] * (S * C) + np.arange(C)[None, :]      # (B, C)
+        ks, vals = [], []
+        for _ in range(r + 1):
+            a = w.argmin(axis=1)                                             # (B, C)
+            at = base + a * C
+            vals.append(flat[at])
+            ks.append(a)
+            flat[at] = np.inf
+        if not all((hi > lo).all() for lo, hi in itertools.pairwise(vals)):
+            return None
+        return np.stack(ks[:r], axis=1)
 
     # -- the pool of admissible positions ---------------------------------------------------
     def admit(self, result) -> bool:
@@ -578,11 +636,9 @@ class _Lockstep:
         idx = sorted(self.pending)
         try:
             rows = [self.pending[i] for i in idx]
-            res = self.prob.evaluate_batch(np.stack([r[0] for r in rows]),
-                                           np.array([r[1] for r in rows]), False)
-            for (_, _, admit), r in zip(rows, res):    # in task order, as one batch would
-                if admit:
-                    self.prob.admit(r)
+            res = self.prob.evaluate_batch(np.stack([r[0] for r in rows]),   # in task order
+                                           np.array([r[1] for r in rows]),
+                                           np.array([r[2] for r in rows]))
         except BaseException as exc:    # handed to every waiting solve, re-raised by run()
             self.errors.append(exc)
             res = [None] * len(idx)
@@ -628,6 +684,9 @@ class _Lockstep:
 
 class TruthSolver:
     """Computes ground truths for one robot (one instance per process; see the module doc)."""
+
+    #: the scalings a of ``repair``, tau_d + a (tau - tau_d), the largest admissible wins
+    REPAIR_SCALES = np.array([1.0, 0.995, 0.99, 0.98, 0.96, 0.93, 0.9, 0.85, 0.8, 0.7, 0.5, 0.3])
 
     def __init__(self, robot: RobotModel | None = None,
                  settings: TruthSettings | None = None) -> None:
@@ -697,13 +756,17 @@ class TruthSolver:
     def repair(self, prob: _Problem, u: np.ndarray) -> np.ndarray | None:
         """The admissible profile nearest to u along the way back to the holding torque."""
         tau_d = self._holding_torque(prob.q0, prob.dq0)
-        alphas = np.array([1.0, 0.995, 0.99, 0.98, 0.96, 0.93, 0.9, 0.85, 0.8, 0.7, 0.5, 0.3])
         prof = prob.taus(u)[None]
-        cand = tau_d + alphas[:, None, None] * (prof - tau_d)
-        ok, _ = self._admissible_batch(prob, cand)
-        if not ok.any():
-            return None
-        return prob.u_of(cand[int(ok.argmax())])
+        # the scalings a walked down 3 at a time, stopping at the first group with an
+        # admissible one (a row's rollout does not depend on its batch: the same answer as
+        # all 12 in one batch, with 3-6 rollouts instead of 12 where SLSQP ended just outside)
+        for lo in range(0, self.REPAIR_SCALES.size, 3):
+            alphas = self.REPAIR_SCALES[lo:lo + 3]
+            cand = tau_d + alphas[:, None, None] * (prof - tau_d)
+            ok, _ = self._admissible_batch(prob, cand)
+            if ok.any():
+                return prob.u_of(cand[int(ok.argmax())])
+        return None
 
     def _scaled_admissible(self, prob: _Problem, profiles: np.ndarray, tau_d: np.ndarray,
                            keep_order: bool = False) -> np.ndarray:
