@@ -138,6 +138,8 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
+    # the node's Fast DDS profile (ros/fastdds.py), read next to its module
+    package_data={f"{PACKAGE}.ros": ["fastdds.xml"]},
     cmdclass={"build_ext": CachedBuildExt},
     ext_modules=[
         *_c_extensions(),

@@ -12,8 +12,10 @@ the N largest gaps between received polytopes it prints where the late one's tim
 joint state's delivery (sent -> received by the node), its wait for the executor (received ->
 tick start: an earlier tick or a planes callback still running), the planes callbacks in that
 wait, the tick up to the end-effector message built (decode, compute, serialisation), its
-publish() call, the delivery to this process, and the rest of the previous tick (the
-envelopes, polytopes array and markers built and published after the end effector).
+publish() call, the delivery to this process, the rest of the previous tick (the
+envelopes, polytopes array and markers built and published after the end effector), the time
+since the last planes message reached the node and the late message's size (a message over
+the publisher's shared-memory segment was resent: ros/fastdds.py).
 
 For each scenario the node runs as its own process (isolated ROS_DOMAIN_ID, localhost only);
 this process publishes sensor_msgs/JointState along a smooth trajectory at the input rate and
@@ -181,6 +183,7 @@ class Measurement:
     decoded_ms: list[float] = field(default_factory=list)  # receipt + rclpy deserialization
     arrivals: list[float] = field(default_factory=list)
     stamps: list[int] = field(default_factory=list)     # of each arrival
+    sizes: list[int] = field(default_factory=list)      # of each arrival [bytes]
     trace: list[dict] = field(default_factory=list)     # --trace: the node's rows (TRACE_ENV)
     sent_at: dict[int, float] = field(default_factory=dict)   # --trace: stamp -> publish [s]
     cpu_percent: float = 0.0
@@ -229,6 +232,7 @@ def run_scenario(sc: Scenario, duration: float, decode: str = "after",
             m.latencies_ms.append((now - t_pub) * 1e-6)
             m.arrivals.append(now * 1e-9)
             m.stamps.append(stamp)
+            m.sizes.append(len(data))
             if decode == "inline":
                 deserialize_message(data, sc.msg_type)
                 m.decoded_ms.append((time.monotonic_ns() - t_pub) * 1e-6)
@@ -360,8 +364,9 @@ def trace_report(sc: Scenario, m: Measurement, count: int) -> str:
     gaps = np.diff(m.arrivals) * 1e3 if len(m.arrivals) > 1 else np.array([])
     lines = [f"\n{sc.name}: the {count} largest gaps (ms; node trace, host monotonic clock)\n",
              "| gap | joint state delivery | wait for the executor | planes callbacks in it |"
-             " tick to ee built | ee publish() | ee delivery | previous tick after its ee |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             " tick to ee built | ee publish() | ee delivery | previous tick after its ee |"
+             " since the last planes message | ee message kB |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for k in np.argsort(gaps)[::-1][:count]:
         late, prev = ticks.get(m.stamps[k + 1]), ticks.get(m.stamps[k])
         if late is None or prev is None:
@@ -373,7 +378,10 @@ def trace_report(sc: Scenario, m: Measurement, count: int) -> str:
         ms = [late["received"] - sent, late["start"] - late["received"], cb,
               late["ee_built"] - late["start"], late["ee_published"] - late["ee_built"],
               m.arrivals[k + 1] - late["ee_published"], prev["done"] - prev["ee_published"]]
-        lines.append(f"| {gaps[k]:.1f} | " + " | ".join(f"{1e3 * v:.2f}" for v in ms) + " |")
+        before = [r["start"] for r in planes if r["start"] <= late["ee_published"]]
+        ms.append(late["ee_published"] - max(before) if before else float("nan"))
+        lines.append(f"| {gaps[k]:.1f} | " + " | ".join(f"{1e3 * v:.2f}" for v in ms)
+                     + f" | {m.sizes[k + 1] / 1e3:.0f} |")
     return "\n".join(lines)
 
 

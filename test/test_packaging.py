@@ -194,6 +194,8 @@ def test_colcon_built_messages_import_and_round_trip(colcon_install: Path) -> No
         "from reachable_space_msgs.msg import ReachablePolytope\n"
         "m = ReachablePolytope(frame='f', volume=0.25, offsets=[1.0, 2.0])\n"
         "assert deserialize_message(serialize_message(m), ReachablePolytope) == m\n"
+        "from reachable_space_ros.ros import fastdds\n"
+        "assert fastdds.PROFILE.is_file(), fastdds.PROFILE  # the node's Fast DDS profile\n"
         "print(reachable_space_msgs.__file__); print(reachable_space_ros.__file__)\n"
     )
     # cwd outside the source tree: `python -c` puts the cwd first on sys.path.

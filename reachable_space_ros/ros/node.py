@@ -64,7 +64,7 @@ from reachable_space_ros.app.stats import EventWindow
 from reachable_space_ros.app.tick_policy import TickPolicy
 from reachable_space_ros.core.errors import ReachableSpaceError
 
-from . import qos
+from . import fastdds, qos
 from .diagnostics import DiagnosticsSnapshot, diagnostic_array
 from .executor import Executor
 from .inputs import (
@@ -479,8 +479,10 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # rclpy.init installs the real handler
+        transport = fastdds.use_profile()  # before rclpy.init creates the DDS participant
         rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers that shut the context down
         node = ReachableSpaceNode()
+        node.get_logger().info(transport)
         # Everything built so far (model, imports, message classes) lives as long as the node:
         # keep it out of the garbage collector's full passes, whose pauses grow with it and
         # showed up in the latency tail.
