@@ -24,6 +24,14 @@ lockstep threads), the clamp polish and the hull.
 times one task's m1-m3 over every model (CPU), session 8's way against today's, back to back,
 and checks that the values agree.
 
+    PYTHONPATH=. python benchmarks/bench_truth.py --continue-rounds R --truths CACHE [--configs 0]
+        [--horizons 1.0]
+
+continues each cached truth (an ``evaluate --truth --truth-cache`` directory, default
+TruthSettings) by up to R more refinement rounds, one ``TruthSolver.refine`` call per round,
+and prints each round's gain (max / median over the directions, mm), the volume and the CPU;
+a truth whose last round gained < 0.1 mm is converged and left as it is.
+
     PYTHONPATH=. python benchmarks/bench_truth.py --eval-dir DIR
 
 prints where an ``evaluate --truth --out DIR`` run spent its time: its wall time, the truths'
@@ -216,9 +224,16 @@ def main() -> int:
     ap.add_argument("--eval-dir", type=Path, default=None)
     ap.add_argument("--m123", action="store_true",
                     help="time a task's m1-m3 (every model) against session 8's way")
+    ap.add_argument("--continue-rounds", type=int, default=0,
+                    help="continue cached truths (--truths) by up to this many rounds")
     args = ap.parse_args()
     if args.eval_dir is not None:
         return eval_split(args.eval_dir)
+    if args.continue_rounds:
+        if args.truths is None:
+            ap.error("--continue-rounds needs --truths CACHE")
+        return continue_rounds(args.truths, args.configs, args.horizons, args.semantics,
+                               args.continue_rounds)
     if args.m123:
         return m123_split(args.configs, args.horizons)
     changes = {}
@@ -273,6 +288,40 @@ def main() -> int:
                   f"volume ratio {min(vr[h]):.4f}-{max(vr[h]):.4f}")
     if sp is not None:
         sp.report(total)
+    return 0
+
+
+def continue_rounds(cache: Path, configs: list[int], horizons: list[float], semantics: str,
+                    rounds: int) -> int:
+    """Each cached truth continued round by round (TruthSolver.refine), its gains printed."""
+    robot = RobotModel.panda()
+    solver = TruthSolver(robot)
+    for i in configs:
+        q, dq = sample_state(robot, 0, i, 0.0)
+        for h in horizons:
+            path = truth_cache_path(cache, q, dq, h, semantics, truth_seed(0, i, h, horizons),
+                                    TruthSettings())
+            if not path.is_file():
+                print(f"c{i} t_h {h:4.2f} s: no cached truth ({path.name})")
+                continue
+            t = GroundTruth.load(path)
+            print(f"c{i} t_h {h:4.2f} s: cached vol {t.volume * 1e3:9.3f} L, last round gain "
+                  f"max {t.last_round_gain_mm:7.2f} / median {t.last_round_gain_median_mm:6.2f} "
+                  f"mm, cpu {t.cpu_s:6.1f} s", flush=True)
+            base = t
+            for r in range(1, rounds + 1):
+                c0 = time.process_time()
+                nxt = solver.refine(t, q, dq, 1)
+                if nxt is t:
+                    print(f"    converged (last round < 0.1 mm): no round {r}")
+                    break
+                dmm = (nxt.support_values - base.support_values) * 1e3
+                print(f"    round +{r}: gain max {nxt.last_round_gain_mm:7.2f} / median "
+                      f"{nxt.last_round_gain_median_mm:6.2f} mm, vol {nxt.volume * 1e3:9.3f} L "
+                      f"(x{nxt.volume / base.volume:.4f}; support vs cached median "
+                      f"{np.median(dmm):+.2f} max {dmm.max():+.1f} mm), cpu "
+                      f"{time.process_time() - c0:5.1f} s", flush=True)
+                t = nxt
     return 0
 
 

@@ -2,6 +2,7 @@
 `reachable-space evaluate --truth` end to end."""
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import math
@@ -417,6 +418,33 @@ def test_rollout_memo_changes_no_truth(panda, semantics, monkeypatch) -> None:
     for name in ("support_values", "support_points", "profiles", "points"):
         assert np.array_equal(getattr(kept, name), getattr(every, name)), name
     assert kept.solves == every.solves and 0 < kept.rollouts < every.rollouts
+
+
+def test_refine_continues_an_unconverged_truth_and_keeps_a_converged_one(panda) -> None:
+    """TruthSolver.refine: more rounds from a truth its round limit stopped grow its support
+    (never shrink it) with admissible profiles; a truth whose last round gained < 0.1 mm is
+    returned as it is."""
+    horizon = 0.5
+    settings = TruthSettings(directions=16, rounds=1, restarts=1, restart_every=8,
+                             interior=16, batch=8)
+    solver = TruthSolver(panda, settings)
+    lin = linear_start(panda, Q_STAR, np.zeros(7), horizon)
+    t = solver.solve(Q_STAR, np.zeros(7), horizon, "admissible", linear=lin, seed=3)
+    assert t.status == "OK" and t.last_round_gain_mm >= 0.1     # stopped by rounds=1
+    r = solver.refine(t, Q_STAR, np.zeros(7), 3)
+    assert r is not t and r.status == "OK"
+    assert np.all(r.support_values >= t.support_values)
+    assert (r.support_values - t.support_values).max() > 1e-3 and r.volume > t.volume
+    assert np.allclose(np.einsum("ij,ij->i", r.directions, r.support_points), r.support_values)
+    assert r.solves > t.solves and r.cpu_s > t.cpu_s
+    assert np.array_equal(r.interior_points, t.interior_points)
+    prob = _Problem(solver, Q_STAR, np.zeros(7), horizon, "admissible")   # the truth's own
+    # admissibility: velocities as a share of their limit
+    res = prob.evaluate_batch(np.stack([prob.u_of(p) for p in r.profiles]), False, False)
+    assert all(x is not None and x[4] <= settings.feasibility_tol for x in res)
+    done = dataclasses.replace(t, last_round_gain_mm=0.05)
+    assert solver.refine(done, Q_STAR, np.zeros(7), 3) is done
+    assert solver.refine(t, Q_STAR, np.zeros(7), 0) is t
 
 
 def test_smallest_distinct_margins_equal_the_partition(panda) -> None:

@@ -831,6 +831,63 @@ class TruthSolver:
         self._search(prob, out, linear, rng, D)
         return self._finish(out, prob, t0)
 
+    def refine(self, truth: GroundTruth, q, dq, rounds: int) -> GroundTruth:
+        """``rounds`` more refinement rounds continuing ``truth`` (computed by this solver's
+        settings at (q, dq)): resumable, so a cached truth can grow without being computed
+        again.
+
+        A truth whose last round gained less than 0.1 mm (``last_round_gain_mm``) stopped on
+        its own: more rounds would not run, and it is returned as it is (the same object,
+        bit for bit). Otherwise its round limit stopped it: the rounds continue from its
+        state, i.e. per direction its profile (simulated again: the same end point and value,
+        -inf where it is not admissible) and a pool of its support points (the same support),
+        and stop like the first ones once a round adds less than 0.1 mm. The result keeps the
+        interior samples and the restart spread; support values only grow; its
+        ``last_round_gain_mm`` is that of the last round run (the convergence to report),
+        rollouts, solves, compute_s and cpu_s add this call's. Calling it again continues
+        further (one round per call gives each round's gain). The profiles are stored as
+        torques, so their u = (tau - tau_c) / tau_h may differ from the solver's in the last
+        bit: a continued round is not bit for bit the same round of one longer search."""
+        t0 = time.perf_counter(), time.process_time()
+        if not truth.ok or int(rounds) <= 0 or truth.last_round_gain_mm < 0.1:
+            return truth
+        q = np.asarray(q, float).reshape(-1)
+        dq = np.asarray(dq, float).reshape(-1)
+        try:
+            prob = _Problem(self, q, dq, truth.horizon, truth.semantics)
+        except SimulationError as exc:
+            raise TruthError(str(exc)) from exc
+        D = np.asarray(truth.directions, float)
+        if truth.profiles.shape != (D.shape[0], prob.K, self.n):
+            raise TruthError(f"the truth's profiles {truth.profiles.shape} do not fit this "
+                             f"solver ({D.shape[0]} directions, {prob.K} x {self.n})")
+        s = self.settings
+        U = np.stack([prob.u_of(p) for p in truth.profiles])
+        val = np.full(D.shape[0], -math.inf)
+        ends = np.tile(prob.x0, (D.shape[0], 1))
+        for lo in range(0, D.shape[0], max(1, int(s.batch))):
+            rows = prob.evaluate_batch(U[lo:lo + s.batch], False, False)
+            for i, res in enumerate(rows, lo):
+                if res is not None and res[4] <= s.feasibility_tol:
+                    val[i], ends[i] = float(D[i] @ res[0][-1]), res[0][-1].copy()
+        prob.pool.add(np.asarray(truth.support_points, float))
+        nbr = np.argsort(-(D @ D.T), axis=1)[:, 1:s.neighbours + 1]
+        gains, _ = self._rounds(prob, D, nbr, val, U, ends, int(rounds))
+        support, points = prob.pool.support(D)
+        out = dataclasses.replace(
+            truth, support_values=support, support_points=points,
+            profiles=np.stack([prob.taus(u) for u in U]),
+            points=np.vstack([points, truth.interior_points]),
+            last_round_gain_mm=float(gains.max()) * 1e3,
+            last_round_gain_median_mm=float(np.median(gains)) * 1e3)
+        out.hull = convex_hull(out.points)
+        self._finish(out, prob, t0)
+        out.rollouts += truth.rollouts
+        out.solves += truth.solves
+        out.compute_s += truth.compute_s
+        out.cpu_s += truth.cpu_s
+        return out
+
     def _search(self, prob: _Problem, out: GroundTruth, linear: Polytope | None,
                 rng: np.random.Generator, D: np.ndarray) -> None:
         s = self.settings
@@ -900,23 +957,7 @@ class TruthSolver:
         if prob.semantics == "clamp" and s.polish:
             self._polish(prob, D, val, U, ends)
         # refinement rounds: restart a direction from a neighbour whose end point beats its own
-        gains = np.zeros(n_dir)
-        for _ in range(s.rounds):   # until a round adds less than 0.1 mm anywhere
-            if _ and gains.max() < 1e-4:
-                break
-            before = self._support(prob, D)
-            todo = [i for i in range(n_dir) if any(
-                math.isfinite(val[j]) and float(D[i] @ ends[j]) > val[i] + 1e-6 for j in nbr[i])]
-            for lo in range(0, len(todo), W):
-                idx, tasks = [], []
-                for i in todo[lo:lo + W]:
-                    j = max((j for j in nbr[i] if math.isfinite(val[j])),
-                            key=lambda j: float(D[i] @ ends[j]), default=None)
-                    if j is not None and float(D[i] @ ends[j]) > val[i] + 1e-6:
-                        idx.append(i)
-                        tasks.append((D[i], U[j]))
-                take(idx, prob.solve_many(tasks, refine=True))
-            gains = np.maximum(self._support(prob, D) - before, 0.0)
+        gains, _ = self._rounds(prob, D, nbr, val, U, ends, s.rounds)
         # restarts from random admissible starts: the spread between local optima
         spreads = []
         if s.restarts and interior.shape[0]:
@@ -954,6 +995,38 @@ class TruthSolver:
             out.reason = f"the truth points span dimension {hull.dimension} only"
         else:
             out.status, out.reason = "OK", ""
+
+    def _rounds(self, prob: _Problem, D: np.ndarray, nbr: np.ndarray, val: np.ndarray,
+                U: np.ndarray, ends: np.ndarray, rounds: int) -> tuple[np.ndarray, int]:
+        """At most ``rounds`` refinement rounds (stopping after one that adds less than 0.1 mm
+        to every support value): every direction i with a neighbour j whose end point beats
+        its own (d_i . x_j > val_i) is solved again from the best such neighbour's profile,
+        ``settings.batch`` at a time; val, U and ends (per direction: its best end value,
+        profile and end point) are updated in place. The gains of the last round run (m, per
+        direction, of the pool's support) and the number of rounds run."""
+        W = max(1, int(self.settings.batch))
+        gains = np.zeros(D.shape[0])
+        done = 0
+        for r in range(rounds):   # until a round adds less than 0.1 mm anywhere
+            if r and gains.max() < 1e-4:
+                break
+            before = self._support(prob, D)
+            todo = [i for i in range(D.shape[0]) if any(
+                math.isfinite(val[j]) and float(D[i] @ ends[j]) > val[i] + 1e-6 for j in nbr[i])]
+            for lo in range(0, len(todo), W):
+                idx, tasks = [], []
+                for i in todo[lo:lo + W]:
+                    j = max((j for j in nbr[i] if math.isfinite(val[j])),
+                            key=lambda j: float(D[i] @ ends[j]), default=None)
+                    if j is not None and float(D[i] @ ends[j]) > val[i] + 1e-6:
+                        idx.append(i)
+                        tasks.append((D[i], U[j]))
+                for i, (v, u, e) in zip(idx, prob.solve_many(tasks, refine=True)):
+                    if v > val[i]:
+                        val[i], U[i], ends[i] = v, u, e
+            gains = np.maximum(self._support(prob, D) - before, 0.0)
+            done += 1
+        return gains, done
 
     def _polish(self, prob: _Problem, D: np.ndarray, val: np.ndarray, U: np.ndarray,
                 ends: np.ndarray) -> None:
