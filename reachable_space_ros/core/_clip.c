@@ -6,10 +6,12 @@
  * facet of H ∩ Π and one triangle per vertex: the dual triangle plane n.p = e (e > 0) is the
  * primal vertex x = c + n / e (p_i.(x - c) = 1 on the three planes, < 1 on the others).
  *
- * The dual hull is a quickhull (Barber et al. 1996): every point waits in the outside set of
- * one triangle it lies beyond; the farthest point of a triangle's set is added (beneath-beyond:
- * the visible triangles, found by a walk from that triangle, are replaced by a fan from their
- * horizon: the step of _hull3.c, shared with ICHM's hull in _ichm.c) and the points of the removed triangles move to the new ones they lie beyond.  Most
+ * The dual hull is the quickhull of _hull3.c (Barber et al. 1996; shared with the outer
+ * bound's hulls, _outer.c): every point waits in the outside set of one triangle it lies
+ * beyond; the farthest point of a triangle's set is added (beneath-beyond: the visible
+ * triangles, found by a walk from that triangle, are replaced by a fan from their horizon: the
+ * step shared with ICHM's hull in _ichm.c) and the points of the removed triangles move to the
+ * new ones they lie beyond.  Most
  * points are decided by a few distance tests, so the cost is about O(m log m), against qhull's
  * general machinery (options, merging, facet lists) and the numpy around it.  A horizon that is
  * not one simple cycle or a triangle of (relative) area < 1e-20 is reported CLIP_NUMERICAL: the
@@ -28,25 +30,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct {
-    Hull3Face h;     /* the mesh part (_hull3.h) */
-    int head;        /* first point of the outside set (-1: none) */
-    int far;         /* its farthest point */
-    double fard;
-} QFace;
-
-typedef struct {
-    Hull3 c;             /* the dual hull (_hull3.h) over the points P, its faces QFace items */
-    const double *P;
-    int np;
-    int *next;           /* per point: the next one in its outside set */
-    double eps_add;      /* a point joins an outside set only this far beyond (>> c.eps) */
-    double scale;        /* the largest |coordinate| of the points */
-} Qh;
-
-/* Face i of the dual hull. */
-#define QF(Q, i) ((QFace *)(void *)(Q)->c.F + (i))
-
 static inline double dot3(const double *a, const double *b)
 {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -59,118 +42,11 @@ static inline void cross3(const double *u, const double *w, double *n)
     n[2] = u[0] * w[1] - u[1] * w[0];
 }
 
-static inline double qh_dist(const Qh *Q, int f, int p)
+/* CLIP_* of a HULL3_* status. */
+static int clip_status(int st)
 {
-    return hull3_dist(&QF(Q, f)->h, Q->P + 3 * (size_t)p);
-}
-
-static inline void qh_push(Qh *Q, int fi, int p, double d)
-{
-    QFace *f = QF(Q, fi);
-    Q->next[p] = f->head;
-    f->head = p;
-    if (d > f->fard) { f->fard = d; f->far = p; }
-}
-
-/* Initial tetrahedron from the extreme points, every other point in an outside set. */
-static int qh_init(Qh *Q)
-{
-    const double *P = Q->P;
-    int np = Q->np, ext[6];
-    for (int k = 0; k < 3; ++k) {
-        int lo = 0, hi = 0;
-        for (int i = 1; i < np; ++i) {
-            if (P[3 * i + k] < P[3 * lo + k]) lo = i;
-            if (P[3 * i + k] > P[3 * hi + k]) hi = i;
-        }
-        ext[2 * k] = lo;
-        ext[2 * k + 1] = hi;
-    }
-    int i0 = ext[0], i1 = ext[1];
-    double best = -1.0;
-    for (int a = 0; a < 6; ++a)
-        for (int b = a + 1; b < 6; ++b) {
-            const double *x = P + 3 * ext[a], *y = P + 3 * ext[b];
-            double u[3] = {y[0] - x[0], y[1] - x[1], y[2] - x[2]};
-            double t = dot3(u, u);
-            if (t > best) { best = t; i0 = ext[a]; i1 = ext[b]; }
-        }
-    if (!(sqrt(best) > 1e3 * Q->c.eps)) return CLIP_FLAT;
-    const double *a = P + 3 * i0, *b = P + 3 * i1;
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    double lu = sqrt(dot3(u, u));
-    for (int k = 0; k < 3; ++k) u[k] /= lu;
-    int i2 = -1;
-    best = -1.0;
-    for (int i = 0; i < np; ++i) {
-        const double *x = P + 3 * i;
-        double w[3] = {x[0] - a[0], x[1] - a[1], x[2] - a[2]};
-        double t = dot3(w, u);
-        double r[3] = {w[0] - t * u[0], w[1] - t * u[1], w[2] - t * u[2]};
-        double dd = dot3(r, r);
-        if (dd > best) { best = dd; i2 = i; }
-    }
-    if (i2 < 0 || !(sqrt(best) > 1e3 * Q->c.eps)) return CLIP_FLAT;
-    const double *cc = P + 3 * i2;
-    double w[3] = {cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]}, n[3];
-    cross3(u, w, n);
-    double ln = sqrt(dot3(n, n));
-    for (int k = 0; k < 3; ++k) n[k] /= ln;
-    int i3 = -1;
-    double bs = 0.0;
-    best = -1.0;
-    for (int i = 0; i < np; ++i) {
-        const double *e = P + 3 * i;
-        double t = n[0] * (e[0] - a[0]) + n[1] * (e[1] - a[1]) + n[2] * (e[2] - a[2]);
-        if (fabs(t) > best) { best = fabs(t); i3 = i; bs = t; }
-    }
-    if (i3 < 0 || !(best > 1e3 * Q->c.eps)) return CLIP_FLAT;
-    if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0, 1, 2) faces away from point 3 */
-    const int vid[4] = {i0, i1, i2, i3};
-    int st = hull3_tetrahedron(&Q->c, vid);
-    if (st == -1) return CLIP_NO_MEMORY;
-    if (st < 0) return CLIP_NUMERICAL;
-    for (int i = 0; i < np; ++i) {
-        if (i == i0 || i == i1 || i == i2 || i == i3) continue;
-        int bf = -1;
-        double bd = Q->eps_add;
-        for (int f = 0; f < 4; ++f) {
-            double d = qh_dist(Q, f, i);
-            if (d > bd) { bd = d; bf = f; }
-        }
-        if (bf >= 0) qh_push(Q, bf, i, bd);
-    }
-    return CLIP_OK;
-}
-
-/* Adds the farthest point of face f0's outside set (the shared beneath-beyond step, _hull3.c)
- * and moves the removed faces' points to the new ones they lie farthest beyond (or drops them:
- * inside). */
-static int qh_add(Qh *Q, int f0)
-{
-    int pi = QF(Q, f0)->far, first_new, nnew, nremoved;
-    int st = hull3_add_point(&Q->c, f0, pi, &first_new, &nnew, &nremoved);
-    if (st == -1) return CLIP_NO_MEMORY;
-    if (st < 0) return CLIP_NUMERICAL;
-    for (int r = 0; r < nremoved; ++r) {
-        QFace *f = QF(Q, Q->c.stack[r]);
-        int q = f->head;
-        f->head = -1;
-        while (q >= 0) {
-            int nq = Q->next[q];
-            if (q != pi) {
-                int bf = -1;
-                double bd = Q->eps_add;
-                for (int i = first_new; i < first_new + nnew; ++i) {
-                    double d = qh_dist(Q, i, q);
-                    if (d > bd) { bd = d; bf = i; }
-                }
-                if (bf >= 0) qh_push(Q, bf, q, bd);
-            }
-            q = nq;
-        }
-    }
-    return CLIP_OK;
+    return st == HULL3_OK ? CLIP_OK : st == HULL3_NO_MEMORY ? CLIP_NO_MEMORY
+           : st == HULL3_FLAT ? CLIP_FLAT : CLIP_NUMERICAL;
 }
 
 static int uf_root(int *up, int i)
@@ -307,17 +183,14 @@ done:
     return status;
 }
 
-/* The dual quickhull of the rows (HA, Hb) (m) about c into Q (points P, m x 3, the owner's):
- * CLIP_OK, or why not.  Q's arrays are the caller's to free (qh_free). */
-static int qh_hull(Qh *Q, const double *HA, const double *Hb, int m, const double c[3], double *P)
+/* The dual quickhull (_hull3.c) of the rows (HA, Hb) (m) about c into Q (points P, m x 3, the
+ * owner's; *scale their largest |coordinate|): CLIP_OK, or why not.  Q is the caller's to free
+ * (hull3_quickhull_free). */
+static int dual_quickhull(Hull3Qh *Q, const double *HA, const double *Hb, int m,
+                          const double c[3], double *P, double *scale)
 {
-    static const QFace proto = {.head = -1, .far = -1, .fard = -INFINITY};
     memset(Q, 0, sizeof(*Q));
-    Q->next = malloc((size_t)m * sizeof(int));
-    Q->c.vstamp = calloc((size_t)m, sizeof(unsigned));
-    Q->c.vstart = malloc((size_t)m * sizeof(int));
-    if (!Q->next || !Q->c.vstamp || !Q->c.vstart) return CLIP_NO_MEMORY;
-    double scale = 0.0;
+    double sc = 0.0;
     for (int i = 0; i < m; ++i) {
         const double *a = HA + 3 * i;
         double slack = Hb[i] - dot3(a, c);
@@ -325,31 +198,13 @@ static int qh_hull(Qh *Q, const double *HA, const double *Hb, int m, const doubl
         for (int k = 0; k < 3; ++k) {
             P[3 * i + k] = a[k] / slack;
             double t = fabs(P[3 * i + k]);
-            if (t > scale) scale = t;
+            if (t > sc) sc = t;
         }
     }
-    Q->P = Q->c.V = P;
-    Q->np = m;
-    Q->scale = scale;
-    Q->c.stride = sizeof(QFace);
-    Q->c.proto = &proto;
+    *scale = sc;
     /* a point within eps_add of the hull is dropped: the dual hull moves by at most eps_add,
      * the primal polytope by ~1e-11 of its size (near-duplicate planes end here) */
-    Q->c.eps = 1e-13 * scale;
-    Q->eps_add = 1e-11 * scale;
-    Q->c.min_len = 1e-20 * scale * scale;
-    int status = qh_init(Q);
-    if (status != CLIP_OK) return status;
-    for (int fi = 0; fi < Q->c.nf; ++fi) {
-        if (!QF(Q, fi)->h.alive || QF(Q, fi)->head < 0) continue;
-        if ((status = qh_add(Q, fi)) != CLIP_OK) return status;
-    }
-    return CLIP_OK;
-}
-
-static void qh_free(Qh *Q)
-{
-    free(Q->next); free(Q->c.vstamp); free(Q->c.vstart); free(Q->c.F); free(Q->c.stack);
+    return clip_status(hull3_quickhull(Q, P, m, 1e-13 * sc, 1e-11 * sc, 1e-20 * sc * sc));
 }
 
 int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], double merge_tol,
@@ -358,14 +213,15 @@ int clip_mesh(const double *HA, const double *Hb, int m, const double c[3], doub
     *nv = *nt = *nk = 0;
     *volume = 0.0;
     if (m < 4) return CLIP_FLAT;
-    Qh Q;
+    Hull3Qh Q;
     memset(&Q, 0, sizeof(Q));
     int status = CLIP_NO_MEMORY;
+    double scale;
     double *P = malloc((size_t)m * 3 * sizeof(double));
-    if (P && (status = qh_hull(&Q, HA, Hb, m, c, P)) == CLIP_OK)
+    if (P && (status = dual_quickhull(&Q, HA, Hb, m, c, P, &scale)) == CLIP_OK)
         status = clip_extract(&Q.c, HA, m, c, merge_tol, V, T, TF, K, nv, nt, nk, volume);
     free(P);
-    qh_free(&Q);
+    hull3_quickhull_free(&Q);
     return status;
 }
 
@@ -375,8 +231,9 @@ int clip_dual_hull(const double *A, const double *b, int k, const double c[3], d
     *nf = 0;
     *scale = 0.0;
     if (k < 4) return CLIP_FLAT;
-    Qh Q;
-    int status = qh_hull(&Q, A, b, k, c, P);
+    Hull3Qh Q;
+    double sc;
+    int status = dual_quickhull(&Q, A, b, k, c, P, &sc);
     int *map = NULL;
     if (status != CLIP_OK) goto done;
     status = CLIP_NO_MEMORY;
@@ -405,11 +262,11 @@ int clip_dual_hull(const double *A, const double *b, int k, const double c[3], d
         Fo[i] = F->off;
     }
     *nf = n;
-    *scale = Q.scale;
+    *scale = sc;
     status = CLIP_OK;
 done:
     free(map);
-    qh_free(&Q);
+    hull3_quickhull_free(&Q);
     return status;
 }
 
