@@ -21,7 +21,7 @@ from reachable_space_ros.core.rollout import Rollout
 from reachable_space_ros.core.state_terms import StateEvaluator
 
 Q0 = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 3 * np.pi / 5, 0.0])
-FAST = NonlinearSettings(directions=10, iterations=3, extra_directions=10)
+FAST = NonlinearSettings(directions=10, iterations=3, extra_directions=10, facet_rounds=0)
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +71,8 @@ def test_every_vertex_is_reached_by_its_admissible_torque(panda, dq, settings):
 
 def test_refinement_grows_the_polytope_beyond_the_free_motion(panda):
     """More SQP steps reach farther (the start torque alone gives a curve, not a volume)."""
-    one, four = (NonlinearSettings(directions=10, iterations=k, extra_directions=0)
-                 for k in (1, 4))
+    one, four = (NonlinearSettings(directions=10, iterations=k, extra_directions=0,
+                                   facet_rounds=0) for k in (1, 4))
     small = compute(panda, Q0, np.zeros(7), 0.2, one)
     large = compute(panda, Q0, np.zeros(7), 0.2, four)
     assert large.volume > small.volume > 0.0
@@ -307,11 +307,14 @@ def test_warm_start_after_a_call_stopped_by_its_time_limit(panda):
 
 
 def test_presets_by_name():
-    """The named presets (docs/CORE.md): the accurate one adds the facet pass; unknown names
-    are a clear error."""
-    assert NonlinearSettings.preset("default") == NonlinearSettings()
-    assert NonlinearSettings().facet_rounds == 0
-    assert NonlinearSettings.preset("accurate").facet_rounds > 0
+    """The named presets (docs/CORE.md): the default takes one short facet-pass round, the
+    accurate one more and longer rounds, the fast one none; unknown names are a clear error."""
+    default, accurate = NonlinearSettings.preset("default"), NonlinearSettings.preset("accurate")
+    assert default == NonlinearSettings()
+    assert default.facet_rounds == 1
+    assert accurate.facet_rounds > default.facet_rounds
+    assert accurate.facet_iterations > default.facet_iterations
+    assert NonlinearSettings.preset("fast").facet_rounds == 0
     with pytest.raises(ValueError, match="unknown nonlinear preset"):
         NonlinearSettings.preset("fastest")
 

@@ -126,7 +126,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("nonlinear_preset", "default", STRING,
               "Settings of model 'nonlinear' (docs/CORE.md), one of: "
               + ", ".join(f"'{k}'" for k in NONLINEAR_PRESETS) + " ('accurate': more of the "
-              "reachable set, ~2.5x the CPU of a cold call; 'fast': less). Other models ignore "
+              "reachable set, ~2x the CPU of a cold call; 'fast': less). Other models ignore "
               "it.", runtime=True),
     ParamSpec("tolerance", 1e-3, DOUBLE,
               "ICHM accuracy delta [m]: stop when every facet is within this of the true "

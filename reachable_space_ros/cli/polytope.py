@@ -60,7 +60,7 @@ def add_nonlinear_preset_argument(parser) -> None:
     """``--nonlinear-preset`` (the settings of model nonlinear; names of NONLINEAR_PRESETS)."""
     parser.add_argument("--nonlinear-preset", default="default", metavar="NAME",
                         help="settings of --model nonlinear: " + ", ".join(NONLINEAR_PRESETS)
-                        + " (default; accurate: more of the reachable set at ~2.5x the CPU)")
+                        + " (default; accurate: more of the reachable set at ~2x the CPU)")
 
 
 def _floats(text: str, what: str, size: int | None = None) -> np.ndarray:

@@ -61,7 +61,8 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
    ``warm_directions`` directions that rotates from call to call (plus the torques still
    breaking a limit) takes ``warm_iterations`` SQP steps; the support follows the state
    over the calls at a fraction of a cold call's cost.
-2d. Facet pass (``facet_rounds`` > 0, cold calls only): the fixed directions leave the support
+2d. Facet pass (``facet_rounds`` > 0, cold calls only; by default one round of 5 steps): the
+   fixed directions leave the support
    between them unasked, where the hull's facets are flat. Each round takes the hull of every
    admissible reference trajectory found so far and queries the SQP support (at the reference
    step, ``facet_iterations`` steps) along each of its facet normals n_f (merged within
@@ -189,7 +190,9 @@ class NonlinearSettings:
     corner_starts : cold calls: each step-2 direction starts from the best of tau0 and the
         corner starts (step 1b), which also join step 2b's anchors (False: all from tau0).
     facet_rounds : rounds of the facet pass (step 2d; cold calls only; 0: none): each round
-        queries the SQP support along every facet normal of the hull found so far.
+        queries the SQP support along every facet normal of the hull found so far (the default
+        one round of ``facet_iterations`` = 5 steps: more coverage of the admissible set per
+        CPU-s than more step-2b work or second starts, docs/CORE.md).
     facet_iterations : SQP steps per facet normal and round.
     facet_angle : facet normals within this angle (degrees) of one already taken in the round
         are merged (one query for the lot).
@@ -213,8 +216,8 @@ class NonlinearSettings:
     polish_iterations: int = 6
     warm_directions: int = 40
     warm_iterations: int = 3
-    facet_rounds: int = 0
-    facet_iterations: int = 10
+    facet_rounds: int = 1
+    facet_iterations: int = 5
     facet_angle: float = 3.0
     corner_starts: bool = True
     second_starts: int = 0
@@ -230,13 +233,14 @@ class NonlinearSettings:
 
 
 #: Named settings (docs/CORE.md, ``model: nonlinear``): "default" (what the node, the CLI and
-#: ``evaluate`` use), "accurate" (two facet-pass rounds: ~2.5-3x the CPU of a cold default
-#: call, coverage of the admissible truth 0.97 at t_h = 0.25 s), "fast" (the session-6
-#: defaults: no corner starts, 10 step-2b steps).
+#: ``evaluate`` use: one facet-pass round of 5 steps), "accurate" (two facet-pass rounds of 10
+#: steps: ~2x the CPU of a cold default call, coverage of the admissible truth 0.96 at
+#: t_h = 0.25 s), "fast" (the session-6 defaults: no corner starts, 10 step-2b steps, no facet
+#: pass).
 NONLINEAR_PRESETS: dict[str, NonlinearSettings] = {
     "default": NonlinearSettings(),
-    "accurate": NonlinearSettings(facet_rounds=2),
-    "fast": NonlinearSettings(extra_iterations=10, corner_starts=False),
+    "accurate": NonlinearSettings(facet_rounds=2, facet_iterations=10),
+    "fast": NonlinearSettings(extra_iterations=10, corner_starts=False, facet_rounds=0),
 }
 
 

@@ -166,7 +166,7 @@ class ReachableSpaceOptions:
         Which polytope (MODELS; KNOWN_MODELS are computed): "linear" (default, the paper's).
     nonlinear_preset : str
         The settings of ``model: nonlinear``, a name of NONLINEAR_PRESETS (core/nonlinear.py):
-        "default", "accurate" (more coverage of the admissible set at ~2.5x the CPU) or "fast".
+        "default", "accurate" (more coverage of the admissible set at ~2x the CPU) or "fast".
         The other models ignore it.
     plane_method : str
         "clip" computes a single frame's polytope without the planes (warm started; refined to
