@@ -320,15 +320,14 @@ def test_native_path_publishes_the_qhull_paths_polytope(panda):
     capped = 0
     for q, _dq in _bench_states(panda, 6):
         for th in (0.05, 0.15, 0.25, 0.5, 1.0):
-            if th <= 0.25:   # no reduction capped: the very same swept points
-                assert np.abs(native.vertices(q, th, *args) - ref.vertices(q, th, *args)
-                              ).max() <= 1e-12
-            S = native.vertices(q, th, *args)
+            S, S_ref = native.vertices(q, th, *args), ref.vertices(q, th, *args)
+            if th == 0.05:   # no reduction on either path: the very same swept points
+                assert np.abs(S - S_ref).max() <= 1e-12
             a, b = native.polytope(q, th, *args, None), ref.polytope(q, th, *args, None)
             assert a.dimension == b.dimension == 3
             assert abs(a.volume - b.volume) <= 1e-9 * b.volume
             assert _outside(a, b.vertices) <= 1e-9 and _outside(b, a.vertices) <= 1e-9
-            assert _outside(a, S) <= 1e-9
+            assert _outside(a, S) <= 1e-9 and _outside(a, S_ref) <= 1e-9
             assert np.allclose(np.linalg.norm(a.normals, axis=1), 1.0)
             capped += len(a.vertices) <= MAX_VERTICES < len(S) and len(a.normals) == 200
             if th in (0.15, 1.0):

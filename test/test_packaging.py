@@ -276,7 +276,7 @@ NATIVE_JOBS = {
     "_ichm": {"ichm", "hull_mesh", "IchmResult", "HullMeshResult"},  # ICHM and its hull mesh
     "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses", "clip_dual_hull",
               "clip_mesh_cached", "clip_recentre"},                # clipping by planes
-    "_outer": {"outer_cover", "outer_hull"},                         # the outer bound's geometry
+    "_outer": {"outer_cover", "outer_hull", "outer_support"},        # the outer bound's geometry
 }
 
 

@@ -210,3 +210,17 @@ done:
     hull3_quickhull_free(&Q);
     return status;
 }
+
+void outer_support(const double *V, int n, const double *D, int k, double *b)
+{
+    for (int j = 0; j < k; ++j) {
+        const double d0 = D[3 * j], d1 = D[3 * j + 1], d2 = D[3 * j + 2];
+        double best = -INFINITY;
+        for (int i = 0; i < n; ++i) {
+            const double *v = V + 3 * (size_t)i;
+            double t = d0 * v[0] + d1 * v[1] + d2 * v[2];
+            if (t > best) best = t;
+        }
+        b[j] = best;
+    }
+}

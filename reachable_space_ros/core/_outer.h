@@ -1,7 +1,8 @@
 /*
  * _outer.h -- the outer bound's geometry in C (core/outer.py, `model: outer`): the arc cover of
- * a point set about a joint axis, and the convex hull of a point set (its vertices, or the
- * mesh and merged facets the published polytope needs) by the quickhull of _hull3.c.  Plain C;
+ * a point set about a joint axis, the convex hull of a point set (its vertices, or the mesh
+ * and merged facets the published polytope needs) by the quickhull of _hull3.c, and support
+ * values (the cap of a large hull).  Plain C;
  * the Python module _outer is _outer_module.c.
  */
 #ifndef RSR_OUTER_H
@@ -29,5 +30,9 @@ int outer_cover(const double *S, int n, const double axis[3], double lo, double 
  * OUTER_OK leaves the caller to qhull (flat: no tetrahedron; numerical trouble). */
 int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, int *nv, int *T,
                int *nt, int *TF, double *N, double *O, int *nk, double *volume);
+
+/* The support values b_j = max_i D_j . V_i of the n points V (n, 3) in the k directions D
+ * (k, 3) (n >= 1). */
+void outer_support(const double *V, int n, const double *D, int k, double *b);
 
 #endif

@@ -1,6 +1,7 @@
 /*
  * _outer_module.c -- the Python module reachable_space_ros.core._outer: the outer bound's arc
- * cover and convex hull of _outer.c (core/outer.py's native path): outer_cover, outer_hull.
+ * cover, convex hull and support values of _outer.c (core/outer.py's native path): outer_cover,
+ * outer_hull, outer_support.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -87,9 +88,41 @@ static PyObject *py_outer_hull(PyObject *mod, PyObject *args)
     return result;
 }
 
+PyDoc_STRVAR(outer_support_doc,
+"outer_support(V, D, b) -> None\n\n"
+"Writes into b (k,) the support values max_i D_j . V_i of V (n >= 1, 3) in the directions D\n"
+"(k, 3) (_outer.c; no BLAS, whose threads cost more than the product on a loaded machine).\n"
+"Releases the GIL.");
+
+static PyObject *py_outer_support(PyObject *mod, PyObject *args)
+{
+    (void)mod;
+    PyObject *o[3];
+    if (!PyArg_ParseTuple(args, "OOO", &o[0], &o[1], &o[2])) return NULL;
+    Py_buffer b[3];
+    static const int ndim[3] = {2, 2, 1}, wr[3] = {0, 0, 1}, isint[3] = {0, 0, 0};
+    static const char *names[3] = {"V", "D", "b"};
+    if (get_buffers(o, b, 3, ndim, wr, isint, names) < 0) return NULL;
+    PyObject *result = NULL;
+    Py_ssize_t n = b[0].shape[0], k = b[1].shape[0];
+    if (n < 1 || n > 100000000 || k > 100000000 || b[0].shape[1] != 3 ||
+        b[1].shape[1] != 3 || b[2].shape[0] != k) {
+        PyErr_SetString(PyExc_ValueError, "outer_support: inconsistent shapes");
+    } else {
+        Py_BEGIN_ALLOW_THREADS
+        outer_support(b[0].buf, (int)n, b[1].buf, (int)k, b[2].buf);
+        Py_END_ALLOW_THREADS
+        Py_INCREF(Py_None);
+        result = Py_None;
+    }
+    release_buffers(b, 3);
+    return result;
+}
+
 static PyMethodDef outer_methods[] = {
     {"outer_cover", (PyCFunction)py_outer_cover, METH_VARARGS, outer_cover_doc},
     {"outer_hull", (PyCFunction)py_outer_hull, METH_VARARGS, outer_hull_doc},
+    {"outer_support", (PyCFunction)py_outer_support, METH_VARARGS, outer_support_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -27,7 +27,8 @@ shrink the set, so the bound holds whatever they are):
    consecutive tangents (at each piece's mid angle, radius ρ / cos(half piece)): m + 2 points
    per point of S cover its arc exactly (no sampling), and a point on the axis stays one point.
    Sweeping from the tip to the base, joint by joint (points of several links are merged at
-   the joint they share; a set of more than 2000 points is cut to its hull's vertices and,
+   the joint they share; a set of more than 1000 points (2000 on the qhull path) is cut to its
+   hull's vertices and,
    with more than ``MAX_VERTICES`` of them, replaced by the vertices of its support polytope
    {x | u·x <= max_S u·x} in 200 fixed directions, which contains it), gives a finite set
    whose convex hull contains x(q) for every q in the box, hence every reachable position.
@@ -78,8 +79,11 @@ __all__ = ["DEFAULT_ARC_STEP", "OuterBound", "OuterError", "OuterResult", "joint
 
 #: largest angle [rad] covered by one arc piece (its tangent point bulges 1/cos(step/2) - 1)
 DEFAULT_ARC_STEP = 0.35
-#: point sets larger than this are cut to their hull's vertices (qhull) between two joints
+#: point sets larger than this are cut to their hull's vertices between two joints: by qhull
+#: (``native=False``), and by the C hull (cheaper per call, so it pays from fewer points: its
+#: cost follows the points it reads; the hull, so the polytope, is the same)
 _REDUCE_ABOVE = 2000
+_REDUCE_ABOVE_NATIVE = 1000
 #: a hull with more vertices is replaced by its support polytope in _CAP_DIRECTIONS directions
 #: (which contains it), so that long horizons publish meshes of bounded size
 MAX_VERTICES = 1000
@@ -201,9 +205,10 @@ def _hull_native(S: np.ndarray, mesh: bool) -> tuple[np.ndarray, HullGeometry | 
 def _reduce(S: np.ndarray, native: bool = False) -> np.ndarray:
     """The vertices of conv(S) (the C hull when built and ``native``, else qhull) when S is
     large, else S (S itself when it cannot be hulled: flat or tiny); above MAX_VERTICES
-    vertices, those of its support polytope (``_support_vertices``).
+    vertices of more than _REDUCE_ABOVE points, those of its support polytope
+    (``_support_vertices``): both paths cap the same sets.
     """
-    if len(S) <= _REDUCE_ABOVE:
+    if len(S) <= (_REDUCE_ABOVE_NATIVE if native else _REDUCE_ABOVE):
         return S
     found = _hull_native(S, False) if native else None
     if found is not None:
@@ -213,7 +218,9 @@ def _reduce(S: np.ndarray, native: bool = False) -> np.ndarray:
             V = S[_qhull(S, False).vertices]
         except (QhullError, ValueError):
             return S
-    return V if len(V) <= MAX_VERTICES else _support_vertices(V, native)
+    if len(V) <= MAX_VERTICES or len(S) <= _REDUCE_ABOVE:   # (as the qhull path: no cap)
+        return V
+    return _support_vertices(V, native)
 
 
 @dataclass(frozen=True)
@@ -256,7 +263,11 @@ def _support_mesh(V: np.ndarray) -> HullGeometry | None:
     the C dual quickhull of core/clipping.py (its facets the directions' rows), or None (not
     built, or numerical trouble).
     """
-    b = (V @ _CAP_DIRECTIONS.T).max(axis=0)
+    if _native_outer is None:
+        return None
+    V = np.ascontiguousarray(V, dtype=float)
+    b = np.empty(len(_CAP_DIRECTIONS))
+    _native_outer.outer_support(V, _CAP_DIRECTIONS, b)   # (BLAS threads: slower under load)
     found = _mesh_native(_CAP_DIRECTIONS, b, V.mean(axis=0), float(np.ptp(V, axis=0).max()))
     if found is None:
         return None
