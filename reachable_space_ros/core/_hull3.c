@@ -281,6 +281,10 @@ int hull3_quickhull(Hull3Qh *Q, const double *P, int np, double eps, double eps_
     Q->c.eps = eps;
     Q->c.min_len = min_len;
     Q->eps_add = eps_add;
+    /* room for the faces of a typical run (untouched pages cost nothing), so that they are
+     * rarely copied by a reallocation */
+    if (hull3_grow((void **)&Q->c.F, &Q->c.cap_f, 2 * np + 64, Q->c.stride))
+        return HULL3_NO_MEMORY;
     int status = qh_start(Q);
     for (int fi = 0; status == HULL3_OK && fi < Q->c.nf; ++fi) {
         const Hull3QFace *f = hull3_qface(Q, fi);

@@ -7,8 +7,8 @@
  * inside or within 1e-11 of the hull: dropped, never fanned into slivers).  Facets: adjacent
  * triangles of one plane (unit normals within merge_tol, offsets within merge_tol half extents:
  * the rows core/outer.py's qhull path merged by rounding them to 9 decimals) are one facet,
- * its normal their area-weighted mean, its offset the largest n.v over every hull vertex (so
- * N x <= O holds at every vertex whatever the merge did).
+ * with the plane of its largest triangle (a face of the hull, so every vertex lies below it
+ * within the 1e-13 visibility threshold) moved out to the facet's outermost vertex.
  */
 #include "_outer.h"
 #include "_hull3.h"
@@ -98,7 +98,7 @@ int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, i
     int status = OUTER_NO_MEMORY;
     Hull3Qh Q;
     memset(&Q, 0, sizeof(Q));
-    int *map = NULL, *up = NULL, *vmap = NULL, *lone = NULL;
+    int *map = NULL, *up = NULL, *vmap = NULL, *best = NULL;
     double *W = NULL;
     double *X = malloc((size_t)np * 3 * sizeof(double));
     if (!X) goto done;
@@ -131,9 +131,10 @@ int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, i
     if (!mesh) { status = OUTER_OK; goto done; }
     status = OUTER_NO_MEMORY;
     up = malloc((size_t)ntri * sizeof(int));
-    lone = malloc((size_t)ntri * sizeof(int));
-    W = calloc((size_t)ntri * 3, sizeof(double));
-    if (!up || !lone || !W) goto done;
+    best = malloc((size_t)ntri * sizeof(int));
+    W = malloc((size_t)ntri * 2 * sizeof(double));
+    if (!up || !best || !W) goto done;
+    double *area = W + ntri;   /* per facet: its largest triangle's squared double area */
     /* triangles, volume (about the centre), and the merge of adjacent coplanar ones */
     double vol = 0.0;
     for (int f = 0; f < Q.c.nf; ++f) {
@@ -149,7 +150,7 @@ int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, i
         double cr[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
                         u[0] * w[1] - u[1] * w[0]};
         vol += hull3_dot(a, cr);
-        for (int k = 0; k < 3; ++k) W[3 * i + k] = cr[k];
+        W[i] = hull3_dot(cr, cr);
     }
     *volume = vol / 6.0;
     const double otol = merge_tol * half;
@@ -167,46 +168,41 @@ int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, i
             }
         }
     }
-    /* facets numbered by first triangle (a facet's root is its smallest triangle); a lone
-     * triangle keeps its plane, a merged facet takes the area-weighted mean normal and the
-     * largest n.v over every vertex */
+    /* facets numbered by first triangle (a facet's root is its smallest triangle), each with
+     * the plane of its largest triangle (a face of the hull: every vertex lies below it) and,
+     * as offset, the largest n.v over the facet's vertices */
     int nfac = 0;
     for (int i = 0; i < ntri; ++i) {
         int r = uf_root(up, i);
         TF[i] = r == i ? nfac++ : TF[r];
     }
-    for (int i = 0; i < ntri; ++i) up[i] = uf_root(up, i);
-    for (int i = 0; i < ntri; ++i)
-        if (up[i] != i)
-            for (int k = 0; k < 3; ++k) W[3 * up[i] + k] += W[3 * i + k];
-    /* lone[k]: facet k has one triangle */
-    for (int k = 0; k < nfac; ++k) lone[k] = 1;
-    for (int i = 0; i < ntri; ++i)
-        if (up[i] != i) lone[TF[i]] = 0;
+    for (int k = 0; k < nfac; ++k) { best[k] = -1; area[k] = -1.0; }
     for (int f = 0; f < Q.c.nf; ++f) {
         if (map[f] < 0) continue;
         int i = map[f], k = TF[i];
+        if (W[i] > area[k]) { area[k] = W[i]; best[k] = f; }
+    }
+    for (int k = 0; k < nfac; ++k) {
+        const Hull3Face *F = hull3_face(&Q.c, best[k]);
+        for (int j = 0; j < 3; ++j) N[3 * k + j] = F->n[j];
+        O[k] = -INFINITY;
+    }
+    for (int f = 0; f < Q.c.nf; ++f) {
+        if (map[f] < 0) continue;
         const Hull3Face *F = hull3_face(&Q.c, f);
-        if (lone[k]) {
-            for (int j = 0; j < 3; ++j) N[3 * k + j] = F->n[j];
-            O[k] = F->off + hull3_dot(F->n, ctr);
-        } else if (up[i] == i) {
-            double *n = N + 3 * k, len = sqrt(hull3_dot(W + 3 * i, W + 3 * i));
-            if (!(len > 0.0)) { status = OUTER_NUMERICAL; goto done; }
-            for (int j = 0; j < 3; ++j) n[j] = W[3 * i + j] / len;
-            double best = -INFINITY;
-            for (int v = 0; v < nvert; ++v) {
-                double d = hull3_dot(n, X + 3 * (size_t)vidx[v]);
-                if (d > best) best = d;
-            }
-            O[k] = best + hull3_dot(n, ctr);
+        int k = TF[map[f]];
+        const double *n = N + 3 * k;
+        for (int j = 0; j < 3; ++j) {
+            double d = hull3_dot(n, X + 3 * (size_t)F->v[j]);
+            if (d > O[k]) O[k] = d;
         }
     }
+    for (int k = 0; k < nfac; ++k) O[k] += hull3_dot(N + 3 * k, ctr);
     *nt = ntri;
     *nk = nfac;
     status = OUTER_OK;
 done:
-    free(X); free(map); free(up); free(vmap); free(lone); free(W);
+    free(X); free(map); free(up); free(vmap); free(best); free(W);
     hull3_quickhull_free(&Q);
     return status;
 }

@@ -25,8 +25,9 @@ int outer_cover(const double *S, int n, const double axis[3], double lo, double 
  * P, ascending, vidx (<= np); when `mesh`, also the triangles T (<= 2 np, 3; indices into
  * vidx, wound outward), the facet of each triangle TF (<= 2 np; adjacent triangles whose unit
  * normals agree within merge_tol and offsets within merge_tol times the half extent are one
- * facet, numbered by first triangle), the facets' unit outward normals N (<= 2 np, 3) and
- * offsets O (N x <= O holds at every vertex), and the volume.  Returns OUTER_*: anything but
+ * facet, numbered by first triangle), the facets' unit outward normals N (<= 2 np, 3: the
+ * plane of the facet's largest triangle) and offsets O (<= 2 np: N x <= O holds at the
+ * facet's vertices, and at every vertex and point within 1e-11 half extents), and the volume.  Returns OUTER_*: anything but
  * OUTER_OK leaves the caller to qhull (flat: no tetrahedron; numerical trouble). */
 int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, int *nv, int *T,
                int *nt, int *TF, double *N, double *O, int *nk, double *volume);
