@@ -77,7 +77,7 @@ int hull3_add_point(Hull3 *H, int f0, int pi, int *first_new, int *nnew, int *nr
  * farthest point of a face's set is added (hull3_add_point) and the points of the removed
  * faces move to the new faces they lie farthest beyond, or are dropped (inside, or within
  * eps_add of the hull: every input point ends within eps_add of it).  core/_outer.c (the outer
- * bound's hulls) uses it; _clip.c's dual hull runs the same loop on its own faces. */
+ * bound's hulls) and _clip.c (the dual hull of the planes) use it. */
 typedef struct {
     Hull3Face h;   /* the mesh part */
     int head;      /* first point of the outside set (-1: none) */
