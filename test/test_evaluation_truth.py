@@ -146,10 +146,14 @@ def test_lockstep_batches_are_deterministic_and_match_one_at_a_time(panda) -> No
 
 
 @pytest.mark.parametrize("semantics", SEMANTICS)
-def test_trial_points_without_sensitivities_change_no_truth(panda, semantics, monkeypatch) -> None:
-    """SLSQP's trial points are simulated without sensitivities (_Problem.evaluate_batch's
-    ``grads``), the accepted ones again with them: the truth must be bit for bit the one of
-    sensitivities at every point visited, with fewer rollouts with sensitivities."""
+@pytest.mark.parametrize("shortcut", ["trials", "memo"])
+def test_rollout_shortcuts_change_no_truth(panda, semantics, shortcut, monkeypatch) -> None:
+    """Two ways the truth saves rollouts, each switched off in turn: SLSQP's trial points are
+    simulated without sensitivities (_Problem.evaluate_batch's ``grads``), the accepted ones
+    again with them ("trials"), and results are kept by profile (_Problem.MEMO; with the
+    repair's scalings walked 3 at a time: "memo"). The truth must be bit for bit the one that
+    simulates every request with sensitivities / again, with fewer rollouts with
+    sensitivities."""
     from reachable_space_ros.evaluation import truth as truth_module
     horizon = 0.1
     lin = linear_start(panda, Q_STAR, np.zeros(7), horizon)
@@ -157,15 +161,20 @@ def test_trial_points_without_sensitivities_change_no_truth(panda, semantics, mo
                              polish=2)
     lazy = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
                                               linear=lin, seed=5)
-    plain = truth_module._Problem.evaluate_batch
-    monkeypatch.setattr(truth_module._Problem, "evaluate_batch",
-                        lambda self, U, grads=True, admit=True: plain(self, U, True, admit))
+    if shortcut == "trials":
+        plain = truth_module._Problem.evaluate_batch
+        monkeypatch.setattr(truth_module._Problem, "evaluate_batch",
+                            lambda self, U, grads=True, admit=True: plain(self, U, True, admit))
+    else:
+        monkeypatch.setattr(truth_module._Problem, "MEMO", 0)
     every = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
                                                linear=lin, seed=5)
     assert lazy.status == every.status == "OK"
     for name in ("support_values", "support_points", "profiles", "points"):
         assert np.array_equal(getattr(lazy, name), getattr(every, name)), name
-    assert lazy.solves == every.solves and 0 < lazy.rollouts < every.rollouts
+    assert lazy.solves == every.solves and 0 < lazy.rollouts <= every.rollouts
+    if shortcut == "trials" or semantics != "clamp":   # (this small clamp case repeats none)
+        assert lazy.rollouts < every.rollouts
 
 
 def test_clamp_polish_only_gains_and_keeps_its_points_reachable(panda) -> None:
@@ -399,25 +408,6 @@ def test_refinement_keeps_a_neighbours_profile(panda) -> None:
         assert refined[0] >= float(d @ start[0][-1]) - 1e-12
     # (with TRUTH_VERSION["any"] 2 the profile path also gained > 1 mm over the tied one here;
     # since the per-segment limit rows (version 3) the tied path reaches the same optima)
-
-
-@pytest.mark.parametrize("semantics", ["admissible", "any"])
-def test_rollout_memo_changes_no_truth(panda, semantics, monkeypatch) -> None:
-    """Rollout results kept by profile (_Problem.MEMO) and the repair's scalings walked 3 at a
-    time: the truth is bit for bit the one that simulates every request, with fewer
-    rollouts."""
-    horizon = 0.1
-    lin = linear_start(panda, Q_STAR, np.zeros(7), horizon)
-    settings = TruthSettings(directions=12, restarts=1, restart_every=4, interior=16, batch=6)
-    kept = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
-                                              linear=lin, seed=5)
-    monkeypatch.setattr(_Problem, "MEMO", 0)
-    every = TruthSolver(panda, settings).solve(Q_STAR, np.zeros(7), horizon, semantics,
-                                               linear=lin, seed=5)
-    assert kept.status == every.status == "OK"
-    for name in ("support_values", "support_points", "profiles", "points"):
-        assert np.array_equal(getattr(kept, name), getattr(every, name)), name
-    assert kept.solves == every.solves and 0 < kept.rollouts < every.rollouts
 
 
 def test_refine_continues_an_unconverged_truth_and_keeps_a_converged_one(panda) -> None:
