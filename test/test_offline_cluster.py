@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from reachable_space_ros.app.cluster import (
+    LOCAL_SETTINGS,
     ChunkRunner,
     ClusterError,
     SchedulerSpec,
@@ -120,6 +121,16 @@ def _callback_periods_ms(dask_worker) -> dict:
     return {name: pc.callback_time for name, pc in dask_worker.periodic_callbacks.items()}
 
 
+#: the malloc settings a local cluster gives its workers (LOCAL_SETTINGS), or the ones this
+#: test process was started with (the nanny lets the environment win)
+_MALLOC = {key.rsplit(".", 1)[1]: os.environ.get(key.rsplit(".", 1)[1], str(value))
+           for key, value in LOCAL_SETTINGS.items() if ".pre-spawn-environ." in key}
+
+
+def _malloc_environ() -> dict:
+    return {key: os.environ.get(key) for key in _MALLOC}
+
+
 def test_local_cluster_of_two_processes_equals_one_process(reference, tmp_path) -> None:
     bags = [REPO / "bags" / n for n in BAGS] + [_broken_bag(tmp_path)]
     with open_cluster(parse_scheduler("local:2")) as session:
@@ -129,6 +140,8 @@ def test_local_cluster_of_two_processes_equals_one_process(reference, tmp_path) 
         assert all(w.startswith("tcp://127.0.0.1:") for w in info["workers"])
         callbacks = session.client.run(_callback_periods_ms)  # LOCAL_SETTINGS reach the workers
         assert all("profile" not in c and c["tick"] >= 1000 for c in callbacks.values())
+        assert set(_MALLOC) == {"MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"}
+        assert all(env == _MALLOC for env in session.client.run(_malloc_environ).values())
         killed: list = []
         batch = replay_batch(bags, tmp_path / "out", session, PARAMS,
                              on_done=lambda i, outcome: _kill_one_worker(session, killed))

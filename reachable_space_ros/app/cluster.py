@@ -45,11 +45,23 @@ _ADDRESS = re.compile(r"^(tcp|tls)://[^\s/:]+:\d+$")
 #: than the task's took 1.7-1.9 s of CPU (~13 % of the tasks' 13-15 s), this process (client and
 #: scheduler) 1.0-1.6 s; with these settings 0.2-0.4 s and 0.4-0.5 s, and the task threads
 #: themselves 5 % less CPU. A lost worker is still noticed at once (its connection closes).
+#: The worker processes' glibc malloc (``MALLOC_*`` of the nanny's ``pre-spawn-environ``): Dask
+#: sets ``MALLOC_TRIM_THRESHOLD_`` to 64 KiB (memory handed back to the system at once), which
+#: also fixes glibc's mmap threshold at 128 KiB: every buffer above it (a bag's 4 MiB MCAP
+#: chunks as they grow, their compressed copies, each chunk read back by the count) is a fresh
+#: mapping whose every page the kernel zeroes on first touch. With the mmap threshold at
+#: ``MALLOC_MMAP_BYTES`` and the heap kept up to ``MALLOC_TRIM_BYTES``, a worker reuses its
+#: buffers: 4 bags (rate 20) take ~3,600 page faults instead of ~32,600 (13,500 with glibc's
+#: own defaults), i.e. ~115 MB less page zeroing per 4 bags.
+MALLOC_MMAP_BYTES = 64 << 20
+MALLOC_TRIM_BYTES = 256 << 20
 LOCAL_SETTINGS: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "5s",
     "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": MALLOC_TRIM_BYTES,
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": MALLOC_MMAP_BYTES,
 }
 
 
