@@ -59,6 +59,8 @@ SETTINGS = {
     "extra=100": NonlinearSettings(extra_directions=100),
     "dt_model=10ms": NonlinearSettings(model_dt=0.01),
     "second-starts": NonlinearSettings(second_starts=200),
+    "second-starts/50": NonlinearSettings(second_starts=200, second_directions=50),
+    "second-starts/25": NonlinearSettings(second_starts=200, second_directions=25),
     "accurate+second-starts": NonlinearSettings(facet_rounds=2, facet_iterations=10,
                                                 second_starts=200),
     "light": NonlinearSettings(directions=20, iterations=15, extra_directions=100,

@@ -291,8 +291,9 @@ def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes)
 
 
 def test_warm_start_after_a_call_stopped_by_its_time_limit(panda):
-    """A previous call cut short by its time limit (no step-2b torques kept) does not break the
-    next warm call: it starts cold."""
+    """A previous call cut short by its time limit before step 2b keeps that step's starts (an
+    admissible torque per direction), so the next call is warm and refines them (the node,
+    whose cold calls never finish within its time limit) instead of starting cold again."""
     model = NonlinearModel(panda, NonlinearSettings(directions=10, iterations=6,
                                                     extra_directions=20, extra_iterations=3))
     ev = StateEvaluator(panda)
@@ -301,9 +302,16 @@ def test_warm_start_after_a_call_stopped_by_its_time_limit(panda):
     cut = model.compute(Q0, dq, tau_d, panda.tip_frame,
                         ReachableSpaceOptions(horizon=0.1, time_limit=1e-9), warm_start=True)
     assert cut.status in (Status.OK, Status.DEGENERATE)    # little or nothing refined
+    steps2 = model._warm[(panda.tip_frame, 0.1)][1]
+    assert steps2.shape == (20, 7)
+    assert Rollout(panda, FAST.dt).simulate(Q0, dq, steps2, 0.1).admissible().all()
+    warm = model._warm_tick
+    ticks: list[int] = []
+    model._warm_tick = lambda *args: ticks.append(1) or warm(*args)
     full = model.compute(Q0, dq, tau_d, panda.tip_frame, ReachableSpaceOptions(horizon=0.1),
                          warm_start=True)
     assert full.status == Status.OK and full.volume > cut.volume
+    assert ticks == [1]                                    # the second call was warm
 
 
 def test_presets_by_name():

@@ -60,7 +60,8 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
    limit now is shrunk towards tau_0 until admissible), and only a window of
    ``warm_directions`` directions that rotates from call to call (plus the torques still
    breaking a limit) takes ``warm_iterations`` SQP steps; the support follows the state
-   over the calls at a fraction of a cold call's cost.
+   over the calls at a fraction of a cold call's cost. A cold call cut short by its
+   ``time_limit`` before step 2b keeps that step's starts for the next call, which is warm.
 2d. Facet pass (``facet_rounds`` > 0, cold calls only; by default one round of 5 steps): the
    fixed directions leave the support
    between them unasked, where the hull's facets are flat. Each round takes the hull of every
@@ -199,6 +200,9 @@ class NonlinearSettings:
     second_starts : cold calls: step 2b also runs every direction from a second start, the
         best in it of tau0 and this many random torques of the box scaled toward tau0 until
         admissible, and keeps the better of its two results (0: none).
+    second_directions : with ``second_starts``, only this many step-2b directions (spread over
+        the set) take the second start; their results join the neighbour exchange's pool, which
+        carries a better basin on to the other directions (0: all).
     """
 
     dt: float = DEFAULT_DT
@@ -221,6 +225,7 @@ class NonlinearSettings:
     facet_angle: float = 3.0
     corner_starts: bool = True
     second_starts: int = 0
+    second_directions: int = 0
 
     @classmethod
     def preset(cls, name: str) -> NonlinearSettings:
@@ -554,18 +559,26 @@ class NonlinearModel:
             # toward tau0: a local optimum is set by its start, and the start best by value
             # (an optimum of a neighbouring direction, or a corner) leads some directions into
             # a worse basin; each direction keeps the better of its two results
+            # (``second_directions``: only a spread subset, the exchanges below carrying a
+            # better basin on to the neighbours)
             gentle = self._random_starts(lin, q, dq, tau0, horizon, planes, ends)
+            k = int(s.second_directions)
+            rows = (np.arange(E.shape[0]) if k <= 0 or k >= E.shape[0]
+                    else np.unique(np.linspace(0, E.shape[0] - 1, k).round().astype(int)))
+            Er = E[rows]
             second, _, lps2, steps2 = self._sqp(
                 lin, q, dq, tau0, horizon, planes, backend,
-                self._best_in(lin, q, dq, gentle, E, horizon, planes, ends),
-                deadline, D=E, iterations=int(s.extra_iterations), trust=float(s.extra_trust))
-            X, ok = self._ends(lin, q, dq, np.vstack([best, second]), horizon, planes, ends)
-            v = np.where(ok, np.einsum("md,md->m", np.vstack([E, E]), X), -np.inf)
-            best = np.where((v[E.shape[0]:] > v[:E.shape[0]])[:, None], second, best)
+                self._best_in(lin, q, dq, gentle, Er, horizon, planes, ends),
+                deadline, D=Er, iterations=int(s.extra_iterations), trust=float(s.extra_trust))
+            X, ok = self._ends(lin, q, dq, np.vstack([best[rows], second]), horizon, planes,
+                               ends)
+            v = np.where(ok, np.einsum("md,md->m", np.vstack([Er, Er]), X), -np.inf)
+            best = best.copy()
+            best[rows] = np.where((v[rows.size:] > v[:rows.size])[:, None], second, best[rows])
             lps += lps2
             steps += steps2
             history.append(best.copy())
-            anchors = np.vstack([anchors, gentle])
+            anchors = np.vstack([anchors, gentle] + ([second] if rows.size < E.shape[0] else []))
         for _ in range(int(s.exchange_rounds)):
             # neighbour exchange: a direction stuck in a worse local optimum than another
             # direction's torque restarts from that torque
@@ -677,7 +690,15 @@ class NonlinearModel:
                 history = [np.vstack([history[min(i, len(history) - 1)],
                                       hist2[min(i, len(hist2) - 1)]]) for i in range(L)]
             if warm_start:
-                self._warm[key] = (best, best2)
+                kept2 = best2
+                if warm is None and best2.shape[0] != self._extra_dirs.shape[0]:
+                    # cut short by the time limit before step 2b (the node: a cold call needs
+                    # seconds): its starts, the torque best in each of its directions, are
+                    # kept, so the next call is warm and refines them instead of another cut
+                    # cold call
+                    kept2 = self._best_in(lin, q, dq, np.vstack([tau0[None], best, corners]),
+                                          self._extra_dirs, opts.horizon, opts.planes, ends)
+                self._warm[key] = (best, kept2)
             best = np.vstack([best, best2])
             if lin.dt != ref.dt and int(s.polish_iterations) > 0:
                 best, history, lps_p, steps_p = self._polish(ref, q, dq, tau0, best, history,
