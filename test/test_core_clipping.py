@@ -430,11 +430,10 @@ def _background_and_plain(panda):
     return opts, bg, plain, free
 
 
-def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypatch):
-    """background_hulls (the node): a new plane set's kept dual hull is built in a thread; the
-    ticks while it runs clip without it and equal a computer without the kept hull, tick by
-    tick; once built it serves (same polytopes again); a build for planes replaced meanwhile
-    is dropped, never used for the new ones."""
+def _gate_dual_hull(monkeypatch):
+    """Hold every kept dual hull build (reachable_space.dual_hull) until the test sets the
+    returned gate: (gate, an event set when a build starts, the names of the builds' threads).
+    """
     import threading
 
     from reachable_space_ros.core import reachable_space as rs
@@ -449,6 +448,17 @@ def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypa
         return real(A, b, c)
 
     monkeypatch.setattr(rs, "dual_hull", gated)
+    return gate, started, threads
+
+
+def test_kept_dual_hull_built_in_the_background_ticks_stay_exact(panda, monkeypatch):
+    """background_hulls (the node): a new plane set's kept dual hull is built in a thread; the
+    ticks while it runs clip without it and equal a computer without the kept hull, tick by
+    tick; once built it serves (same polytopes again); a build for planes replaced meanwhile
+    is dropped, never used for the new ones."""
+    from reachable_space_ros.core import reachable_space as rs
+
+    gate, started, threads = _gate_dual_hull(monkeypatch)
     opts, bg, plain, free = _background_and_plain(panda)
     rng = np.random.default_rng(5)
     first = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))
@@ -585,17 +595,9 @@ def test_ticks_while_a_prepared_hull_builds_clip_unpruned_bit_for_bit(panda, mon
     """While the thread builds a new set's kept hull (prepare_planes), its ticks take the
     planes that cut H from the whole set without the pruning: the polytope of a computer that
     prunes, bit for bit (the same rows in the same order); an empty set is still EMPTY."""
-    import threading
-
     from reachable_space_ros.core import reachable_space as rs
 
-    gate, real = threading.Event(), rs.dual_hull
-
-    def gated(A, b, c):
-        assert gate.wait(60)
-        return real(A, b, c)
-
-    monkeypatch.setattr(rs, "dual_hull", gated)
+    gate, _, _ = _gate_dual_hull(monkeypatch)
     opts, bg, plain, free = _background_and_plain(panda)
     rng = np.random.default_rng(22)
     o = opts.replace(planes=_random_planes(rng, free.vertices.mean(axis=0), 1000, 0.12))

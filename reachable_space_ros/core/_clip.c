@@ -66,56 +66,60 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
                         int *nk, double *volume)
 {
     int status = CLIP_NO_MEMORY;
-    int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL;
+    int *up = NULL, *pid = NULL, *anchor = NULL, *vmap = NULL, *kmap = NULL, *live = NULL,
+        *rank = NULL;
+    double *X = NULL;
+    /* the live faces, in index order (the hull keeps its removed ones: most of H->nf), and
+     * each one's rank among them: every array below is per live face */
+    live = malloc((size_t)(H->nf ? H->nf : 1) * sizeof(int));
+    rank = malloc((size_t)(H->nf ? H->nf : 1) * sizeof(int));
+    if (!live || !rank) goto done;
+    int nl = 0;
+    for (int f = 0; f < H->nf; ++f)
+        if (hull3_face(H, f)->alive) { rank[f] = nl; live[nl++] = f; }
     /* primal vertices: one per live dual triangle, merged across near-identical neighbours */
-    up = malloc((size_t)H->nf * sizeof(int));
-    pid = malloc((size_t)H->nf * sizeof(int));
+    up = malloc((size_t)(nl ? nl : 1) * sizeof(int));
+    pid = malloc((size_t)(nl ? nl : 1) * sizeof(int));
+    X = malloc((size_t)(nl ? nl : 1) * 3 * sizeof(double));
     anchor = malloc((size_t)m * sizeof(int));
     kmap = malloc((size_t)m * sizeof(int));
-    if (!up || !pid || !anchor || !kmap) goto done;
+    if (!up || !pid || !X || !anchor || !kmap) goto done;
     status = CLIP_NUMERICAL;
-    double *X = malloc((size_t)H->nf * 3 * sizeof(double));
-    if (!X) { status = CLIP_NO_MEMORY; goto done; }
-    for (int f = 0; f < H->nf; ++f) {
-        up[f] = f;
-        if (!hull3_face(H, f)->alive) continue;
-        double e = hull3_face(H, f)->off;
-        if (!(e > H->eps)) { free(X); goto done; } /* c not strictly inside */
-        for (int k = 0; k < 3; ++k) X[3 * f + k] = c[k] + hull3_face(H, f)->n[k] / e;
+    for (int r = 0; r < nl; ++r) {
+        const Hull3Face *F = hull3_face(H, live[r]);
+        up[r] = r;
+        double e = F->off;
+        if (!(e > H->eps)) goto done; /* c not strictly inside */
+        for (int k = 0; k < 3; ++k) X[3 * r + k] = c[k] + F->n[k] / e;
     }
     const double mt2 = merge_tol * merge_tol;
-    for (int f = 0; f < H->nf; ++f) {
-        if (!hull3_face(H, f)->alive) continue;
+    for (int r = 0; r < nl; ++r) {
+        const Hull3Face *F = hull3_face(H, live[r]);
         for (int k = 0; k < 3; ++k) {
-            int g = hull3_face(H, f)->nb[k];
-            if (g < f) continue;
-            const double *x = X + 3 * f, *y = X + 3 * g;
+            int g = rank[F->nb[k]];
+            if (g < r) continue;
+            const double *x = X + 3 * r, *y = X + 3 * g;
             double d[3] = {x[0] - y[0], x[1] - y[1], x[2] - y[2]};
             if (dot3(d, d) <= mt2) {
-                int rf = uf_root(up, f), rg = uf_root(up, g);
+                int rf = uf_root(up, r), rg = uf_root(up, g);
                 if (rf != rg) up[rg < rf ? rf : rg] = rg < rf ? rg : rf;
             }
         }
     }
     int nvert = 0;
-    for (int f = 0; f < H->nf; ++f) {
-        if (!hull3_face(H, f)->alive) continue;
-        int r = uf_root(up, f);
-        if (r == f) {
-            pid[f] = nvert;
-            memcpy(V + 3 * (size_t)nvert, X + 3 * f, 3 * sizeof(double));
+    for (int r = 0; r < nl; ++r)
+        if (uf_root(up, r) == r) {
+            pid[r] = nvert;
+            memcpy(V + 3 * (size_t)nvert, X + 3 * r, 3 * sizeof(double));
             ++nvert;
         }
-    }
-    for (int f = 0; f < H->nf; ++f)
-        if (hull3_face(H, f)->alive) pid[f] = pid[uf_root(up, f)];
-    free(X);
+    for (int r = 0; r < nl; ++r) pid[r] = pid[uf_root(up, r)];
     /* facets: fan each dual vertex's ring of triangles from its anchor */
     for (int i = 0; i < m; ++i) anchor[i] = -1;
-    for (int f = 0; f < H->nf; ++f) {
-        if (!hull3_face(H, f)->alive) continue;
+    for (int r = 0; r < nl; ++r) {
+        const Hull3Face *F = hull3_face(H, live[r]);
         for (int k = 0; k < 3; ++k)
-            if (anchor[hull3_face(H, f)->v[k]] < 0) anchor[hull3_face(H, f)->v[k]] = pid[f];
+            if (anchor[F->v[k]] < 0) anchor[F->v[k]] = pid[r];
     }
     double size = 0.0;
     for (int k = 0; k < 3; ++k) {
@@ -130,11 +134,11 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
     const double min_area2 = 1e-15 * size * size;
     int ntri = 0;
     double vol = 0.0;
-    for (int f = 0; f < H->nf; ++f) {
-        if (!hull3_face(H, f)->alive) continue;
+    for (int r = 0; r < nl; ++r) {
+        const Hull3Face *F = hull3_face(H, live[r]);
         for (int k = 0; k < 3; ++k) {
-            int facet = hull3_face(H, f)->v[k];
-            int a = pid[f], b = pid[hull3_face(H, f)->nb[k]], o = anchor[facet];
+            int facet = F->v[k];
+            int a = pid[r], b = pid[rank[F->nb[k]]], o = anchor[facet];
             if (a == b || a == o || b == o) continue;
             const double *po = V + 3 * o, *pa = V + 3 * a, *pb = V + 3 * b;
             double u[3] = {pa[0] - po[0], pa[1] - po[1], pa[2] - po[2]};
@@ -179,7 +183,7 @@ static int clip_extract(const Hull3 *H, const double *HA, int m, const double c[
     *volume = vol;
     status = CLIP_OK;
 done:
-    free(up); free(pid); free(anchor); free(vmap); free(kmap);
+    free(up); free(pid); free(anchor); free(vmap); free(kmap); free(live); free(rank); free(X);
     return status;
 }
 

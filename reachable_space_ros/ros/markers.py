@@ -119,61 +119,47 @@ def _marker_text(text: str) -> bytes:
     return encoded(lambda w: (w.block(_BEFORE_TEXT), w.string(text), w.block(_AFTER_TEXT)))
 
 
-def _pose_scale(pose: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
-    out = np.empty(10)
-    out[:7] = pose
-    out[7:] = scale
-    return out
-
-
 @lru_cache(maxsize=64)
 def _identity_pose_scale(scale: float) -> bytes:
     """The 10 float64 of an identity pose and a uniform scale (for ``CdrWriter.block(_, 8)``)."""
-    return _pose_scale(_IDENTITY_POSE, scale).astype("<f8").tobytes()
+    out = np.empty(10)
+    out[:7] = _IDENTITY_POSE
+    out[7:] = scale
+    return out.astype("<f8").tobytes()
 
 
+# the members of every DELETE marker but its names: identity pose, scale 1, white, no text
 _DELETE_POSE_SCALE = _identity_pose_scale(1.0)
+_DELETE_COLOR = _marker_color(_WHITE)
+_NO_TEXT = _marker_text("")
 
 
-def _write_marker(w: CdrWriter, ns: str, marker_id: int, marker_type: int, action: int,
-                  stamp_ns: int, frame_id: str, pose_scale: np.ndarray | bytes,
-                  color: tuple[float, ...], points: np.ndarray = _NO_POINTS,
-                  text: str = "", index: np.ndarray | None = None) -> None:
-    """One visualization_msgs/Marker, its fields in the order of Marker.msg (Jazzy):
-    header, ns, id, type, action, pose and scale (``pose_scale``: position, quaternion x y z w,
-    scale x y z; an array, or its float64 bytes), color, lifetime, frame_locked, points (all of
-    ``points``, or its rows ``index``: ``points[index]`` gathered in C), then the unused members
-    around text. The constant runs are encoded once (cached); the whole marker is one call of
-    the C writer (``CdrWriter.marker``, ros/_cdr.c)."""
-    w.marker(stamp_ns, _marker_names(frame_id, ns, marker_id, marker_type, action), pose_scale,
-             _marker_color(tuple(color)), points, _marker_text(text), index)
+@lru_cache(maxsize=256)
+def _delete_names(frame_id: str, ns: str) -> tuple[bytes, ...]:
+    """The names block of the DELETE of each of MARKER_IDS in namespace ``ns``."""
+    return tuple(_marker_names(frame_id, ns, i, _TRIANGLE_LIST, _DELETE) for i in MARKER_IDS)
 
 
-def _write_delete(w: CdrWriter, ns: str, marker_id: int, stamp_ns: int, frame_id: str) -> None:
-    _write_marker(w, ns, marker_id, _TRIANGLE_LIST, _DELETE, stamp_ns, frame_id,
-                  _DELETE_POSE_SCALE, _WHITE)
+def _write_delete(w: CdrWriter, names: bytes, stamp_ns: int) -> None:
+    """One DELETE marker (``names`` from ``_delete_names``), as one ``CdrWriter.marker`` call
+    (ros/_cdr.c: the fields of Marker.msg in order, the constant runs as cached blocks)."""
+    w.marker(stamp_ns, names, _DELETE_POSE_SCALE, _DELETE_COLOR, _NO_POINTS, _NO_TEXT)
 
 
 @lru_cache(maxsize=256)
 def _polytope_blocks(frame_id: str, ns: str, style: MarkerStyle) -> tuple:
-    """The constant blocks of one polytope's 4 markers (``_write_marker``'s, looked up once per
-    polytope instead of three caches per marker): per id of an ADD, its (names, pose_scale,
-    colour) (the text's pose_scale None: it follows the polytope), and the 4 DELETEs' (names,
-    pose_scale, colour, text)."""
+    """The constant blocks of one polytope's 4 markers (looked up once per polytope instead of
+    three caches per marker): per id of an ADD, its (names, pose_scale, colour) (the text's
+    pose_scale None: it follows the polytope)."""
     def add(marker_id: int, marker_type: int, scale: float | None,
             color: tuple[float, ...]) -> tuple:
         return (_marker_names(frame_id, ns, marker_id, marker_type, _ADD),
                 None if scale is None else _identity_pose_scale(scale),
                 _marker_color(tuple(color)))
-    deletes = tuple((_marker_names(frame_id, ns, i, _TRIANGLE_LIST, _DELETE), _DELETE_POSE_SCALE,
-                     _marker_color(_WHITE), _marker_text("")) for i in MARKER_IDS)
     return (add(MESH_ID, _TRIANGLE_LIST, 1.0, style.mesh_color),
             add(EDGES_ID, _LINE_LIST, style.edge_width, style.edge_color),
             add(VERTICES_ID, _SPHERE_LIST, style.vertex_size, style.edge_color),
-            add(TEXT_ID, _TEXT_VIEW_FACING, None, style.text_color),
-            deletes)
-
-
+            add(TEXT_ID, _TEXT_VIEW_FACING, None, style.text_color))
 
 
 def _flat_polygon(vertices: np.ndarray) -> np.ndarray:
@@ -225,36 +211,36 @@ def write_polytope_markers(w: CdrWriter, p: Polytope, stamp_ns: int, frame_id: s
     """The 4 markers (ids 0-3) of ``p`` in namespace ``ns`` (default ``marker_namespace(p)``);
     ``finite``: ``p.is_finite()`` when the caller knows it already (None: checked here).
     Each marker is one ``CdrWriter.marker`` call with the constant blocks of
-    ``_polytope_blocks``."""
-    blocks = _polytope_blocks(frame_id, ns or marker_namespace(p), style)
-    (mesh, edges_, vertices_, text), deletes = blocks[:4], blocks[4]
+    ``_polytope_blocks`` (an ADD) or ``_delete_names`` (a DELETE)."""
+    ns = ns or marker_namespace(p)
+    mesh, edges_, vertices_, text = _polytope_blocks(frame_id, ns, style)
+    deletes = _delete_names(frame_id, ns)
     marker = w.marker
     if not _drawable(p, finite):
-        for names, pose_scale, color, nothing in deletes:
-            marker(stamp_ns, names, pose_scale, color, _NO_POINTS, nothing)
+        for names in deletes:
+            _write_delete(w, names, stamp_ns)
         return
     verts = np.asarray(p.vertices, float).reshape(-1, 3)
     triangles = np.asarray(p.triangles, np.int64).reshape(-1, 3)
     tris = mesh_triangles(verts, triangles)
-    no_text = deletes[0][3]
     if len(tris):
-        marker(stamp_ns, mesh[0], mesh[1], mesh[2], verts, no_text, tris)
+        marker(stamp_ns, mesh[0], mesh[1], mesh[2], verts, _NO_TEXT, tris)
     else:
-        marker(stamp_ns, *deletes[MESH_ID][:3], _NO_POINTS, no_text)
+        _write_delete(w, deletes[MESH_ID], stamp_ns)
     edges = facet_edges(verts, triangles)
     if len(edges):
-        marker(stamp_ns, edges_[0], edges_[1], edges_[2], verts, no_text, edges)
+        marker(stamp_ns, edges_[0], edges_[1], edges_[2], verts, _NO_TEXT, edges)
     else:
-        marker(stamp_ns, *deletes[EDGES_ID][:3], _NO_POINTS, no_text)
+        _write_delete(w, deletes[EDGES_ID], stamp_ns)
     if style.show_vertices:
-        marker(stamp_ns, vertices_[0], vertices_[1], vertices_[2], verts, no_text)
+        marker(stamp_ns, vertices_[0], vertices_[1], vertices_[2], verts, _NO_TEXT)
     else:
-        marker(stamp_ns, *deletes[VERTICES_ID][:3], _NO_POINTS, no_text)
+        _write_delete(w, deletes[VERTICES_ID], stamp_ns)
     if style.show_volume:  # above the vertices: their mean x, y and max z + 1.5 size (in C)
         marker(stamp_ns, text[0], _cdr.text_pose(verts, style.text_size), text[2], _NO_POINTS,
                _marker_text(f"{p.frame}: {float(p.volume) * 1e3:.3g} L"))
     else:
-        marker(stamp_ns, *deletes[TEXT_ID][:3], _NO_POINTS, no_text)
+        _write_delete(w, deletes[TEXT_ID], stamp_ns)
 
 
 def marker_array_cdr(items: Sequence[tuple[Polytope, MarkerStyle]], stamp_ns: int,
@@ -268,8 +254,8 @@ def marker_array_cdr(items: Sequence[tuple[Polytope, MarkerStyle]], stamp_ns: in
         write_polytope_markers(w, p, stamp_ns, frame_id, style,
                                finite=finite[i] if i < len(finite) else None)
     for ns in clear:
-        for i in MARKER_IDS:
-            _write_delete(w, ns, i, stamp_ns, frame_id)
+        for names in _delete_names(frame_id, ns):
+            _write_delete(w, names, stamp_ns)
     return w.data()
 
 
