@@ -277,3 +277,31 @@ def test_record_count_falls_back_to_the_plain_reader_when_mcap_changes(replayed,
     finally:
         monkeypatch.undo()
         verify._skipping_reader_class.cache_clear()
+
+
+@pytest.mark.parametrize("compress", [True, False])
+def test_writer_reuses_one_chunk_buffer_and_both_readers_agree(tmp_path, monkeypatch,
+                                                                compress) -> None:
+    """Small chunks (closed in the middle of a write_many, a topic added after messages): one
+    buffer serves every chunk, and mcap, rosbags and the record count read every message."""
+    from reachable_space_ros.bag import bagio
+    from reachable_space_ros.bag.verify import count_messages
+
+    monkeypatch.setattr(bagio, "CHUNK_BYTES", 1000)
+    out = tmp_path / "out"
+    sent: dict[str, list[tuple[int, bytes]]] = {"/a": [], "/b": []}
+    with bagio.BagWriter(out, compress=compress) as writer:
+        a = writer.add_topic("/a", "std_msgs/msg/String")
+        buffer = writer.storage._buffer
+        for i in range(300):
+            items = [(a, b"\x00\x01\x00\x00" + bytes([i % 256]) * (i % 97 + k)) for k in (0, 5)]
+            writer.write_many(i, items)
+            sent["/a"] += [(i, d) for _, d in items]
+        b = writer.add_topic("/b", "std_msgs/msg/String")
+        for i in range(300, 400):
+            writer.write(b, i, b"\x00\x01\x00\x00" + b"x" * (i % 50))
+            sent["/b"].append((i, b"\x00\x01\x00\x00" + b"x" * (i % 50)))
+        assert writer.storage.chunk.bio is buffer and len(writer.storage.chunks) > 20
+    read = cross_read(out)
+    assert {t: sorted(m) for t, m in read.messages.items()} == sent
+    assert count_messages(out) == Counter({"/a": 600, "/b": 100})

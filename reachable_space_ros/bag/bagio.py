@@ -140,15 +140,50 @@ CHUNK_BYTES = 4 << 20  # uncompressed MCAP chunk size (rosbags closes a chunk pa
 ZSTD_LEVEL = 1
 
 
+class _ChunkBuffer:
+    """The pending MCAP chunk's bytes (the ``write``, ``tell`` and ``getvalue`` of the BytesIO
+    rosbags gives each chunk) in one bytearray kept from chunk to chunk: a new BytesIO per
+    4 MiB chunk is a fresh mapping as it grows, whose every page the kernel zeroes on first
+    touch (~1,000 page faults per chunk; ~11,000 of a replay's ~16,000 on bags/panda_free).
+    ``getvalue`` is a view of the bytes written (read before the next write)."""
+
+    __slots__ = ("buf", "pos")
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.pos = 0
+
+    def write(self, data: bytes | memoryview) -> int:
+        end = self.pos + len(data)
+        self.buf[self.pos:end] = data  # in place, or longer where it passes the end
+        self.pos = end
+        return len(data)
+
+    def tell(self) -> int:
+        return self.pos
+
+    def getvalue(self) -> memoryview:
+        return memoryview(self.buf)[:self.pos]
+
+
 class _JazzyMcapWriter(McapWriter):
     """rosbags' MCAP storage whose embedded rosbag2 metadata says ros_distro: jazzy, writing each
-    message record with one ``struct.pack`` (the bytes rosbags writes, without its per-field
-    buffers) into chunks of ``CHUNK_BYTES``, compressed at ``ZSTD_LEVEL``."""
+    message record with one ``struct.pack_into`` (the bytes rosbags writes, without its
+    per-field buffers) into chunks of ``CHUNK_BYTES`` held in one reused buffer
+    (``_ChunkBuffer``), compressed at ``ZSTD_LEVEL``."""
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
         super().__init__(path, compression)
         if compression == CompressionMode.STORAGE:
             self.compressor = functools.partial(zstd.compress, level=ZSTD_LEVEL)
+        self._buffer = _ChunkBuffer()
+        self._buffer.write(self.chunk.bio.getvalue())  # (nothing yet: no topic added)
+        self.chunk.bio = self._buffer  # type: ignore[assignment]
+
+    def close_chunk(self) -> None:
+        super().close_chunk()  # compressed from the buffer's view; then a new chunk, reset:
+        self._buffer.pos = 0
+        self.chunk.bio = self._buffer  # type: ignore[assignment]
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         self.write_many(timestamp, ((connection.id, data),))
@@ -161,21 +196,29 @@ class _JazzyMcapWriter(McapWriter):
             self.message_start_time = timestamp
         if timestamp > self.message_end_time:
             self.message_end_time = timestamp
-        stats, pack = self.channel_stats, _MESSAGE_RECORD.pack
-        chunk = self.chunk
+        stats, head = self.channel_stats, _MESSAGE_RECORD.size
+        pack_into = _MESSAGE_RECORD.pack_into
+        chunk, out = self.chunk, self._buffer
+        buf, pos = out.buf, out.pos
         for cid, data in items:
             stats[cid] += 1
             if timestamp < chunk.message_start_time:
                 chunk.message_start_time = timestamp
             if timestamp > chunk.message_end_time:
                 chunk.message_end_time = timestamp
-            bio = chunk.bio
-            chunk.msgs[cid].append((timestamp, bio.tell()))
-            bio.write(pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
-            bio.write(data)
-            if bio.tell() > CHUNK_BYTES:
+            chunk.msgs[cid].append((timestamp, pos))
+            size = len(data)
+            start, end = pos + head, pos + head + size
+            if end > len(buf):  # the buffer's first chunk (or a larger one): grow it
+                buf.extend(bytes(end - len(buf)))
+            pack_into(buf, pos, 0x05, 22 + size, cid, 0, timestamp, timestamp)
+            buf[start:end] = data
+            pos = end
+            if pos > CHUNK_BYTES:
+                out.pos = pos
                 self.close_chunk()
-                chunk = self.chunk
+                chunk, pos = self.chunk, 0
+        out.pos = pos
 
     def close(self, version: int, metadata: str) -> None:
         super().close(version, _with_distro(metadata))
