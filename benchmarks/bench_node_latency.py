@@ -3,6 +3,7 @@
 
     PYTHONPATH=. python benchmarks/bench_node_latency.py [--duration 5] [--only ee100,ee1k,arm]
         [--model outer]     # the node's `model` parameter in every scenario (default linear)
+        [--horizon 0.5]     # the node's `horizon` parameter in every scenario (default: its own)
         [--trace 5]         # the 5 largest output gaps of each scenario, traced tick by tick
         [--markers]         # subscribe to the markers as well (rviz2): the node then builds them
 
@@ -396,6 +397,9 @@ def main() -> int:
                         "callback (the receiver then competes with the node for the CPU)")
     parser.add_argument("--model", default="linear",
                         help="the node's model parameter in every scenario (linear, outer, ...)")
+    parser.add_argument("--horizon", type=float, default=None,
+                        help="the node's horizon parameter t_h [s] in every scenario (default: "
+                        "the node's default)")
     parser.add_argument("--markers", action="store_true",
                         help="subscribe to reachable_space/markers too (raw, not decoded), as "
                         "rviz2 would: the node builds its markers only for a subscriber")
@@ -403,10 +407,12 @@ def main() -> int:
                         help="trace the N largest output gaps of each scenario tick by tick "
                         "(the node's times, module docstring)")
     args = parser.parse_args()
-    if args.model != "linear":
-        for key, sc in SCENARIOS.items():
-            if key != "relay":
-                SCENARIOS[key] = dataclasses.replace(sc, params={**sc.params, "model": args.model})
+    overrides: dict = {} if args.model == "linear" else {"model": args.model}
+    if args.horizon is not None:
+        overrides["horizon"] = args.horizon
+    for key, sc in SCENARIOS.items():
+        if key != "relay" and overrides:
+            SCENARIOS[key] = dataclasses.replace(sc, params={**sc.params, **overrides})
     sys.setswitchinterval(0.0005)  # the receiving thread must not wait for the GIL
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     if "relay" in names:  # the reference of the last column: measured first
@@ -420,7 +426,9 @@ def main() -> int:
     rows = [report(SCENARIOS[n], m, relay_p99) for n, m in results.items()]
     print(f"command: PYTHONPATH=. python benchmarks/bench_node_latency.py --duration "
           f"{args.duration:g} --only {','.join(names)} --model {args.model} --decode "
-          f"{args.decode}" + (f" --trace {args.trace}" if args.trace else "")
+          f"{args.decode}"
+          + (f" --horizon {args.horizon:g}" if args.horizon is not None else "")
+          + (f" --trace {args.trace}" if args.trace else "")
           + (" --markers" if args.markers else ""))
     print(f"machine: {os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}")
     print(
