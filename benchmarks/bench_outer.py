@@ -45,6 +45,17 @@ Tables, one run:
 
     PYTHONPATH=.:test python benchmarks/bench_outer.py --tables tube --truths DIR \
         [--tube-dt 0.01] [--tube-directions 20] [--tube-horizons 0.05,0.15]
+
+6-7. ``cut`` (the plane cut against HalfspaceIntersection) and ``split`` (where one polytope's
+   time goes, qhull path).
+8. ``native``: the whole ``compute`` with the C arc cover and hulls (core/_outer.c) against
+   numpy and qhull throughout, back to back, with the volumes' largest difference:
+
+    PYTHONPATH=.:test python benchmarks/bench_outer.py --tables native --configs 10 \
+        --horizons 0.05,0.15,0.25,0.5,1.0
+
+9. ``bracket``: for horizons without a truth, outer against the joint box's image (about a
+   lower bound of outer / truth) and against sampled `any` trajectories (a weak upper one).
 """
 from __future__ import annotations
 
@@ -527,7 +538,42 @@ def native_table(robot, states, horizons) -> None:
               f"| {diff:.1e} | {same} | {len(states)} |", flush=True)
 
 
-TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split", "native")
+def bracket_table(robot, horizons, configs: int, rng) -> None:
+    """Table 9, for horizons without a truth: on the states of ``evaluate --truth --seed 0``
+    (configurations 0..configs-1, at rest), Vol(outer) / the joint box's image (as table 2:
+    the hull of the forward kinematics of 4,000 box corners and 4,000 random box points; the
+    `any` set lies inside the box image, so outer / truth is at least about this) and Vol(outer)
+    / CH(sampled `any` trajectories) (tracking and bang-bang laws as table 1: an inner estimate,
+    so an upper one of outer / truth, if a weak one), and how far a sample lies outside.
+    """
+    sim = TorqueSimulator(robot, dt=0.005)
+    lim = robot.limits
+    print("| t_h [s] | configuration | outer [L] | outer / box image | outer / CH(samples) | "
+          "samples outside [mm] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for th in horizons:
+        outer = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer", horizon=th))
+        for i in range(configs):
+            q, dq = sample_state(robot, 0, i)
+            p = outer.compute(q, dq)
+            lo, hi = joint_intervals(q, lim, th)
+            Q = np.vstack([np.where(rng.random((4000, robot.n)) < 0.5, lo, hi),
+                           rng.uniform(lo, hi, (4000, robot.n))])
+            box = ConvexHull(sim.positions(Q)).volume
+            steps = int(round(th / 0.005))
+            targets = lim.dq_max * rng.uniform(-0.97, 0.97, (48, robot.n))
+            bang = bang_bang_targets(robot, q, rng.normal(size=(64, 3)))
+            X = np.vstack([tracking_positions(robot, q, dq, targets, th),
+                           tracking_positions(robot, q, dq, bang, th),
+                           tracking_positions(robot, q, dq, bang, th,
+                                              switch=rng.integers(1, steps + 1, 64))])
+            out = max(0.0, float((X @ p.normals.T - p.offsets).max()))
+            print(f"| {th:g} | {i} | {p.volume * 1e3:.1f} | {p.volume / box:.2f} | "
+                  f"{p.volume / ConvexHull(X).volume:.2f} | {out * 1e3:.2f} |", flush=True)
+
+
+TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split", "native",
+          "bracket")
 
 
 def main() -> int:
@@ -571,6 +617,8 @@ def main() -> int:
             split_table(robot, states, horizons)
         elif name == "native":
             native_table(robot, states, horizons)
+        elif name == "bracket":
+            bracket_table(robot, horizons, args.configs, rng)
         elif name == "tube":
             keep = {float(h) for h in args.tube_horizons.split(",")}
             tube_table(robot, args.truths, rng, args.tube_dt, args.tube_directions, keep)

@@ -28,10 +28,10 @@ shrink the set, so the bound holds whatever they are):
    per point of S cover its arc exactly (no sampling), and a point on the axis stays one point.
    Sweeping from the tip to the base, joint by joint (points of several links are merged at
    the joint they share; a set of more than 1000 points (2000 on the qhull path) is cut to its
-   hull's vertices and,
-   with more than ``MAX_VERTICES`` of them, replaced by the vertices of its support polytope
-   {x | u·x <= max_S u·x} in 200 fixed directions, which contains it), gives a finite set
-   whose convex hull contains x(q) for every q in the box, hence every reachable position.
+   hull's vertices and, with more than ``MAX_VERTICES`` of them, replaced by the vertices of
+   its support polytope {x | u·x <= max_S u·x} in 200 fixed directions, which contains it),
+   gives a finite set whose convex hull contains x(q) for every q in the box, hence every
+   reachable position.
    Its excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a factor
    1/cos(max_arc_step/2) - 1 (1.5 % at 0.35 rad) of each arc's radius, and the support
    polytopes' corners (long horizons only).
@@ -39,7 +39,7 @@ shrink the set, so the bound holds whatever they are):
 The polytope is that hull (above ``MAX_VERTICES`` vertices its support polytope) cut by the
 environment planes (the positions obeying them lie in both). The arc covers and the hulls run in
 C (core/_outer.c: the quickhull of core/_hull3.c, the GIL released; every swept point lies
-within 1e-11 of the hull's half extent of it; the support polytope by the dual quickhull of
+within 1e-11 half extents of the hull; the support polytope by the dual quickhull of
 core/clipping.py); qhull and numpy are the fallback on numerical trouble and the reference
 (``OuterBound(native=False)``, the path before the C one: the same volumes within 1e-9,
 tested).
