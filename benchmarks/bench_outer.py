@@ -79,8 +79,30 @@ from reachable_space_ros.evaluation.truth_run import truth_cache_path, truth_see
 from support.any_trajectories import bang_bang_targets, tracking_positions
 
 
+def _any_samples(robot, q, dq, th: float, rng, tracking: int, bang: int) -> np.ndarray:
+    """Positions of sampled `any` trajectories from (q, dq) over t_h (test/support/
+    any_trajectories.py): ``tracking`` velocity-tracking laws to random targets within the
+    velocity limits, ``bang`` bang-bang pushes along random directions, and those switched off
+    at a random step."""
+    steps = int(round(th / 0.005))
+    targets = robot.limits.dq_max * rng.uniform(-0.97, 0.97, (tracking, robot.n))
+    pushes = bang_bang_targets(robot, q, rng.normal(size=(bang, 3)))
+    return np.vstack([tracking_positions(robot, q, dq, targets, th),
+                      tracking_positions(robot, q, dq, pushes, th),
+                      tracking_positions(robot, q, dq, pushes, th,
+                                         switch=rng.integers(1, steps + 1, bang))])
+
+
+def _box_image_volume(robot, sim, q, th: float, rng, n: int) -> float:
+    """Volume of the hull of the forward kinematics of n corners and n random points of the
+    joint box (``joint_intervals``): an inner estimate of the box's image."""
+    lo, hi = joint_intervals(q, robot.limits, th)
+    Q = np.vstack([np.where(rng.random((n, robot.n)) < 0.5, lo, hi),
+                   rng.uniform(lo, hi, (n, robot.n))])
+    return float(ConvexHull(sim.positions(Q)).volume)
+
+
 def cost_table(robot, states, horizons, rng) -> None:
-    lim = robot.limits
     print("| t_h [s] | outer ms p50 (CPU) | linear ms p50 (same run) | ratio | "
           "coverage (samples) | vol/CH(samples) p50 | max | n |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -97,13 +119,7 @@ def cost_table(robot, states, horizons, rng) -> None:
             t0 = time.process_time()
             linear.compute(q, dq)
             t_l.append(time.process_time() - t0)
-            steps = int(round(th / 0.005))
-            targets = lim.dq_max * rng.uniform(-0.97, 0.97, (16, robot.n))
-            bang = bang_bang_targets(robot, q, rng.normal(size=(24, 3)))
-            X = np.vstack([tracking_positions(robot, q, dq, targets, th),
-                           tracking_positions(robot, q, dq, bang, th),
-                           tracking_positions(robot, q, dq, bang, th,
-                                              switch=rng.integers(1, steps + 1, 24))])
+            X = _any_samples(robot, q, dq, th, rng, 16, 24)
             cov.append(float(((X @ p.normals.T - p.offsets) <= 1e-3).all(axis=1).mean()))
             ratio.append(p.volume / ConvexHull(X).volume)
         print(f"| {th:g} | {np.median(t_o) * 1e3:.2f} | {np.median(t_l) * 1e3:.2f} | "
@@ -165,10 +181,7 @@ def truth_table(robot, dirs, rng, configs: int = 0, horizons=()) -> None:
             cov.append(m.coverage)
             out.append(m.hausdorff_out_mm)
             ratio.append(m.volume_ratio)
-            lo, hi = joint_intervals(q, robot.limits, th)
-            Q = np.vstack([np.where(rng.random((3000, robot.n)) < 0.5, lo, hi),
-                           rng.uniform(lo, hi, (3000, robot.n))])
-            box.append(ConvexHull(sim.positions(Q)).volume / t.volume)
+            box.append(_box_image_volume(robot, sim, q, th, rng, 3000) / t.volume)
             dirs_n.append(len(t.directions))
         print(f"| {source} | {th:g} | {min(cov):.4f} | {max(out):.2f} | {np.median(ratio):.2f} | "
               f"{min(ratio):.2f} | {max(ratio):.2f} | {np.median(box):.2f} | "
@@ -547,7 +560,6 @@ def bracket_table(robot, horizons, configs: int, rng) -> None:
     so an upper one of outer / truth, if a weak one), and how far a sample lies outside.
     """
     sim = TorqueSimulator(robot, dt=0.005)
-    lim = robot.limits
     print("| t_h [s] | configuration | outer [L] | outer / box image | outer / CH(samples) | "
           "samples outside [mm] |")
     print("| --- | --- | --- | --- | --- | --- |")
@@ -556,17 +568,8 @@ def bracket_table(robot, horizons, configs: int, rng) -> None:
         for i in range(configs):
             q, dq = sample_state(robot, 0, i)
             p = outer.compute(q, dq)
-            lo, hi = joint_intervals(q, lim, th)
-            Q = np.vstack([np.where(rng.random((4000, robot.n)) < 0.5, lo, hi),
-                           rng.uniform(lo, hi, (4000, robot.n))])
-            box = ConvexHull(sim.positions(Q)).volume
-            steps = int(round(th / 0.005))
-            targets = lim.dq_max * rng.uniform(-0.97, 0.97, (48, robot.n))
-            bang = bang_bang_targets(robot, q, rng.normal(size=(64, 3)))
-            X = np.vstack([tracking_positions(robot, q, dq, targets, th),
-                           tracking_positions(robot, q, dq, bang, th),
-                           tracking_positions(robot, q, dq, bang, th,
-                                              switch=rng.integers(1, steps + 1, 64))])
+            box = _box_image_volume(robot, sim, q, th, rng, 4000)
+            X = _any_samples(robot, q, dq, th, rng, 48, 64)
             out = max(0.0, float((X @ p.normals.T - p.offsets).max()))
             print(f"| {th:g} | {i} | {p.volume * 1e3:.1f} | {p.volume / box:.2f} | "
                   f"{p.volume / ConvexHull(X).volume:.2f} | {out * 1e3:.2f} |", flush=True)
