@@ -410,7 +410,7 @@ def bench_cold_parts(robot, sts, lp_states):
 
     parts = {  # (module, function): part
         (rs, "prune_planes_many"): "pruning", (rs, "violating_planes"): "cutting test",
-        (clipping, "_mesh_native"): "clip: dual hull + mesh (C)",
+        (clipping, "halfspace_mesh"): "clip: dual hull + mesh (C)",
         (clipping, "chebyshev_center"): "clip: Chebyshev LP",
         (clipping, "_witnesses"): "clip: witnesses", (rs, "clip_hull"): "clip: the rest",
         (rs.ReachableSpaceComputer, "_ichm"): "ICHM (plane-free, δ then CLIP_TOLERANCE·δ)",

@@ -87,7 +87,7 @@ def test_native_clip_matches_qhull_path(seed, k, dup):
     HA = np.vstack([hull.normals, A[cut]])
     Hb = np.concatenate([hull.offsets, b[cut]])
     size = float(np.ptp(hull.vertices, axis=0).max())
-    mine = clipping._mesh_native(HA, Hb, c, size)
+    mine = clipping.halfspace_mesh(HA, Hb, c, size)
     ref = clipping._mesh_qhull(HA, Hb, c, size)
     assert mine is not None and ref is not None
     V, T, TF, used, vol = mine

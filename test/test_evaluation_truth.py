@@ -435,6 +435,10 @@ def test_refine_continues_an_unconverged_truth_and_keeps_a_converged_one(panda) 
     done = dataclasses.replace(t, last_round_gain_mm=0.05)
     assert solver.refine(done, Q_STAR, np.zeros(7), 3) is done
     assert solver.refine(t, Q_STAR, np.zeros(7), 0) is t
+    # a solver without rounds reports a gain of 0 without having run one: its truths continue
+    no_rounds = TruthSolver(panda, dataclasses.replace(settings, rounds=0))
+    unrefined = dataclasses.replace(t, last_round_gain_mm=0.0)
+    assert no_rounds.refine(unrefined, Q_STAR, np.zeros(7), 1) is not unrefined
 
 
 def test_smallest_distinct_margins_equal_the_partition(panda) -> None:

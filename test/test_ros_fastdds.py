@@ -62,9 +62,13 @@ def _shm_mappings(pid: int) -> dict[str, int]:
     return out
 
 
-def test_the_node_participant_has_the_profiles_segment() -> None:
+def test_the_node_participant_has_the_profiles_segment(monkeypatch: pytest.MonkeyPatch) -> None:
     # Fast DDS ignores a profile it cannot parse: the segment the node's process maps shows
-    # that its participant was built from this one (the default segment is 512 KiB)
+    # that its participant was built from this one (the default segment is 512 KiB). The
+    # node inherits this environment: a developer's own Fast DDS settings would opt it out.
+    for name in (*fastdds.USER_SETTINGS, "SKIP_DEFAULT_XML_FILE"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     node = NodeProcess({})
     try:
         deadline = time.monotonic() + 60

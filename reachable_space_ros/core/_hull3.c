@@ -1,5 +1,5 @@
 /*
- * _hull3.c -- the incremental 3-D convex hull shared by _ichm.c and _clip.c (_hull3.h).
+ * _hull3.c -- the incremental 3-D convex hull shared by _ichm.c, _clip.c and _outer.c (_hull3.h).
  *
  * A point p is added by the classic beneath-beyond step: the faces visible from p (p beyond
  * their plane by more than eps) are found by a walk from one visible face, their boundary (the

@@ -1,6 +1,7 @@
 /*
  * _hull3.h -- the incremental 3-D convex hull shared by ICHM (_ichm.c: the inner hull of the
- * support points) and the exact clipping (_clip.c: the dual hull of the cutting planes): a
+ * support points), the exact clipping (_clip.c: the dual hull of the cutting planes) and the
+ * outer bound (_outer.c: the hull of the swept points, by hull3_quickhull): a
  * closed triangle mesh with neighbour links, its initial tetrahedron and the beneath-beyond
  * step that adds one point.  Plain C, no Python.
  *

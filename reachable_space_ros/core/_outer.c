@@ -83,7 +83,7 @@ int outer_hull(const double *P, int np, int mesh, double merge_tol, int *vidx, i
     if (np < 4) return OUTER_FLAT;
     double lo[3], hi[3], ctr[3], half = 0.0;
     for (int k = 0; k < 3; ++k) lo[k] = hi[k] = P[k];
-    for (int i = 1; i < np; ++i)
+    for (int i = 0; i < np; ++i)   /* from 0: a non-finite first point is numerical too */
         for (int k = 0; k < 3; ++k) {
             double x = P[3 * (size_t)i + k];
             if (!isfinite(x)) return OUTER_NUMERICAL;

@@ -42,8 +42,8 @@ from scipy.spatial import QhullError
 
 from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, _triangle_normals
 
-__all__ = ["ClipResult", "DualHull", "clip_hull", "clip_hull_kept", "dual_hull", "recentred",
-           "violating_planes", "chebyshev_center"]
+__all__ = ["ClipResult", "DualHull", "clip_hull", "clip_hull_kept", "dual_hull", "halfspace_mesh",
+           "recentred", "violating_planes", "chebyshev_center"]
 
 # a plane must cut H deeper than this (relative to H's size) to be applied
 _CUT_TOL = 1e-12
@@ -288,7 +288,7 @@ def clip_hull(hull: HullGeometry, witnesses: np.ndarray | None, A: np.ndarray, b
                 return None   # empty, or flat: no interior point
             c = cheb[0]
     nH = hull.normals.shape[0]
-    mesh = _mesh_native(HA, Hb, c, size)
+    mesh = halfspace_mesh(HA, Hb, c, size)
     if mesh is None:
         mesh = _mesh_qhull(HA, Hb, c, size)
     if mesh is None:
@@ -324,7 +324,7 @@ def _native():
     return _NATIVE[0]
 
 
-def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
+def halfspace_mesh(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
     """(vertices, triangles, facet of each triangle, rows that are facets, volume) of
     {HA x <= Hb} by the C dual quickhull (core/_clip.c), or None (not built, or numerical
@@ -349,7 +349,7 @@ def _mesh_native(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
 
 def _mesh_qhull(HA: np.ndarray, Hb: np.ndarray, c: np.ndarray, size: float
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
-    """As _mesh_native, by qhull on the dual points (the reference path; None when H ∩ Π has
+    """As halfspace_mesh, by qhull on the dual points (the reference path; None when H ∩ Π has
     no proper dual about c or no volume).
     """
     slack = Hb - HA @ c

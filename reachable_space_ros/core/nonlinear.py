@@ -817,7 +817,8 @@ class NonlinearModel:
         todo = [i for i, k in enumerate(keys) if k not in ends]
         if todo:
             tr = lin.simulate(q, dq, pool[todo], horizon, positions=self._trial_positions(planes))
-            for i, x, a in zip(todo, tr.x[:, -1], self._ok(tr, planes)):
+            # copies: a view would keep the whole (B, N, 3) trajectory alive with the dict
+            for i, x, a in zip(todo, tr.x[:, -1].copy(), self._ok(tr, planes)):
                 ends[keys[i]] = (x, bool(a))
         X = np.array([ends[k][0] for k in keys]).reshape(-1, 3)
         return X, np.array([ends[k][1] for k in keys], dtype=bool)
@@ -882,7 +883,7 @@ class NonlinearModel:
             tr = lin.simulate(q, dq, cand, horizon, positions=pos)
             ok = self._ok(tr, planes)
             if ends is not None:
-                for t, x in zip(cand[ok], tr.x[ok, -1]):
+                for t, x in zip(cand[ok], tr.x[ok, -1]):   # (boolean indexing: a copy)
                     ends[t.tobytes()] = (x, True)
             out.append(cand[ok])
             left = left[~ok]

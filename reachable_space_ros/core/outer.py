@@ -68,7 +68,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
-from .clipping import _mesh_native, chebyshev_center, clip_hull
+from .clipping import chebyshev_center, clip_hull, halfspace_mesh
 from .errors import ReachableSpaceError
 from .hull import _KEY_WEIGHTS, HullGeometry, _qhull, convex_hull
 from .nonlinear import fibonacci_directions
@@ -96,8 +96,9 @@ try:   # the C arc cover and hull (core/_outer.c); without the build, numpy and 
     from . import _outer
 except ImportError:  # pragma: no cover - the extension is built by setup.py
     _native_outer: ModuleType | None = None
-else:
-    _native_outer = _outer
+else:   # a build older than one of the functions used here is no build (qhull then)
+    _native_outer = _outer if all(hasattr(_outer, f) for f in
+                                  ("outer_cover", "outer_hull", "outer_support")) else None
 
 
 class OuterError(ReachableSpaceError, ValueError):
@@ -268,7 +269,7 @@ def _support_mesh(V: np.ndarray) -> HullGeometry | None:
     V = np.ascontiguousarray(V, dtype=float)
     b = np.empty(len(_CAP_DIRECTIONS))
     _native_outer.outer_support(V, _CAP_DIRECTIONS, b)   # (BLAS threads: slower under load)
-    found = _mesh_native(_CAP_DIRECTIONS, b, V.mean(axis=0), float(np.ptp(V, axis=0).max()))
+    found = halfspace_mesh(_CAP_DIRECTIONS, b, V.mean(axis=0), float(np.ptp(V, axis=0).max()))
     if found is None:
         return None
     verts, tris, facets, rows, volume = found
@@ -336,6 +337,18 @@ class OuterBound:
     """Outer bounds of the positions of robot points (module docstring); one per robot.
 
     The chain (parents, placements, joint axes) is read once from the Pinocchio model.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The arm (revolute joints only; others give FAILED in ``compute``).
+    max_arc_step : float
+        Largest angle [rad] one arc piece covers, in (0, 1]; the tangent polygon of a piece of
+        angle a bulges by 1/cos(a/2) - 1 of the radius (module docstring, fact 2).
+    native : bool
+        True: the arc cover and hulls in C (core/_outer.c) when built, qhull only as the fallback
+        of flat or numerically hard sets; False: numpy and qhull throughout (the reference: the
+        same polytope, volumes within 1e-9).
     """
 
     def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP,

@@ -831,14 +831,16 @@ class TruthSolver:
         self._search(prob, out, linear, rng, D)
         return self._finish(out, prob, t0)
 
-    def refine(self, truth: GroundTruth, q, dq, rounds: int) -> GroundTruth:
+    def refine(self, truth: GroundTruth, q: np.ndarray, dq: np.ndarray,
+               rounds: int) -> GroundTruth:
         """``rounds`` more refinement rounds continuing ``truth`` (computed by this solver's
         settings at (q, dq)): resumable, so a cached truth can grow without being computed
         again.
 
         A truth whose last round gained less than 0.1 mm (``last_round_gain_mm``) stopped on
         its own: more rounds would not run, and it is returned as it is (the same object,
-        bit for bit). Otherwise its round limit stopped it: the rounds continue from its
+        bit for bit); with ``settings.rounds`` 0 no round ran, so the rounds start. Otherwise
+        its round limit stopped it: the rounds continue from its
         state, i.e. per direction its profile (simulated again: the same end point and value,
         -inf where it is not admissible) and a pool of its support points (the same support),
         and stop like the first ones once a round adds less than 0.1 mm. The result keeps the
@@ -849,7 +851,9 @@ class TruthSolver:
         torques, so their u = (tau - tau_c) / tau_h may differ from the solver's in the last
         bit: a continued round is not bit for bit the same round of one longer search."""
         t0 = time.perf_counter(), time.process_time()
-        if not truth.ok or int(rounds) <= 0 or truth.last_round_gain_mm < 0.1:
+        # a truth of a solver without rounds reports a gain of 0 without having run one
+        if (not truth.ok or int(rounds) <= 0
+                or (self.settings.rounds > 0 and truth.last_round_gain_mm < 0.1)):
             return truth
         q = np.asarray(q, float).reshape(-1)
         dq = np.asarray(dq, float).reshape(-1)
