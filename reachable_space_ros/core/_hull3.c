@@ -150,49 +150,14 @@ int hull3_add_point(Hull3 *H, int f0, int pi, int *first_new, int *nnew, int *nr
     return 0;
 }
 
-/* ---- Quickhull (_hull3.h) ---------------------------------------------------------------- */
-
-static inline void qh_push(Hull3Qh *Q, int fi, int p, double d)
+int hull3_seed(const double *P, int np, int i0, int i1, double thick, int vid[4])
 {
-    Hull3QFace *f = hull3_qface(Q, fi);
-    Q->next[p] = f->head;
-    f->head = p;
-    if (d > f->fard) { f->fard = d; f->far = p; }
-}
-
-/* Initial tetrahedron from the extreme points, every other point in an outside set. */
-static int qh_start(Hull3Qh *Q)
-{
-    const double *P = Q->c.V;
-    const double thick = 1e3 * Q->c.eps;
-    int np = Q->np, ext[6];
-    for (int k = 0; k < 3; ++k) {
-        int lo = 0, hi = 0;
-        for (int i = 1; i < np; ++i) {
-            if (P[3 * i + k] < P[3 * lo + k]) lo = i;
-            if (P[3 * i + k] > P[3 * hi + k]) hi = i;
-        }
-        ext[2 * k] = lo;
-        ext[2 * k + 1] = hi;
-    }
-    /* the farthest pair of the extremes, the point farthest from their line, the point
-     * farthest from the plane of the three */
-    int i0 = ext[0], i1 = ext[1];
-    double best = -1.0;
-    for (int a = 0; a < 6; ++a)
-        for (int b = a + 1; b < 6; ++b) {
-            const double *x = P + 3 * ext[a], *y = P + 3 * ext[b];
-            double u[3] = {y[0] - x[0], y[1] - x[1], y[2] - x[2]};
-            double t = hull3_dot(u, u);
-            if (t > best) { best = t; i0 = ext[a]; i1 = ext[b]; }
-        }
-    if (!(sqrt(best) > thick)) return HULL3_FLAT;
     const double *a = P + 3 * i0, *b = P + 3 * i1;
     double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
     double lu = sqrt(hull3_dot(u, u));
     for (int k = 0; k < 3; ++k) u[k] /= lu;
     int i2 = -1;
-    best = -1.0;
+    double best = -1.0;
     for (int i = 0; i < np; ++i) {
         const double *x = P + 3 * i;
         double w[3] = {x[0] - a[0], x[1] - a[1], x[2] - a[2]};
@@ -218,12 +183,53 @@ static int qh_start(Hull3Qh *Q)
     }
     if (i3 < 0 || !(best > thick)) return HULL3_FLAT;
     if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0, 1, 2) faces away from point 3 */
-    const int vid[4] = {i0, i1, i2, i3};
+    vid[0] = i0; vid[1] = i1; vid[2] = i2; vid[3] = i3;
+    return HULL3_OK;
+}
+
+/* ---- Quickhull (_hull3.h) ---------------------------------------------------------------- */
+
+static inline void qh_push(Hull3Qh *Q, int fi, int p, double d)
+{
+    Hull3QFace *f = hull3_qface(Q, fi);
+    Q->next[p] = f->head;
+    f->head = p;
+    if (d > f->fard) { f->fard = d; f->far = p; }
+}
+
+/* Initial tetrahedron from the extreme points, every other point in an outside set. */
+static int qh_start(Hull3Qh *Q)
+{
+    const double *P = Q->c.V;
+    const double thick = 1e3 * Q->c.eps;
+    int np = Q->np, ext[6];
+    for (int k = 0; k < 3; ++k) {
+        int lo = 0, hi = 0;
+        for (int i = 1; i < np; ++i) {
+            if (P[3 * i + k] < P[3 * lo + k]) lo = i;
+            if (P[3 * i + k] > P[3 * hi + k]) hi = i;
+        }
+        ext[2 * k] = lo;
+        ext[2 * k + 1] = hi;
+    }
+    /* the farthest pair of the extremes; hull3_seed adds the rest */
+    int i0 = ext[0], i1 = ext[1];
+    double best = -1.0;
+    for (int a = 0; a < 6; ++a)
+        for (int b = a + 1; b < 6; ++b) {
+            const double *x = P + 3 * ext[a], *y = P + 3 * ext[b];
+            double u[3] = {y[0] - x[0], y[1] - x[1], y[2] - x[2]};
+            double t = hull3_dot(u, u);
+            if (t > best) { best = t; i0 = ext[a]; i1 = ext[b]; }
+        }
+    if (!(sqrt(best) > thick)) return HULL3_FLAT;
+    int vid[4];
+    if (hull3_seed(P, np, i0, i1, thick, vid) != HULL3_OK) return HULL3_FLAT;
     int st = hull3_tetrahedron(&Q->c, vid);
     if (st == -1) return HULL3_NO_MEMORY;
     if (st < 0) return HULL3_NUMERICAL;
     for (int i = 0; i < np; ++i) {
-        if (i == i0 || i == i1 || i == i2 || i == i3) continue;
+        if (i == vid[0] || i == vid[1] || i == vid[2] || i == vid[3]) continue;
         int bf = -1;
         double bd = Q->eps_add;
         for (int f = 0; f < 4; ++f) {

@@ -66,6 +66,12 @@ int hull3_new_face(Hull3 *H, int a, int b, int c);
  * vertex not strictly below the face opposite it). */
 int hull3_tetrahedron(Hull3 *H, const int vid[4]);
 
+/* The rest of an initial tetrahedron from the pair (i0, i1) of the np points P: the point
+ * farthest from their line, then the one farthest from the plane of the three, ordered so that
+ * (vid[0], vid[1], vid[2]) faces away from vid[3] (as hull3_tetrahedron takes them).
+ * HULL3_OK, or HULL3_FLAT when either distance is not more than thick. */
+int hull3_seed(const double *P, int np, int i0, int i1, double thick, int vid[4]);
+
 /* Beneath-beyond: adds point pi seen from the live face f0.  The faces visible from it (more
  * than eps beyond), found by a walk from f0, are removed (alive 0, listed in stack[0 ..
  * *nremoved)) and replaced by a fan (a, b, pi) over their horizon, the new faces being

@@ -145,37 +145,8 @@ static int hull_init(Hull *H, const double *X, const double *Wt, int K, double f
             if (t > best) { best = t; i0 = i; i1 = j; }
         }
     if (!(sqrt(best) > flat_tol)) return -3;
-    const double *a = X + 3 * i0, *b = X + 3 * i1;
-    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    double lu = sqrt(dot3(u, u));
-    for (int k = 0; k < 3; ++k) u[k] /= lu;
-    int i2 = -1;
-    best = -1.0;
-    for (int i = 0; i < K; ++i) {
-        const double *c = X + 3 * i;
-        double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        double t = dot3(w, u);
-        double r[3] = {w[0] - t * u[0], w[1] - t * u[1], w[2] - t * u[2]};
-        double dd = dot3(r, r);
-        if (dd > best) { best = dd; i2 = i; }
-    }
-    if (i2 < 0 || !(sqrt(best) > flat_tol)) return -3;
-    const double *c = X + 3 * i2;
-    double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
-    double ln = sqrt(dot3(n, n));
-    for (int k = 0; k < 3; ++k) n[k] /= ln;
-    int i3 = -1;
-    double bs = 0.0;
-    best = -1.0;
-    for (int i = 0; i < K; ++i) {
-        const double *e = X + 3 * i;
-        double t = n[0] * (e[0] - a[0]) + n[1] * (e[1] - a[1]) + n[2] * (e[2] - a[2]);
-        if (fabs(t) > best) { best = fabs(t); i3 = i; bs = t; }
-    }
-    if (i3 < 0 || !(best > flat_tol)) return -3;
-    if (bs > 0) { int t = i1; i1 = i2; i2 = t; } /* base (0,1,2) faces away from point 3 */
-    const int ids[4] = {i0, i1, i2, i3};
+    int ids[4];
+    if (hull3_seed(X, K, i0, i1, flat_tol, ids) != HULL3_OK) return -3;
     int vid[4];
     for (int k = 0; k < 4; ++k) {
         vid[k] = hull_add_vertex(H, X + 3 * ids[k], Wt + (size_t)H->wdim * ids[k]);
@@ -185,7 +156,7 @@ static int hull_init(Hull *H, const double *X, const double *Wt, int K, double f
     if (st < 0) return st;
     /* the other initial points */
     for (int i = 0; i < K; ++i) {
-        if (i == i0 || i == i1 || i == i2 || i == i3) continue;
+        if (i == ids[0] || i == ids[1] || i == ids[2] || i == ids[3]) continue;
         st = hull_insert(H, X + 3 * i, Wt + (size_t)H->wdim * i, -1);
         if (st < 0) return st;
     }
