@@ -20,6 +20,7 @@ from reachable_space_ros.evaluation.evaluate import EvaluationError
 from reachable_space_ros.evaluation.metrics import distance_to_set, truth_metrics
 from reachable_space_ros.evaluation.truth import (
     SEMANTICS,
+    GroundTruth,
     TruthError,
     TruthSettings,
     TruthSolver,
@@ -175,6 +176,32 @@ def test_rollout_shortcuts_change_no_truth(panda, semantics, shortcut, monkeypat
     assert lazy.solves == every.solves and 0 < lazy.rollouts <= every.rollouts
     if shortcut == "trials" or semantics != "clamp":   # (this small clamp case repeats none)
         assert lazy.rollouts < every.rollouts
+
+
+def test_in_batch_merge_keeps_the_values_when_the_derivatives_fail(panda, monkeypatch) -> None:
+    """One batch asking for a profile with and without the derivatives simulates it once with
+    them; where that rollout is None (non-finite derivatives) the row without them must still
+    get the values of a plain rollout (as in a batch of its own), and they join the pool once
+    (a later request, served from the memo, adds nothing)."""
+    solver = TruthSolver(panda, TruthSettings(directions=12))
+    prob = _Problem(solver, Q_STAR, np.zeros(7), 0.05, "admissible")
+    ref = _Problem(solver, Q_STAR, np.zeros(7), 0.05, "admissible")
+    u = prob.u_of(solver._holding_torque(Q_STAR, np.zeros(7)) + 0.01)
+    expect = ref.evaluate_batch(u[None], False, False)[0]
+    assert expect is not None and expect[4] <= solver.settings.feasibility_tol
+    margins = prob._margins
+    monkeypatch.setattr(prob, "_margins", lambda traj, grads=True: (
+        [None] * traj.x.shape[0] if grads else margins(traj, grads)))
+    size = prob.pool.size
+    with_d, without = prob.evaluate_batch(np.stack([u, u]), np.array([True, False]))
+    assert with_d is None
+    assert without is not None and without[1] is None
+    for a, b in zip(without, expect):
+        assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+    assert prob.pool.size == size + expect[0].shape[0] - 1       # x_1 .. x_N, once
+    again = prob.evaluate_batch(u[None], False)[0]
+    assert again is not None and np.array_equal(again[0], expect[0])
+    assert prob.pool.size == size + expect[0].shape[0] - 1
 
 
 def test_clamp_polish_only_gains_and_keeps_its_points_reachable(panda) -> None:
@@ -346,6 +373,41 @@ def test_truth_run_tasks_longest_first_and_parallel_equals_serial(tmp_path) -> N
     assert len(list(cache.iterdir())) == 8 and changed.truths[0]["status"] == "OK"
 
 
+def test_refined_truths_have_their_own_cache_key_and_judge_the_models(tmp_path) -> None:
+    """evaluate --truth-rounds R: the models are judged against each truth continued by up to R
+    rounds (TruthSolver.refine, until a round adds < refine_stop_mm), cached under the truth's
+    key plus R and the stop; the plain truth keeps its own entry and meaning, and a rerun loads
+    both."""
+    small = dict(models=("linear",), configs=1, horizons=(0.5,), seed=2, workers=1,
+                 truth=TruthSettings(directions=16, rounds=0, restarts=0, interior=16, batch=8),
+                 truth_cache=str(tmp_path))     # (rounds 0: the first pass only, to refine)
+    plain = run_truth_evaluation(TruthRunSettings(**small))
+    assert plain.truths[0]["status"] == "OK"
+    plain_file, = tmp_path.iterdir()
+    refined = run_truth_evaluation(TruthRunSettings(refine_rounds=2, refine_stop_mm=0.5, **small))
+    t0, t1 = plain.truths[0], refined.truths[0]
+    assert 1 <= t1["extra_rounds"] <= 2 and t0["extra_rounds"] == 0
+    assert t1["volume"] > t0["volume"] and t1["solves"] > t0["solves"]
+    q, dq = np.array(plain.samples[0]["q"]), np.array(plain.samples[0]["dq"])
+    seed = truth_seed(2, 0, 0.5, (0.5,))
+    path = truth_cache_path(tmp_path, q, dq, 0.5, "admissible", seed, small["truth"], (2, 0.5))
+    assert sorted(tmp_path.iterdir()) == sorted([plain_file, path])
+    assert plain_file == truth_cache_path(tmp_path, q, dq, 0.5, "admissible", seed,
+                                          small["truth"])
+    ref = GroundTruth.load(path)
+    assert np.all(ref.support_values >= GroundTruth.load(plain_file).support_values)
+    # the models are judged against the refined truth (here a larger hull: a smaller ratio)
+    assert refined.samples[0]["truth_volume"] == pytest.approx(ref.volume)
+    assert refined.samples[0]["volume_ratio"] < plain.samples[0]["volume_ratio"]
+    again = run_truth_evaluation(TruthRunSettings(refine_rounds=2, refine_stop_mm=0.5, **small))
+    assert again.truths[0]["truth_cached"] and not refined.truths[0]["truth_cached"]
+    assert again.truths[0]["volume"] == t1["volume"] and len(list(tmp_path.iterdir())) == 2
+    with pytest.raises(EvaluationError, match="refine_rounds"):
+        TruthRunSettings(refine_rounds=-1, models=("linear",))
+    with pytest.raises(EvaluationError, match="refine_stop_mm"):
+        TruthRunSettings(refine_stop_mm=0.0, models=("linear",))
+
+
 def test_truth_seed_and_cache_file_do_not_depend_on_the_other_horizons(tmp_path) -> None:
     # a run over a subset of the standard horizons (--horizons 0.5) must find the truths of a
     # full run: the seed follows the horizon's place in TRUTH_HORIZONS, not in the run's list
@@ -434,6 +496,11 @@ def test_refine_continues_an_unconverged_truth_and_keeps_a_converged_one(panda) 
     assert all(x is not None and x[4] <= settings.feasibility_tol for x in res)
     done = dataclasses.replace(t, last_round_gain_mm=0.05)
     assert solver.refine(done, Q_STAR, np.zeros(7), 3) is done
+    assert r.extra_rounds >= 1 and t.extra_rounds == 0
+    # a looser stop (stop_mm): a truth whose last round gained less is converged for it
+    loose = dataclasses.replace(t, last_round_gain_mm=0.5)
+    assert solver.refine(loose, Q_STAR, np.zeros(7), 3, stop_mm=1.0) is loose
+    assert solver.refine(loose, Q_STAR, np.zeros(7), 3) is not loose
     assert solver.refine(t, Q_STAR, np.zeros(7), 0) is t
     # a solver without rounds reports a gain of 0 without having run one: its truths continue
     no_rounds = TruthSolver(panda, dataclasses.replace(settings, rounds=0))

@@ -75,6 +75,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     truth.add_argument("--rounds", type=int, default=4,
                        help="at most this many refinement rounds of the truth (4; they stop "
                             "once a round adds < 0.1 mm)")
+    truth.add_argument("--truth-rounds", type=int, default=0,
+                       help="judge against refined truths: each truth (as without it, cached "
+                            "under its own key) continued by up to this many more refinement "
+                            "rounds, until one adds < --truth-stop mm (0: the plain truths; "
+                            "refined truths are cached under their own keys)")
+    truth.add_argument("--truth-stop", type=float, default=1.0,
+                       help="with --truth-rounds: stop once a round adds less than this to "
+                            "every support value (mm; 1.0)")
     truth.add_argument("--truth-cache", default=None,
                        help="directory keeping computed truths: a rerun (e.g. with other "
                             "--models) reuses the identical ones")
@@ -119,7 +127,8 @@ def _truth_settings(args: argparse.Namespace):
             velocity_scale=args.velocity_scale, tolerance=args.tolerance, workers=args.workers,
             truth=TruthSettings(directions=args.directions, segments=args.segments, dt=args.dt,
                                 rounds=args.rounds),
-            truth_cache=args.truth_cache, nonlinear_preset=args.nonlinear_preset)
+            truth_cache=args.truth_cache, nonlinear_preset=args.nonlinear_preset,
+            refine_rounds=args.truth_rounds, refine_stop_mm=args.truth_stop)
     except (EvaluationError, TruthError) as exc:
         raise CliError(str(exc)) from exc
 
@@ -136,10 +145,13 @@ def _run_truth(args: argparse.Namespace, out: Path) -> int:
 
     settings = _truth_settings(args)
     first = (f" (from {settings.first_config})" if settings.first_config else "")
+    refined = (f", truths refined by up to {settings.refine_rounds} rounds (until one adds < "
+               f"{settings.refine_stop_mm:g} mm)" if settings.refine_rounds else "")
     print(f"ground truth '{settings.semantics}': {settings.configs} configurations{first} x "
           f"{len(settings.horizons)} horizons {list(settings.horizons)} s, models "
           f"{', '.join(settings.models)}, {settings.truth.directions} directions, seed "
-          f"{settings.seed}, {settings.tasks} tasks (configuration x horizon, longest first) on "
+          f"{settings.seed}{refined}, {settings.tasks} tasks (configuration x horizon, longest "
+          f"first) on "
           f"{settings.worker_count} worker(s)", file=sys.stderr)
     bar = None if args.quiet else ProgressBar(settings.tasks, "tasks")
     with _mapper(args) as mapper:

@@ -166,6 +166,7 @@ class GroundTruth:
     last_round_gain_median_mm: float = 0.0
     restart_spread_mm: float = 0.0           # median over restarted directions
     restart_spread_max_mm: float = 0.0
+    extra_rounds: int = 0                    # refinement rounds run by TruthSolver.refine
     rollouts: int = 0                        # rollouts with sensitivities
     solves: int = 0                          # SLSQP runs
     compute_s: float = 0.0                   # wall time
@@ -215,8 +216,8 @@ class GroundTruth:
                 "last_round_gain_median_mm": self.last_round_gain_median_mm,
                 "restart_spread_mm": self.restart_spread_mm,
                 "restart_spread_max_mm": self.restart_spread_max_mm,
-                "rollouts": self.rollouts, "solves": self.solves, "compute_s": self.compute_s,
-                "cpu_s": self.cpu_s}
+                "extra_rounds": self.extra_rounds, "rollouts": self.rollouts,
+                "solves": self.solves, "compute_s": self.compute_s, "cpu_s": self.cpu_s}
 
 
 def single_threaded_blas() -> int:
@@ -371,38 +372,58 @@ class _Problem:
         keys = [U[b].tobytes() for b in range(B)]
         first: dict[bytes, int] = {}          # each profile to simulate: its first row
         sens: dict[bytes, bool] = {}          # ... and whether with the derivatives
+        plain: dict[bytes, int] = {}          # ... and its first row without them
         for b, key in enumerate(keys):
             kept = self.memo.get(key)
             if kept is not None and (kept[2] if need[b] else not kept[2] or kept[0] is not None):
                 continue   # (a None of a rollout with derivatives may be finite without them)
             first.setdefault(key, b)
             sens[key] = sens.get(key, False) or bool(need[b])
+            if not need[b]:
+                plain.setdefault(key, b)
         for want in (True, False):
             rows = np.array([b for key, b in first.items() if sens[key] == want], int)
-            if not rows.size:
-                continue
-            if want:
-                self.rollouts += rows.size
-            with self.lock:
-                traj = self.solver.rollout.simulate(
-                    self.q0, self.dq0,
-                    self.tau_c + self.tau_h * U[rows].reshape(rows.size, self.K, self.n),
-                    self.horizon, self.semantics, sensitivities=want,
-                    like_sensitivities=not want)
-            for r, res in zip(rows, self._margins(traj, want)):
-                old = self.memo.pop(keys[r], None)
-                self.memo[keys[r]] = (res, old is not None and old[1], want)
+            self._simulate(U, keys, rows, want)
+        # a profile asked for with and without the derivatives in this batch was simulated once,
+        # with them: where their rollout is None (non-finite derivatives) its values may still
+        # be finite, so the rows without them get their own rollout, as in a batch of their own
+        redo = {key: b for key, b in plain.items() if sens[key] and self.memo[key][0] is None}
+        values = dict(zip(redo, self._simulate(U, keys, np.array(list(redo.values()), int),
+                                               False, keep=False)))
         out: list[tuple | None] = []
         for b, key in enumerate(keys):
             res, admitted, with_sens = self.memo[key]
             self.memo.move_to_end(key)
-            if wants[b] and not admitted:
-                self.memo[key] = (res, True, with_sens)
-                self.admit(res)
+            if not need[b] and key in values:
+                res = values[key]
+            if wants[b] and not admitted and self.admit(res):
+                self.memo[key] = (self.memo[key][0], True, with_sens)
             out.append(res)
         while len(self.memo) > self.MEMO:     # the least recently used go
             self.memo.popitem(last=False)
         return out
+
+    def _simulate(self, U: np.ndarray, keys: list[bytes], rows: np.ndarray, grads: bool,
+                  keep: bool = True) -> list[tuple | None]:
+        """The rollout results of the rows ``rows`` of U (one batched rollout, with or without
+        the derivatives); ``keep``: into the memo (keys[r] -> (result, whether it joined the
+        pool: kept from an earlier entry, with the derivatives: ``grads``))."""
+        if not rows.size:
+            return []
+        if grads:
+            self.rollouts += rows.size
+        with self.lock:
+            traj = self.solver.rollout.simulate(
+                self.q0, self.dq0,
+                self.tau_c + self.tau_h * U[rows].reshape(rows.size, self.K, self.n),
+                self.horizon, self.semantics, sensitivities=grads,
+                like_sensitivities=not grads)
+        results = self._margins(traj, grads)
+        if keep:
+            for r, res in zip(rows, results):
+                old = self.memo.pop(keys[r], None)
+                self.memo[keys[r]] = (res, old is not None and old[1], grads)
+        return results
 
     def _margins(self, traj: Trajectory, grads: bool = True) -> list[tuple | None]:
         gain = np.tile(self.tau_h, self.K)                            # d tau / d u
@@ -832,18 +853,19 @@ class TruthSolver:
         return self._finish(out, prob, t0)
 
     def refine(self, truth: GroundTruth, q: np.ndarray, dq: np.ndarray,
-               rounds: int) -> GroundTruth:
+               rounds: int, stop_mm: float = 0.1) -> GroundTruth:
         """``rounds`` more refinement rounds continuing ``truth`` (computed by this solver's
         settings at (q, dq)): resumable, so a cached truth can grow without being computed
         again.
 
-        A truth whose last round gained less than 0.1 mm (``last_round_gain_mm``) stopped on
-        its own: more rounds would not run, and it is returned as it is (the same object,
-        bit for bit); with ``settings.rounds`` 0 no round ran, so the rounds start. Otherwise
-        its round limit stopped it: the rounds continue from its
+        A truth whose last round gained less than ``stop_mm`` (``last_round_gain_mm``; the
+        search's own rule: 0.1 mm) stopped on its own: it is returned as it is (the same
+        object, bit for bit); with ``settings.rounds`` 0 no round ran, so the rounds start.
+        Otherwise its round limit stopped it: the rounds continue from its
         state, i.e. per direction its profile (simulated again: the same end point and value,
         -inf where it is not admissible) and a pool of its support points (the same support),
-        and stop like the first ones once a round adds less than 0.1 mm. The result keeps the
+        and stop once a round adds less than ``stop_mm`` to every support value (or after
+        ``rounds``; ``extra_rounds`` counts the rounds run over all calls). The result keeps the
         interior samples and the restart spread; support values only grow; its
         ``last_round_gain_mm`` is that of the last round run (the convergence to report),
         rollouts, solves, compute_s and cpu_s add this call's. Calling it again continues
@@ -853,7 +875,7 @@ class TruthSolver:
         t0 = time.perf_counter(), time.process_time()
         # a truth of a solver without rounds reports a gain of 0 without having run one
         if (not truth.ok or int(rounds) <= 0
-                or (self.settings.rounds > 0 and truth.last_round_gain_mm < 0.1)):
+                or (self.settings.rounds > 0 and truth.last_round_gain_mm < stop_mm)):
             return truth
         q = np.asarray(q, float).reshape(-1)
         dq = np.asarray(dq, float).reshape(-1)
@@ -876,14 +898,15 @@ class TruthSolver:
                     val[i], ends[i] = float(D[i] @ res[0][-1]), res[0][-1].copy()
         prob.pool.add(np.asarray(truth.support_points, float))
         nbr = np.argsort(-(D @ D.T), axis=1)[:, 1:s.neighbours + 1]
-        gains, _ = self._rounds(prob, D, nbr, val, U, ends, int(rounds))
+        gains, done = self._rounds(prob, D, nbr, val, U, ends, int(rounds), stop_mm / 1e3)
         support, points = prob.pool.support(D)
         out = dataclasses.replace(
             truth, support_values=support, support_points=points,
             profiles=np.stack([prob.taus(u) for u in U]),
             points=np.vstack([points, truth.interior_points]),
             last_round_gain_mm=float(gains.max()) * 1e3,
-            last_round_gain_median_mm=float(np.median(gains)) * 1e3)
+            last_round_gain_median_mm=float(np.median(gains)) * 1e3,
+            extra_rounds=truth.extra_rounds + done)
         out.hull = convex_hull(out.points)
         self._finish(out, prob, t0)
         out.rollouts += truth.rollouts
@@ -949,15 +972,10 @@ class TruthSolver:
             cands += [(float(D[i] @ ends[j]), U[j]) for j in nbr[i] if math.isfinite(val[j])]
             return max(cands, key=lambda c: c[0])[1]
 
-        def take(idx, results) -> None:
-            for i, (v, u, e) in zip(idx, results):
-                if v > val[i]:
-                    val[i], U[i], ends[i] = v, u, e
-
         W = max(1, int(s.batch))
         for lo in range(0, n_dir, W):
             idx = list(range(lo, min(n_dir, lo + W)))
-            take(idx, prob.solve_many([(D[i], first_start(i)) for i in idx]))
+            self._take(val, U, ends, idx, prob.solve_many([(D[i], first_start(i)) for i in idx]))
         if prob.semantics == "clamp" and s.polish:
             self._polish(prob, D, val, U, ends)
         # refinement rounds: restart a direction from a neighbour whose end point beats its own
@@ -972,7 +990,7 @@ class TruthSolver:
             for a, i in enumerate(idx):
                 mine = res[a * s.restarts:(a + 1) * s.restarts]
                 vals = [val[i]] + [v for v, _, _ in mine]
-                take([i] * len(mine), mine)
+                self._take(val, U, ends, [i] * len(mine), mine)
                 finite = [x for x in vals if math.isfinite(x)]
                 if len(finite) > 1:
                     spreads.append(max(finite) - min(finite))
@@ -1001,18 +1019,19 @@ class TruthSolver:
             out.status, out.reason = "OK", ""
 
     def _rounds(self, prob: _Problem, D: np.ndarray, nbr: np.ndarray, val: np.ndarray,
-                U: np.ndarray, ends: np.ndarray, rounds: int) -> tuple[np.ndarray, int]:
-        """At most ``rounds`` refinement rounds (stopping after one that adds less than 0.1 mm
-        to every support value): every direction i with a neighbour j whose end point beats
-        its own (d_i . x_j > val_i) is solved again from the best such neighbour's profile,
-        ``settings.batch`` at a time; val, U and ends (per direction: its best end value,
-        profile and end point) are updated in place. The gains of the last round run (m, per
-        direction, of the pool's support) and the number of rounds run."""
+                U: np.ndarray, ends: np.ndarray, rounds: int,
+                stop: float = 1e-4) -> tuple[np.ndarray, int]:
+        """At most ``rounds`` refinement rounds (stopping after one that adds less than
+        ``stop`` (m; 0.1 mm) to every support value): every direction i with a neighbour j
+        whose end point beats its own (d_i . x_j > val_i) is solved again from the best such
+        neighbour's profile, ``settings.batch`` at a time; val, U and ends (per direction: its
+        best end value, profile and end point) are updated in place. The gains of the last
+        round run (m, per direction, of the pool's support) and the number of rounds run."""
         W = max(1, int(self.settings.batch))
         gains = np.zeros(D.shape[0])
         done = 0
-        for r in range(rounds):   # until a round adds less than 0.1 mm anywhere
-            if r and gains.max() < 1e-4:
+        for r in range(rounds):   # until a round adds less than `stop` anywhere
+            if r and gains.max() < stop:
                 break
             before = self._support(prob, D)
             todo = [i for i in range(D.shape[0]) if any(
@@ -1025,9 +1044,7 @@ class TruthSolver:
                     if j is not None and float(D[i] @ ends[j]) > val[i] + 1e-6:
                         idx.append(i)
                         tasks.append((D[i], U[j]))
-                for i, (v, u, e) in zip(idx, prob.solve_many(tasks, refine=True)):
-                    if v > val[i]:
-                        val[i], U[i], ends[i] = v, u, e
+                self._take(val, U, ends, idx, prob.solve_many(tasks, refine=True))
             gains = np.maximum(self._support(prob, D) - before, 0.0)
             done += 1
         return gains, done
@@ -1075,6 +1092,15 @@ class TruthSolver:
         traj = self.rollout.simulate(prob.q0, prob.dq0, profiles, prob.horizon, prob.semantics)
         at = np.unique(np.ceil(np.arange(1, 5) * prob.steps / 4).astype(int))
         return traj.x[:, at].reshape(-1, 3), traj.x[:, -1]
+
+    @staticmethod
+    def _take(val: np.ndarray, U: np.ndarray, ends: np.ndarray, idx,
+              results: list[tuple]) -> None:
+        """Per direction i of ``idx``, the solve result (value, u, end point) of ``results``
+        replaces its best (val[i], U[i], ends[i]) when strictly better (in place)."""
+        for i, (v, u, e) in zip(idx, results):
+            if v > val[i]:
+                val[i], U[i], ends[i] = v, u, e
 
     @staticmethod
     def _support(prob: _Problem, D: np.ndarray) -> np.ndarray:

@@ -25,6 +25,13 @@ Truth cache (``truth_cache``): a truth is stored under a key of everything that 
 state, the horizon, the semantics, the truth seed, every ``TruthSettings`` field and the
 semantics' ``TRUTH_VERSION`` (bumped when the search changes what it finds), so a rerun reuses
 identical truths and recomputes only the missing ones; any settings change gives other keys.
+
+Refined truths (``refine_rounds`` R > 0, ``evaluate --truth-rounds R``): each truth (cached or
+computed as above, and kept under its own key) continued by up to R more refinement rounds
+(``TruthSolver.refine``), stopping after a round that adds less than ``refine_stop_mm`` to every
+support value; the models are judged against the refined truth, stored under the truth's key
+plus R and the stop (``truth_cache_path``'s ``refine``), so the plain entries keep their meaning
+and a rerun reuses both.
 """
 from __future__ import annotations
 
@@ -101,13 +108,17 @@ def truth_seed(seed: int, index: int, horizon: float, horizons=TRUTH_HORIZONS) -
 
 
 def truth_cache_path(cache_dir, q, dq, horizon: float, semantics: str, seed: int,
-                     settings: TruthSettings) -> Path:
+                     settings: TruthSettings, refine: tuple[int, float] | None = None) -> Path:
     """The truth cache's file of one truth: the key hashes everything that defines it (the
     state, the horizon, the semantics, the truth seed, every TruthSettings field and
-    the semantics' TRUTH_VERSION)."""
+    the semantics' TRUTH_VERSION). ``refine`` (R, stop_mm) with R > 0: the file of that truth
+    refined by up to R more rounds stopping below stop_mm (``TruthRunSettings.refine_rounds``),
+    the same key plus both."""
     key = hashlib.sha1(json.dumps(
         [TRUTH_VERSION[semantics], np.asarray(q).tolist(), np.asarray(dq).tolist(), horizon,
          semantics, seed, dataclasses.asdict(settings)]).encode()).hexdigest()[:20]
+    if refine is not None and int(refine[0]) > 0:
+        key += f"-refined-r{int(refine[0])}-stop{float(refine[1])!r}mm"
     return Path(cache_dir) / f"truth-{semantics}-{key}.npz"
 
 
@@ -150,6 +161,8 @@ class TruthRunSettings:
     truth: TruthSettings = field(default_factory=TruthSettings)
     truth_cache: str | None = None   # directory of computed truths (reused when identical)
     nonlinear_preset: str = "default"   # the settings of model nonlinear (NONLINEAR_PRESETS)
+    refine_rounds: int = 0     # more refinement rounds of every truth (TruthSolver.refine)
+    refine_stop_mm: float = 1.0   # ... until one adds less than this to every support value
 
     def __post_init__(self) -> None:
         if self.semantics not in SEMANTICS:
@@ -174,6 +187,11 @@ class TruthRunSettings:
             raise EvaluationError(f"slack must be >= 0, got {self.slack}")
         if int(self.workers) < 0:
             raise EvaluationError("workers must be >= 0")
+        if int(self.refine_rounds) < 0:
+            raise EvaluationError(f"refine_rounds must be >= 0, got {self.refine_rounds}")
+        if not (math.isfinite(self.refine_stop_mm) and self.refine_stop_mm > 0):
+            raise EvaluationError(f"refine_stop_mm must be a positive number of mm, got "
+                                  f"{self.refine_stop_mm}")
         try:
             check_nonlinear_preset(self.nonlinear_preset)
         except OptionsError as exc:
@@ -253,7 +271,31 @@ class TruthConfigurationEvaluator:
 
     def _truth(self, q, dq, horizon: float, linear: Polytope, seed: int) -> GroundTruth:
         """The ground truth, from ``truth_cache`` when it holds the same one (same state,
-        horizon, semantics, truth settings and seed), else computed (and stored there)."""
+        horizon, semantics, truth settings and seed), else computed (and stored there); with
+        ``refine_rounds`` the refined one, likewise (from the plain one, likewise)."""
+        s = self.settings
+        if not s.refine_rounds:
+            return self._plain_truth(q, dq, horizon, linear, seed)
+        path = None
+        if s.truth_cache:
+            path = truth_cache_path(s.truth_cache, q, dq, horizon, s.semantics, seed, s.truth,
+                                    (s.refine_rounds, s.refine_stop_mm))
+            if path.is_file():
+                try:
+                    truth = GroundTruth.load(path)
+                except TruthError:
+                    pass
+                else:
+                    self.cached = True
+                    return truth
+        truth = self.solver.refine(self._plain_truth(q, dq, horizon, linear, seed), q, dq,
+                                   s.refine_rounds, s.refine_stop_mm)
+        self.cached = False
+        if path is not None:
+            truth.save(path)
+        return truth
+
+    def _plain_truth(self, q, dq, horizon: float, linear: Polytope, seed: int) -> GroundTruth:
         s = self.settings
         path = None
         self.cached = False
