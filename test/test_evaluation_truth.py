@@ -396,9 +396,14 @@ def test_refined_truths_have_their_own_cache_key_and_judge_the_models(tmp_path) 
                                           small["truth"])
     ref = GroundTruth.load(path)
     assert np.all(ref.support_values >= GroundTruth.load(plain_file).support_values)
-    # the models are judged against the refined truth (here a larger hull: a smaller ratio)
+    # the models are judged against the refined truth (here a larger hull: a smaller ratio),
+    # and, in the same row, against the plain one: the plain run's values
     assert refined.samples[0]["truth_volume"] == pytest.approx(ref.volume)
     assert refined.samples[0]["volume_ratio"] < plain.samples[0]["volume_ratio"]
+    for k in ("coverage", "volume_ratio", "hausdorff_out_mm", "hausdorff_in_mm"):
+        assert refined.samples[0][f"unrefined_{k}"] == plain.samples[0][k], k
+        assert f"unrefined_{k}" not in plain.samples[0]
+    assert t1["unrefined_volume"] == t0["volume"]
     again = run_truth_evaluation(TruthRunSettings(refine_rounds=2, refine_stop_mm=0.5, **small))
     assert again.truths[0]["truth_cached"] and not refined.truths[0]["truth_cached"]
     assert again.truths[0]["volume"] == t1["volume"] and len(list(tmp_path.iterdir())) == 2

@@ -31,7 +31,10 @@ computed as above, and kept under its own key) continued by up to R more refinem
 (``TruthSolver.refine``), stopping after a round that adds less than ``refine_stop_mm`` to every
 support value; the models are judged against the refined truth, stored under the truth's key
 plus R and the stop (``truth_cache_path``'s ``refine``), so the plain entries keep their meaning
-and a rerun reuses both.
+and a rerun reuses both. Each sample also carries the metrics against the plain truth
+(``unrefined_coverage``, ``unrefined_volume_ratio``, ``unrefined_hausdorff_out_mm``,
+``unrefined_hausdorff_in_mm``; each truth row ``unrefined_volume`` and
+``unrefined_last_round_gain_mm``): the same polytopes judged both ways in one run.
 """
 from __future__ import annotations
 
@@ -245,6 +248,7 @@ class TruthConfigurationEvaluator:
             self._model(m, self.robot.neutral(), np.zeros(self.robot.n), warm)
         self.setup_s = time.perf_counter() - t0
         self.cached = False        # whether the last _truth came from truth_cache
+        self.plain: GroundTruth | None = None   # with refine_rounds: the last truth unrefined
 
     def _model(self, model: str, q, dq, opts: ReachableSpaceOptions) -> Polytope:
         if model == CUBE:
@@ -274,8 +278,10 @@ class TruthConfigurationEvaluator:
         horizon, semantics, truth settings and seed), else computed (and stored there); with
         ``refine_rounds`` the refined one, likewise (from the plain one, likewise)."""
         s = self.settings
+        self.plain = self._plain_truth(q, dq, horizon, linear, seed)
         if not s.refine_rounds:
-            return self._plain_truth(q, dq, horizon, linear, seed)
+            return self.plain
+        plain_cached = self.cached
         path = None
         if s.truth_cache:
             path = truth_cache_path(s.truth_cache, q, dq, horizon, s.semantics, seed, s.truth,
@@ -288,9 +294,8 @@ class TruthConfigurationEvaluator:
                 else:
                     self.cached = True
                     return truth
-        truth = self.solver.refine(self._plain_truth(q, dq, horizon, linear, seed), q, dq,
-                                   s.refine_rounds, s.refine_stop_mm)
-        self.cached = False
+        truth = self.solver.refine(self.plain, q, dq, s.refine_rounds, s.refine_stop_mm)
+        self.cached = plain_cached and truth is self.plain     # (a converged one: as it was)
         if path is not None:
             truth.save(path)
         return truth
@@ -324,6 +329,10 @@ class TruthConfigurationEvaluator:
                             truth_seed(s.seed, index, horizon, s.horizons))
         truth_row = {"config": index, "horizon": horizon, **truth.summary(),
                      "truth_cached": self.cached}
+        plain = self.plain if s.refine_rounds else None
+        if plain is not None:
+            truth_row.update(unrefined_volume=plain.volume,
+                             unrefined_last_round_gain_mm=plain.last_round_gain_mm)
         rows = []
         # P_x's m1-m3 once: its X (and Vol(CH(X))) is also the fallback of a set without torques
         m123_lin, X_lin = self._m123(linear, q, dq, horizon, None)
@@ -341,6 +350,13 @@ class TruthConfigurationEvaluator:
                 row.update(coverage=tm.coverage, volume_ratio=tm.volume_ratio,
                            hausdorff_out_mm=tm.hausdorff_out_mm,
                            hausdorff_in_mm=tm.hausdorff_in_mm, metrics_reason=tm.reason)
+                if plain is not None and plain.ok:   # the same polytope, the plain truth
+                    tu = truth_metrics(poly if poly.ok else None, plain.points, plain.hull,
+                                       s.slack)
+                    row.update(unrefined_coverage=tu.coverage,
+                               unrefined_volume_ratio=tu.volume_ratio,
+                               unrefined_hausdorff_out_mm=tu.hausdorff_out_mm,
+                               unrefined_hausdorff_in_mm=tu.hausdorff_in_mm)
             else:
                 row.update(coverage=None, volume_ratio=None, hausdorff_out_mm=None,
                            hausdorff_in_mm=None, metrics_reason=f"truth {truth.status}: "
