@@ -18,6 +18,7 @@ from reachable_space_ros.core import (
     ReachableSpaceOptions,
     RobotModel,
     Segment,
+    StateError,
     Status,
 )
 from reachable_space_ros.core.clipping import chebyshev_center
@@ -208,6 +209,27 @@ def test_model_option_is_run_time_selectable(panda):
     assert lin.torques.shape[0] == len(lin.vertices) and out.torques.shape == (0, 7)
     # the outer bound contains the linear polytope's vertices here (at rest, short horizon)
     assert _outside(out, lin.vertices) <= 1e-9 and out.volume > lin.volume
+
+
+def test_outer_runs_the_kinematic_passes_only(panda):
+    """`model: outer` needs no M and no tau_d: its computations skip CRBA and RNEA, publish
+    the very positions of the full passes, and leave the computer's other models unaffected."""
+    comp = ReachableSpaceComputer(panda, ReachableSpaceOptions(warm_start=False))
+    rng = np.random.default_rng(11)
+    for q, dq in _states(panda, rng)[:4]:
+        lin = comp.compute(q, dq)
+        out = comp.compute(q, dq, options=comp.options.replace(model="outer"))
+        with pytest.raises(StateError):
+            _ = comp.evaluator.dynamics   # the last evaluation was kinematic only
+        assert np.array_equal(out.current_position, lin.current_position)
+        assert np.array_equal(out.free_position, lin.free_position)
+        again = comp.compute(q, dq)   # linear after outer: the full passes again
+        assert np.array_equal(again.vertices, lin.vertices) and again.volume == lin.volume
+        ps = comp.evaluator.points([panda.tip_frame])
+        comp.evaluator.evaluate_kinematics(q, dq)
+        kin = comp.evaluator.points([panda.tip_frame])
+        for a, b in ((ps.x, kin.x), (ps.J, kin.J), (ps.dJdq, kin.dJdq), (ps.dq, kin.dq)):
+            assert np.array_equal(a, b)
 
 
 def test_non_revolute_joint_is_refused(panda):

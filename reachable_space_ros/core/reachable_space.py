@@ -45,7 +45,7 @@ if TYPE_CHECKING:
     from .nonlinear import NonlinearModel
     from .outer import OuterBound
 
-from .state_terms import DynamicsTerms, PointSet, StateError, StateEvaluator
+from .state_terms import DynamicsTerms, JointState, PointSet, StateError, StateEvaluator
 
 __all__ = [
     "OptionsError",
@@ -361,7 +361,7 @@ class ReachableSpaceComputer:
         opts = options or self.options
         t0 = time.perf_counter()
         try:
-            dyn = self._evaluate(q, dq)
+            dyn = self._evaluate(q, dq, opts)
         except _Failure as f:
             return [self._failed("frame", fr, opts, f, t0) for fr in frames]
         out = []
@@ -479,15 +479,20 @@ class ReachableSpaceComputer:
         t0 = time.perf_counter()
         try:
             spec = make_spec()
-            dyn = self._evaluate(q, dq)
+            dyn = self._evaluate(q, dq, opts)
         except _Failure as f:
             return self._failed(kind, label, opts, f, t0)
         except ModelError as exc:
             return self._failed(kind, label, opts, _Failure(Status.FAILED, str(exc)), t0)
         return self._solve(kind, label, dyn, spec, opts, t0)
 
-    def _evaluate(self, q, dq) -> DynamicsTerms:
+    def _evaluate(self, q, dq, opts: ReachableSpaceOptions | None = None) -> JointState:
+        """The state's terms: for `model: outer` the kinematic passes only (it needs no M and
+        no tau_d: core/outer.py bounds the motion by the limits), else all of them.
+        """
         try:
+            if opts is not None and opts.model == "outer":
+                return self.evaluator.evaluate_kinematics(q, dq)
             return self.evaluator.evaluate(q, dq)
         except StateError as exc:
             raise _Failure(Status.FAILED, f"bad state: {exc}") from exc
@@ -536,9 +541,11 @@ class ReachableSpaceComputer:
         except (ModelError, ValueError):  # no (usable) collision geometry: nothing to warm
             pass
 
-    def _solve(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
+    def _solve(self, kind: str, label: str, dyn: JointState, spec: PointSpec,
                opts: ReachableSpaceOptions, t0: float) -> Polytope:
-        """The polytope of the points of `spec` at the evaluated state, by ``opts.model``."""
+        """The polytope of the points of `spec` at the evaluated state, by ``opts.model``
+        (``dyn`` the DynamicsTerms of every model but `outer`'s, ``_evaluate``).
+        """
         return getattr(self, _MODEL_SOLVERS[opts.model])(kind, label, dyn, spec, opts, t0)
 
     def _solve_nonlinear(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
@@ -649,7 +656,7 @@ class ReachableSpaceComputer:
             return self._failed(kind, label, opts, _Failure(
                 Status.FAILED, f"internal error: {type(exc).__name__}: {exc}"), t0, x, x_free)
 
-    def _solve_outer(self, kind: str, label: str, dyn: DynamicsTerms, spec: PointSpec,
+    def _solve_outer(self, kind: str, label: str, dyn: JointState, spec: PointSpec,
                      opts: ReachableSpaceOptions, t0: float) -> Polytope:
         """`model: outer` (core/outer.py): the guaranteed outer bound of every position of the
         points over [0, t_h] under any torque profile within the limits; no torques.

@@ -19,7 +19,8 @@ from .errors import ReachableSpaceError
 from .frames import frame_by_name
 from .robot_model import RobotModel
 
-__all__ = ["DynamicsTerms", "PointTerms", "PointSet", "StateEvaluator", "StateError", "x_star"]
+__all__ = ["DynamicsTerms", "JointState", "PointTerms", "PointSet", "StateEvaluator", "StateError",
+           "x_star"]
 
 
 class StateError(ReachableSpaceError, ValueError):
@@ -27,7 +28,21 @@ class StateError(ReachableSpaceError, ValueError):
 
 
 @dataclass(frozen=True)
-class DynamicsTerms:
+class JointState:
+    """One evaluated state (q, dq): what ``StateEvaluator.evaluate_kinematics`` returns.
+
+    Attributes
+    ----------
+    q, dq : numpy.ndarray
+        (n,) joint positions [rad or m] and velocities [rad/s or m/s].
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+
+
+@dataclass(frozen=True)
+class DynamicsTerms(JointState):
     """Joint-space terms of eq. 1 at one state (q, dq).
 
     Attributes
@@ -40,8 +55,6 @@ class DynamicsTerms:
         (n,) torque holding the state: tau_d = C(q, dq) dq + tau_g(q) (eq. 1) [N m or N].
     """
 
-    q: np.ndarray
-    dq: np.ndarray
     M: np.ndarray       # (n, n) symmetric positive definite mass matrix
     tau_d: np.ndarray   # (n,) C(q, dq) dq + tau_g(q)
 
@@ -200,6 +213,7 @@ class StateEvaluator:
         self.data = robot.model.createData()
         self._zero = np.zeros(robot.n)
         self._dyn: DynamicsTerms | None = None
+        self._state: JointState | None = None   # the last evaluated state (either pass)
         self._joint_cache: dict[int, tuple] = {}
         self._lower = np.tril_indices(robot.n, -1)
         self._frames: dict[str, tuple[int, pin.SE3]] = {}
@@ -225,6 +239,44 @@ class StateEvaluator:
         StateError
             Wrong sizes, or a NaN or inf.
         """
+        q, dq = self._checked(q, dq)
+        model, data = self.model, self.data
+        M = pin.crba(model, data, q).copy()
+        M[self._lower] = M.T[self._lower]  # CRBA fills the upper triangle only
+        tau_d = pin.rnea(model, data, q, dq, self._zero).copy()
+        self._kinematics(q, dq)
+        self._dyn = DynamicsTerms(q=q, dq=dq, M=M, tau_d=tau_d)
+        self._state = self._dyn
+        return self._dyn
+
+    def evaluate_kinematics(self, q, dq) -> JointState:
+        """The kinematic passes of `evaluate` alone (forward kinematics with ddq = 0, the joint
+        Jacobians): what `point` and `points` need, without M and tau_d (`model: outer`, which
+        bounds positions from the limits only). `dynamics` raises until the next `evaluate`.
+
+        Parameters
+        ----------
+        q, dq : array_like
+            (n,) joint positions and velocities, finite.
+
+        Returns
+        -------
+        JointState
+            The checked (q, dq).
+
+        Raises
+        ------
+        StateError
+            Wrong sizes, or a NaN or inf.
+        """
+        q, dq = self._checked(q, dq)
+        self._kinematics(q, dq)
+        self._dyn = None
+        self._state = JointState(q=q, dq=dq)
+        return self._state
+
+    def _checked(self, q, dq) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) as fresh float vectors; StateError on wrong sizes or a NaN or inf."""
         n = self.robot.n
         q = np.array(q, dtype=float).reshape(-1)
         dq = np.array(dq, dtype=float).reshape(-1)
@@ -232,23 +284,33 @@ class StateEvaluator:
             raise StateError(f"q and dq must have {n} entries, got {q.size} and {dq.size}")
         if not (np.isfinite(q).all() and np.isfinite(dq).all()):
             raise StateError("q or dq contains NaN or inf")
+        return q, dq
+
+    def _kinematics(self, q: np.ndarray, dq: np.ndarray) -> None:
+        """Forward kinematics with ddq = 0 and the joint Jacobians (the passes `points` reads;
+        after RNEA, which leaves gravity in the accelerations, they are recomputed
+        gravity-free).
+        """
         model, data = self.model, self.data
-        M = pin.crba(model, data, q).copy()
-        M[self._lower] = M.T[self._lower]  # CRBA fills the upper triangle only
-        tau_d = pin.rnea(model, data, q, dq, self._zero).copy()
-        # rnea leaves gravity in the accelerations; recompute them gravity-free with ddq = 0
         pin.forwardKinematics(model, data, q, dq, self._zero)
         pin.computeJointJacobians(model, data, q)
         self._joint_cache.clear()
-        self._dyn = DynamicsTerms(q=q, dq=dq, M=M, tau_d=tau_d)
-        return self._dyn
 
     @property
     def dynamics(self) -> DynamicsTerms:
-        """The terms of the last ``evaluate(q, dq)`` (StateError before any)."""
+        """The terms of the last ``evaluate(q, dq)`` (StateError before any, and after an
+        ``evaluate_kinematics``).
+        """
         if self._dyn is None:
             raise StateError("evaluate(q, dq) first")
         return self._dyn
+
+    @property
+    def state(self) -> JointState:
+        """The last evaluated state, of either pass (StateError before any)."""
+        if self._state is None:
+            raise StateError("evaluate(q, dq) first")
+        return self._state
 
     def _joint(self, jid: int) -> tuple:
         """Per-joint quantities in base axes: R, t, Jv, Jw, [omega]x, [alpha]x, classical
@@ -306,7 +368,7 @@ class StateEvaluator:
         StateError
             No state evaluated yet.
         """
-        dyn = self.dynamics  # raises if no state
+        dyn = self.state  # raises if no state
         frames = [frames] if isinstance(frames, str) else list(frames)
         P = len(frames)
         if P == 1:  # the common case, without the grouping machinery
@@ -338,7 +400,7 @@ class StateEvaluator:
             J[idx] = Jv[None] - _skew_batch(r) @ Jw
             wxr = r @ Sw.T
             dJdq[idx] = a0 + r @ Sa.T + wxr @ Sw.T
-        return PointSet(x=x, J=J, dJdq=dJdq, dq=self.dynamics.dq)
+        return PointSet(x=x, J=J, dJdq=dJdq, dq=dyn.dq)
 
     def point(self, frame: str, offset=None) -> PointTerms:
         """Terms of one point of the last evaluated state (`points` with one point).
