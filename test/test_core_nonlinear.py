@@ -251,8 +251,10 @@ def test_warm_start_from_the_previous_tick_stays_admissible(panda, window):
 @pytest.mark.parametrize("with_planes", [False, True], ids=["free", "planes"])
 def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes):
     """A warm call's step 3 takes the trajectories of the previous torques it already simulated
-    at the reference step (``_remember``) instead of simulating them again: the published
-    vertices and torques are the same numbers as with every torque simulated again."""
+    at the reference step (``_simulate_once``'s memo) instead of simulating them again, and
+    each distinct torque is simulated once (duplicates, step 3's fall-backs to iterates that
+    did not move): the published vertices and torques are the same numbers as with every
+    torque simulated again."""
     settings = NonlinearSettings(directions=10, iterations=4, extra_directions=20,
                                  extra_iterations=3, warm_directions=8)
     ev = StateEvaluator(panda)
@@ -263,8 +265,11 @@ def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes)
     reused = []
     for memo in (True, False):
         model = NonlinearModel(panda, settings)
-        if not memo:
-            model._remember = lambda *args: None          # step 3 simulates every torque
+        if not memo:                                      # every torque simulated again
+            def fresh(roll, q, dq, taus, opts, positions, memo, once=model._simulate_once):
+                memo.clear()
+                return once(roll, q, dq, taus, opts, positions, memo)
+            model._simulate_once = fresh
         kept: list[int] = []
         verify = model._verify
 
@@ -282,8 +287,6 @@ def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes)
         reused.append(model._simulated)
         if memo:    # the cold call keeps nothing; each warm call all its previous torques
             assert kept[0] == 0 and min(kept[1:]) >= 30
-        else:
-            assert max(kept) == 0
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a.vertices, b.vertices)
         np.testing.assert_array_equal(a.torques, b.torques)

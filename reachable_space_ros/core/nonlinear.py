@@ -423,9 +423,9 @@ class NonlinearModel:
         hi = np.minimum(self._tau_hi - cur[relin], rho[relin])
         mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
         Gr, gr = G_all[inv_r], g_all[inv_r]
-        with np.errstate(invalid="ignore"):
-            worst = (gr + np.einsum("mrn,mn->mr", Gr, mid)
-                     + np.einsum("mrn,mn->mr", np.abs(Gr), rad))
+        with np.errstate(invalid="ignore"):   # stacked matrix-vector products (BLAS): ~10x
+            worst = (gr + np.matmul(Gr, mid[:, :, None])[..., 0]   # einsum's cost at m = 200
+                     + np.matmul(np.abs(G_all)[inv_r], rad[:, :, None])[..., 0])
             keep = np.isfinite(worst) & (worst + MARGIN_CAP > 0.0)
         for i, j in enumerate(relin.tolist()):
             lin_rows[j] = (gr[i, keep[i]], Gr[i, keep[i]], C[i])
@@ -741,22 +741,18 @@ class NonlinearModel:
         # leaves as they are: simulated with every position and kept for it (``_verify``)
         keep = lin.dt == float(s.dt)
         pos = "all" if keep else self._trial_positions(opts.planes)
-        tr = lin.simulate(q, dq, W, opts.horizon, positions=pos)
-        ok = self._ok(tr, opts.planes)
-        if keep:
-            self._simulated = {}
-            self._remember(W, tr, ok)
+        memo: dict = {}
+        ok = self._simulate_once(lin, q, dq, W, opts, pos, memo)
         bad = np.flatnonzero(~ok)
         for a in WARM_SHRINK:
             if bad.size == 0:
                 break
             cand = tau0 + a * (W[bad] - tau0)
-            tr = lin.simulate(q, dq, cand, opts.horizon, positions=pos)
-            ok = self._ok(tr, opts.planes)
-            if keep:
-                self._remember(cand, tr, ok)
+            ok = self._simulate_once(lin, q, dq, cand, opts, pos, memo)
             W[bad[ok]] = cand[ok]
             bad = bad[~ok]
+        if keep:
+            self._simulated = memo
         k = int(s.warm_directions)
         tick = self._ticks.get(key, 0)
         self._ticks[key] = tick + 1
@@ -948,34 +944,45 @@ class NonlinearModel:
             pool = np.vstack([pool, sub])
         return (np.vstack(found) if found else np.zeros((0, n))), lps, steps
 
-    def _remember(self, taus: np.ndarray, tr: Trajectory, ok: np.ndarray) -> None:
-        """Keep each torque's reference trajectory positions and admissibility for step 3 of
-        this call (``_verify``), keyed by its bytes.
+    def _simulate_once(self, roll: Rollout, q, dq, taus: np.ndarray, opts, positions: str,
+                       memo: dict) -> np.ndarray:
+        """(B,) admissible (``_ok``) of each torque of ``taus`` (B, n) at ``roll``; each
+        distinct torque not yet in ``memo`` ({torque bytes: (positions (NX, 3), admissible)},
+        this call's rollouts at ``roll`` with ``positions``) is simulated once and added (each
+        row of a batched rollout is computed on its own: the same numbers as simulating every
+        row, duplicates included).
         """
-        memo = cast(dict, self._simulated)
-        for t, x, a in zip(taus, tr.x, ok):
-            memo[t.tobytes()] = (x, bool(a))
+        keys = [t.tobytes() for t in taus]
+        todo: dict[bytes, int] = {}
+        for i, k in enumerate(keys):
+            if k not in memo and k not in todo:
+                todo[k] = i
+        if todo:
+            rows = list(todo.values())
+            tr = roll.simulate(q, dq, taus[rows], opts.horizon, positions=positions)
+            for k, x, a in zip(todo, tr.x, self._ok(tr, opts.planes)):
+                memo[k] = (x, bool(a))
+        return np.array([memo[k][1] for k in keys], dtype=bool)
 
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
         """Step 3: (torques (T, n), positions (T, N+1, 3)) of admissible reference rollouts
         (the extra directions' torques are dropped when not admissible at the reference).
         Torques already simulated at the reference step in this call (a warm call's previous
-        torques, ``_remember``) are not simulated again: each row of a batched rollout is
+        torques, ``_simulate_once``) are not simulated again: each row of a batched rollout is
         computed on its own, so their positions are the same numbers.
         """
         taus = np.vstack([tau0[None], np.unique(best, axis=0), extra])
         memo = {} if self._simulated is None else self._simulated
         self._simulated = None
-        found = [memo.get(t.tobytes()) for t in taus]
-        todo = np.array([i for i, f in enumerate(found) if f is None], dtype=int)
-        X = np.empty((taus.shape[0], steps_for(opts.horizon, ref.dt) + 1, 3))
-        ok = np.zeros(taus.shape[0], dtype=bool)
-        if todo.size:
-            tr = ref.simulate(q, dq, taus[todo], opts.horizon)
-            X[todo], ok[todo] = tr.x, self._ok(tr, opts.planes)
-        for i, f in enumerate(found):
-            if f is not None:
-                X[i], ok[i] = f
+
+        def positions_of(cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            ok = self._simulate_once(ref, q, dq, cand, opts, "all", memo)
+            X = np.empty((cand.shape[0], steps_for(opts.horizon, ref.dt) + 1, 3))
+            for i, t in enumerate(cand):
+                X[i] = memo[t.tobytes()][0]
+            return X, ok
+
+        X, ok = positions_of(taus)
         self.stepped_back = int((~ok).sum())
         keep_t, keep_x = [taus[ok]], [X[ok]]
         bad = set(map(bytes, (t.tobytes() for t in taus[~ok])))
@@ -986,10 +993,9 @@ class NonlinearModel:
             cand = np.unique(past[rows], axis=0)
             if cand.shape[0] == 0:
                 break
-            trc = ref.simulate(q, dq, cand, opts.horizon)
-            okc = self._ok(trc, opts.planes)
+            Xc, okc = positions_of(cand)   # a row that has not moved: not simulated again
             keep_t.append(cand[okc])
-            keep_x.append(trc.x[okc])
+            keep_x.append(Xc[okc])
             if okc.all():
                 break
             best = np.where(np.isin(np.arange(best.shape[0]), rows)[:, None], past, best)
