@@ -348,8 +348,9 @@ def bench_node_ticks(robot, ticks):
           "a tick sleeps 10 ms minus its own time, as at 100 Hz, so the thread can run), and "
           "no kept hull\n")
     print("| scenario | computer | p50 | p90 | p99 | max | ticks > 10 / 20 ms | / kept p50 |"
-          " ticks > 20 ms (a new message every 100, the first at 0: cold) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          " ticks > 20 ms (a new message every 100, the first at 0: cold) |"
+          " slowest of the 5 ticks after each new message (100, 200, ...) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, dist in (("planes10k_cut", (0.12, 0.12)), ("planes10k_far", (0.3, 1.0))):
         sets = [read_planes(decode_planes(serialize_message(m)))[0].planes
                 for m in plane_messages(dist)]
@@ -394,9 +395,13 @@ def bench_node_ticks(robot, ticks):
         for c, t in times.items():
             t = np.asarray(t)
             p50, p90, p99 = np.percentile(t, [50, 90, 99])
+            # the 5 ticks after each new message but the first (0: cold), the slowest of them
+            after = (np.max(t[np.add.outer(np.arange(100, ticks, 100), np.arange(5))], axis=1)
+                     if c != callbacks else np.array([]))
             print(f"| {name} | {c} | {p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
                   f"{int((t > 10).sum())} / {int((t > 20).sum())} | {p50 / ref:.2f}x | "
-                  f"{', '.join(map(str, np.flatnonzero(t > 20)))} |")
+                  f"{', '.join(map(str, np.flatnonzero(t > 20)))} | "
+                  f"{' / '.join(f'{v:.1f}' for v in after)} |")
 
 
 def bench_cold_parts(robot, sts, lp_states):
@@ -489,6 +494,8 @@ def main(argv=None) -> int:
     ap.add_argument("--kept-ticks", type=int, default=100, help="ticks of section 6")
     ap.add_argument("--only-kept", action="store_true", help="section 6 only")
     ap.add_argument("--only-node", action="store_true", help="section 7 only")
+    ap.add_argument("--node-ticks", type=int, default=300, help="ticks of section 7 (a new "
+                    "message every 100)")
     ap.add_argument("--only-obstacles", action="store_true", help="section 4 only")
     ap.add_argument("--only-cold", action="store_true", help="section 8 only")
     args = ap.parse_args(argv)
@@ -497,7 +504,7 @@ def main(argv=None) -> int:
     robot = RobotModel.panda()
     sts = states(robot, args.states)
     if args.only_node:
-        bench_node_ticks(robot, 300)
+        bench_node_ticks(robot, args.node_ticks)
         return 0
     if args.only_obstacles:
         bench_obstacles(robot, sts)

@@ -107,3 +107,75 @@ def test_engine_new_planes_start_their_kept_hull_in_the_callback() -> None:
             other.set_environment_obstacles([Obstacle.sphere("far", 0.1, [5.0, 5.0, 5.0])])
         other.set_environment_planes(msg)
         assert not other._computer._building
+
+
+def test_engine_new_planes_replace_the_set_in_use_once_their_kept_hull_is_built(
+        monkeypatch) -> None:
+    """background_hulls (the node): while a thread builds the kept dual hull of a set that
+    replaces planes in use, the ticks go on with the set in use (the same polytopes as an
+    engine that never got the new set); the first tick after the build uses the new set
+    through its kept hull (no cold clip on the tick); a build outlasting PLANE_SWAP_WAIT does
+    not hold the new set back; without background_hulls a new set is used at once."""
+    import threading
+
+    import numpy as np
+
+    from reachable_space_ros.app import engine as engine_module
+    from reachable_space_ros.core import reachable_space as rs
+    from reachable_space_ros.core.planes import Planes
+
+    gate, real = threading.Event(), rs.dual_hull
+
+    def gated(A, b, c):   # the builder thread's builds wait for the test (the plain engine's not)
+        if threading.current_thread().name.startswith("kept-dual-hull"):
+            assert gate.wait(60)
+        return real(A, b, c)
+
+    rng = np.random.default_rng(4)
+    config = NodeConfig.from_params({"rate": 0.0})
+    engine = ReachableSpaceEngine(config, background_hulls=True)
+    plain = ReachableSpaceEngine(config)   # the reference: sets applied at once
+    n = engine.robot.n
+    q0 = engine.robot.neutral()
+    centre = engine.compute(q0, np.zeros(n), 1).ee.vertices.mean(axis=0)
+    plain.compute(q0, np.zeros(n), 1)
+
+    def planes():
+        A = rng.normal(size=(1000, 3))
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+        return Planes(A, A @ centre + 0.12)
+
+    def tick(i, eng):
+        return eng.compute(q0 + 0.005 * i, np.zeros(n), i + 2).ee
+
+    first, second, third = planes(), planes(), planes()
+    for eng in (engine, plain):
+        eng.set_environment_planes(first)
+    for i in range(3):   # the first set (none in use before): used at once, its hull built
+        a, p = tick(i, engine), tick(i, plain)
+        np.testing.assert_allclose(a.volume, p.volume, rtol=1e-9)
+    engine._computer._builder.submit(lambda: None).result(60)
+    monkeypatch.setattr(rs, "dual_hull", gated)
+    engine.set_environment_planes(second)
+    assert engine.planes() is first and engine._computer.building(second)
+    for i in range(3, 6):   # its build is held: the ticks keep the first set
+        np.testing.assert_allclose(tick(i, engine).volume, tick(i, plain).volume, rtol=1e-9)
+        assert engine.planes() is first and engine.active_plane_count == 1000
+    gate.set()
+    engine._computer._builder.submit(lambda: None).result(60)
+    plain.set_environment_planes(second)
+    cold, real_clip = [], rs.clip_hull
+    monkeypatch.setattr(rs, "clip_hull", lambda *a, **kw: cold.append(1) or real_clip(*a, **kw))
+    a = tick(6, engine)
+    assert engine.planes() is second and not cold   # through the new set's kept hull
+    np.testing.assert_allclose(a.volume, tick(6, plain).volume, rtol=1e-9)
+    # a build that takes longer than PLANE_SWAP_WAIT: the new set is used without its hull
+    gate.clear()
+    monkeypatch.setattr(engine_module, "PLANE_SWAP_WAIT", 0.0)
+    engine.set_environment_planes(third)
+    plain.set_environment_planes(third)
+    a = tick(7, engine)
+    assert engine.planes() is third and cold
+    np.testing.assert_allclose(a.volume, tick(7, plain).volume, rtol=1e-9)
+    gate.set()
+    assert plain.planes() is third and not plain._computer.building(third)

@@ -15,7 +15,10 @@ and ``update``):
   ``cube`` holds the cube baseline when ``cube.publish``. Never raises on numeric trouble.
 - ``engine.process(names, position, velocity, stamp_ns) -> TickResult | None``: read + compute.
 - ``engine.set_environment_planes(planes | None)``: the latest EnvironmentPlanes (replaces the
-  previous set); combined with the static ``planes`` parameter (eq. 8-10).
+  previous set); combined with the static ``planes`` parameter (eq. 8-10). With
+  ``background_hulls`` (the node), a set that replaces planes in use while a thread builds its
+  kept dual hull takes effect at the first tick after that build, at most PLANE_SWAP_WAIT later
+  (``set_environment_planes``).
 - ``engine.set_environment_obstacles(obstacles | None)``: the latest environment_obstacles set
   (core Obstacles in the output base frame; replaces the previous set); combined with the static
   ``obstacles`` parameter. Every computation adds one plane per obstacle separating it from the
@@ -165,6 +168,12 @@ def build_robot(config: NodeConfig, urdf_xml: str | None = None) -> RobotModel:
     return RobotModel.panda(**kw)
 
 
+#: background_hulls (the node): the longest a new plane set whose kept dual hull a thread builds
+#: waits for it while the previous set stays in use [s] (set_environment_planes); then it is
+#: used without it (a cold clip of its cutting planes on the tick).
+PLANE_SWAP_WAIT = 0.1
+
+
 class ReachableSpaceEngine:
     """Planes state + one tick -> polytopes (see the module docstring)."""
 
@@ -184,6 +193,9 @@ class ReachableSpaceEngine:
         self.dynamic_planes: Planes | None = None
         # (static, dynamic, their combined set): planes() of the sets it was built from
         self._planes_cache: tuple[Planes | None, Planes | None, Planes | None] | None = None
+        # background_hulls: (static set, dynamic set, their planes() set, deadline) waiting for
+        # its kept dual hull while the set in use stays (set_environment_planes)
+        self._incoming: tuple[Planes | None, Planes | None, Planes | None, float] | None = None
         self.dynamic_obstacles: list[Obstacle] = []
         self.stamps = StampMonitor()
         self.counters = EngineCounters()
@@ -275,6 +287,7 @@ class ReachableSpaceEngine:
         self._static_obstacles = static_obstacles
         self.robot, self._computer, self._payload_key = robot, computer, payload_key
         self.config = config
+        self._take_incoming()   # (its set was combined with the static planes of before)
         # rebuilt with the planes at the next tick
         self._tick_options: ReachableSpaceOptions | None = None
 
@@ -288,15 +301,50 @@ class ReachableSpaceEngine:
 
     # ------------------------------------------------------------------ planes
     def set_environment_planes(self, planes: Planes | None) -> None:
-        """The latest environment_planes set, in the output base frame (None clears it)."""
-        self.dynamic_planes = planes if planes is not None and len(planes) else None
-        self._tick_options = None
-        # the combined set built here (the message's callback), not on the tick; with
-        # background_hulls its kept dual hull starts building now (clipped, obstacle-free
-        # ticks only: separating planes make a new set every tick)
-        combined = self.planes()
+        """The latest environment_planes set, in the output base frame (None clears it).
+
+        The combined set is built here (the message's callback), not on the tick. With
+        background_hulls its kept dual hull starts building now in a thread (clipped,
+        obstacle-free ticks only: separating planes make a new set every tick); while that
+        build runs, planes already in use stay in use, and the new set replaces them at the
+        first tick after the build (~15 ms for 10,000 planes), at most PLANE_SWAP_WAIT later:
+        its first ticks then clip through its kept hull instead of clipping cold on the tick
+        (4-16 ms for 10,000 planes). Otherwise (no planes in use, no build) it is used from the
+        next tick on.
+        """
+        new = planes if planes is not None and len(planes) else None
+        combined = self._combined(self._static_planes, new)
+        in_use = self.planes() is not None
+        building = False
         if self.config.plane_method != "lp" and not self.active_obstacle_count:
-            self._computer.prepare_planes(combined)
+            building = self._computer.prepare_planes(combined)
+        if building and in_use:
+            self._incoming = (self._static_planes, new, combined,
+                              time.monotonic() + PLANE_SWAP_WAIT)
+            return
+        self._incoming = None
+        self._use_planes(new, combined)
+
+    def _use_planes(self, dynamic: Planes | None, combined: Planes | None) -> None:
+        """Make ``dynamic`` the set in use (``combined``: planes() of it, the same object)."""
+        self.dynamic_planes = dynamic
+        self._planes_cache = (self._static_planes, dynamic, combined)
+        self._tick_options = None
+
+    def _take_incoming(self, ready: Callable[[Planes | None], bool] | None = None) -> None:
+        """The waiting set (set_environment_planes) in use now, if any; with ``ready``, only
+        once ``ready(its combined set)`` or its deadline has passed."""
+        incoming = self._incoming
+        if incoming is None:
+            return
+        static, dynamic, combined, deadline = incoming
+        if ready is not None and not ready(combined) and time.monotonic() < deadline:
+            return
+        self._incoming = None
+        if static is self._static_planes:
+            self._use_planes(dynamic, combined)
+        else:   # the static planes changed since (update): combined again by planes()
+            self.dynamic_planes, self._tick_options = dynamic, None
 
     @property
     def input_frames(self) -> tuple[str, ...]:
@@ -308,6 +356,7 @@ class ReachableSpaceEngine:
         """The latest environment_obstacles set, in the output base frame (None/empty clears
         it)."""
         self.dynamic_obstacles = list(obstacles or ())
+        self._take_incoming()   # separating planes make a new set every tick: nothing to wait for
         self._tick_options = None
 
     def obstacles(self) -> ObstacleSet | None:
@@ -339,17 +388,24 @@ class ReachableSpaceEngine:
         cached = self._planes_cache
         if cached is not None and cached[0] is key[0] and cached[1] is key[1]:
             return cached[2]
-        sets = [p for p in key if p is not None]
-        out = None
-        if sets:
-            if self._transform is not None:
-                sets = [self._transform.planes_to_root(p) for p in sets]
-            # one set is used as it is: validated already (its unit rows normalised again
-            # cost ~1 ms for 10,000 planes in the message's callback)
-            out = sets[0] if len(sets) == 1 else Planes(np.vstack([p.A for p in sets]),
-                                                        np.concatenate([p.b for p in sets]))
+        out = self._combined(*key)
         self._planes_cache = (key[0], key[1], out)
         return out
+
+    def _combined(self, static: Planes | None, dynamic: Planes | None) -> Planes | None:
+        """The static and dynamic sets as one set in the model root frame (planes())."""
+        cached = self._planes_cache
+        if cached is not None and cached[0] is static and cached[1] is dynamic:
+            return cached[2]
+        sets = [p for p in (static, dynamic) if p is not None]
+        if not sets:
+            return None
+        if self._transform is not None:
+            sets = [self._transform.planes_to_root(p) for p in sets]
+        # one set is used as it is: validated already (its unit rows normalised again cost
+        # ~1 ms for 10,000 planes in the message's callback)
+        return sets[0] if len(sets) == 1 else Planes(np.vstack([p.A for p in sets]),
+                                                     np.concatenate([p.b for p in sets]))
 
     @property
     def active_plane_count(self) -> int:
@@ -415,6 +471,9 @@ class ReachableSpaceEngine:
         the envelopes are computed (the node publishes it right away: lower latency).
         """
         t0 = time.perf_counter()
+        if self._incoming is not None:   # a new plane set whose kept hull is being built
+            comp = self._computer
+            self._take_incoming(lambda planes: not comp.building(planes))
         if self._tick_options is None:  # planes or options changed since the last tick
             self._tick_options = self._options.replace(planes=self.planes(),
                                                        obstacles=self.obstacles())

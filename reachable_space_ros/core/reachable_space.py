@@ -295,6 +295,10 @@ class ReachableSpaceComputer:
         self._building: dict[tuple, tuple[Planes, Future]] = {}
         self._builder: ThreadPoolExecutor | None = None   # its one thread, on first use
         self._wanted: tuple | None = None   # (key, planes) whose build _clip_kept asked for
+        # background_hulls: the set of the last prepare_planes, whose builds the ticks of
+        # another set (the one still in use) leave running (app/engine.py: the set in use is
+        # replaced once they are done)
+        self._prepared: Planes | None = None
         # per warm-started frame: the vertex centroid of its last clipped polytope (of any
         # plane set: a hint for the next clip's interior point, checked before use)
         self._inner: dict[tuple, np.ndarray] = {}
@@ -468,6 +472,7 @@ class ReachableSpaceComputer:
         self._warm.clear()
         self._dual.clear()
         self._building.clear()   # a build under way finishes unused
+        self._prepared = None
         self._inner.clear()
         self._free.clear()
         if self._nonlinear is not None:
@@ -853,8 +858,10 @@ class ReachableSpaceComputer:
         building = self._building.get(key)
         if building is None:
             return True
-        if building[0] is not planes:   # the planes changed: that hull is of no use now
-            building[1].cancel()
+        if building[0] is not planes:
+            if building[0] is self._prepared:
+                return True   # the next set's (prepare_planes): kept for its first tick
+            building[1].cancel()   # the planes changed: that hull is of no use now
             del self._building[key]
             return True
         if not building[1].done():
@@ -890,7 +897,7 @@ class ReachableSpaceComputer:
         self._building[key] = (planes, self._builder.submit(
             self._build_kept, planes, hull, None, hint))
 
-    def prepare_planes(self, planes: Planes | None) -> None:
+    def prepare_planes(self, planes: Planes | None) -> bool:
         """background_hulls: start building the kept dual hull of a new plane set now (the
         node calls it from the planes message's callback), for every warm-started frame whose
         last plane-free hull H is known, about H's vertex centroid or else the frame's last
@@ -900,10 +907,20 @@ class ReachableSpaceComputer:
         first ticks skip the cold clip of its cutting planes (~4-7 ms for 10,000 planes).
         `planes` must be the object the ticks' options hold (kept hulls are matched by
         identity). Nothing without background_hulls, for sets of at most CLIP_MIN_PLANES
-        planes, or when the frame has this set's hull already or in progress.
+        planes, or when the frame has this set's hull already or in progress. Ticks with
+        another plane set (the one in use until this one's builds are done: app/engine.py)
+        leave these builds running.
+
+        Returns
+        -------
+        bool
+            Whether a build of `planes` is under way (``building(planes)``).
         """
-        if not self.background_hulls or planes is None or planes.b.size <= CLIP_MIN_PLANES:
-            return
+        if not self.background_hulls:
+            return False
+        self._prepared = planes
+        if planes is None or planes.b.size <= CLIP_MIN_PLANES:
+            return False
         for key, hull in self._free.items():
             if violating_planes(hull.vertices, planes.A, planes.b).size <= CLIP_MIN_PLANES:
                 continue   # too few cut H now to be clipped (in C, ~0.3 ms for 10,000)
@@ -914,6 +931,13 @@ class ReachableSpaceComputer:
             if building is not None:   # a hull of planes replaced since: of no use now
                 building[1].cancel()
             self._start_kept(key, planes, hull, self._inner.get(key))
+        return self.building(planes)
+
+    def building(self, planes: Planes | None) -> bool:
+        """background_hulls: whether a thread still builds a kept dual hull of `planes` (the
+        object) for some frame.
+        """
+        return any(p is planes and not f.done() for p, f in self._building.values())
 
     @staticmethod
     def _build_kept(planes: Planes, hull: HullGeometry, old: DualHull | None,
