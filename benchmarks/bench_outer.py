@@ -54,6 +54,14 @@ Tables, one run:
     PYTHONPATH=.:test python benchmarks/bench_outer.py --tables native --configs 10 \
         --horizons 0.05,0.15,0.25,0.5,1.0
 
+10. ``arcs``: the whole ``compute`` (C path) with other arc steps and reduction thresholds
+   (``--arcs STEP:ABOVE,...``; default session 10's 0.35:1000 against today's 0.37:800),
+   alternated on the same states (10 rounds), CPU ms p50 / p90 and the volume against the
+   first configuration's (median, max):
+
+    PYTHONPATH=.:test python benchmarks/bench_outer.py --tables arcs --configs 10 \
+        --horizons 0.05,0.15,0.25,0.5,1.0
+
 9. ``bracket``: for horizons without a truth, outer against the joint box's image (about a
    lower bound of outer / truth) and against sampled `any` trajectories (a weak upper one).
 """
@@ -551,6 +559,45 @@ def native_table(robot, states, horizons) -> None:
               f"| {diff:.1e} | {same} | {len(states)} |", flush=True)
 
 
+def arcs_table(robot, states, horizons, arcs: str) -> None:
+    """Table 10: the whole ``compute`` of `model: outer` (C path) per (max_arc_step,
+    reduce_above) of ``arcs``, alternated on the same states (10 rounds, the order reversed
+    every other round; CPU ms), with each one's volume against the first configuration's.
+    """
+    from reachable_space_ros.core.outer import OuterBound
+
+    cfgs = [(float(a), int(b)) for a, b in (c.split(":") for c in arcs.split(","))]
+    print("| t_h [s] | " + " | ".join(f"step {a:g}, reduce > {b}: ms p50 / p90 / vol x p50 (max)"
+                                      for a, b in cfgs) + " | n |")
+    print("| --- | " + " | ".join("---" for _ in cfgs) + " | --- |")
+    for th in horizons:
+        comps = []
+        for step, above in cfgs:
+            comp = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer",
+                                                                       horizon=th))
+            comp._outer = OuterBound(robot, max_arc_step=step, reduce_above=above)
+            comp.compute(*states[0])
+            comps.append(comp)
+        t: list[list[float]] = [[] for _ in cfgs]
+        vol: list[list[float]] = [[] for _ in cfgs]
+        for r in range(10):
+            for q, dq in states:
+                order = range(len(cfgs)) if r % 2 == 0 else reversed(range(len(cfgs)))
+                for k in order:
+                    t0 = time.process_time()
+                    p = comps[k].compute(q, dq)
+                    t[k].append(time.process_time() - t0)
+                    if r == 0:
+                        vol[k].append(p.volume)
+        base = np.array(vol[0])
+        cells = []
+        for k in range(len(cfgs)):
+            x = np.array(vol[k]) / base
+            cells.append(f"{np.median(t[k]) * 1e3:.2f} / {np.percentile(t[k], 90) * 1e3:.2f} / "
+                         f"{np.median(x):.4f} ({x.max():.4f})")
+        print(f"| {th:g} | " + " | ".join(cells) + f" | {len(states)} |", flush=True)
+
+
 def bracket_table(robot, horizons, configs: int, rng) -> None:
     """Table 9, for horizons without a truth: on the states of ``evaluate --truth --seed 0``
     (configurations 0..configs-1, at rest), Vol(outer) / the joint box's image (as table 2:
@@ -576,7 +623,7 @@ def bracket_table(robot, horizons, configs: int, rng) -> None:
 
 
 TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split", "native",
-          "bracket")
+          "bracket", "arcs")
 
 
 def main() -> int:
@@ -590,6 +637,9 @@ def main() -> int:
     ap.add_argument("--tube-directions", type=int, default=20, help="table 5: directions")
     ap.add_argument("--tube-horizons", default="0.05,0.15",
                     help="table 5: the truths' horizons it runs on (minutes per horizon)")
+    ap.add_argument("--arcs", default="0.35:1000,0.37:800",
+                    help="table arcs: max_arc_step:reduce_above configurations, the first the "
+                         "reference of the volumes")
     ap.add_argument("--tables", default=",".join(TABLES[:4]),
                     help=f"comma-separated subset of {','.join(TABLES)}")
     args = ap.parse_args()
@@ -606,6 +656,7 @@ def main() -> int:
           f"--horizons {args.horizons} --seed {args.seed} --tables {args.tables}"
           + (f" --tube-dt {args.tube_dt:g} --tube-directions {args.tube_directions} "
              f"--tube-horizons {args.tube_horizons}" if "tube" in tables else "")
+          + (f" --arcs {args.arcs}" if "arcs" in tables else "")
           + (f" --truths {' '.join(args.truths)}" if args.truths else ""))
     for name in tables:
         if name == "cost":
@@ -622,6 +673,8 @@ def main() -> int:
             native_table(robot, states, horizons)
         elif name == "bracket":
             bracket_table(robot, horizons, args.configs, rng)
+        elif name == "arcs":
+            arcs_table(robot, states, horizons, args.arcs)
         elif name == "tube":
             keep = {float(h) for h in args.tube_horizons.split(",")}
             tube_table(robot, args.truths, rng, args.tube_dt, args.tube_directions, keep)

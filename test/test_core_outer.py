@@ -367,6 +367,22 @@ def test_native_path_publishes_the_qhull_paths_polytope(panda):
     assert capped >= 6   # the capped path was compared too
 
 
+def test_reduction_threshold_changes_the_cost_not_the_hull(panda):
+    """Cutting the swept sets to their hull's vertices between joints is exact: any threshold
+    (none, session 10's 1000, today's 800, at every joint) gives the same polytope up to
+    rounding at 0.25 s, where 800 cuts a set that 1000 does not."""
+    args = ([panda.tip_frame], [np.zeros(3)])
+    bounds = [OuterBound(panda, reduce_above=k) for k in (10 ** 6, 1000, 800, 4)]
+    for q, _dq in _bench_states(panda, 3):
+        polys = [ob.polytope(q, 0.25, *args, None) for ob in bounds]
+        for p in polys[1:]:
+            assert abs(p.volume - polys[0].volume) <= 1e-9 * polys[0].volume
+            assert _outside(p, polys[0].vertices) <= 1e-9
+            assert _outside(polys[0], p.vertices) <= 1e-9
+    with pytest.raises(OuterError):
+        OuterBound(panda, reduce_above=3)
+
+
 def test_native_hull_flat_and_degenerate_sets_fall_back():
     """The C hull reports flat and tiny sets (None: the caller takes qhull or core/hull.py),
     hulls a cube with duplicates and interior points exactly (8 vertices, 6 merged facets,

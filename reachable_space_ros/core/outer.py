@@ -27,13 +27,13 @@ shrink the set, so the bound holds whatever they are):
    consecutive tangents (at each piece's mid angle, radius ρ / cos(half piece)): m + 2 points
    per point of S cover its arc exactly (no sampling), and a point on the axis stays one point.
    Sweeping from the tip to the base, joint by joint (points of several links are merged at
-   the joint they share; a set of more than 1000 points (2000 on the qhull path) is cut to its
+   the joint they share; a set of more than 800 points (2000 on the qhull path) is cut to its
    hull's vertices and, with more than ``MAX_VERTICES`` of them, replaced by the vertices of
    its support polytope {x | u·x <= max_S u·x} in 200 fixed directions, which contains it),
    gives a finite set whose convex hull contains x(q) for every q in the box, hence every
    reachable position.
    Its excess over CH({x(q) : q ∈ box}) is the tangent-point bulge, at most a factor
-   1/cos(max_arc_step/2) - 1 (1.5 % at 0.35 rad) of each arc's radius, and the support
+   1/cos(max_arc_step/2) - 1 (1.7 % at 0.37 rad) of each arc's radius, and the support
    polytopes' corners (long horizons only).
 
 The polytope is that hull (above ``MAX_VERTICES`` vertices its support polytope) cut by the
@@ -77,13 +77,17 @@ from .robot_model import JointLimits, ModelError, RobotModel
 
 __all__ = ["DEFAULT_ARC_STEP", "OuterBound", "OuterError", "OuterResult", "joint_intervals"]
 
-#: largest angle [rad] covered by one arc piece (its tangent point bulges 1/cos(step/2) - 1)
-DEFAULT_ARC_STEP = 0.35
+#: largest angle [rad] covered by one arc piece (its tangent point bulges 1/cos(step/2) - 1, at
+#: most 1.7 %); 0.37 rather than session 10's 0.35 puts the 1.0875 rad of joints 1-4 at 0.25 s
+#: into 3 pieces instead of 4 (5 cover points per point instead of 6): -25 % CPU there for +2.2 %
+#: volume (docs/CORE.md); the same pieces, so the same polytope, at 0.05 and 0.15 s
+DEFAULT_ARC_STEP = 0.37
 #: point sets larger than this are cut to their hull's vertices between two joints: by qhull
 #: (``native=False``), and by the C hull (cheaper per call, so it pays from fewer points: its
-#: cost follows the points it reads; the hull, so the polytope, is the same)
+#: cost follows the points it reads; the hull, so the polytope, is the same; 800 rather than
+#: 1000 cuts the 900 points of joint 3 at 0.25 s)
 _REDUCE_ABOVE = 2000
-_REDUCE_ABOVE_NATIVE = 1000
+_REDUCE_ABOVE_NATIVE = 800
 #: a hull with more vertices is replaced by its support polytope in _CAP_DIRECTIONS directions
 #: (which contains it), so that long horizons publish meshes of bounded size
 MAX_VERTICES = 1000
@@ -203,13 +207,16 @@ def _hull_native(S: np.ndarray, mesh: bool) -> tuple[np.ndarray, HullGeometry | 
                              source_indices=idx, triangle_facets=TF[:nt].astype(np.intp))
 
 
-def _reduce(S: np.ndarray, native: bool = False) -> np.ndarray:
-    """The vertices of conv(S) (the C hull when built and ``native``, else qhull) when S is
-    large, else S (S itself when it cannot be hulled: flat or tiny); above MAX_VERTICES
-    vertices of more than _REDUCE_ABOVE points, those of its support polytope
+def _reduce(S: np.ndarray, native: bool = False, above: int | None = None) -> np.ndarray:
+    """The vertices of conv(S) (the C hull when built and ``native``, else qhull) when S has
+    more than ``above`` points (default _REDUCE_ABOVE_NATIVE with ``native``, else
+    _REDUCE_ABOVE), else S (S itself when it cannot be hulled: flat or tiny); above
+    MAX_VERTICES vertices of more than _REDUCE_ABOVE points, those of its support polytope
     (``_support_vertices``): both paths cap the same sets.
     """
-    if len(S) <= (_REDUCE_ABOVE_NATIVE if native else _REDUCE_ABOVE):
+    if above is None:
+        above = _REDUCE_ABOVE_NATIVE if native else _REDUCE_ABOVE
+    if len(S) <= above:
         return S
     found = _hull_native(S, False) if native else None
     if found is not None:
@@ -349,18 +356,26 @@ class OuterBound:
         True: the arc cover and hulls in C (core/_outer.c) when built, qhull only as the fallback
         of flat or numerically hard sets; False: numpy and qhull throughout (the reference: the
         same polytope, volumes within 1e-9).
+    reduce_above : int, optional
+        A swept set of more points is cut to its hull's vertices before the next joint
+        (default: 800 on the C path, 2000 on qhull's). The hull's vertices are the same for any
+        value: only the cost changes (benchmarks/bench_outer.py --tables arcs) and, at long
+        horizons, which sets the 200-direction cap replaces.
     """
 
     def __init__(self, robot: RobotModel, max_arc_step: float = DEFAULT_ARC_STEP,
-                 native: bool = True) -> None:
+                 native: bool = True, reduce_above: int | None = None) -> None:
         if not (0.0 < max_arc_step <= 1.0):
             raise OuterError(f"max_arc_step must be in (0, 1] rad, got {max_arc_step!r}")
+        if reduce_above is not None and reduce_above < 4:
+            raise OuterError(f"reduce_above must be at least 4 points, got {reduce_above!r}")
         model = robot.model
         self.robot = robot
         self.step = float(max_arc_step)
         #: the C arc cover and hulls (core/_outer.c) when built; False: numpy and qhull
         #: throughout (the reference of the tests and of benchmarks/bench_outer.py)
         self.native = bool(native) and _native_outer is not None
+        self.reduce_above = reduce_above
         self._parents = [int(p) for p in model.parents]
         self._place = [pin.SE3(model.jointPlacements[j]) for j in range(model.njoints)]
         self._rot = [np.ascontiguousarray(p.rotation, dtype=float) for p in self._place]
@@ -414,7 +429,8 @@ class OuterBound:
         joints = sorted({k for j in sets for k in self._supports[j]}, reverse=True)
         for j in joints:   # children have larger indices than their parents
             parts = sets.pop(j)
-            S = _reduce(parts[0] if len(parts) == 1 else np.vstack(parts), self.native)
+            S = _reduce(parts[0] if len(parts) == 1 else np.vstack(parts), self.native,
+                        self.reduce_above)
             i = self._idx_q[j]
             axis = cast(np.ndarray, self._axes[j])  # a moving joint: revolute, so an axis
             placed = _placed_cover(S, axis, lo[i], hi[i], self.step, self._rot[j],
