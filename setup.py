@@ -115,7 +115,9 @@ def _c_extensions() -> list[Extension]:
     - ``_ichm``: the C ICHM and the hull mesh (core/ichm.py, core/hull.py), its LPs solved on
       ``_simplex``'s Solvers through that API (imported when ``_ichm`` is);
     - ``_clip``: the exact clipping by planes (core/clipping.py);
-    - ``_outer``: the outer bound's arc covers and convex hulls (core/outer.py).
+    - ``_outer``: the outer bound's arc covers and convex hulls (core/outer.py);
+    - ``_terms``: the linear model's per-state arithmetic, one point's terms and the constraints
+      in y (core/state_terms.py, core/formulation.py).
     """
     core = f"{PACKAGE}/core"
 
@@ -131,7 +133,8 @@ def _c_extensions() -> list[Extension]:
     return [ext("_simplex", ["_simplex.h", "_simplex_api.h"]),
             ext("_ichm", ["_ichm.h", "_hull3.h", "_simplex.h", "_simplex_api.h"], ("_hull3.c",)),
             ext("_clip", ["_clip.h", "_hull3.h"], ("_hull3.c",)),
-            ext("_outer", ["_outer.h", "_hull3.h"], ("_hull3.c",))]
+            ext("_outer", ["_outer.h", "_hull3.h"], ("_hull3.c",)),
+            ext("_terms", ["_terms.h"])]
 
 
 setup(

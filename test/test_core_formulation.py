@@ -122,3 +122,52 @@ def test_plane_rows_in_y(state):
     y = np.random.default_rng(3).normal(size=(100, 7)) * 0.05
     x = xf + y @ pt.J.T
     np.testing.assert_array_equal((x @ A.T <= b).all(1), (y @ G.T <= hh).all(1))
+
+
+def test_native_terms_equal_the_numpy_reference():
+    """core/_terms.c (one point's terms, the constraints in y) against the numpy path over
+    random states, horizons and offsets: equal to rounding, the same box conflicts (message
+    included), y = 0 feasibility and finiteness flags; the polytope of both paths too."""
+    from reachable_space_ros.core import ReachableSpaceComputer, state_terms
+    from reachable_space_ros.core.formulation import _terms
+
+    assert _terms is not None and state_terms._terms is not None   # built (setup.py _terms)
+    robot = RobotModel.panda()
+    L = robot.limits
+    native, ref = StateEvaluator(robot), StateEvaluator(robot, native=False)
+    assert native.native and not ref.native
+    rng = np.random.default_rng(3)
+    conflicts = zeros = 0
+    for i in range(300):
+        q = rng.uniform(L.q_min - 0.05, L.q_max + 0.05)   # a few beyond: box conflicts
+        dq = rng.uniform(L.dq_min, L.dq_max)
+        h = float(rng.choice([0.02, 0.15, 0.25, 1.0]))
+        da, db = native.evaluate(q, dq), ref.evaluate(q, dq)
+        off = None if i % 3 else rng.normal(size=(1, 3)) * 0.1
+        pa, pb = native.points([robot.tip_frame], off, h), ref.points([robot.tip_frame], off)
+        for name in ("x", "J", "dJdq"):
+            np.testing.assert_allclose(getattr(pa, name), getattr(pb, name), rtol=0,
+                                       atol=1e-14 * (1 + np.abs(getattr(pb, name)).max()))
+        np.testing.assert_allclose(pa.free_positions(h), pb.free_positions(h), rtol=0,
+                                   atol=1e-13)
+        ca = build_constraints(da, L, h, robot.joint_names)
+        cb = build_constraints(db, L, h, robot.joint_names, native=False)
+        for name in ("lower", "upper", "G", "h"):
+            want = getattr(cb, name)
+            np.testing.assert_allclose(getattr(ca, name), want, rtol=0,
+                                       atol=1e-14 * (1 + np.abs(want).max()))
+        assert ca.box_conflict == cb.box_conflict
+        zero = bool((cb.lower <= 0).all() and (cb.upper >= 0).all() and (cb.h >= 0).all())
+        assert ca.zero_feasible == zero and ca.h_finite is True
+        assert cb.zero_feasible is None and cb.h_finite is None
+        conflicts += ca.box_conflict is not None
+        zeros += zero
+    assert 0 < conflicts < 300 and 0 < zeros < 300
+    # the polytope of both paths (the computer follows its evaluator's switch): the same to
+    # the LPs' rounding (statuses, vertex counts, volume)
+    a, b = ReachableSpaceComputer(robot), ReachableSpaceComputer(robot)
+    b.evaluator = StateEvaluator(robot, native=False)
+    q, dq = robot.neutral(), np.full(robot.n, 0.3)
+    pa, pb = a.compute(q, dq), b.compute(q, dq)
+    assert pa.status == pb.status and pa.vertices.shape == pb.vertices.shape
+    assert abs(pa.volume - pb.volume) <= 1e-8 * pb.volume

@@ -277,6 +277,7 @@ NATIVE_JOBS = {
     "_clip": {"clip_cutting", "clip_mesh", "clip_witnesses", "clip_dual_hull",
               "clip_mesh_cached", "clip_recentre"},                # clipping by planes
     "_outer": {"outer_cover", "outer_hull", "outer_support"},        # the outer bound's geometry
+    "_terms": {"point", "constraints"},          # the linear model's per-state arithmetic
 }
 
 
@@ -292,7 +293,8 @@ def _stub_names(path: Path) -> set[str]:
 
 def test_native_modules_one_job_each_with_their_stubs() -> None:
     """Each C module holds one job (_simplex the simplex, _ichm the ICHM, _clip the clipping,
-    _outer the outer bound's arc covers and hulls), its .pyi stub names exactly what it
+    _outer the outer bound's arc covers and hulls, _terms the linear model's per-state
+    arithmetic), its .pyi stub names exactly what it
     exports, and _ichm reaches _simplex's Solvers through the C API capsule (a non-Solver is
     refused there)."""
     import importlib

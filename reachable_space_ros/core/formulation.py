@@ -27,6 +27,11 @@ import numpy as np
 from .robot_model import JointLimits
 from .state_terms import DynamicsTerms
 
+try:  # the C arithmetic of the constraints (core/_terms.c); numpy below is the reference
+    from . import _terms
+except ImportError:  # not built: the numpy path
+    _terms = None  # type: ignore[assignment]
+
 __all__ = ["YConstraints", "build_constraints", "plane_rows", "plane_rows_many"]
 
 
@@ -44,6 +49,10 @@ class YConstraints:
     tau_mid: np.ndarray           # centre of the torque box [tau_min, tau_max]
     tau_rad: np.ndarray           # its half widths
     box_conflict: str | None      # why lower > upper somewhere (None: the box is non-empty)
+    #: y = 0 is feasible (lower <= 0 <= upper, h >= 0), when build_constraints computed it
+    zero_feasible: bool | None = None
+    #: every h is finite, when build_constraints computed it
+    h_finite: bool | None = None
 
     @property
     def n(self) -> int:
@@ -132,7 +141,7 @@ def _box_conflict(lo_p, hi_p, lo_v, hi_v, names) -> str | None:
 
 
 def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
-                      joint_names=None) -> YConstraints:
+                      joint_names=None, native: bool = True) -> YConstraints:
     """The constraints of eq. 7 in the displacement variable y at one state.
 
     With s = t_h^2 / 2, the feasible set is {y | lower <= y <= upper, G y <= h}:
@@ -153,6 +162,10 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
         t_h [s] over which the torque is held constant (eq. 4-6).
     joint_names : sequence of str, optional
         Names for the message when the two boxes do not intersect.
+    native : bool
+        By the C arithmetic of core/_terms.c when it is built (the same formulas, equal to the
+        numpy path's to rounding; it also says whether y = 0 is feasible and h finite);
+        False: numpy (the reference).
 
     Returns
     -------
@@ -162,6 +175,8 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
         (the joint limits cannot be met within the horizon: an empty P_x), else None.
     """
     t = float(horizon)
+    if native and _terms is not None:
+        return _native_constraints(dyn, limits, t, joint_names)
     s = 0.5 * t * t
     q, dq, M = dyn.q, dyn.dq, dyn.M
     dq_t = dq * t
@@ -182,6 +197,27 @@ def build_constraints(dyn: DynamicsTerms, limits: JointLimits, horizon: float,
     return YConstraints(
         lower=lower, upper=upper, G=G, h=h, horizon=t, M=M, tau_d=dyn.tau_d,
         tau_mid=tau_mid, tau_rad=tau_rad, box_conflict=conflict)
+
+
+def _native_constraints(dyn: DynamicsTerms, limits: JointLimits, t: float,
+                        joint_names) -> YConstraints:
+    """`build_constraints` by core/_terms.c (one call; the box conflict's message in numpy)."""
+    n = dyn.q.size
+    out = np.empty(4 * n + 2 * n * n)
+    flags = _terms.constraints(dyn.M, dyn.tau_d, dyn.q, dyn.dq, limits.stacked, t, out)
+    conflict = None
+    if flags & _terms.BOX_CONFLICT:
+        dq_t = dyn.dq * t
+        conflict = _box_conflict(limits.q_min - dyn.q - dq_t, limits.q_max - dyn.q - dq_t,
+                                 0.5 * t * (limits.dq_min - dyn.dq),
+                                 0.5 * t * (limits.dq_max - dyn.dq), joint_names)
+    tau_mid, tau_rad = limits.torque_box
+    return YConstraints(
+        lower=out[:n], upper=out[n:2 * n], G=out[2 * n:2 * n + 2 * n * n].reshape(2 * n, n),
+        h=out[2 * n + 2 * n * n:], horizon=t, M=dyn.M, tau_d=dyn.tau_d, tau_mid=tau_mid,
+        tau_rad=tau_rad, box_conflict=conflict,
+        zero_feasible=bool(flags & _terms.ZERO_FEASIBLE),
+        h_finite=bool(flags & _terms.H_FINITE))
 
 
 def plane_rows(A: np.ndarray, b: np.ndarray, J: np.ndarray, x_free: np.ndarray

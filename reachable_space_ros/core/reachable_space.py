@@ -571,7 +571,7 @@ class ReachableSpaceComputer:
         """(PointSet, current position, free position, free positions of every point): the
         frame's own, or the mean of an envelope's points.
         """
-        ps = self.evaluator.points(spec.frames, spec.offsets)
+        ps = self.evaluator.points(spec.frames, spec.offsets, horizon)
         x_free_all = ps.free_positions(horizon)
         if kind == "frame":
             return ps, ps.x[0], x_free_all[0], x_free_all
@@ -583,7 +583,8 @@ class ReachableSpaceComputer:
         remark = ""   # notes on the obstacles (core/obstacles.py)
         try:
             ps, x, x_free, x_free_all = self._points(kind, spec, opts.horizon)
-            cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names)
+            cons = build_constraints(dyn, self.robot.limits, opts.horizon, self.robot.joint_names,
+                                     native=self.evaluator.native)
             key = (kind, label)
             # warm start for single-frame polytopes only: for envelopes the previous normals
             # cost more support evaluations than they save (benchmarks/bench_reachable_space.py)
@@ -1010,7 +1011,9 @@ class ReachableSpaceComputer:
         if cons.box_conflict is not None:
             raise _Failure(Status.EMPTY, f"{EMPTY_LIMITS}: {cons.box_conflict}")
         if relax > 0:
-            cons = dataclasses.replace(cons, h=cons.h + relax * np.maximum(1.0, np.abs(cons.h)))
+            cons = dataclasses.replace(cons, h=cons.h + relax * np.maximum(1.0, np.abs(cons.h)),
+                                       zero_feasible=None, h_finite=None)
+        h_finite = cons.h_finite if cons.h_finite is not None else bool(np.isfinite(cons.h).all())
         backend = opts.backend
         base = None  # the set without planes: built only when some point needs it
         cuts = None  # each source's planes in x, for the C union's bounds (_Sources.cuts)
@@ -1021,10 +1024,10 @@ class ReachableSpaceComputer:
                 # build_constraints' own arrays, no box conflict (above): with h finite,
                 # prepare_lp would only copy them (as for the plane sources below)
                 base, backend = self._make_solver(backend, cons.lower, cons.upper, cons.G, cons.h,
-                                                  trusted=bool(np.isfinite(cons.h).all()))
+                                                  trusted=h_finite)
             return base
 
-        zero_box = bool(
+        zero_box = cons.zero_feasible if cons.zero_feasible is not None else bool(
             (cons.lower <= 0).all() and (cons.upper >= 0).all() and (cons.h >= 0).all()
         )
         if planes is None or planes.b.size == 0:   # every point shares the plane-free set
@@ -1043,7 +1046,7 @@ class ReachableSpaceComputer:
             if cut.any():   # eq. 9 rows of every point at once (formulation.plane_rows)
                 G_all, h_all, rows = plane_rows_many(planes.A, planes.b, ps.J, x_free)
                 rows &= kept
-                trusted = bool(np.isfinite(cons.h).all())
+                trusted = h_finite
                 if relax > 0:
                     h_all = h_all + relax * np.maximum(1.0, np.abs(h_all))
             cut_rows: list[np.ndarray] = []   # each kept source's plane rows (the C bounds)

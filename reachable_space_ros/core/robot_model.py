@@ -133,6 +133,16 @@ class JointLimits:
         mid.flags.writeable = rad.flags.writeable = False
         return mid, rad
 
+    @cached_property
+    def stacked(self) -> np.ndarray:
+        """(6, n) read-only rows q_min, q_max, dq_min, dq_max, tau_min, tau_max, computed once
+        per limits (core/_terms.c's constraints take them in one array).
+        """
+        rows = np.ascontiguousarray(np.vstack([self.q_min, self.q_max, self.dq_min, self.dq_max,
+                                               self.tau_min, self.tau_max]), dtype=float)
+        rows.flags.writeable = False
+        return rows
+
     def replace(self, **overrides) -> JointLimits:
         """A copy with some fields overridden (scalars broadcast to every joint)."""
         unknown = set(overrides) - {f.name for f in dataclasses.fields(self)}

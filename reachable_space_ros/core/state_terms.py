@@ -19,6 +19,11 @@ from .errors import ReachableSpaceError
 from .frames import frame_by_name
 from .robot_model import RobotModel
 
+try:  # the C arithmetic of one point's terms (core/_terms.c); numpy below is the reference
+    from . import _terms
+except ImportError:  # not built: the numpy path
+    _terms = None  # type: ignore[assignment]
+
 __all__ = ["DynamicsTerms", "JointState", "PointTerms", "PointSet", "StateEvaluator", "StateError",
            "x_star"]
 
@@ -136,6 +141,9 @@ class PointSet:
     J: np.ndarray
     dJdq: np.ndarray
     dq: np.ndarray
+    #: (horizon, (P, 3) x_free) computed with the terms (`StateEvaluator.points` given a
+    #: horizon), or None
+    free: tuple[float, np.ndarray] | None = None
 
     def free_positions(self, horizon: float) -> np.ndarray:
         """x_free = x + J q̇ t_h + J̇q̇ t_h²/2 of every point (`PointTerms.free_position`).
@@ -150,6 +158,8 @@ class PointSet:
         numpy.ndarray
             (P, 3) positions reached with tau = tau_d [m].
         """
+        if self.free is not None and self.free[0] == horizon:
+            return self.free[1]
         return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
 
     def __len__(self) -> int:
@@ -205,10 +215,14 @@ class StateEvaluator:
     ----------
     robot : RobotModel
         The chain (its Pinocchio model; a private Pinocchio data is made here).
+    native : bool
+        One point's terms by the C arithmetic of core/_terms.c when it is built (the same
+        formulas; equal to the numpy path's to rounding); False: numpy (the reference).
     """
 
-    def __init__(self, robot: RobotModel) -> None:
+    def __init__(self, robot: RobotModel, native: bool = True) -> None:
         self.robot = robot
+        self.native = native and _terms is not None
         self.model = robot.model
         self.data = robot.model.createData()
         self._zero = np.zeros(robot.n)
@@ -217,6 +231,7 @@ class StateEvaluator:
         self._joint_cache: dict[int, tuple] = {}
         self._lower = np.tril_indices(robot.n, -1)
         self._frames: dict[str, tuple[int, pin.SE3]] = {}
+        self._origins: dict[str, np.ndarray] = {}   # frame -> its placement's translation
 
     def evaluate(self, q, dq) -> DynamicsTerms:
         """Run the Pinocchio passes for (q, dq); later `point` calls refer to this state.
@@ -343,7 +358,7 @@ class StateEvaluator:
             cached = self._frames[name] = (int(frame.parentJoint), pin.SE3(frame.placement))
         return cached
 
-    def points(self, frames, offsets=None) -> PointSet:
+    def points(self, frames, offsets=None, horizon: float | None = None) -> PointSet:
         """Terms of P points of the last evaluated state (eq. 5).
 
         For a point at r (base axes) from its joint's origin t: x = t + r,
@@ -357,6 +372,9 @@ class StateEvaluator:
         offsets : array_like, optional
             (P, 3) point i's offset in `frames[i]` (frame coordinates) [m]; default: the
             frame origins.
+        horizon : float, optional
+            t_h [s]: also compute the free positions (`PointSet.free_positions` then returns
+            them for this horizon).
 
         Returns
         -------
@@ -371,6 +389,10 @@ class StateEvaluator:
         dyn = self.state  # raises if no state
         frames = [frames] if isinstance(frames, str) else list(frames)
         P = len(frames)
+        if P == 1 and self.native:  # the common case in C (core/_terms.c)
+            jid, placement = self._frame(frames[0])
+            if jid != 0:
+                return self._point_native(frames[0], jid, placement, offsets, dyn.dq, horizon)
         if P == 1:  # the common case, without the grouping machinery
             jid, placement = self._frame(frames[0])
             R, t, Jv, Jw, Sw, Sa, a0 = self._joint(jid)
@@ -401,6 +423,30 @@ class StateEvaluator:
             wxr = r @ Sw.T
             dJdq[idx] = a0 + r @ Sa.T + wxr @ Sw.T
         return PointSet(x=x, J=J, dJdq=dJdq, dq=dyn.dq)
+
+    def _origin(self, name: str, placement: pin.SE3) -> np.ndarray:
+        """Frame `name`'s origin in its joint's coordinates (placement.translation, kept)."""
+        cached = self._origins.get(name)
+        if cached is None:
+            cached = self._origins[name] = np.array(placement.translation, dtype=float)
+        return cached
+
+    def _point_native(self, name: str, jid: int, placement: pin.SE3, offset, dq: np.ndarray,
+                      horizon: float | None) -> PointSet:
+        """`points` of one point on joint `jid` (> 0) by core/_terms.c: x, J, J̇q̇ and, with a
+        horizon, x_free, from the joint's placement, Jacobian, velocity and acceleration.
+        """
+        n, data = self.robot.n, self.data
+        p = placement.act(np.asarray(offset, float).reshape(3)) if offset is not None and \
+            np.asarray(offset).any() else self._origin(name, placement)
+        out = np.empty(9 + 3 * n)
+        Jl = pin.getJointJacobian(self.model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+        _terms.point(data.oMi[jid].homogeneous, Jl.reshape(6, n), data.v[jid].vector,
+                     data.a[jid].vector, p, dq, 0.0 if horizon is None else horizon, out)
+        m = 3 + 3 * n
+        free = None if horizon is None else (horizon, out[None, m + 3:])
+        return PointSet(x=out[None, :3], J=out[3:m].reshape(1, 3, n), dJdq=out[None, m:m + 3],
+                        dq=dq, free=free)
 
     def point(self, frame: str, offset=None) -> PointTerms:
         """Terms of one point of the last evaluated state (`points` with one point).
