@@ -604,6 +604,11 @@ class ReachableSpaceComputer:
                 # without the pruning (~1.3 ms for 10,000 planes), as through a kept hull
                 building = self._building.get(key) if warm is not None else None
                 lazy = building is not None and building[0] is planes
+                # a cold computation clips the planes that cut its H, found in the whole set
+                # (as `lazy`): the pruning (~2.5 ms for 10,000 planes) only when "auto" may need
+                # its count (few planes) or few of them cut H (_clipped)
+                lazy = lazy or (warm is None and (opts.plane_method == "clip"
+                                                  or planes.b.size > CLIP_MIN_PLANES))
                 if (kept is None or kept[0] is not planes or kept[1] is None) and not lazy:
                     # (with a kept dual hull of these planes the pruning waits: the clip
                     # through it needs none, it runs only when that clip cannot be used)
@@ -739,11 +744,13 @@ class ReachableSpaceComputer:
         `prune`: prune_planes_many of the frame (kept (1, k), excluded (1,)); None when the
         frame keeps a dual hull of these planes (self._dual[key], warm started): computed here
         only if the clip through that hull cannot be used. `key`: the warm-started frame's key
-        (its kept dual hull), None for a cold computation. `lazy` (with `prune` None, warm
-        started: a thread builds this set's kept hull): when no kept hull serves, the planes
-        that cut H are taken from the whole set, unpruned (the same rows in the same order as
-        from the pruned set: a plane the pruning drops cannot cut H); an empty set is then
-        found by the clip (no interior point: None, and the in-LP path decides).
+        (its kept dual hull), None for a cold computation. `lazy` (with `prune` None: warm
+        started while a thread builds this set's kept hull, or cold): when no kept hull
+        serves, the planes that cut H are taken from the whole set, unpruned (the same rows in
+        the same order as from the pruned set: a plane the pruning drops cannot cut H); an
+        empty set is then found by the clip (no interior point: None, and the in-LP path
+        decides). Cold with "auto", the pruning runs once at most CLIP_MIN_PLANES planes cut
+        H (fewer than that many planes that can cut P_x go in-LP, as decided before).
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
         def pruned_set(prune: tuple[np.ndarray, np.ndarray]) -> PrunedPlanes:
@@ -764,11 +771,18 @@ class ReachableSpaceComputer:
         fine = opts.replace(tolerance=opts.tolerance * CLIP_TOLERANCE)
         lps = 0
         if warm is None:
-            assert pruned is not None   # a kept dual hull is used by warm-started frames only
             free = self._ichm(sources, opts, None)
             if free.hull.dimension != 3:
                 return None
-            if violating_planes(free.hull.vertices, pruned.A, pruned.b).size == 0:
+            rows0: Planes | PrunedPlanes = planes if pruned is None else pruned
+            cuts_h = violating_planes(free.hull.vertices, rows0.A, rows0.b).size
+            if pruned is None and opts.plane_method == "auto" and cuts_h <= CLIP_MIN_PLANES:
+                # (more cut H: more can cut P_x, "auto" clips) the pruning decides, as above
+                pruned = pruned_set(prune_planes_many(
+                    planes, ps.J[:1], x_free[:1], cons.support_bound, cons.support_bounds))
+                if 0 < pruned.b.size <= CLIP_MIN_PLANES:
+                    return None
+            if cuts_h == 0:
                 # no plane cuts the inner hull: H ⊆ P ∩ Π ⊆ P ⊆ H + max_gap, certified as it is
                 return free, free, backend
             # some plane cuts it: the kept facets carry their gap over the whole plane-free
