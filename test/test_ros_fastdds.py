@@ -62,21 +62,29 @@ def _shm_mappings(pid: int) -> dict[str, int]:
     return out
 
 
-def test_the_node_participant_has_the_profiles_segment(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("discovery", ["LOCALHOST", "SUBNET"])
+def test_the_node_participant_has_the_profiles_segment(monkeypatch: pytest.MonkeyPatch,
+                                                       discovery: str) -> None:
     # Fast DDS ignores a profile it cannot parse: the segment the node's process maps shows
     # that its participant was built from this one (the default segment is 512 KiB). The
     # node inherits this environment: a developer's own Fast DDS settings would opt it out.
+    # Both discovery ranges: with LOCALHOST rmw_fastrtps adds its own default transports to
+    # the profile's (ros/fastdds.py); SUBNET, Jazzy's default, takes the profile's alone. The
+    # node is only started and stopped (no peer, an isolated domain): no network traffic to
+    # wait for. The transport is logged before the model loads (when it is chosen).
     for name in (*fastdds.USER_SETTINGS, "SKIP_DEFAULT_XML_FILE"):
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery)
     node = NodeProcess({})
     try:
         deadline = time.monotonic() + 60
-        while "transport:" not in node.output() and time.monotonic() < deadline:
+        while "model 'panda'" not in node.output() and time.monotonic() < deadline:
             assert node.proc.poll() is None, node.output()
             time.sleep(0.1)
         out = node.output()
-        assert f"transport: the node's Fast DDS profile {fastdds.PROFILE}" in out, out
+        line = f"transport: the node's Fast DDS profile {fastdds.PROFILE}"
+        assert line in out and out.index(line) < out.index("model 'panda'"), out
         sizes = _shm_mappings(node.proc.pid)
         assert max(sizes.values(), default=0) >= _segment_size(), (sizes, out)
         assert node.stop() == 0

@@ -481,8 +481,10 @@ def main(args: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # rclpy.init installs the real handler
         transport = fastdds.use_profile()  # before rclpy.init creates the DDS participant
         rclpy.init(args=args)  # installs SIGINT and SIGTERM handlers that shut the context down
+        # logged as soon as rclpy logs (its console and log file; /rosout exists only with the
+        # node), before the model loads: also when the node cannot start
+        rclpy.logging.get_logger(NODE_NAME).info(transport)
         node = ReachableSpaceNode()
-        node.get_logger().info(transport)
         # Everything built so far (model, imports, message classes) lives as long as the node:
         # keep it out of the garbage collector's full passes, whose pauses grow with it and
         # showed up in the latency tail.
