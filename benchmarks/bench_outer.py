@@ -62,6 +62,13 @@ Tables, one run:
     PYTHONPATH=.:test python benchmarks/bench_outer.py --tables arcs --configs 10 \
         --horizons 0.05,0.15,0.25,0.5,1.0
 
+11. ``parallelotope``: issue #10's candidate for 0.05 s, the start-state parallelotope
+   L <= M(q_0)(q - q_0) <= U with a *sampled* remainder (``_start_parallelotope``), imaged
+   like table 4, on the cached `any` truths at ``--horizons`` (docs/CORE.md: closed):
+
+    PYTHONPATH=.:test python benchmarks/bench_outer.py --tables parallelotope \
+        --truths /work/coord/any_s10_cache --horizons 0.05,0.15
+
 9. ``bracket``: for horizons without a truth, outer against the joint box's image (about a
    lower bound of outer / truth) and against sampled `any` trajectories (a weak upper one).
 """
@@ -325,6 +332,74 @@ def coupled_table(robot, dirs, rng) -> None:
               f"{_image_volume(sim, q, lo, hi, Mc, L, U, rng) / t.volume:.2f} | "
               f"{_image_volume(sim, q, lo, hi, Mc, L0, U0, rng) / t.volume:.2f} | "
               f"{share:.3f} | {half} |", flush=True)
+
+
+def _start_parallelotope(robot, q0, dq0, th, rng, nq: int = 300, nv: int = 16):
+    """Table 11 (issue #10's candidate): for any torque profile, M_0 (q(t) - q_0 - q̇_0 t) =
+    ∫₀ᵗ (t - s)(τ(s) - b_0) ds + ∫₀ᵗ (t - s) M_0 ρ(s) ds, ρ = M(q)⁻¹(τ - b(q, q̇)) -
+    M_0⁻¹(τ - b_0), M_0 = M(q_0), b_0 = b(q_0, q̇_0): the first term lies in (t²/2)(T - b_0)
+    (a weighted mean of τ(s) ∈ T), the second within (t²/2) r, r_i >= |(M_0 ρ)_i| over the
+    joint box, the velocity box and T. So with 0 ∈ T - b_0 ± r, for every t ∈ [0, t_h],
+    L <= M_0 (q - q_0) <= U with L, U = t_h q̇_0-part + (t_h²/2)(τ_min/max - b_0 ∓ r).
+    Here r is *sampled* (nq joint points, corners included, times nv velocities, corners
+    included; exact over T: M_0 ρ is affine in τ), so any rigorous r is larger.
+    Returns (lo, hi, M_0, L, U, L_nominal, U_nominal, r / torque half-width per joint, and
+    L, U and r / half-width with q̇ = q̇_0 throughout: the variation of M⁻¹ and g over the box
+    alone, the velocity terms dropped, not valid).
+    """
+    model, data, lim = robot.model, robot.model.createData(), robot.limits
+    lo, hi = joint_intervals(q0, lim, th)
+    n = robot.n
+    M0 = _mass(model, data, q0)
+    b0 = pin.rnea(model, data, q0, dq0, np.zeros(n))
+    tc, tr = 0.5 * (lim.tau_max + lim.tau_min), 0.5 * (lim.tau_max - lim.tau_min)
+    Qs = np.vstack([rng.uniform(lo, hi, (nq // 2, n)),
+                    np.where(rng.random((nq - nq // 2, n)) < 0.5, lo, hi)])
+    r, r0 = np.zeros(n), np.zeros(n)
+    for q in Qs:
+        A = M0 @ np.linalg.inv(_mass(model, data, q)) - np.eye(n)   # M_0 M⁻¹ - I
+        Vs = np.vstack([dq0, rng.uniform(lim.dq_min, lim.dq_max, (nv // 2, n)),
+                        np.where(rng.random((nv - nv // 2, n)) < 0.5, lim.dq_min, lim.dq_max)])
+        for k, v in enumerate(Vs):
+            b = pin.rnea(model, data, q, v, np.zeros(n))
+            # M_0 ρ = (M_0 M⁻¹ - I) τ - M_0 M⁻¹ b + b_0, its largest |.| over the box T
+            c = np.abs(A @ tc - (A + np.eye(n)) @ b + b0) + np.abs(A) @ tr
+            r = np.maximum(r, c)
+            if k == 0:
+                r0 = np.maximum(r0, c)
+    t2 = 0.5 * th * th
+    p0 = th * (M0 @ dq0)
+    Ln = np.minimum(0.0, p0) + t2 * np.minimum(0.0, lim.tau_min - b0)
+    Un = np.maximum(0.0, p0) + t2 * np.maximum(0.0, lim.tau_max - b0)
+    return (lo, hi, M0, Ln - t2 * r, Un + t2 * r, Ln, Un, r / tr, Ln - t2 * r0, Un + t2 * r0,
+            r0 / tr)
+
+
+def parallelotope_table(robot, dirs, rng, horizons) -> None:
+    """Table 11 (``_start_parallelotope``) on the cached `any` truths at ``horizons``."""
+    truths = [x for x in _truths(dirs, robot, 100, horizons) if x[3].horizon in horizons]
+    if not truths:
+        print("parallelotope table: no `any` truths found (--truths DIR)")
+        return
+    sim = TorqueSimulator(robot, dt=0.005)
+    print("| truth | t_h [s] | outer / truth | box image / truth (LP estimate) | box ∩ nominal "
+          "(r = 0, not valid) / truth | box ∩ parallelotope, r of q̇ = q̇_0 only (not valid) / "
+          "truth | box ∩ parallelotope, sampled r / truth | box share inside (sampled r) | "
+          "r / torque half-width, joints 1-7 | the same, q̇ = q̇_0 only |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, q, dq, t in sorted(truths, key=lambda x: (x[3].horizon, x[0])):
+        th = t.horizon
+        lo, hi, M0, L, U, Ln, Un, rel, L0, U0, rel0 = _start_parallelotope(robot, q, dq, th, rng)
+        outer = ReachableSpaceComputer(robot, ReachableSpaceOptions(model="outer", horizon=th))
+        Y = (rng.uniform(lo, hi, (20000, robot.n)) - q) @ M0.T
+        share = ((Y >= L) & (Y <= U)).all(axis=1).mean()
+        print(f"| {name} | {th:g} | {outer.compute(q, dq).volume / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, M0, L - 1e9, U + 1e9, rng) / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, M0, Ln, Un, rng) / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, M0, L0, U0, rng) / t.volume:.2f} | "
+              f"{_image_volume(sim, q, lo, hi, M0, L, U, rng) / t.volume:.2f} | {share:.3f} | "
+              f"{np.array2string(rel, precision=2)} | {np.array2string(rel0, precision=2)} |",
+              flush=True)
 
 
 def _tube_velocity(w, s, dq0, Mi0, b0, R, lim):
@@ -623,7 +698,7 @@ def bracket_table(robot, horizons, configs: int, rng) -> None:
 
 
 TABLES = ("cost", "truth", "acceleration", "coupled", "tube", "cut", "split", "native",
-          "bracket", "arcs")
+          "bracket", "arcs", "parallelotope")
 
 
 def main() -> int:
@@ -675,6 +750,8 @@ def main() -> int:
             bracket_table(robot, horizons, args.configs, rng)
         elif name == "arcs":
             arcs_table(robot, states, horizons, args.arcs)
+        elif name == "parallelotope":
+            parallelotope_table(robot, args.truths, rng, horizons)
         elif name == "tube":
             keep = {float(h) for h in args.tube_horizons.split(",")}
             tube_table(robot, args.truths, rng, args.tube_dt, args.tube_directions, keep)
