@@ -37,7 +37,10 @@ the polytope is larger than that). Every polytope is computed cold (no warm star
    engine). Then the node's whole tick but DDS: the engine's tick and its three messages
    (ros/tick_outputs.py: polytope, polytopes array, markers, all built: as with rviz2
    subscribed) and, right after the tick before a new message (as bench_node_latency.py sends
-   it), the message read and handed to the engine as the node's callback does (its own row).
+   it), the message read and handed to the engine as the node's callback does (its own row);
+   and the same tick of an engine that uses a new set from the next tick on, before its kept
+   hull is built (the node before session 11; app/engine.py PLANE_SWAP_WAIT), back to back.
+   Last column: the slowest of the 5 ticks after each new message (the first ticks of a set).
 8. (`--only-cold`) Section 1's cold clip with 1,000 / 10,000 new planes by part (CPU ms:
    pruning, cutting test, ICHM, the clip's dual hull and mesh, its witnesses, LP set-up, ...)
    and the in-LP path's time over it, per state.
@@ -365,38 +368,59 @@ def bench_node_ticks(robot, ticks):
         # arrives (the node's callback, same thread), the engine's tick, its messages
         engine = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}),
                                       background_hulls=True)
-        outputs, raw = TickOutputs(), [serialize_message(m) for m in plane_messages(dist)]
+        # the reference: a new set used from the next tick on, before its kept hull is built
+        # (the node until session 10: app/engine.py PLANE_SWAP_WAIT)
+        at_once = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}),
+                                       background_hulls=True)
+        at_once.plane_swap_wait = 0.0
+        raw = [serialize_message(m) for m in plane_messages(dist)]
         node_tick = "node's tick (engine + messages)"
+        node_at_once = "node's tick, a new set used at once (before: no wait for its hull)"
+        engines = {node_tick: (engine, TickOutputs()), node_at_once: (at_once, TickOutputs())}
 
-        def tick(i, q, dq, engine=engine, outputs=outputs):
+        def tick(i, q, dq, engine, outputs):
             result = engine.compute(q, dq, i + 1, on_end_effector=lambda poly: (
                 outputs.end_effector(poly, i + 1, "panda_link0")))
             outputs.rest(result, "panda_link0", engine.config)   # (markers built: as if read)
 
-        def callback(i, engine=engine, raw=raw):   # the node's planes callback
+        def callback(i, engine, raw=raw):   # the node's planes callback
             apply_planes(engine, read_planes(decode_planes(raw[(i // 100) % len(raw)]))[0])
 
         callbacks = "planes callback (engine's, node)"
-        times: dict[str, list[float]] = {c: [] for c in [*comps, node_tick, callbacks]}
-        callback(0)
+        times: dict[str, list[float]] = {c: [] for c in [*comps, *engines, callbacks]}
         for i in range(ticks):
             q, dq = (np.asarray(v) for v in state_at(i * 0.01))
             o = opts[(i // 100) % len(opts)]
             wall = time.perf_counter()
             for c, comp in comps.items():
                 times[c].append(cpu_timed(comp.compute, q, dq, options=o)[0])
-            times[node_tick].append(cpu_timed(tick, i, q, dq)[0])
             if i % 100 == 99:   # a new message right after a tick, as the benchmark sends it
                 comps["kept in background"].prepare_planes(opts[(i + 1) // 100 % len(opts)]
                                                            .planes)
-                times[callbacks].append(cpu_timed(callback, i + 1)[0])
             time.sleep(max(0.0, 0.01 - (time.perf_counter() - wall)))
+        # each engine alone on the 100 Hz grid (its builder thread gets what the node's gets:
+        # the rest of each 10 ms), the two in turn, twice in opposite orders (the host's load
+        # drifts); the first message of each pass is a set like any other (planes in use)
+        for c in (node_tick, node_at_once, node_at_once, node_tick):
+            e, out = engines[c]
+            callback(0, e)
+            t0 = time.perf_counter()
+            for i in range(ticks):
+                q, dq = (np.asarray(v) for v in state_at(i * 0.01))
+                times[c].append(cpu_timed(tick, i, q, dq, e, out)[0])
+                if i % 100 == 99:   # the message right after a tick, as the benchmark sends it
+                    ms = cpu_timed(callback, i + 1, e)[0]
+                    if e is engine:
+                        times[callbacks].append(ms)
+                time.sleep(max(0.0, t0 + 0.01 * (i + 1) - time.perf_counter()))
         ref = med(times["kept on the tick"])
         for c, t in times.items():
             t = np.asarray(t)
             p50, p90, p99 = np.percentile(t, [50, 90, 99])
             # the 5 ticks after each new message but the first (0: cold), the slowest of them
-            after = (np.max(t[np.add.outer(np.arange(100, ticks, 100), np.arange(5))], axis=1)
+            starts = np.arange(100, t.size, 100)
+            starts = starts[starts % ticks != 0] if c in engines else starts
+            after = (np.max(t[np.add.outer(starts, np.arange(5))], axis=1)
                      if c != callbacks else np.array([]))
             print(f"| {name} | {c} | {p50:.2f} | {p90:.2f} | {p99:.2f} | {t.max():.1f} | "
                   f"{int((t > 10).sum())} / {int((t > 20).sum())} | {p50 / ref:.2f}x | "

@@ -171,7 +171,8 @@ def test_engine_new_planes_replace_the_set_in_use_once_their_kept_hull_is_built(
     np.testing.assert_allclose(a.volume, tick(6, plain).volume, rtol=1e-9)
     # a build that takes longer than PLANE_SWAP_WAIT: the new set is used without its hull
     gate.clear()
-    monkeypatch.setattr(engine_module, "PLANE_SWAP_WAIT", 0.0)
+    assert engine.plane_swap_wait == engine_module.PLANE_SWAP_WAIT > 0
+    engine.plane_swap_wait = 0.0
     engine.set_environment_planes(third)
     plain.set_environment_planes(third)
     a = tick(7, engine)

@@ -196,6 +196,8 @@ class ReachableSpaceEngine:
         # background_hulls: (static set, dynamic set, their planes() set, deadline) waiting for
         # its kept dual hull while the set in use stays (set_environment_planes)
         self._incoming: tuple[Planes | None, Planes | None, Planes | None, float] | None = None
+        #: how long such a set may wait [s] (0: used from the next tick on, as without a build)
+        self.plane_swap_wait = PLANE_SWAP_WAIT
         self.dynamic_obstacles: list[Obstacle] = []
         self.stamps = StampMonitor()
         self.counters = EngineCounters()
@@ -320,7 +322,7 @@ class ReachableSpaceEngine:
             building = self._computer.prepare_planes(combined)
         if building and in_use:
             self._incoming = (self._static_planes, new, combined,
-                              time.monotonic() + PLANE_SWAP_WAIT)
+                              time.monotonic() + self.plane_swap_wait)
             return
         self._incoming = None
         self._use_planes(new, combined)
