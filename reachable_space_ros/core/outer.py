@@ -79,8 +79,9 @@ __all__ = ["DEFAULT_ARC_STEP", "OuterBound", "OuterError", "OuterResult", "joint
 
 #: largest angle [rad] covered by one arc piece (its tangent point bulges 1/cos(step/2) - 1, at
 #: most 1.7 %); 0.37 rather than session 10's 0.35 puts the 1.0875 rad of joints 1-4 at 0.25 s
-#: into 3 pieces instead of 4 (5 cover points per point instead of 6): -25 % CPU there for +2.2 %
-#: volume (docs/CORE.md); the same pieces, so the same polytope, at 0.05 and 0.15 s
+#: into 3 pieces instead of 4 (5 cover points per point instead of 6): -24 % of the hulls'
+#: instructions there for +2.2 % volume (docs/CORE.md, "Session 11"); the same pieces, so the
+#: same polytope, at 0.05 and 0.15 s
 DEFAULT_ARC_STEP = 0.37
 #: point sets larger than this are cut to their hull's vertices between two joints: by qhull
 #: (``native=False``), and by the C hull (cheaper per call, so it pays from fewer points: its
