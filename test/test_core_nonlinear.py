@@ -225,9 +225,9 @@ def test_coarse_model_step_still_publishes_reproducible_admissible_vertices(pand
 
 @pytest.mark.parametrize("window", [0, 7])
 def test_warm_start_from_the_previous_tick_stays_admissible(panda, window):
-    """The node's stream of nearby states: the previous call's torques (shrunk towards tau0
-    where they break a limit now), a rotating window of them refined (window 0: all), and
-    every published torque of every tick is still admissible and reproduces its vertex."""
+    """The node's stream of nearby states: the previous call's torques (restored where they
+    break a limit now), a rotating window of them refined (window 0: all), and every
+    published torque of every tick is still admissible and reproduces its vertex."""
     settings = NonlinearSettings(directions=10, iterations=6, extra_directions=20,
                                  extra_iterations=3, warm_directions=window)
     model = NonlinearModel(panda, settings)
@@ -246,6 +246,50 @@ def test_warm_start_from_the_previous_tick_stays_admissible(panda, window):
         assert traj.admissible().all()
         gaps = np.linalg.norm(traj.x - warm.vertices[:, None, :], axis=2).min(axis=1)
         assert gaps.max() <= 1e-9
+
+
+def test_warm_tick_simulates_owners_and_window_and_keeps_a_torque_per_direction(panda):
+    """A warm call simulates only the previous (warm) polytope's vertex torques and its
+    window's (after a cold call: all), and
+    leaves every direction an admissible torque at its state (a torque breaking a limit is
+    restored or replaced by the call's best admissible one in its direction), so the next call
+    starts from admissible torques; a torque restored there is not tau0 (kept, not dropped)."""
+    settings = NonlinearSettings(directions=10, iterations=6, extra_directions=40,
+                                 extra_iterations=3, warm_directions=6)
+    model = NonlinearModel(panda, settings)
+    ev = StateEvaluator(panda)
+    opts = ReachableSpaceOptions(horizon=0.15, time_limit=None)
+    key = (panda.tip_frame, 0.15)
+    first: list[int] = []
+    once = model._simulate_once
+
+    def spy(roll, q, dq, taus, opts, positions, memo):
+        if not memo:                                  # the warm tick's first rollout
+            first.append(taus.shape[0])
+        return once(roll, q, dq, taus, opts, positions, memo)
+    model._simulate_once = spy
+    q, dq = Q0.copy(), np.zeros(7)
+    model.compute(q, dq, ev.evaluate(q, dq).tau_d, panda.tip_frame, opts, warm_start=True)
+    restored = 0
+    for k in range(1, 4):
+        owners = model._owners.get(key)     # None after the cold call: every torque
+        W = np.vstack(model._warm[key])
+        owned = np.array([owners is None or t.tobytes() in owners for t in W])
+        live = int(owned.sum())
+        q, dq = Q0 + 1e-2 * k, np.full(7, 0.05 * k)
+        tau0 = ev.evaluate(q, dq).tau_d
+        before = Rollout(panda, FAST.dt).simulate(q, dq, W, 0.15, "admissible").admissible()
+        poly = model.compute(q, dq, tau0, panda.tip_frame, opts, warm_start=True)
+        assert poly.status == Status.OK, poly.status_message
+        assert first[-1] <= live + 6                  # owners and the window only
+        after = np.vstack(model._warm[key])
+        assert Rollout(panda, FAST.dt).simulate(q, dq, after, 0.15,
+                                                "admissible").admissible().all()
+        moved = ~before & owned
+        restored += int((moved & ~np.all(after == np.clip(tau0, panda.limits.tau_min,
+                                                          panda.limits.tau_max), axis=1)).sum())
+    assert restored > 0
+    assert min(first) < 50, first                  # dominated torques not simulated
 
 
 @pytest.mark.parametrize("with_planes", [False, True], ids=["free", "planes"])
@@ -285,8 +329,8 @@ def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes)
             assert polys[-1].status == Status.OK, polys[-1].status_message
         runs.append(polys)
         reused.append(model._simulated)
-        if memo:    # the cold call keeps nothing; each warm call all its previous torques
-            assert kept[0] == 0 and min(kept[1:]) >= 30
+        if memo:    # the cold call keeps nothing; each warm call its simulated torques (the
+            assert kept[0] == 0 and min(kept[1:]) >= 8    # window's 8 at least)
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a.vertices, b.vertices)
         np.testing.assert_array_equal(a.torques, b.torques)

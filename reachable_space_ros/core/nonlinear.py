@@ -56,12 +56,16 @@ Algorithm (one call; the knobs are ``NonlinearSettings``)
    and keeps the better result, before the exchanges: the start best by value (a
    neighbour's optimum or a corner) leads some directions into a worse basin. With
    ``warm_start`` and the previous call's torques (the node's stream of nearby states) steps
-   2-2b are replaced by a warm call: those torques are re-simulated here (one that breaks a
-   limit now is shrunk towards tau_0 until admissible), and only a window of
-   ``warm_directions`` directions that rotates from call to call (plus the torques still
-   breaking a limit) takes ``warm_iterations`` SQP steps; the support follows the state
-   over the calls at a fraction of a cold call's cost. A cold call cut short by its
-   ``time_limit`` before step 2b keeps that step's starts for the next call, which is warm.
+   2-2b are replaced by a warm call: of those torques, the ones that owned a vertex of the
+   previous polytope and those of a window of ``warm_directions`` directions that rotates
+   from call to call are re-simulated here; the window takes ``warm_iterations`` SQP steps,
+   and an owner that breaks a limit now (the support torques sit on a limit, which the moved
+   state shifts) ``warm_repair_iterations`` restoration steps whose linearised limits back off
+   by a share of its violation; every other direction takes the call's admissible torque best
+   in it (an owner not restored is first shrunk towards tau0, ``WARM_SHRINK``). The support
+   follows the state over the calls at a fraction of a cold call's cost. A cold call cut
+   short by its ``time_limit`` before step 2b keeps that step's starts for the next call,
+   which is warm.
 2d. Facet pass (``facet_rounds`` > 0, cold calls only; by default one round of 5 steps): the
    fixed directions leave the support
    between them unasked, where the hull's facets are flat. Each round takes the hull of every
@@ -126,8 +130,8 @@ EXCHANGE_GAIN = 1e-4
 #: Trust radius (share of the torque half-range) of directions warm-started from the previous
 #: call's torque (a nearby state: the optimum moved little).
 WARM_TRUST = 0.02
-#: Shrink factors towards tau0 tried for a previous call's torque that breaks a limit at the
-#: new state (warm calls), largest first.
+#: Shrink factors towards tau0 tried for a previous call's torque that still breaks a limit at
+#: the new state after its restoration steps (warm calls), largest first.
 WARM_SHRINK = (0.98, 0.9, 0.7)
 #: A direction whose trust radius falls below this share of the start radius has converged.
 TRUST_MIN = 1e-3
@@ -188,6 +192,9 @@ class NonlinearSettings:
         all m + e directions, plus those whose previous torque breaks a limit here;
         0: all); the others keep their previous torque where it is still admissible.
     warm_iterations : SQP steps per refined direction of such a warm call.
+    warm_repair_iterations : SQP steps (restoration) of a warm call for a torque outside the
+        window that owned a vertex of the previous polytope and breaks a limit at the new
+        state (0: none; it then takes the call's admissible torque best in its direction).
     corner_starts : cold calls: each step-2 direction starts from the best of tau0 and the
         corner starts (step 1b), which also join step 2b's anchors (False: all from tau0).
     facet_rounds : rounds of the facet pass (step 2d; cold calls only; 0: none): each round
@@ -220,6 +227,7 @@ class NonlinearSettings:
     polish_iterations: int = 6
     warm_directions: int = 40
     warm_iterations: int = 3
+    warm_repair_iterations: int = 1
     facet_rounds: int = 1
     facet_iterations: int = 5
     facet_angle: float = 3.0
@@ -267,6 +275,9 @@ class NonlinearModel:
         self._extra_dirs = fibonacci_directions(max(0, int(self.settings.extra_directions)))
         self._warm: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
         self._ticks: dict[tuple[str, float], int] = {}
+        #: per (frame, horizon): the bytes of the torques that owned a vertex of the last
+        #: polytope (the warm tick simulates those and its window only)
+        self._owners: dict[tuple[str, float], set[bytes]] = {}
         #: torques of the last call not admissible at the reference step ``dt`` (step 3: they
         #: fell back to an older iterate or were dropped)
         self.stepped_back = 0
@@ -434,7 +445,8 @@ class NonlinearModel:
     def _sqp(self, lin: Rollout, q, dq, tau0, horizon, planes, backend, warm=None,
              deadline: float = np.inf, D: np.ndarray | None = None,
              iterations: int | None = None, trust: float | None = None,
-             warm_trust: float | None = None, restart: bool = True):
+             warm_trust: float | None = None, restart: bool = True,
+             margin0: np.ndarray | None = None):
         """The SQP support refinement of every direction (module docstring, step 2), from
         ``warm`` (m, n) (the previous call's torques; rows not admissible here restart from
         tau0) or from tau0. A direction stops once converged: its LP step vanishes, its accepted
@@ -455,7 +467,8 @@ class NonlinearModel:
         rho_min = TRUST_MIN * trust * half
         cur = np.tile(tau0, (m, 1)) if warm is None else np.array(warm, float)
         cur_val = np.full(m, -np.inf)
-        margin = np.zeros(m)        # rows tightened by the curvature seen at rejected steps
+        # rows tightened by the curvature seen at rejected steps (``margin0``: from the start)
+        margin = np.zeros(m) if margin0 is None else np.array(margin0, float)
         active = np.ones(m, dtype=bool)
         history = [cur.copy()]
         lps = steps = 0
@@ -604,6 +617,7 @@ class NonlinearModel:
         """Forget the previous calls' support torques (the next call starts cold)."""
         self._warm.clear()
         self._ticks.clear()
+        self._owners.clear()
 
     def compute(self, q, dq, tau_d, frame: str, opts, label: str | None = None,
                 t0: float | None = None, warm_start: bool = False) -> Polytope:
@@ -714,6 +728,10 @@ class NonlinearModel:
         except SimulationError as exc:
             return fail(Status.FAILED, f"model nonlinear: {exc}", x0)
         poly = self._assemble(taus, X, x0, x_free, lps + lps0, steps, opts, base, t0)
+        if warm_start and warm is not None:
+            self._owners[key] = {t.tobytes() for t in poly.torques}
+        else:   # a cold call's vertices are mostly its facet pass's (not kept): all are live
+            self._owners.pop(key, None)
         if poly.ok and steps < int(s.iterations) and time.perf_counter() > deadline:
             note = (f"time limit {opts.time_limit:g} s: {steps} of {s.iterations} SQP steps "
                     "(an inner set, less refined)")
@@ -721,14 +739,21 @@ class NonlinearModel:
         return poly
 
     def _warm_tick(self, lin: Rollout, q, dq, tau0, key, warm, opts, deadline):
-        """A warm call (``warm_start`` with the previous call's torques of this frame and
-        horizon; module docstring, step 2 with ``warm_start``): the previous torques W are
-        simulated at this state; one that breaks a limit here is first shrunk towards tau0,
-        tau0 + a (W_j - tau0) for a in ``WARM_SHRINK`` (the first admissible), then refined
-        with the ``warm_directions`` of a window that rotates over the directions from call to
-        call, by at most ``warm_iterations`` SQP steps from the small radius ``WARM_TRUST`` (a
-        torque still breaking a limit: pulled back by its linearised limits from
-        ``extra_trust``). No neighbour exchange. The other directions keep their torque.
+        """A warm call (``warm_start`` with the previous call's torques W of this frame and
+        horizon; module docstring, step 2 with ``warm_start``). Simulated at this state: the
+        torques that owned a vertex of the previous call's polytope and those of a window of
+        ``warm_directions`` directions that rotates from call to call (the other directions'
+        torques were dominated: they are not simulated). The window's directions are refined
+        by at most ``warm_iterations`` SQP steps from the small radius ``WARM_TRUST``; a
+        vertex-owning torque outside the window that breaks a limit here (the support torques
+        sit on a limit, which the moved state shifts) takes one SQP step (restoration), its
+        linearised limits backed off by ``MARGIN_GAIN`` times its violation from the start.
+        A simulated torque still not admissible is shrunk towards tau0, tau0 + a (tau - tau0)
+        for a in ``WARM_SHRINK`` (the first admissible); every direction whose torque is then
+        still not admissible, or was not simulated, takes the admissible torque of this call
+        best in it, max d . x_N (tau0 or another direction's). After a cold call (whose
+        vertices are mostly its facet pass's torques, not kept) every torque is simulated.
+        No neighbour exchange.
 
         Returns (best (m, n), best2 (e, n), history, LPs, steps).
         """
@@ -737,41 +762,61 @@ class NonlinearModel:
         W = np.vstack([w1, w2])
         M = W.shape[0]
         D = np.vstack([self._dirs, self._extra_dirs])[:M]
-        # at the reference step these trajectories are step 3's for the torques the SQP
-        # leaves as they are: simulated with every position and kept for it (``_verify``)
+        # at the reference step these trajectories are step 3's (``_verify``): simulated with
+        # every position and kept for it
         keep = lin.dt == float(s.dt)
         pos = "all" if keep else self._trial_positions(opts.planes)
         memo: dict = {}
-        ok = self._simulate_once(lin, q, dq, W, opts, pos, memo)
-        bad = np.flatnonzero(~ok)
-        for a in WARM_SHRINK:
-            if bad.size == 0:
-                break
-            cand = tau0 + a * (W[bad] - tau0)
-            ok = self._simulate_once(lin, q, dq, cand, opts, pos, memo)
-            W[bad[ok]] = cand[ok]
-            bad = bad[~ok]
-        if keep:
-            self._simulated = memo
         k = int(s.warm_directions)
         tick = self._ticks.get(key, 0)
         self._ticks[key] = tick + 1
-        if k <= 0 or k >= M:
-            rows = np.arange(M)
+        window = (np.arange(M) if k <= 0 or k >= M
+                  else np.unique((tick * k + np.arange(k)) % M))
+        owned = self._owners.get(key)
+        live = np.zeros(M, dtype=bool)
+        live[window] = True
+        if owned is None:
+            live[:] = True
         else:
-            rows = np.union1d((tick * k + np.arange(k)) % M, bad)
-        sub, hist, lps, steps = self._sqp(
-            lin, q, dq, tau0, opts.horizon, opts.planes, opts.backend, W[rows], deadline,
-            D=D[rows], iterations=int(s.warm_iterations), trust=float(s.extra_trust),
-            warm_trust=WARM_TRUST, restart=False)
-        history = [W.copy()]
-        for h in hist[1:]:
-            step = W.copy()
-            step[rows] = h
-            history.append(step)
-        best = history[-1]
+            live |= np.array([t.tobytes() in owned for t in W], dtype=bool)
+        rows_live = np.flatnonzero(live)
+        ok = self._simulate_once(lin, q, dq, W[rows_live], opts, pos, memo)
+        bad = rows_live[~ok]
+        margin0 = np.zeros(M)
+        margin0[bad] = [MARGIN_GAIN * min(memo[t.tobytes()][2], MARGIN_CAP) for t in W[bad]]
+        best = W.copy()
+        lps = steps = 0
+        for rows, its in ((window, int(s.warm_iterations)),
+                          (np.setdiff1d(bad, window), int(s.warm_repair_iterations))):
+            if rows.size == 0 or its <= 0:
+                continue
+            sub, _, lps_r, steps_r = self._sqp(
+                lin, q, dq, tau0, opts.horizon, opts.planes, opts.backend, W[rows], deadline,
+                D=D[rows], iterations=its, trust=float(s.extra_trust), warm_trust=WARM_TRUST,
+                restart=False, margin0=margin0[rows])
+            best[rows] = sub
+            lps += lps_r
+            steps = max(steps, steps_r)
+        ok = self._simulate_once(lin, q, dq, best[rows_live], opts, pos, memo)
+        bad = rows_live[~ok]
+        for a in WARM_SHRINK:   # not restored: shrunk towards tau0 (the first admissible)
+            if bad.size == 0:
+                break
+            cand = tau0 + a * (best[bad] - tau0)
+            okc = self._simulate_once(lin, q, dq, cand, opts, pos, memo)
+            best[bad[okc]] = cand[okc]
+            bad = bad[~okc]
+        ok = ~np.isin(rows_live, bad)
+        pool = np.vstack([tau0[None], best[rows_live[ok]]])
+        self._simulate_once(lin, q, dq, pool, opts, pos, memo)
+        X = np.array([memo[t.tobytes()][0][-1] for t in pool])
+        swap = np.union1d(np.flatnonzero(~live), rows_live[~ok])
+        if swap.size:
+            best[swap] = pool[(D[swap] @ X.T).argmax(axis=1)]
+        if keep:
+            self._simulated = memo
         m = w1.shape[0]
-        return best[:m], best[m:], history, lps, steps
+        return best[:m], best[m:], [W, best], lps, steps
 
     def _polish(self, ref: Rollout, q, dq, tau0, best, history, opts, deadline):
         """Step 2c (a coarser ``model_dt``): the torques that break a limit at the reference
@@ -960,8 +1005,8 @@ class NonlinearModel:
         if todo:
             rows = list(todo.values())
             tr = roll.simulate(q, dq, taus[rows], opts.horizon, positions=positions)
-            for k, x, a in zip(todo, tr.x, self._ok(tr, opts.planes)):
-                memo[k] = (x, bool(a))
+            for k, x, a, v in zip(todo, tr.x, self._ok(tr, opts.planes), tr.violation()):
+                memo[k] = (x, bool(a), float(v))
         return np.array([memo[k][1] for k in keys], dtype=bool)
 
     def _verify(self, ref: Rollout, q, dq, tau0, best, history, opts, extra):
