@@ -292,6 +292,30 @@ def test_warm_tick_simulates_owners_and_window_and_keeps_a_torque_per_direction(
     assert min(first) < 50, first                  # dominated torques not simulated
 
 
+def test_warm_call_starts_from_a_previous_torque_when_step_1_finds_none(panda):
+    """Where step 1 finds no start (the free motion's torque and its restoration fail: a state
+    moving towards a limit), a warm call starts from the previous call's admissible torque
+    nearest tau_bar, and publishes admissible vertex torques; a cold call stays EMPTY."""
+    settings = NonlinearSettings(directions=10, iterations=4, extra_directions=20,
+                                 extra_iterations=3, facet_rounds=0)
+    ev = StateEvaluator(panda)
+    opts = ReachableSpaceOptions(horizon=0.1, time_limit=None)
+    q1, dq1 = Q0 + 1e-4, np.full(7, 1e-3)
+    for warm_start in (True, False):
+        model = NonlinearModel(panda, settings)
+        model.compute(Q0, np.zeros(7), ev.evaluate(Q0, np.zeros(7)).tau_d, panda.tip_frame,
+                      opts, warm_start=warm_start)
+        model._start = lambda *args: (None, 0)          # step 1 fails at the next state
+        poly = model.compute(q1, dq1, ev.evaluate(q1, dq1).tau_d, panda.tip_frame, opts,
+                             warm_start=warm_start)
+        if not warm_start:
+            assert poly.status == Status.EMPTY and poly.vertices.shape[0] == 0
+            continue
+        assert poly.status == Status.OK, poly.status_message
+        traj = Rollout(panda, FAST.dt).simulate(q1, dq1, poly.torques, 0.1, "admissible")
+        assert traj.admissible().all()
+
+
 @pytest.mark.parametrize("with_planes", [False, True], ids=["free", "planes"])
 def test_warm_call_reuses_its_reference_rollouts_bit_for_bit(panda, with_planes):
     """A warm call's step 3 takes the trajectories of the previous torques it already simulated

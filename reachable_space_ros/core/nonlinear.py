@@ -400,6 +400,21 @@ class NonlinearModel:
             tau = trials[0]
         return None, lps
 
+    def _start_from_previous(self, ref: Rollout, q, dq, tau_bar, W: np.ndarray, opts):
+        """A warm call's start when step 1 finds none (a state moving towards a limit, where
+        the free motion's torque and its linearised restoration fail while the previous
+        call's support torques may still be admissible): of the distinct torques of W (m, n)
+        admissible here, the one nearest tau_bar in the torque box's scale; or None.
+        """
+        U = np.unique(W, axis=0)
+        tr = ref.simulate(q, dq, U, opts.horizon, positions=self._trial_positions(opts.planes))
+        ok = self._ok(tr, opts.planes)
+        if not ok.any():
+            return None
+        scale = 0.5 * (self._tau_hi - self._tau_lo)
+        d = (np.abs(U[ok] - tau_bar) / scale).max(axis=1)
+        return U[ok][int(np.argmin(d))]
+
     def _linearise(self, lin: Rollout, q, dq, tau0, horizon, planes, D, cur, cur_val, rho,
                    rho_cold, relin: np.ndarray, first: bool, restart: bool,
                    lin_rows: list, ks: np.ndarray | None) -> np.ndarray:
@@ -666,11 +681,15 @@ class NonlinearModel:
         try:
             tau0, lps0 = self._start(ref, lin, q, dq, tau_bar, opts.horizon, opts.planes,
                                      opts.backend)
-            if tau0 is None:
-                return fail(Status.EMPTY, f"{EMPTY_ADMISSIBLE}: none found from the free "
-                                          "motion's torque nor its linearised restoration", x0)
             key = (frame, float(opts.horizon))
             warm = self._warm.get(key) if warm_start else None
+            if tau0 is None and warm is not None:
+                tau0 = self._start_from_previous(ref, q, dq, tau_bar, np.vstack(warm), opts)
+            if tau0 is None:
+                return fail(Status.EMPTY, f"{EMPTY_ADMISSIBLE}: none found from the free "
+                                          "motion's torque nor its linearised restoration"
+                                          + (" nor the previous call's torques"
+                                             if warm is not None else ""), x0)
             deadline = np.inf if opts.time_limit is None else t0 + 0.8 * opts.time_limit
             if warm is not None and (warm[0].shape[0] != self._dirs.shape[0]
                                      or warm[1].shape[0] != self._extra_dirs.shape[0]):
