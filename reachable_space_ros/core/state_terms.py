@@ -232,6 +232,9 @@ class StateEvaluator:
         self._lower = np.tril_indices(robot.n, -1)
         self._frames: dict[str, tuple[int, pin.SE3]] = {}
         self._origins: dict[str, np.ndarray] = {}   # frame -> its placement's translation
+        # the proxies of data.oMi, .v and .a (the passes update them in place; the attribute
+        # access costs ~1 us each): what _point_native reads
+        self._oMi, self._v, self._a = self.data.oMi, self.data.v, self.data.a
 
     def evaluate(self, q, dq) -> DynamicsTerms:
         """Run the Pinocchio passes for (q, dq); later `point` calls refer to this state.
@@ -441,8 +444,8 @@ class StateEvaluator:
             np.asarray(offset).any() else self._origin(name, placement)
         out = np.empty(9 + 3 * n)
         Jl = pin.getJointJacobian(self.model, data, jid, pin.LOCAL_WORLD_ALIGNED)
-        _terms.point(data.oMi[jid].homogeneous, Jl.reshape(6, n), data.v[jid].vector,
-                     data.a[jid].vector, p, dq, 0.0 if horizon is None else horizon, out)
+        _terms.point(self._oMi[jid].homogeneous, Jl.reshape(6, n), self._v[jid].vector,
+                     self._a[jid].vector, p, dq, 0.0 if horizon is None else horizon, out)
         m = 3 + 3 * n
         free = None if horizon is None else (horizon, out[None, m + 3:])
         return PointSet(x=out[None, :3], J=out[3:m].reshape(1, 3, n), dJdq=out[None, m:m + 3],
