@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 from reachable_space_ros.app.config import NodeConfig
 from reachable_space_ros.app.engine import ReachableSpaceEngine
@@ -180,3 +181,63 @@ def test_engine_new_planes_replace_the_set_in_use_once_their_kept_hull_is_built(
     np.testing.assert_allclose(a.volume, tick(7, plain).volume, rtol=1e-9)
     gate.set()
     assert plain.planes() is third and not plain._computer.building(third)
+
+
+def test_engine_a_stream_of_plane_sets_keeps_the_first_deadline(monkeypatch) -> None:
+    """background_hulls: a set that replaces a waiting one keeps the waiting one's deadline (a
+    stream of sets faster than their builds still brings the newest into use PLANE_SWAP_WAIT
+    after the first), the diagnostics' pending count names the waiting set, and a small set
+    (no build) is used at once, dropping the waiting one and its queued builds."""
+    import threading
+
+    import numpy as np
+
+    from reachable_space_ros.core import reachable_space as rs
+    from reachable_space_ros.core.planes import Planes
+
+    gate, real = threading.Event(), rs.dual_hull
+
+    def gated(A, b, c):
+        if threading.current_thread().name.startswith("kept-dual-hull"):
+            assert gate.wait(60)
+        return real(A, b, c)
+
+    rng = np.random.default_rng(5)
+    engine = ReachableSpaceEngine(NodeConfig.from_params({"rate": 0.0}), background_hulls=True)
+    n = engine.robot.n
+    q0 = engine.robot.neutral()
+    centre = engine.compute(q0, np.zeros(n), 1).ee.vertices.mean(axis=0)
+
+    def planes(count=1000):
+        A = rng.normal(size=(count, 3))
+        A /= np.linalg.norm(A, axis=1, keepdims=True)
+        return Planes(A, A @ centre + 0.12)
+
+    first, second, third, small = planes(), planes(), planes(), planes(10)
+    engine.set_environment_planes(first)
+    engine.compute(q0, np.zeros(n), 2)
+    engine._computer._builder.submit(lambda: None).result(60)
+    monkeypatch.setattr(rs, "dual_hull", gated)
+    try:
+        engine.plane_swap_wait = 0.5
+        engine.set_environment_planes(second)
+        deadline = engine._incoming[3]
+        assert engine.planes() is first and engine.pending_plane_count == 1000
+        engine.set_environment_planes(third)   # replaces the waiting set, not its deadline
+        assert engine._incoming[3] == deadline and engine._incoming[1] is third
+        assert engine.planes() is first and engine.pending_plane_count == 1000
+        engine.compute(q0, np.zeros(n), 3)
+        assert engine.planes() is first   # builds held, deadline not reached
+        while time.monotonic() < deadline:
+            time.sleep(0.02)
+        engine.compute(q0, np.zeros(n), 4)
+        assert engine.planes() is third and engine.pending_plane_count == 0
+        # a small set while a large one waits: used at once, the waiting set and builds dropped
+        fourth = planes()
+        engine.set_environment_planes(fourth)
+        assert engine.pending_plane_count == 1000
+        engine.set_environment_planes(small)
+        assert engine.planes() is small and engine.pending_plane_count == 0
+        assert not engine._computer._building
+    finally:
+        gate.set()

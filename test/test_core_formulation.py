@@ -171,3 +171,29 @@ def test_native_terms_equal_the_numpy_reference():
     pa, pb = a.compute(q, dq), b.compute(q, dq)
     assert pa.status == pb.status and pa.vertices.shape == pb.vertices.shape
     assert abs(pa.volume - pb.volume) <= 1e-8 * pb.volume
+
+
+def test_native_terms_reject_bad_arrays():
+    """core/_terms.c's bindings: inconsistent shapes raise ValueError, a non-contiguous array
+    ValueError (the buffer protocol's), a non-float64 one TypeError (never a read out of
+    bounds)."""
+    from reachable_space_ros.core.formulation import _terms
+
+    assert _terms is not None
+    n = 7
+    good = [np.eye(4), np.zeros((6, n)), np.zeros(6), np.zeros(6), np.zeros(3), np.zeros(n)]
+    out = np.empty(9 + 3 * n)
+    _terms.point(*good, 0.1, out)   # the consistent call runs
+    with pytest.raises(ValueError):
+        _terms.point(*good, 0.1, np.empty(8 + 3 * n))
+    with pytest.raises(ValueError):
+        _terms.point(np.eye(3), *good[1:], 0.1, out)
+    with pytest.raises(ValueError, match="contiguous"):
+        _terms.point(np.asfortranarray(np.arange(16.0).reshape(4, 4)), *good[1:], 0.1, out)
+    with pytest.raises(TypeError):
+        _terms.point(np.eye(4, dtype=np.float32), *good[1:], 0.1, out)
+    args = [np.eye(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((6, n))]
+    with pytest.raises(ValueError):
+        _terms.constraints(*args, 0.1, np.empty(4 * n + 2 * n * n - 1))
+    with pytest.raises(ValueError):
+        _terms.constraints(np.eye(n + 1), *args[1:], 0.1, np.empty(4 * n + 2 * n * n))

@@ -321,8 +321,13 @@ class ReachableSpaceEngine:
         if self.config.plane_method != "lp" and not self.active_obstacle_count:
             building = self._computer.prepare_planes(combined)
         if building and in_use:
-            self._incoming = (self._static_planes, new, combined,
-                              time.monotonic() + self.plane_swap_wait)
+            # a set replacing one that waits keeps its deadline: a stream of sets faster
+            # than their builds still brings a newer set into use PLANE_SWAP_WAIT after the
+            # first of them (a fresh deadline each time would hold the old set for ever)
+            waiting = self._incoming
+            deadline = (waiting[3] if waiting is not None
+                        else time.monotonic() + self.plane_swap_wait)
+            self._incoming = (self._static_planes, new, combined, deadline)
             return
         self._incoming = None
         self._use_planes(new, combined)
@@ -414,6 +419,13 @@ class ReachableSpaceEngine:
         # counted, not built: planes() validates every row again (~1 ms for 10,000 planes,
         # in the node's diagnostics callback each period, on the tick thread)
         return sum(len(p) for p in (self._static_planes, self.dynamic_planes) if p is not None)
+
+    @property
+    def pending_plane_count(self) -> int:
+        """Planes of a newer set that waits for its kept hull (set_environment_planes) while
+        the set in use (active_plane_count) stays; 0 when none waits."""
+        waiting = self._incoming
+        return len(waiting[1]) if waiting is not None and waiting[1] is not None else 0
 
     @property
     def active_obstacle_count(self) -> int:

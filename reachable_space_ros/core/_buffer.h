@@ -1,6 +1,6 @@
 /*
  * _buffer.h -- argument checking shared by the native modules' Python bindings (_buffer.c is
- * compiled into each of _simplex, _ichm, _clip and _outer).
+ * compiled into each native module: setup.py).
  */
 #ifndef RSR_BUFFER_H
 #define RSR_BUFFER_H

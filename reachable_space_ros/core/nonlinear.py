@@ -411,7 +411,8 @@ class NonlinearModel:
         ok = self._ok(tr, opts.planes)
         if not ok.any():
             return None
-        scale = 0.5 * (self._tau_hi - self._tau_lo)
+        half = 0.5 * (self._tau_hi - self._tau_lo)
+        scale = np.where(half > 0, half, 1.0)   # a joint of zero torque range: no 0 / 0
         d = (np.abs(U[ok] - tau_bar) / scale).max(axis=1)
         return U[ok][int(np.argmin(d))]
 
@@ -766,7 +767,9 @@ class NonlinearModel:
         by at most ``warm_iterations`` SQP steps from the small radius ``WARM_TRUST``; a
         vertex-owning torque outside the window that breaks a limit here (the support torques
         sit on a limit, which the moved state shifts) takes one SQP step (restoration), its
-        linearised limits backed off by ``MARGIN_GAIN`` times its violation from the start.
+        linearised limits backed off by ``MARGIN_GAIN`` times its limit violation
+        (``Trajectory.violation``; one outside only a plane gets none, as in ``_sqp``) from
+        the start.
         A simulated torque still not admissible is shrunk towards tau0, tau0 + a (tau - tau0)
         for a in ``WARM_SHRINK`` (the first admissible); every direction whose torque is then
         still not admissible, or was not simulated, takes the admissible torque of this call

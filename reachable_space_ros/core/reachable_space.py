@@ -935,6 +935,10 @@ class ReachableSpaceComputer:
             return False
         self._prepared = planes
         if planes is None or planes.b.size <= CLIP_MIN_PLANES:
+            # used at once (no build to wait for): every queued build is of a replaced set
+            for _, future in self._building.values():
+                future.cancel()
+            self._building.clear()
             return False
         for key, hull in self._free.items():
             if violating_planes(hull.vertices, planes.A, planes.b).size <= CLIP_MIN_PLANES:

@@ -159,7 +159,7 @@ class PointSet:
             (P, 3) positions reached with tau = tau_d [m].
         """
         if self.free is not None and self.free[0] == horizon:
-            return self.free[1]
+            return self.free[1].copy()   # a copy, as the numpy path's: never a view of the set
         return self.x + self.J @ self.dq * horizon + self.dJdq * (0.5 * horizon * horizon)
 
     def __len__(self) -> int:

@@ -42,6 +42,7 @@ class DiagnosticsSnapshot:
     planes_rejected: int = 0            # planes rejected in the window
     totals: dict[str, int] = field(default_factory=dict)     # counter -> count since start
     active_planes: int = 0
+    pending_planes: int = 0             # planes of a newer set waiting for its kept hull
     active_obstacles: int = 0
     last_status: int | None = None
     last_status_message: str = ""
@@ -98,6 +99,7 @@ def diagnostic_array(s: DiagnosticsSnapshot, name: str, hardware_id: str, stamp_
         ("joint states in window", s.received),
         ("dropped in window", s.dropped),
         ("active planes", s.active_planes),
+        ("pending planes", s.pending_planes),
         ("active obstacles", s.active_obstacles),
         ("horizon [s]", s.horizon),
         ("rate [Hz]", s.rate),

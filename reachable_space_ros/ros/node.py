@@ -463,6 +463,7 @@ class ReachableSpaceNode(Node):
             corrected=_window(counts.corrected, before.corrected),
             planes_rejected=window.get("planes rejected", 0), totals=totals,
             active_planes=engine.active_plane_count if engine else 0,
+            pending_planes=engine.pending_plane_count if engine else 0,
             active_obstacles=engine.active_obstacle_count if engine else 0,
             last_status=status, last_status_message=message,
             horizon=config.horizon, rate=config.rate)
