@@ -286,18 +286,24 @@ class TruthConfigurationEvaluator:
         if s.truth_cache:
             path = truth_cache_path(s.truth_cache, q, dq, horizon, s.semantics, seed, s.truth,
                                     (s.refine_rounds, s.refine_stop_mm))
-            if path.is_file():
-                try:
-                    truth = GroundTruth.load(path)
-                except TruthError:
-                    pass
-                else:
-                    self.cached = True
-                    return truth
+            kept = self._cached(path)
+            if kept is not None:
+                return kept
         truth = self.solver.refine(self.plain, q, dq, s.refine_rounds, s.refine_stop_mm)
         self.cached = plain_cached and truth is self.plain     # (a converged one: as it was)
         if path is not None:
             truth.save(path)
+        return truth
+
+    def _cached(self, path: Path) -> GroundTruth | None:
+        """The truth stored at ``path`` (setting ``cached``), None when missing or unreadable."""
+        if not path.is_file():
+            return None
+        try:
+            truth = GroundTruth.load(path)
+        except TruthError:
+            return None
+        self.cached = True
         return truth
 
     def _plain_truth(self, q, dq, horizon: float, linear: Polytope, seed: int) -> GroundTruth:
@@ -306,14 +312,9 @@ class TruthConfigurationEvaluator:
         self.cached = False
         if s.truth_cache:
             path = truth_cache_path(s.truth_cache, q, dq, horizon, s.semantics, seed, s.truth)
-            if path.is_file():
-                try:
-                    truth = GroundTruth.load(path)
-                except TruthError:
-                    pass
-                else:
-                    self.cached = True
-                    return truth
+            kept = self._cached(path)
+            if kept is not None:
+                return kept
         truth = self.solver.solve(q, dq, horizon, s.semantics, linear=linear, seed=seed)
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
