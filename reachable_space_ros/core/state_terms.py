@@ -271,21 +271,7 @@ class StateEvaluator:
         """The kinematic passes of `evaluate` alone (forward kinematics with ddq = 0, the joint
         Jacobians): what `point` and `points` need, without M and tau_d (`model: outer`, which
         bounds positions from the limits only). `dynamics` raises until the next `evaluate`.
-
-        Parameters
-        ----------
-        q, dq : array_like
-            (n,) joint positions and velocities, finite.
-
-        Returns
-        -------
-        JointState
-            The checked (q, dq).
-
-        Raises
-        ------
-        StateError
-            Wrong sizes, or a NaN or inf.
+        Parameters and errors as `evaluate`'s; returns the checked (q, dq) as a JointState.
         """
         q, dq = self._checked(q, dq)
         self._kinematics(q, dq)
