@@ -614,11 +614,14 @@ class ReachableSpaceComputer:
                     # through it needs none, it runs only when that clip cannot be used)
                     pruned = prune_planes_many(planes, ps.J[:1], x_free_all[:1],
                                                cons.support_bound, cons.support_bounds)
+                late: list[tuple[np.ndarray, np.ndarray]] = []   # a pruning _clipped did
                 try:
                     clipped = self._clipped(ps, x_free_all, cons, opts, planes, pruned, warm,
-                                            key if use_warm else None, lazy)
+                                            key if use_warm else None, lazy, late)
                 except lp_backends.LpError:
                     clipped = None   # a sliver: the in-LP path below decides, as without planes
+                if pruned is None and late:
+                    pruned = late[0]   # the in-LP path takes it: the same pruning, not twice
                 if clipped is not None:
                     free, result, backend = clipped
                     if use_warm and free.hull.dimension == 3:  # the plane-free normals
@@ -733,7 +736,8 @@ class ReachableSpaceComputer:
     def _clipped(self, ps: PointSet, x_free: np.ndarray, cons: YConstraints,
                  opts: ReachableSpaceOptions, planes: Planes,
                  prune: tuple[np.ndarray, np.ndarray] | None, warm: np.ndarray | None,
-                 key: tuple | None = None, lazy: bool = False
+                 key: tuple | None = None, lazy: bool = False,
+                 late: list[tuple[np.ndarray, np.ndarray]] | None = None
                  ) -> tuple[IchmResult, IchmResult, str] | None:
         """(plane-free result, clipped result, backend) of one frame with planes (module
         core/clipping.py: P_x(planes) = P_x ∩ {A_e x <= b_e}), or None when the clipped inner
@@ -750,7 +754,8 @@ class ReachableSpaceComputer:
         the same order as from the pruned set: a plane the pruning drops cannot cut H); an
         empty set is then found by the clip (no interior point: None, and the in-LP path
         decides). Cold with "auto", the pruning runs once at most CLIP_MIN_PLANES planes cut
-        H (fewer than that many planes that can cut P_x go in-LP, as decided before).
+        H (fewer than that many planes that can cut P_x go in-LP, as decided before); it is
+        appended to `late` so that the in-LP path reuses it instead of pruning again.
         Raises _Failure(EMPTY, ...) for the same reasons and in the same order as _support.
         """
         def pruned_set(prune: tuple[np.ndarray, np.ndarray]) -> PrunedPlanes:
@@ -778,8 +783,11 @@ class ReachableSpaceComputer:
             cuts_h = violating_planes(free.hull.vertices, rows0.A, rows0.b).size
             if pruned is None and opts.plane_method == "auto" and cuts_h <= CLIP_MIN_PLANES:
                 # (more cut H: more can cut P_x, "auto" clips) the pruning decides, as above
-                pruned = pruned_set(prune_planes_many(
-                    planes, ps.J[:1], x_free[:1], cons.support_bound, cons.support_bounds))
+                raw = prune_planes_many(planes, ps.J[:1], x_free[:1], cons.support_bound,
+                                        cons.support_bounds)
+                if late is not None:
+                    late.append(raw)
+                pruned = pruned_set(raw)
                 if 0 < pruned.b.size <= CLIP_MIN_PLANES:
                     return None
             if cuts_h == 0:
